@@ -1,0 +1,1 @@
+# autograd/: filled by its issue.

@@ -1,0 +1,1 @@
+# kpconv/: filled by its issue.

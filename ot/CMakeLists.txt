@@ -1,0 +1,1 @@
+# ot/: filled by its issue.

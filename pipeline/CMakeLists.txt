@@ -1,0 +1,1 @@
+# pipeline/: filled by its issue.
