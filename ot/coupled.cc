@@ -1,0 +1,270 @@
+#include "ot/coupled.h"
+
+#include "common/check.h"
+#include "ot/gw.h"
+#include "ot/lse.h"
+#include "ot/sinkhorn.h"
+
+#include <chrono>
+#include <cmath>
+
+namespace cotreg::ot {
+
+CoupledOtOptions CoupledOtOptions::entropic() {
+  CoupledOtOptions o;
+  o.prox = false;
+  o.inner_update = InnerUpdate::Joint;
+  o.k_start = 1;
+  o.outer_count = o.n_outer;
+  o.marginals = Marginals::Normalised;
+  return o;
+}
+
+void CoupledOtOptions::validate() const {
+  COTREG_CHECK(std::isfinite(eps) && eps > 0, "CoupledOtOptions: eps must be finite and > 0, got " << eps);
+  COTREG_CHECK(std::isfinite(tau) && tau > 0, "CoupledOtOptions: tau must be finite and > 0, got " << tau);
+  COTREG_CHECK(std::isfinite(xi1) && xi1 >= 0, "CoupledOtOptions: xi1 must be >= 0, got " << xi1);
+  COTREG_CHECK(std::isfinite(xi2) && xi2 >= 0, "CoupledOtOptions: xi2 must be >= 0, got " << xi2);
+  COTREG_CHECK(n_outer >= 1, "CoupledOtOptions: n_outer must be >= 1, got " << n_outer);
+  COTREG_CHECK(n_inner >= 1, "CoupledOtOptions: n_inner must be >= 1, got " << n_inner);
+  COTREG_CHECK(outer_count == -1 || outer_count >= 1,
+               "CoupledOtOptions: outer_count must be >= 1 (or -1 for N_O + 1), got " << outer_count);
+  COTREG_CHECK(k_start >= 0, "CoupledOtOptions: k_start must be >= 0, got " << k_start);
+  COTREG_CHECK(std::isfinite(h_factor) && h_factor >= 0, "CoupledOtOptions: h_factor must be >= 0, got " << h_factor);
+  COTREG_CHECK(std::isfinite(inner_tol) && inner_tol >= 0, "CoupledOtOptions: inner_tol must be >= 0, got " << inner_tol);
+  COTREG_CHECK(eps_scaling_stages >= 0 && eps_scaling_stages <= 12,
+               "CoupledOtOptions: eps_scaling_stages must be in [0, 12], got " << eps_scaling_stages);
+  COTREG_CHECK(std::isfinite(eps_scaling_factor) && eps_scaling_factor > 1,
+               "CoupledOtOptions: eps_scaling_factor must be > 1, got " << eps_scaling_factor);
+}
+
+const char* to_string(CoupledStatus s) {
+  switch (s) {
+    case CoupledStatus::Ok: return "ok";
+    case CoupledStatus::EmptyInput: return "empty input";
+    case CoupledStatus::NonFinite: return "non-finite plan";
+  }
+  return "?";
+}
+
+template <typename T>
+int coupled_inner_loop(const Mat<T>& log_K, const Vec<T>& log_mu, const Vec<T>& log_nu, T rho,
+                       InnerUpdate upd, int max_steps, double tol, Vec<T>& log_u, Vec<T>& log_v,
+                       double* du, double* dv, std::vector<HalfStep<T>>* rec) {
+  Vec<T> lse_u, lse_v, nu_new, nv_new;
+  double cu = NAN, cv = NAN;
+  auto step_u = [&] {
+    lse_rows(log_K, log_v, lse_u);
+    half_step(log_mu, lse_u, rho, nu_new);
+    if (rec) rec->push_back({true, log_v, lse_u});
+    cu = double(max_change(nu_new, log_u));
+    log_u.swap(nu_new);
+  };
+  auto step_v = [&] {
+    lse_cols(log_K, log_u, lse_v);
+    half_step(log_nu, lse_v, rho, nv_new);
+    if (rec) rec->push_back({false, log_u, lse_v});
+    cv = double(max_change(nv_new, log_v));
+    log_v.swap(nv_new);
+  };
+  int steps = 0;
+  for (int t = 0; t < max_steps; ++t) {
+    if (upd == InnerUpdate::Alternating) {
+      if (t % 2 == 0) step_u(); else step_v();
+      steps = t + 1;
+      if (tol > 0 && t >= 1 && std::max(cu, cv) < tol) break;
+    } else {
+      step_u();
+      step_v();
+      steps = t + 1;
+      if (tol > 0 && std::max(cu, cv) < tol) break;
+    }
+  }
+  if (du) *du = cu;
+  if (dv) *dv = cv;
+  return steps;
+}
+
+namespace {
+
+// sum x log(x / y) - x + y over entries (0 log 0 = 0).
+template <typename T>
+double kl_gen(const Vec<T>& x, const Vec<T>& y) {
+  double s = 0;
+  for (long i = 0; i < x.size(); ++i) {
+    const double xi = x[i], yi = y[i];
+    s += (xi > 0 ? xi * (std::log(xi) - std::log(yi)) : 0.0) - xi + yi;
+  }
+  return s;
+}
+
+template <typename T>
+void outer_diagnostics(const Mat<T>& Cpq, const Mat<T>& G, const Mat<T>& logG, const Mat<T>& H,
+                       const Mat<T>& G_prev, const Mat<T>& logG_prev, const Vec<T>& mu, const Vec<T>& nu,
+                       const CoupledOtOptions& opt, double xi2_k, double xi2_end, CoupledOuterDiag& d) {
+  const long N = G.rows(), M = G.cols();
+  double W = 0, GW = 0, negent = 0, pkl = 0;
+  for (long j = 0; j < M; ++j)
+    for (long i = 0; i < N; ++i) {
+      const double g = G(i, j), lg = logG(i, j);
+      W += double(Cpq(i, j)) * g;
+      GW += double(H(i, j)) * g;
+      if (g > 0) negent += g * (lg - 1.0);
+      if (std::isfinite(lg)) pkl += g * (lg - double(logG_prev(i, j)));
+      pkl += -g + double(G_prev(i, j));
+    }
+  const Vec<T> r = G.rowwise().sum(), c = G.colwise().sum().transpose();
+  d.W = W;
+  d.GW = GW;
+  d.negent = negent;
+  d.KL_row = kl_gen(r, mu);
+  d.KL_col = kl_gen(c, nu);
+  const double klm = opt.tau * (d.KL_row + d.KL_col);
+  d.E = opt.xi1 * W + xi2_k * GW + klm;
+  d.E_xi2_end = opt.xi1 * W + xi2_end * GW + klm;
+  d.E_entropic = opt.xi1 * W + xi2_k * GW + opt.eps * negent + klm;
+  d.prox_kl = pkl;
+  d.mass = double(r.sum());
+  d.row_l1 = double((r - mu).cwiseAbs().sum());
+  d.col_l1 = double((c - nu).cwiseAbs().sum());
+}
+
+}  // namespace
+
+template <typename T>
+CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>& Cq, const Vec<T>& mu_in,
+                              const Vec<T>& nu_in, const CoupledOtOptions& opt, CoupledOtTrace<T>* trace) {
+  using clock = std::chrono::steady_clock;
+  const auto t_all = clock::now();
+  opt.validate();
+  check_ot_inputs("coupled_ot", Cpq, mu_in, nu_in);
+  const long N = Cpq.rows(), M = Cpq.cols();
+  COTREG_CHECK(Cp.rows() == N && Cp.cols() == N,
+               "coupled_ot: Cp is " << Cp.rows() << "x" << Cp.cols() << ", expected " << N << "x" << N);
+  COTREG_CHECK(Cq.rows() == M && Cq.cols() == M,
+               "coupled_ot: Cq is " << Cq.rows() << "x" << Cq.cols() << ", expected " << M << "x" << M);
+  COTREG_CHECK(Cp.allFinite() && Cq.allFinite(), "coupled_ot: Cp or Cq has NaN or Inf entries");
+  if (trace) {
+    COTREG_CHECK(trace->checkpoint_every >= 1, "coupled_ot: trace checkpoint_every must be >= 1");
+    trace->log_plan_in.clear();
+    trace->log_u_in.clear();
+    trace->log_v_in.clear();
+    trace->inner_steps.clear();
+  }
+
+  CoupledOtResult<T> res;
+  if (opt.marginals == Marginals::Normalised) {
+    res.mu = N ? Vec<T>(mu_in / mu_in.sum()) : mu_in;
+    res.nu = M ? Vec<T>(nu_in / nu_in.sum()) : nu_in;
+  } else {
+    res.mu = mu_in;
+    res.nu = nu_in;
+  }
+  if (N == 0 || M == 0) {
+    res.plan.resize(N, M);
+    res.log_plan.resize(N, M);
+    res.H.resize(N, M);
+    res.log_u = Vec<T>::Zero(N);
+    res.log_v = Vec<T>::Zero(M);
+    res.status = CoupledStatus::EmptyInput;
+    res.message = "empty point set: the plan is empty";
+    return res;
+  }
+  const Vec<T>& mu = res.mu;
+  const Vec<T>& nu = res.nu;
+  const Vec<T> log_mu = mu.array().log().matrix(), log_nu = nu.array().log().matrix();
+
+  GwWorkspace<T> ws;
+  ws.prepare(Cp, Cq);
+  Mat<T> logG = log_mu.replicate(1, M) + log_nu.transpose().replicate(N, 1);  // log G^0
+  Mat<T> G = mu * nu.transpose();                                            // G^0 = mu nu^T
+  Mat<T> H, log_K(N, M), logG_prev, G_prev;
+  gw_h(Cp, Cq, G, ws, H);
+  Vec<T> log_u = Vec<T>::Zero(N), log_v = Vec<T>::Zero(M);
+  res.workspace_bytes = sizeof(T) * size_t(N * M) * 8 + sizeof(T) * size_t(N * N + M * M);
+
+  const int count = opt.resolved_outer_count();
+  const double xi2_end = opt.xi2_at(opt.k_start + count - 1);
+  const double eps = opt.eps;
+  const T rho = T(opt.tau / (opt.tau + opt.eps));
+  res.history.reserve(count);
+  for (int it = 0; it < count; ++it) {
+    const auto t0 = clock::now();
+    const int k = opt.k_start + it;
+    const double xi2_k = opt.xi2_at(k);
+    const T hx = T(opt.h_factor * xi2_k), x1 = T(opt.xi1), te = T(eps);
+    if (!opt.warm_start) {
+      log_u.setZero();
+      log_v.setZero();
+    }
+    if (trace) {
+      if (it % trace->checkpoint_every == 0) trace->log_plan_in.push_back(logG);
+      trace->log_u_in.push_back(log_u);
+      trace->log_v_in.push_back(log_v);
+    }
+    CoupledOuterDiag d;
+    // eps-scaling stages (off by default): the same step at a larger eps, u = eps log_u kept.
+    double eps_prev = eps;
+    for (int s = opt.eps_scaling_stages; s >= 1; --s) {
+      const double eps_s = eps * std::pow(opt.eps_scaling_factor, s);
+      log_u *= T(eps_prev / eps_s);
+      log_v *= T(eps_prev / eps_s);
+      const T tes = T(eps_s);
+      if (opt.prox) log_K = logG - (x1 * Cpq + hx * H) / tes; else log_K = -(x1 * Cpq + hx * H) / tes;
+      coupled_inner_loop<T>(log_K, log_mu, log_nu, T(opt.tau / (opt.tau + eps_s)), opt.inner_update,
+                            opt.n_inner, opt.inner_tol, log_u, log_v, nullptr, nullptr, nullptr);
+      eps_prev = eps_s;
+    }
+    if (eps_prev != eps) {
+      log_u *= T(eps_prev / eps);
+      log_v *= T(eps_prev / eps);
+    }
+    // Cbar = xi1 Cpq + h xi2_k H(G^k); log_K = log G^k - Cbar / eps   (the reference's op order)
+    if (opt.prox) log_K = logG - (x1 * Cpq + hx * H) / te; else log_K = -(x1 * Cpq + hx * H) / te;
+    d.inner_steps = coupled_inner_loop<T>(log_K, log_mu, log_nu, rho, opt.inner_update, opt.n_inner,
+                                          opt.inner_tol, log_u, log_v, &d.du, &d.dv, nullptr);
+    if (trace) trace->inner_steps.push_back(d.inner_steps);
+    logG_prev.swap(logG);
+    G_prev.swap(G);
+    logG = (log_u.replicate(1, M) + log_v.transpose().replicate(N, 1)) + log_K;
+    G = logG.array().exp().matrix();
+    gw_h(Cp, Cq, G, ws, H);  // for the objective and the next outer step
+    outer_diagnostics(Cpq, G, logG, H, G_prev, logG_prev, mu, nu, opt, xi2_k, xi2_end, d);
+    {
+      Vec<T> lse, next;
+      lse_rows(log_K, log_v, lse);
+      half_step(log_mu, lse, rho, next);
+      d.res_u = double(max_change(next, log_u));
+      lse_cols(log_K, log_u, lse);
+      half_step(log_nu, lse, rho, next);
+      d.res_v = double(max_change(next, log_v));
+    }
+    d.k = k;
+    d.xi2 = xi2_k;
+    d.seconds = std::chrono::duration<double>(clock::now() - t0).count();
+    res.history.push_back(d);
+  }
+  res.plan = std::move(G);
+  res.log_plan = std::move(logG);
+  res.log_u = std::move(log_u);
+  res.log_v = std::move(log_v);
+  res.H = std::move(H);
+  if (!res.plan.allFinite() || (res.log_plan.array().isNaN()).any()) {
+    res.status = CoupledStatus::NonFinite;
+    res.message = "the plan has NaN or Inf entries (costs too large for this eps?)";
+  }
+  res.seconds = std::chrono::duration<double>(clock::now() - t_all).count();
+  return res;
+}
+
+#define COTREG_COUPLED_INSTANTIATE(T)                                                              \
+  template int coupled_inner_loop<T>(const Mat<T>&, const Vec<T>&, const Vec<T>&, T, InnerUpdate, int, \
+                                     double, Vec<T>&, Vec<T>&, double*, double*,                   \
+                                     std::vector<HalfStep<T>>*);                                   \
+  template CoupledOtResult<T> coupled_ot<T>(const Mat<T>&, const Mat<T>&, const Mat<T>&, const Vec<T>&, \
+                                            const Vec<T>&, const CoupledOtOptions&, CoupledOtTrace<T>*);
+COTREG_COUPLED_INSTANTIATE(float)
+COTREG_COUPLED_INSTANTIATE(double)
+#undef COTREG_COUPLED_INSTANTIATE
+
+}  // namespace cotreg::ot

@@ -1,0 +1,87 @@
+#include "ot/extract.h"
+
+#include "common/check.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace cotreg::ot {
+
+namespace {
+template <typename T>
+void check_plan(const char* who, const Mat<T>& P) {
+  COTREG_CHECK(!P.array().isNaN().any(), who << ": the plan has NaN entries");
+}
+}  // namespace
+
+template <typename T>
+std::vector<Match<T>> extract_row_argmax(const Mat<T>& P) {
+  check_plan("extract_row_argmax", P);
+  std::vector<Match<T>> out;
+  if (P.cols() == 0) return out;
+  out.reserve(P.rows());
+  for (long i = 0; i < P.rows(); ++i) {
+    long jb = 0;
+    for (long j = 1; j < P.cols(); ++j)
+      if (P(i, j) > P(i, jb)) jb = j;
+    out.push_back({int(i), int(jb), P(i, jb)});
+  }
+  return out;
+}
+
+template <typename T>
+std::vector<Match<T>> extract_col_argmax(const Mat<T>& P) {
+  check_plan("extract_col_argmax", P);
+  std::vector<Match<T>> out;
+  if (P.rows() == 0) return out;
+  out.reserve(P.cols());
+  for (long j = 0; j < P.cols(); ++j) {
+    long ib = 0;
+    P.col(j).maxCoeff(&ib);  // Eigen returns the first maximum
+    out.push_back({int(ib), int(j), P(ib, j)});
+  }
+  return out;
+}
+
+template <typename T>
+std::vector<Match<T>> extract_mutual(const Mat<T>& P) {
+  const auto rows = extract_row_argmax(P);
+  const auto cols = extract_col_argmax(P);
+  std::vector<Match<T>> out;
+  for (const auto& m : rows)
+    if (cols[m.j].i == m.i) out.push_back(m);
+  return out;
+}
+
+template <typename T>
+std::vector<Match<T>> extract_top_k(const Mat<T>& P, long k) {
+  check_plan("extract_top_k", P);
+  COTREG_CHECK(k >= 0, "extract_top_k: k must be >= 0, got " << k);
+  std::vector<long> idx;
+  idx.reserve(P.size());
+  for (long t = 0; t < P.size(); ++t)
+    if (P.data()[t] != neg_inf<T>()) idx.push_back(t);
+  k = std::min<long>(k, long(idx.size()));
+  auto by_score = [&](long a, long b) {
+    const T sa = P.data()[a], sb = P.data()[b];
+    return sa > sb || (sa == sb && a < b);
+  };
+  std::partial_sort(idx.begin(), idx.begin() + k, idx.end(), by_score);
+  std::vector<Match<T>> out;
+  out.reserve(k);
+  for (long t = 0; t < k; ++t)
+    out.push_back({int(idx[t] % P.rows()), int(idx[t] / P.rows()), P.data()[idx[t]]});
+  return out;
+}
+
+#define COTREG_EXTRACT_INSTANTIATE(T)                                        \
+  template std::vector<Match<T>> extract_row_argmax<T>(const Mat<T>&);      \
+  template std::vector<Match<T>> extract_col_argmax<T>(const Mat<T>&);      \
+  template std::vector<Match<T>> extract_mutual<T>(const Mat<T>&);          \
+  template std::vector<Match<T>> extract_top_k<T>(const Mat<T>&, long);
+COTREG_EXTRACT_INSTANTIATE(float)
+COTREG_EXTRACT_INSTANTIATE(double)
+#undef COTREG_EXTRACT_INSTANTIATE
+
+}  // namespace cotreg::ot

@@ -1,0 +1,39 @@
+// The Gromov-Wasserstein term of COTReg (Eq. 8 of the paper) by the square-loss decomposition
+// (Peyre, Cuturi, Solomon 2016, Prop. 1) with the plan's own marginals (the plan is unbalanced,
+// so POT's init_matrix with the fixed marginals would be wrong):
+//
+//   H(Cp, Cq, G)_kl = sum_ij (Cp_ik - Cq_jl)^2 G_ij
+//                   = [(Cp o Cp)^T r]_k + [(Cq o Cq)^T c]_l - 2 (Cp^T G Cq)_kl,   r = G 1, c = G^T 1
+//
+// Two GEMMs: 2 N^2 M + 2 N M^2 flops. Cp, Cq need not be symmetric.
+#pragma once
+
+#include "ot/types.h"
+
+namespace cotreg::ot {
+
+// Squares and scratch reused across calls (no allocation in the solver's outer loop).
+template <typename T>
+struct GwWorkspace {
+  Mat<T> Cp2, Cq2;  // (N, N), (M, M): Cp o Cp, Cq o Cq
+  Mat<T> tmp;       // (N, M)
+  void prepare(const Mat<T>& Cp, const Mat<T>& Cq);
+};
+
+// H: (N, M). Cp: (N, N), Cq: (M, M), G: (N, M); ws prepared for Cp, Cq.
+template <typename T>
+void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& ws, Mat<T>& H);
+
+// Convenience form (allocates).
+template <typename T>
+Mat<T> gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G);
+
+// Backward of H: given dH (N, M), accumulates dG (N, M), dCp (N, N), dCq (M, M):
+//   dG_ij  += (Cp2 dH 1)_i + (Cq2 dH^T 1)_j - 2 (Cp dH Cq^T)_ij
+//   dCp_ik += 2 Cp_ik r_i (dH 1)_k - 2 (G Cq dH^T)_ik,  dCq_jl += 2 Cq_jl c_j (dH^T 1)_l - 2 (G^T Cp dH)_jl
+// Any of dG, dCp, dCq may be null (not needed).
+template <typename T>
+void gw_h_backward(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, const Mat<T>& dH,
+                   GwWorkspace<T>& ws, Mat<T>* dG, Mat<T>* dCp, Mat<T>* dCq);
+
+}  // namespace cotreg::ot

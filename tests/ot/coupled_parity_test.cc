@@ -1,0 +1,114 @@
+// Parity of coupled_ot (Algorithm 1) with the numpy reference ../shared/peers/pot_coupled_ot.py:
+// fixtures from tests/fixtures/gen_ot_coupled.py (seeded problems, both variants, raw and
+// normalised marginals, the reference's switches). Gamma must match to ~1e-10 of its maximum.
+#include "ot/coupled.h"
+#include "tests/ot/fixture.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace cotreg::ot {
+namespace {
+
+using testing::fixture_dir;
+using testing::npy_matrix;
+using testing::npy_vector;
+
+const char* kCases[] = {
+    "paper_raw_12x10_s1",       "paper_raw_24x20_s2",          "paper_raw_40x32_s9",
+    "paper_norm_16x14_s3",      "paper_norm_32x24_s4",         "entropic_norm_20x16_s5",
+    "entropic_raw_12x10_s6",    "paper_switches_16x12_s7",     "paper_noprox_count20_14x12_s8",
+    "paper_innertol_12x10_s10",
+};
+
+// The reference's resolved choices (params.json) as options.
+CoupledOtOptions options_from_params(const nlohmann::json& p) {
+  CoupledOtOptions o;
+  o.eps = p["eps"];
+  o.tau = p["tau"];
+  o.n_outer = p["n_outer"];
+  o.n_inner = p["n_inner"];
+  o.xi1 = p["xi1"];
+  o.xi2 = p["xi2"];
+  o.schedule = p["schedule"] == "linear" ? Schedule::Linear : Schedule::Const;
+  o.k_start = p["k_start"];
+  o.h_factor = p["h_factor"];
+  o.warm_start = p["warm_start"];
+  o.marginals = p["marginals"] == "raw" ? Marginals::Raw : Marginals::Normalised;
+  o.prox = p["prox"];
+  o.inner_update = p["inner_update"] == "alternating" ? InnerUpdate::Alternating : InnerUpdate::Joint;
+  o.inner_tol = p["inner_tol"];
+  o.outer_count = p["outer_count"];
+  return o;
+}
+
+class CoupledParity : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(CoupledParity, PlanMatchesNumpyReference) {
+  const std::string dir = fixture_dir(GetParam());
+  const auto params = testing::read_json(dir + "/params.json");
+  const CoupledOtOptions opt = options_from_params(params);
+  const Mat<double> Cpq = npy_matrix(dir + "/Cpq.npy"), Cp = npy_matrix(dir + "/Cp.npy"),
+                    Cq = npy_matrix(dir + "/Cq.npy");
+  // Raw overlap scores in, so Marginals::Normalised is exercised by the normalised cases.
+  const Vec<double> o_p = npy_vector(dir + "/o_p.npy"), o_q = npy_vector(dir + "/o_q.npy");
+  const auto res = coupled_ot<double>(Cpq, Cp, Cq, o_p, o_q, opt);
+  ASSERT_EQ(res.status, CoupledStatus::Ok) << res.message;
+
+  const Vec<double> mu = npy_vector(dir + "/mu.npy");
+  EXPECT_LE((res.mu - mu).cwiseAbs().maxCoeff(), 1e-15 * mu.cwiseAbs().maxCoeff());
+
+  const Mat<double> G = npy_matrix(dir + "/Gamma.npy");
+  const double gmax = G.maxCoeff();
+  EXPECT_LE((res.plan - G).cwiseAbs().maxCoeff(), 1e-10 * gmax) << GetParam();
+
+  // log Gamma relative to its magnitude (far entries reach -1e4 and beyond)
+  const Mat<double> L = npy_matrix(dir + "/log_Gamma.npy");
+  double worst = 0;
+  for (long t = 0; t < L.size(); ++t)
+    worst = std::max(worst, std::abs(res.log_plan.data()[t] - L.data()[t]) / std::max(1.0, std::abs(L.data()[t])));
+  EXPECT_LE(worst, 1e-11) << GetParam();
+  EXPECT_LE((res.log_u - npy_vector(dir + "/log_u.npy")).cwiseAbs().maxCoeff(),
+            1e-9 * std::max(1.0, res.log_u.cwiseAbs().maxCoeff()));
+
+  // Per outer step: E (Eq. rotp), mass, inner steps, last changes.
+  const Mat<double> diag = npy_matrix(dir + "/outer_diag.npy");  // columns: params outer_diag_columns
+  ASSERT_EQ(long(res.history.size()), diag.rows());
+  for (long it = 0; it < diag.rows(); ++it) {
+    const auto& h = res.history[it];
+    EXPECT_EQ(h.k, int(diag(it, 0)));
+    EXPECT_DOUBLE_EQ(h.xi2, diag(it, 1));
+    EXPECT_NEAR(h.E, diag(it, 2), 1e-10 * std::abs(diag(it, 2)) + 1e-13) << "outer " << it;
+    EXPECT_NEAR(h.E_entropic, diag(it, 4), 1e-10 * std::abs(diag(it, 4)) + 1e-13) << "outer " << it;
+    EXPECT_NEAR(h.mass, diag(it, 5), 1e-11 * diag(it, 5));
+    EXPECT_EQ(h.inner_steps, int(diag(it, 8)));
+    if (params["variant"] == "paper") {
+      EXPECT_NEAR(h.du, diag(it, 9), 1e-8 * std::max(1.0, std::abs(diag(it, 9))));
+      EXPECT_NEAR(h.res_u, diag(it, 11), 1e-8 * std::max(1.0, std::abs(diag(it, 11))));
+      EXPECT_NEAR(h.prox_kl, diag(it, 13), 1e-9 * std::max(1.0, std::abs(diag(it, 13))));
+    }
+  }
+}
+
+TEST_P(CoupledParity, FloatTracksDouble) {
+  // float32 cannot hold log G to 1e-10 at eps = 0.001 (entries of C/eps reach 1e4); it must
+  // still give the same plan to float accuracy times the conditioning of 100 half-steps.
+  const std::string dir = fixture_dir(GetParam());
+  const CoupledOtOptions opt = options_from_params(testing::read_json(dir + "/params.json"));
+  const Mat<double> Cpq = npy_matrix(dir + "/Cpq.npy"), Cp = npy_matrix(dir + "/Cp.npy"),
+                    Cq = npy_matrix(dir + "/Cq.npy");
+  const Vec<double> o_p = npy_vector(dir + "/o_p.npy"), o_q = npy_vector(dir + "/o_q.npy");
+  const auto rd = coupled_ot<double>(Cpq, Cp, Cq, o_p, o_q, opt);
+  const auto rf = coupled_ot<float>(Cpq.cast<float>(), Cp.cast<float>(), Cq.cast<float>(), o_p.cast<float>(),
+                                    o_q.cast<float>(), opt);
+  ASSERT_EQ(rf.status, CoupledStatus::Ok);
+  const double err = (rf.plan.cast<double>() - rd.plan).cwiseAbs().maxCoeff() / rd.plan.maxCoeff();
+  EXPECT_LE(err, 2e-2) << GetParam();
+  EXPECT_NEAR(rf.history.back().mass, rd.history.back().mass, 1e-2 * rd.history.back().mass);
+}
+
+INSTANTIATE_TEST_SUITE_P(Fixtures, CoupledParity, ::testing::ValuesIn(kCases));
+
+}  // namespace
+}  // namespace cotreg::ot
