@@ -227,7 +227,7 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
     logG_prev.swap(logG);
     G_prev.swap(G);
     logG = (log_u.replicate(1, M) + log_v.transpose().replicate(N, 1)) + log_K;
-    G = logG.array().exp().matrix();
+    G = exp_flush(logG);
     gw_h(Cp, Cq, G, ws, H);  // for the objective and the next outer step
     outer_diagnostics(Cpq, G, logG, H, G_prev, logG_prev, mu, nu, opt, xi2_k, xi2_end, d);
     {

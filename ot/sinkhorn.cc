@@ -76,7 +76,7 @@ SinkhornResult<T> sinkhorn_log(const Mat<T>& C, const Vec<T>& a, const Vec<T>& b
                                        res.log_v, &res.last_change);
   res.converged = opt.tol > 0 && res.last_change < T(opt.tol);
   res.log_plan = (log_K.colwise() + res.log_u).rowwise() + res.log_v.transpose();
-  res.plan = res.log_plan.array().exp().matrix();
+  res.plan = exp_flush(res.log_plan);
   Vec<T> lse, next;
   lse_rows(log_K, res.log_v, lse);
   half_step(log_a, lse, rho, next);

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 namespace cotreg::ot {
 
@@ -28,6 +29,16 @@ constexpr T neg_inf() {
 template <typename T>
 constexpr T lse_floor() {
   return std::is_same_v<T, float> ? T(-87) : T(-700);
+}
+
+// exp(x) with 0 below the normal range (x < -708 in double, -87 in float, and -inf). Eigen's
+// vectorised exp saturates there at the smallest normal (~2e-308) instead of underflowing;
+// plans must have exact zeros on empty rows. Subnormal results are flushed to 0.
+template <typename Derived>
+auto exp_flush(const Eigen::MatrixBase<Derived>& x) {
+  using T = typename Derived::Scalar;
+  const T lo = std::is_same_v<T, float> ? T(-87.3) : T(-708.3);
+  return (x.array() < lo).select(T(0), x.array().exp()).matrix();
 }
 
 template <typename T>

@@ -1,0 +1,161 @@
+#include "ot/coupled.h"
+
+#include "common/check.h"
+#include "ot/costs.h"
+#include "ot/extract.h"
+
+#include <gtest/gtest.h>
+
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+#include <random>
+
+namespace cotreg::ot {
+namespace {
+
+Mat<double> gaussian(long n, long d, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> Z(0, 1);
+  Mat<double> X(n, d);
+  for (long t = 0; t < X.size(); ++t) X.data()[t] = Z(rng);
+  return X;
+}
+Mat<double> sqdist_over_max(const Mat<double>& X) {
+  Mat<double> D = cost_euclidean<double>(X, X).array().square().matrix();
+  return D / D.maxCoeff();
+}
+Mat<double> reversed_rows(const Mat<double>& X) { return X.colwise().reverse(); }
+
+// POT's test_gromov template: a 2-D Gaussian sample and its reversed copy; GW alone
+// (xi1 = 0) must recover the reversal permutation, as must the coupled problem with features.
+TEST(CoupledOt, GwOnReversedCopyRecoversReversal) {
+  const long n = 10;
+  const Mat<double> xs = gaussian(n, 2, 42), xt = reversed_rows(xs);
+  const Mat<double> Cp = sqdist_over_max(xs), Cq = sqdist_over_max(xt);
+  const Vec<double> mu = Vec<double>::Constant(n, 1.0 / n);
+  CoupledOtOptions o;
+  o.xi1 = 0;
+  o.schedule = Schedule::Const;  // GW weight from the first step (with the ramp, step 0 has C = 0)
+  o.eps = 0.001;
+  const auto r = coupled_ot<double>(Mat<double>::Zero(n, n), Cp, Cq, mu, mu, o);
+  ASSERT_EQ(r.status, CoupledStatus::Ok);
+  for (const auto& m : extract_row_argmax(r.plan)) EXPECT_EQ(m.j, n - 1 - m.i);
+  EXPECT_EQ(extract_mutual(r.plan).size(), size_t(n));
+  EXPECT_NEAR(r.plan.sum(), 1.0, 0.05);  // tau = 5: mass close to the marginals'
+
+  // with features (noisy copy of the reversed descriptors) and the paper's defaults
+  const Mat<double> f = gaussian(n, 16, 7), g = reversed_rows(f) + 0.3 * gaussian(n, 16, 8);
+  const Mat<double> Cpq = cost_feature<double>(f, g);
+  const auto r2 = coupled_ot<double>(Cpq, cost_structure<double>(xs, f, 0.1), cost_structure<double>(xt, g, 0.1),
+                                     Vec<double>::Constant(n, 0.9), Vec<double>::Constant(n, 0.9),
+                                     CoupledOtOptions::paper());
+  for (const auto& m : extract_row_argmax(r2.log_plan)) EXPECT_EQ(m.j, n - 1 - m.i);
+}
+
+TEST(CoupledOt, ConvergedInnerLoopsReachTheFixedPoint) {
+  const long N = 12, M = 10;
+  const Mat<double> X = gaussian(N, 3, 1), Y = gaussian(M, 3, 2);
+  const Mat<double> f = gaussian(N, 8, 3), g = gaussian(M, 8, 4);
+  CoupledOtOptions o;
+  o.eps = 0.05;
+  o.n_outer = 4;
+  o.n_inner = 200000;
+  o.inner_tol = 1e-13;
+  const auto r = coupled_ot<double>(cost_feature<double>(f, g), cost_structure<double>(X, f, 0.1),
+                                    cost_structure<double>(Y, g, 0.1), Vec<double>::Constant(N, 0.8),
+                                    Vec<double>::Constant(M, 0.7), o);
+  for (const auto& h : r.history) {
+    EXPECT_LT(h.res_u, 1e-8);
+    EXPECT_LT(h.res_v, 1e-8);
+    EXPECT_LT(h.inner_steps, o.n_inner);  // stopped by the tolerance, not the cap
+  }
+  // eps-scaling changes the path, not the fixed point of each step when it is converged
+  CoupledOtOptions s = o;
+  s.eps_scaling_stages = 2;
+  const auto rs = coupled_ot<double>(cost_feature<double>(f, g), cost_structure<double>(X, f, 0.1),
+                                     cost_structure<double>(Y, g, 0.1), Vec<double>::Constant(N, 0.8),
+                                     Vec<double>::Constant(M, 0.7), s);
+  EXPECT_LE((rs.plan - r.plan).cwiseAbs().maxCoeff(), 1e-9 * r.plan.maxCoeff());
+}
+
+TEST(CoupledOt, OneAndTwoThreadsGiveIdenticalPlans) {
+#ifdef COTREG_HAVE_OPENMP
+  const long N = 200, M = 190;  // above the LSE threading threshold
+  const Mat<double> f = gaussian(N, 8, 5), g = gaussian(M, 8, 6);
+  const Mat<double> X = gaussian(N, 3, 7), Y = gaussian(M, 3, 8);
+  const Mat<double> Cpq = cost_feature<double>(f, g), Cp = cost_structure<double>(X, f, 0.1),
+                    Cq = cost_structure<double>(Y, g, 0.1);
+  CoupledOtOptions o;
+  o.n_outer = 3;
+  const int saved = omp_get_max_threads();
+  omp_set_num_threads(1);
+  const auto r1 = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5), o);
+  omp_set_num_threads(2);
+  const auto r2 = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5), o);
+  omp_set_num_threads(saved);
+  EXPECT_EQ((r1.log_plan - r2.log_plan).cwiseAbs().maxCoeff(), 0.0);
+#else
+  SUCCEED() << "built without OpenMP: one thread only";
+#endif
+}
+
+TEST(CoupledOt, ZeroOverlapEntryGivesEmptyRowAtPaperEps) {
+  const long N = 8, M = 7;
+  const Mat<double> f = gaussian(N, 8, 9), g = gaussian(M, 8, 10), X = gaussian(N, 3, 11), Y = gaussian(M, 3, 12);
+  Vec<double> mu = Vec<double>::Constant(N, 0.6);
+  mu[3] = 0;
+  const auto r = coupled_ot<double>(cost_feature<double>(f, g), cost_structure<double>(X, f, 0.1),
+                                    cost_structure<double>(Y, g, 0.1), mu, Vec<double>::Constant(M, 0.6),
+                                    CoupledOtOptions::paper());
+  ASSERT_EQ(r.status, CoupledStatus::Ok);
+  EXPECT_TRUE(r.plan.allFinite());
+  EXPECT_FALSE(r.log_plan.array().isNaN().any());
+  EXPECT_EQ(r.plan.row(3).sum(), 0.0);
+}
+
+TEST(CoupledOt, BadInputThrowsWithAClearMessage) {
+  const long N = 5, M = 4;
+  const Mat<double> Cpq = Mat<double>::Constant(N, M, 0.5), Cp = Mat<double>::Identity(N, N),
+                    Cq = Mat<double>::Identity(M, M);
+  const Vec<double> mu = Vec<double>::Constant(N, 0.5), nu = Vec<double>::Constant(M, 0.5);
+  const CoupledOtOptions o;
+  Mat<double> bad = Cpq;
+  bad(0, 0) = NAN;
+  EXPECT_THROW(coupled_ot<double>(bad, Cp, Cq, mu, nu, o), Error);
+  Mat<double> badp = Cp;
+  badp(1, 2) = INFINITY;
+  EXPECT_THROW(coupled_ot<double>(Cpq, badp, Cq, mu, nu, o), Error);
+  Vec<double> neg = mu;
+  neg[1] = -1;
+  EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Cq, neg, nu, o), Error);
+  EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Cq, mu, Vec<double>::Zero(M), o), Error);
+  EXPECT_THROW(coupled_ot<double>(Cpq, Cq, Cp, mu, nu, o), Error);       // Cp / Cq swapped
+  EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Cq, nu, mu, o), Error);       // marginals swapped
+  try {
+    coupled_ot<double>(Cpq, Cp, Cq, mu, Vec<double>::Zero(M), o);
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("all zero"), std::string::npos) << e.what();
+  }
+  CoupledOtOptions b = o;
+  b.eps = -1;
+  EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Cq, mu, nu, b), Error);
+  b = o;
+  b.n_inner = 0;
+  EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Cq, mu, nu, b), Error);
+  b = o;
+  b.tau = INFINITY;
+  EXPECT_THROW(b.validate(), Error);
+}
+
+TEST(CoupledOt, EmptySetGivesEmptyPlanWithStatus) {
+  const auto r = coupled_ot<double>(Mat<double>(0, 4), Mat<double>(0, 0), Mat<double>::Identity(4, 4),
+                                    Vec<double>(0), Vec<double>::Constant(4, 0.5), CoupledOtOptions{});
+  EXPECT_EQ(r.status, CoupledStatus::EmptyInput);
+  EXPECT_EQ(r.plan.rows(), 0);
+  EXPECT_EQ(r.plan.cols(), 4);
+}
+
+}  // namespace
+}  // namespace cotreg::ot

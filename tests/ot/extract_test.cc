@@ -1,0 +1,56 @@
+#include "ot/extract.h"
+
+#include <gtest/gtest.h>
+
+namespace cotreg::ot {
+namespace {
+
+TEST(Extract, ArgmaxMutualAndTopK) {
+  Mat<double> P(3, 4);
+  P << 0.9, 0.1, 0.0, 0.0,   //
+      0.0, 0.2, 0.7, 0.3,    //
+      0.0, 0.6, 0.8, 0.1;
+  const auto rows = extract_row_argmax(P);
+  ASSERT_EQ(rows.size(), 3u);
+  EXPECT_EQ(rows[0].j, 0);
+  EXPECT_EQ(rows[1].j, 2);
+  EXPECT_EQ(rows[2].j, 2);
+  const auto cols = extract_col_argmax(P);
+  ASSERT_EQ(cols.size(), 4u);
+  EXPECT_EQ(cols[1].i, 2);
+  EXPECT_EQ(cols[2].i, 2);
+  EXPECT_EQ(cols[3].i, 1);
+  const auto mnn = extract_mutual(P);
+  ASSERT_EQ(mnn.size(), 2u);  // (0,0) and (2,2); row 1 points to column 2, whose best is row 2
+  EXPECT_EQ(mnn[0].i, 0);
+  EXPECT_EQ(mnn[1].i, 2);
+  EXPECT_EQ(mnn[1].j, 2);
+  const auto top = extract_top_k(P, 3);
+  ASSERT_EQ(top.size(), 3u);
+  EXPECT_DOUBLE_EQ(top[0].score, 0.9);
+  EXPECT_DOUBLE_EQ(top[1].score, 0.8);
+  EXPECT_DOUBLE_EQ(top[2].score, 0.7);
+  EXPECT_EQ(extract_top_k(P, 100).size(), 12u);
+}
+
+TEST(Extract, LogPlanGivesTheSameMatches) {
+  Mat<double> P(2, 3);
+  P << 1e-300, 1e-310, 0, 0.5, 0.2, 0.3;
+  Mat<double> L = P.array().log().matrix();  // -inf where P == 0
+  const auto a = extract_mutual(P), b = extract_mutual(L);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t t = 0; t < a.size(); ++t) EXPECT_EQ(a[t].j, b[t].j);
+  EXPECT_EQ(extract_top_k(L, 10).size(), 5u);  // the -inf entry is never returned
+}
+
+TEST(Extract, TiesPickTheLowestIndexAndEmptyGivesNothing) {
+  Mat<double> P = Mat<double>::Constant(2, 3, 0.5);
+  EXPECT_EQ(extract_row_argmax(P)[1].j, 0);
+  EXPECT_EQ(extract_col_argmax(P)[2].i, 0);
+  EXPECT_TRUE(extract_row_argmax(Mat<double>(0, 3)).empty());
+  EXPECT_TRUE(extract_row_argmax(Mat<double>(3, 0)).empty());
+  EXPECT_TRUE(extract_mutual(Mat<double>(3, 0)).empty());
+}
+
+}  // namespace
+}  // namespace cotreg::ot

@@ -1,0 +1,66 @@
+#include "ot/gw.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace cotreg::ot {
+namespace {
+
+Mat<double> rnd(long n, long m, std::mt19937& rng) {
+  std::uniform_real_distribution<double> U(0, 1);
+  Mat<double> X(n, m);
+  for (long t = 0; t < X.size(); ++t) X.data()[t] = U(rng);
+  return X;
+}
+
+// The literal O(N^2 M^2) definition H_kl = sum_ij (Cp_ik - Cq_jl)^2 G_ij.
+Mat<double> gw_h_bruteforce(const Mat<double>& Cp, const Mat<double>& Cq, const Mat<double>& G) {
+  Mat<double> H = Mat<double>::Zero(G.rows(), G.cols());
+  for (long k = 0; k < G.rows(); ++k)
+    for (long l = 0; l < G.cols(); ++l)
+      for (long i = 0; i < G.rows(); ++i)
+        for (long j = 0; j < G.cols(); ++j) H(k, l) += (Cp(i, k) - Cq(j, l)) * (Cp(i, k) - Cq(j, l)) * G(i, j);
+  return H;
+}
+
+TEST(GwH, DecompositionMatchesBruteForce) {
+  std::mt19937 rng(3);
+  for (int rep = 0; rep < 4; ++rep) {
+    Mat<double> Cp = rnd(10, 10, rng), Cq = rnd(12, 12, rng);
+    if (rep % 2 == 0) {  // symmetric and asymmetric cases
+      Cp = (Cp + Cp.transpose()).eval();
+      Cq = (Cq + Cq.transpose()).eval();
+    }
+    const Mat<double> G = rnd(10, 12, rng) * 3.0;  // unbalanced: marginals are G's own
+    const Mat<double> H = gw_h<double>(Cp, Cq, G), Hb = gw_h_bruteforce(Cp, Cq, G);
+    EXPECT_LE((H - Hb).cwiseAbs().maxCoeff(), 1e-12 * Hb.cwiseAbs().maxCoeff()) << rep;
+    const Mat<float> Hf = gw_h<float>(Cp.cast<float>(), Cq.cast<float>(), G.cast<float>());
+    EXPECT_LE((Hf.cast<double>() - Hb).cwiseAbs().maxCoeff(), 1e-5 * Hb.cwiseAbs().maxCoeff()) << rep;
+  }
+}
+
+TEST(GwH, BackwardMatchesCentralDifferences) {
+  std::mt19937 rng(5);
+  const Mat<double> Cp = rnd(5, 5, rng), Cq = rnd(4, 4, rng), G = rnd(5, 4, rng), W = rnd(5, 4, rng);
+  auto loss = [&](const Mat<double>& a, const Mat<double>& b, const Mat<double>& g) {
+    return (gw_h<double>(a, b, g).array() * W.array()).sum();
+  };
+  GwWorkspace<double> ws;
+  ws.prepare(Cp, Cq);
+  Mat<double> dG = Mat<double>::Zero(5, 4), dCp = Mat<double>::Zero(5, 5), dCq = Mat<double>::Zero(4, 4);
+  gw_h_backward<double>(Cp, Cq, G, W, ws, &dG, &dCp, &dCq);
+  const double h = 1e-6;
+  auto fd = [&](auto perturb) {
+    return (perturb(h) - perturb(-h)) / (2 * h);
+  };
+  for (long t = 0; t < G.size(); ++t)
+    EXPECT_NEAR(dG.data()[t], fd([&](double e) { Mat<double> g = G; g.data()[t] += e; return loss(Cp, Cq, g); }), 1e-7);
+  for (long t = 0; t < Cp.size(); ++t)
+    EXPECT_NEAR(dCp.data()[t], fd([&](double e) { Mat<double> a = Cp; a.data()[t] += e; return loss(a, Cq, G); }), 1e-7);
+  for (long t = 0; t < Cq.size(); ++t)
+    EXPECT_NEAR(dCq.data()[t], fd([&](double e) { Mat<double> b = Cq; b.data()[t] += e; return loss(Cp, b, G); }), 1e-7);
+}
+
+}  // namespace
+}  // namespace cotreg::ot

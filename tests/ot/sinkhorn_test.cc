@@ -1,0 +1,159 @@
+#include "ot/sinkhorn.h"
+
+#include "common/check.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace cotreg::ot {
+namespace {
+
+Mat<double> random_matrix(long n, long m, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> U(0, 1);
+  Mat<double> C(n, m);
+  for (long t = 0; t < C.size(); ++t) C.data()[t] = U(rng);
+  return C;
+}
+Vec<double> random_weights(long n, unsigned seed, double lo = 0.05, double hi = 1.0) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> U(lo, hi);
+  Vec<double> v(n);
+  for (long i = 0; i < n; ++i) v[i] = U(rng);
+  return v;
+}
+
+// POT's documented example of ot.unbalanced.sinkhorn_unbalanced (peer-spec 8.3):
+// a = b = [.5, .5], M = [[0, 1], [1, 0]], reg = 1, reg_m = 1.
+TEST(Sinkhorn, UnbalancedMatchesPotDocstring2x2) {
+  Mat<double> M(2, 2);
+  M << 0, 1, 1, 0;
+  Vec<double> a(2), b(2);
+  a << 0.5, 0.5;
+  b << 0.5, 0.5;
+  SinkhornOptions o;
+  o.eps = 1;
+  o.tau = 1;
+  o.tol = 1e-14;
+  o.max_iter = 100000;
+  o.reference = Reference::Product;  // reg_type='kl'
+  auto r = sinkhorn_log<double>(M, a, b, o);
+  EXPECT_NEAR(r.plan(0, 0), 0.3220536, 5e-8);
+  EXPECT_NEAR(r.plan(0, 1), 0.1184769, 5e-8);
+  EXPECT_NEAR(r.plan(1, 0), 0.1184769, 5e-8);
+  EXPECT_NEAR(r.plan(1, 1), 0.3220536, 5e-8);
+  o.reference = Reference::Uniform;  // reg_type='entropy'
+  r = sinkhorn_log<double>(M, a, b, o);
+  EXPECT_NEAR(r.plan(0, 0), 0.5112282, 5e-8);
+  EXPECT_NEAR(r.plan(0, 1), 0.1880703, 5e-8);
+  EXPECT_TRUE(r.converged);
+}
+
+TEST(Sinkhorn, UnbalancedFixedPointAndStationarityAtConvergence) {
+  const long N = 40, M = 30;
+  const Mat<double> C = random_matrix(N, M, 1);
+  const Vec<double> a = random_weights(N, 2), b = random_weights(M, 3);
+  for (double eps : {0.1, 0.05, 0.01}) {
+    SinkhornOptions o;
+    o.eps = eps;
+    o.tau = 5;
+    o.tol = 1e-13;
+    o.max_iter = 200000;
+    const auto r = sinkhorn_log<double>(C, a, b, o);
+    ASSERT_TRUE(r.converged) << eps;
+    EXPECT_LT(r.residual_u, 1e-8);
+    EXPECT_LT(r.residual_v, 1e-8);
+    // first-order optimality: C + eps log(G / (a b^T)) + tau log(r / a) (+) tau log(c / b) = 0
+    const Vec<double> rs = r.plan.rowwise().sum(), cs = r.plan.colwise().sum().transpose();
+    double worst = 0;
+    for (long i = 0; i < N; ++i)
+      for (long j = 0; j < M; ++j)
+        worst = std::max(worst, std::abs(C(i, j) + eps * (r.log_plan(i, j) - std::log(a[i] * b[j])) +
+                                         o.tau * std::log(rs[i] / a[i]) + o.tau * std::log(cs[j] / b[j])));
+    EXPECT_LT(worst, 1e-9) << eps;
+  }
+}
+
+TEST(Sinkhorn, BalancedMarginalsMatch) {
+  const Mat<double> C = random_matrix(25, 20, 4);
+  Vec<double> a = random_weights(25, 5), b = random_weights(20, 6);
+  a /= a.sum();
+  b /= b.sum();
+  SinkhornOptions o;
+  o.eps = 0.01;
+  o.tol = 1e-13;
+  o.max_iter = 100000;
+  const auto r = sinkhorn_log<double>(C, a, b, o);
+  EXPECT_TRUE(r.converged);
+  EXPECT_LT(r.row_l1, 1e-10);
+  EXPECT_LT(r.col_l1, 1e-10);
+}
+
+TEST(Sinkhorn, LargeTauGivesTheBalancedPlan) {
+  const Mat<double> C = random_matrix(15, 12, 7);
+  Vec<double> a = random_weights(15, 8), b = random_weights(12, 9);
+  a /= a.sum();
+  b /= b.sum();
+  SinkhornOptions o;
+  o.eps = 0.05;
+  o.tol = 1e-11;
+  o.max_iter = 200000;
+  const auto bal = sinkhorn_log<double>(C, a, b, o);
+  double prev = 1e300;
+  for (double tau : {1.0, 1e2, 1e4, 1e6}) {
+    o.tau = tau;
+    const auto un = sinkhorn_log<double>(C, a, b, o);
+    const double d = (un.plan - bal.plan).cwiseAbs().maxCoeff();
+    EXPECT_LT(d, prev) << tau;  // monotone approach
+    prev = d;
+    if (tau == 1e6) {
+      EXPECT_LT(d, 1e-6);
+      EXPECT_LT(un.row_l1, 1e-6);
+      EXPECT_LT(un.col_l1, 1e-6);
+    }
+  }
+}
+
+TEST(Sinkhorn, ZeroMarginalEntryGivesAnEmptyRowNotNaN) {
+  const Mat<double> C = random_matrix(6, 5, 10);
+  Vec<double> a = random_weights(6, 11), b = random_weights(5, 12);
+  a[2] = 0;
+  SinkhornOptions o;
+  o.eps = 0.001;
+  o.tau = 5;
+  const auto r = sinkhorn_log<double>(C, a, b, o);
+  EXPECT_TRUE(r.plan.allFinite());
+  EXPECT_EQ(r.plan.row(2).cwiseAbs().sum(), 0.0);
+  EXPECT_TRUE(std::isinf(r.log_u[2]));
+}
+
+TEST(Sinkhorn, BadInputThrows) {
+  const Mat<double> C = random_matrix(4, 3, 13);
+  const Vec<double> a = random_weights(4, 14), b = random_weights(3, 15);
+  SinkhornOptions o;
+  Mat<double> bad = C;
+  bad(1, 1) = NAN;
+  EXPECT_THROW(sinkhorn_log<double>(bad, a, b, o), Error);
+  bad(1, 1) = INFINITY;
+  EXPECT_THROW(sinkhorn_log<double>(bad, a, b, o), Error);
+  Vec<double> an = a;
+  an[0] = -0.1;
+  EXPECT_THROW(sinkhorn_log<double>(C, an, b, o), Error);
+  EXPECT_THROW(sinkhorn_log<double>(C, Vec<double>::Zero(4), b, o), Error);
+  EXPECT_THROW(sinkhorn_log<double>(C, b, a, o), Error);  // shapes
+  o.eps = 0;
+  EXPECT_THROW(sinkhorn_log<double>(C, a, b, o), Error);
+  o.eps = 0.1;
+  o.max_iter = 0;
+  EXPECT_THROW(sinkhorn_log<double>(C, a, b, o), Error);
+}
+
+TEST(Sinkhorn, EmptySetGivesEmptyPlan) {
+  const auto r = sinkhorn_log<double>(Mat<double>(0, 3), Vec<double>(0), Vec<double>::Ones(3), SinkhornOptions{});
+  EXPECT_EQ(r.plan.rows(), 0);
+  EXPECT_EQ(r.plan.cols(), 3);
+}
+
+}  // namespace
+}  // namespace cotreg::ot
