@@ -5,5 +5,6 @@ add_library(cotreg_ot
   gw.cc
   costs.cc
   coupled.cc
-  extract.cc)
+  extract.cc
+  coupled_grad.cc)
 target_link_libraries(cotreg_ot PUBLIC cotreg_flags cotreg_common cotreg_blas)

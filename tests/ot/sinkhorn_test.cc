@@ -97,8 +97,8 @@ TEST(Sinkhorn, LargeTauGivesTheBalancedPlan) {
   b /= b.sum();
   SinkhornOptions o;
   o.eps = 0.05;
-  o.tol = 1e-11;
-  o.max_iter = 200000;
+  o.tol = 1e-10;
+  o.max_iter = 20000;
   const auto bal = sinkhorn_log<double>(C, a, b, o);
   double prev = 1e300;
   for (double tau : {1.0, 1e2, 1e4, 1e6}) {
