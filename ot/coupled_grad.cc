@@ -6,10 +6,6 @@
 
 #include <Eigen/LU>
 
-#ifdef COTREG_HAVE_OPENMP
-#include <omp.h>
-#endif
-
 #include <cmath>
 
 namespace cotreg::ot {
@@ -59,13 +55,8 @@ void v_step_backward(const Mat<T>& K, const Vec<T>& u, const Vec<T>& lse, const 
 #pragma omp parallel if (N * M >= kLseParallelMin)
 #endif
   {
-    long r0 = 0, r1 = N;
-#ifdef COTREG_HAVE_OPENMP
-    const long nt = omp_get_num_threads(), tid = omp_get_thread_num();
-    const long blk = ((N + nt - 1) / nt + 15) / 16 * 16;
-    r0 = std::min(N, tid * blk);
-    r1 = std::min(N, r0 + blk);
-#endif
+    long r0, r1;
+    thread_row_block(N, r0, r1);
     const long n = r1 - r0;
     for (long j = 0; n > 0 && j < M; ++j) {
       if (w[j] == T(0)) continue;

@@ -27,6 +27,19 @@ namespace cotreg::ot {
 // Work below this many entries runs on one thread (an OpenMP region costs a few microseconds).
 constexpr long kLseParallelMin = 1L << 15;
 
+// Inside an OpenMP region: this thread's contiguous block [r0, r1) of N rows (all rows when
+// not threaded). Blocks are multiples of 16 rows, so vector loops run on full packets.
+inline void thread_row_block(long N, long& r0, long& r1) {
+  r0 = 0;
+  r1 = N;
+#ifdef COTREG_HAVE_OPENMP
+  const long nt = omp_get_num_threads(), tid = omp_get_thread_num();
+  const long blk = ((N + nt - 1) / nt + 15) / 16 * 16;
+  r0 = std::min(N, tid * blk);
+  r1 = std::min(N, r0 + blk);
+#endif
+}
+
 // out: (N) = LSE_j(K_ij + add_j); K: (N, M); add: (M).
 template <typename T>
 void lse_rows(const Mat<T>& K, const Vec<T>& add, Vec<T>& out) {
@@ -37,14 +50,8 @@ void lse_rows(const Mat<T>& K, const Vec<T>& add, Vec<T>& out) {
 #pragma omp parallel if (N * M >= kLseParallelMin)
 #endif
   {
-    long r0 = 0, r1 = N;
-#ifdef COTREG_HAVE_OPENMP
-    const long nt = omp_get_num_threads(), tid = omp_get_thread_num();
-    // blocks of multiples of 16 rows keep the vector loops aligned to full packets
-    const long blk = ((N + nt - 1) / nt + 15) / 16 * 16;
-    r0 = std::min(N, tid * blk);
-    r1 = std::min(N, r0 + blk);
-#endif
+    long r0, r1;
+    thread_row_block(N, r0, r1);
     const long n = r1 - r0;
     if (n > 0) {
       auto mx = out.segment(r0, n).array();  // holds the row max, then the result
