@@ -1,1 +1,11 @@
-# autograd/: filled by its issue.
+# Reverse-mode tensor autodiff: Tensor, Tape, ops (each forward + backward), gradcheck.
+add_library(cotreg_autograd
+  tensor.cc
+  tape.cc
+  gemm.cc
+  gradcheck.cc
+  ops/elementwise.cc
+  ops/matmul.cc
+  ops/reduce.cc
+)
+target_link_libraries(cotreg_autograd PUBLIC cotreg_common cotreg_flags PRIVATE cotreg_blas)

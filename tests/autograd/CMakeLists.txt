@@ -1,1 +1,11 @@
-# tests for autograd/
+cotreg_add_tests(autograd_tests
+  SOURCES
+    tensor_test.cc
+    tape_test.cc
+    gemm_test.cc
+    gradcheck_test.cc
+    custom_op_test.cc
+    ops/elementwise_test.cc
+    ops/matmul_test.cc
+    ops/reduce_test.cc
+  LIBS cotreg_autograd)

@@ -1,0 +1,49 @@
+#include "autograd/gemm.h"
+
+#include <gtest/gtest.h>
+
+#include "autograd/tensor.h"
+
+namespace cotreg::ag {
+namespace {
+
+// Naive triple loop reference.
+void gemm_naive(bool ta, bool tb, int M, int N, int K, double alpha, const double* A, const double* B, double beta,
+                double* C) {
+  for (int i = 0; i < M; ++i)
+    for (int j = 0; j < N; ++j) {
+      double s = 0;
+      for (int k = 0; k < K; ++k) s += (ta ? A[k * M + i] : A[i * K + k]) * (tb ? B[j * K + k] : B[k * N + j]);
+      C[i * N + j] = alpha * s + beta * C[i * N + j];
+    }
+}
+
+TEST(Gemm, AllTransposeCombinationsMatchNaive) {
+  const int M = 37, N = 29, K = 41;
+  for (int ta = 0; ta < 2; ++ta)
+    for (int tb = 0; tb < 2; ++tb) {
+      TensorD A = TensorD::randn({M * K}, 1), B = TensorD::randn({K * N}, 2), C0 = TensorD::randn({M * N}, 3);
+      TensorD C1 = C0.clone(), C2 = C0.clone(), C3 = C0.clone();
+      gemm_naive(ta, tb, M, N, K, 0.7, A.data(), B.data(), 0.3, C1.data());
+      gemm<double>(ta, tb, M, N, K, 0.7, A.data(), ta ? M : K, B.data(), tb ? K : N, 0.3, C2.data(), N);
+      gemm_eigen<double>(ta, tb, M, N, K, 0.7, A.data(), ta ? M : K, B.data(), tb ? K : N, 0.3, C3.data(), N);
+      for (int i = 0; i < M * N; ++i) {
+        EXPECT_NEAR(C2.data()[i], C1.data()[i], 1e-12) << "ta=" << ta << " tb=" << tb << " i=" << i;
+        EXPECT_NEAR(C3.data()[i], C1.data()[i], 1e-12) << "ta=" << ta << " tb=" << tb << " i=" << i;
+      }
+    }
+}
+
+TEST(Gemm, SameResultForOneAndTwoThreads) {
+  const int M = 300, N = 256, K = 256;
+  Tensor A = Tensor::randn({M, K}, 1), B = Tensor::randn({K, N}, 2);
+  Tensor C1 = Tensor::zeros({M, N}), C2 = Tensor::zeros({M, N});
+  gemm_set_num_threads(1);
+  gemm<float>(false, true, M, N, K, 1.f, A.data(), K, B.data(), K, 0.f, C1.data(), N);
+  gemm_set_num_threads(2);
+  gemm<float>(false, true, M, N, K, 1.f, A.data(), K, B.data(), K, 0.f, C2.data(), N);
+  EXPECT_EQ(C1.to_vector(), C2.to_vector());
+}
+
+}  // namespace
+}  // namespace cotreg::ag

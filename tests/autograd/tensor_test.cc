@@ -1,0 +1,82 @@
+#include "autograd/tensor.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+namespace cotreg::ag {
+namespace {
+
+TEST(Tensor, ContiguousStridesAndNumel) {
+  Tensor t = Tensor::zeros({2, 3, 4});
+  EXPECT_EQ(t.ndim(), 3);
+  EXPECT_EQ(t.numel(), 24);
+  EXPECT_EQ(t.strides, Shape({12, 4, 1}));
+  EXPECT_TRUE(t.is_contiguous());
+  EXPECT_EQ(t.dim(-1), 4);
+  EXPECT_FALSE(t.requires_grad());
+}
+
+TEST(Tensor, RejectsMoreThanFourDims) {
+  EXPECT_THROW(Tensor::zeros({1, 2, 3, 4, 5}), Error);
+}
+
+TEST(Tensor, FromVectorChecksCount) {
+  EXPECT_THROW(Tensor::from_vector({2, 2}, {1, 2, 3}), Error);
+  Tensor t = Tensor::from_vector({2, 2}, {1, 2, 3, 4});
+  EXPECT_EQ(t.data()[3], 4.f);
+}
+
+TEST(Tensor, ItemRequiresOneElement) {
+  EXPECT_EQ(Tensor::scalar(3.f).item(), 3.f);
+  EXPECT_THROW(Tensor::zeros({2}).item(), Error);
+}
+
+TEST(Tensor, CopiesShareDataAndGradSlot) {
+  Tensor a = Tensor::zeros({3});
+  a.set_requires_grad();
+  Tensor b = a;
+  b.data()[1] = 5.f;
+  b.grad_data()[2] = 7.f;
+  EXPECT_EQ(a.data()[1], 5.f);
+  EXPECT_EQ(a.grad().data()[2], 7.f);
+  Tensor c = a.clone();
+  c.data()[1] = 1.f;
+  EXPECT_EQ(a.data()[1], 5.f);
+  EXPECT_FALSE(c.requires_grad());
+}
+
+TEST(Tensor, RandnIsSeededAndCastRoundTrips) {
+  Tensor a = Tensor::randn({10}, 42), b = Tensor::randn({10}, 42), c = Tensor::randn({10}, 43);
+  EXPECT_EQ(a.to_vector(), b.to_vector());
+  EXPECT_NE(a.to_vector(), c.to_vector());
+  TensorD d = a.cast<double>();
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(static_cast<float>(d.data()[i]), a.data()[i]);
+}
+
+TEST(Tensor, NonContiguousIsRejectedByKernels) {
+  Tensor t = Tensor::zeros({2, 3});
+  t.strides = {1, 2};  // a transposed view
+  EXPECT_FALSE(t.is_contiguous());
+  EXPECT_THROW(t.to_vector(), Error);
+}
+
+TEST(Tensor, CheckFiniteNamesTheTensor) {
+  Tensor t = Tensor::zeros({3});
+  t.set_name("feats");
+  t.data()[1] = std::numeric_limits<float>::quiet_NaN();
+  set_check_finite(true);
+  try {
+    check_finite(t, "myop");
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("feats"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("myop"), std::string::npos) << e.what();
+  }
+  set_check_finite(false);
+  EXPECT_NO_THROW(check_finite(t, "myop"));
+}
+
+}  // namespace
+}  // namespace cotreg::ag
