@@ -6,5 +6,6 @@ add_library(cotreg_ot
   costs.cc
   coupled.cc
   extract.cc
-  coupled_grad.cc)
-target_link_libraries(cotreg_ot PUBLIC cotreg_flags cotreg_common cotreg_blas)
+  coupled_grad.cc
+  op.cc)
+target_link_libraries(cotreg_ot PUBLIC cotreg_autograd cotreg_flags cotreg_common cotreg_blas)

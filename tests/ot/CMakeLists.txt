@@ -8,4 +8,5 @@ cotreg_add_tests(ot_tests
     coupled_parity_test.cc
     extract_test.cc
     coupled_grad_test.cc
+    op_test.cc
   LIBS cotreg_ot nlohmann_json::nlohmann_json)
