@@ -3,6 +3,7 @@
 #include "common/check.h"
 #include "ot/gw.h"
 #include "ot/lse.h"
+#include "ot/lse_screen.h"
 #include "ot/sinkhorn.h"
 
 #include <chrono>
@@ -53,15 +54,20 @@ int coupled_inner_loop(const Mat<T>& log_K, const Vec<T>& log_mu, const Vec<T>& 
                        double* du, double* dv, std::vector<HalfStep<T>>* rec) {
   Vec<T> lse_u, lse_v, nu_new, nv_new;
   double cu = NAN, cv = NAN;
+  // Screened LSE (lse_screen.h): u half-steps reduce over the rows of log_K^T, v over log_K.
+  const Mat<T> log_Kt = log_K.transpose();
+  ScreenedLse<T> su, sv;
+  screened_lse_reset(su, log_Kt);
+  screened_lse_reset(sv, log_K);
   auto step_u = [&] {
-    lse_rows(log_K, log_v, lse_u);
+    screened_lse(su, log_v, lse_u);
     half_step(log_mu, lse_u, rho, nu_new);
     if (rec) rec->push_back({true, log_v, lse_u});
     cu = double(max_change(nu_new, log_u));
     log_u.swap(nu_new);
   };
   auto step_v = [&] {
-    lse_cols(log_K, log_u, lse_v);
+    screened_lse(sv, log_u, lse_v);
     half_step(log_nu, lse_v, rho, nv_new);
     if (rec) rec->push_back({false, log_u, lse_v});
     cv = double(max_change(nv_new, log_v));

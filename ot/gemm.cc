@@ -11,13 +11,10 @@
 namespace cotreg::ot {
 
 namespace {
-// Measured on the dev machine (docs/benchmarks.md, ot section): OpenBLAS is faster for the
-// N x N by N x M products of the H step.
-#ifdef COTREG_HAVE_OPENBLAS
-std::atomic<GemmBackend> g_backend{GemmBackend::OpenBlas};
-#else
+// Eigen by default: measured faster single-threaded on this machine (AVX-512: 55-57 vs 46
+// GFLOP/s at N = 512-1024, docs/benchmarks.md), and its OpenMP threads do not leave a spinning
+// OpenBLAS pthread pool behind that competes with the solver's OpenMP LSE loops on 2 cores.
 std::atomic<GemmBackend> g_backend{GemmBackend::Eigen};
-#endif
 }  // namespace
 
 bool gemm_have_openblas() {

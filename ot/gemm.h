@@ -1,7 +1,7 @@
 // C = alpha op(A) op(B) + beta C for the ot/ module's large products (the H step, Eq. 8's
 // square-loss decomposition, and its backward pass). Backend chosen by gemm_set_backend():
 // Eigen's own GEMM (OpenMP-threaded) or OpenBLAS when built with cotreg_blas. The default is
-// whichever docs/benchmarks.md measured faster on this machine (see gemm_default_backend()).
+// Eigen (measured faster here single-threaded, see docs/benchmarks.md and gemm.cc).
 #pragma once
 
 #include "ot/types.h"

@@ -2,6 +2,7 @@
 
 #include "common/check.h"
 #include "ot/lse.h"
+#include "ot/lse_screen.h"
 
 #include <cmath>
 
@@ -35,12 +36,16 @@ int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log
   if (log_u.size() != N) log_u = Vec<T>::Zero(N);
   if (log_v.size() != M) log_v = Vec<T>::Zero(M);
   Vec<T> lse_u(N), lse_v(M), new_u(N), new_v(M);
+  const Mat<T> log_Kt = log_K.transpose();  // u half-steps reduce over its columns
+  ScreenedLse<T> su, sv;
+  screened_lse_reset(su, log_Kt);
+  screened_lse_reset(sv, log_K);
   T change = std::numeric_limits<T>::infinity();
   int it = 0;
   while (it < max_iter) {
-    lse_rows(log_K, log_v, lse_u);
+    screened_lse(su, log_v, lse_u);
     half_step(log_a, lse_u, rho, new_u);
-    lse_cols(log_K, new_u, lse_v);
+    screened_lse(sv, new_u, lse_v);
     half_step(log_b, lse_v, rho, new_v);
     change = std::max(max_change(new_u, log_u), max_change(new_v, log_v));
     log_u.swap(new_u);

@@ -149,7 +149,7 @@ TEST(CoupledGrad, UnrolledConvergesToImplicitAsInnerIterationsGrow) {
                                   (a.dCq - b.dCq).cwiseAbs().maxCoeff(), (a.dmu - b.dmu).cwiseAbs().maxCoeff(),
                                   (a.dnu - b.dnu).cwiseAbs().maxCoeff()}) / scale;
     RecordProperty(("rel_diff_n_inner_" + std::to_string(n_inner)).c_str(), std::to_string(diff));
-    EXPECT_LT(diff, prev) << n_inner;
+    EXPECT_LT(diff, std::max(prev, 1e-12)) << n_inner;  // monotone until round-off
     prev = diff;
   }
   EXPECT_LT(prev, 1e-8);

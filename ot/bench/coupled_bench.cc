@@ -1,0 +1,151 @@
+// Google Benchmark targets of ot/ (built by `make bench`; run: build/ot_bench).
+//   BM_CoupledOt_Paper/N/threads   Algorithm 1 at the paper's defaults (21 x 100 half-steps),
+//                                  N = M, d = 256 synthetic features; counters: per-outer time,
+//                                  solver working memory
+//   BM_GwH/N/threads               the H step (2 GEMMs), GFLOP/s of 2 N^2 M + 2 N M^2 flops
+//   BM_Gemm_{OpenBlas,Eigen}/N/t   the GEMM rate of the machine (N x N times N x N): the floor
+//   BM_HalfStep_{U,V}/N/threads    one LSE half-step (ns per entry)
+#include "ot/costs.h"
+#include "ot/coupled.h"
+#include "ot/gemm.h"
+#include "ot/gw.h"
+#include "ot/lse.h"
+
+#include <benchmark/benchmark.h>
+
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+#include <map>
+#include <random>
+
+namespace cotreg::ot {
+namespace {
+
+void set_threads(int n) {
+#ifdef COTREG_HAVE_OPENMP
+  omp_set_num_threads(n);
+#endif
+  gemm_set_threads(n);
+}
+
+struct Inputs {
+  Mat<double> Cpq, Cp, Cq;
+  Vec<double> mu, nu;
+};
+
+// Synthetic COTReg inputs: d = 256 Gaussian features (target = noisy copy of a shuffled
+// subset), points on [0, 2]^3, overlap scores in [0.05, 1].
+const Inputs& inputs(long n) {
+  static std::map<long, Inputs> cache;
+  auto it = cache.find(n);
+  if (it != cache.end()) return it->second;
+  std::mt19937 rng(n);
+  std::normal_distribution<double> Z(0, 1);
+  std::uniform_real_distribution<double> U(0, 1);
+  const long d = 256;
+  Mat<double> f(n, d), g(n, d), p(n, 3), q(n, 3);
+  for (long t = 0; t < f.size(); ++t) f.data()[t] = Z(rng);
+  for (long i = 0; i < n; ++i) g.row(i) = f.row((i * 7919) % n) + 0.5 * Mat<double>::NullaryExpr(1, d, [&] { return Z(rng); });
+  for (long t = 0; t < p.size(); ++t) p.data()[t] = 2 * U(rng), q.data()[t] = 2 * U(rng);
+  Inputs in;
+  in.Cpq = cost_feature<double>(f, g);
+  in.Cp = cost_structure<double>(p, f, 0.1);
+  in.Cq = cost_structure<double>(q, g, 0.1);
+  in.mu = Vec<double>::NullaryExpr(n, [&] { return 0.05 + 0.95 * U(rng); });
+  in.nu = Vec<double>::NullaryExpr(n, [&] { return 0.05 + 0.95 * U(rng); });
+  return cache.emplace(n, std::move(in)).first->second;
+}
+
+void BM_CoupledOt_Paper(benchmark::State& st) {
+  const long n = st.range(0);
+  set_threads(int(st.range(1)));
+  const Inputs& in = inputs(n);
+  const CoupledOtOptions o = CoupledOtOptions::paper();
+  CoupledOtResult<double> r;
+  for (auto _ : st) {
+    r = coupled_ot<double>(in.Cpq, in.Cp, in.Cq, in.mu, in.nu, o);
+    benchmark::DoNotOptimize(r.plan.data());
+  }
+  st.counters["per_outer_s"] = benchmark::Counter(double(st.iterations()) * o.resolved_outer_count(),
+                                                  benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  st.counters["workspace_MB"] = double(r.workspace_bytes) / 1e6;
+}
+
+void BM_CoupledOt_Float(benchmark::State& st) {
+  const long n = st.range(0);
+  set_threads(int(st.range(1)));
+  const Inputs& in = inputs(n);
+  const Mat<float> Cpq = in.Cpq.cast<float>(), Cp = in.Cp.cast<float>(), Cq = in.Cq.cast<float>();
+  const Vec<float> mu = in.mu.cast<float>(), nu = in.nu.cast<float>();
+  const CoupledOtOptions o = CoupledOtOptions::paper();
+  for (auto _ : st) benchmark::DoNotOptimize(coupled_ot<float>(Cpq, Cp, Cq, mu, nu, o).plan.data());
+  st.counters["per_outer_s"] = benchmark::Counter(double(st.iterations()) * o.resolved_outer_count(),
+                                                  benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
+void BM_GwH(benchmark::State& st) {
+  const long n = st.range(0);
+  set_threads(int(st.range(1)));
+  const Inputs& in = inputs(n);
+  const Mat<double> G = in.mu * in.nu.transpose();
+  GwWorkspace<double> ws;
+  ws.prepare(in.Cp, in.Cq);
+  Mat<double> H;
+  for (auto _ : st) {
+    gw_h(in.Cp, in.Cq, G, ws, H);
+    benchmark::DoNotOptimize(H.data());
+  }
+  st.counters["GFLOPs"] = benchmark::Counter(4.0 * n * n * n * 1e-9 * st.iterations(), benchmark::Counter::kIsRate);
+}
+
+void gemm_bench(benchmark::State& st, GemmBackend b) {
+  const long n = st.range(0);
+  set_threads(int(st.range(1)));
+  gemm_set_backend(b);
+  const Inputs& in = inputs(n);
+  Mat<double> C;
+  for (auto _ : st) {
+    gemm<double>(false, false, 1.0, in.Cp, in.Cpq, 0.0, C);
+    benchmark::DoNotOptimize(C.data());
+  }
+  gemm_set_backend(GemmBackend::Eigen);
+  st.counters["GFLOPs"] = benchmark::Counter(2.0 * n * n * n * 1e-9 * st.iterations(), benchmark::Counter::kIsRate);
+}
+void BM_Gemm_OpenBlas(benchmark::State& st) { gemm_bench(st, GemmBackend::OpenBlas); }
+void BM_Gemm_Eigen(benchmark::State& st) { gemm_bench(st, GemmBackend::Eigen); }
+
+void half_step_bench(benchmark::State& st, bool u) {
+  const long n = st.range(0);
+  set_threads(int(st.range(1)));
+  const Inputs& in = inputs(n);
+  const Mat<double> K = -in.Cpq / 0.001;
+  const Vec<double> other = Vec<double>::Zero(n);
+  Vec<double> out;
+  for (auto _ : st) {
+    if (u) lse_rows(K, other, out); else lse_cols(K, other, out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  st.counters["entries_per_s"] = benchmark::Counter(double(n) * n * st.iterations(), benchmark::Counter::kIsRate);
+}
+void BM_HalfStep_U(benchmark::State& st) { half_step_bench(st, true); }
+void BM_HalfStep_V(benchmark::State& st) { half_step_bench(st, false); }
+
+void sizes(benchmark::internal::Benchmark* b) {
+  for (long n : {128, 256, 512, 1024, 2048})
+    for (long t : {1, 2}) b->Args({n, t});
+}
+
+BENCHMARK(BM_CoupledOt_Paper)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_CoupledOt_Float)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_GwH)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Gemm_OpenBlas)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Gemm_Eigen)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_HalfStep_U)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_HalfStep_V)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
+
+}  // namespace
+}  // namespace cotreg::ot
+
+BENCHMARK_MAIN();

@@ -1,0 +1,49 @@
+// Screened log-sum-exp over the columns of a fixed matrix: out_c = LSE_r(A_rc + a_r), for a
+// sequence of vectors a (the inner Sinkhorn loop: A = log_K or its transpose is fixed for a
+// whole outer step, a = the other potential changes every half-step).
+//
+// At small eps nearly every term A_rc + a_r lies hundreds of units below its column maximum m_c
+// (exp of it is below 1e-300). Terms more than kScreenDrop = 50 below m_c add at most
+// R e^-50 < 1e-18 relative to the sum (below half an ulp of double for R < 2^18), so they can
+// be left out. Each column keeps the candidate rows within kScreenDrop + 2 kScreenSlack of its
+// maximum for a reference vector a_ref; while max |a - a_ref| <= kScreenSlack no other row can
+// come within kScreenDrop of the maximum (the maximum itself moves by at most the drift), so the
+// LSE is exact to that bound from the candidates alone. A larger drift rebuilds the lists (one
+// dense pass without exp). When the lists hold more than a quarter of the entries (large eps)
+// the dense kernel of lse.h runs instead.
+//
+// Results are deterministic (the same calls give the same bits for any thread count) and
+// differ from the dense kernel only by the left-out terms.
+#pragma once
+
+#include "ot/types.h"
+
+#include <vector>
+
+namespace cotreg::ot {
+
+constexpr double kScreenDrop = 50.0;   // terms below m_c - 50 are left out
+constexpr double kScreenSlack = 150.0;  // drift of a allowed before the lists are rebuilt
+
+template <typename T>
+struct ScreenedLse {
+  const Mat<T>* A = nullptr;  // (R, C), not owned; must outlive the calls
+  std::vector<long> ptr;      // (C + 1) CSC offsets into idx / val
+  std::vector<int> idx;       // candidate rows per column
+  std::vector<T> val;         // A_rc of the candidates (contiguous per column)
+  Vec<T> ref;                 // a at the last build
+  bool built = false;
+  bool dense = false;         // lists too full: dense kernel
+  long rebuilds = 0;          // diagnostics
+  long calls = 0;
+};
+
+// Start on a new matrix A (R, C): the next call builds the lists.
+template <typename T>
+void screened_lse_reset(ScreenedLse<T>& s, const Mat<T>& A);
+
+// out: (C) = LSE_r(A_rc + a_r); a: (R). -inf columns give -inf.
+template <typename T>
+void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out);
+
+}  // namespace cotreg::ot
