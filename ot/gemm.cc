@@ -69,10 +69,15 @@ void gemm(bool ta, bool tb, T alpha, const Mat<T>& A, const Mat<T>& B, T beta, M
   }
 #endif
   if (beta == T(0)) C.setZero(); else if (beta != T(1)) C *= beta;
+  // Small products on one thread: a threaded Eigen GEMM below ~256^3 flops spends more in the
+  // OpenMP fork/barrier than it saves (and stalls badly on a loaded 2-core machine).
+  const bool small = double(m) * double(n) * double(k) < double(1 << 24);
+  if (small) Eigen::setNbThreads(1);
   if (!ta && !tb) C.noalias() += alpha * A * B;
   else if (ta && !tb) C.noalias() += alpha * A.transpose() * B;
   else if (!ta && tb) C.noalias() += alpha * A * B.transpose();
   else C.noalias() += alpha * A.transpose() * B.transpose();
+  if (small) Eigen::setNbThreads(0);  // 0: follow omp_get_max_threads() again
 }
 
 template void gemm<float>(bool, bool, float, const Mat<float>&, const Mat<float>&, float, Mat<float>&);

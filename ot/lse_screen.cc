@@ -70,8 +70,9 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
     return;
   }
   out.resize(C);
+  const long work = s.ptr[C] + C;  // entries touched: thread only when it pays
 #ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel if (R * C >= kLseParallelMin)
+#pragma omp parallel if (work >= kLseParallelMin)
 #endif
   {
     std::vector<T> buf;

@@ -1,0 +1,137 @@
+// Peer-comparison driver (scripts/bench_ot.sh): loads a bundle saved by
+// ../shared/peers/pot_coupled_ot.py --save DIR/ and times, on exactly those inputs,
+//   * coupled_ot with the bundle's resolved options (the numpy reference's work), per thread
+//     count: median total and per-outer-step time, and the plan's distance to the reference's;
+//   * sinkhorn_log (unbalanced, KL to a b^T... here plain entropy as POT 0.8.2 runs it) on Cpq
+//     for a fixed number of iterations (POT's sinkhorn_unbalanced work with stopThr 0).
+// Prints one JSON object.
+//   ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps 0.01] [--sinkhorn-iters 1000]
+#include "common/check.h"
+#include "ot/coupled.h"
+#include "ot/gemm.h"
+#include "ot/npy.h"
+#include "ot/sinkhorn.h"
+
+#include <nlohmann/json.hpp>
+
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+using namespace cotreg;
+using namespace cotreg::ot;
+
+namespace {
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+CoupledOtOptions options_from(const nlohmann::json& p) {
+  CoupledOtOptions o;
+  o.eps = p["eps"];
+  o.tau = p["tau"];
+  o.n_outer = p["n_outer"];
+  o.n_inner = p["n_inner"];
+  o.xi1 = p["xi1"];
+  o.xi2 = p["xi2"];
+  o.schedule = p["schedule"] == "linear" ? Schedule::Linear : Schedule::Const;
+  o.k_start = p["k_start"];
+  o.h_factor = p["h_factor"];
+  o.warm_start = p["warm_start"];
+  o.marginals = Marginals::Raw;  // the bundle's mu, nu are already the marginals used
+  o.prox = p["prox"];
+  o.inner_update = p["inner_update"] == "alternating" ? InnerUpdate::Alternating : InnerUpdate::Joint;
+  o.inner_tol = p["inner_tol"];
+  o.outer_count = p["outer_count"];
+  return o;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) try {
+  COTREG_CHECK(argc >= 2, "usage: ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps E] [--sinkhorn-iters K]");
+  const std::string dir = argv[1];
+  std::vector<int> threads = {1, 2};
+  int repeats = 3, sk_iters = 1000;
+  double sk_eps = 0.01;
+  for (int a = 2; a + 1 < argc; a += 2) {
+    const std::string k = argv[a], v = argv[a + 1];
+    if (k == "--threads") {
+      threads.clear();
+      std::stringstream ss(v);
+      std::string t;
+      while (std::getline(ss, t, ',')) threads.push_back(std::stoi(t));
+    } else if (k == "--repeats") {
+      repeats = std::stoi(v);
+    } else if (k == "--sinkhorn-eps") {
+      sk_eps = std::stod(v);
+    } else if (k == "--sinkhorn-iters") {
+      sk_iters = std::stoi(v);
+    } else {
+      COTREG_CHECK(false, "ot_compare: unknown option " << k);
+    }
+  }
+  std::ifstream pin(dir + "/params.json");
+  COTREG_CHECK(pin, "ot_compare: cannot open " << dir << "/params.json");
+  const auto params = nlohmann::json::parse(pin);
+  const Mat<double> Cpq = npy_matrix(dir + "/Cpq.npy"), Cp = npy_matrix(dir + "/Cp.npy"),
+                    Cq = npy_matrix(dir + "/Cq.npy"), G_ref = npy_matrix(dir + "/Gamma.npy");
+  const Vec<double> mu = npy_vector(dir + "/mu.npy"), nu = npy_vector(dir + "/nu.npy");
+  const CoupledOtOptions opt = options_from(params);
+  using clock = std::chrono::steady_clock;
+
+  nlohmann::json out;
+  out["bundle"] = dir;
+  out["N"] = Cpq.rows();
+  out["M"] = Cpq.cols();
+  out["outer_count"] = opt.resolved_outer_count();
+  out["gemm_backend"] = gemm_backend() == GemmBackend::Eigen ? "eigen" : "openblas";
+  for (int t : threads) {
+#ifdef COTREG_HAVE_OPENMP
+    omp_set_num_threads(t);
+#endif
+    gemm_set_threads(t);
+    std::vector<double> times, sk_times;
+    CoupledOtResult<double> r;
+    for (int rep = 0; rep < repeats; ++rep) {
+      const auto t0 = clock::now();
+      r = coupled_ot<double>(Cpq, Cp, Cq, mu, nu, opt);
+      times.push_back(std::chrono::duration<double>(clock::now() - t0).count());
+    }
+    SinkhornOptions so;
+    so.eps = sk_eps;
+    so.tau = double(params["tau"]);
+    so.reference = Reference::Uniform;  // POT 0.8.2's sinkhorn_unbalanced (entropy form)
+    so.max_iter = sk_iters;
+    so.tol = 0;
+    for (int rep = 0; rep < repeats; ++rep) {
+      const auto t0 = clock::now();
+      const auto s = sinkhorn_log<double>(Cpq, mu, nu, so);
+      sk_times.push_back(std::chrono::duration<double>(clock::now() - t0).count());
+    }
+    nlohmann::json row;
+    row["threads"] = t;
+    row["coupled_total_s"] = median(times);
+    row["coupled_per_outer_s"] = median(times) / opt.resolved_outer_count();
+    row["plan_max_abs_diff_rel"] = (r.plan - G_ref).cwiseAbs().maxCoeff() / G_ref.maxCoeff();
+    row["E_final"] = r.history.back().E;
+    row["workspace_MB"] = double(r.workspace_bytes) / 1e6;
+    row["sinkhorn_eps"] = sk_eps;
+    row["sinkhorn_iters"] = sk_iters;
+    row["sinkhorn_s"] = median(sk_times);
+    out["runs"].push_back(row);
+  }
+  std::cout << out.dump() << std::endl;
+  return 0;
+} catch (const std::exception& e) {
+  std::cerr << "ot_compare: " << e.what() << std::endl;
+  return 1;
+}
