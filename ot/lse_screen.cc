@@ -36,6 +36,7 @@ void build(ScreenedLse<T>& s, const Vec<T>& a) {
   s.dense = double(count[C]) > 0.25 * double(R) * double(C);
   s.ref = a;
   s.built = true;
+  s.absorbed = false;
   ++s.rebuilds;
   if (s.dense) return;
   s.idx.resize(count[C]);
@@ -55,6 +56,32 @@ void build(ScreenedLse<T>& s, const Vec<T>& a) {
   }
 }
 
+// Dense mode: Kt = exp(A + alpha (+) -l) with alpha = a and l = the exact LSE for this a;
+// rows where a = -inf are excluded (zeroed).
+template <typename T>
+void absorb(ScreenedLse<T>& s, const Vec<T>& a) {
+  const Mat<T>& A = *s.A;
+  const long R = A.rows(), C = A.cols();
+  lse_cols(A, a, s.l);
+  s.alpha = a;  // raw (-inf kept, so the drift test ignores rows that stay empty)
+  const Vec<T> af = (a.array() == neg_inf<T>()).select(T(0), a.array()).matrix();
+  s.Kt.resize(R, C);
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static) if (R * C >= kLseParallelMin)
+#endif
+  for (long c = 0; c < C; ++c) {
+    if (s.l[c] == neg_inf<T>()) {
+      s.Kt.col(c).setZero();
+      continue;
+    }
+    s.Kt.col(c) = exp_flush((A.col(c).array() + af.array() - s.l[c]).matrix());
+    for (long r = 0; r < R; ++r)
+      if (a[r] == neg_inf<T>()) s.Kt(r, c) = 0;
+  }
+  s.absorbed = true;
+  ++s.absorptions;
+}
+
 }  // namespace
 
 template <typename T>
@@ -66,7 +93,18 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
   ++s.calls;
   if (!s.built || max_change(a, s.ref) > T(kScreenSlack)) build(s, a);
   if (s.dense) {
-    lse_cols(A, a, out);
+    if (!s.absorbed || max_change(a, s.alpha) > T(kAbsorbDrift)) {
+      absorb(s, a);
+      out = s.l;  // exact at the absorption point
+      return;
+    }
+    // (R) within e^+-30; 0 on rows that are -inf (empty)
+    const Vec<T> w = (a.array() == neg_inf<T>()).select(T(0), (a - s.alpha).array().exp()).matrix();
+    out.resize(C);
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static) if (R * C >= kLseParallelMin)
+#endif
+    for (long c = 0; c < C; ++c) out[c] = s.l[c] == neg_inf<T>() ? neg_inf<T>() : s.l[c] + std::log(s.Kt.col(c).dot(w));
     return;
   }
   out.resize(C);

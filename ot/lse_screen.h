@@ -10,7 +10,13 @@
 // come within kScreenDrop of the maximum (the maximum itself moves by at most the drift), so the
 // LSE is exact to that bound from the candidates alone. A larger drift rebuilds the lists (one
 // dense pass without exp). When the lists hold more than a quarter of the entries (large eps)
-// the dense kernel of lse.h runs instead.
+// the column sums run in the scaling domain instead, with the potentials absorbed into the
+// kernel (the stabilised Sinkhorn of Schmitzer 2019):
+//   Kt_rc = exp(A_rc + alpha_r - l_c),  alpha = a, l = LSE at the last absorption,
+//   out_c = l_c + log sum_r Kt_rc exp(a_r - alpha_r)
+// which is one GEMV and R exps per call instead of R C exps. Each column of Kt has its maximum
+// in [1/R, 1], so nothing underflows that matters; the kernel is re-absorbed (R C exps) when
+// max |a - alpha| exceeds kAbsorbDrift = 30, so exp(a - alpha) stays within e^+-30.
 //
 // Results are deterministic (the same calls give the same bits for any thread count) and
 // differ from the dense kernel only by the left-out terms.
@@ -24,6 +30,7 @@ namespace cotreg::ot {
 
 constexpr double kScreenDrop = 50.0;   // terms below m_c - 50 are left out
 constexpr double kScreenSlack = 150.0;  // drift of a allowed before the lists are rebuilt
+constexpr double kAbsorbDrift = 30.0;   // dense mode: drift allowed before re-absorbing
 
 template <typename T>
 struct ScreenedLse {
@@ -33,8 +40,12 @@ struct ScreenedLse {
   std::vector<T> val;         // A_rc of the candidates (contiguous per column)
   Vec<T> ref;                 // a at the last build
   bool built = false;
-  bool dense = false;         // lists too full: dense kernel
+  bool dense = false;         // lists too full: scaling-domain kernel below
+  Mat<T> Kt;                  // dense mode: (R, C) absorbed kernel
+  Vec<T> alpha, l;            // dense mode: a and the LSE at the last absorption
+  bool absorbed = false;
   long rebuilds = 0;          // diagnostics
+  long absorptions = 0;
   long calls = 0;
 };
 

@@ -6,7 +6,9 @@
 # solver on that bundle (1 and 2 threads) and checks its plan against the reference's.
 #   scripts/bench_ot.sh [sizes...]          (default: 128 256 512 1024 2048)
 # Env: BUILD (default build), PEERS (default ../shared/peers or /work/shared/peers),
-#      OUT (default /tmp/cotreg_bench_ot), SK_ITERS (1000), GW_ITERS (20).
+#      OUT (default /tmp/cotreg_bench_ot), SK_ITERS (1000), GW_ITERS (20),
+#      REUSE_PEER=1 (keep an existing peer run and bundle in OUT; re-time ours only),
+#      STUDY=1 (also what inner_tol / eps-scaling change, ot_compare --study).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${BUILD:-build}
@@ -23,11 +25,13 @@ export OMP_WAIT_POLICY=PASSIVE
 mkdir -p "$OUT"
 for n in $SIZES; do
   echo "== N = M = $n, d = 256" >&2
-  /usr/bin/python3 "$PEERS/pot_coupled_ot.py" --n "$n" --m "$n" --d 256 --seed 0 --quiet \
-    --eps-list 0.01 --pot-methods sinkhorn --pot-iters "$SK_ITERS" --pot-stopthr 0 \
-    --gw-eps-list 0.01 --gw-iters "$GW_ITERS" --save "$OUT/n$n/" | tail -n 1 > "$OUT/peer_$n.json"
+  if [ "${REUSE_PEER:-0}" != 1 ] || [ ! -s "$OUT/peer_$n.json" ]; then
+    /usr/bin/python3 "$PEERS/pot_coupled_ot.py" --n "$n" --m "$n" --d 256 --seed 0 --quiet \
+      --eps-list 0.01 --pot-methods sinkhorn --pot-iters "$SK_ITERS" --pot-stopthr 0 \
+      --gw-eps-list 0.01 --gw-iters "$GW_ITERS" --save "$OUT/n$n/" | tail -n 1 > "$OUT/peer_$n.json"
+  fi
   "$BUILD/ot_compare" "$OUT/n$n" --threads 1,2 --repeats 3 --sinkhorn-eps 0.01 \
-    --sinkhorn-iters "$SK_ITERS" > "$OUT/ours_$n.json"
+    --sinkhorn-iters "$SK_ITERS" --study "${STUDY:-0}" > "$OUT/ours_$n.json"
 done
 /usr/bin/python3 - "$OUT" $SIZES <<'PY'
 import json, sys
@@ -49,5 +53,18 @@ for n in sizes:
         n, ref, r1["coupled_per_outer_s"], r2["coupled_per_outer_s"], ref / r1["coupled_per_outer_s"],
         ref / r2["coupled_per_outer_s"], pot["time_s"], sk, pot["time_s"] / sk,
         gw.get("time_per_outer_s") or float("nan"), fgw.get("time_per_outer_s") or float("nan"),
-        max(r1["plan_max_abs_diff_rel"], r2["plan_max_abs_diff_rel"]), peer.get("blas_loaded")))
+        max(r1["plan_max_abs_diff_rel"], r2["plan_max_abs_diff_rel"]),
+        ", ".join(b.split("/")[-1] for b in peer.get("blas_loaded") or [])))
+study = [(n, json.load(open("%s/ours_%s.json" % (out, n))).get("study")) for n in sizes]
+if any(s for _, s in study):
+    print()
+    print("| N | variant | time | inner half-steps | E(xi2=1) | mass | row L1 | col L1 | max fp residual "
+          "| plan L1 vs paper (rel) | row argmax agreement |")
+    print("|---" * 11 + "|")
+    for n, st in study:
+        for r in st or []:
+            print("| %s | %s | %.2f s | %d | %.6g | %.6g | %.4g | %.4g | %.2g | %.3g | %.3f |" % (
+                n, r["variant"], r["seconds"], r["inner_steps_total"], r["E_xi2_end"], r["mass"],
+                r["row_l1"], r["col_l1"], r["max_fixed_point_residual"], r["plan_l1_vs_paper_rel"],
+                r["row_argmax_agree_vs_paper"]))
 PY

@@ -2,10 +2,13 @@
 // ../shared/peers/pot_coupled_ot.py --save DIR/ and times, on exactly those inputs,
 //   * coupled_ot with the bundle's resolved options (the numpy reference's work), per thread
 //     count: median total and per-outer-step time, and the plan's distance to the reference's;
-//   * sinkhorn_log (unbalanced, KL to a b^T... here plain entropy as POT 0.8.2 runs it) on Cpq
-//     for a fixed number of iterations (POT's sinkhorn_unbalanced work with stopThr 0).
+//   * sinkhorn_log (unbalanced, plain entropy as POT 0.8.2's sinkhorn_unbalanced) on Cpq for a
+//     fixed number of iterations (POT's work with stopThr 0);
+//   * with --study: what convergence-based stopping (inner_tol) and eps-scaling change against
+//     the paper's fixed 100 half-steps (time, inner steps, E, mass, marginal errors, plan
+//     distance and row-argmax agreement with the default plan).
 // Prints one JSON object.
-//   ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps 0.01] [--sinkhorn-iters 1000]
+//   ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps 0.01] [--sinkhorn-iters 1000] [--study 1]
 #include "common/check.h"
 #include "ot/coupled.h"
 #include "ot/gemm.h"
@@ -60,7 +63,7 @@ int main(int argc, char** argv) try {
   COTREG_CHECK(argc >= 2, "usage: ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps E] [--sinkhorn-iters K]");
   const std::string dir = argv[1];
   std::vector<int> threads = {1, 2};
-  int repeats = 3, sk_iters = 1000;
+  int repeats = 3, sk_iters = 1000, study = 0;
   double sk_eps = 0.01;
   for (int a = 2; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
@@ -73,6 +76,8 @@ int main(int argc, char** argv) try {
       repeats = std::stoi(v);
     } else if (k == "--sinkhorn-eps") {
       sk_eps = std::stod(v);
+    } else if (k == "--study") {
+      study = std::stoi(v);
     } else if (k == "--sinkhorn-iters") {
       sk_iters = std::stoi(v);
     } else {
@@ -128,6 +133,47 @@ int main(int argc, char** argv) try {
     row["sinkhorn_iters"] = sk_iters;
     row["sinkhorn_s"] = median(sk_times);
     out["runs"].push_back(row);
+  }
+  if (study) {
+    const auto base = coupled_ot<double>(Cpq, Cp, Cq, mu, nu, opt);
+    struct Variant {
+      const char* name;
+      double tol;
+      int n_inner, stages;
+    };
+    const Variant vs[] = {{"paper (N_I = 100 half-steps)", 0, opt.n_inner, 0},
+                          {"inner_tol 1e-8 (cap 3e6)", 1e-8, 3000000, 0},
+                          {"eps-scaling 2 stages x 100", 0, opt.n_inner, 2},
+                          {"eps-scaling 2 stages + inner_tol 1e-8", 1e-8, 3000000, 2}};
+    for (const auto& v : vs) {
+      CoupledOtOptions o = opt;
+      o.inner_tol = v.tol;
+      o.n_inner = v.n_inner;
+      o.eps_scaling_stages = v.stages;
+      const auto t0 = clock::now();
+      const auto r = coupled_ot<double>(Cpq, Cp, Cq, mu, nu, o);
+      const double secs = std::chrono::duration<double>(clock::now() - t0).count();
+      long steps = 0;
+      double worst_res = 0;
+      for (const auto& h : r.history) {
+        steps += h.inner_steps;
+        worst_res = std::max({worst_res, h.res_u, h.res_v});
+      }
+      long agree = 0;
+      for (long i = 0; i < Cpq.rows(); ++i) {
+        long a = 0, b = 0;
+        r.log_plan.row(i).maxCoeff(&a);
+        base.log_plan.row(i).maxCoeff(&b);
+        agree += a == b;
+      }
+      const auto& h = r.history.back();
+      nlohmann::json row = {{"variant", v.name}, {"seconds", secs}, {"inner_steps_total", steps},
+                            {"E_xi2_end", h.E_xi2_end}, {"mass", h.mass}, {"row_l1", h.row_l1},
+                            {"col_l1", h.col_l1}, {"max_fixed_point_residual", worst_res},
+                            {"plan_l1_vs_paper_rel", (r.plan - base.plan).cwiseAbs().sum() / base.plan.sum()},
+                            {"row_argmax_agree_vs_paper", double(agree) / double(Cpq.rows())}};
+      out["study"].push_back(row);
+    }
   }
   std::cout << out.dump() << std::endl;
   return 0;

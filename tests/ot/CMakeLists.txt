@@ -9,4 +9,5 @@ cotreg_add_tests(ot_tests
     extract_test.cc
     coupled_grad_test.cc
     op_test.cc
+    npy_test.cc
   LIBS cotreg_ot nlohmann_json::nlohmann_json)

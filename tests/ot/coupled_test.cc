@@ -80,6 +80,27 @@ TEST(CoupledOt, ConvergedInnerLoopsReachTheFixedPoint) {
   EXPECT_LE((rs.plan - r.plan).cwiseAbs().maxCoeff(), 1e-9 * r.plan.maxCoeff());
 }
 
+TEST(CoupledOt, LargeTauGivesTheBalancedMarginals) {
+  const long N = 9, M = 8;
+  const Mat<double> f = gaussian(N, 8, 21), g = gaussian(M, 8, 22), X = gaussian(N, 3, 23), Y = gaussian(M, 3, 24);
+  Vec<double> mu = Vec<double>::Constant(N, 1.0 / N), nu = Vec<double>::Constant(M, 1.0 / M);
+  CoupledOtOptions o;
+  o.eps = 0.05;
+  o.n_outer = 3;
+  o.n_inner = 200000;
+  o.inner_tol = 1e-12;
+  double prev = 1e300;
+  for (double tau : {1.0, 1e2, 1e4, 1e7}) {
+    o.tau = tau;
+    const auto r = coupled_ot<double>(cost_feature<double>(f, g), cost_structure<double>(X, f, 0.1),
+                                      cost_structure<double>(Y, g, 0.1), mu, nu, o);
+    const double err = r.history.back().row_l1 + r.history.back().col_l1;
+    EXPECT_LT(err, prev) << tau;
+    prev = err;
+  }
+  EXPECT_LT(prev, 1e-6);
+}
+
 TEST(CoupledOt, OneAndTwoThreadsGiveIdenticalPlans) {
 #ifdef COTREG_HAVE_OPENMP
   const long N = 200, M = 190;  // above the LSE threading threshold
