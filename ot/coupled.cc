@@ -185,7 +185,7 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
   Mat<T> logG = log_mu.replicate(1, M) + log_nu.transpose().replicate(N, 1);  // log G^0
   Mat<T> G = mu * nu.transpose();                                            // G^0 = mu nu^T
   Mat<T> H, log_K(N, M), logG_prev, G_prev;
-  gw_h(Cp, Cq, G, ws, H);
+  gw_h_rank1(Cp, Cq, mu, nu, ws, H);  // H(G^0), G^0 rank one
   Vec<T> log_u = Vec<T>::Zero(N), log_v = Vec<T>::Zero(M);
   res.workspace_bytes = sizeof(T) * size_t(N * M) * 8 + sizeof(T) * size_t(N * N + M * M);
 

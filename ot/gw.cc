@@ -27,6 +27,20 @@ void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& w
 }
 
 template <typename T>
+void gw_h_rank1(const Mat<T>& Cp, const Mat<T>& Cq, const Vec<T>& mu, const Vec<T>& nu, GwWorkspace<T>& ws,
+                Mat<T>& H) {
+  COTREG_CHECK(Cp.rows() == mu.size() && Cq.rows() == nu.size() && ws.Cp2.rows() == mu.size() &&
+                   ws.Cq2.rows() == nu.size(),
+               "gw_h_rank1: shape mismatch");
+  const Vec<T> r = mu * nu.sum(), c = nu * mu.sum();
+  const Vec<T> x = Cp.transpose() * mu, y = Cq.transpose() * nu;
+  const Vec<T> a = ws.Cp2.transpose() * r, b = ws.Cq2.transpose() * c;
+  H = T(-2) * x * y.transpose();
+  H.colwise() += a;
+  H.rowwise() += b.transpose();
+}
+
+template <typename T>
 Mat<T> gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G) {
   GwWorkspace<T> ws;
   ws.prepare(Cp, Cq);
@@ -65,6 +79,8 @@ void gw_h_backward(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, const Ma
   template struct GwWorkspace<T>;                                                                  \
   template void gw_h<T>(const Mat<T>&, const Mat<T>&, const Mat<T>&, GwWorkspace<T>&, Mat<T>&);    \
   template Mat<T> gw_h<T>(const Mat<T>&, const Mat<T>&, const Mat<T>&);                            \
+  template void gw_h_rank1<T>(const Mat<T>&, const Mat<T>&, const Vec<T>&, const Vec<T>&, GwWorkspace<T>&, \
+                              Mat<T>&);                                                            \
   template void gw_h_backward<T>(const Mat<T>&, const Mat<T>&, const Mat<T>&, const Mat<T>&,       \
                                  GwWorkspace<T>&, Mat<T>*, Mat<T>*, Mat<T>*);
 COTREG_GW_INSTANTIATE(float)

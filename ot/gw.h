@@ -24,6 +24,12 @@ struct GwWorkspace {
 template <typename T>
 void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& ws, Mat<T>& H);
 
+// H of a rank-one plan G = mu nu^T (the solver's G^0) by two GEMVs instead of two GEMMs:
+// Cp^T G Cq = (Cp^T mu)(Cq^T nu)^T, r = mu sum(nu), c = nu sum(mu).
+template <typename T>
+void gw_h_rank1(const Mat<T>& Cp, const Mat<T>& Cq, const Vec<T>& mu, const Vec<T>& nu, GwWorkspace<T>& ws,
+                Mat<T>& H);
+
 // Convenience form (allocates).
 template <typename T>
 Mat<T> gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G);

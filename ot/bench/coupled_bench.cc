@@ -4,12 +4,14 @@
 //                                  solver working memory
 //   BM_GwH/N/threads               the H step (2 GEMMs), GFLOP/s of 2 N^2 M + 2 N M^2 flops
 //   BM_Gemm_{OpenBlas,Eigen}/N/t   the GEMM rate of the machine (N x N times N x N): the floor
-//   BM_HalfStep_{U,V}/N/threads    one LSE half-step (ns per entry)
+//   BM_Sinkhorn_Eps{01,001}/N/t    100 unbalanced Sinkhorn iterations on Cpq
+//   BM_HalfStep_{U,V}/N/threads    one dense LSE half-step (entries per second)
 #include "ot/costs.h"
 #include "ot/coupled.h"
 #include "ot/gemm.h"
 #include "ot/gw.h"
 #include "ot/lse.h"
+#include "ot/sinkhorn.h"
 
 #include <benchmark/benchmark.h>
 
@@ -116,6 +118,23 @@ void gemm_bench(benchmark::State& st, GemmBackend b) {
 void BM_Gemm_OpenBlas(benchmark::State& st) { gemm_bench(st, GemmBackend::OpenBlas); }
 void BM_Gemm_Eigen(benchmark::State& st) { gemm_bench(st, GemmBackend::Eigen); }
 
+// Unbalanced Sinkhorn on Cpq, 100 u+v iterations at eps 0.01 (dense lists: absorbed GEMV
+// kernel) and eps 0.001 (screened lists).
+void sinkhorn_bench(benchmark::State& st, double eps) {
+  const long n = st.range(0);
+  set_threads(int(st.range(1)));
+  const Inputs& in = inputs(n);
+  SinkhornOptions o;
+  o.eps = eps;
+  o.tau = 5;
+  o.tol = 0;
+  o.max_iter = 100;
+  for (auto _ : st) benchmark::DoNotOptimize(sinkhorn_log<double>(in.Cpq, in.mu, in.nu, o).plan.data());
+  st.counters["per_iter_s"] = benchmark::Counter(100.0 * st.iterations(), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+void BM_Sinkhorn_Eps01(benchmark::State& st) { sinkhorn_bench(st, 0.01); }
+void BM_Sinkhorn_Eps001(benchmark::State& st) { sinkhorn_bench(st, 0.001); }
+
 void half_step_bench(benchmark::State& st, bool u) {
   const long n = st.range(0);
   set_threads(int(st.range(1)));
@@ -142,6 +161,8 @@ BENCHMARK(BM_CoupledOt_Float)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseR
 BENCHMARK(BM_GwH)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Gemm_OpenBlas)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Gemm_Eigen)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Sinkhorn_Eps01)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Sinkhorn_Eps001)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_HalfStep_U)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_HalfStep_V)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
 

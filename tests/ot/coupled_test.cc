@@ -115,8 +115,14 @@ TEST(CoupledOt, OneAndTwoThreadsGiveIdenticalPlans) {
   const auto r1 = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5), o);
   omp_set_num_threads(2);
   const auto r2 = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5), o);
+  o.eps = 0.05;  // dense lists: the scaling-domain (absorbed kernel) path
+  omp_set_num_threads(1);
+  const auto r3 = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5), o);
+  omp_set_num_threads(2);
+  const auto r4 = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5), o);
   omp_set_num_threads(saved);
   EXPECT_EQ((r1.log_plan - r2.log_plan).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((r3.log_plan - r4.log_plan).cwiseAbs().maxCoeff(), 0.0);
 #else
   SUCCEED() << "built without OpenMP: one thread only";
 #endif

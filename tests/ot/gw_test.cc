@@ -40,6 +40,18 @@ TEST(GwH, DecompositionMatchesBruteForce) {
   }
 }
 
+TEST(GwH, RankOneFormMatchesGeneral) {
+  std::mt19937 rng(4);
+  const Mat<double> Cp = rnd(9, 9, rng), Cq = rnd(7, 7, rng);
+  const Vec<double> mu = rnd(9, 1, rng), nu = rnd(7, 1, rng);
+  GwWorkspace<double> ws;
+  ws.prepare(Cp, Cq);
+  Mat<double> H1;
+  gw_h_rank1<double>(Cp, Cq, mu, nu, ws, H1);
+  const Mat<double> Hb = gw_h_bruteforce(Cp, Cq, mu * nu.transpose());
+  EXPECT_LE((H1 - Hb).cwiseAbs().maxCoeff(), 1e-12 * Hb.cwiseAbs().maxCoeff());
+}
+
 TEST(GwH, BackwardMatchesCentralDifferences) {
   std::mt19937 rng(5);
   const Mat<double> Cp = rnd(5, 5, rng), Cq = rnd(4, 4, rng), G = rnd(5, 4, rng), W = rnd(5, 4, rng);
