@@ -6,6 +6,7 @@
 #include <cblas.h>
 #endif
 
+#include <algorithm>
 #include <atomic>
 
 namespace cotreg::ot {
@@ -69,15 +70,32 @@ void gemm(bool ta, bool tb, T alpha, const Mat<T>& A, const Mat<T>& B, T beta, M
   }
 #endif
   if (beta == T(0)) C.setZero(); else if (beta != T(1)) C *= beta;
-  // Small products on one thread: a threaded Eigen GEMM below ~256^3 flops spends more in the
-  // OpenMP fork/barrier than it saves (and stalls badly on a loaded 2-core machine).
-  const bool small = double(m) * double(n) * double(k) < double(1 << 24);
-  if (small) Eigen::setNbThreads(1);
-  if (!ta && !tb) C.noalias() += alpha * A * B;
-  else if (ta && !tb) C.noalias() += alpha * A.transpose() * B;
-  else if (!ta && tb) C.noalias() += alpha * A * B.transpose();
-  else C.noalias() += alpha * A.transpose() * B.transpose();
-  if (small) Eigen::setNbThreads(0);  // 0: follow omp_get_max_threads() again
+  // Deterministic threading: C is cut into fixed 128-column blocks, each computed by a
+  // single-threaded Eigen GEMM (Eigen does not thread inside an OpenMP region), the blocks
+  // spread over the threads. The blocking never depends on the thread count, so results are
+  // bit-identical for 1 and 2 threads (Eigen's own threaded GEMM picks its blocking from the
+  // thread count and is not). Products below 2^24 multiply-adds run as one block.
+  const long blk = 128;
+  const bool one = double(m) * double(n) * double(k) < double(1 << 24) || n < 2 * blk;
+  const long nblk = one ? 1 : (n + blk - 1) / blk;
+  auto block = [&](long b) {
+    const long j0 = one ? 0 : b * blk, w = one ? n : std::min(blk, n - j0);
+    auto Cb = C.middleCols(j0, w);
+    if (!ta && !tb) Cb.noalias() += alpha * A * B.middleCols(j0, w);
+    else if (ta && !tb) Cb.noalias() += alpha * A.transpose() * B.middleCols(j0, w);
+    else if (!ta && tb) Cb.noalias() += alpha * A * B.middleRows(j0, w).transpose();
+    else Cb.noalias() += alpha * A.transpose() * B.middleRows(j0, w).transpose();
+  };
+  if (one) {
+    Eigen::setNbThreads(1);
+    block(0);
+    Eigen::setNbThreads(0);  // 0: follow omp_get_max_threads() again
+    return;
+  }
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static)
+#endif
+  for (long b = 0; b < nblk; ++b) block(b);
 }
 
 template void gemm<float>(bool, bool, float, const Mat<float>&, const Mat<float>&, float, Mat<float>&);

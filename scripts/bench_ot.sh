@@ -8,7 +8,8 @@
 # Env: BUILD (default build), PEERS (default ../shared/peers or /work/shared/peers),
 #      OUT (default /tmp/cotreg_bench_ot), SK_ITERS (1000), GW_ITERS (20),
 #      REUSE_PEER=1 (keep an existing peer run and bundle in OUT; re-time ours only),
-#      STUDY=1 (also what inner_tol / eps-scaling change, ot_compare --study).
+#      STUDY=1 (also what inner_tol / eps-scaling change, ot_compare --study), REPEATS (3),
+#      TABLE_ONLY=1 (print the tables from the JSON files already in OUT).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${BUILD:-build}
@@ -18,20 +19,21 @@ OUT=${OUT:-/tmp/cotreg_bench_ot}
 SK_ITERS=${SK_ITERS:-1000}
 GW_ITERS=${GW_ITERS:-20}
 SIZES=${*:-128 256 512 1024 2048}
-cmake --build "$BUILD" --target ot_compare -j2 >/dev/null
+cmake --build "$BUILD" --target ot_compare -j2 >/dev/null 2>&1 || { echo "build of ot_compare failed" >&2; exit 1; }
 # Idle OpenMP threads sleep instead of spinning: on a shared 2-core machine spinning workers
 # starve the other thread (the peers README sets the same for torch).
 export OMP_WAIT_POLICY=PASSIVE
 mkdir -p "$OUT"
 for n in $SIZES; do
+  [ "${TABLE_ONLY:-0}" = 1 ] && break
   echo "== N = M = $n, d = 256" >&2
   if [ "${REUSE_PEER:-0}" != 1 ] || [ ! -s "$OUT/peer_$n.json" ]; then
     /usr/bin/python3 "$PEERS/pot_coupled_ot.py" --n "$n" --m "$n" --d 256 --seed 0 --quiet \
       --eps-list 0.01 --pot-methods sinkhorn --pot-iters "$SK_ITERS" --pot-stopthr 0 \
       --gw-eps-list 0.01 --gw-iters "$GW_ITERS" --save "$OUT/n$n/" | tail -n 1 > "$OUT/peer_$n.json"
   fi
-  "$BUILD/ot_compare" "$OUT/n$n" --threads 1,2 --repeats 3 --sinkhorn-eps 0.01 \
-    --sinkhorn-iters "$SK_ITERS" --study "${STUDY:-0}" > "$OUT/ours_$n.json"
+  "$BUILD/ot_compare" "$OUT/n$n" --threads 1,2 --sinkhorn-eps 0.01 \
+    --sinkhorn-iters "$SK_ITERS" --study "${STUDY:-0}" --repeats "${REPEATS:-3}" > "$OUT/ours_$n.json"
 done
 /usr/bin/python3 - "$OUT" $SIZES <<'PY'
 import json, sys

@@ -103,13 +103,14 @@ TEST(CoupledOt, LargeTauGivesTheBalancedMarginals) {
 
 TEST(CoupledOt, OneAndTwoThreadsGiveIdenticalPlans) {
 #ifdef COTREG_HAVE_OPENMP
-  const long N = 200, M = 190;  // above the LSE threading threshold
+  const long N = 300, M = 290;  // above the LSE threading threshold and 2^24 GEMM flops
   const Mat<double> f = gaussian(N, 8, 5), g = gaussian(M, 8, 6);
   const Mat<double> X = gaussian(N, 3, 7), Y = gaussian(M, 3, 8);
   const Mat<double> Cpq = cost_feature<double>(f, g), Cp = cost_structure<double>(X, f, 0.1),
                     Cq = cost_structure<double>(Y, g, 0.1);
   CoupledOtOptions o;
-  o.n_outer = 3;
+  o.n_outer = 2;
+  o.n_inner = 40;
   const int saved = omp_get_max_threads();
   omp_set_num_threads(1);
   const auto r1 = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5), o);
