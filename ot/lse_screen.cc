@@ -133,8 +133,14 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
         out[c] = neg_inf<T>();
         continue;
       }
-      Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> x(buf.data(), n);
-      out[c] = std::log(((x - m).max(lse_floor<T>())).exp().sum()) + m;
+      if (n <= 16) {  // the usual case at small eps: a few candidates, no vector setup
+        T sum = 0;
+        for (long t = 0; t < n; ++t) sum += std::exp(std::max(buf[t] - m, lse_floor<T>()));
+        out[c] = std::log(sum) + m;
+      } else {
+        Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> x(buf.data(), n);
+        out[c] = std::log(((x - m).max(lse_floor<T>())).exp().sum()) + m;
+      }
     }
   }
 }
