@@ -7,5 +7,12 @@ add_library(cotreg_autograd
   ops/elementwise.cc
   ops/matmul.cc
   ops/reduce.cc
+  ops/shape.cc
+  ops/softmax.cc
+  ops/index.cc
+  ops/distance.cc
+  ops/select.cc
+  ops/norm.cc
+  ops/dropout.cc
 )
 target_link_libraries(cotreg_autograd PUBLIC cotreg_common cotreg_flags PRIVATE cotreg_blas)

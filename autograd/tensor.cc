@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <sstream>
 
@@ -196,11 +197,11 @@ bool check_finite_enabled() { return g_check_finite; }
 void set_check_finite(bool on) { g_check_finite = on; }
 
 template <typename T>
-void check_finite(const TensorT<T>& x, const char* op) {
+void check_finite(const TensorT<T>& x, const char* op, bool allow_neg_inf) {
   if (!g_check_finite) return;
   const T* p = x.data();
   for (int64_t i = 0; i < x.numel(); ++i)
-    COTREG_CHECK(std::isfinite(p[i]), op << ": non-finite value " << p[i] << " at flat index " << i
+    COTREG_CHECK(std::isfinite(p[i]) || (allow_neg_inf && p[i] == -std::numeric_limits<T>::infinity()), op << ": non-finite value " << p[i] << " at flat index " << i
                                          << (x.name().empty() ? "" : " of '" + x.name() + "'")
                                          << " (shape " << shape_str(x.shape) << ")");
 }
@@ -209,7 +210,7 @@ void check_finite(const TensorT<T>& x, const char* op) {
   template struct TensorT<T>;                                         \
   template void check_contiguous<T>(const TensorT<T>&, const char*);  \
   template void check_same_shape<T>(const TensorT<T>&, const TensorT<T>&, const char*); \
-  template void check_finite<T>(const TensorT<T>&, const char*);
+  template void check_finite<T>(const TensorT<T>&, const char*, bool);
 COTREG_INSTANTIATE(float)
 COTREG_INSTANTIATE(double)
 #undef COTREG_INSTANTIATE

@@ -86,6 +86,23 @@ struct TensorT {
 using Tensor = TensorT<float>;
 using TensorD = TensorT<double>;
 
+// Non-differentiable integer array (indices, masks): shape + shared immutable values, cheap to
+// capture in backward closures.
+template <typename V>
+struct ConstArray {
+  Shape shape;
+  std::shared_ptr<const std::vector<V>> values;
+  static ConstArray from_vector(const Shape& shape, std::vector<V> v) {
+    COTREG_CHECK(static_cast<int64_t>(v.size()) == shape_numel(shape),
+                 "from_vector: " << v.size() << " values for shape " << shape_str(shape));
+    return ConstArray{shape, std::make_shared<const std::vector<V>>(std::move(v))};
+  }
+  int64_t numel() const { return shape_numel(shape); }
+  const V* data() const { return values->data(); }
+};
+using Index = ConstArray<int64_t>;  // gather/scatter indices
+using Mask = ConstArray<uint8_t>;   // 1 = true
+
 // Row-major Eigen maps over a contiguous 2-D tensor (or any tensor viewed as rows x cols).
 template <typename T>
 using MatMap = Eigen::Map<Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
@@ -99,9 +116,10 @@ template <typename T>
 void check_same_shape(const TensorT<T>& a, const TensorT<T>& b, const char* op);
 // Debug check (off by default): throw if x holds NaN/Inf. Enabled by set_check_finite(true) or
 // the environment variable COTREG_CHECK_FINITE=1; every op calls it on its inputs.
+// allow_neg_inf: -inf is legal (masked logits into softmax/logsumexp).
 bool check_finite_enabled();
 void set_check_finite(bool on);
 template <typename T>
-void check_finite(const TensorT<T>& x, const char* op);
+void check_finite(const TensorT<T>& x, const char* op, bool allow_neg_inf = false);
 
 }  // namespace cotreg::ag

@@ -1,0 +1,181 @@
+#include "autograd/ops/norm.h"
+
+#include <cmath>
+
+namespace cotreg::ag {
+
+namespace {
+template <typename T>
+void check_affine(const TensorT<T>& w, const TensorT<T>& b, int64_t C, const char* op) {
+  COTREG_CHECK(w.defined() == b.defined(), op << ": give both weight and bias or neither");
+  if (!w.defined()) return;
+  check_contiguous(w, op);
+  check_contiguous(b, op);
+  COTREG_CHECK(w.shape == Shape({C}) && b.shape == Shape({C}),
+               op << ": weight " << shape_str(w.shape) << " / bias " << shape_str(b.shape) << " must be (" << C << ")");
+}
+}  // namespace
+
+template <typename T>
+TensorT<T> layer_norm(Tape& tape, const TensorT<T>& x, const TensorT<T>& w, const TensorT<T>& b, T eps) {
+  check_contiguous(x, "layer_norm");
+  check_finite(x, "layer_norm");
+  COTREG_CHECK(x.ndim() >= 1 && eps > T(0), "layer_norm: needs >= 1 dim and eps > 0");
+  const int64_t C = x.shape.back(), R = x.numel() / std::max<int64_t>(C, 1);
+  check_affine(w, b, C, "layer_norm");
+  const bool affine = w.defined();
+  TensorT<T> out = TensorT<T>::empty(x.shape);
+  auto rstd = std::make_shared<std::vector<T>>(R);
+  auto mean = std::make_shared<std::vector<T>>(R);
+  const T* px = x.data();
+  T* po = out.data();
+#pragma omp parallel for if (x.numel() > 65536) schedule(static)
+  for (int64_t r = 0; r < R; ++r) {
+    const T* xr = px + r * C;
+    T m = 0, v = 0;
+    for (int64_t c = 0; c < C; ++c) m += xr[c];
+    m /= C;
+    for (int64_t c = 0; c < C; ++c) v += (xr[c] - m) * (xr[c] - m);
+    const T s = T(1) / std::sqrt(v / C + eps);
+    (*mean)[r] = m;
+    (*rstd)[r] = s;
+    for (int64_t c = 0; c < C; ++c) {
+      const T xh = (xr[c] - m) * s;
+      po[r * C + c] = affine ? xh * w.data()[c] + b.data()[c] : xh;
+    }
+  }
+  std::vector<TensorT<T>> inputs{x};
+  if (affine) inputs.insert(inputs.end(), {w, b});
+  tape.record("layer_norm", inputs, out, [x, w, b, out, mean, rstd, R, C, affine] {
+    const T* g = out.grad_data();
+    const T* px = x.data();
+    if (x.requires_grad()) {
+      T* dx = x.grad_data();
+#pragma omp parallel for if (x.numel() > 65536) schedule(static)
+      for (int64_t r = 0; r < R; ++r) {
+        const T m = (*mean)[r], s = (*rstd)[r];
+        T mg = 0, mgx = 0;  // mean(dxhat), mean(dxhat * xhat)
+        for (int64_t c = 0; c < C; ++c) {
+          const T dxh = g[r * C + c] * (affine ? w.data()[c] : T(1));
+          mg += dxh;
+          mgx += dxh * (px[r * C + c] - m) * s;
+        }
+        mg /= C;
+        mgx /= C;
+        for (int64_t c = 0; c < C; ++c) {
+          const T dxh = g[r * C + c] * (affine ? w.data()[c] : T(1));
+          dx[r * C + c] += s * (dxh - mg - (px[r * C + c] - m) * s * mgx);
+        }
+      }
+    }
+    if (affine && (w.requires_grad() || b.requires_grad())) {
+      T* dw = w.requires_grad() ? w.grad_data() : nullptr;
+      T* db = b.requires_grad() ? b.grad_data() : nullptr;
+      for (int64_t r = 0; r < R; ++r)
+        for (int64_t c = 0; c < C; ++c) {
+          if (dw) dw[c] += g[r * C + c] * (px[r * C + c] - (*mean)[r]) * (*rstd)[r];
+          if (db) db[c] += g[r * C + c];
+        }
+    }
+  });
+  return out;
+}
+
+template <typename T>
+TensorT<T> group_norm(Tape& tape, const TensorT<T>& x, int64_t groups, const TensorT<T>& w, const TensorT<T>& b, T eps) {
+  check_contiguous(x, "group_norm");
+  check_finite(x, "group_norm");
+  COTREG_CHECK(x.ndim() == 2 || x.ndim() == 3, "group_norm: expects (N, C) or (B, N, C), got " << shape_str(x.shape));
+  COTREG_CHECK(eps > T(0), "group_norm: eps must be > 0");
+  const int64_t B = x.ndim() == 3 ? x.shape[0] : 1, N = x.shape[x.ndim() - 2], C = x.shape.back();
+  COTREG_CHECK(groups > 0 && C % groups == 0, "group_norm: " << C << " channels not divisible into " << groups << " groups");
+  COTREG_CHECK(N > 0, "group_norm: no points");
+  check_affine(w, b, C, "group_norm");
+  const bool affine = w.defined();
+  const int64_t cg = C / groups, cnt = N * cg;
+  TensorT<T> out = TensorT<T>::empty(x.shape);
+  auto mean = std::make_shared<std::vector<T>>(B * groups);
+  auto rstd = std::make_shared<std::vector<T>>(B * groups);
+  const T* px = x.data();
+  T* po = out.data();
+  // element (bi, n, c) of group (bi, gi): px[(bi * N + n) * C + gi * cg + j]
+#pragma omp parallel for collapse(2) if (x.numel() > 65536) schedule(static)
+  for (int64_t bi = 0; bi < B; ++bi)
+    for (int64_t gi = 0; gi < groups; ++gi) {
+      const T* base = px + bi * N * C + gi * cg;
+      T m = 0, v = 0;
+      for (int64_t n = 0; n < N; ++n)
+        for (int64_t j = 0; j < cg; ++j) m += base[n * C + j];
+      m /= cnt;
+      for (int64_t n = 0; n < N; ++n)
+        for (int64_t j = 0; j < cg; ++j) v += (base[n * C + j] - m) * (base[n * C + j] - m);
+      const T s = T(1) / std::sqrt(v / cnt + eps);
+      (*mean)[bi * groups + gi] = m;
+      (*rstd)[bi * groups + gi] = s;
+      T* ob = po + bi * N * C + gi * cg;
+      for (int64_t n = 0; n < N; ++n)
+        for (int64_t j = 0; j < cg; ++j) {
+          const T xh = (base[n * C + j] - m) * s;
+          ob[n * C + j] = affine ? xh * w.data()[gi * cg + j] + b.data()[gi * cg + j] : xh;
+        }
+    }
+  std::vector<TensorT<T>> inputs{x};
+  if (affine) inputs.insert(inputs.end(), {w, b});
+  tape.record("group_norm", inputs, out, [x, w, b, out, mean, rstd, B, N, C, groups, cg, cnt, affine] {
+    const T* g = out.grad_data();
+    const T* px = x.data();
+    if (x.requires_grad()) {
+      T* dx = x.grad_data();
+#pragma omp parallel for collapse(2) if (x.numel() > 65536) schedule(static)
+      for (int64_t bi = 0; bi < B; ++bi)
+        for (int64_t gi = 0; gi < groups; ++gi) {
+          const int64_t off = bi * N * C + gi * cg;
+          const T m = (*mean)[bi * groups + gi], s = (*rstd)[bi * groups + gi];
+          T mg = 0, mgx = 0;
+          for (int64_t n = 0; n < N; ++n)
+            for (int64_t j = 0; j < cg; ++j) {
+              const int64_t e = off + n * C + j;
+              const T dxh = g[e] * (affine ? w.data()[gi * cg + j] : T(1));
+              mg += dxh;
+              mgx += dxh * (px[e] - m) * s;
+            }
+          mg /= cnt;
+          mgx /= cnt;
+          for (int64_t n = 0; n < N; ++n)
+            for (int64_t j = 0; j < cg; ++j) {
+              const int64_t e = off + n * C + j;
+              const T dxh = g[e] * (affine ? w.data()[gi * cg + j] : T(1));
+              dx[e] += s * (dxh - mg - (px[e] - m) * s * mgx);
+            }
+        }
+    }
+    if (affine && (w.requires_grad() || b.requires_grad())) {
+      T* dw = w.requires_grad() ? w.grad_data() : nullptr;
+      T* db = b.requires_grad() ? b.grad_data() : nullptr;
+      for (int64_t bi = 0; bi < B; ++bi)
+        for (int64_t n = 0; n < N; ++n)
+          for (int64_t c = 0; c < C; ++c) {
+            const int64_t e = (bi * N + n) * C + c, gi = c / cg;
+            if (dw) dw[c] += g[e] * (px[e] - (*mean)[bi * groups + gi]) * (*rstd)[bi * groups + gi];
+            if (db) db[c] += g[e];
+          }
+    }
+  });
+  return out;
+}
+
+template <typename T>
+TensorT<T> instance_norm(Tape& tape, const TensorT<T>& x, const TensorT<T>& w, const TensorT<T>& b, T eps) {
+  COTREG_CHECK(x.ndim() == 2 || x.ndim() == 3, "instance_norm: expects (N, C) or (B, N, C), got " << shape_str(x.shape));
+  return group_norm(tape, x, x.shape.back(), w, b, eps);
+}
+
+#define COTREG_INSTANTIATE(T)                                                                                     \
+  template TensorT<T> layer_norm<T>(Tape&, const TensorT<T>&, const TensorT<T>&, const TensorT<T>&, T);          \
+  template TensorT<T> group_norm<T>(Tape&, const TensorT<T>&, int64_t, const TensorT<T>&, const TensorT<T>&, T); \
+  template TensorT<T> instance_norm<T>(Tape&, const TensorT<T>&, const TensorT<T>&, const TensorT<T>&, T);
+COTREG_INSTANTIATE(float)
+COTREG_INSTANTIATE(double)
+#undef COTREG_INSTANTIATE
+
+}  // namespace cotreg::ag
