@@ -4,6 +4,7 @@ add_library(cotreg_autograd
   tape.cc
   gemm.cc
   gradcheck.cc
+  reference.cc
   ops/elementwise.cc
   ops/matmul.cc
   ops/reduce.cc

@@ -1,1 +1,9 @@
-# nn/: filled by its issue.
+# Layers, attention, optimisers and checkpoints on top of autograd/.
+add_library(cotreg_nn
+  init.cc
+  layers.cc
+  attention.cc
+  optim.cc
+  checkpoint.cc
+)
+target_link_libraries(cotreg_nn PUBLIC cotreg_autograd cereal::cereal)

@@ -5,6 +5,7 @@ cotreg_add_tests(autograd_tests
     gemm_test.cc
     gradcheck_test.cc
     custom_op_test.cc
+    reference_test.cc
     ops/elementwise_test.cc
     ops/matmul_test.cc
     ops/reduce_test.cc

@@ -1,1 +1,4 @@
-# tests for nn/
+cotreg_add_tests(nn_tests
+  SOURCES
+    parity_test.cc
+  LIBS cotreg_nn)
