@@ -1,0 +1,120 @@
+#include "nn/checkpoint.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "nn/layers.h"
+
+namespace cotreg::nn {
+namespace {
+
+using ag::Tensor;
+
+struct Model {
+  MLP mlp = mlp_init<float>({3, 4, 2}, 1);
+  NamedParams params() const {
+    NamedParams p;
+    mlp_params(mlp, "mlp.", p);
+    return p;
+  }
+};
+
+std::string tmp_path(const std::string& name) { return ::testing::TempDir() + name; }
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+Checkpoint trained_checkpoint(Model& m, Optimizer& opt) {
+  NamedParams p = m.params();
+  for (auto& t : p.tensors) t.grad_data()[0] = 0.25f;
+  optimizer_step(opt);
+  std::mt19937_64 rng(99);
+  rng();
+  return checkpoint_capture(p, &opt, 17, 3, "{\"lr\": 0.0005}", rng_state_save(rng));
+}
+
+TEST(Checkpoint, RoundTripRestoresParamsOptimizerRngAndCounters) {
+  Model a;
+  Optimizer opt_a = adam_create(a.params(), AdamOptions{});
+  Checkpoint c = trained_checkpoint(a, opt_a);
+  const std::string path = tmp_path("ckpt_roundtrip.bin");
+  checkpoint_save(path, c);
+  for (const auto& e : std::filesystem::directory_iterator(::testing::TempDir()))
+    EXPECT_EQ(e.path().string().find("ckpt_roundtrip.bin.tmp"), std::string::npos) << "temp file left behind";
+
+  Model b;  // same architecture, different values (seed 1 too, so perturb)
+  NamedParams pb = b.params();
+  for (auto& t : pb.tensors) t.data()[0] += 1.0f;
+  Optimizer opt_b = adam_create(pb, AdamOptions{});
+  Checkpoint l = checkpoint_load(path);
+  checkpoint_restore(l, pb, &opt_b);
+  NamedParams pa = a.params();
+  for (size_t k = 0; k < pa.size(); ++k) EXPECT_EQ(pa.tensors[k].to_vector(), pb.tensors[k].to_vector()) << pa.names[k];
+  EXPECT_EQ(opt_b.step, 1);
+  EXPECT_EQ(opt_b.m, opt_a.m);
+  EXPECT_EQ(opt_b.v, opt_a.v);
+  EXPECT_EQ(l.step, 17);
+  EXPECT_EQ(l.epoch, 3);
+  EXPECT_EQ(l.config, "{\"lr\": 0.0005}");
+  std::mt19937_64 rng(99);
+  rng();
+  std::mt19937_64 restored = rng_state_load(l.rng_state);
+  EXPECT_EQ(restored(), rng());
+}
+
+TEST(Checkpoint, MismatchedModelNamesEveryMissingExtraAndMisShapedTensor) {
+  Model a;
+  Checkpoint c = checkpoint_capture(a.params(), nullptr, 0, 0, "", "");
+  NamedParams other;
+  other.add("mlp.0.weight", Tensor::zeros({4, 3}).set_requires_grad());   // matches
+  other.add("mlp.0.bias", Tensor::zeros({5}).set_requires_grad());        // wrong shape
+  other.add("head.weight", Tensor::zeros({2, 2}).set_requires_grad());    // missing from the file
+  Tensor before = other.tensors[0].clone();
+  const std::string msg = error_of([&] { checkpoint_restore(c, other, nullptr); });
+  EXPECT_NE(msg.find("'mlp.0.bias' has shape (4) in the checkpoint but (5)"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("missing parameter tensor 'head.weight'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("unexpected parameter tensor 'mlp.1.weight'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("unexpected parameter tensor 'mlp.1.bias'"), std::string::npos) << msg;
+  EXPECT_EQ(other.tensors[0].to_vector(), before.to_vector());  // nothing restored on error
+  Optimizer opt = sgd_create(a.params(), SgdOptions{});
+  NamedParams pa = a.params();
+  EXPECT_NE(error_of([&] { checkpoint_restore(c, pa, &opt); }).find("no optimizer state"), std::string::npos);
+}
+
+TEST(Checkpoint, CorruptedVersionChecksumAndTruncationAreDetected) {
+  Model a;
+  const std::string path = tmp_path("ckpt_bad.bin");
+  checkpoint_save(path, checkpoint_capture(a.params(), nullptr, 1, 1, "cfg", ""));
+  std::string bytes;
+  {
+    std::ifstream f(path, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  }
+  auto write = [&](const std::string& name, const std::string& b) {
+    std::ofstream(tmp_path(name), std::ios::binary) << b;
+    return tmp_path(name);
+  };
+  std::string v2 = bytes;
+  v2[8] = 2;
+  EXPECT_NE(error_of([&] { checkpoint_load(write("v2.bin", v2)); }).find("format version 2"), std::string::npos);
+  std::string flipped = bytes;
+  flipped[bytes.size() - 5] ^= 0x40;
+  EXPECT_NE(error_of([&] { checkpoint_load(write("flip.bin", flipped)); }).find("checksum mismatch"), std::string::npos);
+  EXPECT_NE(error_of([&] { checkpoint_load(write("trunc.bin", bytes.substr(0, bytes.size() - 10))); }).find("truncated"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] { checkpoint_load(write("magic.bin", "hello world, not a checkpoint at all")); }).find("bad magic"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] { checkpoint_load(tmp_path("does_not_exist.bin")); }).find("cannot open"), std::string::npos);
+  EXPECT_NO_THROW(checkpoint_load(path));
+}
+
+}  // namespace
+}  // namespace cotreg::nn

@@ -1,0 +1,87 @@
+#include "nn/layers.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "autograd/ops.h"
+#include "nn/init.h"
+#include "tests/autograd/test_util.h"
+
+namespace cotreg::nn {
+namespace {
+
+using ag::Tape;
+using ag::TensorD;
+using In = std::vector<TensorD>;
+
+TEST(Init, BoundsAndSeeding) {
+  ag::Tensor k = kaiming_uniform<float>({64, 100}, 100, 1);
+  ag::Tensor x = xavier_uniform<float>({64, 100}, 100, 64, 1);
+  const double kb = 1.0 / std::sqrt(100.0), xb = std::sqrt(6.0 / 164);
+  double kmax = 0, xmax = 0;
+  for (float v : k.to_vector()) kmax = std::max(kmax, std::abs(double(v)));
+  for (float v : x.to_vector()) xmax = std::max(xmax, std::abs(double(v)));
+  EXPECT_LE(kmax, kb);
+  EXPECT_GT(kmax, 0.95 * kb);
+  EXPECT_LE(xmax, xb);
+  EXPECT_GT(xmax, 0.95 * xb);
+  EXPECT_EQ(kaiming_uniform<float>({5}, 3, 7).to_vector(), kaiming_uniform<float>({5}, 3, 7).to_vector());
+  EXPECT_NE(seed_mix(1, 0), seed_mix(1, 1));
+}
+
+TEST(Layers, ParamsAreNamedAndRequireGrad) {
+  MLP m = mlp_init<float>({4, 8, 3}, 1);
+  NamedParams p;
+  mlp_params(m, "mlp.", p);
+  ASSERT_EQ(p.names, std::vector<std::string>({"mlp.0.weight", "mlp.0.bias", "mlp.1.weight", "mlp.1.bias"}));
+  EXPECT_EQ(p.numel(), 4 * 8 + 8 + 8 * 3 + 3);
+  for (const auto& t : p.tensors) EXPECT_TRUE(t.requires_grad());
+  EXPECT_THROW(p.add("mlp.0.weight", p.tensors[0]), Error);
+  GBlock g = gblock_init<float>(4, 6, 2);
+  NamedParams gp;
+  gblock_params(g, "g.", gp);
+  EXPECT_EQ(gp.names, std::vector<std::string>({"g.linear.weight", "g.linear.bias"}));  // IN without affine
+}
+
+TEST(Layers, MlpBackwardMatchesFiniteDiffForInputAndParams) {
+  MLPT<double> m = mlp_init<double>({3, 5, 2}, 3, 0.1, true);
+  ag::testing::expect_gradcheck(
+      [m](Tape& t, const In& in) mutable {
+        m.layers[0].weight = in[1];
+        m.layers[1].bias = in[2];
+        return mlp_forward(t, m, in[0]);
+      },
+      {TensorD::randn({4, 3}, 1), m.layers[0].weight.clone(), m.layers[1].bias.clone()},
+      [] { ag::GradcheckOptions o; o.kink_aware = true; return o; }());
+}
+
+TEST(Layers, GBlockIsLinearInstanceNormLeakyRelu) {
+  GBlockT<double> g = gblock_init<double>(3, 4, 5, false, 0.2);
+  Tape t;
+  TensorD x = TensorD::randn({6, 3}, 1);
+  TensorD y = gblock_forward(t, g, x);
+  TensorD ref = ag::leaky_relu(t, ag::instance_norm(t, ag::linear(t, x, g.linear.weight, g.linear.bias), TensorD{}, TensorD{}), 0.2);
+  for (int64_t i = 0; i < y.numel(); ++i) EXPECT_DOUBLE_EQ(y.data()[i], ref.data()[i]);
+  GBlockT<double> ga = gblock_init<double>(3, 4, 5, true, 0.2);
+  ag::testing::expect_gradcheck(
+      [ga](Tape& t, const In& in) mutable {
+        ga.linear.weight = in[1];
+        ga.norm.weight = in[2];
+        return gblock_forward(t, ga, in[0]);
+      },
+      {TensorD::randn({6, 3}, 2), ga.linear.weight.clone(), TensorD::randn({4}, 3)},
+      [] { ag::GradcheckOptions o; o.kink_aware = true; return o; }());
+}
+
+TEST(Layers, BadConfigurationsAreClearErrors) {
+  EXPECT_THROW(linear_init<float>(0, 3, 1), Error);
+  EXPECT_THROW(mlp_init<float>({4}, 1), Error);
+  EXPECT_THROW(norm_init<float>(NormKind::kGroup, 6, true, 4), Error);
+  Tape t;
+  Linear l = linear_init<float>(4, 3, 1);
+  EXPECT_THROW(linear_forward(t, l, ag::Tensor::zeros({2, 5})), Error);
+}
+
+}  // namespace
+}  // namespace cotreg::nn
