@@ -3,6 +3,9 @@
 #include <Eigen/Core>
 
 #include <algorithm>
+#include <atomic>
+
+#include "common/check.h"
 
 #ifdef COTREG_HAVE_OPENBLAS
 #include <cblas.h>
@@ -12,6 +15,13 @@
 #endif
 
 namespace cotreg::ag {
+
+// gemm() parallelises over blocks itself; Eigen's own GEMM threading would make results depend
+// on the thread count, so it is switched off once (Eigen::setNbThreads is process-global).
+const bool g_eigen_serial = [] {
+  Eigen::setNbThreads(1);
+  return true;
+}();
 
 template <typename T>
 void gemm_eigen(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, T alpha, const T* A, int64_t lda,
@@ -53,15 +63,13 @@ const bool g_threads_init = [] {
 #endif
 
 namespace {
+std::atomic<GemmBackend> g_backend{GemmBackend::kEigen};
+
 template <typename T>
 void gemm_serial(bool ta, bool tb, int64_t M, int64_t N, int64_t K, T alpha, const T* A, int64_t lda, const T* B,
                  int64_t ldb, T beta, T* C, int64_t ldc) {
-#ifndef COTREG_HAVE_OPENBLAS
-  // Same reason: Eigen's own GEMM threading would make results depend on the thread count.
-  static const bool eigen_serial = [] { Eigen::setNbThreads(1); return true; }();
-  (void)eigen_serial;
-#else
-  if (K > 0) {
+#ifdef COTREG_HAVE_OPENBLAS
+  if (K > 0 && g_backend.load(std::memory_order_relaxed) == GemmBackend::kOpenBLAS) {
     (void)g_threads_init;
     blas(ta, tb, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);
     return;
@@ -71,15 +79,24 @@ void gemm_serial(bool ta, bool tb, int64_t M, int64_t N, int64_t K, T alpha, con
 }
 }  // namespace
 
+void gemm_set_backend(GemmBackend b) {
+#ifndef COTREG_HAVE_OPENBLAS
+  COTREG_CHECK(b == GemmBackend::kEigen, "gemm_set_backend: built without OpenBLAS (COTREG_OPENBLAS=OFF)");
+#endif
+  g_backend.store(b);
+}
+GemmBackend gemm_get_backend() { return g_backend.load(); }
+
 template <typename T>
 void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, T alpha, const T* A, int64_t lda,
           const T* B, int64_t ldb, T beta, T* C, int64_t ldc) {
   if (M == 0 || N == 0) return;
-  // Blocks of C of a fixed size along its longer side, one serial GEMM each: results are
-  // bitwise identical for any thread count (each block is the same call either way).
-  constexpr int64_t kBlock = 128;
+  // Blocks of C along its longer side, one serial GEMM each. The blocking depends only on the
+  // shape, so results are bitwise identical for any thread count. About 4 blocks of >= 128
+  // (multiples of 64): big enough to amortise packing, enough to balance 2 threads.
   const bool by_rows = M >= N;
   const int64_t len = by_rows ? M : N;
+  const int64_t kBlock = std::max<int64_t>(128, ((len + 3) / 4 + 63) / 64 * 64);
   const int64_t nblocks = (len + kBlock - 1) / kBlock;
   if (nblocks == 1 || M * N * K < (int64_t(1) << 20)) {
     gemm_serial(trans_a, trans_b, M, N, K, alpha, A, lda, B, ldb, beta, C, ldc);
@@ -98,13 +115,7 @@ void gemm(bool trans_a, bool trans_b, int64_t M, int64_t N, int64_t K, T alpha, 
   }
 }
 
-const char* gemm_backend() {
-#ifdef COTREG_HAVE_OPENBLAS
-  return "openblas";
-#else
-  return "eigen";
-#endif
-}
+const char* gemm_backend() { return g_backend.load() == GemmBackend::kOpenBLAS ? "openblas" : "eigen"; }
 
 void gemm_set_num_threads(int n) {
 #ifdef COTREG_HAVE_OPENMP

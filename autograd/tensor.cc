@@ -1,5 +1,6 @@
 #include "autograd/tensor.h"
 
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -22,6 +23,28 @@ int64_t shape_numel(const Shape& s) {
   for (int64_t d : s) n *= d;
   return n;
 }
+
+namespace {
+std::atomic<int64_t> g_live{0}, g_peak{0};
+}  // namespace
+
+MemoryStats memory_stats() { return MemoryStats{g_live.load(), g_peak.load()}; }
+void memory_reset_peak() { g_peak.store(g_live.load()); }
+
+template <typename T>
+std::shared_ptr<T[]> alloc_buffer(int64_t n) {
+  const int64_t bytes = static_cast<int64_t>(sizeof(T)) * std::max<int64_t>(n, 1);
+  const int64_t live = g_live.fetch_add(bytes) + bytes;
+  int64_t peak = g_peak.load();
+  while (live > peak && !g_peak.compare_exchange_weak(peak, live)) {
+  }
+  return std::shared_ptr<T[]>(new T[std::max<int64_t>(n, 1)], [bytes](T* p) {
+    g_live.fetch_sub(bytes);
+    delete[] p;
+  });
+}
+template std::shared_ptr<float[]> alloc_buffer<float>(int64_t);
+template std::shared_ptr<double[]> alloc_buffer<double>(int64_t);
 
 namespace {
 Shape contiguous_strides(const Shape& shape) {
@@ -48,7 +71,7 @@ TensorT<T> TensorT<T>::empty(const Shape& shape) {
   t.shape = shape;
   t.strides = contiguous_strides(shape);
   t.storage_size = shape_numel(shape);
-  t.storage = std::shared_ptr<T[]>(new T[std::max<int64_t>(t.storage_size, 1)]);
+  t.storage = alloc_buffer<T>(t.storage_size);
   return t;
 }
 
@@ -157,9 +180,16 @@ template <typename T>
 T* TensorT<T>::grad_data() const {
   if (!slot->grad) {
     int64_t n = numel();
-    slot->grad = std::shared_ptr<T[]>(new T[std::max<int64_t>(n, 1)]);
+    slot->grad = alloc_buffer<T>(n);
     std::fill(slot->grad.get(), slot->grad.get() + n, T(0));
   }
+  return slot->grad.get();
+}
+
+template <typename T>
+T* TensorT<T>::grad_data(bool* fresh) const {
+  *fresh = slot->grad == nullptr;
+  if (*fresh) slot->grad = alloc_buffer<T>(numel());
   return slot->grad.get();
 }
 

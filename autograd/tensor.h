@@ -22,6 +22,18 @@ using Shape = std::vector<int64_t>;
 constexpr int kMaxDims = 4;
 
 std::string shape_str(const Shape& s);  // "(2, 3)"
+
+// Bytes held by tensor buffers (values + gradients) right now and at the peak since the last
+// memory_reset_peak(). Diagnostics for benchmarks; thread-safe.
+struct MemoryStats {
+  int64_t live_bytes = 0;
+  int64_t peak_bytes = 0;
+};
+MemoryStats memory_stats();
+void memory_reset_peak();
+// A tracked uninitialised buffer of n elements (what tensors and gradients are made of).
+template <typename T>
+std::shared_ptr<T[]> alloc_buffer(int64_t n);
 int64_t shape_numel(const Shape& s);
 
 // Autograd bookkeeping shared by all handles of one tensor.
@@ -76,6 +88,10 @@ struct TensorT {
   bool has_grad() const { return slot->grad != nullptr; }
   // Gradient buffer (numel, contiguous); allocated as zeros on first call.
   T* grad_data() const;  // const: the slot is shared state, so closures can use const captures
+  // For kernels that can either overwrite or accumulate: if no gradient exists yet, allocates
+  // it UNINITIALISED and sets *fresh = true (the caller must then write every element, e.g. a
+  // GEMM with beta = 0); otherwise returns the existing buffer with *fresh = false (+=).
+  T* grad_data(bool* fresh) const;
   // The gradient as a tensor sharing the buffer (zeros if none yet). No grad slot.
   TensorT grad() const;
   void zero_grad();

@@ -7,3 +7,5 @@ add_library(cotreg_nn
   checkpoint.cc
 )
 target_link_libraries(cotreg_nn PUBLIC cotreg_autograd cereal::cereal)
+
+cotreg_add_bench(nn_bench SOURCES bench/nn_bench.cc LIBS cotreg_nn)

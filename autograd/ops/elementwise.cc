@@ -127,16 +127,16 @@ TensorT<T> unary(Tape& tape, const TensorT<T>& x, const char* name, F f, DF df) 
   check_contiguous(x, name);
   check_finite(x, name);
   TensorT<T> out = TensorT<T>::empty(x.shape);
-  const T* px = x.data();
-  T* po = out.data();
+  const T* __restrict px = x.data();
+  T* __restrict po = out.data();
   const int64_t n = x.numel();
 #pragma omp parallel for if (n > 65536) schedule(static)
   for (int64_t i = 0; i < n; ++i) po[i] = f(px[i]);
   tape.record(name, {x}, out, [x, out, df]() mutable {
-    const T* g = out.grad_data();
-    const T* px = x.data();
-    const T* py = out.data();
-    T* dx = x.grad_data();
+    const T* __restrict g = out.grad_data();
+    const T* __restrict px = x.data();
+    const T* __restrict py = out.data();
+    T* __restrict dx = x.grad_data();
     const int64_t n = x.numel();
 #pragma omp parallel for if (n > 65536) schedule(static)
     for (int64_t i = 0; i < n; ++i) dx[i] += g[i] * df(px[i], py[i]);
@@ -191,14 +191,15 @@ TensorT<T> clamp(Tape& t, const TensorT<T>& x, T lo, T hi) {
   return unary(t, x, "clamp", [lo, hi](T v) { return std::min(std::max(v, lo), hi); },
                [lo, hi](T v, T) { return v >= lo && v <= hi ? T(1) : T(0); });
 }
+// Branch-free forms so the loops vectorise (signs of activations are unpredictable).
 template <typename T>
 TensorT<T> relu(Tape& t, const TensorT<T>& x) {
-  return unary(t, x, "relu", [](T v) { return v > T(0) ? v : T(0); }, [](T v, T) { return v > T(0) ? T(1) : T(0); });
+  return unary(t, x, "relu", [](T v) { return std::max(v, T(0)); }, [](T v, T) { return T(v > T(0)); });
 }
 template <typename T>
 TensorT<T> leaky_relu(Tape& t, const TensorT<T>& x, T slope) {
-  return unary(t, x, "leaky_relu", [slope](T v) { return v > T(0) ? v : slope * v; },
-               [slope](T v, T) { return v > T(0) ? T(1) : slope; });
+  return unary(t, x, "leaky_relu", [slope](T v) { return std::max(v, T(0)) + slope * std::min(v, T(0)); },
+               [slope](T v, T) { return slope + (T(1) - slope) * T(v > T(0)); });
 }
 template <typename T>
 TensorT<T> sigmoid(Tape& t, const TensorT<T>& x) {

@@ -33,14 +33,18 @@ TensorT<T> matmul(Tape& tape, const TensorT<T>& a, const TensorT<T>& b, bool tra
   mm<T>(trans_a, trans_b, M, N, K, a.data(), b.data(), T(0), out.data());
   tape.record("matmul", {a, b}, out, [a, b, out, trans_a, trans_b, M, N, K]() mutable {
     const T* g = out.grad_data();  // (M, N)
+    bool fresh;
     // C = op(A) op(B): dop(A) = G op(B)^T, dop(B) = op(A)^T G; transposed back where needed.
+    // beta = 0 writes a fresh gradient buffer, beta = 1 accumulates into an existing one.
     if (a.requires_grad()) {
-      if (!trans_a) mm<T>(false, !trans_b, M, K, N, g, b.data(), T(1), a.grad_data());   // dA (M,K)
-      else mm<T>(trans_b, true, K, M, N, b.data(), g, T(1), a.grad_data());             // dA (K,M) = op(B) G^T
+      T* da = a.grad_data(&fresh);
+      if (!trans_a) mm<T>(false, !trans_b, M, K, N, g, b.data(), T(!fresh), da);   // dA (M,K)
+      else mm<T>(trans_b, true, K, M, N, b.data(), g, T(!fresh), da);             // dA (K,M) = op(B) G^T
     }
     if (b.requires_grad()) {
-      if (!trans_b) mm<T>(!trans_a, false, K, N, M, a.data(), g, T(1), b.grad_data());   // dB (K,N)
-      else mm<T>(true, trans_a, N, K, M, g, a.data(), T(1), b.grad_data());             // dB (N,K) = G^T op(A)
+      T* db = b.grad_data(&fresh);
+      if (!trans_b) mm<T>(!trans_a, false, K, N, M, a.data(), g, T(!fresh), db);   // dB (K,N)
+      else mm<T>(true, trans_a, N, K, M, g, a.data(), T(!fresh), db);             // dB (N,K) = G^T op(A)
     }
   });
   return out;
@@ -61,19 +65,20 @@ TensorT<T> bmm(Tape& tape, const TensorT<T>& a, const TensorT<T>& b, bool trans_
   tape.record("bmm", {a, b}, out, [a, b, out, trans_a, trans_b, B, M, N, K]() mutable {
     const T* g = out.grad_data();
     const int64_t sa = M * K, sb = K * N, so = M * N;
+    bool fa = false, fb = false;
+    T* da = a.requires_grad() ? a.grad_data(&fa) : nullptr;
+    T* db = b.requires_grad() ? b.grad_data(&fb) : nullptr;
     for (int64_t i = 0; i < B; ++i) {
       const T* gi = g + i * so;
       const T* ai = a.data() + i * sa;
       const T* bi = b.data() + i * sb;
-      if (a.requires_grad()) {
-        T* da = a.grad_data() + i * sa;
-        if (!trans_a) mm<T>(false, !trans_b, M, K, N, gi, bi, T(1), da);
-        else mm<T>(trans_b, true, K, M, N, bi, gi, T(1), da);
+      if (da) {
+        if (!trans_a) mm<T>(false, !trans_b, M, K, N, gi, bi, T(!fa), da + i * sa);
+        else mm<T>(trans_b, true, K, M, N, bi, gi, T(!fa), da + i * sa);
       }
-      if (b.requires_grad()) {
-        T* db = b.grad_data() + i * sb;
-        if (!trans_b) mm<T>(!trans_a, false, K, N, M, ai, gi, T(1), db);
-        else mm<T>(true, trans_a, N, K, M, gi, ai, T(1), db);
+      if (db) {
+        if (!trans_b) mm<T>(!trans_a, false, K, N, M, ai, gi, T(!fb), db + i * sb);
+        else mm<T>(true, trans_a, N, K, M, gi, ai, T(!fb), db + i * sb);
       }
     }
   });
@@ -103,8 +108,15 @@ TensorT<T> linear(Tape& tape, const TensorT<T>& x, const TensorT<T>& w, const Te
   if (has_bias) inputs.push_back(bias);
   tape.record("linear", inputs, out, [x, w, bias, out, N, In, Out, has_bias]() mutable {
     const T* g = out.grad_data();  // (N, Out)
-    if (x.requires_grad()) mm<T>(false, false, N, In, Out, g, w.data(), T(1), x.grad_data());   // dX = G W
-    if (w.requires_grad()) mm<T>(true, false, Out, In, N, g, x.data(), T(1), w.grad_data());    // dW = G^T X
+    bool fresh;
+    if (x.requires_grad()) {
+      T* dx = x.grad_data(&fresh);
+      mm<T>(false, false, N, In, Out, g, w.data(), T(!fresh), dx);  // dX = G W
+    }
+    if (w.requires_grad()) {
+      T* dw = w.grad_data(&fresh);
+      mm<T>(true, false, Out, In, N, g, x.data(), T(!fresh), dw);   // dW = G^T X
+    }
     if (has_bias && bias.requires_grad()) {
       T* db = bias.grad_data();
       // Column sums of G; serial over rows keeps the summation order fixed.

@@ -31,10 +31,16 @@ TensorT<T> sum_scaled(Tape& tape, const TensorT<T>& x, int axis, bool keepdim, b
   const T sc = is_mean ? T(1) / T(std::max<int64_t>(s.n, 1)) : T(1);
   const T* px = x.data();
   T* po = out.data();
+  if (s.inner == 1) {  // contiguous runs: Eigen's vectorised sum (fixed order for a given n)
 #pragma omp parallel for if (x.numel() > 65536) schedule(static)
-  for (int64_t o = 0; o < s.outer; ++o)
-    for (int64_t k = 0; k < s.n; ++k)
-      for (int64_t i = 0; i < s.inner; ++i) po[o * s.inner + i] += px[(o * s.n + k) * s.inner + i];
+    for (int64_t o = 0; o < s.outer; ++o)
+      po[o] = Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>(px + o * s.n, s.n).sum();
+  } else {
+#pragma omp parallel for if (x.numel() > 65536) schedule(static)
+    for (int64_t o = 0; o < s.outer; ++o)
+      for (int64_t k = 0; k < s.n; ++k)
+        for (int64_t i = 0; i < s.inner; ++i) po[o * s.inner + i] += px[(o * s.n + k) * s.inner + i];
+  }
   if (is_mean)
     for (int64_t i = 0; i < out.numel(); ++i) po[i] *= sc;
   tape.record(name, {x}, out, [x, out, s, sc]() mutable {

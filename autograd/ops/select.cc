@@ -19,11 +19,14 @@ TensorT<T> masked_fill(Tape& tape, const TensorT<T>& x, const Mask& mask, T valu
   tape.record("masked_fill", {x}, out, [x, out, mask, mn] {
     const T* g = out.grad_data();
     const uint8_t* pm = mask.data();
-    T* dx = x.grad_data();
+    bool fresh;
+    T* dx = x.grad_data(&fresh);
     const int64_t n = x.numel();
 #pragma omp parallel for if (n > 65536) schedule(static)
-    for (int64_t i = 0; i < n; ++i)
-      if (!pm[i % mn]) dx[i] += g[i];
+    for (int64_t i = 0; i < n; ++i) {
+      const T gi = pm[i % mn] ? T(0) : g[i];
+      dx[i] = fresh ? gi : dx[i] + gi;
+    }
   });
   return out;
 }

@@ -40,7 +40,12 @@ TensorT<T> reshape(Tape& tape, const TensorT<T>& x, Shape shape) {
   COTREG_CHECK(shape_numel(shape) == x.numel() && shape.size() <= static_cast<size_t>(kMaxDims),
                "reshape: " << shape_str(x.shape) << " -> " << shape_str(shape) << " changes numel or has > 4 dims");
   TensorT<T> out = view_of(x, shape, x.offset);
-  tape.record("reshape", {x}, out, [x, out] { accumulate(x.grad_data(), out.grad_data(), x.numel()); });
+  tape.record("reshape", {x}, out, [x, out] {
+    bool fresh;
+    T* dx = x.grad_data(&fresh);
+    if (fresh) std::memcpy(dx, out.grad_data(), x.numel() * sizeof(T));
+    else accumulate(dx, out.grad_data(), x.numel());
+  });
   return out;
 }
 
@@ -76,8 +81,10 @@ TensorT<T> permute(Tape& tape, const TensorT<T>& x, const std::vector<int>& perm
   walk([&](int64_t o, int64_t i) { po[o] = px[i]; });
   tape.record("permute", {x}, out, [x, out, walk] {
     const T* g = out.grad_data();
-    T* dx = x.grad_data();
-    walk([&](int64_t o, int64_t i) { dx[i] += g[o]; });
+    bool fresh;
+    T* dx = x.grad_data(&fresh);  // a permutation writes every element exactly once
+    if (fresh) walk([&](int64_t o, int64_t i) { dx[i] = g[o]; });
+    else walk([&](int64_t o, int64_t i) { dx[i] += g[o]; });
   });
   return out;
 }

@@ -78,20 +78,24 @@ TensorT<T> softmax_like(Tape& tape, const TensorT<T>& x, int axis, Kind kind, co
   tape.record(name, {x}, out, [x, out, s, kind] {
     const T* g = out.grad_data();
     const T* y = out.data();
-    T* dx = x.grad_data();
     if (s.inner == 1) {
+      bool fresh;
+      T* dx = x.grad_data(&fresh);  // fresh: overwrite (no zero-fill pass over a big buffer)
 #pragma omp parallel for if (x.numel() > 65536) schedule(static)
       for (int64_t o = 0; o < s.outer; ++o) {
         ConstRow<T> gr(g + o * s.n, s.n), yr(y + o * s.n, s.n);
         Row<T> dr(dx + o * s.n, s.n);
         if (kind == Kind::kSoftmax) {
-          dr += yr * (gr - (gr * yr).sum());
-        } else if (std::isfinite(yr.maxCoeff())) {
-          dr += gr - yr.exp() * gr.sum();
+          if (fresh) dr = yr * (gr - (gr * yr).sum());
+          else dr += yr * (gr - (gr * yr).sum());
+        } else {
+          if (fresh) dr.setZero();
+          if (std::isfinite(yr.maxCoeff())) dr += gr - yr.exp() * gr.sum();
         }
       }
       return;
     }
+    T* dx = x.grad_data();
 #pragma omp parallel for if (x.numel() > 65536) schedule(static)
     for (int64_t o = 0; o < s.outer; ++o)
       for (int64_t i = 0; i < s.inner; ++i) {

@@ -80,3 +80,22 @@ TEST(Tensor, CheckFiniteNamesTheTensor) {
 
 }  // namespace
 }  // namespace cotreg::ag
+
+namespace cotreg::ag {
+namespace {
+
+TEST(Tensor, MemoryStatsTrackLiveAndPeakBytes) {
+  const int64_t base = memory_stats().live_bytes;
+  memory_reset_peak();
+  {
+    Tensor a = Tensor::zeros({1000});
+    a.set_requires_grad();
+    a.grad_data();
+    EXPECT_EQ(memory_stats().live_bytes - base, 8000);
+  }
+  EXPECT_EQ(memory_stats().live_bytes, base);
+  EXPECT_EQ(memory_stats().peak_bytes - base, 8000);
+}
+
+}  // namespace
+}  // namespace cotreg::ag

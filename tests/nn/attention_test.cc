@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include "autograd/gemm.h"
+#include "autograd/ops.h"
 #include "tests/autograd/test_util.h"
 
 namespace cotreg::nn {
@@ -93,6 +95,30 @@ TEST(Attention, BackwardMatchesFiniteDiffSelfAndCross) {
   ag::testing::expect_gradcheck(run(nullptr, false), cross);
   ag::testing::expect_gradcheck(run(&mask, false), cross);
   ag::testing::expect_gradcheck(run(nullptr, true), cross);
+}
+
+TEST(Attention, ForwardAndGradientsIdenticalForOneAndTwoThreads) {
+  MultiHeadAttention m = mha_init<float>(64, 4, 7);
+  ag::Tensor x = ag::Tensor::randn({300, 64}, 1), y = ag::Tensor::randn({260, 64}, 2);
+  x.set_requires_grad();
+  auto run = [&](int threads) {
+    ag::gemm_set_num_threads(threads);
+    NamedParams p;
+    mha_params(m, "", p);
+    p.zero_grad();
+    x.zero_grad();
+    Tape t;
+    ag::Tensor out = mha_forward(t, m, x, y);
+    ag::Tensor loss = ag::sum_all(t, ag::mul(t, out, out));
+    ag::backward(t, loss);
+    std::vector<std::vector<float>> r{out.to_vector(), x.grad().to_vector()};
+    for (auto& q : p.tensors) r.push_back(q.grad().to_vector());
+    return r;
+  };
+  const auto one = run(1), two = run(2);
+  ag::gemm_set_num_threads(2);
+  ASSERT_EQ(one.size(), two.size());
+  for (size_t k = 0; k < one.size(); ++k) EXPECT_EQ(one[k], two[k]) << "tensor " << k;
 }
 
 TEST(Attention, BadShapesAreClearErrors) {
