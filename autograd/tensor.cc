@@ -38,9 +38,13 @@ std::shared_ptr<T[]> alloc_buffer(int64_t n) {
   int64_t peak = g_peak.load();
   while (live > peak && !g_peak.compare_exchange_weak(peak, live)) {
   }
-  return std::shared_ptr<T[]>(new T[std::max<int64_t>(n, 1)], [bytes](T* p) {
+  // 64-byte aligned: Eigen's vectorised reductions (softmax, sums) peel by address alignment,
+  // so an unaligned buffer would make the summation order, and the result, vary run to run.
+  void* p = std::aligned_alloc(64, (bytes + 63) / 64 * 64);
+  COTREG_CHECK(p != nullptr, "tensor: out of memory allocating " << bytes << " bytes");
+  return std::shared_ptr<T[]>(static_cast<T*>(p), [bytes](T* q) {
     g_live.fetch_sub(bytes);
-    delete[] p;
+    std::free(q);
   });
 }
 template std::shared_ptr<float[]> alloc_buffer<float>(int64_t);

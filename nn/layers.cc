@@ -113,6 +113,26 @@ void gblock_params(const GBlockT<T>& g, const std::string& prefix, NamedParamsT<
   norm_params(g.norm, prefix + "norm.", out);
 }
 
+template <typename T>
+std::vector<GBlockT<T>> gstack_init(const std::vector<int64_t>& dims, uint64_t seed, bool affine_norm, T slope) {
+  COTREG_CHECK(dims.size() >= 2, "gstack_init: needs at least {in, out}");
+  std::vector<GBlockT<T>> g;
+  for (size_t i = 0; i + 1 < dims.size(); ++i) g.push_back(gblock_init<T>(dims[i], dims[i + 1], seed_mix(seed, i), affine_norm, slope));
+  return g;
+}
+
+template <typename T>
+ag::TensorT<T> gstack_forward(ag::Tape& tape, const std::vector<GBlockT<T>>& g, const ag::TensorT<T>& x) {
+  ag::TensorT<T> h = x;
+  for (const auto& b : g) h = gblock_forward(tape, b, h);
+  return h;
+}
+
+template <typename T>
+void gstack_params(const std::vector<GBlockT<T>>& g, const std::string& prefix, NamedParamsT<T>& out) {
+  for (size_t i = 0; i < g.size(); ++i) gblock_params(g[i], prefix + std::to_string(i) + ".", out);
+}
+
 #define COTREG_INSTANTIATE(T)                                                                              \
   template LinearT<T> linear_init<T>(int64_t, int64_t, uint64_t, bool);                                   \
   template ag::TensorT<T> linear_forward<T>(ag::Tape&, const LinearT<T>&, const ag::TensorT<T>&);         \
@@ -125,7 +145,10 @@ void gblock_params(const GBlockT<T>& g, const std::string& prefix, NamedParamsT<
   template void norm_params<T>(const NormT<T>&, const std::string&, NamedParamsT<T>&);                    \
   template GBlockT<T> gblock_init<T>(int64_t, int64_t, uint64_t, bool, T);                                \
   template ag::TensorT<T> gblock_forward<T>(ag::Tape&, const GBlockT<T>&, const ag::TensorT<T>&);         \
-  template void gblock_params<T>(const GBlockT<T>&, const std::string&, NamedParamsT<T>&);
+  template void gblock_params<T>(const GBlockT<T>&, const std::string&, NamedParamsT<T>&);                \
+  template std::vector<GBlockT<T>> gstack_init<T>(const std::vector<int64_t>&, uint64_t, bool, T);        \
+  template ag::TensorT<T> gstack_forward<T>(ag::Tape&, const std::vector<GBlockT<T>>&, const ag::TensorT<T>&); \
+  template void gstack_params<T>(const std::vector<GBlockT<T>>&, const std::string&, NamedParamsT<T>&);
 COTREG_INSTANTIATE(float)
 COTREG_INSTANTIATE(double)
 #undef COTREG_INSTANTIATE

@@ -73,6 +73,16 @@ ag::TensorT<T> gblock_forward(ag::Tape& tape, const GBlockT<T>& g, const ag::Ten
 template <typename T>
 void gblock_params(const GBlockT<T>& g, const std::string& prefix, NamedParamsT<T>& out);
 
+// g^l as the paper words it, "three-layer FC: linear, instance norm, LeakyReLU": a stack of
+// g-blocks, dims = {in, hidden..., out} (three blocks for {d, d, d, d}).
+template <typename T>
+std::vector<GBlockT<T>> gstack_init(const std::vector<int64_t>& dims, uint64_t seed, bool affine_norm = false,
+                                    T slope = T(0.1));
+template <typename T>
+ag::TensorT<T> gstack_forward(ag::Tape& tape, const std::vector<GBlockT<T>>& g, const ag::TensorT<T>& x);
+template <typename T>
+void gstack_params(const std::vector<GBlockT<T>>& g, const std::string& prefix, NamedParamsT<T>& out);
+
 using Linear = LinearT<float>;
 using MLP = MLPT<float>;
 using Norm = NormT<float>;

@@ -74,6 +74,21 @@ TEST(Layers, GBlockIsLinearInstanceNormLeakyRelu) {
       [] { ag::GradcheckOptions o; o.kink_aware = true; return o; }());
 }
 
+TEST(Layers, GStackChainsThreeGBlocks) {
+  std::vector<GBlockT<double>> g = gstack_init<double>({4, 6, 6, 5}, 9);
+  ASSERT_EQ(g.size(), 3u);
+  Tape t;
+  TensorD x = TensorD::randn({7, 4}, 1);
+  TensorD y = gstack_forward(t, g, x);
+  TensorD ref = gblock_forward(t, g[2], gblock_forward(t, g[1], gblock_forward(t, g[0], x)));
+  EXPECT_EQ(y.shape, ag::Shape({7, 5}));
+  for (int64_t i = 0; i < y.numel(); ++i) EXPECT_DOUBLE_EQ(y.data()[i], ref.data()[i]);
+  NamedParamsT<double> p;
+  gstack_params(g, "g.", p);
+  EXPECT_EQ(p.names.front(), "g.0.linear.weight");
+  EXPECT_EQ(p.names.back(), "g.2.linear.bias");
+}
+
 TEST(Layers, BadConfigurationsAreClearErrors) {
   EXPECT_THROW(linear_init<float>(0, 3, 1), Error);
   EXPECT_THROW(mlp_init<float>({4}, 1), Error);
