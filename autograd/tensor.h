@@ -131,7 +131,8 @@ void check_contiguous(const TensorT<T>& x, const char* op);
 template <typename T>
 void check_same_shape(const TensorT<T>& a, const TensorT<T>& b, const char* op);
 // Debug check (off by default): throw if x holds NaN/Inf. Enabled by set_check_finite(true) or
-// the environment variable COTREG_CHECK_FINITE=1; every op calls it on its inputs.
+// the environment variable COTREG_CHECK_FINITE=1; every op with a numeric kernel calls it on its
+// inputs (pure copies like reshape/permute/concat do not).
 // allow_neg_inf: -inf is legal (masked logits into softmax/logsumexp).
 bool check_finite_enabled();
 void set_check_finite(bool on);

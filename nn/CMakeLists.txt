@@ -8,4 +8,4 @@ add_library(cotreg_nn
 )
 target_link_libraries(cotreg_nn PUBLIC cotreg_autograd cereal::cereal)
 
-cotreg_add_bench(nn_bench SOURCES bench/nn_bench.cc LIBS cotreg_nn)
+cotreg_add_bench(nn_bench SOURCES bench/nn_bench.cc LIBS cotreg_nn cotreg_blas)

@@ -111,6 +111,12 @@ void BM_Gemm(benchmark::State& state) {
   const auto backend = state.range(5) == 1 ? ag::GemmBackend::kOpenBLAS : ag::GemmBackend::kEigen;
   Tensor a = Tensor::randn({M * K}, 1), b = Tensor::randn({K * N}, 2), c = Tensor::zeros({M * N});
   const ag::GemmBackend prev = ag::gemm_get_backend();
+#ifndef COTREG_HAVE_OPENBLAS
+  if (backend == ag::GemmBackend::kOpenBLAS) {
+    state.SkipWithError("built without OpenBLAS");
+    return;
+  }
+#endif
   ag::gemm_set_backend(backend);
   for (auto _ : state) {
     ag::gemm<float>(ta, tb, M, N, K, 1.f, a.data(), ta ? M : K, b.data(), tb ? K : N, 0.f, c.data(), N);

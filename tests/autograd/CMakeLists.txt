@@ -16,4 +16,4 @@ cotreg_add_tests(autograd_tests
     ops/select_test.cc
     ops/norm_test.cc
     ops/dropout_test.cc
-  LIBS cotreg_autograd)
+  LIBS cotreg_autograd cotreg_blas)

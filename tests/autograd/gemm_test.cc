@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <tuple>
+
 #include "autograd/tensor.h"
 
 namespace cotreg::ag {
@@ -18,8 +21,18 @@ void gemm_naive(bool ta, bool tb, int M, int N, int K, double alpha, const doubl
     }
 }
 
+std::vector<GemmBackend> backends() {
+#ifdef COTREG_HAVE_OPENBLAS
+  return {GemmBackend::kEigen, GemmBackend::kOpenBLAS};
+#else
+  return {GemmBackend::kEigen};
+#endif
+}
+
 TEST(Gemm, AllTransposeCombinationsMatchNaive) {
   const int M = 37, N = 29, K = 41;
+  for (GemmBackend be : backends()) {
+  gemm_set_backend(be);
   for (int ta = 0; ta < 2; ++ta)
     for (int tb = 0; tb < 2; ++tb) {
       TensorD A = TensorD::randn({M * K}, 1), B = TensorD::randn({K * N}, 2), C0 = TensorD::randn({M * N}, 3);
@@ -32,17 +45,42 @@ TEST(Gemm, AllTransposeCombinationsMatchNaive) {
         EXPECT_NEAR(C3.data()[i], C1.data()[i], 1e-12) << "ta=" << ta << " tb=" << tb << " i=" << i;
       }
     }
+  }
+  gemm_set_backend(GemmBackend::kEigen);
+}
+
+TEST(Gemm, BlockedLargeProductsMatchNaiveForBothSplitDirections) {
+  // M >= N splits rows, M < N splits columns; both with transposes.
+  for (GemmBackend be : backends()) {
+    gemm_set_backend(be);
+    for (auto [M, N, K] : {std::make_tuple(700, 90, 40), std::make_tuple(60, 650, 50)})
+      for (int ta = 0; ta < 2; ++ta)
+        for (int tb = 0; tb < 2; ++tb) {
+          TensorD A = TensorD::randn({M * K}, 1), B = TensorD::randn({K * N}, 2), C0 = TensorD::randn({M * N}, 3);
+          TensorD C1 = C0.clone(), C2 = C0.clone();
+          gemm_naive(ta, tb, M, N, K, 1.0, A.data(), B.data(), 1.0, C1.data());
+          gemm<double>(ta, tb, M, N, K, 1.0, A.data(), ta ? M : K, B.data(), tb ? K : N, 1.0, C2.data(), N);
+          double err = 0;
+          for (int i = 0; i < M * N; ++i) err = std::max(err, std::abs(C2.data()[i] - C1.data()[i]));
+          EXPECT_LT(err, 1e-11) << gemm_backend() << " M=" << M << " N=" << N << " ta=" << ta << " tb=" << tb;
+        }
+  }
+  gemm_set_backend(GemmBackend::kEigen);
 }
 
 TEST(Gemm, SameResultForOneAndTwoThreads) {
   const int M = 300, N = 256, K = 256;
+  for (GemmBackend be : backends()) {
+  gemm_set_backend(be);
   Tensor A = Tensor::randn({M, K}, 1), B = Tensor::randn({K, N}, 2);
   Tensor C1 = Tensor::zeros({M, N}), C2 = Tensor::zeros({M, N});
   gemm_set_num_threads(1);
   gemm<float>(false, true, M, N, K, 1.f, A.data(), K, B.data(), K, 0.f, C1.data(), N);
   gemm_set_num_threads(2);
   gemm<float>(false, true, M, N, K, 1.f, A.data(), K, B.data(), K, 0.f, C2.data(), N);
-  EXPECT_EQ(C1.to_vector(), C2.to_vector());
+  EXPECT_EQ(C1.to_vector(), C2.to_vector()) << gemm_backend();
+  }
+  gemm_set_backend(GemmBackend::kEigen);
 }
 
 }  // namespace
