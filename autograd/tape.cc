@@ -7,12 +7,17 @@ void Tape::clear() {
   while (!entries_.empty()) entries_.pop_back();
 }
 
-void Tape::run_backward(int64_t end) {
+void Tape::run_backward(int64_t end, bool release) {
   COTREG_CHECK(end >= 0 && end <= static_cast<int64_t>(entries_.size()), "tape: bad backward range " << end);
   for (int64_t i = end - 1; i >= 0; --i) {
     Entry& e = entries_[i];
-    if (!e.output_has_grad(e.output_slot.get())) continue;  // no gradient reached this op's output
-    e.backward();
+    if (e.output_has_grad(e.output_slot.get())) e.backward();  // else no gradient reached this op
+    if (release) {
+      // Every consumer of this output ran before (reverse order): its gradient and the closure's
+      // captured buffers are dead now. Freeing them here keeps the backward's peak memory low.
+      e.reset_grad(e.output_slot.get());
+      e.backward = nullptr;
+    }
   }
 }
 
@@ -36,7 +41,7 @@ void backward(Tape& tape, TensorT<T>& loss, const TensorT<T>& dloss, bool retain
   tape.reset_intermediate_grads(loss.slot->producer + 1);
   T* g = loss.grad_data();
   accumulate(g, dloss.data(), loss.numel());
-  tape.run_backward(loss.slot->producer + 1);
+  tape.run_backward(loss.slot->producer + 1, /*release=*/!retain);
   if (!retain) tape.clear();
 }
 

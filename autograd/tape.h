@@ -76,8 +76,9 @@ class Tape {
   void clear();  // drops every closure (and the intermediates they hold)
   const std::vector<Entry>& entries() const { return entries_; }
 
-  // Runs closures [0, end) in reverse. Used by backward(); exposed for tests.
-  void run_backward(int64_t end);
+  // Runs closures [0, end) in reverse. With release, frees each op's output gradient and
+  // closure right after it ran. Used by backward().
+  void run_backward(int64_t end, bool release);
   void reset_intermediate_grads(int64_t end);
 
  private:
@@ -114,7 +115,9 @@ class NoGradGuard {
 
 // Reverse pass from `loss` (any shape; seeded with ones, i.e. d(sum(loss))). Throws a clear
 // error if `loss` was not produced on `tape` (no graph). Leaf gradients accumulate across calls
-// until zero_grad(). The tape is cleared afterwards unless `retain` is true.
+// until zero_grad(). Unless `retain` is true, gradients of non-leaf tensors (op outputs) are
+// freed as the walk passes them (as torch does without retain_grad) and the tape is cleared;
+// with `retain`, the tape and all gradients stay, for a second pass or for inspection.
 template <typename T>
 void backward(Tape& tape, TensorT<T>& loss, bool retain = false);
 // Same with an explicit seed gradient dloss (same shape as loss).

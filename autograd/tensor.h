@@ -79,6 +79,15 @@ struct TensorT {
   std::vector<T> to_vector() const;     // contiguous copy
   TensorT clone() const;                // deep copy of the values, new (leaf, no-grad) slot
   TensorT detach() const;               // shares values, new (leaf, no-grad) slot
+  // Shape + slot without the values: what a backward closure captures for a tensor whose values
+  // it does not need (so the buffer is freed as soon as nothing else uses it).
+  TensorT grad_handle() const {
+    TensorT h;
+    h.shape = shape;
+    h.strides = strides;
+    h.slot = slot;
+    return h;
+  }
   template <typename U>
   TensorT<U> cast() const;              // deep copy to another dtype, no grad
 

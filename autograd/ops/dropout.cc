@@ -16,7 +16,9 @@ TensorT<T> dropout(Tape& tape, const TensorT<T>& x, T p, uint64_t seed, bool tra
   T* po = out.data();
   if (!training || p == T(0)) {
     std::copy(px, px + n, po);
-    tape.record("dropout", {x}, out, [x, out] { accumulate(x.grad_data(), out.grad_data(), x.numel()); });
+    tape.record("dropout", {x}, out, [x = x.grad_handle(), out = out.grad_handle()] {
+      accumulate(x.grad_data(), out.grad_data(), x.numel());
+    });
     return out;
   }
   // per-element factor: 0 or 1 / (1 - p)
@@ -26,7 +28,7 @@ TensorT<T> dropout(Tape& tape, const TensorT<T>& x, T p, uint64_t seed, bool tra
   const T sc = T(1) / (T(1) - p);
   for (int64_t i = 0; i < n; ++i) (*keep)[i] = u(rng) >= p ? sc : T(0);
   for (int64_t i = 0; i < n; ++i) po[i] = px[i] * (*keep)[i];
-  tape.record("dropout", {x}, out, [x, out, keep] {
+  tape.record("dropout", {x}, out, [x = x.grad_handle(), out = out.grad_handle(), keep] {
     const T* g = out.grad_data();
     T* dx = x.grad_data();
     for (int64_t i = 0; i < x.numel(); ++i) dx[i] += g[i] * (*keep)[i];

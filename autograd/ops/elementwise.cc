@@ -82,7 +82,9 @@ TensorT<T> binary(Tape& tape, const TensorT<T>& a, const TensorT<T>& b, Bin kind
     for_each_bcast(os, bcast_strides(a.shape, os), bcast_strides(b.shape, os),
                    [&](int64_t o, int64_t ia, int64_t ib) { po[o] = apply(pa[ia], pb[ib]); });
   }
-  tape.record(name, {a, b}, out, [a, b, out, kind, same]() mutable {
+  const bool vals = kind == Bin::kMul || kind == Bin::kDiv;  // add/sub need no input values
+  tape.record(name, {a, b}, out, [a = vals ? a : a.grad_handle(), b = vals ? b : b.grad_handle(),
+                                  out = out.grad_handle(), kind, same]() mutable {
     const T* g = out.grad_data();
     const T* pa = a.data();
     const T* pb = b.data();

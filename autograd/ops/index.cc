@@ -37,7 +37,7 @@ TensorT<T> index_select(Tape& tape, const TensorT<T>& x, const Index& idx, int64
     if (pi[m] == pad_index) std::fill(po + m * row, po + (m + 1) * row, T(0));
     else std::memcpy(po + m * row, px + pi[m] * row, row * sizeof(T));
   }
-  tape.record("index_select", {x}, out, [x, out, idx, pad_index, row] {
+  tape.record("index_select", {x}, out, [x = x.grad_handle(), out = out.grad_handle(), idx, pad_index, row] {
     const T* g = out.grad_data();
     T* dx = x.grad_data();
     const int64_t* pi = idx.data();
@@ -68,7 +68,7 @@ TensorT<T> gather(Tape& tape, const TensorT<T>& x, int axis, const Index& idx) {
         const int64_t j = (o * K + k) * s.inner + i;
         po[j] = px[(o * s.n + pi[j]) * s.inner + i];
       }
-  tape.record("gather", {x}, out, [x, out, idx, s, K] {
+  tape.record("gather", {x}, out, [x = x.grad_handle(), out = out.grad_handle(), idx, s, K] {
     const T* g = out.grad_data();
     T* dx = x.grad_data();
     const int64_t* pi = idx.data();
@@ -98,7 +98,7 @@ TensorT<T> scatter_add(Tape& tape, const TensorT<T>& src, const Index& idx, int6
   const int64_t* pi = idx.data();
   for (int64_t m = 0; m < M; ++m)
     if (pi[m] != pad_index) accumulate(out.data() + pi[m] * row, src.data() + m * row, row);
-  tape.record("scatter_add", {src}, out, [src, out, idx, pad_index, row] {
+  tape.record("scatter_add", {src}, out, [src = src.grad_handle(), out = out.grad_handle(), idx, pad_index, row] {
     const T* g = out.grad_data();
     T* ds = src.grad_data();
     const int64_t* pi = idx.data();

@@ -31,7 +31,7 @@ TensorT<T> matmul(Tape& tape, const TensorT<T>& a, const TensorT<T>& b, bool tra
                                                             << shape_str(b.shape) << (trans_b ? "^T" : ""));
   TensorT<T> out = TensorT<T>::empty({M, N});
   mm<T>(trans_a, trans_b, M, N, K, a.data(), b.data(), T(0), out.data());
-  tape.record("matmul", {a, b}, out, [a, b, out, trans_a, trans_b, M, N, K]() mutable {
+  tape.record("matmul", {a, b}, out, [a, b, out = out.grad_handle(), trans_a, trans_b, M, N, K]() mutable {
     const T* g = out.grad_data();  // (M, N)
     bool fresh;
     // C = op(A) op(B): dop(A) = G op(B)^T, dop(B) = op(A)^T G; transposed back where needed.
@@ -62,7 +62,7 @@ TensorT<T> bmm(Tape& tape, const TensorT<T>& a, const TensorT<T>& b, bool trans_
   TensorT<T> out = TensorT<T>::empty({B, M, N});
   const int64_t sa = M * K, sb = K * N, so = M * N;
   for (int64_t i = 0; i < B; ++i) mm<T>(trans_a, trans_b, M, N, K, a.data() + i * sa, b.data() + i * sb, T(0), out.data() + i * so);
-  tape.record("bmm", {a, b}, out, [a, b, out, trans_a, trans_b, B, M, N, K]() mutable {
+  tape.record("bmm", {a, b}, out, [a, b, out = out.grad_handle(), trans_a, trans_b, B, M, N, K]() mutable {
     const T* g = out.grad_data();
     const int64_t sa = M * K, sb = K * N, so = M * N;
     bool fa = false, fb = false;
@@ -106,7 +106,8 @@ TensorT<T> linear(Tape& tape, const TensorT<T>& x, const TensorT<T>& w, const Te
   mm<T>(false, true, N, Out, In, x.data(), w.data(), has_bias ? T(1) : T(0), po);
   std::vector<TensorT<T>> inputs{x, w};
   if (has_bias) inputs.push_back(bias);
-  tape.record("linear", inputs, out, [x, w, bias, out, N, In, Out, has_bias]() mutable {
+  tape.record("linear", inputs, out, [x, w, bias = bias.defined() ? bias.grad_handle() : bias,
+                                    out = out.grad_handle(), N, In, Out, has_bias]() mutable {
     const T* g = out.grad_data();  // (N, Out)
     bool fresh;
     if (x.requires_grad()) {

@@ -46,7 +46,7 @@ TensorT<T> layer_norm(Tape& tape, const TensorT<T>& x, const TensorT<T>& w, cons
   }
   std::vector<TensorT<T>> inputs{x};
   if (affine) inputs.insert(inputs.end(), {w, b});
-  tape.record("layer_norm", inputs, out, [x, w, b, out, mean, rstd, R, C, affine] {
+  tape.record("layer_norm", inputs, out, [x, w, b, out = out.grad_handle(), mean, rstd, R, C, affine] {
     const T* g = out.grad_data();
     const T* px = x.data();
     if (x.requires_grad()) {
@@ -121,7 +121,7 @@ TensorT<T> group_norm(Tape& tape, const TensorT<T>& x, int64_t groups, const Ten
     }
   std::vector<TensorT<T>> inputs{x};
   if (affine) inputs.insert(inputs.end(), {w, b});
-  tape.record("group_norm", inputs, out, [x, w, b, out, mean, rstd, B, N, C, groups, cg, cnt, affine] {
+  tape.record("group_norm", inputs, out, [x, w, b, out = out.grad_handle(), mean, rstd, B, N, C, groups, cg, cnt, affine] {
     const T* g = out.grad_data();
     const T* px = x.data();
     if (x.requires_grad()) {

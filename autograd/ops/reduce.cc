@@ -43,7 +43,7 @@ TensorT<T> sum_scaled(Tape& tape, const TensorT<T>& x, int axis, bool keepdim, b
   }
   if (is_mean)
     for (int64_t i = 0; i < out.numel(); ++i) po[i] *= sc;
-  tape.record(name, {x}, out, [x, out, s, sc]() mutable {
+  tape.record(name, {x}, out, [x = x.grad_handle(), out = out.grad_handle(), s, sc]() mutable {
     const T* g = out.grad_data();
     T* dx = x.grad_data();
 #pragma omp parallel for if (x.numel() > 65536) schedule(static)
@@ -76,7 +76,7 @@ TensorT<T> extreme(Tape& tape, const TensorT<T>& x, int axis, bool keepdim, bool
       po[o * s.inner + i] = bv;
       (*arg)[o * s.inner + i] = best;
     }
-  tape.record(name, {x}, out, [x, out, s, arg]() mutable {
+  tape.record(name, {x}, out, [x = x.grad_handle(), out = out.grad_handle(), s, arg]() mutable {
     const T* g = out.grad_data();
     T* dx = x.grad_data();
     for (int64_t o = 0; o < s.outer; ++o)

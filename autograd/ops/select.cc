@@ -16,7 +16,7 @@ TensorT<T> masked_fill(Tape& tape, const TensorT<T>& x, const Mask& mask, T valu
   T* po = out.data();
 #pragma omp parallel for if (n > 65536) schedule(static)
   for (int64_t i = 0; i < n; ++i) po[i] = pm[i % mn] ? value : px[i];
-  tape.record("masked_fill", {x}, out, [x, out, mask, mn] {
+  tape.record("masked_fill", {x}, out, [x = x.grad_handle(), out = out.grad_handle(), mask, mn] {
     const T* g = out.grad_data();
     const uint8_t* pm = mask.data();
     bool fresh;
@@ -41,7 +41,7 @@ TensorT<T> where(Tape& tape, const Mask& cond, const TensorT<T>& a, const Tensor
   TensorT<T> out = TensorT<T>::empty(a.shape);
   const int64_t n = a.numel();
   for (int64_t i = 0; i < n; ++i) out.data()[i] = cond.data()[i] ? a.data()[i] : b.data()[i];
-  tape.record("where", {a, b}, out, [a, b, out, cond] {
+  tape.record("where", {a, b}, out, [a = a.grad_handle(), b = b.grad_handle(), out = out.grad_handle(), cond] {
     const T* g = out.grad_data();
     const uint8_t* c = cond.data();
     T* da = a.requires_grad() ? a.grad_data() : nullptr;

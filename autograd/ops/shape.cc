@@ -40,7 +40,7 @@ TensorT<T> reshape(Tape& tape, const TensorT<T>& x, Shape shape) {
   COTREG_CHECK(shape_numel(shape) == x.numel() && shape.size() <= static_cast<size_t>(kMaxDims),
                "reshape: " << shape_str(x.shape) << " -> " << shape_str(shape) << " changes numel or has > 4 dims");
   TensorT<T> out = view_of(x, shape, x.offset);
-  tape.record("reshape", {x}, out, [x, out] {
+  tape.record("reshape", {x}, out, [x = x.grad_handle(), out = out.grad_handle()] {
     bool fresh;
     T* dx = x.grad_data(&fresh);
     if (fresh) std::memcpy(dx, out.grad_data(), x.numel() * sizeof(T));
@@ -79,7 +79,7 @@ TensorT<T> permute(Tape& tape, const TensorT<T>& x, const std::vector<int>& perm
   const T* px = x.data();
   T* po = out.data();
   walk([&](int64_t o, int64_t i) { po[o] = px[i]; });
-  tape.record("permute", {x}, out, [x, out, walk] {
+  tape.record("permute", {x}, out, [x = x.grad_handle(), out = out.grad_handle(), walk] {
     const T* g = out.grad_data();
     bool fresh;
     T* dx = x.grad_data(&fresh);  // a permutation writes every element exactly once
@@ -130,7 +130,9 @@ TensorT<T> concat(Tape& tape, const std::vector<TensorT<T>>& xs, int axis) {
   };
   T* po = out.data();
   copy([&](size_t k, int64_t src, int64_t dst, int64_t n) { std::memcpy(po + dst, xs[k].data() + src, n * sizeof(T)); });
-  tape.record("concat", xs, out, [xs, out, copy] {
+  std::vector<TensorT<T>> handles;
+  for (const auto& x : xs) handles.push_back(x.grad_handle());
+  tape.record("concat", xs, out, [xs = std::move(handles), out = out.grad_handle(), copy] {
     const T* g = out.grad_data();
     copy([&](size_t k, int64_t src, int64_t dst, int64_t n) {
       if (xs[k].requires_grad()) accumulate(xs[k].grad_data() + src, g + dst, n);
@@ -150,7 +152,7 @@ TensorT<T> slice(Tape& tape, const TensorT<T>& x, int axis, int64_t start, int64
   const int64_t len = end - start;
   if (s.outer == 1) {  // a contiguous block: view
     TensorT<T> out = view_of(x, os, x.offset + start * s.inner);
-    tape.record("slice", {x}, out, [x, out, start, s] {
+    tape.record("slice", {x}, out, [x = x.grad_handle(), out = out.grad_handle(), start, s] {
       accumulate(x.grad_data() + start * s.inner, out.grad_data(), out.numel());
     });
     return out;
@@ -158,7 +160,7 @@ TensorT<T> slice(Tape& tape, const TensorT<T>& x, int axis, int64_t start, int64
   TensorT<T> out = TensorT<T>::empty(os);
   for (int64_t o = 0; o < s.outer; ++o)
     std::memcpy(out.data() + o * len * s.inner, x.data() + (o * s.n + start) * s.inner, len * s.inner * sizeof(T));
-  tape.record("slice", {x}, out, [x, out, start, len, s] {
+  tape.record("slice", {x}, out, [x = x.grad_handle(), out = out.grad_handle(), start, len, s] {
     const T* g = out.grad_data();
     T* dx = x.grad_data();
     for (int64_t o = 0; o < s.outer; ++o) accumulate(dx + (o * s.n + start) * s.inner, g + o * len * s.inner, len * s.inner);

@@ -75,7 +75,7 @@ TensorT<T> softmax_like(Tape& tape, const TensorT<T>& x, int axis, Kind kind, co
         po[j] = kind == Kind::kSoftmax ? (std::isfinite(l) ? std::exp(px[j] - l) : T(0)) : px[j] - l;
       }
   }
-  tape.record(name, {x}, out, [x, out, s, kind] {
+  tape.record(name, {x}, out, [x = x.grad_handle(), out, s, kind] {
     const T* g = out.grad_data();
     const T* y = out.data();
     if (s.inner == 1) {
@@ -131,7 +131,7 @@ TensorT<T> logsumexp(Tape& tape, const TensorT<T>& x, int axis, bool keepdim) {
   const AxisSplit s = split_axis(x.shape, axis, "logsumexp");
   TensorT<T> out = TensorT<T>::empty(reduced_shape(x.shape, s.axis, keepdim));
   lse_forward(x.data(), s, out.data());
-  tape.record("logsumexp", {x}, out, [x, out, s] {
+  tape.record("logsumexp", {x}, out, [x, out, s] {  // needs x and lse values
     const T* g = out.grad_data();
     const T* l = out.data();
     const T* px = x.data();

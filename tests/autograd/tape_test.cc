@@ -138,3 +138,27 @@ TEST(Tape, RecordRejectsLeafOutput) {
 
 }  // namespace
 }  // namespace cotreg::ag
+
+namespace cotreg::ag {
+namespace {
+
+TEST(Tape, NonLeafGradientsAreFreedUnlessRetained) {
+  TensorD x = TensorD::randn({4}, 1).set_requires_grad();
+  {
+    Tape tape;
+    TensorD mid = exp(tape, x);
+    TensorD l = sum_all(tape, mul(tape, mid, mid));
+    backward(tape, l);
+    EXPECT_FALSE(mid.has_grad());
+    EXPECT_TRUE(x.has_grad());
+  }
+  Tape tape;
+  TensorD mid = exp(tape, x);
+  TensorD l = sum_all(tape, mul(tape, mid, mid));
+  backward(tape, l, /*retain=*/true);
+  ASSERT_TRUE(mid.has_grad());
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(mid.grad().data()[i], 2 * mid.data()[i], 1e-12);  // d(sum m^2)/dm
+}
+
+}  // namespace
+}  // namespace cotreg::ag
