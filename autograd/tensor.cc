@@ -1,8 +1,10 @@
 #include "autograd/tensor.h"
 
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <sstream>
 
@@ -21,6 +23,32 @@ int64_t shape_numel(const Shape& s) {
   for (int64_t d : s) n *= d;
   return n;
 }
+
+namespace {
+std::atomic<int64_t> g_live{0}, g_peak{0};
+}  // namespace
+
+MemoryStats memory_stats() { return MemoryStats{g_live.load(), g_peak.load()}; }
+void memory_reset_peak() { g_peak.store(g_live.load()); }
+
+template <typename T>
+std::shared_ptr<T[]> alloc_buffer(int64_t n) {
+  const int64_t bytes = static_cast<int64_t>(sizeof(T)) * std::max<int64_t>(n, 1);
+  const int64_t live = g_live.fetch_add(bytes) + bytes;
+  int64_t peak = g_peak.load();
+  while (live > peak && !g_peak.compare_exchange_weak(peak, live)) {
+  }
+  // 64-byte aligned: Eigen's vectorised reductions (softmax, sums) peel by address alignment,
+  // so an unaligned buffer would make the summation order, and the result, vary run to run.
+  void* p = std::aligned_alloc(64, (bytes + 63) / 64 * 64);
+  COTREG_CHECK(p != nullptr, "tensor: out of memory allocating " << bytes << " bytes");
+  return std::shared_ptr<T[]>(static_cast<T*>(p), [bytes](T* q) {
+    g_live.fetch_sub(bytes);
+    std::free(q);
+  });
+}
+template std::shared_ptr<float[]> alloc_buffer<float>(int64_t);
+template std::shared_ptr<double[]> alloc_buffer<double>(int64_t);
 
 namespace {
 Shape contiguous_strides(const Shape& shape) {
@@ -47,7 +75,7 @@ TensorT<T> TensorT<T>::empty(const Shape& shape) {
   t.shape = shape;
   t.strides = contiguous_strides(shape);
   t.storage_size = shape_numel(shape);
-  t.storage = std::shared_ptr<T[]>(new T[std::max<int64_t>(t.storage_size, 1)]);
+  t.storage = alloc_buffer<T>(t.storage_size);
   return t;
 }
 
@@ -156,9 +184,16 @@ template <typename T>
 T* TensorT<T>::grad_data() const {
   if (!slot->grad) {
     int64_t n = numel();
-    slot->grad = std::shared_ptr<T[]>(new T[std::max<int64_t>(n, 1)]);
+    slot->grad = alloc_buffer<T>(n);
     std::fill(slot->grad.get(), slot->grad.get() + n, T(0));
   }
+  return slot->grad.get();
+}
+
+template <typename T>
+T* TensorT<T>::grad_data(bool* fresh) const {
+  *fresh = slot->grad == nullptr;
+  if (*fresh) slot->grad = alloc_buffer<T>(numel());
   return slot->grad.get();
 }
 
@@ -196,11 +231,11 @@ bool check_finite_enabled() { return g_check_finite; }
 void set_check_finite(bool on) { g_check_finite = on; }
 
 template <typename T>
-void check_finite(const TensorT<T>& x, const char* op) {
+void check_finite(const TensorT<T>& x, const char* op, bool allow_neg_inf) {
   if (!g_check_finite) return;
   const T* p = x.data();
   for (int64_t i = 0; i < x.numel(); ++i)
-    COTREG_CHECK(std::isfinite(p[i]), op << ": non-finite value " << p[i] << " at flat index " << i
+    COTREG_CHECK(std::isfinite(p[i]) || (allow_neg_inf && p[i] == -std::numeric_limits<T>::infinity()), op << ": non-finite value " << p[i] << " at flat index " << i
                                          << (x.name().empty() ? "" : " of '" + x.name() + "'")
                                          << " (shape " << shape_str(x.shape) << ")");
 }
@@ -209,7 +244,7 @@ void check_finite(const TensorT<T>& x, const char* op) {
   template struct TensorT<T>;                                         \
   template void check_contiguous<T>(const TensorT<T>&, const char*);  \
   template void check_same_shape<T>(const TensorT<T>&, const TensorT<T>&, const char*); \
-  template void check_finite<T>(const TensorT<T>&, const char*);
+  template void check_finite<T>(const TensorT<T>&, const char*, bool);
 COTREG_INSTANTIATE(float)
 COTREG_INSTANTIATE(double)
 #undef COTREG_INSTANTIATE

@@ -22,6 +22,18 @@ using Shape = std::vector<int64_t>;
 constexpr int kMaxDims = 4;
 
 std::string shape_str(const Shape& s);  // "(2, 3)"
+
+// Bytes held by tensor buffers (values + gradients) right now and at the peak since the last
+// memory_reset_peak(). Diagnostics for benchmarks; thread-safe.
+struct MemoryStats {
+  int64_t live_bytes = 0;
+  int64_t peak_bytes = 0;
+};
+MemoryStats memory_stats();
+void memory_reset_peak();
+// A tracked uninitialised buffer of n elements (what tensors and gradients are made of).
+template <typename T>
+std::shared_ptr<T[]> alloc_buffer(int64_t n);
 int64_t shape_numel(const Shape& s);
 
 // Autograd bookkeeping shared by all handles of one tensor.
@@ -67,6 +79,15 @@ struct TensorT {
   std::vector<T> to_vector() const;     // contiguous copy
   TensorT clone() const;                // deep copy of the values, new (leaf, no-grad) slot
   TensorT detach() const;               // shares values, new (leaf, no-grad) slot
+  // Shape + slot without the values: what a backward closure captures for a tensor whose values
+  // it does not need (so the buffer is freed as soon as nothing else uses it).
+  TensorT grad_handle() const {
+    TensorT h;
+    h.shape = shape;
+    h.strides = strides;
+    h.slot = slot;
+    return h;
+  }
   template <typename U>
   TensorT<U> cast() const;              // deep copy to another dtype, no grad
 
@@ -76,6 +97,10 @@ struct TensorT {
   bool has_grad() const { return slot->grad != nullptr; }
   // Gradient buffer (numel, contiguous); allocated as zeros on first call.
   T* grad_data() const;  // const: the slot is shared state, so closures can use const captures
+  // For kernels that can either overwrite or accumulate: if no gradient exists yet, allocates
+  // it UNINITIALISED and sets *fresh = true (the caller must then write every element, e.g. a
+  // GEMM with beta = 0); otherwise returns the existing buffer with *fresh = false (+=).
+  T* grad_data(bool* fresh) const;
   // The gradient as a tensor sharing the buffer (zeros if none yet). No grad slot.
   TensorT grad() const;
   void zero_grad();
@@ -85,6 +110,23 @@ struct TensorT {
 
 using Tensor = TensorT<float>;
 using TensorD = TensorT<double>;
+
+// Non-differentiable integer array (indices, masks): shape + shared immutable values, cheap to
+// capture in backward closures.
+template <typename V>
+struct ConstArray {
+  Shape shape;
+  std::shared_ptr<const std::vector<V>> values;
+  static ConstArray from_vector(const Shape& shape, std::vector<V> v) {
+    COTREG_CHECK(static_cast<int64_t>(v.size()) == shape_numel(shape),
+                 "from_vector: " << v.size() << " values for shape " << shape_str(shape));
+    return ConstArray{shape, std::make_shared<const std::vector<V>>(std::move(v))};
+  }
+  int64_t numel() const { return shape_numel(shape); }
+  const V* data() const { return values->data(); }
+};
+using Index = ConstArray<int64_t>;  // gather/scatter indices
+using Mask = ConstArray<uint8_t>;   // 1 = true
 
 // Row-major Eigen maps over a contiguous 2-D tensor (or any tensor viewed as rows x cols).
 template <typename T>
@@ -98,10 +140,12 @@ void check_contiguous(const TensorT<T>& x, const char* op);
 template <typename T>
 void check_same_shape(const TensorT<T>& a, const TensorT<T>& b, const char* op);
 // Debug check (off by default): throw if x holds NaN/Inf. Enabled by set_check_finite(true) or
-// the environment variable COTREG_CHECK_FINITE=1; every op calls it on its inputs.
+// the environment variable COTREG_CHECK_FINITE=1; every op with a numeric kernel calls it on its
+// inputs (pure copies like reshape/permute/concat do not).
+// allow_neg_inf: -inf is legal (masked logits into softmax/logsumexp).
 bool check_finite_enabled();
 void set_check_finite(bool on);
 template <typename T>
-void check_finite(const TensorT<T>& x, const char* op);
+void check_finite(const TensorT<T>& x, const char* op, bool allow_neg_inf = false);
 
 }  // namespace cotreg::ag

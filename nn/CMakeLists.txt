@@ -1,1 +1,11 @@
-# nn/: filled by its issue.
+# Layers, attention, optimisers and checkpoints on top of autograd/.
+add_library(cotreg_nn
+  init.cc
+  layers.cc
+  attention.cc
+  optim.cc
+  checkpoint.cc
+)
+target_link_libraries(cotreg_nn PUBLIC cotreg_autograd cereal::cereal)
+
+cotreg_add_bench(nn_bench SOURCES bench/nn_bench.cc LIBS cotreg_nn cotreg_blas)
