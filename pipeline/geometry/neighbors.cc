@@ -1,0 +1,222 @@
+#include "pipeline/geometry/neighbors.h"
+
+#include <algorithm>
+#include <limits>
+#include <nanoflann.hpp>
+
+#include "common/check.h"
+
+namespace cotreg {
+namespace {
+
+// nanoflann dataset adaptor over a borrowed (n, dim) row-major buffer.
+struct BufferAdaptor {
+  const float* data;
+  std::size_t n;
+  int dim;
+  std::size_t kdtree_get_point_count() const { return n; }
+  float kdtree_get_pt(std::size_t i, std::size_t d) const { return data[i * dim + d]; }
+  template <class BBox>
+  bool kdtree_get_bbox(BBox&) const { return false; }
+};
+
+template <int DIM>
+using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, BufferAdaptor>,
+                                                 BufferAdaptor, DIM, uint32_t>;
+
+bool by_dist_then_index(const std::pair<uint32_t, float>& a, const std::pair<uint32_t, float>& b) {
+  return a.second < b.second || (a.second == b.second && a.first < b.first);
+}
+
+// Same accumulation order as nanoflann's L2_Simple_Adaptor.
+inline float dist2_of(const float* a, const float* b, int dim) {
+  float r = 0;
+  for (int d = 0; d < dim; ++d) {
+    const float diff = a[d] - b[d];
+    r += diff * diff;
+  }
+  return r;
+}
+
+}  // namespace
+
+struct KdTree::Impl {
+  BufferAdaptor adaptor;
+  std::unique_ptr<Tree<3>> tree3;
+  std::unique_ptr<Tree<-1>> treex;
+};
+
+KdTree::KdTree(PointsCRef supports, int leaf_size) : KdTree(supports.data(), supports.rows(), 3, leaf_size) {
+  COTREG_CHECK(supports.outerStride() == 3, "KdTree: supports must be a contiguous (N, 3) row-major array");
+}
+
+KdTree::KdTree(const float* data, Eigen::Index n, int dim, int leaf_size)
+    : impl_(std::make_unique<Impl>()), data_(data), n_(n), dim_(dim) {
+  COTREG_CHECK(dim >= 1, "KdTree: dim must be >= 1, got " << dim);
+  COTREG_CHECK(n >= 0 && n < std::numeric_limits<int32_t>::max(), "KdTree: bad point count " << n);
+  COTREG_CHECK(n == 0 || data != nullptr, "KdTree: null data");
+  COTREG_CHECK(leaf_size >= 1, "KdTree: leaf_size must be >= 1");
+  impl_->adaptor = {data, static_cast<std::size_t>(n), dim};
+  const nanoflann::KDTreeSingleIndexAdaptorParams params(static_cast<std::size_t>(leaf_size));
+  if (n == 0) return;  // empty: every query returns nothing
+  if (dim == 3) {
+    impl_->tree3 = std::make_unique<Tree<3>>(3, impl_->adaptor, params);
+    impl_->tree3->buildIndex();
+  } else {
+    impl_->treex = std::make_unique<Tree<-1>>(dim, impl_->adaptor, params);
+    impl_->treex->buildIndex();
+  }
+}
+
+KdTree::~KdTree() = default;
+
+void KdTree::radius_query(const float* q, float radius2, int max_neighbors,
+                          std::vector<std::pair<uint32_t, float>>* out) const {
+  out->clear();
+  if (n_ == 0) return;
+  const nanoflann::SearchParams sp(32, 0.0f, false);
+  if (impl_->tree3) impl_->tree3->radiusSearch(q, radius2, *out, sp);
+  else impl_->treex->radiusSearch(q, radius2, *out, sp);
+  std::sort(out->begin(), out->end(), by_dist_then_index);
+  if (max_neighbors > 0 && out->size() > static_cast<std::size_t>(max_neighbors)) out->resize(max_neighbors);
+}
+
+int KdTree::knn_query(const float* q, int k, int32_t* indices, float* dist2) const {
+  const int kk = static_cast<int>(std::min<Eigen::Index>(k, n_));
+  if (kk <= 0) return 0;
+  // Ask for one more than needed when possible so that ties at the k-th distance are
+  // resolved by index like the brute-force twin.
+  const int ask = static_cast<int>(std::min<Eigen::Index>(kk + 1, n_));
+  thread_local std::vector<uint32_t> idx;
+  thread_local std::vector<float> d;
+  thread_local std::vector<std::pair<uint32_t, float>> pairs;
+  idx.resize(ask);
+  d.resize(ask);
+  nanoflann::KNNResultSet<float, uint32_t> rs(ask);
+  rs.init(idx.data(), d.data());
+  if (impl_->tree3) impl_->tree3->findNeighbors(rs, q, nanoflann::SearchParams());
+  else impl_->treex->findNeighbors(rs, q, nanoflann::SearchParams());
+  const int found = static_cast<int>(rs.size());
+  pairs.resize(found);
+  for (int i = 0; i < found; ++i) pairs[i] = {idx[i], d[i]};
+  std::sort(pairs.begin(), pairs.end(), by_dist_then_index);
+  const int out_n = std::min(kk, found);
+  for (int i = 0; i < out_n; ++i) {
+    indices[i] = static_cast<int32_t>(pairs[i].first);
+    dist2[i] = pairs[i].second;
+  }
+  return out_n;
+}
+
+int RadiusNeighbors::max_count() const {
+  int64_t m = 0;
+  for (std::size_t q = 0; q + 1 < offsets.size(); ++q) m = std::max(m, offsets[q + 1] - offsets[q]);
+  return static_cast<int>(m);
+}
+
+namespace {
+
+template <typename QueryFn>
+RadiusNeighbors gather_rows(Eigen::Index nq, QueryFn&& query) {
+  std::vector<std::vector<std::pair<uint32_t, float>>> rows(nq);
+#pragma omp parallel for schedule(dynamic, 256)
+  for (Eigen::Index q = 0; q < nq; ++q) query(q, &rows[q]);
+  RadiusNeighbors nb;
+  nb.offsets.resize(nq + 1);
+  nb.offsets[0] = 0;
+  for (Eigen::Index q = 0; q < nq; ++q) nb.offsets[q + 1] = nb.offsets[q] + static_cast<int64_t>(rows[q].size());
+  nb.indices.resize(nb.offsets[nq]);
+  nb.dist2.resize(nb.offsets[nq]);
+#pragma omp parallel for schedule(static)
+  for (Eigen::Index q = 0; q < nq; ++q)
+    for (std::size_t j = 0; j < rows[q].size(); ++j) {
+      nb.indices[nb.offsets[q] + j] = static_cast<int32_t>(rows[q][j].first);
+      nb.dist2[nb.offsets[q] + j] = rows[q][j].second;
+    }
+  return nb;
+}
+
+void check_radius_args(float radius2, int max_neighbors) {
+  COTREG_CHECK(radius2 >= 0 && std::isfinite(radius2), "radius_search: radius2 must be finite and >= 0, got " << radius2);
+  COTREG_CHECK(max_neighbors >= 0, "radius_search: max_neighbors must be >= 0");
+}
+
+}  // namespace
+
+RadiusNeighbors radius_search(const KdTree& tree, PointsCRef queries, float radius2, int max_neighbors) {
+  check_radius_args(radius2, max_neighbors);
+  COTREG_CHECK(tree.dim() == 3, "radius_search: tree has dim " << tree.dim() << ", queries are 3-D");
+  return gather_rows(queries.rows(), [&](Eigen::Index q, std::vector<std::pair<uint32_t, float>>* row) {
+    const float p[3] = {queries(q, 0), queries(q, 1), queries(q, 2)};
+    tree.radius_query(p, radius2, max_neighbors, row);
+  });
+}
+
+RadiusNeighbors radius_search_brute(PointsCRef supports, PointsCRef queries, float radius2, int max_neighbors) {
+  check_radius_args(radius2, max_neighbors);
+  return gather_rows(queries.rows(), [&](Eigen::Index q, std::vector<std::pair<uint32_t, float>>* row) {
+    const float p[3] = {queries(q, 0), queries(q, 1), queries(q, 2)};
+    row->clear();
+    for (Eigen::Index i = 0; i < supports.rows(); ++i) {
+      const float s[3] = {supports(i, 0), supports(i, 1), supports(i, 2)};
+      const float d = dist2_of(p, s, 3);
+      if (d < radius2) row->push_back({static_cast<uint32_t>(i), d});
+    }
+    std::sort(row->begin(), row->end(), by_dist_then_index);
+    if (max_neighbors > 0 && row->size() > static_cast<std::size_t>(max_neighbors)) row->resize(max_neighbors);
+  });
+}
+
+IndexMatrix radius_neighbors_to_padded(const RadiusNeighbors& nb, Eigen::Index num_supports, int max_neighbors) {
+  const Eigen::Index nq = static_cast<Eigen::Index>(nb.offsets.size()) - 1;
+  const int width = max_neighbors > 0 ? max_neighbors : nb.max_count();
+  IndexMatrix out = IndexMatrix::Constant(nq, width, static_cast<int32_t>(num_supports));
+  for (Eigen::Index q = 0; q < nq; ++q) {
+    const int64_t cnt = std::min<int64_t>(nb.offsets[q + 1] - nb.offsets[q], width);
+    for (int64_t j = 0; j < cnt; ++j) out(q, j) = nb.indices[nb.offsets[q] + j];
+  }
+  return out;
+}
+
+IndexMatrix radius_search_padded(const KdTree& tree, PointsCRef queries, float radius2, int max_neighbors) {
+  return radius_neighbors_to_padded(radius_search(tree, queries, radius2, max_neighbors), tree.size(), max_neighbors);
+}
+
+KnnResult knn_search(const KdTree& tree, const float* queries, Eigen::Index nq, int k) {
+  COTREG_CHECK(k >= 1, "knn_search: k must be >= 1, got " << k);
+  const int kk = static_cast<int>(std::min<Eigen::Index>(k, tree.size()));
+  KnnResult res;
+  res.indices.resize(nq, kk);
+  res.dist2.resize(nq, kk);
+  const int dim = tree.dim();
+#pragma omp parallel for schedule(dynamic, 256)
+  for (Eigen::Index q = 0; q < nq; ++q) tree.knn_query(queries + q * dim, kk, res.indices.row(q).data(), res.dist2.row(q).data());
+  return res;
+}
+
+KnnResult knn_search(const KdTree& tree, PointsCRef queries, int k) {
+  COTREG_CHECK(tree.dim() == 3, "knn_search: tree has dim " << tree.dim() << ", queries are 3-D");
+  COTREG_CHECK(queries.outerStride() == 3, "knn_search: queries must be contiguous (N, 3)");
+  return knn_search(tree, queries.data(), queries.rows(), k);
+}
+
+KnnResult knn_search_brute(const float* supports, Eigen::Index n, const float* queries, Eigen::Index nq, int dim, int k) {
+  COTREG_CHECK(k >= 1 && dim >= 1, "knn_search_brute: k and dim must be >= 1");
+  const int kk = static_cast<int>(std::min<Eigen::Index>(k, n));
+  KnnResult res;
+  res.indices.resize(nq, kk);
+  res.dist2.resize(nq, kk);
+#pragma omp parallel for schedule(dynamic, 64)
+  for (Eigen::Index q = 0; q < nq; ++q) {
+    std::vector<std::pair<uint32_t, float>> all(n);
+    for (Eigen::Index i = 0; i < n; ++i) all[i] = {static_cast<uint32_t>(i), dist2_of(queries + q * dim, supports + i * dim, dim)};
+    std::partial_sort(all.begin(), all.begin() + kk, all.end(), by_dist_then_index);
+    for (int j = 0; j < kk; ++j) {
+      res.indices(q, j) = static_cast<int32_t>(all[j].first);
+      res.dist2(q, j) = all[j].second;
+    }
+  }
+  return res;
+}
+
+}  // namespace cotreg

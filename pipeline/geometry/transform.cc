@@ -1,0 +1,65 @@
+#include "pipeline/geometry/transform.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+
+namespace cotreg {
+
+Transform transform_compose(const Transform& a, const Transform& b) { return a * b; }
+
+Transform transform_inverse(const Transform& T) {
+  Transform out = Transform::Identity();
+  const Eigen::Matrix3d Rt = T.topLeftCorner<3, 3>().transpose();
+  out.topLeftCorner<3, 3>() = Rt;
+  out.topRightCorner<3, 1>() = -Rt * T.topRightCorner<3, 1>();
+  return out;
+}
+
+Transform transform_from_rt(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) {
+  Transform T = Transform::Identity();
+  T.topLeftCorner<3, 3>() = R;
+  T.topRightCorner<3, 1>() = t;
+  return T;
+}
+
+bool transform_is_rigid(const Transform& T, double tol) {
+  if (!T.allFinite()) return false;
+  const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
+  if ((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > tol) return false;
+  if (std::fabs(R.determinant() - 1.0) > tol) return false;
+  return (T.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() <= tol;
+}
+
+double rotation_error_deg(const Eigen::Matrix3d& Ra, const Eigen::Matrix3d& Rb) {
+  const double c = std::clamp(((Ra.transpose() * Rb).trace() - 1.0) / 2.0, -1.0, 1.0);
+  return std::acos(c) * 180.0 / M_PI;
+}
+
+double translation_error(const Eigen::Vector3d& ta, const Eigen::Vector3d& tb) { return (ta - tb).norm(); }
+
+PointsF transform_points(const Transform& T, PointsCRef points) {
+  PointsF out(points.rows(), 3);
+  const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
+  const Eigen::Vector3d t = T.topRightCorner<3, 1>();
+  for (Eigen::Index i = 0; i < points.rows(); ++i)
+    out.row(i) = (R * points.row(i).transpose().cast<double>() + t).transpose().cast<float>();
+  return out;
+}
+
+PointsF transform_normals(const Transform& T, PointsCRef normals) {
+  PointsF out(normals.rows(), 3);
+  const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
+  for (Eigen::Index i = 0; i < normals.rows(); ++i)
+    out.row(i) = (R * normals.row(i).transpose().cast<double>()).transpose().cast<float>();
+  return out;
+}
+
+PointCloud transform_cloud(const Transform& T, const PointCloud& cloud) {
+  PointCloud out;
+  out.points = transform_points(T, cloud.points);
+  if (cloud.has_normals()) out.normals = transform_normals(T, cloud.normals);
+  return out;
+}
+
+}  // namespace cotreg

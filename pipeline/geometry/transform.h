@@ -1,0 +1,31 @@
+// Rigid transforms as 4x4 double matrices T = [R t; 0 0 0 1], p' = R p + t.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "pipeline/geometry/point_cloud.h"
+
+namespace cotreg {
+
+using Transform = Eigen::Matrix4d;
+
+// a ∘ b: apply b first, then a.
+Transform transform_compose(const Transform& a, const Transform& b);
+// [R^T, -R^T t] (exact for rigid T; no general matrix inverse).
+Transform transform_inverse(const Transform& T);
+Transform transform_from_rt(const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
+// True if R is orthonormal with det +1 (to tol) and the last row is [0 0 0 1].
+bool transform_is_rigid(const Transform& T, double tol = 1e-6);
+
+// Geodesic rotation error in degrees: acos(clamp((trace(R_a^T R_b) - 1) / 2)).
+double rotation_error_deg(const Eigen::Matrix3d& Ra, const Eigen::Matrix3d& Rb);
+// |t_a - t_b| (metres).
+double translation_error(const Eigen::Vector3d& ta, const Eigen::Vector3d& tb);
+
+// points: (N, 3) → (N, 3) transformed (computed in double, stored as float).
+PointsF transform_points(const Transform& T, PointsCRef points);
+// normals rotate only.
+PointsF transform_normals(const Transform& T, PointsCRef normals);
+PointCloud transform_cloud(const Transform& T, const PointCloud& cloud);
+
+}  // namespace cotreg

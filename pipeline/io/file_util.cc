@@ -1,0 +1,119 @@
+#include "pipeline/io/file_util.h"
+
+#include <unistd.h>
+
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+
+#include "common/check.h"
+
+namespace cotreg {
+
+std::string io_read_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path + ": cannot open (" + std::strerror(errno) + ")");
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  if (size < 0) throw Error(path + ": cannot determine the file size (not a regular file?)");
+  in.seekg(0, std::ios::beg);
+  std::string bytes(static_cast<std::size_t>(size), '\0');
+  if (size > 0 && !in.read(bytes.data(), size)) throw Error(path + ": read failed");
+  return bytes;
+}
+
+void io_write_file_atomic(const std::string& path, std::string_view bytes) {
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) throw Error(path + ": cannot create temporary " + tmp + " (" + std::strerror(errno) + ")");
+  const bool ok_write = bytes.empty() || std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
+  const bool ok_flush = std::fflush(f) == 0;
+  const bool ok_close = std::fclose(f) == 0;
+  if (!ok_write || !ok_flush || !ok_close) {
+    std::remove(tmp.c_str());
+    throw Error(path + ": write failed");
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string why = std::strerror(errno);
+    std::remove(tmp.c_str());
+    throw Error(path + ": cannot rename temporary into place (" + why + ")");
+  }
+}
+
+std::vector<std::string_view> io_split_lines(std::string_view text) {
+  std::vector<std::string_view> lines;
+  std::size_t start = 0;
+  while (start < text.size()) {
+    std::size_t end = text.find('\n', start);
+    if (end == std::string_view::npos) end = text.size();
+    std::string_view line = text.substr(start, end - start);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    lines.push_back(line);
+    start = end + 1;
+  }
+  return lines;
+}
+
+std::vector<std::string_view> io_split_tokens(std::string_view line, bool commas) {
+  std::vector<std::string_view> toks;
+  std::size_t i = 0;
+  auto is_sep = [commas](char c) {
+    return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f' ||
+           (commas && c == ',');
+  };
+  while (i < line.size()) {
+    while (i < line.size() && is_sep(line[i])) ++i;
+    std::size_t j = i;
+    while (j < line.size() && !is_sep(line[j])) ++j;
+    if (j > i) toks.push_back(line.substr(i, j - i));
+    i = j;
+  }
+  return toks;
+}
+
+bool io_parse_double(std::string_view tok, double* out) {
+  if (tok.empty() || tok.size() > 64) return false;
+  char buf[72];
+  std::memcpy(buf, tok.data(), tok.size());
+  buf[tok.size()] = '\0';
+  char* end = nullptr;
+  errno = 0;
+  const double v = std::strtod(buf, &end);
+  if (end != buf + tok.size()) return false;
+  if (!std::isfinite(v)) return false;
+  *out = v;
+  return true;
+}
+
+bool io_parse_int64(std::string_view tok, long long* out) {
+  if (!tok.empty() && tok.front() == '+') tok.remove_prefix(1);
+  long long v = 0;
+  auto [p, ec] = std::from_chars(tok.data(), tok.data() + tok.size(), v);
+  if (ec != std::errc() || p != tok.data() + tok.size() || tok.empty()) return false;
+  *out = v;
+  return true;
+}
+
+double io_expect_double(std::string_view tok, const std::string& file, std::size_t line,
+                        const char* what) {
+  double v = 0;
+  if (!io_parse_double(tok, &v))
+    throw Error(file + ":" + std::to_string(line) + ": " + what + ": bad or non-finite number '" +
+                std::string(tok.substr(0, 40)) + "'");
+  return v;
+}
+
+long long io_expect_int(std::string_view tok, const std::string& file, std::size_t line,
+                        const char* what) {
+  long long v = 0;
+  if (!io_parse_int64(tok, &v))
+    throw Error(file + ":" + std::to_string(line) + ": " + what + ": bad integer '" +
+                std::string(tok.substr(0, 40)) + "'");
+  return v;
+}
+
+}  // namespace cotreg

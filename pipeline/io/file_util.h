@@ -1,0 +1,34 @@
+// Whole-file reads and atomic writes shared by every parser and writer.
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace cotreg {
+
+// Reads the whole file into a string; throws cotreg::Error naming the file on failure.
+std::string io_read_file(const std::string& path);
+
+// Writes `bytes` to `path` atomically: to `path.tmp.<pid>` first, then rename(2).
+// Throws cotreg::Error naming the file on failure (the temporary is removed).
+void io_write_file_atomic(const std::string& path, std::string_view bytes);
+
+// Splits text into lines (handles \n and \r\n).
+std::vector<std::string_view> io_split_lines(std::string_view text);
+
+// Splits a line on whitespace (and optionally on commas).
+std::vector<std::string_view> io_split_tokens(std::string_view line, bool commas = false);
+
+// Parses a finite double / an integer from the whole token; false if it is not one.
+bool io_parse_double(std::string_view tok, double* out);
+bool io_parse_int64(std::string_view tok, long long* out);
+
+// Parses a double from a token or throws "<file>:<line>: <what>: bad number '<tok>'".
+double io_expect_double(std::string_view tok, const std::string& file, std::size_t line,
+                        const char* what);
+long long io_expect_int(std::string_view tok, const std::string& file, std::size_t line,
+                        const char* what);
+
+}  // namespace cotreg

@@ -1,0 +1,121 @@
+#include "pipeline/geometry/neighbors.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+#include "common/check.h"
+#include "tests/pipeline/test_util.h"
+
+namespace cotreg {
+namespace {
+
+TEST(Neighbors, RadiusSearchMatchesBruteForce) {
+  const PointsF supports = test::random_points(3000, 1);
+  const PointsF queries = test::random_points(500, 2);  // a different set: coarse vs fine stage
+  const KdTree tree(supports);
+  for (int cap : {0, 7}) {
+    const RadiusNeighbors a = radius_search(tree, queries, 0.15f * 0.15f, cap);
+    const RadiusNeighbors b = radius_search_brute(supports, queries, 0.15f * 0.15f, cap);
+    ASSERT_EQ(a.offsets, b.offsets);
+    EXPECT_EQ(a.indices, b.indices);
+    EXPECT_EQ(a.dist2, b.dist2);
+    EXPECT_GT(a.indices.size(), 500u);
+    if (cap) {
+      EXPECT_LE(a.max_count(), cap);
+    }
+  }
+}
+
+TEST(Neighbors, ResultsSortedAndInsideRadius) {
+  const PointsF supports = test::random_points(2000, 3);
+  const KdTree tree(supports);
+  const float r2 = 0.04f;
+  const RadiusNeighbors nb = radius_search(tree, supports, r2);
+  for (std::size_t q = 0; q + 1 < nb.offsets.size(); ++q) {
+    ASSERT_GE(nb.offsets[q + 1] - nb.offsets[q], 1);
+    EXPECT_EQ(nb.indices[nb.offsets[q]], static_cast<int32_t>(q));  // itself, at distance 0
+    for (int64_t j = nb.offsets[q]; j < nb.offsets[q + 1]; ++j) {
+      EXPECT_LT(nb.dist2[j], r2);
+      if (j > nb.offsets[q]) {
+        EXPECT_LE(nb.dist2[j - 1], nb.dist2[j]);
+      }
+    }
+  }
+}
+
+TEST(Neighbors, PaddedTableUsesShadowIndex) {
+  const PointsF supports = test::random_points(400, 4);
+  const PointsF queries = test::random_points(50, 5);
+  const KdTree tree(supports);
+  const RadiusNeighbors nb = radius_search(tree, queries, 0.09f);
+  const IndexMatrix pad = radius_search_padded(tree, queries, 0.09f);
+  ASSERT_EQ(pad.cols(), nb.max_count());
+  for (Eigen::Index q = 0; q < pad.rows(); ++q) {
+    const int64_t cnt = nb.offsets[q + 1] - nb.offsets[q];
+    for (Eigen::Index j = 0; j < pad.cols(); ++j)
+      EXPECT_EQ(pad(q, j), j < cnt ? nb.indices[nb.offsets[q] + j] : 400);
+  }
+  const IndexMatrix capped = radius_search_padded(tree, queries, 0.09f, 5);
+  EXPECT_EQ(capped.cols(), 5);
+  EXPECT_EQ(capped.leftCols(std::min<Eigen::Index>(5, pad.cols())), pad.leftCols(std::min<Eigen::Index>(5, pad.cols())));
+}
+
+TEST(Neighbors, KnnMatchesBruteForce3DAndHighDim) {
+  const PointsF supports = test::random_points(2500, 6);
+  const PointsF queries = test::random_points(300, 7);
+  const KdTree tree(supports);
+  const KnnResult a = knn_search(tree, queries, 8);
+  const KnnResult b = knn_search_brute(supports.data(), supports.rows(), queries.data(), queries.rows(), 3, 8);
+  EXPECT_EQ(a.indices, b.indices);
+  EXPECT_EQ(a.dist2, b.dist2);
+  // 33-D (FPFH-sized) features.
+  std::mt19937 rng(8);
+  std::uniform_real_distribution<float> u(0, 1);
+  FloatMatrix feats(1000, 33), fq(100, 33);
+  for (int i = 0; i < feats.size(); ++i) feats.data()[i] = u(rng);
+  for (int i = 0; i < fq.size(); ++i) fq.data()[i] = u(rng);
+  const KdTree ft(feats.data(), feats.rows(), 33);
+  const KnnResult c = knn_search(ft, fq.data(), fq.rows(), 3);
+  const KnnResult d = knn_search_brute(feats.data(), feats.rows(), fq.data(), fq.rows(), 33, 3);
+  EXPECT_EQ(c.indices, d.indices);
+  EXPECT_EQ(c.dist2, d.dist2);
+}
+
+TEST(Neighbors, SmallAndEmptySupports) {
+  PointsF two(2, 3);
+  two << 0, 0, 0, 1, 0, 0;
+  const KdTree tree(two);
+  PointsF q(1, 3);
+  q << 0.9f, 0, 0;
+  const KnnResult r = knn_search(tree, q, 5);  // k > N: clipped to N
+  ASSERT_EQ(r.indices.cols(), 2);
+  EXPECT_EQ(r.indices(0, 0), 1);
+  EXPECT_EQ(r.indices(0, 1), 0);
+  const PointsF none(0, 3);
+  const KdTree empty(none);
+  EXPECT_EQ(radius_search(empty, q, 1.0f).indices.size(), 0u);
+  EXPECT_THROW(radius_search(tree, q, -1.0f), Error);
+  EXPECT_THROW(knn_search(tree, q, 0), Error);
+}
+
+TEST(Neighbors, IdenticalForOneAndTwoThreads) {
+  const PointsF supports = test::random_points(5000, 9);
+  const KdTree tree(supports);
+#ifdef COTREG_HAVE_OPENMP
+  omp_set_num_threads(1);
+#endif
+  const RadiusNeighbors a = radius_search(tree, supports, 0.01f);
+#ifdef COTREG_HAVE_OPENMP
+  omp_set_num_threads(2);
+#endif
+  const RadiusNeighbors b = radius_search(tree, supports, 0.01f);
+  EXPECT_EQ(a.indices, b.indices);
+  EXPECT_EQ(a.offsets, b.offsets);
+}
+
+}  // namespace
+}  // namespace cotreg

@@ -1,0 +1,69 @@
+#include "pipeline/geometry/subsample.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "common/check.h"
+#include "pipeline/io/ply.h"
+#include "tests/pipeline/test_util.h"
+
+namespace cotreg {
+namespace {
+
+TEST(VoxelSubsample, BarycentreAndAssignmentOnHandCase) {
+  PointCloud c;
+  c.points.resize(5, 3);
+  c.points << 0.01, 0.01, 0.01,   // voxel A
+              0.5, 0.5, 0.5,      // voxel B
+              0.03, 0.05, 0.07,   // voxel A
+              -0.01, 0, 0,        // voxel C (floor(-0.1) = -1)
+              0.52, 0.58, 0.5;    // voxel B
+  const VoxelResult r = voxel_subsample(c, {0.1, VoxelMode::kBarycentre});
+  ASSERT_EQ(r.cloud.size(), 3);
+  EXPECT_EQ(r.point_to_voxel, (std::vector<int32_t>{0, 1, 0, 2, 1}));
+  EXPECT_EQ(r.voxel_count, (std::vector<int32_t>{2, 2, 1}));
+  EXPECT_EQ(r.first_index, (std::vector<int32_t>{0, 1, 3}));
+  EXPECT_NEAR(r.cloud.points(0, 0), 0.02, 1e-7);
+  EXPECT_NEAR(r.cloud.points(0, 2), 0.04, 1e-7);
+  EXPECT_NEAR(r.cloud.points(1, 1), 0.54, 1e-7);
+  EXPECT_NEAR(r.cloud.points(2, 0), -0.01, 1e-7);
+  const VoxelResult f = voxel_subsample(c, {0.1, VoxelMode::kFirstPoint});
+  EXPECT_EQ(f.cloud.points.row(1), c.points.row(1));
+  EXPECT_EQ(f.cloud.points.row(2), c.points.row(3));
+}
+
+TEST(VoxelSubsample, KeepFirstReproducesThe3DMatchDs025File) {
+  // README rule: the .ds025 file is the keep-first 2.5 cm subsample of the full cloud.
+  const std::string dir = test::data_dir() + "/3dmatch/fragments/7-scenes-redkitchen/";
+  const PointCloud full = ply_read(dir + "cloud_bin_0.ply");
+  const PointCloud ds = ply_read(dir + "cloud_bin_0.ds025.ply");
+  const VoxelResult r = voxel_subsample(full, {0.025, VoxelMode::kFirstPoint});
+  ASSERT_EQ(r.cloud.size(), ds.size());
+  EXPECT_EQ((r.cloud.points - ds.points).cwiseAbs().maxCoeff(), 0.0f);
+}
+
+TEST(VoxelSubsample, NormalsAveragedAndRenormalised) {
+  PointCloud c;
+  c.points.resize(2, 3);
+  c.points << 0, 0, 0, 0.01, 0, 0;
+  c.normals.resize(2, 3);
+  c.normals << 1, 0, 0, 0, 1, 0;
+  const VoxelResult r = voxel_subsample(c, {1.0, VoxelMode::kBarycentre});
+  ASSERT_TRUE(r.cloud.has_normals());
+  EXPECT_NEAR(r.cloud.normals(0, 0), std::sqrt(0.5), 1e-6);
+  EXPECT_NEAR(r.cloud.normals.row(0).norm(), 1.0, 1e-6);
+}
+
+TEST(VoxelSubsample, RejectsBadInput) {
+  PointCloud c;
+  c.points = test::random_points(4, 1);
+  EXPECT_THROW(voxel_subsample(c, {0.0, VoxelMode::kBarycentre}), Error);
+  c.points(2, 1) = NAN;
+  EXPECT_THROW(voxel_subsample(c, {0.1, VoxelMode::kBarycentre}), Error);
+  PointCloud empty;
+  EXPECT_EQ(voxel_subsample(empty, {0.1, VoxelMode::kBarycentre}).cloud.size(), 0);
+}
+
+}  // namespace
+}  // namespace cotreg

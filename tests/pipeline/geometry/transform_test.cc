@@ -1,0 +1,55 @@
+#include "pipeline/geometry/transform.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include "tests/pipeline/test_util.h"
+
+namespace cotreg {
+namespace {
+
+Transform make_T(double angle_deg, const Eigen::Vector3d& axis, const Eigen::Vector3d& t) {
+  return transform_from_rt(Eigen::AngleAxisd(angle_deg * M_PI / 180, axis.normalized()).toRotationMatrix(), t);
+}
+
+TEST(Transform, InverseComposesToIdentity) {
+  const Transform T = make_T(37, {1, 2, 3}, {0.5, -1, 2});
+  EXPECT_LT((transform_compose(T, transform_inverse(T)) - Transform::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((transform_compose(transform_inverse(T), T) - Transform::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_TRUE(transform_is_rigid(T));
+  Transform bad = T;
+  bad(0, 0) *= 1.1;
+  EXPECT_FALSE(transform_is_rigid(bad));
+}
+
+TEST(Transform, ComposeAppliesRightFirst) {
+  const Transform a = make_T(90, {0, 0, 1}, {0, 0, 0}), b = make_T(0, {0, 0, 1}, {1, 0, 0});
+  const Eigen::Vector4d p = transform_compose(a, b) * Eigen::Vector4d(0, 0, 0, 1);
+  EXPECT_NEAR(p.x(), 0, 1e-12);  // translate to (1,0,0), then rotate 90° about z → (0,1,0)
+  EXPECT_NEAR(p.y(), 1, 1e-12);
+}
+
+TEST(Transform, RotationErrorMatchesKnownAngles) {
+  const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+  EXPECT_NEAR(rotation_error_deg(I, make_T(30, {0, 1, 0}, Eigen::Vector3d::Zero()).topLeftCorner<3, 3>()), 30.0, 1e-9);
+  EXPECT_NEAR(rotation_error_deg(I, make_T(180, {1, 1, 0}, Eigen::Vector3d::Zero()).topLeftCorner<3, 3>()), 180.0, 1e-6);
+  EXPECT_NEAR(rotation_error_deg(I, I), 0.0, 1e-6);
+  EXPECT_NEAR(translation_error({1, 2, 3}, {1, 2, 5}), 2.0, 1e-15);
+}
+
+TEST(Transform, TransformPointsAndNormals) {
+  const Transform T = make_T(90, {0, 0, 1}, {1, 2, 3});
+  PointsF p(1, 3);
+  p << 1, 0, 0;
+  const PointsF q = transform_points(T, p);
+  EXPECT_NEAR(q(0, 0), 1, 1e-6);
+  EXPECT_NEAR(q(0, 1), 3, 1e-6);
+  EXPECT_NEAR(q(0, 2), 3, 1e-6);
+  const PointsF n = transform_normals(T, p);
+  EXPECT_NEAR(n(0, 1), 1, 1e-6);
+  EXPECT_NEAR(n(0, 0), 0, 1e-6);
+}
+
+}  // namespace
+}  // namespace cotreg

@@ -1,0 +1,58 @@
+#include "pipeline/io/pairs.h"
+
+#include <gtest/gtest.h>
+
+#include "common/check.h"
+#include "tests/pipeline/test_util.h"
+
+namespace cotreg {
+namespace {
+
+TEST(Pairs, Converts3DMatchFolderWithResolvedFragments) {
+  const auto pairs = pairs_convert_dataset(test::data_dir() + "/3dmatch");
+  ASSERT_EQ(pairs.size(), 5u);
+  EXPECT_EQ(pairs[0].source_id, 6);
+  EXPECT_EQ(pairs[0].target_id, 0);
+  EXPECT_EQ(pairs[0].benchmark, "3DMatch");
+  EXPECT_NE(pairs[0].source.find("cloud_bin_6.ds025.ply"), std::string::npos);
+  EXPECT_NEAR(pairs[0].T(0, 0), 0.955870957, 1e-9);
+  EXPECT_DOUBLE_EQ(pairs[0].T(3, 3), 1.0);
+}
+
+TEST(Pairs, ConvertsOtherSharedFolders) {
+  const auto bunny = pairs_convert_dataset(test::data_dir() + "/bunny");
+  ASSERT_EQ(bunny.size(), 3u);
+  EXPECT_NE(bunny[0].source.find("bun045.ply"), std::string::npos);
+  const auto rgbd = pairs_convert_dataset(test::data_dir() + "/rgbd_sequence");
+  ASSERT_EQ(rgbd.size(), 147u);
+  EXPECT_NE(rgbd[0].source.find("clouds/frame-000013.ply"), std::string::npos);
+  const auto av2 = pairs_convert_dataset(test::data_dir() + "/lidar_av2_pair");
+  ASSERT_EQ(av2.size(), 1u);
+  EXPECT_NEAR(av2[0].T(0, 3), 0.066265, 1e-6);
+}
+
+TEST(Pairs, PairListRoundTripResolvesRelativePaths) {
+  std::vector<PairEntry> in(2);
+  in[0].source = "a.ply"; in[0].target = "/abs/b.ply"; in[0].has_gt = true; in[0].T(1, 3) = -0.5;
+  in[1].source = "c.ply"; in[1].target = "d.ply";
+  const std::string p = test::temp_path("pairs.txt");
+  pair_list_write(p, in);
+  const auto out = pair_list_read(p);
+  std::remove(p.c_str());
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].source, "/tmp/a.ply");
+  EXPECT_EQ(out[0].target, "/abs/b.ply");
+  EXPECT_TRUE(out[0].has_gt);
+  EXPECT_DOUBLE_EQ(out[0].T(1, 3), -0.5);
+  EXPECT_FALSE(out[1].has_gt);
+}
+
+TEST(Pairs, MalformedLinesRaiseErrors) {
+  EXPECT_THROW(pair_list_parse("a b 1 2 3\n", "l.txt", ""), Error);
+  EXPECT_THROW(pairs_parse_generic("a b 1 2\n", "p.txt"), Error);
+  EXPECT_THROW(pairs_parse_3dmatch("scene 0 x 3DMatch 0 0 NA 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n", "p.txt"), Error);
+  EXPECT_THROW(pairs_resolve_cloud("/nonexistent", "x"), Error);
+}
+
+}  // namespace
+}  // namespace cotreg
