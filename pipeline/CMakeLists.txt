@@ -19,3 +19,17 @@ add_library(cotreg_io
   io/pairs.cc
   io/cloud_io.cc)
 target_link_libraries(cotreg_io PUBLIC cotreg_geometry cotreg_common cotreg_flags)
+target_sources(cotreg_geometry PRIVATE geometry/normals.cc)
+
+# ---- high layer: classical registration, metrics
+add_library(cotreg_registration
+  registration/fpfh.cc
+  registration/kabsch.cc
+  registration/matching.cc
+  registration/ransac.cc
+  registration/icp.cc
+  registration/register.cc)
+target_link_libraries(cotreg_registration PUBLIC cotreg_geometry cotreg_common cotreg_flags Ceres::ceres)
+
+add_library(cotreg_metrics metrics/metrics.cc)
+target_link_libraries(cotreg_metrics PUBLIC cotreg_geometry cotreg_common cotreg_flags)

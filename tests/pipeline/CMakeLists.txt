@@ -10,4 +10,12 @@ cotreg_add_tests(pipeline_tests
     geometry/transform_test.cc
     geometry/subsample_test.cc
     geometry/neighbors_test.cc
-  LIBS cotreg_io cotreg_geometry)
+    geometry/normals_test.cc
+    registration/fpfh_test.cc
+    registration/kabsch_test.cc
+    registration/matching_test.cc
+    registration/ransac_test.cc
+    registration/icp_test.cc
+    registration/register_test.cc
+    metrics/metrics_test.cc
+  LIBS cotreg_io cotreg_geometry cotreg_registration cotreg_metrics)

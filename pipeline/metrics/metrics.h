@@ -1,0 +1,61 @@
+// Registration metrics (../shared/docs/peer-spec.md §6).
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "pipeline/geometry/point_cloud.h"
+
+namespace cotreg {
+
+// RRE = acos(clamp((tr(R_est^T R_gt) - 1) / 2)) in degrees; RTE = |t_est - t_gt| in metres.
+double metrics_rre_deg(const Eigen::Matrix4d& T_est, const Eigen::Matrix4d& T_gt);
+double metrics_rte(const Eigen::Matrix4d& T_est, const Eigen::Matrix4d& T_gt);
+// sqrt(mean_i |T_est p_i - T_gt p_i|^2) over the source points (N, 3); 0 for an empty cloud.
+double metrics_rmse(PointsCRef source, const Eigen::Matrix4d& T_est, const Eigen::Matrix4d& T_gt);
+
+// Official 3DMatch error (PRED computeTransformationErr): dT = T_gt^-1 T_est, q = quaternion(dR)
+// with w >= 0 (nibabel mat2quat), xi = [dt; q_x, q_y, q_z], e^2 = xi^T Sigma xi / Sigma(0, 0).
+double metrics_3dmatch_error2(const Eigen::Matrix4d& T_est, const Eigen::Matrix4d& T_gt,
+                              const Eigen::Matrix<double, 6, 6>& info);
+constexpr double k3DMatchRecallThreshold2 = 0.2 * 0.2;  // success iff e^2 < 0.04
+
+// Fraction of correspondences (src_k, tgt_k) with |T_gt src_k - tgt_k| < threshold (0 if K = 0).
+double metrics_inlier_ratio(PointsCRef src, PointsCRef tgt, const Eigen::Matrix4d& T_gt, double threshold = 0.10);
+
+// KITTI: success iff RRE < 5 deg and RTE < 2 m.
+bool metrics_kitti_success(double rre_deg, double rte_m);
+
+// One evaluated 3DMatch pair, as input to the scene-averaged recalls.
+struct ThreeDMatchPairOutcome {
+  std::string scene;
+  int target_id = 0;  // i
+  int source_id = 0;  // j
+  bool has_info = false;
+  double error2 = 0;        // metrics_3dmatch_error2 (when has_info)
+  double inlier_ratio = 0;  // metrics_inlier_ratio at 10 cm
+};
+
+struct SceneRecall {
+  std::string scene;
+  int counted = 0;    // pairs in the denominator
+  int succeeded = 0;
+  double recall = 0;
+};
+
+struct RecallSummary {
+  std::vector<SceneRecall> scenes;  // in order of first appearance
+  double mean_over_scenes = 0;      // the official figure
+  int counted = 0;
+  int succeeded = 0;
+};
+
+// Registration recall: only pairs with a gt.info record and j - i > 1 count (every such pair,
+// including the first record of a scene: no off-by-one); scene recall, then the mean over scenes.
+RecallSummary metrics_3dmatch_recall(const std::vector<ThreeDMatchPairOutcome>& pairs);
+// Feature-matching recall: fraction of pairs with IR > ir_threshold (strict, PRED/COFI), over all
+// pairs (consecutive ones included), per scene then averaged over scenes.
+RecallSummary metrics_feature_matching_recall(const std::vector<ThreeDMatchPairOutcome>& pairs, double ir_threshold = 0.05);
+
+}  // namespace cotreg

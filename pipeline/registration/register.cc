@@ -1,0 +1,88 @@
+#include "pipeline/registration/register.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "common/check.h"
+#include "pipeline/registration/kabsch.h"
+
+namespace cotreg {
+namespace {
+
+double now_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+}  // namespace
+
+void RegisterOptions::validate() const {
+  COTREG_CHECK(std::isfinite(voxel) && voxel > 0, "RegisterOptions: voxel must be > 0, got " << voxel);
+  COTREG_CHECK(normal_radius_factor > 0 && fpfh_radius_factor > 0 && ransac_distance_factor > 0 && icp_distance_factor > 0,
+               "RegisterOptions: radius / distance factors must be > 0");
+  COTREG_CHECK(normal_max_nn >= 3 && fpfh_max_nn >= 2, "RegisterOptions: max_nn too small");
+  match.validate();
+}
+
+PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& opts) {
+  opts.validate();
+  PreparedCloud out;
+  double t0 = now_s();
+  out.down = voxel_subsample(cloud, {opts.voxel, opts.voxel_mode}).cloud;
+  double t1 = now_s();
+  NormalOptions no;
+  no.radius = opts.normal_radius_factor * opts.voxel;
+  no.max_nn = opts.normal_max_nn;
+  out.down.normals = normals_estimate(out.down.points, no).normals;
+  double t2 = now_s();
+  out.features = fpfh_compute(out.down.points, out.down.normals, {opts.fpfh_radius_factor * opts.voxel, opts.fpfh_max_nn}).features;
+  double t3 = now_s();
+  out.t_downsample = t1 - t0;
+  out.t_normals = t2 - t1;
+  out.t_features = t3 - t2;
+  return out;
+}
+
+RegisterResult register_pair(const PointCloud& source, const PointCloud& target, const RegisterOptions& opts) {
+  opts.validate();
+  RansacOptions ropts = opts.ransac;
+  ropts.max_correspondence_distance = opts.ransac_distance_factor * opts.voxel;
+  ropts.validate();
+  IcpOptions iopts = opts.icp;
+  iopts.max_correspondence_distance = opts.icp_distance_factor * opts.voxel;
+  iopts.validate();
+  if (source.size() < 3) throw Error("register_pair: the source cloud has " + std::to_string(source.size()) + " points (need >= 3)");
+  if (target.size() < 3) throw Error("register_pair: the target cloud has " + std::to_string(target.size()) + " points (need >= 3)");
+
+  RegisterResult res;
+  const double t_start = now_s();
+  res.src = register_prepare(source, opts);
+  res.tgt = register_prepare(target, opts);
+  double t0 = now_s();
+  res.matches = features_match(res.src.features, res.tgt.features, opts.match);
+  res.t_match = now_s() - t0;
+  PointsF cs, ct;
+  correspondences_points(res.src.down.points, res.tgt.down.points, res.matches.corr, &cs, &ct);
+  t0 = now_s();
+  if (opts.estimator == Estimator::kRansac) {
+    res.ransac = ransac_register(cs, ct, ropts);
+    res.ok = res.ransac.status == RansacStatus::kOk;
+    res.status = ransac_status_name(res.ransac.status);
+    res.T = res.ransac.T;
+  } else {
+    res.svd = kabsch_solve(cs, ct);
+    res.ok = res.svd.status == KabschStatus::kOk;
+    res.status = kabsch_status_name(res.svd.status);
+    res.T = res.svd.T;
+  }
+  res.t_estimate = now_s() - t0;
+  if (res.ok && opts.refine_icp) {
+    t0 = now_s();
+    res.icp = icp_refine(res.src.down, res.tgt.down, res.T, iopts);
+    res.t_icp = now_s() - t0;
+    if (res.icp.status != IcpStatus::kNoCorrespondences) res.T = res.icp.T;
+  }
+  res.t_total = now_s() - t_start;
+  return res;
+}
+
+}  // namespace cotreg

@@ -1,0 +1,60 @@
+// The classical end-to-end pipeline: voxel subsample → normals → FPFH → feature matching →
+// RANSAC (or one Kabsch fit on all matches) → optional point-to-plane ICP.
+// Parameters are relative to the voxel size by default, as in ../shared/peers/open3d_fpfh_ransac.py.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+
+#include "pipeline/geometry/normals.h"
+#include "pipeline/geometry/subsample.h"
+#include "pipeline/registration/fpfh.h"
+#include "pipeline/registration/icp.h"
+#include "pipeline/registration/kabsch.h"
+#include "pipeline/registration/matching.h"
+#include "pipeline/registration/ransac.h"
+
+namespace cotreg {
+
+enum class Estimator { kRansac, kSvd };
+
+struct RegisterOptions {
+  double voxel = 0.025;               // metres
+  VoxelMode voxel_mode = VoxelMode::kBarycentre;  // Open3D's voxel_down_sample takes voxel means
+  double normal_radius_factor = 2.0;  // normals: radius = factor x voxel, max_nn 30
+  int normal_max_nn = 30;
+  double fpfh_radius_factor = 5.0;    // FPFH: radius = factor x voxel, max_nn 100
+  int fpfh_max_nn = 100;
+  MatchOptions match;                 // mutual on, Open3D's fallback
+  Estimator estimator = Estimator::kRansac;
+  double ransac_distance_factor = 1.5;  // RANSAC inlier distance = factor x voxel
+  RansacOptions ransac;                 // its max_correspondence_distance is overwritten from the factor
+  bool refine_icp = false;
+  double icp_distance_factor = 0.4;     // ICP distance = factor x voxel
+  IcpOptions icp;                       // its distances are overwritten from the factor
+  void validate() const;
+};
+
+// Downsampled cloud with normals and descriptors.
+struct PreparedCloud {
+  PointCloud down;       // (M, 3) + normals
+  FloatMatrix features;  // (M, 33)
+  double t_downsample = 0, t_normals = 0, t_features = 0;  // seconds
+};
+
+struct RegisterResult {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  bool ok = false;        // an estimate was produced (RANSAC/SVD status ok)
+  std::string status;     // "ok" or the failing stage's status
+  PreparedCloud src, tgt;
+  MatchResult matches;
+  RansacResult ransac;    // when estimator == kRansac
+  KabschResult svd;       // when estimator == kSvd
+  IcpResult icp;          // when refine_icp
+  double t_match = 0, t_estimate = 0, t_icp = 0, t_total = 0;  // seconds
+};
+
+PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& opts);
+RegisterResult register_pair(const PointCloud& source, const PointCloud& target, const RegisterOptions& opts);
+
+}  // namespace cotreg

@@ -1,0 +1,80 @@
+#include "pipeline/metrics/metrics.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include "common/check.h"
+#include "pipeline/geometry/transform.h"
+
+namespace cotreg {
+namespace {
+
+Eigen::Matrix4d rot_x(double rad, const Eigen::Vector3d& t = Eigen::Vector3d::Zero()) {
+  return transform_from_rt(Eigen::AngleAxisd(rad, Eigen::Vector3d::UnitX()).toRotationMatrix(), t);
+}
+
+TEST(Metrics, RreRteRmseHandComputed) {
+  const Eigen::Matrix4d I = Eigen::Matrix4d::Identity();
+  EXPECT_NEAR(metrics_rre_deg(rot_x(M_PI / 2), I), 90.0, 1e-9);
+  EXPECT_NEAR(metrics_rte(rot_x(0, {0.3, 0.4, 0}), I), 0.5, 1e-12);
+  PointsF p(2, 3);
+  p << 1, 0, 0, -1, 2, 0;
+  EXPECT_NEAR(metrics_rmse(p, rot_x(0, {0.3, 0.4, 0}), I), 0.5, 1e-7);
+  // 180° about x: (1,0,0) stays, (-1,2,0) → (-1,-2,0): distances 0 and 4 → sqrt(16/2)
+  EXPECT_NEAR(metrics_rmse(p, rot_x(M_PI), I), std::sqrt(8.0), 1e-6);
+}
+
+TEST(Metrics, ThreeDMatchErrorHandComputed) {
+  Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Zero();
+  info.diagonal() << 5000, 5000, 5000, 300, 200, 100;
+  info(0, 3) = info(3, 0) = 1000;  // translation-x / rotation-x coupling
+  const Eigen::Matrix4d T_gt = rot_x(0.3, {1, 2, 3});
+  // Pure translation error (0.1, 0, 0) in the ground-truth frame: e² = 5000 * 0.01 / 5000.
+  const Eigen::Matrix4d T_est = T_gt * rot_x(0, {0.1, 0, 0});
+  EXPECT_NEAR(metrics_3dmatch_error2(T_est, T_gt, info), 0.01, 1e-12);
+  // Rotation θ = 0.2 about x plus translation 0.1: ξ = [0.1, 0, 0, sin(0.1), 0, 0].
+  const Eigen::Matrix4d T_est2 = T_gt * rot_x(0.2, {0.1, 0, 0});
+  const double qx = std::sin(0.1);
+  const double expect = (5000 * 0.01 + 2 * 1000 * 0.1 * qx + 300 * qx * qx) / 5000;
+  EXPECT_NEAR(metrics_3dmatch_error2(T_est2, T_gt, info), expect, 1e-12);
+  // q and -q are the same rotation: w >= 0 is enforced, so a rotation of -0.2 rad (q_x < 0)
+  // gives the cross term with the opposite sign, not the same.
+  const double expect_neg = (5000 * 0.01 - 2 * 1000 * 0.1 * qx + 300 * qx * qx) / 5000;
+  EXPECT_NEAR(metrics_3dmatch_error2(T_gt * rot_x(-0.2, {0.1, 0, 0}), T_gt, info), expect_neg, 1e-12);
+  info(0, 0) = 0;
+  EXPECT_THROW(metrics_3dmatch_error2(T_est, T_gt, info), Error);
+}
+
+TEST(Metrics, InlierRatioAndKittiSuccess) {
+  PointsF s(4, 3), t(4, 3);
+  s << 0, 0, 0,  1, 0, 0,  2, 0, 0,  3, 0, 0;
+  t << 0.05f, 0, 0,  1.2f, 0, 0,  2, 0.0999f, 0,  3, 0, 0.1001f;
+  EXPECT_NEAR(metrics_inlier_ratio(s, t, Eigen::Matrix4d::Identity(), 0.1), 0.5, 1e-12);
+  EXPECT_TRUE(metrics_kitti_success(4.9, 1.9));
+  EXPECT_FALSE(metrics_kitti_success(5.0, 0.1));
+  EXPECT_FALSE(metrics_kitti_success(1.0, 2.0));
+}
+
+TEST(Metrics, RecallCountsFirstRecordAndSkipsConsecutive) {
+  // Scene A: (0, 7) is the first gt.log record and non-consecutive: it MUST count (the PRED/COFI
+  // off-by-one drops it). (3, 4) is consecutive and does not count. Scene B: one failure.
+  std::vector<ThreeDMatchPairOutcome> p = {
+      {"A", 0, 7, true, 0.01, 0.2},  {"A", 3, 4, true, 0.5, 0.01}, {"A", 1, 5, true, 0.05, 0.06},
+      {"B", 0, 2, true, 0.039, 0.3}, {"B", 2, 9, true, 0.041, 0.05}, {"B", 4, 8, false, 0.0, 0.9}};
+  const RecallSummary rr = metrics_3dmatch_recall(p);
+  ASSERT_EQ(rr.scenes.size(), 2u);
+  EXPECT_EQ(rr.scenes[0].counted, 2);    // (0,7), (1,5)
+  EXPECT_EQ(rr.scenes[0].succeeded, 1);  // 0.01 < 0.04; 0.05 fails
+  EXPECT_EQ(rr.scenes[1].counted, 2);    // (4,8) has no info record
+  EXPECT_EQ(rr.scenes[1].succeeded, 1);
+  EXPECT_NEAR(rr.mean_over_scenes, 0.5, 1e-12);
+  const RecallSummary fmr = metrics_feature_matching_recall(p);
+  EXPECT_EQ(fmr.scenes[0].counted, 3);  // consecutive pairs count for FMR
+  EXPECT_NEAR(fmr.scenes[0].recall, 2.0 / 3.0, 1e-12);  // 0.2, 0.06 > 0.05; 0.01 not
+  EXPECT_NEAR(fmr.scenes[1].recall, 2.0 / 3.0, 1e-12);  // 0.05 is not > 0.05
+  EXPECT_NEAR(fmr.mean_over_scenes, 2.0 / 3.0, 1e-12);
+}
+
+}  // namespace
+}  // namespace cotreg

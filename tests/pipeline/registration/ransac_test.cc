@@ -1,0 +1,137 @@
+#include "pipeline/registration/ransac.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <random>
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+#include "common/check.h"
+#include "pipeline/geometry/transform.h"
+#include "pipeline/metrics/metrics.h"
+#include "tests/pipeline/test_util.h"
+
+namespace cotreg {
+namespace {
+
+struct Synthetic {
+  PointsF src, tgt;
+  Eigen::Matrix4d T;
+  int num_inliers;
+};
+
+// K correspondences, a fraction `ratio` of them true (noise sigma), the rest random.
+Synthetic make_synthetic(int K, double ratio, uint32_t seed, float sigma = 0.005f) {
+  Synthetic s;
+  s.T = transform_from_rt(Eigen::AngleAxisd(0.8, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix(), {0.5, 0.2, -0.3});
+  s.src = test::random_points(K, seed, 1.5f);
+  s.tgt = transform_points(s.T, s.src);
+  std::mt19937 rng(seed + 100);
+  std::normal_distribution<float> g(0, sigma);
+  std::uniform_real_distribution<float> u(-2, 2);
+  s.num_inliers = static_cast<int>(ratio * K);
+  for (int i = 0; i < K; ++i) {
+    if (i < s.num_inliers) {
+      for (int c = 0; c < 3; ++c) s.tgt(i, c) += g(rng);
+    } else {
+      for (int c = 0; c < 3; ++c) s.tgt(i, c) = u(rng);
+    }
+  }
+  return s;
+}
+
+TEST(Ransac, RecoversPoseAt10PercentInliers) {
+  const Synthetic s = make_synthetic(2000, 0.10, 1);
+  RansacOptions o;
+  o.max_correspondence_distance = 0.05;
+  const RansacResult r = ransac_register(s.src, s.tgt, o);
+  ASSERT_EQ(r.status, RansacStatus::kOk);
+  EXPECT_LT(metrics_rre_deg(r.T, s.T), 0.5);
+  EXPECT_LT(metrics_rte(r.T, s.T), 0.01);
+  EXPECT_GE(r.inliers, s.num_inliers * 95 / 100);
+  EXPECT_GE(r.inliers, r.inliers_hypothesis);  // the refit never loses inliers
+  EXPECT_LT(r.iterations, o.max_iterations);   // confidence 0.999 stops early
+  EXPECT_GT(r.valid_hypotheses, 0);
+}
+
+TEST(Ransac, ConfidenceOneRunsEveryIteration) {
+  const Synthetic s = make_synthetic(500, 0.3, 2);
+  RansacOptions o;
+  o.max_correspondence_distance = 0.05;
+  o.confidence = 1.0;
+  o.max_iterations = 3000;
+  const RansacResult r = ransac_register(s.src, s.tgt, o);
+  EXPECT_EQ(r.iterations, 3000);
+}
+
+TEST(Ransac, IdenticalForThreadCountsAndBlockSizes) {
+  const Synthetic s = make_synthetic(3000, 0.05, 3);
+  RansacOptions o;
+  o.max_correspondence_distance = 0.05;
+  o.max_iterations = 20000;
+  RansacResult ref;
+  bool first = true;
+  for (int threads : {1, 2}) {
+#ifdef COTREG_HAVE_OPENMP
+    omp_set_num_threads(threads);
+#endif
+    for (int block : {1, 97, 4096}) {
+      o.block_size = block;
+      const RansacResult r = ransac_register(s.src, s.tgt, o);
+      if (first) {
+        ref = r;
+        first = false;
+        continue;
+      }
+      EXPECT_EQ(r.T, ref.T) << threads << " threads, block " << block;
+      EXPECT_EQ(r.iterations, ref.iterations);
+      EXPECT_EQ(r.best_iteration, ref.best_iteration);
+      EXPECT_EQ(r.valid_hypotheses, ref.valid_hypotheses);
+    }
+  }
+  o.seed = 12345;
+  EXPECT_NE(ransac_register(s.src, s.tgt, o).best_iteration, ref.best_iteration);  // the seed matters
+}
+
+TEST(Ransac, StatusWhenNothingCanBeFitted) {
+  const Synthetic s = make_synthetic(100, 0.5, 4);
+  RansacOptions o;
+  EXPECT_EQ(ransac_register(s.src.topRows(2), s.tgt.topRows(2), o).status, RansacStatus::kTooFewCorrespondences);
+  const PointsF same = PointsF::Ones(50, 3);  // every sample coincident: degenerate
+  const RansacResult r = ransac_register(same, same, o);
+  EXPECT_EQ(r.status, RansacStatus::kNoValidHypothesis);
+  EXPECT_TRUE(r.T.isIdentity());
+  o.ransac_n = 2;
+  EXPECT_THROW(ransac_register(s.src, s.tgt, o), Error);
+}
+
+TEST(Ransac, EdgeLengthCheckerRejectsInconsistentSamples) {
+  // Pure outliers: with the checkers on, far fewer hypotheses are scored than without.
+  const Synthetic s = make_synthetic(1000, 0.0, 5);
+  RansacOptions o;
+  o.max_iterations = 2000;
+  o.confidence = 1.0;
+  o.max_correspondence_distance = 0.05;
+  const int with = ransac_register(s.src, s.tgt, o).valid_hypotheses;
+  o.edge_length_similarity = 0;
+  o.distance_check = false;
+  const int without = ransac_register(s.src, s.tgt, o).valid_hypotheses;
+  EXPECT_GT(without, 1990);  // only samples that drew an index twice (collinear) fail Kabsch
+  EXPECT_LT(with, without / 10);
+}
+
+TEST(Ransac, Open3dFitnessCountsSourcePointsNearAnyTarget) {
+  PointsF src(3, 3), tgt(2, 3);
+  src << 0, 0, 0,  1, 0, 0,  5, 5, 5;
+  tgt << 0.01f, 0, 0,  1.0f, 0.02f, 0;
+  const KdTree tree(tgt);
+  const Open3dScore sc = open3d_fitness(src, tree, Eigen::Matrix4d::Identity(), 0.05);
+  EXPECT_EQ(sc.matched, 2);
+  EXPECT_NEAR(sc.fitness, 2.0 / 3.0, 1e-12);
+  EXPECT_NEAR(sc.inlier_rmse, std::sqrt((0.01 * 0.01 + 0.02 * 0.02) / 2), 1e-6);
+}
+
+}  // namespace
+}  // namespace cotreg

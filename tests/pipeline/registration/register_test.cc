@@ -1,0 +1,52 @@
+#include "pipeline/registration/register.h"
+
+#include <gtest/gtest.h>
+
+#include "common/check.h"
+#include "pipeline/io/pairs.h"
+#include "pipeline/io/ply.h"
+#include "pipeline/io/threedmatch.h"
+#include "pipeline/metrics/metrics.h"
+#include "tests/pipeline/test_util.h"
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+namespace cotreg {
+namespace {
+
+// The real 3DMatch pair cloud_bin_6 → cloud_bin_0 (7-scenes-redkitchen), with the peer's settings.
+TEST(RegisterPair, RegistersReal3DMatchPairAndIsThreadIndependent) {
+  const auto pairs = pairs_convert_dataset(test::data_dir() + "/3dmatch");
+  const PairEntry& e = pairs[0];
+  ASSERT_EQ(e.source_id, 6);
+  const PointCloud src = ply_read(e.source), tgt = ply_read(e.target);
+  RegisterOptions o;
+  o.refine_icp = true;
+#ifdef COTREG_HAVE_OPENMP
+  omp_set_num_threads(1);
+#endif
+  const RegisterResult a = register_pair(src, tgt, o);
+#ifdef COTREG_HAVE_OPENMP
+  omp_set_num_threads(2);
+#endif
+  const RegisterResult b = register_pair(src, tgt, o);
+  ASSERT_TRUE(a.ok) << a.status;
+  EXPECT_EQ(a.T, b.T);
+  EXPECT_EQ(a.ransac.iterations, b.ransac.iterations);
+  EXPECT_GT(a.matches.corr.size(), 500u);
+  EXPECT_LT(metrics_rre_deg(a.T, e.T), 5.0);
+  EXPECT_LT(metrics_rte(a.T, e.T), 0.15);
+  EXPECT_LT(metrics_rmse(src.points, a.T, e.T), 0.2);
+  const auto info = gt_info_read(test::data_dir() + "/3dmatch/gt_subset/7-scenes-redkitchen/gt.info");
+  EXPECT_LT(metrics_3dmatch_error2(a.T, e.T, info[0].info), k3DMatchRecallThreshold2);
+}
+
+TEST(RegisterPair, RejectsTinyClouds) {
+  PointCloud two;
+  two.points = test::random_points(2, 1);
+  EXPECT_THROW(register_pair(two, two, RegisterOptions{}), Error);
+}
+
+}  // namespace
+}  // namespace cotreg
