@@ -17,7 +17,9 @@ add_library(cotreg_io
   io/kitti.cc
   io/threedmatch.cc
   io/pairs.cc
-  io/cloud_io.cc)
+  io/cloud_io.cc
+  io/transform_text.cc
+  io/datasets.cc)
 target_link_libraries(cotreg_io PUBLIC cotreg_geometry cotreg_common cotreg_flags)
 target_sources(cotreg_geometry PRIVATE geometry/normals.cc)
 
@@ -33,3 +35,14 @@ target_link_libraries(cotreg_registration PUBLIC cotreg_geometry cotreg_common c
 
 add_library(cotreg_metrics metrics/metrics.cc)
 target_link_libraries(cotreg_metrics PUBLIC cotreg_geometry cotreg_common cotreg_flags)
+
+# ---- the `cotreg` executable (build/cotreg). Subcommands: cli/cmd_<name>.cc, listed in main.cc.
+add_executable(cotreg
+  cli/main.cc
+  cli/cli_common.cc
+  cli/cmd_register.cc
+  cli/cmd_eval.cc
+  cli/cmd_demo.cc
+  cli/cmd_convert.cc)
+target_link_libraries(cotreg PRIVATE cotreg_registration cotreg_metrics cotreg_io cotreg_flags
+  CLI11::CLI11 nlohmann_json::nlohmann_json)

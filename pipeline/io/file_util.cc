@@ -1,5 +1,6 @@
 #include "pipeline/io/file_util.h"
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -42,6 +43,16 @@ void io_write_file_atomic(const std::string& path, std::string_view bytes) {
     std::remove(tmp.c_str());
     throw Error(path + ": cannot rename temporary into place (" + why + ")");
   }
+}
+
+bool io_is_file(const std::string& path) {
+  struct stat st;
+  return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
+}
+
+bool io_is_dir(const std::string& path) {
+  struct stat st;
+  return ::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
 }
 
 std::vector<std::string_view> io_split_lines(std::string_view text) {

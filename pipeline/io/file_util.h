@@ -15,6 +15,10 @@ std::string io_read_file(const std::string& path);
 // Throws cotreg::Error naming the file on failure (the temporary is removed).
 void io_write_file_atomic(const std::string& path, std::string_view bytes);
 
+// True if `path` is an existing regular file / directory.
+bool io_is_file(const std::string& path);
+bool io_is_dir(const std::string& path);
+
 // Splits text into lines (handles \n and \r\n).
 std::vector<std::string_view> io_split_lines(std::string_view text);
 

@@ -1,7 +1,5 @@
 #include "pipeline/io/pairs.h"
 
-#include <sys/stat.h>
-
 #include <cstdio>
 
 #include "common/check.h"
@@ -9,16 +7,6 @@
 
 namespace cotreg {
 namespace {
-
-bool file_exists(const std::string& p) {
-  struct stat st;
-  return ::stat(p.c_str(), &st) == 0 && S_ISREG(st.st_mode);
-}
-
-bool dir_exists(const std::string& p) {
-  struct stat st;
-  return ::stat(p.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
-}
 
 Eigen::Matrix4d parse_T(const std::vector<std::string_view>& tok, std::size_t first,
                         const std::string& name, std::size_t line) {
@@ -125,21 +113,21 @@ std::string pairs_resolve_cloud(const std::string& dir, const std::string& name)
     cands.push_back(dir + buf);
   }
   for (const auto& c : cands)
-    if (file_exists(c)) return c;
+    if (io_is_file(c)) return c;
   throw Error(dir + ": no cloud file found for pair entry '" + name + "' (tried " + cands.front() + ", ...)");
 }
 
 std::vector<PairEntry> pairs_convert_dataset(const std::string& dir) {
   const std::string list = dir + "/pairs.txt";
   const std::string text = io_read_file(list);
-  if (dir_exists(dir + "/fragments")) {
+  if (io_is_dir(dir + "/fragments")) {
     auto pairs = pairs_parse_3dmatch(text, list);
     for (auto& e : pairs) {
       const std::string base = dir + "/fragments/" + e.scene + "/";
       e.source = base + e.source + ".ds025.ply";
       e.target = base + e.target + ".ds025.ply";
-      if (!file_exists(e.source)) throw Error(list + ": missing fragment " + e.source);
-      if (!file_exists(e.target)) throw Error(list + ": missing fragment " + e.target);
+      if (!io_is_file(e.source)) throw Error(list + ": missing fragment " + e.source);
+      if (!io_is_file(e.target)) throw Error(list + ": missing fragment " + e.target);
     }
     return pairs;
   }

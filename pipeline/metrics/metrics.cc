@@ -90,3 +90,24 @@ RecallSummary metrics_feature_matching_recall(const std::vector<ThreeDMatchPairO
 }
 
 }  // namespace cotreg
+
+namespace cotreg {
+
+PairMetrics metrics_evaluate_pair(PointsCRef source, const Eigen::Matrix4d& T_est, const Eigen::Matrix4d& T_gt,
+                                  PointsCRef corr_src, PointsCRef corr_tgt, const Eigen::Matrix<double, 6, 6>* info) {
+  PairMetrics m;
+  m.rre_deg = metrics_rre_deg(T_est, T_gt);
+  m.rte_m = metrics_rte(T_est, T_gt);
+  m.rmse_m = metrics_rmse(source, T_est, T_gt);
+  m.inlier_ratio = metrics_inlier_ratio(corr_src, corr_tgt, T_gt, 0.10);
+  m.success_rmse = m.rmse_m < 0.2;
+  m.success_kitti = metrics_kitti_success(m.rre_deg, m.rte_m);
+  if (info) {
+    m.has_info = true;
+    m.error2 = metrics_3dmatch_error2(T_est, T_gt, *info);
+    m.success_rr = m.error2 < k3DMatchRecallThreshold2;
+  }
+  return m;
+}
+
+}  // namespace cotreg

@@ -59,3 +59,23 @@ RecallSummary metrics_3dmatch_recall(const std::vector<ThreeDMatchPairOutcome>& 
 RecallSummary metrics_feature_matching_recall(const std::vector<ThreeDMatchPairOutcome>& pairs, double ir_threshold = 0.05);
 
 }  // namespace cotreg
+
+namespace cotreg {
+
+// Every per-pair figure `cotreg eval` reports, from one estimate.
+struct PairMetrics {
+  double rre_deg = 0, rte_m = 0, rmse_m = 0;
+  double inlier_ratio = 0;  // putative correspondences at 10 cm under T_gt
+  bool has_info = false;
+  double error2 = 0;        // official 3DMatch e^2 (has_info)
+  bool success_rmse = false;   // RMSE < 0.2 m (the peers' success flag)
+  bool success_rr = false;     // e^2 < 0.04 (has_info)
+  bool success_kitti = false;  // RRE < 5 deg and RTE < 2 m
+};
+
+// source: the full source cloud (RMSE); corr_src / corr_tgt: (K, 3) putative matches (IR);
+// info: the gt.info matrix or nullptr.
+PairMetrics metrics_evaluate_pair(PointsCRef source, const Eigen::Matrix4d& T_est, const Eigen::Matrix4d& T_gt,
+                                  PointsCRef corr_src, PointsCRef corr_tgt, const Eigen::Matrix<double, 6, 6>* info);
+
+}  // namespace cotreg

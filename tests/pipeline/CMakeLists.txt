@@ -7,6 +7,8 @@ cotreg_add_tests(pipeline_tests
     io/kitti_test.cc
     io/threedmatch_test.cc
     io/pairs_test.cc
+    io/transform_text_test.cc
+    io/datasets_test.cc
     geometry/transform_test.cc
     geometry/subsample_test.cc
     geometry/neighbors_test.cc

@@ -1,0 +1,167 @@
+#include "pipeline/cli/cli_common.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <iostream>
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+#include "common/check.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/npy.h"
+#include "pipeline/io/transform_text.h"
+
+namespace cotreg {
+
+void RegisterCli::add_to(CLI::App* app) {
+  app->add_option("--voxel", opts.voxel, "voxel size in metres; normals, FPFH, RANSAC and ICP radii scale with it")->capture_default_str();
+  app->add_option("--features", features, "descriptor")->check(CLI::IsMember({"fpfh"}))->capture_default_str();
+  app->add_option("--estimator", estimator, "pose estimator on the matches")->check(CLI::IsMember({"ransac", "svd"}))->capture_default_str();
+  app->add_option("--refine", refine, "refinement after the estimator")->check(CLI::IsMember({"none", "icp"}))->capture_default_str();
+  app->add_option("--max-iterations", opts.ransac.max_iterations, "RANSAC iterations")->capture_default_str();
+  app->add_option("--confidence", opts.ransac.confidence, "RANSAC confidence (1 = never stop early)")->capture_default_str();
+  app->add_option("--seed", opts.ransac.seed, "RANSAC seed")->capture_default_str();
+  app->add_option("--top-k", opts.match.top_k, "keep the k best feature matches (0 = all)")->capture_default_str();
+  app->add_flag("!--no-mutual", opts.match.mutual, "disable the mutual filter on feature matches");
+  app->add_option("--threads", threads, "OpenMP threads (0 = OMP_NUM_THREADS / all)")->capture_default_str();
+}
+
+void RegisterCli::finalize() {
+  opts.estimator = estimator == "svd" ? Estimator::kSvd : Estimator::kRansac;
+  opts.refine_icp = refine == "icp";
+  COTREG_CHECK(threads >= 0, "--threads must be >= 0");
+#ifdef COTREG_HAVE_OPENMP
+  if (threads > 0) omp_set_num_threads(threads);
+#endif
+  opts.validate();
+  RansacOptions r = opts.ransac;
+  r.max_correspondence_distance = opts.ransac_distance_factor * opts.voxel;
+  r.validate();
+}
+
+PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, const Eigen::Matrix<double, 6, 6>* info) {
+  PairReport r;
+  r.source = e.source;
+  r.target = e.target;
+  r.scene = e.scene;
+  r.source_id = e.source_id;
+  r.target_id = e.target_id;
+  r.has_gt = e.has_gt;
+  const PointCloud src = cloud_read(e.source);
+  const PointCloud tgt = cloud_read(e.target);
+  r.reg = register_pair(src, tgt, opts);
+  r.ok = r.reg.ok;
+  r.status = r.reg.status;
+  r.T = r.reg.T;
+  if (e.has_gt) {
+    PointsF cs, ct;
+    correspondences_points(r.reg.src.down.points, r.reg.tgt.down.points, r.reg.matches.corr, &cs, &ct);
+    r.metrics = metrics_evaluate_pair(src.points, r.T, e.T, cs, ct, info);
+  }
+  return r;
+}
+
+nlohmann::json cli_report_json(const PairReport& r) {
+  nlohmann::json j;
+  j["source"] = r.source;
+  j["target"] = r.target;
+  if (!r.scene.empty()) {
+    j["scene"] = r.scene;
+    j["source_id"] = r.source_id;
+    j["target_id"] = r.target_id;
+  }
+  if (!r.error.empty()) {
+    j["error"] = r.error;
+    return j;
+  }
+  j["ok"] = r.ok;
+  j["status"] = r.status;
+  std::vector<std::vector<double>> T(4, std::vector<double>(4));
+  for (int a = 0; a < 4; ++a)
+    for (int b = 0; b < 4; ++b) T[a][b] = r.T(a, b);
+  j["T"] = T;
+  const RegisterResult& g = r.reg;
+  j["n_points"] = {{"src_down", g.src.down.size()}, {"tgt_down", g.tgt.down.size()}};
+  j["matches"] = {{"n", g.matches.corr.size()}, {"n_mutual", g.matches.num_mutual}, {"mutual_fell_back", g.matches.mutual_fell_back}};
+  if (g.ransac.status == RansacStatus::kOk || g.ransac.iterations > 0)
+    j["ransac"] = {{"iterations", g.ransac.iterations}, {"valid_hypotheses", g.ransac.valid_hypotheses},
+                   {"best_iteration", g.ransac.best_iteration}, {"inliers", g.ransac.inliers},
+                   {"inliers_hypothesis", g.ransac.inliers_hypothesis}, {"inlier_ratio", g.ransac.inlier_ratio},
+                   {"inlier_rmse", g.ransac.inlier_rmse}, {"refit_applied", g.ransac.refit_applied}};
+  if (g.icp.iterations > 0)
+    j["icp"] = {{"status", icp_status_name(g.icp.status)}, {"iterations", g.icp.iterations}, {"fitness", g.icp.fitness}, {"inlier_rmse", g.icp.inlier_rmse}};
+  j["times_s"] = {{"downsample", g.src.t_downsample + g.tgt.t_downsample}, {"normals", g.src.t_normals + g.tgt.t_normals},
+                  {"fpfh", g.src.t_features + g.tgt.t_features}, {"match", g.t_match}, {"estimate", g.t_estimate},
+                  {"icp", g.t_icp}, {"total", g.t_total}};
+  if (r.has_gt) {
+    const PairMetrics& m = r.metrics;
+    j["metrics"] = {{"rre_deg", m.rre_deg}, {"rte_m", m.rte_m}, {"rmse_m", m.rmse_m}, {"inlier_ratio_10cm", m.inlier_ratio},
+                    {"success_rmse20", m.success_rmse}, {"success_kitti", m.success_kitti}};
+    if (m.has_info) {
+      j["metrics"]["rr_error2"] = m.error2;
+      j["metrics"]["success_rr"] = m.success_rr;
+    }
+  }
+  return j;
+}
+
+void cli_print_report(const PairReport& r, std::ostream& os) {
+  const RegisterResult& g = r.reg;
+  char buf[512];
+  os << "source " << r.source << "\ntarget " << r.target << "\n";
+  std::snprintf(buf, sizeof buf, "downsampled %lld / %lld points, %zu matches (%d mutual), status %s\n",
+                static_cast<long long>(g.src.down.size()), static_cast<long long>(g.tgt.down.size()), g.matches.corr.size(),
+                g.matches.num_mutual, r.status.c_str());
+  os << buf;
+  if (g.ransac.iterations > 0) {
+    std::snprintf(buf, sizeof buf, "RANSAC: %d iterations, %d valid hypotheses, %d inliers (%.2f %%), inlier RMSE %.4f m\n",
+                  g.ransac.iterations, g.ransac.valid_hypotheses, g.ransac.inliers, 100 * g.ransac.inlier_ratio, g.ransac.inlier_rmse);
+    os << buf;
+  }
+  if (g.icp.iterations > 0) {
+    std::snprintf(buf, sizeof buf, "ICP: %s after %d iterations, fitness %.4f, inlier RMSE %.4f m\n", icp_status_name(g.icp.status),
+                  g.icp.iterations, g.icp.fitness, g.icp.inlier_rmse);
+    os << buf;
+  }
+  std::snprintf(buf, sizeof buf, "time: %.3f s (features %.3f, match %.3f, estimate %.3f, icp %.3f)\n", g.t_total,
+                g.src.t_downsample + g.tgt.t_downsample + g.src.t_normals + g.tgt.t_normals + g.src.t_features + g.tgt.t_features,
+                g.t_match, g.t_estimate, g.t_icp);
+  os << buf << "T (source -> target):\n" << transform_text_format(r.T);
+  if (r.has_gt) {
+    const PairMetrics& m = r.metrics;
+    std::snprintf(buf, sizeof buf, "vs ground truth: RRE %.3f deg, RTE %.4f m, RMSE %.4f m, IR@10cm %.3f%s\n", m.rre_deg, m.rte_m,
+                  m.rmse_m, m.inlier_ratio, m.success_rmse ? "  (RMSE < 0.2 m: success)" : "  (RMSE >= 0.2 m: failure)");
+    os << buf;
+    if (m.has_info) {
+      std::snprintf(buf, sizeof buf, "official 3DMatch error^2 %.5f (%s, threshold 0.04)\n", m.error2, m.success_rr ? "registered" : "not registered");
+      os << buf;
+    }
+  }
+}
+
+void cli_save_correspondences(const std::string& path, const RegisterResult& reg) {
+  PointsF cs, ct;
+  correspondences_points(reg.src.down.points, reg.tgt.down.points, reg.matches.corr, &cs, &ct);
+  std::vector<double> rows(cs.rows() * 6);
+  for (Eigen::Index k = 0; k < cs.rows(); ++k)
+    for (int c = 0; c < 3; ++c) {
+      rows[k * 6 + c] = cs(k, c);
+      rows[k * 6 + 3 + c] = ct(k, c);
+    }
+  npy_write(path, {cs.rows(), 6}, rows.data(), "<f4");
+}
+
+void cli_progress(int done, int total, const std::string& label) {
+  const int width = 30;
+  const int fill = total > 0 ? done * width / total : width;
+  std::string bar(fill, '=');
+  if (fill < width) bar += '>' + std::string(width - fill - 1, ' ');
+  const bool tty = ::isatty(STDERR_FILENO);
+  std::fprintf(stderr, "%s[%s] %d/%d %s%s", tty ? "\r\033[K" : "", bar.c_str(), done, total, label.c_str(), tty ? "" : "\n");
+  if (tty && done == total) std::fprintf(stderr, "\n");
+  std::fflush(stderr);
+}
+
+}  // namespace cotreg

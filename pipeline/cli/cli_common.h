@@ -1,0 +1,62 @@
+// Shared pieces of the `cotreg` subcommands. A subcommand lives in its own cmd_<name>.cc and
+// exposes `Subcommand cli_add_<name>(CLI::App& root)`; main.cc lists them.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <Eigen/Core>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "pipeline/io/pairs.h"
+#include "pipeline/metrics/metrics.h"
+#include "pipeline/registration/register.h"
+
+namespace cotreg {
+
+// Exit codes (docs/cli.md).
+constexpr int kExitOk = 0;
+constexpr int kExitError = 1;          // bad input, I/O error, ...
+constexpr int kExitUsage = 2;          // bad command line
+constexpr int kExitNotRegistered = 3;  // the estimator produced no pose
+
+struct Subcommand {
+  CLI::App* app = nullptr;
+  std::function<int()> run;
+};
+
+// The registration options every subcommand that registers exposes (--voxel, --estimator, ...).
+struct RegisterCli {
+  RegisterOptions opts;
+  std::string features = "fpfh";
+  std::string estimator = "ransac";
+  std::string refine = "none";
+  int threads = 0;
+  void add_to(CLI::App* app);
+  void finalize();  // maps the strings into opts and validates; throws cotreg::Error
+};
+
+// One registered pair with its metrics (when the pair has ground truth).
+struct PairReport {
+  std::string source, target, scene;
+  int source_id = -1, target_id = -1;
+  bool ok = false;
+  std::string status, error;  // error: message of a failure to read/process
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  bool has_gt = false;
+  PairMetrics metrics;
+  RegisterResult reg;
+};
+
+// Reads both clouds, registers, evaluates against e.T when e.has_gt. `info` may be null.
+PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, const Eigen::Matrix<double, 6, 6>* info);
+nlohmann::json cli_report_json(const PairReport& r);
+// Writes the putative matches as a K x 6 float32 .npy [src xyz | tgt xyz] (the peer's format).
+void cli_save_correspondences(const std::string& path, const RegisterResult& reg);
+// Human summary of one pair (pose, timings, errors).
+void cli_print_report(const PairReport& r, std::ostream& os);
+
+// Progress bar on stderr: "[=====>     ] 3/10 label".
+void cli_progress(int done, int total, const std::string& label);
+
+}  // namespace cotreg

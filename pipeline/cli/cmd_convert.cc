@@ -1,0 +1,25 @@
+// cotreg convert DATASET OUT: writes any dataset layout as a pair list in our own format.
+#include <iostream>
+
+#include "pipeline/cli/cli_common.h"
+#include "pipeline/io/datasets.h"
+
+namespace cotreg {
+
+Subcommand cli_add_convert(CLI::App& root) {
+  struct Args {
+    std::string dataset, out;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* app = root.add_subcommand("convert", "write DATASET (any layout `eval` accepts) as a pair list: SOURCE TARGET T(16)");
+  app->add_option("dataset", args->dataset, "dataset folder or pair list")->required();
+  app->add_option("out", args->out, "output pair-list file")->required();
+  return {app, [args]() {
+            const Dataset ds = dataset_open(args->dataset);
+            pair_list_write(args->out, ds.pairs);
+            std::cout << "wrote " << ds.pairs.size() << " pairs (" << ds.layout << ") to " << args->out << "\n";
+            return kExitOk;
+          }};
+}
+
+}  // namespace cotreg

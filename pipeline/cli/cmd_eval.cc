@@ -1,0 +1,137 @@
+// cotreg eval DATASET: registers every pair, writes per-pair + summary JSON and a Markdown table.
+#include <sys/stat.h>
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+
+#include "common/check.h"
+#include "pipeline/cli/cli_common.h"
+#include "pipeline/io/datasets.h"
+#include "pipeline/io/file_util.h"
+
+namespace cotreg {
+namespace {
+
+std::string short_name(const std::string& p) {
+  const auto k = p.find_last_of('/');
+  return k == std::string::npos ? p : p.substr(k + 1);
+}
+
+std::string markdown_table(const std::vector<PairReport>& reports, const nlohmann::json& summary) {
+  std::string md = "| # | source | target | status | RRE (deg) | RTE (m) | RMSE (m) | IR@10cm | RR e^2 | success (RMSE<0.2) | time (s) |\n"
+                   "|---|---|---|---|---|---|---|---|---|---|---|\n";
+  char buf[512];
+  for (std::size_t i = 0; i < reports.size(); ++i) {
+    const PairReport& r = reports[i];
+    if (!r.error.empty()) {
+      std::snprintf(buf, sizeof buf, "| %zu | %s | %s | error | | | | | | | |\n", i, short_name(r.source).c_str(), short_name(r.target).c_str());
+    } else if (r.has_gt) {
+      const PairMetrics& m = r.metrics;
+      std::string e2 = m.has_info ? std::to_string(m.error2).substr(0, 8) : "";
+      std::snprintf(buf, sizeof buf, "| %zu | %s | %s | %s | %.3f | %.4f | %.4f | %.3f | %s | %s | %.3f |\n", i, short_name(r.source).c_str(),
+                    short_name(r.target).c_str(), r.status.c_str(), m.rre_deg, m.rte_m, m.rmse_m, m.inlier_ratio, e2.c_str(),
+                    m.success_rmse ? "yes" : "no", r.reg.t_total);
+    } else {
+      std::snprintf(buf, sizeof buf, "| %zu | %s | %s | %s | | | | | | | %.3f |\n", i, short_name(r.source).c_str(), short_name(r.target).c_str(),
+                    r.status.c_str(), r.reg.t_total);
+    }
+    md += buf;
+  }
+  md += "\nSummary: `" + summary.dump() + "`\n";
+  return md;
+}
+
+}  // namespace
+
+Subcommand cli_add_eval(CLI::App& root) {
+  struct Args {
+    std::string dataset, out = "cotreg_eval", corr_dir;
+    bool json = false;
+    int limit = 0;
+    RegisterCli reg;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* app = root.add_subcommand("eval", "register every pair of DATASET and report per-pair and summary metrics");
+  app->add_option("dataset", args->dataset,
+                  "a 3dmatch-like folder (pairs.txt + fragments/), an official 3DMatch scene folder (or folder of scenes), "
+                  "a ../shared/data folder with pairs.txt, or a pair-list file (docs/cli.md)")->required();
+  app->add_option("--out", args->out, "output folder for results.json and results.md")->capture_default_str();
+  app->add_option("--limit", args->limit, "evaluate only the first N pairs (0 = all)")->capture_default_str();
+  app->add_option("--save-corr-dir", args->corr_dir, "write each pair's putative matches as <dir>/pair_<i>.npy (K x 6 float32)");
+  app->add_flag("--json", args->json, "print the summary as one JSON line (last line of stdout)");
+  args->reg.add_to(app);
+  return {app, [args]() {
+            args->reg.finalize();
+            const Dataset ds = dataset_open(args->dataset);
+            std::size_t n = ds.pairs.size();
+            if (args->limit > 0) n = std::min<std::size_t>(n, args->limit);
+            if (n == 0) throw Error(args->dataset + ": the dataset has no pairs");
+            ::mkdir(args->out.c_str(), 0755);
+            if (!args->corr_dir.empty()) ::mkdir(args->corr_dir.c_str(), 0755);
+            std::vector<PairReport> reports;
+            std::vector<ThreeDMatchPairOutcome> outcomes;
+            int errors = 0, ok = 0, with_gt = 0, succ_rmse = 0, succ_kitti = 0;
+            double time_sum = 0;
+            const auto t0 = std::chrono::steady_clock::now();
+            for (std::size_t i = 0; i < n; ++i) {
+              const PairEntry& e = ds.pairs[i];
+              cli_progress(static_cast<int>(i), static_cast<int>(n), short_name(e.source) + " -> " + short_name(e.target));
+              const auto it = ds.info.find({e.scene, e.target_id, e.source_id});
+              PairReport r;
+              try {
+                r = cli_register_entry(e, args->reg.opts, it == ds.info.end() ? nullptr : &it->second);
+              } catch (const std::exception& ex) {
+                r.source = e.source;
+                r.target = e.target;
+                r.error = ex.what();
+                ++errors;
+                std::cerr << "\ncotreg eval: pair " << i << ": " << ex.what() << "\n";
+              }
+              if (r.error.empty()) {
+                ok += r.ok;
+                time_sum += r.reg.t_total;
+                if (r.has_gt) {
+                  ++with_gt;
+                  succ_rmse += r.metrics.success_rmse;
+                  succ_kitti += r.metrics.success_kitti;
+                  if (!e.scene.empty())
+                    outcomes.push_back({e.scene, e.target_id, e.source_id, r.metrics.has_info, r.metrics.error2, r.metrics.inlier_ratio});
+                }
+                if (!args->corr_dir.empty()) cli_save_correspondences(args->corr_dir + "/pair_" + std::to_string(i) + ".npy", r.reg);
+              }
+              reports.push_back(std::move(r));
+            }
+            cli_progress(static_cast<int>(n), static_cast<int>(n), "done");
+            const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            nlohmann::json summary = {{"dataset", ds.name}, {"layout", ds.layout}, {"pairs", n}, {"errors", errors},
+                                      {"registered", ok}, {"with_gt", with_gt}, {"success_rmse20", succ_rmse},
+                                      {"success_kitti", succ_kitti}, {"mean_time_s", n - errors ? time_sum / (n - errors) : 0.0},
+                                      {"wall_time_s", wall}};
+            if (!outcomes.empty()) {
+              const RecallSummary rr = metrics_3dmatch_recall(outcomes);
+              const RecallSummary fmr = metrics_feature_matching_recall(outcomes);
+              summary["rr_official"] = rr.mean_over_scenes;
+              summary["rr_counted"] = rr.counted;
+              summary["rr_succeeded"] = rr.succeeded;
+              summary["fmr"] = fmr.mean_over_scenes;
+            }
+            nlohmann::json all = {{"summary", summary}, {"pairs", nlohmann::json::array()}};
+            for (const auto& r : reports) all["pairs"].push_back(cli_report_json(r));
+            io_write_file_atomic(args->out + "/results.json", all.dump(1) + "\n");
+            io_write_file_atomic(args->out + "/results.md", markdown_table(reports, summary));
+            std::cout << "wrote " << args->out << "/results.json and results.md\n";
+            std::printf("%zu pairs: %d registered, %d with RMSE < 0.2 m (of %d with ground truth), %d errors\n", n, ok, succ_rmse, with_gt, errors);
+            if (summary.contains("rr_official"))
+              std::printf("official 3DMatch registration recall %.3f (%d of %d counted pairs), FMR %.3f\n", summary["rr_official"].get<double>(),
+                          summary["rr_succeeded"].get<int>(), summary["rr_counted"].get<int>(), summary["fmr"].get<double>());
+            if (args->json) std::cout << summary.dump() << "\n";
+            if (errors > 0) {
+              std::cerr << "cotreg eval: " << errors << " pair(s) failed (see results.json)\n";
+              return kExitError;
+            }
+            return kExitOk;
+          }};
+}
+
+}  // namespace cotreg

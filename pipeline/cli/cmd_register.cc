@@ -1,0 +1,46 @@
+// cotreg register SRC TGT: one pair, prints the pose and a summary (errors with --gt).
+#include <iostream>
+
+#include "pipeline/cli/cli_common.h"
+#include "pipeline/io/transform_text.h"
+
+namespace cotreg {
+
+Subcommand cli_add_register(CLI::App& root) {
+  struct Args {
+    std::string source, target, gt, out, save_corr;
+    bool json = false;
+    RegisterCli reg;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* app = root.add_subcommand("register", "register SRC into TGT (.ply/.pcd/.npy/.bin) and print the 4x4 source->target pose");
+  app->add_option("source", args->source, "source cloud")->required();
+  app->add_option("target", args->target, "target cloud")->required();
+  app->add_option("--gt", args->gt, "ground truth (4 rows of 4 numbers or 16 numbers, p_target = T p_source): adds RRE/RTE/RMSE/IR");
+  app->add_option("--out", args->out, "write the estimated 4x4 to this text file (atomically)");
+  app->add_option("--save-corr", args->save_corr, "write the putative matches as a K x 6 float32 .npy [src xyz | tgt xyz]");
+  app->add_flag("--json", args->json, "print a JSON summary as the last line");
+  args->reg.add_to(app);
+  return {app, [args]() {
+            args->reg.finalize();
+            PairEntry e;
+            e.source = args->source;
+            e.target = args->target;
+            if (!args->gt.empty()) {
+              e.T = transform_text_read(args->gt);
+              e.has_gt = true;
+            }
+            const PairReport r = cli_register_entry(e, args->reg.opts, nullptr);
+            cli_print_report(r, std::cout);
+            if (!args->out.empty() && r.ok) transform_text_write(args->out, r.T);
+            if (!args->save_corr.empty()) cli_save_correspondences(args->save_corr, r.reg);
+            if (args->json) std::cout << cli_report_json(r).dump() << "\n";
+            if (!r.ok) {
+              std::cerr << "cotreg register: no pose (" << r.status << ")\n";
+              return kExitNotRegistered;
+            }
+            return kExitOk;
+          }};
+}
+
+}  // namespace cotreg

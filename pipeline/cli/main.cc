@@ -1,0 +1,40 @@
+// cotreg: command-line entry. Each subcommand is in its own cmd_<name>.cc.
+#include <iostream>
+#include <vector>
+
+#include "common/check.h"
+#include "pipeline/cli/cli_common.h"
+
+namespace cotreg {
+Subcommand cli_add_register(CLI::App& root);
+Subcommand cli_add_eval(CLI::App& root);
+Subcommand cli_add_demo(CLI::App& root);
+Subcommand cli_add_convert(CLI::App& root);
+}  // namespace cotreg
+
+int main(int argc, char** argv) {
+  using namespace cotreg;
+  CLI::App root{"cotreg: point-cloud registration (classical FPFH + RANSAC baseline; learned COTReg to come)"};
+  root.require_subcommand(1);
+  std::vector<Subcommand> subs = {cli_add_register(root), cli_add_eval(root), cli_add_demo(root), cli_add_convert(root)};
+  try {
+    root.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return root.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return root.exit(e);
+  } catch (const CLI::ParseError& e) {
+    root.exit(e);
+    return kExitUsage;
+  }
+  for (const Subcommand& s : subs) {
+    if (!s.app->parsed()) continue;
+    try {
+      return s.run();
+    } catch (const std::exception& e) {
+      std::cerr << "cotreg " << s.app->get_name() << ": error: " << e.what() << "\n";
+      return kExitError;
+    }
+  }
+  return kExitUsage;
+}

@@ -1,0 +1,32 @@
+// Evaluation datasets: the pair lists `cotreg eval` accepts.
+//  (a) a folder laid out like ../shared/data/3dmatch: pairs.txt + fragments/<scene>/cloud_bin_<id>.ds025.ply
+//      (+ gt_subset/<scene>/gt.info for the official recall);
+//  (b) the official 3DMatch benchmark layout: a scene folder (cloud_bin_*.ply, gt.log, gt.info)
+//      or a folder of such scene folders;
+//  (c) any other ../shared/data folder with a pairs.txt (bunny, rgbd_sequence, lidar_av2_pair, ...);
+//  (d) a pair-list file in our own format (see pairs.h, docs/cli.md).
+#pragma once
+
+#include <Eigen/Core>
+#include <map>
+#include <tuple>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "pipeline/io/pairs.h"
+
+namespace cotreg {
+
+struct Dataset {
+  std::string name;     // what was opened
+  std::string layout;   // "3dmatch", "3dmatch-official", "shared-pairs", "pair-list"
+  std::vector<PairEntry> pairs;  // cloud paths resolved
+  // Official information matrices keyed by (scene, target_id, source_id).
+  std::map<std::tuple<std::string, int, int>, Eigen::Matrix<double, 6, 6>> info;
+};
+
+// Throws cotreg::Error naming the path when nothing usable is found.
+Dataset dataset_open(const std::string& path);
+
+}  // namespace cotreg
