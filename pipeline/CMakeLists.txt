@@ -43,6 +43,7 @@ add_executable(cotreg
   cli/cmd_register.cc
   cli/cmd_eval.cc
   cli/cmd_demo.cc
-  cli/cmd_convert.cc)
+  cli/cmd_convert.cc
+  cli/cmd_ransac.cc)
 target_link_libraries(cotreg PRIVATE cotreg_registration cotreg_metrics cotreg_io cotreg_flags
   CLI11::CLI11 nlohmann_json::nlohmann_json)

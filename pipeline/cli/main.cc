@@ -10,13 +10,15 @@ Subcommand cli_add_register(CLI::App& root);
 Subcommand cli_add_eval(CLI::App& root);
 Subcommand cli_add_demo(CLI::App& root);
 Subcommand cli_add_convert(CLI::App& root);
+Subcommand cli_add_ransac(CLI::App& root);
 }  // namespace cotreg
 
 int main(int argc, char** argv) {
   using namespace cotreg;
   CLI::App root{"cotreg: point-cloud registration (classical FPFH + RANSAC baseline; learned COTReg to come)"};
   root.require_subcommand(1);
-  std::vector<Subcommand> subs = {cli_add_register(root), cli_add_eval(root), cli_add_demo(root), cli_add_convert(root)};
+  std::vector<Subcommand> subs = {cli_add_register(root), cli_add_eval(root), cli_add_demo(root), cli_add_convert(root),
+                                 cli_add_ransac(root)};
   try {
     root.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -9,6 +9,7 @@ cotreg_add_tests(pipeline_tests
     io/pairs_test.cc
     io/transform_text_test.cc
     io/datasets_test.cc
+    io/fuzz_corpus_test.cc
     geometry/transform_test.cc
     geometry/subsample_test.cc
     geometry/neighbors_test.cc
