@@ -110,3 +110,7 @@ add_subdirectory(experiments)
 if(COTREG_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
+
+if(COTREG_FUZZ)
+  add_subdirectory(fuzz)
+endif()
