@@ -47,3 +47,6 @@ add_executable(cotreg
   cli/cmd_ransac.cc)
 target_link_libraries(cotreg PRIVATE cotreg_registration cotreg_metrics cotreg_io cotreg_flags
   CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# ---- benchmarks (make bench)
+cotreg_add_bench(pipeline_bench SOURCES bench/pipeline_bench.cc LIBS cotreg_registration cotreg_io)

@@ -1,12 +1,14 @@
 #!/usr/bin/python3
 """Side-by-side: our FPFH + RANSAC (build/cotreg) vs the Open3D peers, in one go.
 
-Part A, whole pipeline: `cotreg eval DATASET --voxel V` against
+Part A, whole pipeline: `cotreg register SRC TGT --voxel V` against
 ../shared/peers/open3d_fpfh_ransac.py on every pair of the listed ../shared/data folders
 (same voxel, normals 2v/30, FPFH 5v/100, mutual filter, RANSAC distance 1.5v, ransac_n 3,
 edge 0.9 + distance checkers, 50000 iterations, confidence 0.999, OMP_NUM_THREADS for both).
-Success = RMSE < 0.2 m (T_est vs T_gt over the source cloud). Times exclude file reading:
-ours = downsample + normals + FPFH + matching + RANSAC (results.json times_s.total);
+Success = RMSE < 0.2 m (T_est vs T_gt over the source cloud). Each pair runs
+`cotreg register` and the peer back to back (alternating which goes first), so both see the
+same machine load. Times exclude file reading:
+ours = downsample + normals + FPFH + matching + RANSAC (`register --json` times_s.total);
 Open3D = times_s.features + times_s.ransac of the peer's JSON.
 
 Part B, RANSAC alone on identical correspondences: `cotreg ransac CORR.npy` against
@@ -82,48 +84,56 @@ def main():
             if only and folder not in only:
                 continue
             ds = os.path.join(data, folder)
-            ev_out = os.path.join(out, "eval_" + folder)
-            cmd = [cotreg, "eval", ds, "--voxel", str(voxel), "--out", ev_out, "--json"]
+            # the pair list cotreg resolves (cloud paths + T), shared by both sides
+            list_path = os.path.join(out, "pairs_" + folder + ".txt")
+            subprocess.run([cotreg, "convert", ds, list_path], check=True, stdout=subprocess.DEVNULL, env=env)
+            pairs = read_pair_list(list_path)
             if folder == "rgbd_sequence" and args.rgbd_limit:
-                cmd += ["--limit", str(args.rgbd_limit)]
-            summary = run_json(cmd, env)
-            with open(os.path.join(ev_out, "results.json")) as fh:
-                ours = json.load(fh)["pairs"]
+                pairs = pairs[:args.rgbd_limit]
+            scenes = read_3dmatch_ids(ds) if folder == "3dmatch" else None
             rows = []
-            o3d_succ = 0
-            o3d_time = 0.0
-            o3d_rr_ok = 0
-            for i, p in enumerate(ours):
+            o3d_succ = ours_succ = o3d_rr_ok = ours_rr_ok = rr_counted = 0
+            o3d_time = ours_time = 0.0
+            for i, (src, tgt, T_gt) in enumerate(pairs):
                 gt_path = os.path.join(out, "gt_tmp.txt")
-                # ground truth: the same pairs.txt line cotreg used
-                T_gt = pair_gt(ds, i)
                 write_gt(T_gt, gt_path)
-                pcmd = [py, os.path.join(peers, "open3d_fpfh_ransac.py"), p["source"], p["target"], "--gt", gt_path,
+                ocmd = [cotreg, "register", src, tgt, "--gt", gt_path, "--voxel", str(voxel), "--json"]
+                pcmd = [py, os.path.join(peers, "open3d_fpfh_ransac.py"), src, tgt, "--gt", gt_path,
                         "--voxel", str(voxel), "--seed", "0", "--quiet"]
                 if folder == "3dmatch":
                     pcmd += ["--save-corr", os.path.join(out, "o3d_corr_3dmatch_%d.npy" % i)]
-                o = run_json(pcmd, env)
+                # interleave (alternating order) so that both see the same machine load
+                if i % 2 == 0:
+                    u = run_json(ocmd, env)
+                    o = run_json(pcmd, env)
+                else:
+                    o = run_json(pcmd, env)
+                    u = run_json(ocmd, env)
                 t = o["times_s"]["features"] + o["times_s"]["ransac"]
                 m = o["metrics"]["ransac"]
                 o3d_succ += m["success_rmse20"]
                 o3d_time += t
-                row = {"source": p["source"], "target": p["target"], "ours_rmse": p["metrics"]["rmse_m"],
-                       "ours_success": p["metrics"]["success_rmse20"], "ours_time": p["times_s"]["total"],
+                ours_succ += u["metrics"]["success_rmse20"]
+                ours_time += u["times_s"]["total"]
+                row = {"source": src, "target": tgt, "ours_rmse": u["metrics"]["rmse_m"],
+                       "ours_success": u["metrics"]["success_rmse20"], "ours_time": u["times_s"]["total"],
                        "o3d_rmse": m["rmse_m"], "o3d_success": m["success_rmse20"], "o3d_time": t,
-                       "ours_rre": p["metrics"]["rre_deg"], "o3d_rre": m["rot_err_deg"]}
-                if "rr_error2" in p["metrics"]:
-                    e2 = rr_error2(T_gt, o["T"]["ransac"], ds, p)
-                    row["o3d_rr_error2"] = e2
-                    row["ours_rr_error2"] = p["metrics"]["rr_error2"]
-                    o3d_rr_ok += e2 < 0.04
+                       "ours_rre": u["metrics"]["rre_deg"], "o3d_rre": m["rot_err_deg"]}
+                if scenes is not None:
+                    scene, tid, sid = scenes[i]
+                    info = read_info(ds, scene, tid, sid)
+                    if info is not None and sid - tid > 1:
+                        rr_counted += 1
+                        row["ours_rr_error2"] = rr_error2(T_gt, u["T"], info)
+                        row["o3d_rr_error2"] = rr_error2(T_gt, o["T"]["ransac"], info)
+                        ours_rr_ok += row["ours_rr_error2"] < 0.04
+                        o3d_rr_ok += row["o3d_rr_error2"] < 0.04
                 rows.append(row)
-                print("  %s %d/%d ours %.3fs rmse %.3f | open3d %.3fs rmse %.3f" % (folder, i + 1, len(ours), row["ours_time"],
+                print("  %s %d/%d ours %.3fs rmse %.3f | open3d %.3fs rmse %.3f" % (folder, i + 1, len(pairs), row["ours_time"],
                       row["ours_rmse"], t, m["rmse_m"]), file=sys.stderr, flush=True)
             n = len(rows)
-            ours_time = sum(r["ours_time"] for r in rows)
-            ours_succ = sum(r["ours_success"] for r in rows)
-            rr_ours = "%d/%d" % (summary.get("rr_succeeded", 0), summary.get("rr_counted", 0)) if "rr_counted" in summary else "-"
-            rr_o3d = "%d/%d" % (o3d_rr_ok, summary.get("rr_counted", 0)) if "rr_counted" in summary else "-"
+            rr_ours = "%d/%d" % (ours_rr_ok, rr_counted) if scenes is not None else "-"
+            rr_o3d = "%d/%d" % (o3d_rr_ok, rr_counted) if scenes is not None else "-"
             print("| %s | %.3f | %d | %d | %d | %.3f | %.3f | %.2f | %s | %s |" % (folder, voxel, n, ours_succ, o3d_succ, ours_time / n,
                   o3d_time / n, ours_time / o3d_time, rr_ours, rr_o3d), flush=True)
             report["part_a"][folder] = {"voxel": voxel, "pairs": n, "ours_success": ours_succ, "o3d_success": o3d_succ,
@@ -162,35 +172,59 @@ def main():
                       "part_b": report["part_b"]}))
 
 
-_PAIRS = {}
+def read_pair_list(path):
+    """Our pair-list format: SOURCE TARGET T(16); '#' comment lines."""
+    out = []
+    with open(path) as fh:
+        for line in fh:
+            tok = line.split()
+            if not tok or tok[0].startswith("#"):
+                continue
+            v = [float(x) for x in tok[2:18]]
+            out.append((tok[0], tok[1], [v[0:4], v[4:8], v[8:12], v[12:16]]))
+    return out
 
 
 def pair_gt(ds, i):
-    """T_gt of pair i in the order `cotreg eval` used (the folder's pairs.txt, comment lines skipped)."""
-    if ds not in _PAIRS:
-        rows = []
-        with open(os.path.join(ds, "pairs.txt")) as fh:
-            for line in fh:
-                tok = line.split()
-                if not tok or tok[0].startswith("#"):
-                    continue
+    """T_gt of line i of a 3dmatch-like pairs.txt (comment lines skipped)."""
+    rows = []
+    with open(os.path.join(ds, "pairs.txt")) as fh:
+        for line in fh:
+            tok = line.split()
+            if tok and not tok[0].startswith("#"):
                 v = [float(x) for x in tok[-16:]]
                 rows.append([v[0:4], v[4:8], v[8:12], v[12:16]])
-        _PAIRS[ds] = rows
-    return _PAIRS[ds][i]
+    return rows[i]
 
 
-def rr_error2(T_gt, T_est, ds, p):
-    """Official 3DMatch e^2 of the Open3D estimate (same formula as ours, numpy + scipy)."""
+def read_3dmatch_ids(ds):
+    """(scene, target_id, source_id) per line of a 3dmatch pairs.txt."""
+    out = []
+    with open(os.path.join(ds, "pairs.txt")) as fh:
+        for line in fh:
+            tok = line.split()
+            if tok and not tok[0].startswith("#"):
+                out.append((tok[0], int(tok[1]), int(tok[2])))
+    return out
+
+
+def read_info(ds, scene, tid, sid):
     import numpy as np
-    from scipy.spatial.transform import Rotation
-    info = None
-    with open(os.path.join(ds, "gt_subset", p["scene"], "gt.info")) as fh:
+    path = os.path.join(ds, "gt_subset", scene, "gt.info")
+    if not os.path.exists(path):
+        return None
+    with open(path) as fh:
         lines = [l.split() for l in fh if l.strip()]
     for k in range(0, len(lines), 7):
-        i, j = int(lines[k][0]), int(lines[k][1])
-        if i == p["target_id"] and j == p["source_id"]:
-            info = np.array([[float(x) for x in lines[k + 1 + r]] for r in range(6)])
+        if int(lines[k][0]) == tid and int(lines[k][1]) == sid:
+            return np.array([[float(x) for x in lines[k + 1 + r]] for r in range(6)])
+    return None
+
+
+def rr_error2(T_gt, T_est, info):
+    """Official 3DMatch e^2 (peer-spec §6.2): xi = [dt; q_xyz] of T_gt^-1 T_est, w >= 0."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
     dT = np.linalg.inv(np.array(T_gt)) @ np.array(T_est)
     q = Rotation.from_matrix(dT[:3, :3]).as_quat()  # x, y, z, w
     if q[3] < 0:

@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <limits>
 #include <nanoflann.hpp>
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
 
 #include "common/check.h"
 
@@ -24,8 +27,18 @@ template <int DIM>
 using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, BufferAdaptor>,
                                                  BufferAdaptor, DIM, uint32_t>;
 
-bool by_dist_then_index(const std::pair<uint32_t, float>& a, const std::pair<uint32_t, float>& b) {
+inline bool by_dist_then_index(const std::pair<uint32_t, float>& a, const std::pair<uint32_t, float>& b) {
   return a.second < b.second || (a.second == b.second && a.first < b.first);
+}
+
+// Sorts by (dist2, index) and keeps the first max_neighbors (0 = all); partial when capped.
+void sort_and_cap(std::vector<std::pair<uint32_t, float>>* v, int max_neighbors) {
+  const auto cmp = [](const std::pair<uint32_t, float>& a, const std::pair<uint32_t, float>& b) { return by_dist_then_index(a, b); };
+  if (max_neighbors > 0 && v->size() > static_cast<std::size_t>(max_neighbors)) {
+    std::nth_element(v->begin(), v->begin() + max_neighbors, v->end(), cmp);
+    v->resize(max_neighbors);
+  }
+  std::sort(v->begin(), v->end(), cmp);
 }
 
 // Same accumulation order as nanoflann's L2_Simple_Adaptor.
@@ -77,8 +90,7 @@ void KdTree::radius_query(const float* q, float radius2, int max_neighbors,
   const nanoflann::SearchParams sp(32, 0.0f, false);
   if (impl_->tree3) impl_->tree3->radiusSearch(q, radius2, *out, sp);
   else impl_->treex->radiusSearch(q, radius2, *out, sp);
-  std::sort(out->begin(), out->end(), by_dist_then_index);
-  if (max_neighbors > 0 && out->size() > static_cast<std::size_t>(max_neighbors)) out->resize(max_neighbors);
+  sort_and_cap(out, max_neighbors);
 }
 
 int KdTree::knn_query(const float* q, int k, int32_t* indices, float* dist2) const {
@@ -116,23 +128,44 @@ int RadiusNeighbors::max_count() const {
 
 namespace {
 
+// Runs query(q, &row) for every q; each thread takes one contiguous range of queries and
+// appends to its own buffers, concatenated in thread (= query) order: no per-query allocation,
+// and the layout does not depend on the thread count.
 template <typename QueryFn>
 RadiusNeighbors gather_rows(Eigen::Index nq, QueryFn&& query) {
-  std::vector<std::vector<std::pair<uint32_t, float>>> rows(nq);
-#pragma omp parallel for schedule(dynamic, 256)
-  for (Eigen::Index q = 0; q < nq; ++q) query(q, &rows[q]);
+  int nthreads = 1;
+#ifdef COTREG_HAVE_OPENMP
+  nthreads = omp_get_max_threads();
+#endif
+  std::vector<std::vector<int32_t>> idx(nthreads);
+  std::vector<std::vector<float>> dst(nthreads);
   RadiusNeighbors nb;
-  nb.offsets.resize(nq + 1);
-  nb.offsets[0] = 0;
-  for (Eigen::Index q = 0; q < nq; ++q) nb.offsets[q + 1] = nb.offsets[q] + static_cast<int64_t>(rows[q].size());
-  nb.indices.resize(nb.offsets[nq]);
-  nb.dist2.resize(nb.offsets[nq]);
-#pragma omp parallel for schedule(static)
-  for (Eigen::Index q = 0; q < nq; ++q)
-    for (std::size_t j = 0; j < rows[q].size(); ++j) {
-      nb.indices[nb.offsets[q] + j] = static_cast<int32_t>(rows[q][j].first);
-      nb.dist2[nb.offsets[q] + j] = rows[q][j].second;
+  nb.offsets.assign(nq + 1, 0);
+#pragma omp parallel num_threads(nthreads)
+  {
+    int t = 0, nt = 1;
+#ifdef COTREG_HAVE_OPENMP
+    t = omp_get_thread_num();
+    nt = omp_get_num_threads();
+#endif
+    const Eigen::Index q0 = nq * t / nt, q1 = nq * (t + 1) / nt;
+    std::vector<std::pair<uint32_t, float>> row;
+    for (Eigen::Index q = q0; q < q1; ++q) {
+      query(q, &row);
+      nb.offsets[q + 1] = static_cast<int64_t>(row.size());
+      for (const auto& [i, d] : row) {
+        idx[t].push_back(static_cast<int32_t>(i));
+        dst[t].push_back(d);
+      }
     }
+  }
+  for (Eigen::Index q = 0; q < nq; ++q) nb.offsets[q + 1] += nb.offsets[q];
+  nb.indices.reserve(nb.offsets[nq]);
+  nb.dist2.reserve(nb.offsets[nq]);
+  for (int t = 0; t < nthreads; ++t) {
+    nb.indices.insert(nb.indices.end(), idx[t].begin(), idx[t].end());
+    nb.dist2.insert(nb.dist2.end(), dst[t].begin(), dst[t].end());
+  }
   return nb;
 }
 
@@ -162,8 +195,7 @@ RadiusNeighbors radius_search_brute(PointsCRef supports, PointsCRef queries, flo
       const float d = dist2_of(p, s, 3);
       if (d < radius2) row->push_back({static_cast<uint32_t>(i), d});
     }
-    std::sort(row->begin(), row->end(), by_dist_then_index);
-    if (max_neighbors > 0 && row->size() > static_cast<std::size_t>(max_neighbors)) row->resize(max_neighbors);
+    sort_and_cap(row, max_neighbors);
   });
 }
 

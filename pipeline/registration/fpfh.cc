@@ -101,8 +101,9 @@ FpfhResult fpfh_compute(PointsCRef points, PointsCRef normals, const FpfhOptions
       const double dist = (pts.row(j).cast<double>().transpose() - p).squaredNorm();
       if (dist == 0.0) continue;
       const double* sj = spfh.row(j).data();
+      const double inv = 1.0 / dist;
       for (int c = 0; c < kFpfhDim; ++c) {
-        const double val = sj[c] / dist;
+        const double val = sj[c] * inv;
         sum[c / 11] += val;
         acc[c] += val;
       }
