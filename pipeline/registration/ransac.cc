@@ -140,10 +140,15 @@ RansacResult ransac_register(PointsCRef src, PointsCRef tgt, const RansacOptions
   int best_inl = -1;
   double best_sse = std::numeric_limits<double>::infinity();
   int64_t est_k = opts.max_iterations;
-  std::vector<Hypothesis> block(static_cast<std::size_t>(std::min<int64_t>(opts.block_size, opts.max_iterations)));
+  // Blocks start at block_size iterations and double (up to 16 x): few parallel regions (each
+  // ends in a barrier, costly on a loaded machine) and little wasted work after an early exit.
+  const int64_t max_block = std::min<int64_t>(static_cast<int64_t>(opts.block_size) * 16, opts.max_iterations);
+  std::vector<Hypothesis> block(static_cast<std::size_t>(max_block));
+  int64_t block_len = std::min<int64_t>(opts.block_size, max_block);
   int64_t it0 = 0;
   while (it0 < est_k) {
-    const int64_t it1 = std::min<int64_t>(it0 + static_cast<int64_t>(block.size()), est_k);
+    const int64_t it1 = std::min<int64_t>(it0 + block_len, est_k);
+    block_len = std::min<int64_t>(block_len * 2, max_block);
 #pragma omp parallel for schedule(dynamic, 64)
     for (int64_t it = it0; it < it1; ++it) evaluate(it, &block[it - it0]);
     // Accept in index order, exactly as the sequential loop would.

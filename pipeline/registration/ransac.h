@@ -33,7 +33,7 @@ struct RansacOptions {
   bool distance_check = true;                   // Open3D CorrespondenceCheckerBasedOnDistance(d)
   bool refit = true;                            // Kabsch on the inliers of the best hypothesis
   uint64_t seed = 0;
-  int block_size = 2048;                        // iterations per parallel block (performance only)
+  int block_size = 2048;                        // first parallel block; blocks double up to 16 x (performance only)
   void validate() const;
 };
 
