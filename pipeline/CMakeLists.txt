@@ -1,1 +1,52 @@
-# pipeline/: filled by its issue.
+# pipeline/: low layer (io, geometry) used by every module, then the classical registration
+# pipeline, metrics and the `cotreg` CLI.
+
+# ---- low layer
+add_library(cotreg_geometry
+  geometry/point_cloud.cc
+  geometry/transform.cc
+  geometry/subsample.cc
+  geometry/neighbors.cc)
+target_link_libraries(cotreg_geometry PUBLIC cotreg_common cotreg_flags nanoflann::nanoflann)
+
+add_library(cotreg_io
+  io/file_util.cc
+  io/ply.cc
+  io/pcd.cc
+  io/npy.cc
+  io/kitti.cc
+  io/threedmatch.cc
+  io/pairs.cc
+  io/cloud_io.cc
+  io/transform_text.cc
+  io/datasets.cc)
+target_link_libraries(cotreg_io PUBLIC cotreg_geometry cotreg_common cotreg_flags)
+target_sources(cotreg_geometry PRIVATE geometry/normals.cc)
+
+# ---- high layer: classical registration, metrics
+add_library(cotreg_registration
+  registration/fpfh.cc
+  registration/kabsch.cc
+  registration/matching.cc
+  registration/ransac.cc
+  registration/icp.cc
+  registration/register.cc)
+target_link_libraries(cotreg_registration PUBLIC cotreg_geometry cotreg_common cotreg_flags Ceres::ceres)
+
+add_library(cotreg_metrics metrics/metrics.cc)
+target_link_libraries(cotreg_metrics PUBLIC cotreg_geometry cotreg_common cotreg_flags)
+
+# ---- the `cotreg` executable (build/cotreg). Subcommands: cli/cmd_<name>.cc, listed in main.cc.
+add_executable(cotreg
+  cli/main.cc
+  cli/cli_common.cc
+  cli/cmd_register.cc
+  cli/cmd_eval.cc
+  cli/cmd_demo.cc
+  cli/cmd_convert.cc
+  cli/cmd_ransac.cc)
+target_link_libraries(cotreg PRIVATE cotreg_registration cotreg_metrics cotreg_io cotreg_flags
+  CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# ---- benchmarks (make bench)
+cotreg_add_bench(pipeline_bench SOURCES bench/pipeline_bench.cc LIBS cotreg_registration cotreg_io)
