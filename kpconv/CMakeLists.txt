@@ -1,1 +1,6 @@
-# kpconv/: filled by its issue.
+# kpconv/: kernel dispositions, the fused rigid KPConv op, neighbour pyramids, blocks, backbone.
+add_library(cotreg_kpconv
+  kernel_points.cc
+  kpconv_op.cc
+)
+target_link_libraries(cotreg_kpconv PUBLIC cotreg_common cotreg_flags)

@@ -1,1 +1,6 @@
 # tests for kpconv/
+cotreg_add_tests(kpconv_tests
+  SOURCES
+    kernel_points_test.cc
+    kpconv_op_test.cc
+  LIBS cotreg_kpconv)
