@@ -34,39 +34,10 @@ inline T dot(const T* __restrict x, const T* __restrict y, int64_t n) {
   return s;
 }
 
-// Products split into fixed blocks (independent of the thread count), each one single-threaded
-// Eigen GEMM (Eigen does not nest inside an OpenMP region): bit-identical for any thread count,
-// which Eigen's own threaded GEMM is not.
-constexpr int64_t kRowBlock = 128;
-
-// C (n, p) = A (n, m) * B (m, p), all row-major; B given transposed when b_transposed (B^T: (p, m)).
-template <typename T>
-void gemm_row_blocks(T* C, const T* A, const T* B, int64_t n, int64_t m, int64_t p,
-                     bool b_transposed) {
-  const int64_t blocks = (n + kRowBlock - 1) / kRowBlock;
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int64_t b = 0; b < blocks; ++b) {
-    const int64_t r0 = b * kRowBlock, nr = std::min(kRowBlock, n - r0);
-    Eigen::Map<RowMat<T>> Cb(C + r0 * p, nr, p);
-    Eigen::Map<const RowMat<T>> Ab(A + r0 * m, nr, m);
-    if (b_transposed)
-      Cb.noalias() = Ab * Eigen::Map<const RowMat<T>>(B, p, m).transpose();
-    else
-      Cb.noalias() = Ab * Eigen::Map<const RowMat<T>>(B, m, p);
-  }
-}
-
-// C (m, p) += A^T * B with A (n, m), B (n, p) row-major: blocks of C's rows, each reducing over
-// all n in one fixed order.
-template <typename T>
-void gemm_at_b_accumulate(T* C, const T* A, const T* B, int64_t n, int64_t m, int64_t p) {
-  const int64_t blocks = (m + kRowBlock - 1) / kRowBlock;
-  Eigen::Map<const RowMat<T>> Am(A, n, m), Bm(B, n, p);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int64_t b = 0; b < blocks; ++b) {
-    const int64_t r0 = b * kRowBlock, nr = std::min(kRowBlock, m - r0);
-    Eigen::Map<RowMat<T>>(C + r0 * p, nr, p).noalias() += Am.middleCols(r0, nr).transpose() * Bm;
-  }
+// Rows per block: the per-thread scratch of one block, (B, K*C) values, stays ~256 KB (L2);
+// depends only on the shapes, so the blocking (and every sum) is the same for any thread count.
+inline int64_t block_rows(int64_t width) {
+  return std::clamp<int64_t>(65536 / std::max<int64_t>(width, 1), 16, 256);
 }
 
 template <typename T>
@@ -81,6 +52,56 @@ T neighbour_scale(const KpconvGeometry<T>& g, int64_t q, const T* feats, int64_t
     count += s > T(0);
   }
   return T(1) / T(std::max<int64_t>(1, count));
+}
+
+
+// Rows [q0, q1) of wf = sum_j w_qjk f_j into wf (q1 - q0, K*Cin); shadow entries are skipped.
+template <typename T>
+void weighted_features_rows(T* wf, const KpconvGeometry<T>& g, const T* feats, int64_t Cin,
+                            int64_t q0, int64_t q1) {
+  const int64_t K = g.K, H = g.H, KC = K * Cin;
+  const T inv_sigma = T(1) / g.sigma, sigma2 = g.sigma * g.sigma;
+  std::fill(wf, wf + (q1 - q0) * KC, T(0));
+  for (int64_t q = q0; q < q1; ++q) {
+    T* wfq = wf + (q - q0) * KC;
+    const T* pq = g.queries + q * 3;
+    for (int64_t h = 0; h < H; ++h) {
+      const int64_t j = g.neighbors[q * H + h];
+      if (j >= g.M) continue;  // shadow: zero feature
+      const T* sj = g.supports + j * 3;
+      const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
+      const T* fj = feats + j * Cin;
+      for (int64_t k = 0; k < K; ++k) {
+        T r[3], d;
+        const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
+        if (w > T(0)) axpy(wfq + k * Cin, w, fj, Cin);
+      }
+    }
+  }
+}
+
+// Rows [j0, j1) of the transposed convolution a_jk = sum_{(q, h) : nb(q, h) = j} w_qjk ds_q
+// into a (j1 - j0, K*Cout), summed over each support's incidences in (q, h) order.
+template <typename T>
+void transposed_rows(T* a, const KpconvGeometry<T>& g, const KpconvIncidence& inc, const T* ds,
+                     int64_t Cout, int64_t j0, int64_t j1) {
+  const int64_t K = g.K, KO = K * Cout;
+  const T inv_sigma = T(1) / g.sigma, sigma2 = g.sigma * g.sigma;
+  std::fill(a, a + (j1 - j0) * KO, T(0));
+  for (int64_t j = j0; j < j1; ++j) {
+    T* aj = a + (j - j0) * KO;
+    const T* sj = g.supports + j * 3;
+    for (int64_t s = inc.offsets[j]; s < inc.offsets[j + 1]; ++s) {
+      const int64_t q = inc.slots[s] / g.H;
+      const T* pq = g.queries + q * 3;
+      const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
+      for (int64_t k = 0; k < K; ++k) {
+        T r[3], d;
+        const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
+        if (w > T(0)) axpy(aj + k * Cout, w, ds + q * Cout, Cout);
+      }
+    }
+  }
 }
 
 }  // namespace
@@ -115,112 +136,161 @@ KpconvIncidence kpconv_incidence(const KpconvGeometry<T>& g) {
 }
 
 template <typename T>
-void kpconv_weighted_features(T* wf, T* scale, const KpconvGeometry<T>& g, const T* feats,
-                              int64_t Cin) {
-  const int64_t K = g.K, H = g.H, KC = K * Cin;
-  const T inv_sigma = T(1) / g.sigma, sigma2 = g.sigma * g.sigma;
-#pragma omp parallel for schedule(dynamic, 64)
-  for (int64_t q = 0; q < g.N; ++q) {
-    T* wfq = wf + q * KC;
-    std::fill(wfq, wfq + KC, T(0));
-    const T* pq = g.queries + q * 3;
-    for (int64_t h = 0; h < H; ++h) {
-      const int64_t j = g.neighbors[q * H + h];
-      if (j >= g.M) continue;  // shadow: zero feature
-      const T* sj = g.supports + j * 3;
-      const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
-      const T* fj = feats + j * Cin;
-      for (int64_t k = 0; k < K; ++k) {
-        T r[3], d;
-        const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
-        if (w > T(0)) axpy(wfq + k * Cin, w, fj, Cin);
+void kpconv_forward(T* out, T* scale, const KpconvGeometry<T>& g, const T* feats, const T* weights,
+                    int64_t Cin, int64_t Cout) {
+  const int64_t KC = g.K * Cin, B = block_rows(KC), blocks = (g.N + B - 1) / B;
+  Eigen::Map<const RowMat<T>> W(weights, KC, Cout);
+#pragma omp parallel
+  {
+    std::vector<T> wf(B * KC);  // per-thread scratch, reused by every block of this thread
+#pragma omp for schedule(dynamic, 1)
+    for (int64_t b = 0; b < blocks; ++b) {
+      const int64_t q0 = b * B, nr = std::min(B, g.N - q0);
+      weighted_features_rows(wf.data(), g, feats, Cin, q0, q0 + nr);
+      Eigen::Map<RowMat<T>> O(out + q0 * Cout, nr, Cout);
+      O.noalias() = Eigen::Map<const RowMat<T>>(wf.data(), nr, KC) * W;
+      for (int64_t q = q0; q < q0 + nr; ++q) {
+        scale[q] = neighbour_scale(g, q, feats, Cin);
+        O.row(q - q0) *= scale[q];
       }
     }
-    scale[q] = neighbour_scale(g, q, feats, Cin);
   }
 }
 
 template <typename T>
-void kpconv_forward(T* out, T* wf, T* scale, const KpconvGeometry<T>& g, const T* feats,
-                    const T* weights, int64_t Cin, int64_t Cout) {
-  kpconv_weighted_features(wf, scale, g, feats, Cin);
-  const int64_t KC = g.K * Cin;
-  gemm_row_blocks(out, wf, weights, g.N, KC, Cout, false);
-  Eigen::Map<RowMat<T>> O(out, g.N, Cout);
-  O.array().colwise() *= Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>(scale, g.N);
-}
-
-template <typename T>
-void kpconv_backward(T* dfeats, T* dweights, T* dqueries, T* dsupports, const T* dout, const T* wf,
+void kpconv_backward(T* dfeats, T* dweights, T* dqueries, T* dsupports, const T* dout,
                      const T* scale, const KpconvGeometry<T>& g, const T* feats, const T* weights,
                      int64_t Cin, int64_t Cout, const KpconvIncidence* incidence) {
-  const int64_t N = g.N, K = g.K, H = g.H, KC = K * Cin;
+  const int64_t N = g.N, M = g.M, K = g.K, H = g.H, KC = K * Cin, KO = K * Cout;
   if (N == 0) return;
   // ds = scale . dout: (N, Cout), the gradient of the unnormalised product wf @ W.
   RowMat<T> ds = Eigen::Map<const RowMat<T>>(dout, N, Cout);
   ds.array().colwise() *= Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>(scale, N);
-  if (dweights) gemm_at_b_accumulate(dweights, wf, ds.data(), N, KC, Cout);
-  if (!dfeats && !dqueries && !dsupports) return;
-  RowMat<T> dwf(N, KC);  // ds @ W^T
-  gemm_row_blocks(dwf.data(), ds.data(), weights, N, Cout, KC, true);
   const T inv_sigma = T(1) / g.sigma, sigma2 = g.sigma * g.sigma;
 
-  if (dfeats || dsupports) {
-    KpconvIncidence own;
-    if (!incidence) {
-      own = kpconv_incidence(g);
-      incidence = &own;
-    }
-    const int64_t* offsets = incidence->offsets.data();
-    const int64_t* slots = incidence->slots.data();
-    // Gather per support j over its incidences (q, h) in increasing order: deterministic.
-#pragma omp parallel for schedule(dynamic, 64)
-    for (int64_t j = 0; j < g.M; ++j) {
-      const T* sj = g.supports + j * 3;
-      const T* fj = feats + j * Cin;
-      T* dfj = dfeats ? dfeats + j * Cin : nullptr;
-      T dsj[3] = {0, 0, 0};
-      for (int64_t s = offsets[j]; s < offsets[j + 1]; ++s) {
-        const int64_t q = slots[s] / H;
-        const T* pq = g.queries + q * 3;
-        const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
-        const T* dwfq = dwf.data() + q * KC;
-        for (int64_t k = 0; k < K; ++k) {
-          T r[3], d;
-          const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
-          if (!(w > T(0))) continue;
-          if (dfj) axpy(dfj, w, dwfq + k * Cin, Cin);
-          if (dsupports && d > T(0)) {
-            const T coef = -dot(dwfq + k * Cin, fj, Cin) * inv_sigma / d;  // dL/dw * dw/dd / d
-            dsj[0] += coef * r[0], dsj[1] += coef * r[1], dsj[2] += coef * r[2];
-          }
+  if (dweights) {
+    // dW = wf^T ds, wf recomputed block by block (never stored). The N rows are split into a
+    // fixed number of chunks (a function of N only); each chunk sums its blocks in order into its
+    // own partial, and the partials are added in chunk order: deterministic for any thread count.
+    const int64_t B = block_rows(KC), blocks = (N + B - 1) / B;
+    const int64_t chunks = std::clamp<int64_t>(N / 512, 1, 8);
+    std::vector<T> partial(chunks * KC * Cout, T(0));
+#pragma omp parallel
+    {
+      std::vector<T> wf(B * KC);
+#pragma omp for schedule(dynamic, 1)
+      for (int64_t c = 0; c < chunks; ++c) {
+        Eigen::Map<RowMat<T>> P(partial.data() + c * KC * Cout, KC, Cout);
+        for (int64_t b = c * blocks / chunks; b < (c + 1) * blocks / chunks; ++b) {
+          const int64_t q0 = b * B, nr = std::min(B, N - q0);
+          weighted_features_rows(wf.data(), g, feats, Cin, q0, q0 + nr);
+          P.noalias() += Eigen::Map<const RowMat<T>>(wf.data(), nr, KC).transpose() *
+                         ds.middleRows(q0, nr);
         }
       }
-      if (dsupports)
-        for (int c = 0; c < 3; ++c) dsupports[j * 3 + c] += dsj[c];
+    }
+    Eigen::Map<RowMat<T>> dW(dweights, KC, Cout);
+    for (int64_t c = 0; c < chunks; ++c)
+      dW += Eigen::Map<const RowMat<T>>(partial.data() + c * KC * Cout, KC, Cout);
+  }
+  if (!dfeats && !dqueries && !dsupports) return;
+
+  KpconvIncidence own;
+  if (!incidence && (dfeats || dsupports)) {
+    own = kpconv_incidence(g);
+    incidence = &own;
+  }
+  // W with its axes permuted: Wt (K*Cout, Cin) for dfeats, Wr (Cin, K*Cout) for the positions.
+  RowMat<T> Wt(KO, Cin), Wr(Cin, KO);
+  for (int64_t k = 0; k < K; ++k)
+    for (int64_t c = 0; c < Cin; ++c)
+      for (int64_t o = 0; o < Cout; ++o) {
+        const T w = weights[(k * Cin + c) * Cout + o];
+        Wt(k * Cout + o, c) = w;
+        Wr(c, k * Cout + o) = w;
+      }
+
+  if (dfeats) {
+    // Transposed convolution per block of supports, then dfeats_block += a_block @ Wt.
+    const int64_t B = block_rows(KO), blocks = (M + B - 1) / B;
+#pragma omp parallel
+    {
+      std::vector<T> a(B * KO);
+#pragma omp for schedule(dynamic, 1)
+      for (int64_t b = 0; b < blocks; ++b) {
+        const int64_t j0 = b * B, nr = std::min(B, M - j0);
+        transposed_rows(a.data(), g, *incidence, ds.data(), Cout, j0, j0 + nr);
+        Eigen::Map<RowMat<T>>(dfeats + j0 * Cin, nr, Cin).noalias() +=
+            Eigen::Map<const RowMat<T>>(a.data(), nr, KO) * Wt;
+      }
     }
   }
 
-  if (dqueries) {
-#pragma omp parallel for schedule(dynamic, 64)
-    for (int64_t q = 0; q < N; ++q) {
-      const T* pq = g.queries + q * 3;
-      const T* dwfq = dwf.data() + q * KC;
-      T dq[3] = {0, 0, 0};
-      for (int64_t h = 0; h < H; ++h) {
-        const int64_t j = g.neighbors[q * H + h];
-        if (j >= g.M) continue;
-        const T* sj = g.supports + j * 3;
-        const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
-        for (int64_t k = 0; k < K; ++k) {
-          T r[3], d;
-          const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
-          if (!(w > T(0)) || !(d > T(0))) continue;
-          const T coef = dot(dwfq + k * Cin, feats + j * Cin, Cin) * inv_sigma / d;  // d dx/dq = -1
-          dq[0] += coef * r[0], dq[1] += coef * r[1], dq[2] += coef * r[2];
+  // Positions: dL/dw_qjk = f_j . W_k ds_q; w = 1 - d/sigma with r = s_j - q - x_k, d = |r|, so
+  // dL/d(s_j - q) = -dL/dw r / (sigma d) (zero at d = 0, kinks at d = sigma ignored).
+  if (dsupports) {
+    // Per block of supports: p_j = f_j @ Wr (K*Cout per support), then dot with ds_q.
+    const int64_t B = block_rows(KO), blocks = (M + B - 1) / B;
+#pragma omp parallel
+    {
+      std::vector<T> pbuf(B * KO);
+#pragma omp for schedule(dynamic, 1)
+      for (int64_t b = 0; b < blocks; ++b) {
+        const int64_t j0 = b * B, nr = std::min(B, M - j0);
+        Eigen::Map<RowMat<T>>(pbuf.data(), nr, KO).noalias() =
+            Eigen::Map<const RowMat<T>>(feats + j0 * Cin, nr, Cin) * Wr;
+        for (int64_t j = j0; j < j0 + nr; ++j) {
+          const T* sj = g.supports + j * 3;
+          const T* pj = pbuf.data() + (j - j0) * KO;
+          T dsj[3] = {0, 0, 0};
+          for (int64_t s = incidence->offsets[j]; s < incidence->offsets[j + 1]; ++s) {
+            const int64_t q = incidence->slots[s] / H;
+            const T* pq = g.queries + q * 3;
+            const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
+            for (int64_t k = 0; k < K; ++k) {
+              T r[3], d;
+              const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
+              if (!(w > T(0)) || !(d > T(0))) continue;
+              const T coef = -dot(pj + k * Cout, ds.data() + q * Cout, Cout) * inv_sigma / d;
+              dsj[0] += coef * r[0], dsj[1] += coef * r[1], dsj[2] += coef * r[2];
+            }
+          }
+          for (int c = 0; c < 3; ++c) dsupports[j * 3 + c] += dsj[c];
         }
       }
-      for (int c = 0; c < 3; ++c) dqueries[q * 3 + c] += dq[c];
+    }
+  }
+  if (dqueries) {
+    // Per block of queries: dwf_q = W ds_q (K*Cin per query), then dot with the neighbours' f_j.
+    const int64_t B = block_rows(KC), blocks = (N + B - 1) / B;
+    Eigen::Map<const RowMat<T>> W(weights, KC, Cout);
+#pragma omp parallel
+    {
+      std::vector<T> dwf(B * KC);
+#pragma omp for schedule(dynamic, 1)
+      for (int64_t b = 0; b < blocks; ++b) {
+        const int64_t q0 = b * B, nr = std::min(B, N - q0);
+        Eigen::Map<RowMat<T>>(dwf.data(), nr, KC).noalias() = ds.middleRows(q0, nr) * W.transpose();
+        for (int64_t q = q0; q < q0 + nr; ++q) {
+          const T* pq = g.queries + q * 3;
+          const T* dwfq = dwf.data() + (q - q0) * KC;
+          T dq[3] = {0, 0, 0};
+          for (int64_t h = 0; h < H; ++h) {
+            const int64_t j = g.neighbors[q * H + h];
+            if (j >= M) continue;
+            const T* sj = g.supports + j * 3;
+            const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
+            for (int64_t k = 0; k < K; ++k) {
+              T r[3], d;
+              const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
+              if (!(w > T(0)) || !(d > T(0))) continue;
+              const T coef = dot(dwfq + k * Cin, feats + j * Cin, Cin) * inv_sigma / d;  // dx/dq = -1
+              dq[0] += coef * r[0], dq[1] += coef * r[1], dq[2] += coef * r[2];
+            }
+          }
+          for (int c = 0; c < 3; ++c) dqueries[q * 3 + c] += dq[c];
+        }
+      }
     }
   }
 }
@@ -298,12 +368,10 @@ void kpconv_backward_naive(T* dfeats, T* dweights, T* dqueries, T* dsupports, co
 #define COTREG_KPCONV_INSTANTIATE(T)                                                              \
   template struct KpconvGeometry<T>;                                                              \
   template KpconvIncidence kpconv_incidence<T>(const KpconvGeometry<T>&);                         \
-  template void kpconv_weighted_features<T>(T*, T*, const KpconvGeometry<T>&, const T*, int64_t); \
-  template void kpconv_forward<T>(T*, T*, T*, const KpconvGeometry<T>&, const T*, const T*,       \
-                                  int64_t, int64_t);                                              \
-  template void kpconv_backward<T>(T*, T*, T*, T*, const T*, const T*, const T*,                  \
-                                   const KpconvGeometry<T>&, const T*, const T*, int64_t, int64_t, \
-                                   const KpconvIncidence*);                                       \
+  template void kpconv_forward<T>(T*, T*, const KpconvGeometry<T>&, const T*, const T*, int64_t,  \
+                                  int64_t);                                                       \
+  template void kpconv_backward<T>(T*, T*, T*, T*, const T*, const T*, const KpconvGeometry<T>&,  \
+                                   const T*, const T*, int64_t, int64_t, const KpconvIncidence*); \
   template void kpconv_forward_naive<T>(T*, const KpconvGeometry<T>&, const T*, const T*, int64_t, \
                                         int64_t);                                                 \
   template void kpconv_backward_naive<T>(T*, T*, T*, T*, const T*, const KpconvGeometry<T>&,      \

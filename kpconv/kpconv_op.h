@@ -10,11 +10,14 @@
 // The neighbour count is piecewise constant in f and treated as a constant by the backward
 // (exactly what PyTorch autograd does with the peers' code).
 //
-// Fused: the (N, H, K, 3) difference tensor and (N, H, K) influences are never materialised; the
-// only intermediate is wf (N, K*Cin), kept by the forward for the weight gradient, and the
-// product with W is one GEMM. Backward to features is a gather over the transposed neighbour
-// table (each support sums its incidences in (q, h) order), so no atomics and bit-identical
-// results for any thread count. OpenMP over points; buffers are allocated once per call.
+// Fused and blocked: neither the (N, H, K, 3) differences, the (N, H, K) influences nor
+// wf (N, K*Cin) are materialised. Queries are processed in blocks of B rows: wf of the block is
+// built in a per-thread scratch (~256 KB) and multiplied by W (a GEMM) straight into out. The
+// backward recomputes wf per block for dW (fixed chunks summed in order), and computes dfeats as
+// a transposed convolution: per block of supports, a_jk = sum over the incidences (q, h) of j of
+// w_qjk ds_q (gathered over the transposed neighbour table in (q, h) order), then a @ W^T.
+// No atomics, no allocation inside loops, bit-identical results for any thread count. (Large
+// fresh buffers cost more in page faults here than the recomputation: docs/kpconv.md.)
 #pragma once
 
 #include <cstdint>
@@ -45,24 +48,20 @@ struct KpconvIncidence {
 template <typename T>
 KpconvIncidence kpconv_incidence(const KpconvGeometry<T>& g);
 
-// Step 1 of the forward. wf: (N, K*Cin) overwritten; scale: (N) overwritten; feats: (M, Cin).
+// Forward. out: (N, Cout) overwritten; scale: (N) overwritten (keep it for the backward);
+// feats: (M, Cin); weights: (K, Cin, Cout) = (K*Cin, Cout) row-major.
 template <typename T>
-void kpconv_weighted_features(T* wf, T* scale, const KpconvGeometry<T>& g, const T* feats,
-                              int64_t Cin);
-
-// Full forward. out: (N, Cout) overwritten; wf, scale as above (keep them for the backward);
-// weights: (K, Cin, Cout) = (K*Cin, Cout) row-major.
-template <typename T>
-void kpconv_forward(T* out, T* wf, T* scale, const KpconvGeometry<T>& g, const T* feats,
-                    const T* weights, int64_t Cin, int64_t Cout);
+void kpconv_forward(T* out, T* scale, const KpconvGeometry<T>& g, const T* feats, const T* weights,
+                    int64_t Cin, int64_t Cout);
 
 // Backward: ACCUMULATES (+=) into every non-null gradient buffer.
 //   dfeats (M, Cin), dweights (K*Cin, Cout), dqueries (N, 3), dsupports (M, 3);
-//   dout (N, Cout); wf, scale from the forward; feats (M, Cin); weights (K*Cin, Cout).
+//   dout (N, Cout); scale from the forward; feats (M, Cin); weights (K*Cin, Cout).
+// wf is recomputed block by block (cheaper here than storing (N, K*Cin) and faulting it in).
 // Position gradients ignore the kinks of the influence (d = sigma) and use 0 at d = 0.
 // `incidence` may be null (built internally when dfeats or dsupports is requested).
 template <typename T>
-void kpconv_backward(T* dfeats, T* dweights, T* dqueries, T* dsupports, const T* dout, const T* wf,
+void kpconv_backward(T* dfeats, T* dweights, T* dqueries, T* dsupports, const T* dout,
                      const T* scale, const KpconvGeometry<T>& g, const T* feats, const T* weights,
                      int64_t Cin, int64_t Cout, const KpconvIncidence* incidence = nullptr);
 

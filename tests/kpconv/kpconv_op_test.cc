@@ -53,8 +53,8 @@ struct Problem {
   }
 
   std::vector<T> forward() const {
-    std::vector<T> out(g.N * Cout), wf(g.N * g.K * Cin), scale(g.N);
-    kpconv_forward(out.data(), wf.data(), scale.data(), g, feats.data(), weights.data(), Cin, Cout);
+    std::vector<T> out(g.N * Cout), scale(g.N);
+    kpconv_forward(out.data(), scale.data(), g, feats.data(), weights.data(), Cin, Cout);
     return out;
   }
   // Loss L = sum(out .* G).
@@ -74,12 +74,12 @@ struct Grads {
 template <typename T>
 Grads<T> fast_grads(const Problem<T>& p, const std::vector<T>& dout) {
   const auto& g = p.g;
-  std::vector<T> out(g.N * p.Cout), wf(g.N * g.K * p.Cin), scale(g.N);
-  kpconv_forward(out.data(), wf.data(), scale.data(), g, p.feats.data(), p.weights.data(), p.Cin, p.Cout);
+  std::vector<T> out(g.N * p.Cout), scale(g.N);
+  kpconv_forward(out.data(), scale.data(), g, p.feats.data(), p.weights.data(), p.Cin, p.Cout);
   Grads<T> r{std::vector<T>(g.M * p.Cin, 0), std::vector<T>(g.K * p.Cin * p.Cout, 0),
              std::vector<T>(g.N * 3, 0), std::vector<T>(g.M * 3, 0)};
   kpconv_backward(r.dfeats.data(), r.dweights.data(), r.dqueries.data(), r.dsupports.data(),
-                  dout.data(), wf.data(), scale.data(), g, p.feats.data(), p.weights.data(), p.Cin,
+                  dout.data(), scale.data(), g, p.feats.data(), p.weights.data(), p.Cin,
                   p.Cout);
   return r;
 }
@@ -173,12 +173,12 @@ TEST(KpconvOp, NormalisationCountsNeighboursWithPositiveFeatureSum) {
   KpconvGeometry<float> g;
   g.queries = q.data(), g.supports = s.data(), g.neighbors = nb.data(), g.kernel_points = kp.data();
   g.N = 1, g.M = 3, g.H = 4, g.K = 15, g.sigma = 1.f;
-  float out, wf[15], scale;
+  float out, scale;
   g.normalize = false;
-  kpconv_forward(&out, wf, &scale, g, f.data(), w.data(), 1, 1);
+  kpconv_forward(&out, &scale, g, f.data(), w.data(), 1, 1);
   EXPECT_FLOAT_EQ(out, -1.f);
   g.normalize = true;
-  kpconv_forward(&out, wf, &scale, g, f.data(), w.data(), 1, 1);
+  kpconv_forward(&out, &scale, g, f.data(), w.data(), 1, 1);
   EXPECT_FLOAT_EQ(out, -0.5f);
   EXPECT_FLOAT_EQ(scale, 0.5f);
 }
@@ -209,10 +209,10 @@ TEST(KpconvOp, BackwardAccumulates) {
   Problem<double> p(100, 3, 2, false, true, 51);
   const auto dout = test::random_values<double>(p.g.N * p.Cout, 7);
   const auto once = fast_grads(p, dout);
-  std::vector<double> out(p.g.N * p.Cout), wf(p.g.N * p.g.K * p.Cin), scale(p.g.N);
-  kpconv_forward(out.data(), wf.data(), scale.data(), p.g, p.feats.data(), p.weights.data(), p.Cin, p.Cout);
+  std::vector<double> out(p.g.N * p.Cout), scale(p.g.N);
+  kpconv_forward(out.data(), scale.data(), p.g, p.feats.data(), p.weights.data(), p.Cin, p.Cout);
   std::vector<double> df(p.g.M * p.Cin, 1.0);
-  kpconv_backward<double>(df.data(), nullptr, nullptr, nullptr, dout.data(), wf.data(), scale.data(), p.g,
+  kpconv_backward<double>(df.data(), nullptr, nullptr, nullptr, dout.data(), scale.data(), p.g,
                   p.feats.data(), p.weights.data(), p.Cin, p.Cout);
   for (size_t i = 0; i < df.size(); ++i) EXPECT_NEAR(df[i], 1.0 + once.dfeats[i], 1e-12);
 }
@@ -253,10 +253,10 @@ TEST(KpconvOp, MatchesTorchFixture) {
     g.validate();
     for (const std::string norm : {"plain", "norm"}) {
       g.normalize = norm == "norm";
-      std::vector<float> out(g.N * Cout), wf(g.N * g.K * Cin), scale(g.N);
-      kpconv_forward(out.data(), wf.data(), scale.data(), g, f.data(), w.data(), Cin, Cout);
+      std::vector<float> out(g.N * Cout), scale(g.N);
+      kpconv_forward(out.data(), scale.data(), g, f.data(), w.data(), Cin, Cout);
       std::vector<float> df(f.size(), 0.f), dw(w.size(), 0.f);
-      kpconv_backward<float>(df.data(), dw.data(), nullptr, nullptr, G.data(), wf.data(), scale.data(), g,
+      kpconv_backward<float>(df.data(), dw.data(), nullptr, nullptr, G.data(), scale.data(), g,
                       f.data(), w.data(), Cin, Cout);
       const std::string p = tag + "." + norm + ".";
       EXPECT_LT(max_rel_diff(out, fx.at(p + "out")), 1e-5) << p;
