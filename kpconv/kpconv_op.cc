@@ -40,6 +40,19 @@ inline int64_t block_rows(int64_t width) {
   return std::clamp<int64_t>(65536 / std::max<int64_t>(width, 1), 16, 256);
 }
 
+// Runs fn(scratch, r0, nr) over the fixed blocks [r0, r0 + nr) of B rows of [0, n), OpenMP over
+// blocks, with one scratch buffer of B * width values per thread (allocated once per call).
+template <typename T, typename Fn>
+void for_each_block(int64_t n, int64_t B, int64_t width, const Fn& fn) {
+  const int64_t blocks = (n + B - 1) / B;
+#pragma omp parallel
+  {
+    std::vector<T> scratch(B * width);
+#pragma omp for schedule(dynamic, 1)
+    for (int64_t b = 0; b < blocks; ++b) fn(scratch.data(), b * B, std::min(B, n - b * B));
+  }
+}
+
 template <typename T>
 T neighbour_scale(const KpconvGeometry<T>& g, int64_t q, const T* feats, int64_t Cin) {
   if (!g.normalize) return T(1);
@@ -138,23 +151,17 @@ KpconvIncidence kpconv_incidence(const KpconvGeometry<T>& g) {
 template <typename T>
 void kpconv_forward(T* out, T* scale, const KpconvGeometry<T>& g, const T* feats, const T* weights,
                     int64_t Cin, int64_t Cout) {
-  const int64_t KC = g.K * Cin, B = block_rows(KC), blocks = (g.N + B - 1) / B;
+  const int64_t KC = g.K * Cin;
   Eigen::Map<const RowMat<T>> W(weights, KC, Cout);
-#pragma omp parallel
-  {
-    std::vector<T> wf(B * KC);  // per-thread scratch, reused by every block of this thread
-#pragma omp for schedule(dynamic, 1)
-    for (int64_t b = 0; b < blocks; ++b) {
-      const int64_t q0 = b * B, nr = std::min(B, g.N - q0);
-      weighted_features_rows(wf.data(), g, feats, Cin, q0, q0 + nr);
-      Eigen::Map<RowMat<T>> O(out + q0 * Cout, nr, Cout);
-      O.noalias() = Eigen::Map<const RowMat<T>>(wf.data(), nr, KC) * W;
-      for (int64_t q = q0; q < q0 + nr; ++q) {
-        scale[q] = neighbour_scale(g, q, feats, Cin);
-        O.row(q - q0) *= scale[q];
-      }
+  for_each_block<T>(g.N, block_rows(KC), KC, [&](T* wf, int64_t q0, int64_t nr) {
+    weighted_features_rows(wf, g, feats, Cin, q0, q0 + nr);
+    Eigen::Map<RowMat<T>> O(out + q0 * Cout, nr, Cout);
+    O.noalias() = Eigen::Map<const RowMat<T>>(wf, nr, KC) * W;
+    for (int64_t q = q0; q < q0 + nr; ++q) {
+      scale[q] = neighbour_scale(g, q, feats, Cin);
+      O.row(q - q0) *= scale[q];
     }
-  }
+  });
 }
 
 template <typename T>
@@ -212,86 +219,65 @@ void kpconv_backward(T* dfeats, T* dweights, T* dqueries, T* dsupports, const T*
 
   if (dfeats) {
     // Transposed convolution per block of supports, then dfeats_block += a_block @ Wt.
-    const int64_t B = block_rows(KO), blocks = (M + B - 1) / B;
-#pragma omp parallel
-    {
-      std::vector<T> a(B * KO);
-#pragma omp for schedule(dynamic, 1)
-      for (int64_t b = 0; b < blocks; ++b) {
-        const int64_t j0 = b * B, nr = std::min(B, M - j0);
-        transposed_rows(a.data(), g, *incidence, ds.data(), Cout, j0, j0 + nr);
-        Eigen::Map<RowMat<T>>(dfeats + j0 * Cin, nr, Cin).noalias() +=
-            Eigen::Map<const RowMat<T>>(a.data(), nr, KO) * Wt;
-      }
-    }
+    for_each_block<T>(M, block_rows(KO), KO, [&](T* a, int64_t j0, int64_t nr) {
+      transposed_rows(a, g, *incidence, ds.data(), Cout, j0, j0 + nr);
+      Eigen::Map<RowMat<T>>(dfeats + j0 * Cin, nr, Cin).noalias() +=
+          Eigen::Map<const RowMat<T>>(a, nr, KO) * Wt;
+    });
   }
 
   // Positions: dL/dw_qjk = f_j . W_k ds_q; w = 1 - d/sigma with r = s_j - q - x_k, d = |r|, so
   // dL/d(s_j - q) = -dL/dw r / (sigma d) (zero at d = 0, kinks at d = sigma ignored).
   if (dsupports) {
     // Per block of supports: p_j = f_j @ Wr (K*Cout per support), then dot with ds_q.
-    const int64_t B = block_rows(KO), blocks = (M + B - 1) / B;
-#pragma omp parallel
-    {
-      std::vector<T> pbuf(B * KO);
-#pragma omp for schedule(dynamic, 1)
-      for (int64_t b = 0; b < blocks; ++b) {
-        const int64_t j0 = b * B, nr = std::min(B, M - j0);
-        Eigen::Map<RowMat<T>>(pbuf.data(), nr, KO).noalias() =
-            Eigen::Map<const RowMat<T>>(feats + j0 * Cin, nr, Cin) * Wr;
-        for (int64_t j = j0; j < j0 + nr; ++j) {
-          const T* sj = g.supports + j * 3;
-          const T* pj = pbuf.data() + (j - j0) * KO;
-          T dsj[3] = {0, 0, 0};
-          for (int64_t s = incidence->offsets[j]; s < incidence->offsets[j + 1]; ++s) {
-            const int64_t q = incidence->slots[s] / H;
-            const T* pq = g.queries + q * 3;
-            const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
-            for (int64_t k = 0; k < K; ++k) {
-              T r[3], d;
-              const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
-              if (!(w > T(0)) || !(d > T(0))) continue;
-              const T coef = -dot(pj + k * Cout, ds.data() + q * Cout, Cout) * inv_sigma / d;
-              dsj[0] += coef * r[0], dsj[1] += coef * r[1], dsj[2] += coef * r[2];
-            }
+    for_each_block<T>(M, block_rows(KO), KO, [&](T* pbuf, int64_t j0, int64_t nr) {
+      Eigen::Map<RowMat<T>>(pbuf, nr, KO).noalias() =
+          Eigen::Map<const RowMat<T>>(feats + j0 * Cin, nr, Cin) * Wr;
+      for (int64_t j = j0; j < j0 + nr; ++j) {
+        const T* sj = g.supports + j * 3;
+        const T* pj = pbuf + (j - j0) * KO;
+        T dsj[3] = {0, 0, 0};
+        for (int64_t s = incidence->offsets[j]; s < incidence->offsets[j + 1]; ++s) {
+          const int64_t q = incidence->slots[s] / H;
+          const T* pq = g.queries + q * 3;
+          const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
+          for (int64_t k = 0; k < K; ++k) {
+            T r[3], d;
+            const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
+            if (!(w > T(0)) || !(d > T(0))) continue;
+            const T coef = -dot(pj + k * Cout, ds.data() + q * Cout, Cout) * inv_sigma / d;
+            dsj[0] += coef * r[0], dsj[1] += coef * r[1], dsj[2] += coef * r[2];
           }
-          for (int c = 0; c < 3; ++c) dsupports[j * 3 + c] += dsj[c];
         }
+        for (int c = 0; c < 3; ++c) dsupports[j * 3 + c] += dsj[c];
       }
-    }
+    });
   }
   if (dqueries) {
     // Per block of queries: dwf_q = W ds_q (K*Cin per query), then dot with the neighbours' f_j.
-    const int64_t B = block_rows(KC), blocks = (N + B - 1) / B;
     Eigen::Map<const RowMat<T>> W(weights, KC, Cout);
-#pragma omp parallel
-    {
-      std::vector<T> dwf(B * KC);
-#pragma omp for schedule(dynamic, 1)
-      for (int64_t b = 0; b < blocks; ++b) {
-        const int64_t q0 = b * B, nr = std::min(B, N - q0);
-        Eigen::Map<RowMat<T>>(dwf.data(), nr, KC).noalias() = ds.middleRows(q0, nr) * W.transpose();
-        for (int64_t q = q0; q < q0 + nr; ++q) {
-          const T* pq = g.queries + q * 3;
-          const T* dwfq = dwf.data() + (q - q0) * KC;
-          T dq[3] = {0, 0, 0};
-          for (int64_t h = 0; h < H; ++h) {
-            const int64_t j = g.neighbors[q * H + h];
-            if (j >= M) continue;
-            const T* sj = g.supports + j * 3;
-            const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
-            for (int64_t k = 0; k < K; ++k) {
-              T r[3], d;
-              const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
-              if (!(w > T(0)) || !(d > T(0))) continue;
-              const T coef = dot(dwfq + k * Cin, feats + j * Cin, Cin) * inv_sigma / d;  // dx/dq = -1
-              dq[0] += coef * r[0], dq[1] += coef * r[1], dq[2] += coef * r[2];
-            }
+    for_each_block<T>(N, block_rows(KC), KC, [&](T* dwf, int64_t q0, int64_t nr) {
+      Eigen::Map<RowMat<T>>(dwf, nr, KC).noalias() = ds.middleRows(q0, nr) * W.transpose();
+      for (int64_t q = q0; q < q0 + nr; ++q) {
+        const T* pq = g.queries + q * 3;
+        const T* dwfq = dwf + (q - q0) * KC;
+        T dq[3] = {0, 0, 0};
+        for (int64_t h = 0; h < H; ++h) {
+          const int64_t j = g.neighbors[q * H + h];
+          if (j >= M) continue;
+          const T* sj = g.supports + j * 3;
+          const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
+          for (int64_t k = 0; k < K; ++k) {
+            T r[3], d;
+            const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
+            if (!(w > T(0)) || !(d > T(0))) continue;
+            const T coef = dot(dwfq + k * Cin, feats + j * Cin, Cin) * inv_sigma / d;  // dx/dq = -1
+            dq[0] += coef * r[0], dq[1] += coef * r[1], dq[2] += coef * r[2];
           }
-          for (int c = 0; c < 3; ++c) dqueries[q * 3 + c] += dq[c];
         }
+        for (int c = 0; c < 3; ++c) dqueries[q * 3 + c] += dq[c];
       }
-    }
+    });
   }
 }
 
