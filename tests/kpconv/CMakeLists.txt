@@ -3,4 +3,5 @@ cotreg_add_tests(kpconv_tests
   SOURCES
     kernel_points_test.cc
     kpconv_op_test.cc
+    kpconv_test.cc
   LIBS cotreg_kpconv)
