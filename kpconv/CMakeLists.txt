@@ -3,5 +3,6 @@ add_library(cotreg_kpconv
   kernel_points.cc
   kpconv_op.cc
   kpconv.cc
+  pyramid.cc
 )
 target_link_libraries(cotreg_kpconv PUBLIC cotreg_autograd cotreg_geometry cotreg_common cotreg_flags)

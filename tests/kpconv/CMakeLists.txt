@@ -4,4 +4,5 @@ cotreg_add_tests(kpconv_tests
     kernel_points_test.cc
     kpconv_op_test.cc
     kpconv_test.cc
+    pyramid_test.cc
   LIBS cotreg_kpconv)

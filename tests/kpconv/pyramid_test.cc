@@ -1,0 +1,197 @@
+#include "kpconv/pyramid.h"
+
+#include <gtest/gtest.h>
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+#include <algorithm>
+#include <cmath>
+
+#include "common/check.h"
+#include "pipeline/geometry/neighbors.h"
+#include "pipeline/geometry/subsample.h"
+#include "tests/kpconv/test_util.h"
+
+namespace cotreg {
+namespace {
+
+PointsF to_points(const std::vector<float>& v) {
+  return Eigen::Map<const PointsF>(v.data(), Eigen::Index(v.size() / 3), 3);
+}
+
+// Two overlapping surface patches of side 1 m at ~2.5 cm spacing (like a voxelised scan pair).
+std::vector<PointsF> test_pair() {
+  return {to_points(test::surface_cloud<float>(1600, 1.0, 1)),
+          to_points(test::surface_cloud<float>(1200, 1.0, 2))};
+}
+
+PyramidOptions small_options() {
+  PyramidOptions o;
+  o.first_voxel = 0.025;
+  return o;
+}
+
+std::vector<float> rows_of(const ag::Tensor& pts, int64_t r0, int64_t n) {
+  return std::vector<float>(pts.data() + r0 * 3, pts.data() + (r0 + n) * 3);
+}
+
+TEST(Pyramid, StagesDoubleVoxelRadiusAndSigma) {
+  const Pyramid pyr = kpconv_pyramid_build(test_pair(), small_options());
+  ASSERT_EQ(pyr.stages.size(), 4u);
+  EXPECT_EQ(pyr.num_clouds(), 2);
+  for (int s = 0; s < 4; ++s) {
+    const auto& st = pyr.stages[s];
+    EXPECT_DOUBLE_EQ(st.voxel, 0.025 * (1 << s));
+    EXPECT_DOUBLE_EQ(st.radius, 2.5 * st.voxel);
+    EXPECT_DOUBLE_EQ(st.sigma, 2.0 * st.voxel);
+    EXPECT_EQ(st.points.dim(0), st.lengths[0] + st.lengths[1]);
+    if (s > 0) EXPECT_LT(st.points.dim(0), pyr.stages[s - 1].points.dim(0));
+    EXPECT_EQ(st.neighbors.rows(), st.points.dim(0));
+    EXPECT_EQ(st.neighbors.num_supports, st.points.dim(0));
+  }
+  EXPECT_EQ(pyr.stages[0].lengths, (std::vector<int64_t>{1600, 1200}));
+  // KITTI preset: 0.30 m voxels, 4.25 voxel radius.
+  EXPECT_DOUBLE_EQ(PyramidOptions::kitti().radius(0), 1.275);
+}
+
+TEST(Pyramid, CoarserStagesAreBarycentreSubsamplesPerCloud) {
+  const auto clouds = test_pair();
+  const Pyramid pyr = kpconv_pyramid_build(clouds, small_options());
+  VoxelOptions vo;
+  vo.voxel_size = 0.05;
+  PointCloud pc;
+  pc.points = clouds[1];
+  const PointsF expected = voxel_subsample(pc, vo).cloud.points;
+  const auto& st = pyr.stages[1];
+  ASSERT_EQ(st.lengths[1], expected.rows());
+  const auto got = rows_of(st.points, st.lengths[0], st.lengths[1]);
+  EXPECT_EQ(got, std::vector<float>(expected.data(), expected.data() + expected.size()));
+}
+
+// Conv and pool tables equal pipeline's brute-force search run inside each cloud (float
+// distances, ties by index), truncated to the limit, shadow-padded, with global indices.
+TEST(Pyramid, TablesMatchBruteForceWithinEachCloud) {
+  const Pyramid pyr = kpconv_pyramid_build(test_pair(), small_options());
+  for (int s = 0; s + 1 < 4; ++s) {
+    const auto& st = pyr.stages[s];
+    const auto& next = pyr.stages[s + 1];
+    const int limit = small_options().neighbor_limits[s];
+    const float r2 = float(st.radius * st.radius);
+    int64_t s0 = 0, n0 = 0;
+    for (int c = 0; c < 2; ++c) {
+      const PointsF sup = to_points(rows_of(st.points, s0, st.lengths[c]));
+      const PointsF nq = to_points(rows_of(next.points, n0, next.lengths[c]));
+      struct Case { const NeighborTable* t; const PointsF* q; int64_t row0; };
+      for (const Case& k : {Case{&st.neighbors, &sup, s0}, Case{&st.pools, &nq, n0}}) {
+        const RadiusNeighbors ref = radius_search_brute(sup, *k.q, r2, limit);
+        ASSERT_LE(ref.max_count(), k.t->cols());
+        ASSERT_LE(k.t->cols(), limit);
+        EXPECT_EQ(k.t->num_supports, st.points.dim(0));
+        for (int64_t q = 0; q < k.q->rows(); ++q)
+          for (int64_t h = 0; h < k.t->cols(); ++h) {
+            const int64_t e = ref.offsets[q] + h;
+            const int32_t want = e < ref.offsets[q + 1] ? int32_t(s0 + ref.indices[e]) : int32_t(st.points.dim(0));
+            ASSERT_EQ((*k.t->index)(k.row0 + q, h), want) << "stage " << s << " cloud " << c << " row " << q;
+          }
+      }
+      s0 += st.lengths[c], n0 += next.lengths[c];
+    }
+  }
+}
+
+TEST(Pyramid, UpsamplingPicksNearestCoarsePointOfTheSameCloud) {
+  const Pyramid pyr = kpconv_pyramid_build(test_pair(), small_options());
+  const auto& st = pyr.stages[0];
+  const auto& next = pyr.stages[1];
+  ASSERT_EQ(st.upsamples.cols(), 1);
+  ASSERT_EQ(st.upsamples.num_supports, next.points.dim(0));
+  for (int64_t q = 0; q < st.points.dim(0); ++q) {
+    const int c = q < st.lengths[0] ? 0 : 1;
+    const int64_t b0 = c == 0 ? 0 : next.lengths[0], b1 = b0 + next.lengths[c];
+    double best = 1e30;
+    int64_t arg = -1;
+    for (int64_t j = b0; j < b1; ++j) {
+      double d2 = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double r = double(next.points.data()[j * 3 + k]) - double(st.points.data()[q * 3 + k]);
+        d2 += r * r;
+      }
+      if (d2 < best) best = d2, arg = j;
+    }
+    ASSERT_LT(best, 4 * st.radius * st.radius);
+    ASSERT_EQ((*st.upsamples.index)(q, 0), arg) << q;
+  }
+}
+
+TEST(Pyramid, DeterministicAndThreadCountIndependent) {
+  const auto clouds = test_pair();
+  const Pyramid a = kpconv_pyramid_build(clouds, small_options());
+#ifdef COTREG_HAVE_OPENMP
+  const int saved = omp_get_max_threads();
+  omp_set_num_threads(1);
+#endif
+  const Pyramid b = kpconv_pyramid_build(clouds, small_options());
+#ifdef COTREG_HAVE_OPENMP
+  omp_set_num_threads(saved);
+#endif
+  for (int s = 0; s < 4; ++s) {
+    EXPECT_EQ(a.stages[s].points.to_vector(), b.stages[s].points.to_vector());
+    EXPECT_EQ(*a.stages[s].neighbors.index, *b.stages[s].neighbors.index);
+    if (s < 3) {
+      EXPECT_EQ(*a.stages[s].pools.index, *b.stages[s].pools.index);
+      EXPECT_EQ(*a.stages[s].upsamples.index, *b.stages[s].upsamples.index);
+    }
+  }
+}
+
+TEST(Pyramid, RejectsEmptyNonFiniteAndBadOptions) {
+  auto clouds = test_pair();
+  clouds[1].resize(0, 3);
+  EXPECT_THROW(kpconv_pyramid_build(clouds, small_options()), Error);
+  clouds = test_pair();
+  clouds[0](5, 1) = std::nanf("");
+  EXPECT_THROW(kpconv_pyramid_build(clouds, small_options()), Error);
+  PyramidOptions o = small_options();
+  o.neighbor_limits = {38, 36};
+  EXPECT_THROW(kpconv_pyramid_build(test_pair(), o), Error);
+}
+
+// The calibrated limit is the 80th percentile of the per-point valid-neighbour counts
+// (smallest n with cumulative count >= 0.8 total), computed here from brute-force counts.
+TEST(NeighborCalibration, LimitIsEightiethPercentileOfNeighbourCounts) {
+  const auto clouds = test_pair();
+  int calls = 0;
+  auto next = [&](std::vector<PointsF>& b) {
+    if (calls++ >= 3) return false;
+    b = clouds;
+    return true;
+  };
+  NeighborCalibrationOptions co;
+  co.samples_threshold = 100;  // stage 3 holds ~60 points per pair: needs 2 batches
+  const auto res = kpconv_calibrate_neighbor_limits(next, small_options(), co);
+  EXPECT_TRUE(res.threshold_reached);
+  EXPECT_EQ(res.batches_used, 2);
+  const Pyramid pyr = kpconv_pyramid_build(clouds, PyramidOptions{small_options().num_stages, 0.025, 2.5, 2.0, {0, 0, 0, 0}});
+  for (int s = 0; s < 4; ++s) {
+    const auto& st = pyr.stages[s];
+    std::vector<int64_t> counts;
+    int64_t r0 = 0;
+    for (int c = 0; c < 2; ++c) {
+      const auto pts = rows_of(st.points, r0, st.lengths[c]);
+      int64_t H = 0;
+      const auto nb = test::brute_radius_neighbors(pts, pts, st.radius, 100000, &H);
+      for (int64_t q = 0; q < st.lengths[c]; ++q)
+        counts.push_back(std::count_if(&nb[q * H], &nb[(q + 1) * H], [&](int32_t j) { return j < st.lengths[c]; }));
+      r0 += st.lengths[c];
+    }
+    // Two identical batches: the histogram doubles, the percentile is the same.
+    std::sort(counts.begin(), counts.end());
+    const int64_t want = counts[size_t(std::ceil(0.8 * counts.size())) - 1];
+    EXPECT_EQ(res.limits[s], want) << "stage " << s;
+    EXPECT_EQ(res.samples[s], 2 * int64_t(counts.size()));
+  }
+}
+
+}  // namespace
+}  // namespace cotreg
