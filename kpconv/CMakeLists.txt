@@ -4,5 +4,6 @@ add_library(cotreg_kpconv
   kpconv_op.cc
   kpconv.cc
   pyramid.cc
+  max_pool.cc
 )
 target_link_libraries(cotreg_kpconv PUBLIC cotreg_autograd cotreg_geometry cotreg_common cotreg_flags)

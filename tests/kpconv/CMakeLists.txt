@@ -5,4 +5,5 @@ cotreg_add_tests(kpconv_tests
     kpconv_op_test.cc
     kpconv_test.cc
     pyramid_test.cc
+    max_pool_test.cc
   LIBS cotreg_kpconv)
