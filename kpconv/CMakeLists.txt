@@ -5,5 +5,7 @@ add_library(cotreg_kpconv
   kpconv.cc
   pyramid.cc
   max_pool.cc
+  blocks.cc
+  backbone.cc
 )
 target_link_libraries(cotreg_kpconv PUBLIC cotreg_autograd cotreg_geometry cotreg_common cotreg_flags)

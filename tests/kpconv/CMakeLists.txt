@@ -6,4 +6,5 @@ cotreg_add_tests(kpconv_tests
     kpconv_test.cc
     pyramid_test.cc
     max_pool_test.cc
+    backbone_test.cc
   LIBS cotreg_kpconv)

@@ -1,0 +1,169 @@
+#include "kpconv/backbone.h"
+
+#include <gtest/gtest.h>
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+#include "autograd/ops/elementwise.h"
+#include "autograd/ops/reduce.h"
+#include "tests/kpconv/test_util.h"
+
+namespace cotreg {
+namespace {
+
+BackboneConfig fast(BackboneConfig c) {
+  c.kernel.num_candidates = 2;  // the disposition search is not what these tests check
+  return c;
+}
+
+// A small pair (two 0.6 m patches) and a narrow backbone for it.
+struct SmallSetup {
+  Backbone model;
+  Pyramid pyr;
+  ag::Tensor ones;
+  SmallSetup(NormKind norm = NormKind::kInstance) {
+    BackboneConfig c = fast(BackboneConfig{});
+    c.first_feats = 32, c.bottleneck = 24, c.out_feats = 8;
+    c.pyramid.first_voxel = 0.03;
+    c.norm.kind = norm;
+    c.norm.groups = 4;
+    model = backbone_make(c);
+    auto cloud = [](int64_t n, uint32_t seed) {
+      const auto v = test::surface_cloud<float>(n, 0.6, seed);
+      return PointsF(Eigen::Map<const PointsF>(v.data(), n, 3));
+    };
+    pyr = kpconv_pyramid_build({cloud(500, 1), cloud(400, 2)}, c.pyramid);
+    ones = ag::Tensor::full({pyr.stages[0].points.dim(0), 1}, 1.f);
+  }
+};
+
+TEST(Backbone, CoFiNetWidths) {
+  const Backbone m = backbone_make(fast(BackboneConfig::cofinet_3dmatch()));
+  const std::vector<ag::Shape> conv = {{15, 1, 64},   {15, 32, 32},   {15, 32, 32},   {15, 64, 64},
+                                       {15, 64, 64},  {15, 128, 128}, {15, 128, 128}, {15, 256, 256}};
+  ASSERT_EQ(m.encoder.size(), conv.size());
+  const std::vector<int64_t> outs = {64, 128, 128, 256, 256, 512, 512, 1024};
+  for (size_t i = 0; i < conv.size(); ++i) {
+    EXPECT_EQ(m.encoder[i].conv.weights.shape, conv[i]) << i;
+    EXPECT_EQ(encoder_block_out_width(m.encoder[i]), outs[i]) << i;
+    EXPECT_EQ(m.encoder[i].conv.kernel_points.shape, (ag::Shape{15, 3}));
+  }
+  EXPECT_EQ(m.bottleneck.weight.shape, (ag::Shape{256, 1024}));
+  EXPECT_TRUE(m.bottleneck.bias.defined());
+  ASSERT_EQ(m.decoder.size(), 3u);
+  EXPECT_EQ(m.decoder[0].weight.shape, (ag::Shape{128, 768}));
+  EXPECT_EQ(m.decoder[1].weight.shape, (ag::Shape{64, 384}));
+  EXPECT_EQ(m.decoder[2].weight.shape, (ag::Shape{32, 192}));
+  EXPECT_FALSE(m.decoder[2].has_norm || m.decoder[2].activation);  // last_unary: Linear only
+  EXPECT_FALSE(m.decoder[0].bias.defined());                       // CoFiNet Linear: no bias
+  // Kernel sigma / radius per stage: 3DMatch stage 0: sigma 5 cm, shell ~0.66 x 6.25 cm.
+  EXPECT_DOUBLE_EQ(m.encoder[0].conv.options.sigma, 0.05);
+  EXPECT_DOUBLE_EQ(m.encoder[7].conv.options.sigma, 0.40);
+  const auto kp = m.encoder[0].conv.kernel_points.to_vector();
+  EXPECT_NEAR(std::sqrt(kp[3] * kp[3] + kp[4] * kp[4] + kp[5] * kp[5]), 0.66 * 0.0625, 0.005);
+  // Half-width CPU config: one call.
+  const Backbone h = backbone_make(fast(BackboneConfig::cpu_half_5cm()));
+  EXPECT_EQ(h.encoder[7].conv.weights.shape, (ag::Shape{15, 128, 128}));
+  EXPECT_DOUBLE_EQ(h.config.pyramid.first_voxel, 0.05);
+  EXPECT_LT(backbone_parameter_count(h), backbone_parameter_count(m) / 3);
+}
+
+TEST(Backbone, ForwardShapesAndGradientsReachEveryParameter) {
+  SmallSetup s;
+  ag::Tape tape;
+  BackboneOutput out = backbone_forward(tape, s.model, s.pyr, s.ones);
+  const auto& st = s.pyr.stages;
+  EXPECT_EQ(out.point_feats.shape, (ag::Shape{st[0].points.dim(0), 8}));
+  EXPECT_EQ(out.superpoint_feats.shape, (ag::Shape{st[3].points.dim(0), 24}));
+  EXPECT_EQ(out.superpoints.shape, (ag::Shape{st[3].points.dim(0), 3}));
+  ASSERT_EQ(out.stage_feats.size(), 4u);
+  for (int k = 0; k < 4; ++k)
+    EXPECT_EQ(out.stage_feats[k].shape, (ag::Shape{st[k].points.dim(0), int64_t(32) << k}));
+  ag::Tensor G = ag::Tensor::randn(out.point_feats.shape, 3);
+  ag::Tensor loss = ag::sum_all(tape, ag::mul(tape, out.point_feats, G));
+  ag::backward(tape, loss);
+  for (const auto& [name, t] : backbone_parameters(s.model)) {
+    ASSERT_TRUE(t.has_grad()) << name;
+    const auto g = t.grad().to_vector();
+    double norm = 0;
+    for (float v : g) norm += double(v) * v;
+    EXPECT_GT(norm, 0) << name;
+  }
+  for (const auto& [name, t] : backbone_buffers(s.model)) EXPECT_FALSE(t.requires_grad()) << name;
+}
+
+// With unary2 zeroed the main path is norm(0) = 0, so a strided block without shortcut unary
+// returns LeakyReLU(max-pool of its input): the shortcut really is the pool max.
+TEST(Backbone, StridedBlockShortcutIsMaxPool) {
+  SmallSetup s;
+  EncoderBlock b = s.model.encoder[2];  // resnetb_strided 32 -> 32 at stage 0
+  ASSERT_EQ(b.kind, BlockKind::kResnetStrided);
+  ASSERT_FALSE(b.has_shortcut);
+  b.unary2.weight = ag::Tensor::zeros(b.unary2.weight.shape);
+  const int64_t n0 = s.pyr.stages[0].points.dim(0);
+  ag::Tensor x = ag::Tensor::randn({n0, 32}, 5);
+  ag::Tape tape;
+  const auto y = encoder_block_forward(tape, b, s.pyr, x).to_vector();
+  const NeighborTable& pools = s.pyr.stages[0].pools;
+  ASSERT_EQ(int64_t(y.size()), pools.rows() * 32);
+  const auto xv = x.to_vector();
+  for (int64_t q = 0; q < pools.rows(); ++q)
+    for (int c = 0; c < 32; ++c) {
+      float m = 0;  // the shadow row is zero
+      bool first = true;
+      for (int64_t h = 0; h < pools.cols(); ++h) {
+        const int32_t j = (*pools.index)(q, h);
+        const float v = j < n0 ? xv[j * 32 + c] : 0.f;
+        if (first || v > m) m = v, first = false;
+      }
+      ASSERT_NEAR(y[q * 32 + c], m > 0 ? m : 0.1f * m, 1e-6) << q << "," << c;
+    }
+}
+
+TEST(Backbone, IdenticalForOneAndTwoThreads) {
+#ifdef COTREG_HAVE_OPENMP
+  SmallSetup s;
+  auto run = [&](int threads) {
+    omp_set_num_threads(threads);
+    for (auto& [n, t] : backbone_parameters(s.model)) t.zero_grad();
+    ag::Tape tape;
+    BackboneOutput out = backbone_forward(tape, s.model, s.pyr, s.ones);
+    ag::Tensor loss = ag::sum_all(tape, ag::mul(tape, out.point_feats, ag::Tensor::randn(out.point_feats.shape, 3)));
+    ag::backward(tape, loss);
+    std::vector<std::vector<float>> r = {out.point_feats.to_vector(), out.superpoint_feats.to_vector()};
+    for (auto& [n, t] : backbone_parameters(s.model)) r.push_back(t.grad().to_vector());
+    return r;
+  };
+  const int saved = omp_get_max_threads();
+  const auto a = run(1), b = run(2);
+  omp_set_num_threads(saved);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], b[i]) << "tensor " << i;
+#else
+  FAIL() << "built without OpenMP";
+#endif
+}
+
+TEST(Backbone, GroupNormOptionRunsAndValidatesGroups) {
+  SmallSetup s(NormKind::kGroup);
+  ag::Tape tape;
+  const BackboneOutput out = backbone_forward(tape, s.model, s.pyr, s.ones);
+  EXPECT_EQ(out.point_feats.dim(1), 8);
+  EXPECT_TRUE(s.model.encoder[0].conv_norm.weight.defined());
+  BackboneConfig c = fast(BackboneConfig{});
+  c.norm.kind = NormKind::kGroup;
+  c.norm.groups = 48;  // 128 / 4 = 32 is not divisible by 48
+  EXPECT_THROW(backbone_make(c), Error);
+}
+
+TEST(Backbone, RejectsPyramidWithWrongStageCount) {
+  SmallSetup s;
+  Pyramid p = s.pyr;
+  p.stages.pop_back();
+  ag::Tape tape;
+  EXPECT_THROW(backbone_forward(tape, s.model, p, s.ones), Error);
+}
+
+}  // namespace
+}  // namespace cotreg
