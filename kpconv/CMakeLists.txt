@@ -9,3 +9,7 @@ add_library(cotreg_kpconv
   backbone.cc
 )
 target_link_libraries(cotreg_kpconv PUBLIC cotreg_autograd cotreg_geometry cotreg_common cotreg_flags)
+
+# Neighbour-limit calibration command (docs/kpconv.md).
+add_executable(cotreg_kpconv_calibrate tools/calibrate_neighbors.cc)
+target_link_libraries(cotreg_kpconv_calibrate PRIVATE cotreg_kpconv cotreg_io CLI11::CLI11)

@@ -7,4 +7,4 @@ cotreg_add_tests(kpconv_tests
     pyramid_test.cc
     max_pool_test.cc
     backbone_test.cc
-  LIBS cotreg_kpconv)
+  LIBS cotreg_kpconv cotreg_io)

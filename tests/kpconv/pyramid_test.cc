@@ -10,6 +10,7 @@
 
 #include "common/check.h"
 #include "pipeline/geometry/neighbors.h"
+#include "pipeline/io/cloud_io.h"
 #include "pipeline/geometry/subsample.h"
 #include "tests/kpconv/test_util.h"
 
@@ -191,6 +192,31 @@ TEST(NeighborCalibration, LimitIsEightiethPercentileOfNeighbourCounts) {
     EXPECT_EQ(res.limits[s], want) << "stage " << s;
     EXPECT_EQ(res.samples[s], 2 * int64_t(counts.size()));
   }
+}
+
+}  // namespace
+}  // namespace cotreg
+
+namespace cotreg {
+namespace {
+
+// On the real 3DMatch fragments (2.5 cm) the calibration lands next to the limits the peers
+// published for 3DMatch, [38, 36, 36, 38] (they calibrated on the training set).
+TEST(NeighborCalibration, RealThreeDMatchFragmentsGivePublishedLimits) {
+  const std::string dir = std::string(COTREG_DATA_DIR) + "/3dmatch/fragments/7-scenes-redkitchen/";
+  const std::vector<std::string> files = {"cloud_bin_0.ds025.ply", "cloud_bin_6.ds025.ply",
+                                          "cloud_bin_21.ds025.ply", "cloud_bin_34.ds025.ply"};
+  size_t next = 0;
+  auto batch = [&](std::vector<PointsF>& b) {
+    if (next >= files.size()) return false;
+    b = {cloud_read(dir + files[next]).points, cloud_read(dir + files[next + 1]).points};
+    next += 2;
+    return true;
+  };
+  const auto res = kpconv_calibrate_neighbor_limits(batch, PyramidOptions::threedmatch());
+  const std::vector<int> published = {38, 36, 36, 38};
+  for (int s = 0; s < 4; ++s) EXPECT_NEAR(res.limits[s], published[s], 3) << "stage " << s;
+  EXPECT_GT(res.samples[0], 70000);
 }
 
 }  // namespace
