@@ -8,7 +8,7 @@ add_library(cotreg_kpconv
   blocks.cc
   backbone.cc
 )
-target_link_libraries(cotreg_kpconv PUBLIC cotreg_autograd cotreg_geometry cotreg_common cotreg_flags)
+target_link_libraries(cotreg_kpconv PUBLIC cotreg_nn cotreg_autograd cotreg_geometry cotreg_common cotreg_flags)
 
 # Neighbour-limit calibration command (docs/kpconv.md).
 add_executable(cotreg_kpconv_calibrate tools/calibrate_neighbors.cc)

@@ -85,6 +85,14 @@ int64_t backbone_parameter_count(const Backbone& model) {
   return n;
 }
 
+nn::NamedParams backbone_named_params(const Backbone& model, bool with_buffers) {
+  nn::NamedParams p;
+  for (const auto& [name, t] : backbone_parameters(model)) p.add(name, t);
+  if (with_buffers)
+    for (const auto& [name, t] : backbone_buffers(model)) p.add(name, t);
+  return p;
+}
+
 BackboneEncoding backbone_encode(ag::Tape& tape, const Backbone& model, const Pyramid& pyramid,
                                  const ag::Tensor& input) {
   const int S = model.config.pyramid.num_stages;

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "kpconv/blocks.h"
+#include "nn/params.h"
 
 namespace cotreg {
 
@@ -50,6 +51,9 @@ Backbone backbone_make(const BackboneConfig& config);
 std::vector<std::pair<std::string, ag::Tensor>> backbone_parameters(const Backbone& model);
 std::vector<std::pair<std::string, ag::Tensor>> backbone_buffers(const Backbone& model);
 int64_t backbone_parameter_count(const Backbone& model);
+// For nn/: the trainable tensors (what the optimiser updates) and, with buffers, the kernel
+// points too (what a checkpoint must save and restore: they are never regenerated on load).
+nn::NamedParams backbone_named_params(const Backbone& model, bool with_buffers);
 
 struct BackboneEncoding {
   std::vector<ag::Tensor> stage_feats;  // (S): encoder output at each stage, (n_s, F 2^s)

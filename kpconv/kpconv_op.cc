@@ -36,6 +36,9 @@ inline T dot(const T* __restrict x, const T* __restrict y, int64_t n) {
 
 // Rows per block: the per-thread scratch of one block, (B, K*C) values, stays ~256 KB (L2);
 // depends only on the shapes, so the blocking (and every sum) is the same for any thread count.
+// Every product is a single-threaded Eigen GEMM on one block (Eigen's own threaded GEMM is not
+// bit-identical across thread counts). The blocks always run inside an OpenMP region, even a
+// single block, because Eigen parallelises a product itself when called outside one.
 inline int64_t block_rows(int64_t width) {
   return std::clamp<int64_t>(65536 / std::max<int64_t>(width, 1), 16, 256);
 }

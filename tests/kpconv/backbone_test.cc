@@ -7,6 +7,7 @@
 
 #include "autograd/ops/elementwise.h"
 #include "autograd/ops/reduce.h"
+#include "nn/checkpoint.h"
 #include "tests/kpconv/test_util.h"
 
 namespace cotreg {
@@ -155,6 +156,27 @@ TEST(Backbone, GroupNormOptionRunsAndValidatesGroups) {
   c.norm.kind = NormKind::kGroup;
   c.norm.groups = 48;  // 128 / 4 = 32 is not divisible by 48
   EXPECT_THROW(backbone_make(c), Error);
+}
+
+// Kernel points travel with the weights: a model built from another seed (other kernels, other
+// weights) restored from a checkpoint reproduces the first model's output exactly.
+TEST(Backbone, CheckpointRestoresKernelPointsAndWeights) {
+  SmallSetup a;
+  BackboneConfig c = a.model.config;
+  c.seed = 99;
+  Backbone b = backbone_make(c);
+  ASSERT_NE(a.model.encoder[1].conv.kernel_points.to_vector(), b.encoder[1].conv.kernel_points.to_vector());
+  const std::string path = ::testing::TempDir() + "/kpconv_backbone.ckpt";
+  nn::checkpoint_save(path, nn::checkpoint_capture(backbone_named_params(a.model, true), nullptr, 0, 0, "", ""));
+  nn::NamedParams pb = backbone_named_params(b, true);
+  nn::checkpoint_restore(nn::checkpoint_load(path), pb, nullptr);
+  EXPECT_EQ(a.model.encoder[1].conv.kernel_points.to_vector(), b.encoder[1].conv.kernel_points.to_vector());
+  ag::Tape t1, t2;
+  EXPECT_EQ(backbone_forward(t1, a.model, a.pyr, a.ones).point_feats.to_vector(),
+            backbone_forward(t2, b, a.pyr, a.ones).point_feats.to_vector());
+  // Without the buffers the restore would leave b's own kernels: the names must be there.
+  EXPECT_EQ(backbone_named_params(a.model, true).size(),
+            backbone_named_params(a.model, false).size() + a.model.encoder.size());
 }
 
 TEST(Backbone, RejectsPyramidWithWrongStageCount) {

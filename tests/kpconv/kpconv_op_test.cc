@@ -122,6 +122,7 @@ TEST(KpconvOp, BackwardMatchesNaive) {
 
 // Central differences in double on every input the backward differentiates.
 TEST(KpconvOp, GradcheckDouble) {
+  const test::OmpThreads one(1);
   for (bool strided : {false, true}) {
     Problem<double> p(60, 3, 2, strided, true, 21);
     const auto G = test::random_values<double>(p.g.N * p.Cout, 9);

@@ -53,6 +53,7 @@ TEST(KpconvAutograd, ForwardEqualsRawKernel) {
 }
 
 TEST(KpconvAutograd, GradcheckFeaturesWeightsAndPositions) {
+  const test::OmpThreads one(1);
   SmallCloud c(30, 5);
   const int64_t n = c.n();
   KpconvOptions opt;
