@@ -47,7 +47,9 @@ TEST(Pyramid, StagesDoubleVoxelRadiusAndSigma) {
     EXPECT_DOUBLE_EQ(st.radius, 2.5 * st.voxel);
     EXPECT_DOUBLE_EQ(st.sigma, 2.0 * st.voxel);
     EXPECT_EQ(st.points.dim(0), st.lengths[0] + st.lengths[1]);
-    if (s > 0) EXPECT_LT(st.points.dim(0), pyr.stages[s - 1].points.dim(0));
+    if (s > 0) {
+      EXPECT_LT(st.points.dim(0), pyr.stages[s - 1].points.dim(0));
+    }
     EXPECT_EQ(st.neighbors.rows(), st.points.dim(0));
     EXPECT_EQ(st.neighbors.num_supports, st.points.dim(0));
   }
