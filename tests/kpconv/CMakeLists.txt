@@ -6,5 +6,6 @@ cotreg_add_tests(kpconv_tests
     kpconv_test.cc
     pyramid_test.cc
     max_pool_test.cc
+    blocks_test.cc
     backbone_test.cc
   LIBS cotreg_kpconv cotreg_io)
