@@ -19,3 +19,4 @@ add_library(cotreg_io
   io/pairs.cc
   io/cloud_io.cc)
 target_link_libraries(cotreg_io PUBLIC cotreg_geometry cotreg_common cotreg_flags)
+add_subdirectory(train)

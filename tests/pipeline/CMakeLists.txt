@@ -11,3 +11,4 @@ cotreg_add_tests(pipeline_tests
     geometry/subsample_test.cc
     geometry/neighbors_test.cc
   LIBS cotreg_io cotreg_geometry)
+add_subdirectory(train)
