@@ -36,3 +36,4 @@ target_link_libraries(cotreg_metrics PUBLIC cotreg_geometry cotreg_common cotreg
 
 # ---- training data (issue 6)
 add_subdirectory(train)
+add_subdirectory(model)

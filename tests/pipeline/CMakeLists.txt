@@ -20,3 +20,4 @@ cotreg_add_tests(pipeline_tests
     metrics/metrics_test.cc
   LIBS cotreg_io cotreg_geometry cotreg_registration cotreg_metrics)
 add_subdirectory(train)
+add_subdirectory(model)
