@@ -1,0 +1,49 @@
+// Shared Eigen aliases and small helpers of the ot/ module.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <cmath>
+#include <limits>
+#include <type_traits>
+
+namespace cotreg::ot {
+
+template <typename T>
+using Mat = Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic>;  // column-major
+template <typename T>
+using Vec = Eigen::Matrix<T, Eigen::Dynamic, 1>;
+template <typename T>
+using MatRef = Eigen::Ref<const Mat<T>>;
+template <typename T>
+using VecRef = Eigen::Ref<const Vec<T>>;
+
+template <typename T>
+constexpr T neg_inf() {
+  return -std::numeric_limits<T>::infinity();
+}
+
+// Floor for the shifted log-sum-exp arguments x - max (see lse.h): the reference raises them to
+// -700 in double. Any floored term is below 1e-304 next to the row's exp(0) = 1, so sums are
+// unchanged, but exp stays off its slow underflow path. float: exp(-87) is the smallest normal.
+template <typename T>
+constexpr T lse_floor() {
+  return std::is_same_v<T, float> ? T(-87) : T(-700);
+}
+
+// exp(x) with 0 below the normal range (x < -708 in double, -87 in float, and -inf). Eigen's
+// vectorised exp saturates there at the smallest normal (~2e-308) instead of underflowing;
+// plans must have exact zeros on empty rows. Subnormal results are flushed to 0.
+template <typename Derived>
+auto exp_flush(const Eigen::MatrixBase<Derived>& x) {
+  using T = typename Derived::Scalar;
+  const T lo = std::is_same_v<T, float> ? T(-87.3) : T(-708.3);
+  return (x.array() < lo).select(T(0), x.array().exp()).matrix();
+}
+
+template <typename T>
+bool all_finite(const Eigen::MatrixBase<T>& x) {
+  return x.allFinite();
+}
+
+}  // namespace cotreg::ot
