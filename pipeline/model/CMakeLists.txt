@@ -1,4 +1,8 @@
-# The COTReg model (issue 6): losses so far.
+# The COTReg model (issue 6): overlap attention, patches, losses, forward, matching.
 add_library(cotreg_model
-  losses.cc)
-target_link_libraries(cotreg_model PUBLIC cotreg_autograd cotreg_common cotreg_flags)
+  losses.cc
+  overlap_attention.cc
+  patches.cc
+  cotreg.cc)
+target_link_libraries(cotreg_model PUBLIC cotreg_kpconv cotreg_ot cotreg_nn cotreg_autograd cotreg_train_data
+  cotreg_geometry cotreg_common cotreg_flags)

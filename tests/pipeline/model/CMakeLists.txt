@@ -1,4 +1,7 @@
 cotreg_add_tests(model_tests
   SOURCES
     losses_test.cc
-  LIBS cotreg_model cotreg_autograd)
+    overlap_attention_test.cc
+    patches_test.cc
+    cotreg_test.cc
+  LIBS cotreg_model cotreg_io)

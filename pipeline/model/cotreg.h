@@ -1,0 +1,119 @@
+// The COTReg network (paper Sec. 3.6-3.7): shared KPConv encoder -> superpoints, positional
+// encoding + overlap attention + overlap scores, coarse coupled OT + mutual NN (Eq. 18),
+// decoder -> 32-d descriptors and per-point overlap scores, patches truncated to K by overlap,
+// fine coupled OT per matched patch pair -> point correspondences with confidence.
+// Losses (Sec. 3.8): coarse overlap-weighted circle loss, coarse BCE, fine circle loss, fine BCE.
+// Every ambiguity of the paper and what we chose: docs/decisions.md ("Model").
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "autograd/tape.h"
+#include "autograd/tensor.h"
+#include "kpconv/backbone.h"
+#include "kpconv/pyramid.h"
+#include "nn/params.h"
+#include "ot/coupled.h"
+#include "pipeline/geometry/point_cloud.h"
+#include "pipeline/geometry/transform.h"
+#include "pipeline/model/losses.h"
+#include "pipeline/model/overlap_attention.h"
+
+namespace cotreg {
+
+struct CotregConfig {
+  std::string name = "3dmatch";
+  BackboneConfig backbone = BackboneConfig::cofinet_3dmatch();  // out_feats / decoder_in are derived
+  int64_t descriptor_dim = 32;  // per-point descriptor (paper: 32)
+  int64_t heads = 4;            // attention heads (paper: 4)
+  std::vector<AttentionKind> attention = {AttentionKind::kSelf, AttentionKind::kCross, AttentionKind::kSelf};
+  int pe_k = 5;                 // Eq. 15 neighbours (paper: 5)
+
+  // Ablation switches (paper Table 5), each a flag, not a code fork.
+  bool positional_encoding = true;   // PE
+  bool overlap_marginals = true;     // OS: false = uniform marginals (all ones) in both OT layers
+  bool structural_matching = true;   // SM: false = xi2 = 0 (pointwise matching only, PM)
+
+  ot::CoupledOtOptions coarse_ot;  // paper defaults (eps 1e-3, tau 5, N_I 100, N_O 20)
+  ot::CoupledOtOptions fine_ot;
+  double lambda = 0.1;             // Eq. 10-11
+  int patch_k = 64;                // K: 64 (3DMatch), 32 (KITTI)
+
+  // Supervision radii (metres; 3DMatch values of the paper) and sampling.
+  double overlap_radius = 0.0375;  // r_o
+  double pos_radius = 0.0375;      // r_p
+  double neg_radius = 0.10;        // r_n
+  double coarse_pos_overlap = 0.1; // a superpoint pair is positive at >= 10 % patch overlap
+  int train_coarse_samples = 128;  // coarse correspondences sampled for the fine losses
+  CircleLossOptions coarse_circle;
+  CircleLossOptions fine_circle;
+
+  uint64_t seed = 0;
+
+  void validate() const;  // throws cotreg::Error naming the field
+  static CotregConfig threedmatch();  // the paper's widths at 2.5 cm
+  static CotregConfig cpu_small();    // half widths at 5 cm, K = 32: trains on this machine
+};
+
+struct CotregModel {
+  CotregConfig config;
+  Backbone backbone;
+  PositionalEncodingT<float> pe;
+  OverlapAttentionT<float> attention;
+};
+
+CotregModel cotreg_model_make(const CotregConfig& config);
+// Trainable parameters (stable names for checkpoints and optimisers).
+nn::NamedParams cotreg_model_parameters(const CotregModel& model);
+// Fixed buffers saved with the model (KPConv kernel points: loaded, never regenerated).
+nn::NamedParams cotreg_model_buffers(const CotregModel& model);
+
+// One forward pass on a pair (both clouds already at the first voxel size).
+struct CotregForward {
+  Pyramid pyramid;
+  int64_t n_src = 0, n_tgt = 0;        // stage-0 points
+  int64_t ns_src = 0, ns_tgt = 0;      // superpoints
+  PointsF src_points, tgt_points;      // stage 0
+  PointsF src_nodes, tgt_nodes;        // superpoints
+  ag::Tensor node_feats_src, node_feats_tgt;    // (ns, b) after attention
+  ag::Tensor node_logits_src, node_logits_tgt;  // (ns, 1) overlap logits
+  ag::Tensor point_feats;   // (n_src + n_tgt, 32) L2-normalised descriptors, source rows first
+  ag::Tensor point_logits;  // (n_src + n_tgt, 1) per-point overlap logits
+};
+// Throws cotreg::Error naming `what` on empty / non-finite clouds.
+CotregForward cotreg_forward(ag::Tape& tape, const CotregModel& model, const PointsF& src, const PointsF& tgt,
+                             const std::string& what = "pair");
+
+struct CotregLossParts {
+  double coarse_circle = 0, coarse_bce = 0, fine_circle = 0, fine_bce = 0, total = 0;
+  int coarse_positive_pairs = 0;  // superpoint pairs with overlap >= coarse_pos_overlap
+  int fine_pairs = 0;             // sampled patch pairs that contributed to the fine loss
+};
+// L = L_C + L_CO + L_F + L_FO against the ground truth T (p_tgt = T p_src). `seed` drives the
+// sampling of the coarse correspondences. Returns a scalar on the tape.
+ag::Tensor cotreg_loss(ag::Tape& tape, const CotregModel& model, const CotregForward& fwd, const Transform& T_gt,
+                       uint64_t seed, CotregLossParts* parts = nullptr);
+
+// ---------------------------------------------------------------- inference
+struct CotregMatchOptions {
+  int max_coarse = 0;  // keep at most this many coarse matches (best first), 0 = all mutual NN
+  void validate() const;
+};
+struct CoarseMatch {
+  int i = 0, j = 0;    // superpoint indices (source, target)
+  double score = 0;    // Gamma_ij / max Gamma
+};
+struct CotregMatches {
+  std::vector<CoarseMatch> coarse;
+  PointsF src, tgt;            // (K, 3) corresponding points, best first
+  std::vector<float> score;    // (K) confidence in (0, 1]
+  std::vector<int32_t> src_index, tgt_index;  // stage-0 point indices
+  ot::CoupledStatus coarse_status = ot::CoupledStatus::Ok;
+  double coarse_seconds = 0, fine_seconds = 0;
+};
+// No gradient; uses only the network outputs (no ground truth).
+CotregMatches cotreg_match(const CotregModel& model, const CotregForward& fwd, const CotregMatchOptions& opts = {});
+
+}  // namespace cotreg

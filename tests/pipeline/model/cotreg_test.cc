@@ -1,0 +1,174 @@
+#include "pipeline/model/cotreg.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+#include "autograd/ops.h"
+#include "common/check.h"
+#include "nn/optim.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/train/crop_pairs.h"
+
+namespace cotreg {
+namespace {
+
+// A small configuration (15 cm points, 60 cm superpoints) that runs the whole model in about
+// a second per step.
+CotregConfig tiny_config() {
+  CotregConfig c = CotregConfig::cpu_small();
+  c.backbone.first_feats = 16;
+  c.backbone.bottleneck = 32;
+  c.backbone.pyramid.num_stages = 3;
+  c.backbone.pyramid.neighbor_limits = {24, 24, 24};
+  c.backbone.pyramid.first_voxel = 0.15;  // superpoints at 40 cm: a few hundred per cloud
+  c.overlap_radius = c.pos_radius = 0.2;
+  c.neg_radius = 0.6;
+  c.patch_k = 16;
+  c.train_coarse_samples = 16;
+  c.coarse_ot.n_outer = 5;
+  c.fine_ot.n_outer = 3;
+  c.fine_ot.n_inner = 40;
+  return c;
+}
+
+const CropPair& real_pair() {
+  static const CropPair pair = [] {
+    const std::string path = std::string(COTREG_DATA_DIR) + "/single_scans_unposed/scannet_scene0000_00_recon.ply";
+    CropPairOptions o;
+    o.voxel = 0.15;
+    o.overlap_min = 0.5;
+    o.overlap_max = 0.6;
+    return crop_pair_make(cloud_read(path), o, 3, path);
+  }();
+  return pair;
+}
+
+TEST(Cotreg, ForwardShapesAndLossParts) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  ag::Tape tape;
+  const CropPair& p = real_pair();
+  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  EXPECT_EQ(f.n_src, p.source.size());
+  EXPECT_EQ(f.n_tgt, p.target.size());
+  ASSERT_EQ(f.point_feats.shape, (ag::Shape{f.n_src + f.n_tgt, 32}));
+  ASSERT_EQ(f.point_logits.shape, (ag::Shape{f.n_src + f.n_tgt, 1}));
+  ASSERT_EQ(f.node_feats_src.shape, (ag::Shape{f.ns_src, 32}));
+  ASSERT_EQ(f.node_logits_tgt.shape, (ag::Shape{f.ns_tgt, 1}));
+  for (int64_t r = 0; r < f.n_src + f.n_tgt; r += 97) {
+    double n2 = 0;
+    for (int k = 0; k < 32; ++k) n2 += std::pow(f.point_feats.data()[r * 32 + k], 2);
+    EXPECT_NEAR(n2, 1.0, 1e-4);
+  }
+  CotregLossParts parts;
+  const ag::Tensor loss = cotreg_loss(tape, model, f, p.T_gt, 0, &parts);
+  EXPECT_TRUE(std::isfinite(parts.total));
+  EXPECT_GT(parts.coarse_positive_pairs, 0);
+  EXPECT_GT(parts.fine_pairs, 0);
+  EXPECT_GT(parts.coarse_circle, 0);
+  EXPECT_NEAR(parts.total, parts.coarse_circle + parts.coarse_bce + parts.fine_circle + parts.fine_bce, 1e-4);
+  EXPECT_NEAR(loss.data()[0], parts.total, 1e-6);
+}
+
+// A few Adam steps on one pair must lower its loss, and every gradient must be finite.
+TEST(Cotreg, AdamStepsOnOnePairLowerTheLoss) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  nn::NamedParams params = cotreg_model_parameters(model);
+  nn::AdamOptions ao;
+  ao.lr = 2e-3;
+  nn::Optimizer opt = nn::adam_create(params, ao);
+  const CropPair& p = real_pair();
+  std::vector<double> losses;
+  for (int step = 0; step < 6; ++step) {
+    ag::Tape tape;
+    const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+    CotregLossParts parts;
+    ag::Tensor loss = cotreg_loss(tape, model, f, p.T_gt, 0, &parts);
+    ag::backward(tape, loss);
+    if (step == 0) {
+      int64_t with_grad = 0;
+      for (size_t k = 0; k < params.size(); ++k) {
+        const ag::Tensor& t = params.tensors[k];
+        bool any = false;
+        for (int64_t e = 0; e < t.numel(); ++e) {
+          ASSERT_TRUE(std::isfinite(t.grad_data()[e])) << params.names[k];
+          any |= t.grad_data()[e] != 0.0f;
+        }
+        with_grad += any;
+      }
+      // Every parameter is on a loss path (the PE's and attention's included).
+      EXPECT_GE(with_grad, static_cast<int64_t>(params.size()) - 2) << with_grad << " of " << params.size();
+    }
+    nn::optimizer_step(opt);
+    nn::optimizer_zero_grad(opt);
+    losses.push_back(parts.total);
+  }
+  EXPECT_LT(losses.back(), 0.9 * losses.front()) << losses.front() << " -> " << losses.back();
+}
+
+TEST(Cotreg, MatchingIsDeterministicAndConfident) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  const CropPair& p = real_pair();
+  ag::Tape tape;
+  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  const CotregMatches a = cotreg_match(model, f);
+  const CotregMatches b = cotreg_match(model, f);
+  ASSERT_EQ(a.coarse_status, ot::CoupledStatus::Ok);
+  EXPECT_FALSE(a.coarse.empty());
+  ASSERT_GT(a.score.size(), 0u);
+  EXPECT_EQ(a.src_index, b.src_index);
+  EXPECT_EQ(a.tgt_index, b.tgt_index);
+  EXPECT_EQ(a.score, b.score);
+  for (size_t k = 0; k < a.score.size(); ++k) {
+    EXPECT_GT(a.score[k], 0.0f);
+    EXPECT_LE(a.score[k], 1.0f);
+    if (k > 0) EXPECT_LE(a.score[k], a.score[k - 1]);
+  }
+}
+
+TEST(Cotreg, AblationSwitchesChangeTheCoarsePlan) {
+  CotregConfig c = tiny_config();
+  const CropPair& p = real_pair();
+  auto coarse_of = [&](const CotregConfig& cfg) {
+    const CotregModel model = cotreg_model_make(cfg);
+    ag::Tape tape;
+    ag::NoGradGuard ng(tape);
+    return cotreg_match(model, cotreg_forward(tape, model, p.source.points, p.target.points)).coarse;
+  };
+  const auto base = coarse_of(c);
+  c.overlap_marginals = false;
+  const auto uniform = coarse_of(c);
+  c.overlap_marginals = true;
+  c.structural_matching = false;
+  const auto pm_only = coarse_of(c);
+  auto same = [](const std::vector<CoarseMatch>& x, const std::vector<CoarseMatch>& y) {
+    if (x.size() != y.size()) return false;
+    for (size_t k = 0; k < x.size(); ++k)
+      if (x[k].i != y[k].i || x[k].j != y[k].j || x[k].score != y[k].score) return false;
+    return true;
+  };
+  EXPECT_FALSE(same(base, uniform));
+  EXPECT_FALSE(same(base, pm_only));
+}
+
+TEST(Cotreg, RejectsEmptyAndNonFiniteClouds) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  ag::Tape tape;
+  const CropPair& p = real_pair();
+  try {
+    cotreg_forward(tape, model, PointsF(0, 3), p.target.points, "empty-pair");
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("empty-pair"), std::string::npos) << e.what();
+  }
+  PointsF bad = p.target.points;
+  bad(3, 1) = NAN;
+  EXPECT_THROW(cotreg_forward(tape, model, p.source.points, bad), Error);
+  CotregConfig c = tiny_config();
+  c.heads = 5;
+  EXPECT_THROW(c.validate(), Error);
+}
+
+}  // namespace
+}  // namespace cotreg
