@@ -17,7 +17,9 @@ add_library(cotreg_io
   io/kitti.cc
   io/threedmatch.cc
   io/pairs.cc
-  io/cloud_io.cc)
+  io/cloud_io.cc
+  io/transform_text.cc
+  io/datasets.cc)
 target_link_libraries(cotreg_io PUBLIC cotreg_geometry cotreg_common cotreg_flags)
 target_sources(cotreg_geometry PRIVATE geometry/normals.cc)
 
@@ -37,3 +39,18 @@ target_link_libraries(cotreg_metrics PUBLIC cotreg_geometry cotreg_common cotreg
 # ---- training data (issue 6)
 add_subdirectory(train)
 add_subdirectory(model)
+
+# ---- the `cotreg` executable (build/cotreg). Subcommands: cli/cmd_<name>.cc, listed in main.cc.
+add_executable(cotreg
+  cli/main.cc
+  cli/cli_common.cc
+  cli/cmd_register.cc
+  cli/cmd_eval.cc
+  cli/cmd_demo.cc
+  cli/cmd_convert.cc
+  cli/cmd_ransac.cc)
+target_link_libraries(cotreg PRIVATE cotreg_registration cotreg_metrics cotreg_io cotreg_flags
+  CLI11::CLI11 nlohmann_json::nlohmann_json)
+
+# ---- benchmarks (make bench)
+cotreg_add_bench(pipeline_bench SOURCES bench/pipeline_bench.cc LIBS cotreg_registration cotreg_io)

@@ -1,0 +1,24 @@
+// Model files: an nn/ checkpoint (atomic write, version, checksum) holding the trainable
+// parameters, the fixed buffers (KPConv kernel points) and the model config as JSON, so a file
+// alone rebuilds the exact network. Training checkpoints (pipeline/train/trainer.h) are the same
+// format plus the optimiser state.
+#pragma once
+
+#include <string>
+
+#include "nn/checkpoint.h"
+#include "pipeline/model/cotreg.h"
+
+namespace cotreg {
+
+// Parameters followed by buffers, the list a checkpoint stores.
+nn::NamedParams cotreg_model_state(const CotregModel& model);
+
+void cotreg_model_save(const std::string& path, const CotregModel& model);
+// Throws cotreg::Error naming the file: unreadable, corrupt, a config that does not parse, or
+// tensors that are missing, unexpected or wrongly shaped.
+CotregModel cotreg_model_load(const std::string& path);
+// Rebuilds the model a checkpoint describes and restores its tensors.
+CotregModel cotreg_model_from_checkpoint(const nn::Checkpoint& ckpt, const std::string& what);
+
+}  // namespace cotreg
