@@ -6,18 +6,16 @@
 #include <cblas.h>
 #endif
 
+#include <algorithm>
 #include <atomic>
 
 namespace cotreg::ot {
 
 namespace {
-// Measured on the dev machine (docs/benchmarks.md, ot section): OpenBLAS is faster for the
-// N x N by N x M products of the H step.
-#ifdef COTREG_HAVE_OPENBLAS
-std::atomic<GemmBackend> g_backend{GemmBackend::OpenBlas};
-#else
+// Eigen by default: measured faster single-threaded on this machine (AVX-512: 55-57 vs 46
+// GFLOP/s at N = 512-1024, docs/benchmarks.md), and its OpenMP threads do not leave a spinning
+// OpenBLAS pthread pool behind that competes with the solver's OpenMP LSE loops on 2 cores.
 std::atomic<GemmBackend> g_backend{GemmBackend::Eigen};
-#endif
 }  // namespace
 
 bool gemm_have_openblas() {
@@ -72,10 +70,32 @@ void gemm(bool ta, bool tb, T alpha, const Mat<T>& A, const Mat<T>& B, T beta, M
   }
 #endif
   if (beta == T(0)) C.setZero(); else if (beta != T(1)) C *= beta;
-  if (!ta && !tb) C.noalias() += alpha * A * B;
-  else if (ta && !tb) C.noalias() += alpha * A.transpose() * B;
-  else if (!ta && tb) C.noalias() += alpha * A * B.transpose();
-  else C.noalias() += alpha * A.transpose() * B.transpose();
+  // Deterministic threading: C is cut into fixed 128-column blocks, each computed by a
+  // single-threaded Eigen GEMM (Eigen does not thread inside an OpenMP region), the blocks
+  // spread over the threads. The blocking never depends on the thread count, so results are
+  // bit-identical for 1 and 2 threads (Eigen's own threaded GEMM picks its blocking from the
+  // thread count and is not). Products below 2^24 multiply-adds run as one block.
+  const long blk = 128;
+  const bool one = double(m) * double(n) * double(k) < double(1 << 24) || n < 2 * blk;
+  const long nblk = one ? 1 : (n + blk - 1) / blk;
+  auto block = [&](long b) {
+    const long j0 = one ? 0 : b * blk, w = one ? n : std::min(blk, n - j0);
+    auto Cb = C.middleCols(j0, w);
+    if (!ta && !tb) Cb.noalias() += alpha * A * B.middleCols(j0, w);
+    else if (ta && !tb) Cb.noalias() += alpha * A.transpose() * B.middleCols(j0, w);
+    else if (!ta && tb) Cb.noalias() += alpha * A * B.middleRows(j0, w).transpose();
+    else Cb.noalias() += alpha * A.transpose() * B.middleRows(j0, w).transpose();
+  };
+  if (one) {
+    Eigen::setNbThreads(1);
+    block(0);
+    Eigen::setNbThreads(0);  // 0: follow omp_get_max_threads() again
+    return;
+  }
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static)
+#endif
+  for (long b = 0; b < nblk; ++b) block(b);
 }
 
 template void gemm<float>(bool, bool, float, const Mat<float>&, const Mat<float>&, float, Mat<float>&);

@@ -80,22 +80,50 @@ TEST(CoupledOt, ConvergedInnerLoopsReachTheFixedPoint) {
   EXPECT_LE((rs.plan - r.plan).cwiseAbs().maxCoeff(), 1e-9 * r.plan.maxCoeff());
 }
 
+TEST(CoupledOt, LargeTauGivesTheBalancedMarginals) {
+  const long N = 9, M = 8;
+  const Mat<double> f = gaussian(N, 8, 21), g = gaussian(M, 8, 22), X = gaussian(N, 3, 23), Y = gaussian(M, 3, 24);
+  Vec<double> mu = Vec<double>::Constant(N, 1.0 / N), nu = Vec<double>::Constant(M, 1.0 / M);
+  CoupledOtOptions o;
+  o.eps = 0.05;
+  o.n_outer = 3;
+  o.n_inner = 200000;
+  o.inner_tol = 1e-12;
+  double prev = 1e300;
+  for (double tau : {1.0, 1e2, 1e4, 1e7}) {
+    o.tau = tau;
+    const auto r = coupled_ot<double>(cost_feature<double>(f, g), cost_structure<double>(X, f, 0.1),
+                                      cost_structure<double>(Y, g, 0.1), mu, nu, o);
+    const double err = r.history.back().row_l1 + r.history.back().col_l1;
+    EXPECT_LT(err, prev) << tau;
+    prev = err;
+  }
+  EXPECT_LT(prev, 1e-6);
+}
+
 TEST(CoupledOt, OneAndTwoThreadsGiveIdenticalPlans) {
 #ifdef COTREG_HAVE_OPENMP
-  const long N = 200, M = 190;  // above the LSE threading threshold
+  const long N = 300, M = 290;  // above the LSE threading threshold and 2^24 GEMM flops
   const Mat<double> f = gaussian(N, 8, 5), g = gaussian(M, 8, 6);
   const Mat<double> X = gaussian(N, 3, 7), Y = gaussian(M, 3, 8);
   const Mat<double> Cpq = cost_feature<double>(f, g), Cp = cost_structure<double>(X, f, 0.1),
                     Cq = cost_structure<double>(Y, g, 0.1);
   CoupledOtOptions o;
-  o.n_outer = 3;
+  o.n_outer = 2;
+  o.n_inner = 40;
   const int saved = omp_get_max_threads();
   omp_set_num_threads(1);
   const auto r1 = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5), o);
   omp_set_num_threads(2);
   const auto r2 = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5), o);
+  o.eps = 0.05;  // dense lists: the scaling-domain (absorbed kernel) path
+  omp_set_num_threads(1);
+  const auto r3 = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5), o);
+  omp_set_num_threads(2);
+  const auto r4 = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5), o);
   omp_set_num_threads(saved);
   EXPECT_EQ((r1.log_plan - r2.log_plan).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((r3.log_plan - r4.log_plan).cwiseAbs().maxCoeff(), 0.0);
 #else
   SUCCEED() << "built without OpenMP: one thread only";
 #endif

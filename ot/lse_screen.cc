@@ -1,0 +1,147 @@
+#include "ot/lse_screen.h"
+
+#include "common/check.h"
+#include "ot/lse.h"
+
+#include <cmath>
+
+namespace cotreg::ot {
+
+template <typename T>
+void screened_lse_reset(ScreenedLse<T>& s, const Mat<T>& A) {
+  s.A = &A;
+  s.built = false;
+}
+
+namespace {
+
+// Candidate lists for reference a: rows within drop + 2 slack of each column's maximum.
+template <typename T>
+void build(ScreenedLse<T>& s, const Vec<T>& a) {
+  const Mat<T>& A = *s.A;
+  const long R = A.rows(), C = A.cols();
+  const T keep = T(kScreenDrop + 2 * kScreenSlack);
+  std::vector<long> count(C + 1, 0);
+  Vec<T> mx(C);
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static) if (R * C >= kLseParallelMin)
+#endif
+  for (long c = 0; c < C; ++c) {
+    const T m = (A.col(c).array() + a.array()).maxCoeff();
+    mx[c] = m;
+    count[c + 1] = m == neg_inf<T>() ? 0 : ((A.col(c).array() + a.array() - m) >= -keep).count();
+  }
+  for (long c = 0; c < C; ++c) count[c + 1] += count[c];
+  s.ptr = count;
+  s.dense = double(count[C]) > 0.25 * double(R) * double(C);
+  s.ref = a;
+  s.built = true;
+  s.absorbed = false;
+  ++s.rebuilds;
+  if (s.dense) return;
+  s.idx.resize(count[C]);
+  s.val.resize(count[C]);
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static) if (R * C >= kLseParallelMin)
+#endif
+  for (long c = 0; c < C; ++c) {
+    if (mx[c] == neg_inf<T>()) continue;
+    long t = s.ptr[c];
+    for (long r = 0; r < R; ++r)
+      if (A(r, c) + a[r] - mx[c] >= -keep) {
+        s.idx[t] = int(r);
+        s.val[t] = A(r, c);
+        ++t;
+      }
+  }
+}
+
+// Dense mode: Kt = exp(A + alpha (+) -l) with alpha = a and l = the exact LSE for this a;
+// rows where a = -inf are excluded (zeroed).
+template <typename T>
+void absorb(ScreenedLse<T>& s, const Vec<T>& a) {
+  const Mat<T>& A = *s.A;
+  const long R = A.rows(), C = A.cols();
+  lse_cols(A, a, s.l);
+  s.alpha = a;  // raw (-inf kept, so the drift test ignores rows that stay empty)
+  const Vec<T> af = (a.array() == neg_inf<T>()).select(T(0), a.array()).matrix();
+  s.Kt.resize(R, C);
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static) if (R * C >= kLseParallelMin)
+#endif
+  for (long c = 0; c < C; ++c) {
+    if (s.l[c] == neg_inf<T>()) {
+      s.Kt.col(c).setZero();
+      continue;
+    }
+    s.Kt.col(c) = exp_flush((A.col(c).array() + af.array() - s.l[c]).matrix());
+    for (long r = 0; r < R; ++r)
+      if (a[r] == neg_inf<T>()) s.Kt(r, c) = 0;
+  }
+  s.absorbed = true;
+  ++s.absorptions;
+}
+
+}  // namespace
+
+template <typename T>
+void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
+  COTREG_CHECK(s.A != nullptr, "screened_lse: call screened_lse_reset first");
+  const Mat<T>& A = *s.A;
+  const long R = A.rows(), C = A.cols();
+  COTREG_CHECK(a.size() == R, "screened_lse: vector has " << a.size() << " entries, matrix " << R << " rows");
+  ++s.calls;
+  if (!s.built || max_change(a, s.ref) > T(kScreenSlack)) build(s, a);
+  if (s.dense) {
+    if (!s.absorbed || max_change(a, s.alpha) > T(kAbsorbDrift)) {
+      absorb(s, a);
+      out = s.l;  // exact at the absorption point
+      return;
+    }
+    // (R) within e^+-30; 0 on rows that are -inf (empty)
+    const Vec<T> w = (a.array() == neg_inf<T>()).select(T(0), (a - s.alpha).array().exp()).matrix();
+    out.resize(C);
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static) if (R * C >= kLseParallelMin)
+#endif
+    for (long c = 0; c < C; ++c) out[c] = s.l[c] == neg_inf<T>() ? neg_inf<T>() : s.l[c] + std::log(s.Kt.col(c).dot(w));
+    return;
+  }
+  out.resize(C);
+  const long work = s.ptr[C] + C;  // entries touched: thread only when it pays
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel if (work >= kLseParallelMin)
+#endif
+  {
+    std::vector<T> buf;
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp for schedule(static)
+#endif
+    for (long c = 0; c < C; ++c) {
+      const long b = s.ptr[c], n = s.ptr[c + 1] - b;
+      if (n == 0) {
+        out[c] = neg_inf<T>();
+        continue;
+      }
+      buf.resize(n);
+      T m = neg_inf<T>();
+      for (long t = 0; t < n; ++t) {
+        buf[t] = s.val[b + t] + a[s.idx[b + t]];
+        m = std::max(m, buf[t]);
+      }
+      if (m == neg_inf<T>()) {
+        out[c] = neg_inf<T>();
+        continue;
+      }
+      Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> x(buf.data(), n);
+      out[c] = std::log(((x - m).max(lse_floor<T>())).exp().sum()) + m;
+    }
+  }
+}
+
+template void screened_lse_reset<float>(ScreenedLse<float>&, const Mat<float>&);
+template void screened_lse_reset<double>(ScreenedLse<double>&, const Mat<double>&);
+template void screened_lse<float>(ScreenedLse<float>&, const Vec<float>&, Vec<float>&);
+template void screened_lse<double>(ScreenedLse<double>&, const Vec<double>&, Vec<double>&);
+
+}  // namespace cotreg::ot

@@ -1,0 +1,60 @@
+// Screened log-sum-exp over the columns of a fixed matrix: out_c = LSE_r(A_rc + a_r), for a
+// sequence of vectors a (the inner Sinkhorn loop: A = log_K or its transpose is fixed for a
+// whole outer step, a = the other potential changes every half-step).
+//
+// At small eps nearly every term A_rc + a_r lies hundreds of units below its column maximum m_c
+// (exp of it is below 1e-300). Terms more than kScreenDrop = 50 below m_c add at most
+// R e^-50 < 1e-18 relative to the sum (below half an ulp of double for R < 2^18), so they can
+// be left out. Each column keeps the candidate rows within kScreenDrop + 2 kScreenSlack of its
+// maximum for a reference vector a_ref; while max |a - a_ref| <= kScreenSlack no other row can
+// come within kScreenDrop of the maximum (the maximum itself moves by at most the drift), so the
+// LSE is exact to that bound from the candidates alone. A larger drift rebuilds the lists (one
+// dense pass without exp). When the lists hold more than a quarter of the entries (large eps)
+// the column sums run in the scaling domain instead, with the potentials absorbed into the
+// kernel (the stabilised Sinkhorn of Schmitzer 2019):
+//   Kt_rc = exp(A_rc + alpha_r - l_c),  alpha = a, l = LSE at the last absorption,
+//   out_c = l_c + log sum_r Kt_rc exp(a_r - alpha_r)
+// which is one GEMV and R exps per call instead of R C exps. Each column of Kt has its maximum
+// in [1/R, 1], so nothing underflows that matters; the kernel is re-absorbed (R C exps) when
+// max |a - alpha| exceeds kAbsorbDrift = 30, so exp(a - alpha) stays within e^+-30.
+//
+// Results are deterministic (the same calls give the same bits for any thread count) and
+// differ from the dense kernel only by the left-out terms.
+#pragma once
+
+#include "ot/types.h"
+
+#include <vector>
+
+namespace cotreg::ot {
+
+constexpr double kScreenDrop = 50.0;   // terms below m_c - 50 are left out
+constexpr double kScreenSlack = 150.0;  // drift of a allowed before the lists are rebuilt
+constexpr double kAbsorbDrift = 30.0;   // dense mode: drift allowed before re-absorbing
+
+template <typename T>
+struct ScreenedLse {
+  const Mat<T>* A = nullptr;  // (R, C), not owned; must outlive the calls
+  std::vector<long> ptr;      // (C + 1) CSC offsets into idx / val
+  std::vector<int> idx;       // candidate rows per column
+  std::vector<T> val;         // A_rc of the candidates (contiguous per column)
+  Vec<T> ref;                 // a at the last build
+  bool built = false;
+  bool dense = false;         // lists too full: scaling-domain kernel below
+  Mat<T> Kt;                  // dense mode: (R, C) absorbed kernel
+  Vec<T> alpha, l;            // dense mode: a and the LSE at the last absorption
+  bool absorbed = false;
+  long rebuilds = 0;          // diagnostics
+  long absorptions = 0;
+  long calls = 0;
+};
+
+// Start on a new matrix A (R, C): the next call builds the lists.
+template <typename T>
+void screened_lse_reset(ScreenedLse<T>& s, const Mat<T>& A);
+
+// out: (C) = LSE_r(A_rc + a_r); a: (R). -inf columns give -inf.
+template <typename T>
+void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out);
+
+}  // namespace cotreg::ot
