@@ -3,3 +3,7 @@ cotreg_add_tests(train_data_tests
     crop_pairs_test.cc
     supervision_test.cc
   LIBS cotreg_train_data cotreg_io)
+cotreg_add_tests(trainer_tests
+  SOURCES
+    trainer_test.cc
+  LIBS cotreg_trainer)

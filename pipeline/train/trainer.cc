@@ -1,0 +1,471 @@
+#include "pipeline/train/trainer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <mutex>
+#include <numeric>
+#include <set>
+#include <sstream>
+
+#include "autograd/ops.h"
+#include "common/check.h"
+#include "common/rng.h"
+#include "nn/checkpoint.h"
+#include "nn/optim.h"
+#include "pipeline/geometry/subsample.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/pairs.h"
+#include "pipeline/model/config_json.h"
+#include "pipeline/model/model_io.h"
+
+namespace cotreg {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+// ---------------------------------------------------------------- config
+
+void TrainConfig::validate() const {
+  model.validate();
+  crop.validate();
+  COTREG_CHECK(!datasets.empty() || !pair_lists.empty() || !scans.empty(),
+               "train config: no training data (datasets, pair_lists and scans are all empty)");
+  COTREG_CHECK(crops_per_scan >= 1, "train config: crops_per_scan must be >= 1, got " << crops_per_scan);
+  COTREG_CHECK(epochs >= 1, "train config: epochs must be >= 1, got " << epochs);
+  COTREG_CHECK(max_pairs_per_epoch >= 0, "train config: max_pairs_per_epoch must be >= 0");
+  COTREG_CHECK(lr > 0 && std::isfinite(lr), "train config: lr must be > 0, got " << lr);
+  COTREG_CHECK(lr_decay > 0 && lr_decay <= 1, "train config: lr_decay must be in (0, 1], got " << lr_decay);
+  COTREG_CHECK(accumulate >= 1, "train config: accumulate must be >= 1, got " << accumulate);
+  COTREG_CHECK(clip_norm >= 0, "train config: clip_norm must be >= 0, got " << clip_norm);
+  COTREG_CHECK(weight_decay >= 0, "train config: weight_decay must be >= 0");
+  COTREG_CHECK(max_points >= 0, "train config: max_points must be >= 0, got " << max_points);
+  COTREG_CHECK(augment_rotation_deg >= 0 && augment_rotation_deg <= 180,
+               "train config: augment_rotation_deg must be in [0, 180]");
+  COTREG_CHECK(augment_noise >= 0, "train config: augment_noise must be >= 0");
+  COTREG_CHECK(checkpoint_every >= 0, "train config: checkpoint_every must be >= 0");
+  for (const auto& d : datasets)
+    COTREG_CHECK(fs::path(d).filename() != "3dmatch",
+                 "train config: '" << d << "' is the 3DMatch validation set; it must not be trained on");
+}
+
+namespace {
+[[noreturn]] void fail(const std::string& what, const std::string& msg) { throw Error(what + ": " + msg); }
+
+template <typename V>
+void read(const json& j, const char* key, V& out, const std::string& what) {
+  if (!j.contains(key)) return;
+  try {
+    out = j.at(key).get<V>();
+  } catch (const json::exception&) {
+    fail(what, std::string("key '") + key + "' has the wrong type (" + j.at(key).dump() + ")");
+  }
+}
+}  // namespace
+
+TrainConfig train_config_from_json(const json& j, const std::string& what) {
+  static const std::set<std::string> keys = {
+      "model", "data_dir", "datasets", "pair_lists", "scans", "crops_per_scan", "crop", "epochs",
+      "max_pairs_per_epoch", "lr", "lr_decay", "accumulate", "clip_norm", "weight_decay", "max_points",
+      "augment_rotation_deg", "augment_noise", "checkpoint_every", "seed"};
+  if (!j.is_object()) fail(what, "a training config must be a JSON object");
+  for (auto it = j.begin(); it != j.end(); ++it)
+    if (!keys.count(it.key())) fail(what, "unknown key '" + it.key() + "'");
+  TrainConfig c;
+  if (j.contains("model")) c.model = cotreg_config_from_json(j.at("model"), what + " (model)");
+  read(j, "data_dir", c.data_dir, what);
+  read(j, "datasets", c.datasets, what);
+  read(j, "pair_lists", c.pair_lists, what);
+  read(j, "scans", c.scans, what);
+  read(j, "crops_per_scan", c.crops_per_scan, what);
+  if (j.contains("crop")) {
+    const json& k = j.at("crop");
+    static const std::set<std::string> ck = {"overlap_min", "overlap_max", "split", "noise_sigma",
+                                             "max_rotation_deg", "max_translation"};
+    if (!k.is_object()) fail(what, "'crop' must be an object");
+    for (auto it = k.begin(); it != k.end(); ++it)
+      if (!ck.count(it.key())) fail(what, "unknown key 'crop." + it.key() + "'");
+    read(k, "overlap_min", c.crop.overlap_min, what);
+    read(k, "overlap_max", c.crop.overlap_max, what);
+    read(k, "noise_sigma", c.crop.noise_sigma, what);
+    read(k, "max_rotation_deg", c.crop.max_rotation_deg, what);
+    read(k, "max_translation", c.crop.max_translation, what);
+    std::string split = "any";
+    read(k, "split", split, what);
+    if (split == "any") c.crop.split = CropSplit::kAnyDirection;
+    else if (split == "horizontal") c.crop.split = CropSplit::kHorizontal;
+    else fail(what, "crop.split must be \"any\" or \"horizontal\", got \"" + split + "\"");
+  }
+  read(j, "epochs", c.epochs, what);
+  read(j, "max_pairs_per_epoch", c.max_pairs_per_epoch, what);
+  read(j, "lr", c.lr, what);
+  read(j, "lr_decay", c.lr_decay, what);
+  read(j, "accumulate", c.accumulate, what);
+  read(j, "clip_norm", c.clip_norm, what);
+  read(j, "weight_decay", c.weight_decay, what);
+  read(j, "max_points", c.max_points, what);
+  read(j, "augment_rotation_deg", c.augment_rotation_deg, what);
+  read(j, "augment_noise", c.augment_noise, what);
+  read(j, "checkpoint_every", c.checkpoint_every, what);
+  read(j, "seed", c.seed, what);
+  c.crop.voxel = c.model.backbone.pyramid.first_voxel;
+  c.crop.overlap_radius = c.model.overlap_radius;
+  try {
+    c.validate();
+  } catch (const Error& e) {
+    fail(what, e.what());
+  }
+  return c;
+}
+
+json train_config_to_json(const TrainConfig& c) {
+  return {{"model", cotreg_config_to_json(c.model)},
+          {"data_dir", c.data_dir},
+          {"datasets", c.datasets},
+          {"pair_lists", c.pair_lists},
+          {"scans", c.scans},
+          {"crops_per_scan", c.crops_per_scan},
+          {"crop",
+           {{"overlap_min", c.crop.overlap_min},
+            {"overlap_max", c.crop.overlap_max},
+            {"split", c.crop.split == CropSplit::kHorizontal ? "horizontal" : "any"},
+            {"noise_sigma", c.crop.noise_sigma},
+            {"max_rotation_deg", c.crop.max_rotation_deg},
+            {"max_translation", c.crop.max_translation}}},
+          {"epochs", c.epochs},
+          {"max_pairs_per_epoch", c.max_pairs_per_epoch},
+          {"lr", c.lr},
+          {"lr_decay", c.lr_decay},
+          {"accumulate", c.accumulate},
+          {"clip_norm", c.clip_norm},
+          {"weight_decay", c.weight_decay},
+          {"max_points", c.max_points},
+          {"augment_rotation_deg", c.augment_rotation_deg},
+          {"augment_noise", c.augment_noise},
+          {"checkpoint_every", c.checkpoint_every},
+          {"seed", c.seed}};
+}
+
+TrainConfig train_config_read(const std::string& path) {
+  json j;
+  try {
+    j = json::parse(io_read_file(path));
+  } catch (const json::exception& e) {
+    throw Error(path + ": not valid JSON (" + e.what() + ")");
+  }
+  return train_config_from_json(j, path);
+}
+
+// ---------------------------------------------------------------- items and samples
+
+std::string TrainItem::name() const {
+  if (generated) return fs::path(scan).filename().string() + "#crop" + std::to_string(crop_index);
+  return fs::path(source).filename().string() + "->" + fs::path(target).filename().string();
+}
+
+namespace {
+std::string resolve(const TrainConfig& c, const std::string& p) {
+  return fs::path(p).is_absolute() ? p : (fs::path(c.data_dir) / p).string();
+}
+
+void add_pairs(std::vector<TrainItem>& items, const std::vector<PairEntry>& pairs, const std::string& what) {
+  for (const PairEntry& e : pairs) {
+    if (!e.has_gt) throw Error(what + ": pair " + e.source + " -> " + e.target + " has no ground truth");
+    TrainItem it;
+    it.source = e.source;
+    it.target = e.target;
+    it.T = e.T;
+    items.push_back(it);
+  }
+}
+}  // namespace
+
+std::vector<TrainItem> train_items(const TrainConfig& c) {
+  c.validate();
+  std::vector<TrainItem> items;
+  for (const auto& d : c.datasets) {
+    const std::string dir = resolve(c, d);
+    add_pairs(items, pairs_convert_dataset(dir), dir);
+  }
+  for (const auto& l : c.pair_lists) {
+    const std::string path = resolve(c, l);
+    add_pairs(items, pair_list_read(path), path);
+  }
+  for (const auto& s : c.scans) {
+    const std::string path = resolve(c, s);
+    if (!io_is_file(path)) throw Error(path + ": scan not found");
+    for (int k = 0; k < c.crops_per_scan; ++k) {
+      TrainItem it;
+      it.generated = true;
+      it.scan = path;
+      it.crop_index = k;
+      items.push_back(it);
+    }
+  }
+  for (const TrainItem& it : items) {
+    if (it.generated) continue;
+    for (const std::string& p : {it.source, it.target}) {
+      if (!io_is_file(p)) throw Error(p + ": cloud not found");
+      if (p.find("3dmatch/fragments") != std::string::npos)
+        throw Error(p + ": a 3DMatch validation fragment; it must not be trained on");
+    }
+  }
+  return items;
+}
+
+namespace {
+const PointCloud& cached_cloud(const std::string& path) {
+  static std::mutex mu;
+  static std::map<std::string, PointCloud> cache;
+  std::lock_guard<std::mutex> lock(mu);
+  auto it = cache.find(path);
+  if (it == cache.end()) it = cache.emplace(path, cloud_read(path)).first;
+  return it->second;
+}
+
+PointsF voxelise(const PointCloud& cloud, double voxel) {
+  VoxelOptions vo;
+  vo.voxel_size = voxel;
+  vo.mode = VoxelMode::kBarycentre;
+  return voxel_subsample(cloud, vo).cloud.points;
+}
+
+// At most `cap` rows, a seeded subset kept in input order.
+PointsF cap_points(const PointsF& p, int cap, Rng& rng) {
+  if (cap <= 0 || p.rows() <= cap) return p;
+  std::vector<int32_t> idx(p.rows());
+  std::iota(idx.begin(), idx.end(), 0);
+  for (int k = 0; k < cap; ++k) std::swap(idx[k], idx[k + rng.below(idx.size() - k)]);
+  idx.resize(cap);
+  std::sort(idx.begin(), idx.end());
+  PointsF out(cap, 3);
+  for (int k = 0; k < cap; ++k) out.row(k) = p.row(idx[k]);
+  return out;
+}
+
+void add_noise(PointsF& p, double sigma, Rng& rng) {
+  if (sigma <= 0) return;
+  for (Eigen::Index i = 0; i < p.rows(); ++i)
+    for (int k = 0; k < 3; ++k) p(i, k) += static_cast<float>(std::clamp(rng.normal(), -3.0, 3.0) * sigma);
+}
+
+uint64_t item_seed(const TrainConfig& c, const TrainItem& item, int64_t epoch) {
+  uint64_t h = 1469598103934665603ULL;  // FNV-1a of the item's name: stable across list orders
+  for (char ch : item.name()) h = (h ^ static_cast<unsigned char>(ch)) * 1099511628211ULL;
+  return rng_stream_seed(rng_stream_seed(c.seed, static_cast<uint64_t>(epoch)), h);
+}
+}  // namespace
+
+TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64_t epoch) {
+  const double voxel = c.model.backbone.pyramid.first_voxel;
+  Rng rng(item_seed(c, item, epoch));
+  TrainSample s;
+  s.name = item.name();
+  if (item.generated) {
+    CropPairOptions o = c.crop;
+    o.voxel = voxel;
+    const CropPair p = crop_pair_make(cached_cloud(item.scan), o, rng.next_u64(), item.scan);
+    s.source = cap_points(p.source.points, c.max_points, rng);
+    s.target = cap_points(p.target.points, c.max_points, rng);
+    s.T = p.T_gt;
+    return s;
+  }
+  s.source = cap_points(voxelise(cached_cloud(item.source), voxel), c.max_points, rng);
+  s.target = cap_points(voxelise(cached_cloud(item.target), voxel), c.max_points, rng);
+  s.T = item.T;
+  if (c.augment_rotation_deg > 0) {
+    // Rotate the source about its centroid: src' = A src, so T' = T A^-1.
+    const Eigen::Vector3d centroid = s.source.cast<double>().colwise().mean().transpose();
+    const Transform R = random_rigid_transform(rng, c.augment_rotation_deg, 0.0);
+    Transform A = Transform::Identity();
+    A.topLeftCorner<3, 3>() = R.topLeftCorner<3, 3>();
+    A.topRightCorner<3, 1>() = centroid - R.topLeftCorner<3, 3>() * centroid;
+    s.source = transform_points(A, s.source);
+    s.T = transform_compose(s.T, transform_inverse(A));
+  }
+  add_noise(s.source, c.augment_noise, rng);
+  add_noise(s.target, c.augment_noise, rng);
+  return s;
+}
+
+// ---------------------------------------------------------------- the loop
+
+namespace {
+const char* kCsvHeader = "step,epoch,lr,total,coarse_circle,coarse_bce,fine_circle,fine_bce,grad_norm,seconds,pair";
+
+std::string csv_line(const TrainStepLog& l) {
+  char buf[512];
+  std::snprintf(buf, sizeof(buf), "%lld,%lld,%.6g,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.3f,%s",
+                static_cast<long long>(l.step), static_cast<long long>(l.epoch), l.lr, l.loss.total,
+                l.loss.coarse_circle, l.loss.coarse_bce, l.loss.fine_circle, l.loss.fine_bce, l.grad_norm,
+                l.seconds, l.pair.c_str());
+  return buf;
+}
+
+// Lines of an existing log with step < `before` (a resumed run rewrites the rest).
+std::vector<std::string> csv_keep(const std::string& path, int64_t before) {
+  std::vector<std::string> kept;
+  if (!io_is_file(path)) return kept;
+  const std::string text = io_read_file(path);
+  bool header = true;
+  for (std::string_view line : io_split_lines(text)) {
+    if (header) {
+      header = false;
+      continue;
+    }
+    if (line.empty()) continue;
+    long long step = -1;
+    if (io_parse_int64(line.substr(0, line.find(',')), &step) && step < before) kept.emplace_back(line);
+  }
+  return kept;
+}
+
+double grad_norm_of(const nn::NamedParams& p) {
+  double s = 0;
+  for (const ag::Tensor& t : p.tensors) {
+    if (!t.has_grad()) continue;
+    const float* g = t.grad_data();
+    for (int64_t k = 0; k < t.numel(); ++k) s += static_cast<double>(g[k]) * g[k];
+  }
+  return std::sqrt(s);
+}
+
+std::vector<int64_t> epoch_order(const TrainConfig& c, int64_t n_items, int64_t epoch, int64_t per_epoch) {
+  std::vector<int64_t> order(n_items);
+  std::iota(order.begin(), order.end(), 0);
+  Rng rng(rng_stream_seed(c.seed ^ 0x5eedULL, static_cast<uint64_t>(epoch)));
+  for (int64_t k = n_items - 1; k > 0; --k) std::swap(order[k], order[rng.below(static_cast<uint64_t>(k + 1))]);
+  order.resize(per_epoch);
+  return order;
+}
+
+std::string fmt_seconds(double s) {
+  char buf[64];
+  if (s < 120) std::snprintf(buf, sizeof(buf), "%.0fs", s);
+  else if (s < 7200) std::snprintf(buf, sizeof(buf), "%.1fm", s / 60);
+  else std::snprintf(buf, sizeof(buf), "%.1fh", s / 3600);
+  return buf;
+}
+}  // namespace
+
+TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
+  c.validate();
+  COTREG_CHECK(!opts.out_dir.empty(), "train: an output folder is required");
+  fs::create_directories(opts.out_dir);
+  const std::string ckpt_path = (fs::path(opts.out_dir) / "checkpoint.bin").string();
+  const std::string model_path = (fs::path(opts.out_dir) / "model.bin").string();
+  const std::string csv_path = (fs::path(opts.out_dir) / "train_log.csv").string();
+  const std::string config_text = train_config_to_json(c).dump(2);
+
+  const std::vector<TrainItem> items = train_items(c);
+  const int64_t n_items = static_cast<int64_t>(items.size());
+  const int64_t per_epoch = c.max_pairs_per_epoch > 0 ? std::min<int64_t>(c.max_pairs_per_epoch, n_items) : n_items;
+  const int64_t steps_per_epoch = std::max<int64_t>(1, per_epoch / c.accumulate);
+  const int64_t total_steps = steps_per_epoch * c.epochs;
+  const int64_t stop = opts.max_steps >= 0 ? std::min(opts.max_steps, total_steps) : total_steps;
+
+  CotregModel model = cotreg_model_make(c.model);
+  nn::NamedParams params = cotreg_model_parameters(model);
+  nn::NamedParams state = cotreg_model_state(model);
+  nn::AdamOptions ao;
+  ao.lr = c.lr;
+  ao.weight_decay = c.weight_decay;
+  nn::Optimizer opt = nn::adam_create(params, ao);
+
+  int64_t start = 0;
+  if (opts.resume) {
+    const nn::Checkpoint ck = nn::checkpoint_load(ckpt_path);
+    if (ck.config != config_text)
+      throw Error(ckpt_path + ": written with a different training config; refusing to resume (see " +
+                  (fs::path(opts.out_dir) / "config.json").string() + ")");
+    nn::checkpoint_restore(ck, state, &opt);
+    start = ck.step;
+  }
+  io_write_file_atomic((fs::path(opts.out_dir) / "config.json").string(), config_text + "\n");
+  std::vector<std::string> csv = csv_keep(csv_path, start);
+
+  auto save = [&](int64_t step_done) {
+    const int64_t epoch = step_done / steps_per_epoch;
+    nn::checkpoint_save(ckpt_path, nn::checkpoint_capture(state, &opt, step_done, epoch, config_text, ""));
+    std::string text = std::string(kCsvHeader) + "\n";
+    for (const auto& l : csv) text += l + "\n";
+    io_write_file_atomic(csv_path, text);
+  };
+
+  TrainResult res;
+  const auto t_start = std::chrono::steady_clock::now();
+  std::vector<int64_t> order;
+  int64_t order_epoch = -1;
+  for (int64_t s = start; s < stop; ++s) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const int64_t epoch = s / steps_per_epoch;
+    if (epoch != order_epoch) {
+      order = epoch_order(c, n_items, epoch, per_epoch);
+      order_epoch = epoch;
+    }
+    const double lr = nn::exponential_lr(c.lr, c.lr_decay, epoch);
+    TrainStepLog log;
+    log.step = s;
+    log.epoch = epoch;
+    log.lr = lr;
+    const int64_t within = s % steps_per_epoch;
+    for (int a = 0; a < c.accumulate; ++a) {
+      const TrainItem& item = items[order[(within * c.accumulate + a) % per_epoch]];
+      const TrainSample sample = train_sample_make(c, item, epoch);
+      ag::Tape tape;
+      const CotregForward f = cotreg_forward(tape, model, sample.source, sample.target, sample.name);
+      CotregLossParts parts;
+      ag::Tensor loss = cotreg_loss(tape, model, f, sample.T,
+                                    rng_stream_seed(c.seed ^ 0x1055ULL, static_cast<uint64_t>(s * c.accumulate + a)), &parts);
+      if (!std::isfinite(parts.total))
+        throw Error("train: non-finite loss at step " + std::to_string(s) + " on " + sample.name +
+                    "; the last good checkpoint is " + ckpt_path);
+      ag::backward(tape, loss);
+      const double w = 1.0 / c.accumulate;
+      log.loss.total += w * parts.total;
+      log.loss.coarse_circle += w * parts.coarse_circle;
+      log.loss.coarse_bce += w * parts.coarse_bce;
+      log.loss.fine_circle += w * parts.fine_circle;
+      log.loss.fine_bce += w * parts.fine_bce;
+      log.pair += (a ? "+" : "") + sample.name;
+    }
+    if (c.accumulate > 1) nn::scale_grads(params, 1.0f / static_cast<float>(c.accumulate));
+    log.grad_norm = c.clip_norm > 0 ? nn::clip_grad_norm(params, c.clip_norm) : grad_norm_of(params);
+    if (!std::isfinite(log.grad_norm))
+      throw Error("train: non-finite gradient at step " + std::to_string(s) + " on " + log.pair);
+    nn::optimizer_step(opt, lr);
+    nn::optimizer_zero_grad(opt);
+    log.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    csv.push_back(csv_line(log));
+    res.log.push_back(log);
+
+    const int64_t done = s + 1;
+    const bool epoch_end = done % steps_per_epoch == 0;
+    if (epoch_end || done == stop || (c.checkpoint_every > 0 && done % c.checkpoint_every == 0)) save(done);
+    if (opts.progress) {
+      const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+      const double per = elapsed / static_cast<double>(done - start);
+      std::fprintf(stderr, "\r[step %lld/%lld] epoch %lld lr %.2e loss %.4f (C %.3f CO %.3f F %.3f FO %.3f) %.2f s/step ETA %s   ",
+                   static_cast<long long>(done), static_cast<long long>(stop), static_cast<long long>(epoch), lr,
+                   log.loss.total, log.loss.coarse_circle, log.loss.coarse_bce, log.loss.fine_circle, log.loss.fine_bce,
+                   per, fmt_seconds(per * static_cast<double>(stop - done)).c_str());
+      if (done == stop || epoch_end) std::fprintf(stderr, "\n");
+    }
+  }
+  if (start >= stop) save(start);
+  cotreg_model_save(model_path, model);
+  res.steps = std::max(start, stop);
+  res.epochs_done = res.steps / steps_per_epoch;
+  res.checkpoint = ckpt_path;
+  res.model_file = model_path;
+  res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return res;
+}
+
+}  // namespace cotreg

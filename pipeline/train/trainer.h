@@ -1,0 +1,106 @@
+// `cotreg train`: trains COTReg on this machine with our own autodiff (paper Sec. 3.8 and
+// "Implementation Details": Adam, lr 5e-4, exponential decay 0.99 per epoch, batch 1).
+//
+// Training data (docs/decisions.md, "Training data"):
+//  - posed pairs: pair lists in our format (source, target, 4x4 GT) or dataset folders of
+//    ../shared/data with a pairs.txt, converted by pairs_convert_dataset;
+//  - generated pairs: crop_pair_make on single real scans (any readable cloud), fresh crops
+//    every epoch from (seed, epoch, item).
+// The 3DMatch pairs of ../shared/data/3dmatch/pairs.txt are the validation set: a config that
+// lists them (or the 3dmatch folder) is rejected.
+//
+// Determinism and resume: every random choice is drawn from rng_stream_seed(seed, ...) of the
+// global step or epoch, never from a running generator, so a run killed and resumed from its
+// checkpoint computes exactly the steps an uninterrupted run computes (test:
+// tests/pipeline/train/trainer_test.cc).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "pipeline/model/cotreg.h"
+#include "pipeline/train/crop_pairs.h"
+
+namespace cotreg {
+
+struct TrainConfig {
+  CotregConfig model = CotregConfig::cpu_small();
+  std::string data_dir = "../shared/data";  // relative entries below are resolved against it
+  std::vector<std::string> datasets;        // folders with a pairs.txt (e.g. "rgbd_tabletop_box")
+  std::vector<std::string> pair_lists;      // files in our pair-list format (docs/cli.md)
+  std::vector<std::string> scans;           // single scans for generated crop pairs
+  int crops_per_scan = 2;                   // generated pairs per scan and epoch
+  CropPairOptions crop;                     // crop generator options (crop.voxel is ignored:
+                                            // clouds are voxelised at the model's first voxel)
+  int epochs = 1;
+  int max_pairs_per_epoch = 0;  // 0 = all items; else a seeded subset each epoch
+  double lr = 5e-4;             // paper
+  double lr_decay = 0.99;       // per epoch (paper)
+  int accumulate = 1;           // micro-batches (pairs) per optimiser step
+  double clip_norm = 0;         // global gradient-norm clip, 0 = off
+  double weight_decay = 0;
+  int max_points = 8000;        // per cloud after voxelisation (seeded subsample), 0 = no cap
+  double augment_rotation_deg = 180;  // random rotation of the source (GT updated), 0 = off
+  double augment_noise = 0.0;   // Gaussian noise sigma (m) added to both clouds, 0 = off
+  int checkpoint_every = 0;     // also checkpoint every N optimiser steps (0: each epoch only)
+  uint64_t seed = 0;
+
+  void validate() const;  // throws cotreg::Error naming the field
+};
+
+// Parses a training config (JSON, docs/training.md); unknown keys are errors. `what` names the
+// file in messages. "model" is a CotregConfig JSON (pipeline/model/config_json.h).
+TrainConfig train_config_from_json(const nlohmann::json& j, const std::string& what);
+nlohmann::json train_config_to_json(const TrainConfig& c);
+TrainConfig train_config_read(const std::string& path);
+
+// One item of the training set.
+struct TrainItem {
+  bool generated = false;
+  std::string source, target;  // posed pair: cloud paths
+  Transform T = Transform::Identity();
+  std::string scan;            // generated: the scan path
+  int crop_index = 0;
+  std::string name() const;
+};
+// Resolves datasets, pair lists and scans into items (files are checked to exist).
+std::vector<TrainItem> train_items(const TrainConfig& c);
+
+struct TrainSample {
+  PointsF source, target;  // voxelised at the model's first voxel, capped, augmented
+  Transform T = Transform::Identity();
+  std::string name;
+};
+// Deterministic in (config, item, epoch). Reads clouds through a small cache.
+TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64_t epoch);
+
+struct TrainRunOptions {
+  std::string out_dir;     // receives checkpoint.bin, model.bin, train_log.csv, config.json
+  bool resume = false;     // continue from out_dir/checkpoint.bin
+  int64_t max_steps = -1;  // stop after this many optimiser steps in total (-1: all epochs)
+  bool progress = true;    // progress line with loss parts and ETA on stderr
+};
+
+struct TrainStepLog {
+  int64_t step = 0, epoch = 0;
+  double lr = 0;
+  CotregLossParts loss;
+  double grad_norm = 0;
+  double seconds = 0;
+  std::string pair;
+};
+
+struct TrainResult {
+  int64_t steps = 0;       // optimiser steps completed in total (including resumed ones)
+  int64_t epochs_done = 0;
+  std::vector<TrainStepLog> log;  // the steps run in this call
+  std::string checkpoint, model_file;
+  double seconds = 0;
+};
+
+TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts);
+
+}  // namespace cotreg

@@ -1,0 +1,136 @@
+#include "pipeline/train/trainer.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "common/check.h"
+#include "nn/checkpoint.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/model/model_io.h"
+
+namespace cotreg {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Small enough for a test: 15 cm points, 3 stages, two real scans cropped on the fly.
+TrainConfig tiny_train_config() {
+  TrainConfig c;
+  c.model = CotregConfig::cpu_small();
+  c.model.backbone.first_feats = 16;
+  c.model.backbone.bottleneck = 32;
+  c.model.backbone.pyramid.num_stages = 3;
+  c.model.backbone.pyramid.neighbor_limits = {24, 24, 24};
+  c.model.backbone.pyramid.first_voxel = 0.15;
+  c.model.overlap_radius = c.model.pos_radius = 0.2;
+  c.model.neg_radius = 0.6;
+  c.model.patch_k = 16;
+  c.model.train_coarse_samples = 8;
+  c.data_dir = COTREG_DATA_DIR;
+  c.scans = {"single_scans_unposed/scannet_scene0000_00_recon.ply", "single_scans_unposed/sunrgbd_000017_view.ply"};
+  c.crops_per_scan = 1;
+  c.crop.voxel = 0.15;
+  c.crop.overlap_radius = 0.2;
+  c.epochs = 3;
+  c.max_points = 1500;
+  c.lr = 1e-3;
+  return c;
+}
+
+std::string temp_dir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("cotreg_trainer_test_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(p);
+  return p.string();
+}
+
+TEST(Trainer, ConfigJsonRoundTripAndErrors) {
+  const TrainConfig c = tiny_train_config();
+  const nlohmann::json j = train_config_to_json(c);
+  const TrainConfig back = train_config_from_json(j, "mem.json");
+  EXPECT_EQ(train_config_to_json(back).dump(), j.dump());
+  nlohmann::json bad = j;
+  bad["learning_rate"] = 1;
+  try {
+    train_config_from_json(bad, "typo.json");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("learning_rate"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("typo.json"), std::string::npos) << e.what();
+  }
+  bad = j;
+  bad["lr"] = -1;
+  EXPECT_THROW(train_config_from_json(bad, "neg.json"), Error);
+  bad = j;
+  bad["datasets"] = {"3dmatch"};
+  EXPECT_THROW(train_config_from_json(bad, "val.json"), Error);
+  bad = j;
+  bad["model"]["preset"] = "huge";
+  EXPECT_THROW(train_config_from_json(bad, "preset.json"), Error);
+}
+
+TEST(Trainer, SamplesAreDeterministicPerEpoch) {
+  const TrainConfig c = tiny_train_config();
+  const std::vector<TrainItem> items = train_items(c);
+  ASSERT_EQ(items.size(), 2u);
+  const TrainSample a = train_sample_make(c, items[0], 0), b = train_sample_make(c, items[0], 0);
+  const TrainSample e1 = train_sample_make(c, items[0], 1);
+  EXPECT_TRUE(a.source == b.source);
+  EXPECT_TRUE(a.T == b.T);
+  EXPECT_FALSE(a.T == e1.T);
+  EXPECT_LE(a.source.rows(), 1500);
+}
+
+// Kill after 2 steps and resume: identical to 4 uninterrupted steps, bit for bit.
+TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
+  const TrainConfig c = tiny_train_config();
+  TrainRunOptions full;
+  full.out_dir = temp_dir("full");
+  full.max_steps = 4;
+  full.progress = false;
+  const TrainResult rf = train_run(c, full);
+  ASSERT_EQ(rf.log.size(), 4u);
+
+  TrainRunOptions part = full;
+  part.out_dir = temp_dir("part");
+  part.max_steps = 2;
+  train_run(c, part);
+  part.resume = true;
+  part.max_steps = 4;
+  const TrainResult rr = train_run(c, part);
+  ASSERT_EQ(rr.log.size(), 2u);
+  for (int k = 0; k < 2; ++k) EXPECT_EQ(rr.log[k].loss.total, rf.log[k + 2].loss.total) << "step " << k + 2;
+
+  const nn::Checkpoint a = nn::checkpoint_load(rf.checkpoint), b = nn::checkpoint_load(rr.checkpoint);
+  ASSERT_EQ(a.params.size(), b.params.size());
+  for (size_t k = 0; k < a.params.size(); ++k) EXPECT_EQ(a.params[k].values, b.params[k].values) << a.params[k].name;
+  EXPECT_EQ(a.optimizer_state.size(), b.optimizer_state.size());
+  EXPECT_EQ(io_read_file(full.out_dir + "/train_log.csv").size() > 0, true);
+  // The CSV of the resumed run holds all four steps once.
+  const std::string csv = io_read_file(part.out_dir + "/train_log.csv");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 5);
+
+  // The model file rebuilds the network; a corrupted file is refused with its name.
+  const CotregModel m = cotreg_model_load(rf.model_file);
+  EXPECT_EQ(m.config.backbone.first_feats, 16);
+  std::string bytes = io_read_file(rf.model_file);
+  bytes[bytes.size() / 2] ^= 0x5a;
+  const std::string broken = full.out_dir + "/broken.bin";
+  io_write_file_atomic(broken, bytes);
+  try {
+    cotreg_model_load(broken);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("broken.bin"), std::string::npos) << e.what();
+  }
+  // Resuming with a different config is refused.
+  TrainConfig other = c;
+  other.lr = 2e-3;
+  EXPECT_THROW(train_run(other, part), Error);
+  fs::remove_all(full.out_dir);
+  fs::remove_all(part.out_dir);
+}
+
+}  // namespace
+}  // namespace cotreg
