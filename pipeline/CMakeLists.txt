@@ -48,8 +48,9 @@ add_executable(cotreg
   cli/cmd_eval.cc
   cli/cmd_demo.cc
   cli/cmd_convert.cc
-  cli/cmd_ransac.cc)
-target_link_libraries(cotreg PRIVATE cotreg_registration cotreg_metrics cotreg_io cotreg_flags
+  cli/cmd_ransac.cc
+  cli/cmd_train.cc)
+target_link_libraries(cotreg PRIVATE cotreg_trainer cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # ---- benchmarks (make bench)

@@ -12,12 +12,17 @@
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/npy.h"
 #include "pipeline/io/transform_text.h"
+#include "pipeline/model/model_io.h"
 
 namespace cotreg {
 
 void RegisterCli::add_to(CLI::App* app) {
   app->add_option("--voxel", opts.voxel, "voxel size in metres; normals, FPFH, RANSAC and ICP radii scale with it")->capture_default_str();
-  app->add_option("--features", features, "descriptor")->check(CLI::IsMember({"fpfh"}))->capture_default_str();
+  app->add_option("--features", features, "descriptor: fpfh (classical) or cotreg (needs --model)")
+      ->check(CLI::IsMember({"fpfh", "cotreg"}))->capture_default_str();
+  app->add_option("--model", model_path, "trained COTReg model file (implies --features cotreg)");
+  app->add_option("--samples", num_samples, "learned path: keep the n most confident correspondences (0 = all)")->capture_default_str();
+  app->add_option("--corr-distance", corr_distance, "learned path: RANSAC inlier distance in metres")->capture_default_str();
   app->add_option("--estimator", estimator, "pose estimator on the matches")->check(CLI::IsMember({"ransac", "svd"}))->capture_default_str();
   app->add_option("--refine", refine, "refinement after the estimator")->check(CLI::IsMember({"none", "icp"}))->capture_default_str();
   app->add_option("--max-iterations", opts.ransac.max_iterations, "RANSAC iterations")->capture_default_str();
@@ -39,6 +44,17 @@ void RegisterCli::finalize() {
   RansacOptions r = opts.ransac;
   r.max_correspondence_distance = opts.ransac_distance_factor * opts.voxel;
   r.validate();
+  if (!model_path.empty()) features = "cotreg";
+  if (features == "cotreg") {
+    if (model_path.empty()) throw Error("--features cotreg needs --model FILE");
+    COTREG_CHECK(opts.refine_icp == false, "--refine icp is not available on the learned path");
+    model = std::make_shared<const CotregModel>(cotreg_model_load(model_path));
+    learned.num_samples = num_samples;
+    learned.estimator = opts.estimator;
+    learned.ransac = opts.ransac;
+    learned.ransac.max_correspondence_distance = corr_distance;
+    learned.validate();
+  }
 }
 
 PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, const Eigen::Matrix<double, 6, 6>* info) {
@@ -52,6 +68,29 @@ PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, c
   const PointCloud src = cloud_read(e.source);
   const PointCloud tgt = cloud_read(e.target);
   r.reg = register_pair(src, tgt, opts);
+  r.ok = r.reg.ok;
+  r.status = r.reg.status;
+  r.T = r.reg.T;
+  if (e.has_gt) {
+    PointsF cs, ct;
+    correspondences_points(r.reg.src.down.points, r.reg.tgt.down.points, r.reg.matches.corr, &cs, &ct);
+    r.metrics = metrics_evaluate_pair(src.points, r.T, e.T, cs, ct, info);
+  }
+  return r;
+}
+
+PairReport cli_register_entry(const PairEntry& e, const RegisterCli& cli, const Eigen::Matrix<double, 6, 6>* info) {
+  if (!cli.model) return cli_register_entry(e, cli.opts, info);
+  PairReport r;
+  r.source = e.source;
+  r.target = e.target;
+  r.scene = e.scene;
+  r.source_id = e.source_id;
+  r.target_id = e.target_id;
+  r.has_gt = e.has_gt;
+  const PointCloud src = cloud_read(e.source);
+  const PointCloud tgt = cloud_read(e.target);
+  r.reg = register_learned(*cli.model, src, tgt, cli.learned);  // no ground truth passed
   r.ok = r.reg.ok;
   r.status = r.reg.status;
   r.T = r.reg.T;

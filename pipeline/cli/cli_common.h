@@ -9,6 +9,8 @@
 #include <string>
 
 #include "pipeline/io/pairs.h"
+#include "pipeline/model/cotreg.h"
+#include "pipeline/model/register_learned.h"
 #include "pipeline/metrics/metrics.h"
 #include "pipeline/registration/register.h"
 
@@ -32,8 +34,14 @@ struct RegisterCli {
   std::string estimator = "ransac";
   std::string refine = "none";
   int threads = 0;
+  // Learned path (--model FILE, or --features cotreg): the trained COTReg network.
+  std::string model_path;
+  int num_samples = 0;           // --samples: top-n correspondences by confidence, 0 = all
+  double corr_distance = 0.05;   // --corr-distance: RANSAC inlier distance on learned matches (peers: 5 cm)
+  std::shared_ptr<const CotregModel> model;  // loaded by finalize()
+  LearnedRegisterOptions learned;
   void add_to(CLI::App* app);
-  void finalize();  // maps the strings into opts and validates; throws cotreg::Error
+  void finalize();  // maps the strings into opts and validates, loads the model; throws cotreg::Error
 };
 
 // One registered pair with its metrics (when the pair has ground truth).
@@ -50,6 +58,8 @@ struct PairReport {
 
 // Reads both clouds, registers, evaluates against e.T when e.has_gt. `info` may be null.
 PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, const Eigen::Matrix<double, 6, 6>* info);
+// The same with the command line's choice of path: the learned model when one is loaded.
+PairReport cli_register_entry(const PairEntry& e, const RegisterCli& cli, const Eigen::Matrix<double, 6, 6>* info);
 nlohmann::json cli_report_json(const PairReport& r);
 // Writes the putative matches as a K x 6 float32 .npy [src xyz | tgt xyz] (the peer's format).
 void cli_save_correspondences(const std::string& path, const RegisterResult& reg);

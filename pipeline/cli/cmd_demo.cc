@@ -27,8 +27,8 @@ Subcommand cli_add_demo(CLI::App& root) {
               if (e.scene == "7-scenes-redkitchen" && e.source_id == 6 && e.target_id == 0) pair = &e;
             if (!pair) throw Error(args->data + "/3dmatch/pairs.txt: pair (0, 6) of 7-scenes-redkitchen not found");
             const auto it = ds.info.find({pair->scene, 0, 6});
-            std::cout << "cotreg demo: FPFH + RANSAC on 3DMatch 7-scenes-redkitchen, cloud_bin_6 -> cloud_bin_0\n";
-            const PairReport r = cli_register_entry(*pair, args->reg.opts, it == ds.info.end() ? nullptr : &it->second);
+            std::cout << "cotreg demo: " << (args->reg.model ? "COTReg (" + args->reg.model_path + ")" : std::string("FPFH")) << " + " << args->reg.estimator << " on 3DMatch 7-scenes-redkitchen, cloud_bin_6 -> cloud_bin_0\n";
+            const PairReport r = cli_register_entry(*pair, args->reg, it == ds.info.end() ? nullptr : &it->second);
             cli_print_report(r, std::cout);
             std::cout << "ground truth T:\n" << transform_text_format(pair->T);
             if (args->json) std::cout << cli_report_json(r).dump() << "\n";

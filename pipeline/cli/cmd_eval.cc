@@ -80,7 +80,7 @@ Subcommand cli_add_eval(CLI::App& root) {
               const auto it = ds.info.find({e.scene, e.target_id, e.source_id});
               PairReport r;
               try {
-                r = cli_register_entry(e, args->reg.opts, it == ds.info.end() ? nullptr : &it->second);
+                r = cli_register_entry(e, args->reg, it == ds.info.end() ? nullptr : &it->second);
               } catch (const std::exception& ex) {
                 r.source = e.source;
                 r.target = e.target;

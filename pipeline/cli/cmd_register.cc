@@ -30,7 +30,7 @@ Subcommand cli_add_register(CLI::App& root) {
               e.T = transform_text_read(args->gt);
               e.has_gt = true;
             }
-            const PairReport r = cli_register_entry(e, args->reg.opts, nullptr);
+            const PairReport r = cli_register_entry(e, args->reg, nullptr);
             cli_print_report(r, std::cout);
             if (!args->out.empty() && r.ok) transform_text_write(args->out, r.T);
             if (!args->save_corr.empty()) cli_save_correspondences(args->save_corr, r.reg);

@@ -11,14 +11,15 @@ Subcommand cli_add_eval(CLI::App& root);
 Subcommand cli_add_demo(CLI::App& root);
 Subcommand cli_add_convert(CLI::App& root);
 Subcommand cli_add_ransac(CLI::App& root);
+Subcommand cli_add_train(CLI::App& root);
 }  // namespace cotreg
 
 int main(int argc, char** argv) {
   using namespace cotreg;
-  CLI::App root{"cotreg: point-cloud registration (classical FPFH + RANSAC baseline; learned COTReg to come)"};
+  CLI::App root{"cotreg: point-cloud registration (classical FPFH + RANSAC, and the learned COTReg model)"};
   root.require_subcommand(1);
   std::vector<Subcommand> subs = {cli_add_register(root), cli_add_eval(root), cli_add_demo(root), cli_add_convert(root),
-                                 cli_add_ransac(root)};
+                                 cli_add_ransac(root), cli_add_train(root)};
   try {
     root.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

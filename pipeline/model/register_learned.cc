@@ -1,0 +1,86 @@
+#include "pipeline/model/register_learned.h"
+
+#include <chrono>
+
+#include "common/check.h"
+#include "pipeline/geometry/subsample.h"
+#include "pipeline/registration/kabsch.h"
+#include "pipeline/registration/ransac.h"
+
+namespace cotreg {
+
+void LearnedRegisterOptions::validate() const {
+  COTREG_CHECK(num_samples >= 0, "learned register: num_samples must be >= 0, got " << num_samples);
+  ransac.validate();
+  match.validate();
+}
+
+namespace {
+double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+PointCloud voxelise(const PointCloud& c, double voxel) {
+  VoxelOptions vo;
+  vo.voxel_size = voxel;
+  vo.mode = VoxelMode::kBarycentre;
+  PointCloud out = voxel_subsample(c, vo).cloud;
+  out.normals.resize(0, 3);
+  return out;
+}
+}  // namespace
+
+RegisterResult register_learned(const CotregModel& model, const PointCloud& source, const PointCloud& target,
+                                const LearnedRegisterOptions& opts, double* t_model) {
+  opts.validate();
+  const double t0 = now_s();
+  RegisterResult res;
+  const double voxel = model.config.backbone.pyramid.first_voxel;
+  res.src.down = voxelise(source, voxel);
+  res.tgt.down = voxelise(target, voxel);
+  res.src.t_downsample = res.tgt.t_downsample = 0.5 * (now_s() - t0);
+
+  const double t1 = now_s();
+  ag::Tape tape;
+  ag::NoGradGuard no_grad(tape);
+  const CotregForward f = cotreg_forward(tape, model, res.src.down.points, res.tgt.down.points, "register");
+  const CotregMatches m = cotreg_match(model, f, opts.match);
+  // The pyramid's stage 0 is the voxelised input in order, so indices refer to res.*.down.
+  const size_t n = opts.num_samples > 0 ? std::min<size_t>(m.score.size(), opts.num_samples) : m.score.size();
+  for (size_t k = 0; k < n; ++k) {  // m is sorted by confidence
+    res.matches.corr.src.push_back(m.src_index[k]);
+    res.matches.corr.tgt.push_back(m.tgt_index[k]);
+    res.matches.corr.feature_dist.push_back(1.0f - m.score[k]);
+  }
+  res.matches.num_nn = res.matches.num_mutual = static_cast<int>(n);
+  res.t_match = now_s() - t1;
+  res.src.t_features = res.t_match;  // the network's time is reported as feature + match time
+  if (t_model) *t_model = res.t_match;
+
+  const double t2 = now_s();
+  if (m.coarse_status != ot::CoupledStatus::Ok) {
+    res.status = std::string("coarse OT: ") + ot::to_string(m.coarse_status);
+  } else {
+    PointsF cs(static_cast<Eigen::Index>(n), 3), ct(static_cast<Eigen::Index>(n), 3);
+    for (size_t k = 0; k < n; ++k) {
+      cs.row(k) = m.src.row(k);
+      ct.row(k) = m.tgt.row(k);
+    }
+    if (opts.estimator == Estimator::kRansac) {
+      res.ransac = ransac_register(cs, ct, opts.ransac);
+      res.ok = res.ransac.status == RansacStatus::kOk;
+      res.status = ransac_status_name(res.ransac.status);
+      res.T = res.ransac.T;
+    } else {
+      Eigen::VectorXd w(static_cast<Eigen::Index>(n));
+      for (size_t k = 0; k < n; ++k) w[k] = m.score[k];
+      res.svd = kabsch_solve(cs, ct, w);
+      res.ok = res.svd.status == KabschStatus::kOk;
+      res.status = kabsch_status_name(res.svd.status);
+      res.T = res.svd.T;
+    }
+  }
+  res.t_estimate = now_s() - t2;
+  res.t_total = now_s() - t0;
+  return res;
+}
+
+}  // namespace cotreg

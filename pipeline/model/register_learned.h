@@ -1,0 +1,34 @@
+// Learned registration: the trained COTReg network gives correspondences with confidence
+// (cotreg_match), reduced to the top n by confidence (the #Samples protocol, 0 = all), then a pose
+// by RANSAC (Open3D semantics, pipeline/registration/ransac.h) or by one weighted SVD with the
+// confidences as weights. No ground truth is read or used.
+//
+// The result reuses the classical pipeline's RegisterResult so the CLI, metrics and reports
+// treat both paths alike: `src.down` / `tgt.down` are the model's stage-0 points, `matches.corr`
+// the selected correspondences (feature_dist = 1 - confidence).
+#pragma once
+
+#include "pipeline/model/cotreg.h"
+#include "pipeline/registration/register.h"
+
+namespace cotreg {
+
+struct LearnedRegisterOptions {
+  int num_samples = 0;              // top-n correspondences by confidence (5000/2500/1000/500/250), 0 = all
+  Estimator estimator = Estimator::kRansac;
+  RansacOptions ransac = [] {       // the peers' evaluation: 5 cm, 50k iterations, both checkers
+    RansacOptions r;
+    r.max_correspondence_distance = 0.05;
+    r.max_iterations = 50000;
+    r.confidence = 0.999;
+    return r;
+  }();
+  CotregMatchOptions match;
+  void validate() const;
+};
+
+// Timings: t_total = model (forward + matching) + estimate.
+RegisterResult register_learned(const CotregModel& model, const PointCloud& source, const PointCloud& target,
+                                const LearnedRegisterOptions& opts, double* t_model = nullptr);
+
+}  // namespace cotreg
