@@ -51,8 +51,7 @@ RegisterResult register_learned(const CotregModel& model, const PointCloud& sour
     res.matches.corr.feature_dist.push_back(1.0f - m.score[k]);
   }
   res.matches.num_nn = res.matches.num_mutual = static_cast<int>(n);
-  res.t_match = now_s() - t1;
-  res.src.t_features = res.t_match;  // the network's time is reported as feature + match time
+  res.t_match = now_s() - t1;  // the network (forward + coarse/fine OT) is the match time
   if (t_model) *t_model = res.t_match;
 
   const double t2 = now_s();
