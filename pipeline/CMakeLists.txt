@@ -36,6 +36,10 @@ target_link_libraries(cotreg_registration PUBLIC cotreg_geometry cotreg_common c
 add_library(cotreg_metrics metrics/metrics.cc)
 target_link_libraries(cotreg_metrics PUBLIC cotreg_geometry cotreg_common cotreg_flags)
 
+# ---- training data (issue 6)
+add_subdirectory(train)
+add_subdirectory(model)
+
 # ---- the `cotreg` executable (build/cotreg). Subcommands: cli/cmd_<name>.cc, listed in main.cc.
 add_executable(cotreg
   cli/main.cc
@@ -44,8 +48,9 @@ add_executable(cotreg
   cli/cmd_eval.cc
   cli/cmd_demo.cc
   cli/cmd_convert.cc
-  cli/cmd_ransac.cc)
-target_link_libraries(cotreg PRIVATE cotreg_registration cotreg_metrics cotreg_io cotreg_flags
+  cli/cmd_ransac.cc
+  cli/cmd_train.cc)
+target_link_libraries(cotreg PRIVATE cotreg_trainer cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # ---- benchmarks (make bench)

@@ -22,3 +22,5 @@ cotreg_add_tests(pipeline_tests
     registration/register_test.cc
     metrics/metrics_test.cc
   LIBS cotreg_io cotreg_geometry cotreg_registration cotreg_metrics)
+add_subdirectory(train)
+add_subdirectory(model)

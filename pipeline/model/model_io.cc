@@ -1,0 +1,43 @@
+#include "pipeline/model/model_io.h"
+
+#include "common/check.h"
+#include "pipeline/model/config_json.h"
+
+namespace cotreg {
+
+nn::NamedParams cotreg_model_state(const CotregModel& model) {
+  nn::NamedParams all = cotreg_model_parameters(model);
+  const nn::NamedParams buffers = cotreg_model_buffers(model);
+  for (size_t k = 0; k < buffers.size(); ++k) all.add(buffers.names[k], buffers.tensors[k]);
+  return all;
+}
+
+void cotreg_model_save(const std::string& path, const CotregModel& model) {
+  const nn::Checkpoint ckpt =
+      nn::checkpoint_capture(cotreg_model_state(model), nullptr, 0, 0, cotreg_config_to_json(model.config).dump(), "");
+  nn::checkpoint_save(path, ckpt);
+}
+
+CotregModel cotreg_model_from_checkpoint(const nn::Checkpoint& ckpt, const std::string& what) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(ckpt.config);
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(what + ": the stored model config is not valid JSON (" + e.what() + ")");
+  }
+  if (j.contains("model")) j = j.at("model");  // a training checkpoint stores the whole train config
+  CotregModel model = cotreg_model_make(cotreg_config_from_json(j, what));
+  nn::NamedParams state = cotreg_model_state(model);
+  try {
+    nn::checkpoint_restore(ckpt, state, nullptr);
+  } catch (const Error& e) {
+    throw Error(what + ": " + e.what());
+  }
+  return model;
+}
+
+CotregModel cotreg_model_load(const std::string& path) {
+  return cotreg_model_from_checkpoint(nn::checkpoint_load(path), path);
+}
+
+}  // namespace cotreg
