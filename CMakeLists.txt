@@ -78,7 +78,10 @@ function(cotreg_add_tests suite)
     COTREG_DATA_DIR="${COTREG_DATA_DIR}"
     COTREG_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
     COTREG_SHARED_DIR="${COTREG_SHARED_DIR}")
-  gtest_discover_tests(${suite} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=2")
+  # 2 ctest jobs x 1 OpenMP thread on 2 cores; passive waiting so a descheduled thread does not
+  # stall every parallel region (20x slowdowns seen on a loaded machine). Tests that compare thread
+  # counts set them explicitly.
+  gtest_discover_tests(${suite} DISCOVERY_TIMEOUT 120 PROPERTIES ENVIRONMENT "OMP_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
 endfunction()
 
 # ---------------------------------------------------------------- benchmarks helper
