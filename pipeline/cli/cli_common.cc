@@ -57,7 +57,10 @@ void RegisterCli::finalize() {
   }
 }
 
-PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, const Eigen::Matrix<double, 6, 6>* info) {
+namespace {
+// Reads the pair, runs `estimate` on the clouds (it sees no ground truth), then evaluates.
+PairReport register_and_report(const PairEntry& e, const Eigen::Matrix<double, 6, 6>* info,
+                               const std::function<RegisterResult(const PointCloud&, const PointCloud&)>& estimate) {
   PairReport r;
   r.source = e.source;
   r.target = e.target;
@@ -67,7 +70,7 @@ PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, c
   r.has_gt = e.has_gt;
   const PointCloud src = cloud_read(e.source);
   const PointCloud tgt = cloud_read(e.target);
-  r.reg = register_pair(src, tgt, opts);
+  r.reg = estimate(src, tgt);
   r.ok = r.reg.ok;
   r.status = r.reg.status;
   r.T = r.reg.T;
@@ -78,28 +81,16 @@ PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, c
   }
   return r;
 }
+}  // namespace
+
+PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, const Eigen::Matrix<double, 6, 6>* info) {
+  return register_and_report(e, info, [&](const PointCloud& s, const PointCloud& t) { return register_pair(s, t, opts); });
+}
 
 PairReport cli_register_entry(const PairEntry& e, const RegisterCli& cli, const Eigen::Matrix<double, 6, 6>* info) {
   if (!cli.model) return cli_register_entry(e, cli.opts, info);
-  PairReport r;
-  r.source = e.source;
-  r.target = e.target;
-  r.scene = e.scene;
-  r.source_id = e.source_id;
-  r.target_id = e.target_id;
-  r.has_gt = e.has_gt;
-  const PointCloud src = cloud_read(e.source);
-  const PointCloud tgt = cloud_read(e.target);
-  r.reg = register_learned(*cli.model, src, tgt, cli.learned);  // no ground truth passed
-  r.ok = r.reg.ok;
-  r.status = r.reg.status;
-  r.T = r.reg.T;
-  if (e.has_gt) {
-    PointsF cs, ct;
-    correspondences_points(r.reg.src.down.points, r.reg.tgt.down.points, r.reg.matches.corr, &cs, &ct);
-    r.metrics = metrics_evaluate_pair(src.points, r.T, e.T, cs, ct, info);
-  }
-  return r;
+  return register_and_report(
+      e, info, [&](const PointCloud& s, const PointCloud& t) { return register_learned(*cli.model, s, t, cli.learned); });
 }
 
 nlohmann::json cli_report_json(const PairReport& r) {

@@ -10,12 +10,29 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "pipeline/model/cotreg.h"
 
 namespace cotreg {
+
+// Helpers shared by every JSON config reader (model and training configs).
+[[noreturn]] void json_fail(const std::string& what, const std::string& msg);
+// Every key of object `j` must be in `allowed`; `where` prefixes names in messages ("crop.").
+void json_check_keys(const nlohmann::json& j, const std::vector<std::string>& allowed, const std::string& what,
+                     const std::string& where);
+// out = j[key] when present; a value of the wrong type is an error naming the key.
+template <typename V>
+void json_read(const nlohmann::json& j, const char* key, V& out, const std::string& what, const std::string& where = "") {
+  if (!j.contains(key)) return;
+  try {
+    out = j.at(key).get<V>();
+  } catch (const nlohmann::json::exception&) {
+    json_fail(what, "key '" + where + key + "' has the wrong type (" + j.at(key).dump() + ")");
+  }
+}
 
 // Throws cotreg::Error naming `what` (a file name) and the bad key or value.
 CotregConfig cotreg_config_from_json(const nlohmann::json& j, const std::string& what);

@@ -55,71 +55,52 @@ void TrainConfig::validate() const {
                  "train config: '" << d << "' is the 3DMatch validation set; it must not be trained on");
 }
 
-namespace {
-[[noreturn]] void fail(const std::string& what, const std::string& msg) { throw Error(what + ": " + msg); }
-
-template <typename V>
-void read(const json& j, const char* key, V& out, const std::string& what) {
-  if (!j.contains(key)) return;
-  try {
-    out = j.at(key).get<V>();
-  } catch (const json::exception&) {
-    fail(what, std::string("key '") + key + "' has the wrong type (" + j.at(key).dump() + ")");
-  }
-}
-}  // namespace
-
 TrainConfig train_config_from_json(const json& j, const std::string& what) {
-  static const std::set<std::string> keys = {
+  static const std::vector<std::string> keys = {
       "model", "data_dir", "datasets", "pair_lists", "scans", "crops_per_scan", "crop", "epochs",
       "max_pairs_per_epoch", "lr", "lr_decay", "accumulate", "clip_norm", "weight_decay", "max_points",
       "augment_rotation_deg", "augment_noise", "checkpoint_every", "seed"};
-  if (!j.is_object()) fail(what, "a training config must be a JSON object");
-  for (auto it = j.begin(); it != j.end(); ++it)
-    if (!keys.count(it.key())) fail(what, "unknown key '" + it.key() + "'");
+  json_check_keys(j, keys, what, "");
   TrainConfig c;
   if (j.contains("model")) c.model = cotreg_config_from_json(j.at("model"), what + " (model)");
-  read(j, "data_dir", c.data_dir, what);
-  read(j, "datasets", c.datasets, what);
-  read(j, "pair_lists", c.pair_lists, what);
-  read(j, "scans", c.scans, what);
-  read(j, "crops_per_scan", c.crops_per_scan, what);
+  json_read(j, "data_dir", c.data_dir, what);
+  json_read(j, "datasets", c.datasets, what);
+  json_read(j, "pair_lists", c.pair_lists, what);
+  json_read(j, "scans", c.scans, what);
+  json_read(j, "crops_per_scan", c.crops_per_scan, what);
   if (j.contains("crop")) {
     const json& k = j.at("crop");
-    static const std::set<std::string> ck = {"overlap_min", "overlap_max", "split", "noise_sigma",
-                                             "max_rotation_deg", "max_translation"};
-    if (!k.is_object()) fail(what, "'crop' must be an object");
-    for (auto it = k.begin(); it != k.end(); ++it)
-      if (!ck.count(it.key())) fail(what, "unknown key 'crop." + it.key() + "'");
-    read(k, "overlap_min", c.crop.overlap_min, what);
-    read(k, "overlap_max", c.crop.overlap_max, what);
-    read(k, "noise_sigma", c.crop.noise_sigma, what);
-    read(k, "max_rotation_deg", c.crop.max_rotation_deg, what);
-    read(k, "max_translation", c.crop.max_translation, what);
+    json_check_keys(k, {"overlap_min", "overlap_max", "split", "noise_sigma", "max_rotation_deg", "max_translation"},
+                    what, "crop.");
+    json_read(k, "overlap_min", c.crop.overlap_min, what);
+    json_read(k, "overlap_max", c.crop.overlap_max, what);
+    json_read(k, "noise_sigma", c.crop.noise_sigma, what);
+    json_read(k, "max_rotation_deg", c.crop.max_rotation_deg, what);
+    json_read(k, "max_translation", c.crop.max_translation, what);
     std::string split = "any";
-    read(k, "split", split, what);
+    json_read(k, "split", split, what);
     if (split == "any") c.crop.split = CropSplit::kAnyDirection;
     else if (split == "horizontal") c.crop.split = CropSplit::kHorizontal;
-    else fail(what, "crop.split must be \"any\" or \"horizontal\", got \"" + split + "\"");
+    else json_fail(what, "crop.split must be \"any\" or \"horizontal\", got \"" + split + "\"");
   }
-  read(j, "epochs", c.epochs, what);
-  read(j, "max_pairs_per_epoch", c.max_pairs_per_epoch, what);
-  read(j, "lr", c.lr, what);
-  read(j, "lr_decay", c.lr_decay, what);
-  read(j, "accumulate", c.accumulate, what);
-  read(j, "clip_norm", c.clip_norm, what);
-  read(j, "weight_decay", c.weight_decay, what);
-  read(j, "max_points", c.max_points, what);
-  read(j, "augment_rotation_deg", c.augment_rotation_deg, what);
-  read(j, "augment_noise", c.augment_noise, what);
-  read(j, "checkpoint_every", c.checkpoint_every, what);
-  read(j, "seed", c.seed, what);
+  json_read(j, "epochs", c.epochs, what);
+  json_read(j, "max_pairs_per_epoch", c.max_pairs_per_epoch, what);
+  json_read(j, "lr", c.lr, what);
+  json_read(j, "lr_decay", c.lr_decay, what);
+  json_read(j, "accumulate", c.accumulate, what);
+  json_read(j, "clip_norm", c.clip_norm, what);
+  json_read(j, "weight_decay", c.weight_decay, what);
+  json_read(j, "max_points", c.max_points, what);
+  json_read(j, "augment_rotation_deg", c.augment_rotation_deg, what);
+  json_read(j, "augment_noise", c.augment_noise, what);
+  json_read(j, "checkpoint_every", c.checkpoint_every, what);
+  json_read(j, "seed", c.seed, what);
   c.crop.voxel = c.model.backbone.pyramid.first_voxel;
   c.crop.overlap_radius = c.model.overlap_radius;
   try {
     c.validate();
   } catch (const Error& e) {
-    fail(what, e.what());
+    json_fail(what, e.what());
   }
   return c;
 }
