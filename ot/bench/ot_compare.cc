@@ -11,6 +11,7 @@
 //   ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps 0.01] [--sinkhorn-iters 1000] [--study 1]
 #include "common/check.h"
 #include "ot/coupled.h"
+#include "ot/reference_params.h"
 #include "ot/gemm.h"
 #include "ot/npy.h"
 #include "ot/sinkhorn.h"
@@ -37,25 +38,6 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
-CoupledOtOptions options_from(const nlohmann::json& p) {
-  CoupledOtOptions o;
-  o.eps = p["eps"];
-  o.tau = p["tau"];
-  o.n_outer = p["n_outer"];
-  o.n_inner = p["n_inner"];
-  o.xi1 = p["xi1"];
-  o.xi2 = p["xi2"];
-  o.schedule = p["schedule"] == "linear" ? Schedule::Linear : Schedule::Const;
-  o.k_start = p["k_start"];
-  o.h_factor = p["h_factor"];
-  o.warm_start = p["warm_start"];
-  o.marginals = Marginals::Raw;  // the bundle's mu, nu are already the marginals used
-  o.prox = p["prox"];
-  o.inner_update = p["inner_update"] == "alternating" ? InnerUpdate::Alternating : InnerUpdate::Joint;
-  o.inner_tol = p["inner_tol"];
-  o.outer_count = p["outer_count"];
-  return o;
-}
 
 }  // namespace
 
@@ -90,7 +72,8 @@ int main(int argc, char** argv) try {
   const Mat<double> Cpq = npy_matrix(dir + "/Cpq.npy"), Cp = npy_matrix(dir + "/Cp.npy"),
                     Cq = npy_matrix(dir + "/Cq.npy"), G_ref = npy_matrix(dir + "/Gamma.npy");
   const Vec<double> mu = npy_vector(dir + "/mu.npy"), nu = npy_vector(dir + "/nu.npy");
-  const CoupledOtOptions opt = options_from(params);
+  CoupledOtOptions opt = coupled_options_from_reference(params);
+  opt.marginals = Marginals::Raw;  // the bundle's mu, nu are already the marginals used
   using clock = std::chrono::steady_clock;
 
   nlohmann::json out;

@@ -2,6 +2,7 @@
 // fixtures from tests/fixtures/gen_ot_coupled.py (seeded problems, both variants, raw and
 // normalised marginals, the reference's switches). Gamma must match to ~1e-10 of its maximum.
 #include "ot/coupled.h"
+#include "ot/reference_params.h"
 #include "tests/ot/fixture.h"
 
 #include <gtest/gtest.h>
@@ -22,33 +23,13 @@ const char* kCases[] = {
     "paper_innertol_12x10_s10",
 };
 
-// The reference's resolved choices (params.json) as options.
-CoupledOtOptions options_from_params(const nlohmann::json& p) {
-  CoupledOtOptions o;
-  o.eps = p["eps"];
-  o.tau = p["tau"];
-  o.n_outer = p["n_outer"];
-  o.n_inner = p["n_inner"];
-  o.xi1 = p["xi1"];
-  o.xi2 = p["xi2"];
-  o.schedule = p["schedule"] == "linear" ? Schedule::Linear : Schedule::Const;
-  o.k_start = p["k_start"];
-  o.h_factor = p["h_factor"];
-  o.warm_start = p["warm_start"];
-  o.marginals = p["marginals"] == "raw" ? Marginals::Raw : Marginals::Normalised;
-  o.prox = p["prox"];
-  o.inner_update = p["inner_update"] == "alternating" ? InnerUpdate::Alternating : InnerUpdate::Joint;
-  o.inner_tol = p["inner_tol"];
-  o.outer_count = p["outer_count"];
-  return o;
-}
 
 class CoupledParity : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(CoupledParity, PlanMatchesNumpyReference) {
   const std::string dir = fixture_dir(GetParam());
   const auto params = testing::read_json(dir + "/params.json");
-  const CoupledOtOptions opt = options_from_params(params);
+  const CoupledOtOptions opt = coupled_options_from_reference(params);
   const Mat<double> Cpq = npy_matrix(dir + "/Cpq.npy"), Cp = npy_matrix(dir + "/Cp.npy"),
                     Cq = npy_matrix(dir + "/Cq.npy");
   // Raw overlap scores in, so Marginals::Normalised is exercised by the normalised cases.
@@ -95,7 +76,7 @@ TEST_P(CoupledParity, FloatTracksDouble) {
   // float32 cannot hold log G to 1e-10 at eps = 0.001 (entries of C/eps reach 1e4); it must
   // still give the same plan to float accuracy times the conditioning of 100 half-steps.
   const std::string dir = fixture_dir(GetParam());
-  const CoupledOtOptions opt = options_from_params(testing::read_json(dir + "/params.json"));
+  const CoupledOtOptions opt = coupled_options_from_reference(testing::read_json(dir + "/params.json"));
   const Mat<double> Cpq = npy_matrix(dir + "/Cpq.npy"), Cp = npy_matrix(dir + "/Cp.npy"),
                     Cq = npy_matrix(dir + "/Cq.npy");
   const Vec<double> o_p = npy_vector(dir + "/o_p.npy"), o_q = npy_vector(dir + "/o_q.npy");
