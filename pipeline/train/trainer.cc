@@ -49,6 +49,7 @@ void TrainConfig::validate() const {
                "train config: augment_rotation_deg must be in [0, 180]");
   COTREG_CHECK(augment_noise >= 0, "train config: augment_noise must be >= 0");
   COTREG_CHECK(checkpoint_every >= 0, "train config: checkpoint_every must be >= 0");
+  validation.validate();
   for (const auto& d : datasets)
     COTREG_CHECK(fs::path(d).filename() != "3dmatch",
                  "train config: '" << d << "' is the 3DMatch validation set; it must not be trained on");
@@ -58,7 +59,7 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
   static const std::vector<std::string> keys = {
       "model", "data_dir", "datasets", "pair_lists", "scans", "crops_per_scan", "crop", "epochs",
       "max_pairs_per_epoch", "lr", "lr_decay", "accumulate", "clip_norm", "weight_decay", "max_points",
-      "augment_rotation_deg", "augment_noise", "checkpoint_every", "seed"};
+      "augment_rotation_deg", "augment_noise", "checkpoint_every", "seed", "validation"};
   json_check_keys(j, keys, what, "");
   TrainConfig c;
   if (j.contains("model")) c.model = cotreg_config_from_json(j.at("model"), what + " (model)");
@@ -94,6 +95,19 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
   json_read(j, "augment_noise", c.augment_noise, what);
   json_read(j, "checkpoint_every", c.checkpoint_every, what);
   json_read(j, "seed", c.seed, what);
+  if (j.contains("validation")) {
+    const json& v = j.at("validation");
+    json_check_keys(v, {"dataset", "every_epochs", "max_pairs", "samples", "estimator"}, what, "validation.");
+    json_read(v, "dataset", c.validation.dataset, what);
+    json_read(v, "every_epochs", c.validation.every_epochs, what);
+    json_read(v, "max_pairs", c.validation.max_pairs, what);
+    json_read(v, "samples", c.validation.reg.num_samples, what);
+    std::string est = "ransac";
+    json_read(v, "estimator", est, what);
+    if (est == "ransac") c.validation.reg.estimator = Estimator::kRansac;
+    else if (est == "svd") c.validation.reg.estimator = Estimator::kSvd;
+    else json_fail(what, "validation.estimator must be \"ransac\" or \"svd\", got \"" + est + "\"");
+  }
   c.crop.voxel = c.model.backbone.pyramid.first_voxel;
   c.crop.overlap_radius = c.model.overlap_radius;
   try {
@@ -105,7 +119,7 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
 }
 
 json train_config_to_json(const TrainConfig& c) {
-  return {{"model", cotreg_config_to_json(c.model)},
+  json j = {{"model", cotreg_config_to_json(c.model)},
           {"data_dir", c.data_dir},
           {"datasets", c.datasets},
           {"pair_lists", c.pair_lists},
@@ -130,6 +144,13 @@ json train_config_to_json(const TrainConfig& c) {
           {"augment_noise", c.augment_noise},
           {"checkpoint_every", c.checkpoint_every},
           {"seed", c.seed}};
+  if (c.validation.enabled())  // only when on: configs written before validation existed still resume
+    j["validation"] = {{"dataset", c.validation.dataset},
+                       {"every_epochs", c.validation.every_epochs},
+                       {"max_pairs", c.validation.max_pairs},
+                       {"samples", c.validation.reg.num_samples},
+                       {"estimator", c.validation.reg.estimator == Estimator::kRansac ? "ransac" : "svd"}};
+  return j;
 }
 
 TrainConfig train_config_read(const std::string& path) {
@@ -306,6 +327,29 @@ std::vector<std::string> csv_keep(const std::string& path, int64_t before) {
   return kept;
 }
 
+const char* kValidationHeader = "step,epoch,pairs,errors,mean_ir,fmr,success_rmse,rr_official,rr_succeeded,rr_counted,seconds";
+
+std::string validation_line(const TrainValidationLog& v) {
+  const ValidationResult& r = v.result;
+  char buf[512];
+  std::snprintf(buf, sizeof(buf), "%lld,%lld,%d,%d,%.6f,%.6f,%d,%.6f,%d,%d,%.3f", static_cast<long long>(v.step),
+                static_cast<long long>(v.epoch), r.evaluated, r.errors, r.mean_ir, r.fmr, r.success_rmse, r.rr_official,
+                r.rr_succeeded, r.rr_counted, r.seconds);
+  return buf;
+}
+
+// The config text that must match for --resume: validation settings do not change training.
+std::string training_identity(const std::string& config_text, const std::string& what) {
+  json j;
+  try {
+    j = json::parse(config_text);
+  } catch (const json::exception& e) {
+    throw Error(what + ": the stored training config is not valid JSON (" + e.what() + ")");
+  }
+  j.erase("validation");
+  return j.dump();
+}
+
 double grad_norm_of(const nn::NamedParams& p) {
   double s = 0;
   for (const ag::Tensor& t : p.tensors) {
@@ -341,6 +385,10 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   const std::string ckpt_path = (fs::path(opts.out_dir) / "checkpoint.bin").string();
   const std::string model_path = (fs::path(opts.out_dir) / "model.bin").string();
   const std::string csv_path = (fs::path(opts.out_dir) / "train_log.csv").string();
+  const std::string val_path = (fs::path(opts.out_dir) / "validation.csv").string();
+  ValidationOptions vopts = c.validation;
+  if (vopts.enabled() && !fs::path(vopts.dataset).is_absolute())
+    vopts.dataset = (fs::path(c.data_dir) / vopts.dataset).string();
   const std::string config_text = train_config_to_json(c).dump(2);
 
   const std::vector<TrainItem> items = train_items(c);
@@ -361,7 +409,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   int64_t start = 0;
   if (opts.resume) {
     const nn::Checkpoint ck = nn::checkpoint_load(ckpt_path);
-    if (ck.config != config_text)
+    if (training_identity(ck.config, ckpt_path) != training_identity(config_text, "the training config"))
       throw Error(ckpt_path + ": written with a different training config; refusing to resume (see " +
                   (fs::path(opts.out_dir) / "config.json").string() + ")");
     nn::checkpoint_restore(ck, state, &opt);
@@ -369,6 +417,8 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   }
   io_write_file_atomic((fs::path(opts.out_dir) / "config.json").string(), config_text + "\n");
   std::vector<std::string> csv = csv_keep(csv_path, start);
+  // Validation rows after step `start` are recomputed by this run.
+  std::vector<std::string> val_csv = csv_keep(val_path, start + 1);
 
   auto save = [&](int64_t step_done) {
     const int64_t epoch = step_done / steps_per_epoch;
@@ -428,6 +478,26 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
     const int64_t done = s + 1;
     const bool epoch_end = done % steps_per_epoch == 0;
     if (epoch_end || done == stop || (c.checkpoint_every > 0 && done % c.checkpoint_every == 0)) save(done);
+    const int64_t epochs_done = done / steps_per_epoch;
+    if (vopts.enabled() && ((epoch_end && epochs_done % vopts.every_epochs == 0) || done == stop)) {
+      if (opts.progress) std::fprintf(stderr, "\n");
+      TrainValidationLog v;
+      v.step = done;
+      v.epoch = epochs_done;
+      v.result = train_validate(model, vopts);
+      val_csv.push_back(validation_line(v));
+      std::string text = std::string(kValidationHeader) + "\n";
+      for (const auto& l : val_csv) text += l + "\n";
+      io_write_file_atomic(val_path, text);
+      if (opts.progress) {
+        std::fprintf(stderr, "[validation after step %lld] %d pairs: IR %.3f FMR %.3f, %d with RMSE < 0.2 m", static_cast<long long>(done),
+                     v.result.evaluated, v.result.mean_ir, v.result.fmr, v.result.success_rmse);
+        if (v.result.rr_official >= 0)
+          std::fprintf(stderr, ", RR %.3f (%d/%d)", v.result.rr_official, v.result.rr_succeeded, v.result.rr_counted);
+        std::fprintf(stderr, " (%.1f s)\n", v.result.seconds);
+      }
+      res.validation.push_back(std::move(v));
+    }
     if (opts.progress) {
       const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
       const double per = elapsed / static_cast<double>(done - start);

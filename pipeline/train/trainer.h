@@ -23,6 +23,7 @@
 
 #include "pipeline/model/cotreg.h"
 #include "pipeline/train/crop_pairs.h"
+#include "pipeline/train/validation.h"
 
 namespace cotreg {
 
@@ -47,6 +48,10 @@ struct TrainConfig {
   double augment_noise = 0.0;   // Gaussian noise sigma (m) added to both clouds, 0 = off
   int checkpoint_every = 0;     // also checkpoint every N optimiser steps (0: each epoch only)
   uint64_t seed = 0;
+  // Held-out validation after every `validation.every_epochs` epochs (validation.h); the dataset
+  // is resolved against data_dir. It does not affect training, so a checkpoint may be resumed
+  // with different validation settings.
+  ValidationOptions validation;
 
   void validate() const;  // throws cotreg::Error naming the field
 };
@@ -78,7 +83,8 @@ struct TrainSample {
 TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64_t epoch);
 
 struct TrainRunOptions {
-  std::string out_dir;     // receives checkpoint.bin, model.bin, train_log.csv, config.json
+  std::string out_dir;     // receives checkpoint.bin, model.bin, train_log.csv, config.json,
+                           // validation.csv (when validation is on)
   bool resume = false;     // continue from out_dir/checkpoint.bin
   int64_t max_steps = -1;  // stop after this many optimiser steps in total (-1: all epochs)
   bool progress = true;    // progress line with loss parts and ETA on stderr
@@ -93,10 +99,16 @@ struct TrainStepLog {
   std::string pair;
 };
 
+struct TrainValidationLog {
+  int64_t step = 0, epoch = 0;  // after `step` optimiser steps, `epoch` epochs done
+  ValidationResult result;
+};
+
 struct TrainResult {
   int64_t steps = 0;       // optimiser steps completed in total (including resumed ones)
   int64_t epochs_done = 0;
   std::vector<TrainStepLog> log;  // the steps run in this call
+  std::vector<TrainValidationLog> validation;  // the validations run in this call
   std::string checkpoint, model_file;
   double seconds = 0;
 };

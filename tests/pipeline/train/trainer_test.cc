@@ -132,5 +132,46 @@ TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
   fs::remove_all(part.out_dir);
 }
 
+// Validation after each epoch reads no training randomness: the losses and weights are those of a
+// run without it, and a checkpoint written without validation resumes with it switched on.
+TEST(Trainer, ValidationEachEpochLeavesTrainingUnchanged) {
+  const TrainConfig plain = tiny_train_config();
+  TrainRunOptions o;
+  o.out_dir = temp_dir("noval");
+  o.max_steps = 4;
+  o.progress = false;
+  const TrainResult a = train_run(plain, o);
+
+  TrainConfig with = plain;
+  const std::string cloud = std::string(COTREG_DATA_DIR) + "/single_scans_unposed/sunrgbd_000017_view.ply";
+  const std::string list = temp_dir("list") + ".txt";
+  io_write_file_atomic(list, cloud + " " + cloud + " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n");
+  with.validation.dataset = list;
+  TrainRunOptions ov = o;
+  ov.out_dir = temp_dir("val");
+  const TrainResult b = train_run(with, ov);
+  ASSERT_EQ(b.log.size(), a.log.size());
+  for (size_t k = 0; k < a.log.size(); ++k) EXPECT_EQ(a.log[k].loss.total, b.log[k].loss.total) << "step " << k;
+  ASSERT_EQ(b.validation.size(), 2u);  // 2 items -> 2 steps per epoch -> after steps 2 and 4
+  EXPECT_EQ(b.validation[0].step, 2);
+  EXPECT_EQ(b.validation[1].epoch, 2);
+  EXPECT_EQ(b.validation[1].result.evaluated, 1);
+  const std::string vcsv = io_read_file(ov.out_dir + "/validation.csv");
+  EXPECT_EQ(std::count(vcsv.begin(), vcsv.end(), '\n'), 3);
+
+  TrainRunOptions oc = o;
+  oc.out_dir = temp_dir("resume_val");
+  oc.max_steps = 2;
+  train_run(plain, oc);
+  oc.resume = true;
+  oc.max_steps = 4;
+  const TrainResult c = train_run(with, oc);
+  ASSERT_EQ(c.log.size(), 2u);
+  EXPECT_EQ(c.log[1].loss.total, a.log[3].loss.total);
+  EXPECT_EQ(c.validation.size(), 1u);
+  for (const auto& d : {o.out_dir, ov.out_dir, oc.out_dir}) fs::remove_all(d);
+  fs::remove(list);
+}
+
 }  // namespace
 }  // namespace cotreg

@@ -1,0 +1,82 @@
+#include "pipeline/train/validation.h"
+
+#include <chrono>
+#include <filesystem>
+
+#include "common/check.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/datasets.h"
+#include "pipeline/metrics/metrics.h"
+#include "pipeline/registration/matching.h"
+
+namespace cotreg {
+
+void ValidationOptions::validate() const {
+  COTREG_CHECK(every_epochs >= 1, "validation: every_epochs must be >= 1, got " << every_epochs);
+  COTREG_CHECK(max_pairs >= 0, "validation: max_pairs must be >= 0, got " << max_pairs);
+  reg.validate();
+}
+
+ValidationResult train_validate(const CotregModel& model, const ValidationOptions& opts) {
+  opts.validate();
+  COTREG_CHECK(opts.enabled(), "validation: no dataset given");
+  const auto t0 = std::chrono::steady_clock::now();
+  const Dataset ds = dataset_open(opts.dataset);
+  size_t n = ds.pairs.size();
+  if (opts.max_pairs > 0) n = std::min<size_t>(n, static_cast<size_t>(opts.max_pairs));
+  COTREG_CHECK(n > 0, opts.dataset << ": the validation dataset has no pairs");
+  ValidationResult res;
+  std::vector<ThreeDMatchPairOutcome> outcomes;
+  double ir_sum = 0;
+  int ir_pass = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const PairEntry& e = ds.pairs[i];
+    COTREG_CHECK(e.has_gt, opts.dataset << ": validation pair " << e.source << " -> " << e.target << " has no ground truth");
+    ValidationPair vp;
+    vp.name = std::filesystem::path(e.source).filename().string() + "->" + std::filesystem::path(e.target).filename().string();
+    try {
+      const PointCloud src = cloud_read(e.source), tgt = cloud_read(e.target);
+      const RegisterResult r = register_learned(model, src, tgt, opts.reg);  // sees no ground truth
+      PointsF cs, ct;
+      correspondences_points(r.src.down.points, r.tgt.down.points, r.matches.corr, &cs, &ct);
+      const auto it = ds.info.find({e.scene, e.target_id, e.source_id});
+      const PairMetrics m = metrics_evaluate_pair(src.points, r.T, e.T, cs, ct, it == ds.info.end() ? nullptr : &it->second);
+      vp.ok = r.ok;
+      vp.inlier_ratio = m.inlier_ratio;
+      vp.rmse_m = m.rmse_m;
+      vp.rre_deg = m.rre_deg;
+      vp.rte_m = m.rte_m;
+      vp.success_rmse = r.ok && m.success_rmse;
+      vp.has_info = m.has_info;
+      vp.success_rr = r.ok && m.success_rr;
+      vp.correspondences = static_cast<int>(r.matches.corr.src.size());
+      ++res.evaluated;
+      ir_sum += vp.inlier_ratio;
+      ir_pass += vp.inlier_ratio > 0.05;
+      res.success_rmse += vp.success_rmse;
+      if (!e.scene.empty())
+        outcomes.push_back({e.scene, e.target_id, e.source_id, m.has_info, r.ok ? m.error2 : 1e30, m.inlier_ratio});
+    } catch (const std::exception& ex) {
+      vp.error = ex.what();
+      ++res.errors;
+    }
+    res.pairs.push_back(vp);
+  }
+  if (res.evaluated > 0) {
+    res.mean_ir = ir_sum / res.evaluated;
+    res.fmr = static_cast<double>(ir_pass) / res.evaluated;
+  }
+  if (!outcomes.empty()) {
+    res.fmr = metrics_feature_matching_recall(outcomes).mean_over_scenes;
+    const RecallSummary rr = metrics_3dmatch_recall(outcomes);
+    if (rr.counted > 0) {
+      res.rr_official = rr.mean_over_scenes;
+      res.rr_counted = rr.counted;
+      res.rr_succeeded = rr.succeeded;
+    }
+  }
+  res.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+}  // namespace cotreg

@@ -1,0 +1,107 @@
+#include "pipeline/train/validation.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "common/check.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/train/trainer.h"
+
+namespace cotreg {
+namespace {
+
+namespace fs = std::filesystem;
+
+// An untrained 15 cm model: small enough for a test.
+CotregModel tiny_model() {
+  CotregConfig c = CotregConfig::cpu_small();
+  c.backbone.first_feats = 16;
+  c.backbone.bottleneck = 32;
+  c.backbone.pyramid.num_stages = 3;
+  c.backbone.pyramid.neighbor_limits = {24, 24, 24};
+  c.backbone.pyramid.first_voxel = 0.15;
+  c.overlap_radius = c.pos_radius = 0.2;
+  c.neg_radius = 0.6;
+  c.patch_k = 16;
+  return cotreg_model_make(c);
+}
+
+std::string write_pair_list(const std::string& name, const std::string& T16) {
+  const fs::path dir = fs::temp_directory_path() / ("cotreg_validation_test_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string cloud = std::string(COTREG_DATA_DIR) + "/single_scans_unposed/sunrgbd_000017_view.ply";
+  const std::string path = (dir / name).string();
+  io_write_file_atomic(path, cloud + " " + cloud + (T16.empty() ? "" : " " + T16) + "\n");
+  return path;
+}
+
+// A cloud against itself: identical features on both sides, so the matches are (nearly) the
+// identity. Scored against the true (identity) ground truth they are inliers and the pose is a
+// success; scored against a ground truth shifted by 5 m none is. This checks that validation
+// scores the model's output against the pair's ground truth, and only there.
+TEST(TrainValidate, ScoresTheModelAgainstThePairsGroundTruth) {
+  const CotregModel model = tiny_model();
+  ValidationOptions o;
+  o.dataset = write_pair_list("identity.txt", "1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1");
+  const ValidationResult good = train_validate(model, o);
+  ASSERT_EQ(good.evaluated, 1);
+  EXPECT_EQ(good.errors, 0);
+  EXPECT_GT(good.pairs[0].correspondences, 10);
+  EXPECT_GT(good.mean_ir, 0.9);
+  EXPECT_DOUBLE_EQ(good.fmr, 1.0);
+  EXPECT_EQ(good.success_rmse, 1);
+  EXPECT_LT(good.pairs[0].rre_deg, 1.0);
+  EXPECT_EQ(good.rr_official, -1);  // no gt.info in a pair list
+
+  o.dataset = write_pair_list("shifted.txt", "1 0 0 5 0 1 0 0 0 0 1 0 0 0 0 1");
+  const ValidationResult bad = train_validate(model, o);
+  ASSERT_EQ(bad.evaluated, 1);
+  EXPECT_EQ(bad.mean_ir, 0.0);
+  EXPECT_EQ(bad.fmr, 0.0);
+  EXPECT_EQ(bad.success_rmse, 0);
+  // The model's output itself does not depend on the ground truth.
+  EXPECT_EQ(bad.pairs[0].correspondences, good.pairs[0].correspondences);
+}
+
+TEST(TrainValidate, RejectsPairsWithoutGroundTruthAndBadOptions) {
+  const CotregModel model = tiny_model();
+  ValidationOptions o;
+  o.dataset = write_pair_list("nogt.txt", "");
+  try {
+    train_validate(model, o);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("no ground truth"), std::string::npos) << e.what();
+  }
+  o.every_epochs = 0;
+  EXPECT_THROW(o.validate(), Error);
+  ValidationOptions none;
+  EXPECT_THROW(train_validate(model, none), Error);
+}
+
+TEST(TrainValidate, ConfigKeysParseAndBadEstimatorIsNamed) {
+  nlohmann::json j = train_config_to_json(TrainConfig{[] {
+    TrainConfig c;
+    c.scans = {"single_scans_unposed/sunrgbd_000017_view.ply"};
+    return c;
+  }()});
+  EXPECT_FALSE(j.contains("validation"));  // off: not written, so old checkpoints still resume
+  j["validation"] = {{"dataset", "3dmatch"}, {"every_epochs", 2}, {"samples", 1000}, {"estimator", "svd"}};
+  const TrainConfig c = train_config_from_json(j, "v.json");
+  EXPECT_EQ(c.validation.dataset, "3dmatch");
+  EXPECT_EQ(c.validation.every_epochs, 2);
+  EXPECT_EQ(c.validation.reg.num_samples, 1000);
+  EXPECT_EQ(c.validation.reg.estimator, Estimator::kSvd);
+  EXPECT_EQ(train_config_to_json(c)["validation"]["estimator"], "svd");
+  j["validation"]["estimator"] = "icp";
+  try {
+    train_config_from_json(j, "v.json");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("validation.estimator"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace cotreg
