@@ -13,4 +13,4 @@ target_link_libraries(cotreg_ot PUBLIC cotreg_autograd cotreg_flags cotreg_commo
 
 # Benchmarks (make bench): Google Benchmark suite and the peer-comparison driver.
 cotreg_add_bench(ot_bench SOURCES bench/coupled_bench.cc LIBS cotreg_ot)
-cotreg_add_bench(ot_compare SOURCES bench/ot_compare.cc LIBS cotreg_ot nlohmann_json::nlohmann_json)
+cotreg_add_bench(ot_compare SOURCES bench/ot_compare.cc LIBS cotreg_ot cotreg_io nlohmann_json::nlohmann_json)

@@ -34,7 +34,7 @@ int64_t NpyArray::numel() const {
   return n;
 }
 
-NpyArray npy_parse(std::string_view bytes, const std::string& name) {
+NpyArray npy_parse(std::string_view bytes, const std::string& name, bool allow_nonfinite) {
   if (bytes.size() < 10 || std::memcmp(bytes.data(), "\x93NUMPY", 6) != 0)
     throw Error(name + ": not an npy file (bad magic)");
   const int major = static_cast<unsigned char>(bytes[6]);
@@ -95,13 +95,15 @@ NpyArray npy_parse(std::string_view bytes, const std::string& name) {
   const auto* p = reinterpret_cast<const unsigned char*>(bytes.data()) + data_start;
   for (unsigned long long i = 0; i < n; ++i) {
     const double v = scalar_decode(p + i * esize, t, false);
-    if (!std::isfinite(v)) throw Error(name + ": npy element " + std::to_string(i) + " is NaN/Inf");
+    if (!allow_nonfinite && !std::isfinite(v)) throw Error(name + ": npy element " + std::to_string(i) + " is NaN/Inf");
     a.values[i] = v;
   }
   return a;
 }
 
-NpyArray npy_read(const std::string& path) { return npy_parse(io_read_file(path), path); }
+NpyArray npy_read(const std::string& path, bool allow_nonfinite) {
+  return npy_parse(io_read_file(path), path, allow_nonfinite);
+}
 
 PointCloud npy_to_cloud(const NpyArray& a, const std::string& name) {
   if (a.shape.size() != 2 || a.shape[1] < 3)

@@ -20,9 +20,10 @@ struct NpyArray {
 };
 
 // Throws cotreg::Error "<name>: <problem>" on a bad magic/header, an unsupported dtype or
-// Fortran order, truncated data or (for float dtypes) NaN/Inf values.
-NpyArray npy_parse(std::string_view bytes, const std::string& name);
-NpyArray npy_read(const std::string& path);
+// Fortran order, truncated data or (for float dtypes, unless allow_nonfinite) NaN/Inf values.
+// allow_nonfinite is for reference outputs that store NaN/Inf on purpose (tests/fixtures/ot).
+NpyArray npy_parse(std::string_view bytes, const std::string& name, bool allow_nonfinite = false);
+NpyArray npy_read(const std::string& path, bool allow_nonfinite = false);
 
 // A (N, 3) or (N, >3) float array as a cloud (first three columns).
 PointCloud npy_to_cloud(const NpyArray& a, const std::string& name);

@@ -22,11 +22,11 @@ TEST(Npy, ReadsFixtureShapesAndValues) {
 }
 
 TEST(Npy, BadFilesThrowNamingTheFile) {
-  EXPECT_THROW(npy_read("/nonexistent/x.npy"), Error);
+  EXPECT_THROW(npy_matrix("/nonexistent/x.npy"), Error);
   const std::string p = ::testing::TempDir() + "/not_npy.npy";
   { std::ofstream(p) << "hello, not a numpy file"; }
   try {
-    npy_read(p);
+    npy_matrix(p);
     FAIL() << "no throw";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("not_npy.npy"), std::string::npos);
@@ -38,7 +38,7 @@ TEST(Npy, BadFilesThrowNamingTheFile) {
   std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   const std::string t = ::testing::TempDir() + "/trunc.npy";
   { std::ofstream(t, std::ios::binary) << bytes.substr(0, bytes.size() - 100); }
-  EXPECT_THROW(npy_read(t), Error);
+  EXPECT_THROW(npy_matrix(t), Error);
   std::remove(p.c_str());
   std::remove(t.c_str());
 }
