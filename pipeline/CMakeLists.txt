@@ -19,7 +19,9 @@ add_library(cotreg_io
   io/pairs.cc
   io/cloud_io.cc
   io/transform_text.cc
-  io/datasets.cc)
+  io/datasets.cc
+  io/plot_font.cc
+  io/plot.cc)
 target_link_libraries(cotreg_io PUBLIC cotreg_geometry cotreg_common cotreg_flags)
 target_sources(cotreg_geometry PRIVATE geometry/normals.cc)
 

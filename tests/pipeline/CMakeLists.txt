@@ -10,6 +10,7 @@ cotreg_add_tests(pipeline_tests
     io/transform_text_test.cc
     io/datasets_test.cc
     io/fuzz_corpus_test.cc
+    io/plot_test.cc
     geometry/transform_test.cc
     geometry/subsample_test.cc
     geometry/neighbors_test.cc
