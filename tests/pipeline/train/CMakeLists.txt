@@ -6,4 +6,5 @@ cotreg_add_tests(train_data_tests
 cotreg_add_tests(trainer_tests
   SOURCES
     trainer_test.cc
+    train_plot_test.cc
   LIBS cotreg_trainer)
