@@ -7,4 +7,5 @@ cotreg_add_tests(trainer_tests
   SOURCES
     trainer_test.cc
     validation_test.cc
+    train_plot_test.cc
   LIBS cotreg_trainer)
