@@ -23,6 +23,8 @@
 #include "pipeline/io/pairs.h"
 #include "pipeline/model/config_json.h"
 #include "pipeline/model/model_io.h"
+#include "pipeline/io/plot.h"
+#include "pipeline/train/train_plot.h"
 
 namespace cotreg {
 
@@ -338,6 +340,23 @@ std::string validation_line(const TrainValidationLog& v) {
   return buf;
 }
 
+// The kept rows of validation.csv (for the plot), parsed back.
+std::vector<TrainValidationLog> validation_rows(const std::vector<std::string>& lines) {
+  std::vector<TrainValidationLog> out;
+  for (const std::string& line : lines) {
+    TrainValidationLog v;
+    long long step = 0, epoch = 0;
+    ValidationResult& r = v.result;
+    if (std::sscanf(line.c_str(), "%lld,%lld,%d,%d,%lf,%lf,%d,%lf,%d,%d,%lf", &step, &epoch, &r.evaluated, &r.errors, &r.mean_ir,
+                    &r.fmr, &r.success_rmse, &r.rr_official, &r.rr_succeeded, &r.rr_counted, &r.seconds) == 11) {
+      v.step = step;
+      v.epoch = epoch;
+      out.push_back(v);
+    }
+  }
+  return out;
+}
+
 // The config text that must match for --resume: validation settings do not change training.
 std::string training_identity(const std::string& config_text, const std::string& what) {
   json j;
@@ -348,6 +367,28 @@ std::string training_identity(const std::string& config_text, const std::string&
   }
   j.erase("validation");
   return j.dump();
+}
+
+// IR, FMR and RR of every validation so far against the step (validation.png).
+void validation_plot(const std::vector<TrainValidationLog>& all, const std::string& png) {
+  PlotSpec s;
+  s.title = "Validation during training";
+  s.xlabel = "optimiser step";
+  s.ylabel = "fraction";
+  s.y_min = 0;
+  s.y_max = 1;
+  PlotSeries ir{"mean IR@10cm", {}, {}}, fmr{"FMR", {}, {}}, rmse{"success (RMSE < 0.2 m)", {}, {}}, rr{"official RR", {}, {}};
+  for (const TrainValidationLog& v : all) {
+    const double x = static_cast<double>(v.step);
+    ir.x.push_back(x), ir.y.push_back(v.result.mean_ir);
+    fmr.x.push_back(x), fmr.y.push_back(v.result.fmr);
+    const int n = std::max(1, v.result.evaluated);
+    rmse.x.push_back(x), rmse.y.push_back(static_cast<double>(v.result.success_rmse) / n);
+    if (v.result.rr_official >= 0) rr.x.push_back(x), rr.y.push_back(v.result.rr_official);
+  }
+  s.series = {ir, fmr, rmse};
+  if (!rr.x.empty()) s.series.push_back(rr);
+  plot_write_png(s, png);
 }
 
 double grad_norm_of(const nn::NamedParams& p) {
@@ -386,6 +427,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   const std::string model_path = (fs::path(opts.out_dir) / "model.bin").string();
   const std::string csv_path = (fs::path(opts.out_dir) / "train_log.csv").string();
   const std::string val_path = (fs::path(opts.out_dir) / "validation.csv").string();
+  const std::string curves_path = (fs::path(opts.out_dir) / "train_curves.png").string();
   ValidationOptions vopts = c.validation;
   if (vopts.enabled() && !fs::path(vopts.dataset).is_absolute())
     vopts.dataset = (fs::path(c.data_dir) / vopts.dataset).string();
@@ -419,6 +461,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   std::vector<std::string> csv = csv_keep(csv_path, start);
   // Validation rows after step `start` are recomputed by this run.
   std::vector<std::string> val_csv = csv_keep(val_path, start + 1);
+  std::vector<TrainValidationLog> val_all = validation_rows(val_csv);
 
   auto save = [&](int64_t step_done) {
     const int64_t epoch = step_done / steps_per_epoch;
@@ -426,6 +469,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
     std::string text = std::string(kCsvHeader) + "\n";
     for (const auto& l : csv) text += l + "\n";
     io_write_file_atomic(csv_path, text);
+    if (!csv.empty()) train_log_plot(csv_path, curves_path);  // the loss curves so far
   };
 
   TrainResult res;
@@ -486,6 +530,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
       v.epoch = epochs_done;
       v.result = train_validate(model, vopts);
       val_csv.push_back(validation_line(v));
+      val_all.push_back(v);
       std::string text = std::string(kValidationHeader) + "\n";
       for (const auto& l : val_csv) text += l + "\n";
       io_write_file_atomic(val_path, text);
@@ -496,6 +541,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
           std::fprintf(stderr, ", RR %.3f (%d/%d)", v.result.rr_official, v.result.rr_succeeded, v.result.rr_counted);
         std::fprintf(stderr, " (%.1f s)\n", v.result.seconds);
       }
+      validation_plot(val_all, (fs::path(opts.out_dir) / "validation.png").string());
       res.validation.push_back(std::move(v));
     }
     if (opts.progress) {

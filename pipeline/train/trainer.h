@@ -83,8 +83,8 @@ struct TrainSample {
 TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64_t epoch);
 
 struct TrainRunOptions {
-  std::string out_dir;     // receives checkpoint.bin, model.bin, train_log.csv, config.json,
-                           // validation.csv (when validation is on)
+  std::string out_dir;     // receives checkpoint.bin, model.bin, train_log.csv, train_curves.png,
+                           // config.json, validation.csv + validation.png (when validation is on)
   bool resume = false;     // continue from out_dir/checkpoint.bin
   int64_t max_steps = -1;  // stop after this many optimiser steps in total (-1: all epochs)
   bool progress = true;    // progress line with loss parts and ETA on stderr
