@@ -40,6 +40,10 @@ target_link_libraries(cotreg_metrics PUBLIC cotreg_geometry cotreg_common cotreg
 add_subdirectory(train)
 add_subdirectory(model)
 
+# ---- the paper's Table 1 / 2 evaluation (cotreg eval --table)
+add_library(cotreg_eval eval/eval_table.cc eval/eval_report.cc)
+target_link_libraries(cotreg_eval PUBLIC cotreg_model cotreg_metrics cotreg_registration cotreg_io nlohmann_json::nlohmann_json)
+
 # ---- the `cotreg` executable (build/cotreg). Subcommands: cli/cmd_<name>.cc, listed in main.cc.
 add_executable(cotreg
   cli/main.cc
@@ -50,7 +54,8 @@ add_executable(cotreg
   cli/cmd_convert.cc
   cli/cmd_ransac.cc
   cli/cmd_train.cc)
-target_link_libraries(cotreg PRIVATE cotreg_trainer cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
+target_compile_definitions(cotreg PRIVATE COTREG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")  # demo: default models/ folder
+target_link_libraries(cotreg PRIVATE cotreg_eval cotreg_trainer cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # ---- benchmarks (make bench)

@@ -1,4 +1,5 @@
 // cotreg eval DATASET: registers every pair, writes per-pair + summary JSON and a Markdown table.
+// cotreg eval DATASET --table: the paper's Tables 1 and 2 (pipeline/eval/), resumable.
 #include <sys/stat.h>
 
 #include <chrono>
@@ -7,8 +8,11 @@
 
 #include "common/check.h"
 #include "pipeline/cli/cli_common.h"
+#include "pipeline/eval/eval_report.h"
+#include "pipeline/eval/eval_table.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
+#include "nn/checkpoint.h"
 
 namespace cotreg {
 namespace {
@@ -42,6 +46,91 @@ std::string markdown_table(const std::vector<PairReport>& reports, const nlohman
   return md;
 }
 
+struct TableArgs {
+  bool table = false, fresh = false, no_fpfh = false;
+  std::vector<int> samples = {5000, 2500, 1000, 500, 250};
+  std::vector<std::string> matchers = {"cot", "mnn"};
+  std::vector<std::string> estimators = {"ransac", "svd"};
+};
+
+std::string file_stem(const std::string& path) {
+  std::string s = short_name(path);
+  const auto dot = s.find_last_of('.');
+  return dot == std::string::npos ? s : s.substr(0, dot);
+}
+
+std::string joined(const std::vector<std::string>& v) {
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : ",") + x;
+  return s;
+}
+
+// --table: every pair once through the model, reused for every #samples and estimator.
+int run_table(const std::string& dataset, const std::string& out, int limit, const RegisterCli& reg, const TableArgs& t) {
+  EvalTableOptions o;
+  o.samples = t.samples;
+  o.matchers.clear();
+  if (reg.model)
+    for (const auto& m : t.matchers) o.matchers.push_back(matcher_parse(m));
+  o.fpfh = !t.no_fpfh;
+  o.estimators.clear();
+  for (const auto& e : t.estimators) o.estimators.push_back(e == "svd" ? Estimator::kSvd : Estimator::kRansac);
+  o.ransac = reg.opts.ransac;
+  o.ransac.max_correspondence_distance = reg.corr_distance;
+  o.fpfh_options = reg.opts;
+  o.validate();
+  const Dataset ds = dataset_open(dataset);
+  ::mkdir(out.c_str(), 0755);
+  if (!io_is_dir(out)) throw Error(out + ": cannot create the output folder");
+
+  std::vector<std::string> matchers;
+  for (Matcher m : o.matchers) matchers.push_back(matcher_name(m));
+  std::string model_digest;
+  if (reg.model) {
+    const std::string bytes = io_read_file(reg.model_path);
+    char hex[17];
+    std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(nn::fnv1a64(bytes.data(), bytes.size())));
+    model_digest = hex;
+  }
+  const nlohmann::json config = {{"dataset", dataset}, {"model", reg.model_path}, {"model_fnv1a", model_digest},
+                                 {"samples", o.samples}, {"matchers", matchers}, {"fpfh", o.fpfh}, {"estimators", t.estimators},
+                                 {"ransac", {o.ransac.max_correspondence_distance, o.ransac.max_iterations, o.ransac.confidence,
+                                             o.ransac.seed, o.ransac.ransac_n, o.ransac.edge_length_similarity,
+                                             o.ransac.distance_check, o.ransac.refit}},
+                                 {"fpfh_voxel", o.fpfh_options.voxel}, {"fpfh_mutual", o.fpfh_options.match.mutual},
+                                 {"fpfh_top_k", o.fpfh_options.match.top_k}};
+  EvalRunOptions run;
+  run.jsonl = out + "/pairs.jsonl";
+  run.fresh = t.fresh;
+  run.limit = limit;
+  run.progress = [](int done, int total, const std::string& label) { cli_progress(done, total, label); };
+  const std::vector<EvalPairRecord> records = eval_table_run(ds, reg.model.get(), o, config, run);
+
+  EvalTableMeta meta;
+  meta.model_name = reg.model ? file_stem(reg.model_path) : "";
+  meta.dataset = dataset;
+  meta.command = "cotreg eval " + dataset + " --table" + (reg.model ? " --model " + reg.model_path : std::string()) +
+                 " --matchers " + joined(matchers) + " --estimators " + joined(t.estimators) + (o.fpfh ? "" : " --no-fpfh") +
+                 (limit > 0 ? " --limit " + std::to_string(limit) : std::string());
+  const std::vector<EvalGroupSummary> groups = eval_table_summarise(records, o);
+  nlohmann::json j = eval_table_json(groups, meta, o);
+  const std::string md = eval_table_markdown(groups, meta, o);
+  io_write_file_atomic(out + "/table.json", j.dump(1) + "\n");
+  io_write_file_atomic(out + "/table.md", md);
+  std::cout << md << "\nwrote " << out << "/table.md, table.json and pairs.jsonl (per pair; a rerun resumes from it)\n";
+  int errors = 0;
+  for (const auto& r : records)
+    if (!r.error.empty()) {
+      ++errors;
+      std::cerr << "cotreg eval: pair " << r.index << " (" << r.source << "): " << r.error << "\n";
+    }
+  if (errors > 0) {
+    std::cerr << "cotreg eval: " << errors << " pair(s) failed (see pairs.jsonl)\n";
+    return kExitError;
+  }
+  return kExitOk;
+}
+
 }  // namespace
 
 Subcommand cli_add_eval(CLI::App& root) {
@@ -50,6 +139,7 @@ Subcommand cli_add_eval(CLI::App& root) {
     bool json = false;
     int limit = 0;
     RegisterCli reg;
+    TableArgs table;
   };
   auto args = std::make_shared<Args>();
   CLI::App* app = root.add_subcommand("eval", "register every pair of DATASET and report per-pair and summary metrics");
@@ -60,9 +150,21 @@ Subcommand cli_add_eval(CLI::App& root) {
   app->add_option("--limit", args->limit, "evaluate only the first N pairs (0 = all)")->capture_default_str();
   app->add_option("--save-corr-dir", args->corr_dir, "write each pair's putative matches as <dir>/pair_<i>.npy (K x 6 float32)");
   app->add_flag("--json", args->json, "print the summary as one JSON line (last line of stdout)");
+  app->add_flag("--table", args->table.table,
+                "the paper's Tables 1 and 2: IR / FMR / RR per #samples and estimator, model and pose times; writes "
+                "<out>/table.md, table.json and pairs.jsonl (resumable). Runs the model once per pair (docs/cli.md)");
+  app->add_option("--samples-list", args->table.samples, "--table: the #samples n (top n by confidence)")
+      ->delimiter(',')->capture_default_str();
+  app->add_option("--matchers", args->table.matchers, "--table: learned rows (with --model): cot, mnn")
+      ->delimiter(',')->check(CLI::IsMember({"cot", "mnn"}))->capture_default_str();
+  app->add_option("--estimators", args->table.estimators, "--table: ransac (RANSAC-50k at --corr-distance), svd (weighted SVD)")
+      ->delimiter(',')->check(CLI::IsMember({"ransac", "svd"}))->capture_default_str();
+  app->add_flag("--no-fpfh", args->table.no_fpfh, "--table: leave out the FPFH row");
+  app->add_flag("--fresh", args->table.fresh, "--table: start over instead of resuming from <out>/pairs.jsonl");
   args->reg.add_to(app);
   return {app, [args]() {
             args->reg.finalize();
+            if (args->table.table) return run_table(args->dataset, args->out, args->limit, args->reg, args->table);
             const Dataset ds = dataset_open(args->dataset);
             std::size_t n = ds.pairs.size();
             if (args->limit > 0) n = std::min<std::size_t>(n, args->limit);

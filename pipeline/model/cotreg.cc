@@ -278,8 +278,17 @@ Tensor cotreg_loss(Tape& tape, const CotregModel& model, const CotregForward& f,
 
 // ---------------------------------------------------------------- inference
 
+const char* matcher_name(Matcher m) { return m == Matcher::kCoupledOt ? "cot" : "mnn"; }
+
+Matcher matcher_parse(const std::string& name) {
+  if (name == "cot") return Matcher::kCoupledOt;
+  if (name == "mnn") return Matcher::kMutualNn;
+  throw Error("unknown matcher '" + name + "' (expected cot or mnn)");
+}
+
 void CotregMatchOptions::validate() const {
   COTREG_CHECK(max_coarse >= 0, "CotregMatchOptions: max_coarse must be >= 0, got " << max_coarse);
+  COTREG_CHECK(matcher == Matcher::kCoupledOt || matcher == Matcher::kMutualNn, "CotregMatchOptions: unknown matcher");
 }
 
 namespace {
@@ -319,6 +328,9 @@ VecD marginal(const CotregConfig& c, const std::vector<float>& prob, const std::
   return v;
 }
 
+// -|f_i - g_j|^2 on the L2-normalised rows (N, M): the log of the kMutualNn similarity.
+MatD neg_sq_feature_distance(const MatD& f, const MatD& g) { return -ot::cost_feature(f, g).array().square().matrix(); }
+
 struct FineHit {
   int32_t s = 0, t = 0;
   float score = 0;
@@ -336,15 +348,20 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
   std::vector<int32_t> all_p(f.ns_src), all_q(f.ns_tgt);
   std::iota(all_p.begin(), all_p.end(), 0);
   std::iota(all_q.begin(), all_q.end(), 0);
-  const std::vector<float> node_prob_p = sigmoid_of(f.node_logits_src), node_prob_q = sigmoid_of(f.node_logits_tgt);
-  const ot::CoupledOtResult<double> coarse = ot::coupled_ot<double>(
-      ot::cost_feature(Fp, Fq), ot::cost_structure(coords_of(f.src_nodes, all_p), Fp, c.lambda),
-      ot::cost_structure(coords_of(f.tgt_nodes, all_q), Fq, c.lambda), marginal(c, node_prob_p, all_p, 0),
-      marginal(c, node_prob_q, all_q, 0), ot_options(c, c.coarse_ot));
-  out.coarse_status = coarse.status;
-  if (coarse.status != ot::CoupledStatus::Ok) return out;
-  const double max_log = coarse.log_plan.maxCoeff();
-  for (const auto& m : ot::extract_mutual(coarse.log_plan)) out.coarse.push_back({m.i, m.j, std::exp(m.score - max_log)});
+  const bool use_ot = opts.matcher == Matcher::kCoupledOt;
+  if (use_ot) {
+    const std::vector<float> node_prob_p = sigmoid_of(f.node_logits_src), node_prob_q = sigmoid_of(f.node_logits_tgt);
+    const ot::CoupledOtResult<double> coarse = ot::coupled_ot<double>(
+        ot::cost_feature(Fp, Fq), ot::cost_structure(coords_of(f.src_nodes, all_p), Fp, c.lambda),
+        ot::cost_structure(coords_of(f.tgt_nodes, all_q), Fq, c.lambda), marginal(c, node_prob_p, all_p, 0),
+        marginal(c, node_prob_q, all_q, 0), ot_options(c, c.coarse_ot));
+    out.coarse_status = coarse.status;
+    if (coarse.status != ot::CoupledStatus::Ok) return out;
+    const double max_log = coarse.log_plan.maxCoeff();
+    for (const auto& m : ot::extract_mutual(coarse.log_plan)) out.coarse.push_back({m.i, m.j, std::exp(m.score - max_log)});
+  } else {
+    for (const auto& m : ot::extract_mutual(neg_sq_feature_distance(Fp, Fq))) out.coarse.push_back({m.i, m.j, std::exp(m.score)});
+  }
   std::stable_sort(out.coarse.begin(), out.coarse.end(),
                    [](const CoarseMatch& a, const CoarseMatch& b) { return a.score > b.score; });
   if (opts.max_coarse > 0 && static_cast<int>(out.coarse.size()) > opts.max_coarse) out.coarse.resize(opts.max_coarse);
@@ -366,6 +383,11 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
     std::vector<int32_t> Qall(Q.size());
     for (size_t k = 0; k < Q.size(); ++k) Qall[k] = static_cast<int32_t>(Q[k] + f.n_src);
     const MatD Fi = gather_rows(Fall, P), Fj = gather_rows(Fall, Qall);
+    if (!use_ot) {
+      for (const auto& e : ot::extract_mutual(neg_sq_feature_distance(Fi, Fj)))
+        hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(e.score) * cm.score)});
+      continue;
+    }
     const ot::CoupledOtResult<double> r = ot::coupled_ot<double>(
         ot::cost_feature(Fi, Fj), ot::cost_structure(coords_of(f.src_points, P), Fi, c.lambda),
         ot::cost_structure(coords_of(f.tgt_points, Q), Fj, c.lambda), marginal(c, prob, P, 0),

@@ -97,8 +97,22 @@ ag::Tensor cotreg_loss(ag::Tape& tape, const CotregModel& model, const CotregFor
                        uint64_t seed, CotregLossParts* parts = nullptr);
 
 // ---------------------------------------------------------------- inference
+// How correspondences are drawn from the learned features (docs/decisions.md, "Evaluation tables").
+//  kCoupledOt: the paper's matcher. Coarse: coupled OT on the superpoints (Eq. 17) with the overlap
+//    scores as marginals, then mutual NN on the plan (Eq. 18), score Gamma_ij / max Gamma. Fine:
+//    coupled OT per matched patch pair, row argmax U column argmax, score Gamma_kl / max Gamma
+//    times the coarse score.
+//  kMutualNn: the same features, patches and truncation, no OT at all: mutual nearest neighbours
+//    in descriptor space at both levels, score exp(-|f_i - g_j|^2) on the L2-normalised
+//    features (GeoTransformer's superpoint similarity), fine score times the coarse score.
+//    The baseline of the paper's PM vs PM+SM comparison.
+enum class Matcher { kCoupledOt, kMutualNn };
+const char* matcher_name(Matcher m);  // "cot", "mnn"
+Matcher matcher_parse(const std::string& name);  // throws cotreg::Error on anything else
+
 struct CotregMatchOptions {
   int max_coarse = 0;  // keep at most this many coarse matches (best first), 0 = all mutual NN
+  Matcher matcher = Matcher::kCoupledOt;
   void validate() const;
 };
 struct CoarseMatch {
@@ -110,7 +124,7 @@ struct CotregMatches {
   PointsF src, tgt;            // (K, 3) corresponding points, best first
   std::vector<float> score;    // (K) confidence in (0, 1]
   std::vector<int32_t> src_index, tgt_index;  // stage-0 point indices
-  ot::CoupledStatus coarse_status = ot::CoupledStatus::Ok;
+  ot::CoupledStatus coarse_status = ot::CoupledStatus::Ok;  // always Ok for kMutualNn
   double coarse_seconds = 0, fine_seconds = 0;
 };
 // No gradient; uses only the network outputs (no ground truth).

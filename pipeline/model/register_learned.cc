@@ -17,25 +17,39 @@ void LearnedRegisterOptions::validate() const {
 
 namespace {
 double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+}  // namespace
 
-PointCloud voxelise(const PointCloud& c, double voxel) {
+PointCloud register_learned_voxelise(const CotregModel& model, const PointCloud& cloud) {
   VoxelOptions vo;
-  vo.voxel_size = voxel;
+  vo.voxel_size = model.config.backbone.pyramid.first_voxel;
   vo.mode = VoxelMode::kBarycentre;
-  PointCloud out = voxel_subsample(c, vo).cloud;
+  PointCloud out = voxel_subsample(cloud, vo).cloud;
   out.normals.resize(0, 3);
   return out;
 }
-}  // namespace
+
+void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& weights, Estimator estimator,
+                       const RansacOptions& ransac, RegisterResult* res) {
+  if (estimator == Estimator::kRansac) {
+    res->ransac = ransac_register(src, tgt, ransac);
+    res->ok = res->ransac.status == RansacStatus::kOk;
+    res->status = ransac_status_name(res->ransac.status);
+    res->T = res->ransac.T;
+  } else {
+    res->svd = kabsch_solve(src, tgt, weights);
+    res->ok = res->svd.status == KabschStatus::kOk;
+    res->status = kabsch_status_name(res->svd.status);
+    res->T = res->svd.T;
+  }
+}
 
 RegisterResult register_learned(const CotregModel& model, const PointCloud& source, const PointCloud& target,
                                 const LearnedRegisterOptions& opts, double* t_model) {
   opts.validate();
   const double t0 = now_s();
   RegisterResult res;
-  const double voxel = model.config.backbone.pyramid.first_voxel;
-  res.src.down = voxelise(source, voxel);
-  res.tgt.down = voxelise(target, voxel);
+  res.src.down = register_learned_voxelise(model, source);
+  res.tgt.down = register_learned_voxelise(model, target);
   res.src.t_downsample = res.tgt.t_downsample = 0.5 * (now_s() - t0);
 
   const double t1 = now_s();
@@ -63,19 +77,9 @@ RegisterResult register_learned(const CotregModel& model, const PointCloud& sour
       cs.row(k) = m.src.row(k);
       ct.row(k) = m.tgt.row(k);
     }
-    if (opts.estimator == Estimator::kRansac) {
-      res.ransac = ransac_register(cs, ct, opts.ransac);
-      res.ok = res.ransac.status == RansacStatus::kOk;
-      res.status = ransac_status_name(res.ransac.status);
-      res.T = res.ransac.T;
-    } else {
-      Eigen::VectorXd w(static_cast<Eigen::Index>(n));
-      for (size_t k = 0; k < n; ++k) w[k] = m.score[k];
-      res.svd = kabsch_solve(cs, ct, w);
-      res.ok = res.svd.status == KabschStatus::kOk;
-      res.status = kabsch_status_name(res.svd.status);
-      res.T = res.svd.T;
-    }
+    Eigen::VectorXd w(static_cast<Eigen::Index>(n));
+    for (size_t k = 0; k < n; ++k) w[k] = m.score[k];
+    register_estimate(cs, ct, w, opts.estimator, opts.ransac, &res);
   }
   res.t_estimate = now_s() - t2;
   res.t_total = now_s() - t0;

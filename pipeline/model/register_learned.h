@@ -27,6 +27,14 @@ struct LearnedRegisterOptions {
   void validate() const;
 };
 
+// The model's input: `cloud` on the model's first voxel grid (barycentres, normals dropped).
+PointCloud register_learned_voxelise(const CotregModel& model, const PointCloud& cloud);
+
+// A pose from correspondences src, tgt: (K, 3): RANSAC (`ransac`), or one Kabsch fit weighted by
+// `weights` (K) for Estimator::kSvd. Sets res->{ransac or svd, ok, status, T}.
+void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& weights, Estimator estimator,
+                       const RansacOptions& ransac, RegisterResult* res);
+
 // Timings: t_total = model (forward + matching) + estimate.
 RegisterResult register_learned(const CotregModel& model, const PointCloud& source, const PointCloud& target,
                                 const LearnedRegisterOptions& opts, double* t_model = nullptr);

@@ -24,3 +24,4 @@ cotreg_add_tests(pipeline_tests
   LIBS cotreg_io cotreg_geometry cotreg_registration cotreg_metrics)
 add_subdirectory(train)
 add_subdirectory(model)
+add_subdirectory(eval)

@@ -127,6 +127,57 @@ TEST(Cotreg, MatchingIsDeterministicAndConfident) {
   }
 }
 
+// kMutualNn: coarse matches are exactly the mutual nearest neighbours of the L2-normalised
+// superpoint features, scored exp(-d^2); fine matches are ordered, scored in (0, 1].
+TEST(Cotreg, MutualNnMatcherPairsMutualNearestFeatures) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  const CropPair& p = real_pair();
+  ag::Tape tape;
+  ag::NoGradGuard ng(tape);
+  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  CotregMatchOptions mo;
+  mo.matcher = Matcher::kMutualNn;
+  const CotregMatches m = cotreg_match(model, f, mo);
+  auto rows = [](const ag::Tensor& t) {
+    Eigen::MatrixXd x(t.shape[0], t.shape[1]);
+    for (int64_t r = 0; r < t.shape[0]; ++r)
+      for (int64_t c = 0; c < t.shape[1]; ++c) x(r, c) = t.data()[r * t.shape[1] + c];
+    return Eigen::MatrixXd(x.rowwise().normalized());
+  };
+  const Eigen::MatrixXd F = rows(f.node_feats_src), G = rows(f.node_feats_tgt);
+  Eigen::MatrixXd D2(F.rows(), G.rows());
+  for (Eigen::Index i = 0; i < F.rows(); ++i)
+    for (Eigen::Index j = 0; j < G.rows(); ++j) D2(i, j) = (F.row(i) - G.row(j)).squaredNorm();
+  int mutual = 0;
+  for (Eigen::Index i = 0; i < F.rows(); ++i) {
+    Eigen::Index j, i2;
+    D2.row(i).minCoeff(&j);
+    D2.col(j).minCoeff(&i2);
+    mutual += i2 == i;
+  }
+  ASSERT_GT(mutual, 0);
+  ASSERT_EQ(static_cast<int>(m.coarse.size()), mutual);
+  for (const CoarseMatch& c : m.coarse) {
+    Eigen::Index j, i2;
+    D2.row(c.i).minCoeff(&j);
+    D2.col(c.j).minCoeff(&i2);
+    EXPECT_EQ(j, c.j);
+    EXPECT_EQ(i2, c.i);
+    EXPECT_NEAR(c.score, std::exp(-D2(c.i, c.j)), 1e-6);
+  }
+  ASSERT_GT(m.score.size(), 0u);
+  for (size_t k = 0; k < m.score.size(); ++k) {
+    EXPECT_GT(m.score[k], 0.0f);
+    EXPECT_LE(m.score[k], 1.0f);
+    if (k > 0) EXPECT_LE(m.score[k], m.score[k - 1]);
+  }
+  const CotregMatches cot = cotreg_match(model, f);
+  EXPECT_NE(cot.src_index, m.src_index);
+  EXPECT_EQ(matcher_parse("mnn"), Matcher::kMutualNn);
+  EXPECT_STREQ(matcher_name(Matcher::kCoupledOt), "cot");
+  EXPECT_THROW(matcher_parse("sinkhorn"), Error);
+}
+
 TEST(Cotreg, AblationSwitchesChangeTheCoarsePlan) {
   CotregConfig c = tiny_config();
   const CropPair& p = real_pair();

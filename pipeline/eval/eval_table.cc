@@ -1,0 +1,385 @@
+#include "pipeline/eval/eval_table.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <numeric>
+
+#include "autograd/tape.h"
+#include "common/check.h"
+#include "nn/checkpoint.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/metrics/metrics.h"
+#include "pipeline/model/register_learned.h"
+
+namespace cotreg {
+
+const char* const kEvalMethodFpfh = "fpfh";
+
+std::string eval_method_id(Matcher m) { return std::string("cotreg-") + matcher_name(m); }
+
+const char* eval_estimator_name(Estimator e) { return e == Estimator::kRansac ? "ransac" : "svd"; }
+
+void EvalTableOptions::validate() const {
+  COTREG_CHECK(!samples.empty(), "eval table: samples must not be empty");
+  for (int n : samples) COTREG_CHECK(n > 0, "eval table: every #samples must be > 0, got " << n);
+  COTREG_CHECK(!matchers.empty() || fpfh, "eval table: no method (no matcher and no FPFH row)");
+  COTREG_CHECK(!estimators.empty(), "eval table: estimators must not be empty");
+  ransac.validate();
+  fpfh_options.validate();
+  COTREG_CHECK(ir_threshold > 0, "eval table: ir_threshold must be > 0, got " << ir_threshold);
+  COTREG_CHECK(fmr_threshold >= 0 && fmr_threshold < 1, "eval table: fmr_threshold must be in [0, 1), got " << fmr_threshold);
+  COTREG_CHECK(rmse_threshold > 0, "eval table: rmse_threshold must be > 0, got " << rmse_threshold);
+}
+
+namespace {
+double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+std::string digest_of(const PointsF& src, const PointsF& tgt, const std::vector<float>& w) {
+  std::string bytes;
+  bytes.append(reinterpret_cast<const char*>(src.data()), sizeof(float) * src.size());
+  bytes.append(reinterpret_cast<const char*>(tgt.data()), sizeof(float) * tgt.size());
+  bytes.append(reinterpret_cast<const char*>(w.data()), sizeof(float) * w.size());
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(nn::fnv1a64(bytes.data(), bytes.size())));
+  return hex;
+}
+
+// Poses of every (n, estimator) cell from correspondences ordered best first.
+void estimate_cells(EvalMethodInference* m, const EvalTableOptions& opts) {
+  m->record.n_corr = static_cast<int>(m->src.rows());
+  m->record.digest = digest_of(m->src, m->tgt, m->weight);
+  for (int samples : opts.samples) {
+    EvalCell cell;
+    cell.samples = samples;
+    cell.n = std::min(samples, m->record.n_corr);
+    const PointsF s = m->src.topRows(cell.n), t = m->tgt.topRows(cell.n);
+    Eigen::VectorXd w(cell.n);
+    for (int k = 0; k < cell.n; ++k) w[k] = m->weight[k];
+    for (Estimator est : opts.estimators) {
+      EvalEstimate e;
+      e.estimator = est;
+      const double t0 = now_s();
+      if (m->record.status != "ok") {
+        e.status = m->record.status;
+      } else {
+        RegisterResult res;
+        register_estimate(s, t, w, est, opts.ransac, &res);
+        e.ok = res.ok;
+        e.status = res.status;
+        e.T = res.T;
+      }
+      e.pose_s = now_s() - t0;
+      cell.estimates.push_back(e);
+    }
+    m->record.cells.push_back(std::move(cell));
+  }
+}
+
+EvalMethodInference learned_method(const CotregModel& model, const CotregForward& f, Matcher matcher) {
+  EvalMethodInference m;
+  m.record.method = eval_method_id(matcher);
+  const double t0 = now_s();
+  CotregMatchOptions mo;
+  mo.matcher = matcher;
+  const CotregMatches cm = cotreg_match(model, f, mo);
+  m.record.model_s = now_s() - t0;
+  m.record.n_coarse = static_cast<int>(cm.coarse.size());
+  if (cm.coarse_status != ot::CoupledStatus::Ok) m.record.status = std::string("coarse OT: ") + ot::to_string(cm.coarse_status);
+  m.src = cm.src;  // sorted by confidence
+  m.tgt = cm.tgt;
+  m.weight = cm.score;
+  return m;
+}
+
+EvalMethodInference fpfh_method(const PointCloud& source, const PointCloud& target, const EvalTableOptions& opts) {
+  EvalMethodInference m;
+  m.record.method = kEvalMethodFpfh;
+  const double t0 = now_s();
+  const PreparedCloud ps = register_prepare(source, opts.fpfh_options);
+  const PreparedCloud pt = register_prepare(target, opts.fpfh_options);
+  const MatchResult mr = features_match(ps.features, pt.features, opts.fpfh_options.match);
+  // Best first: smallest feature distance, ties by source index (features_match order).
+  std::vector<size_t> order(mr.corr.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return mr.corr.feature_dist[a] < mr.corr.feature_dist[b]; });
+  Correspondences sorted;
+  for (size_t k : order) {
+    sorted.src.push_back(mr.corr.src[k]);
+    sorted.tgt.push_back(mr.corr.tgt[k]);
+    sorted.feature_dist.push_back(mr.corr.feature_dist[k]);
+  }
+  correspondences_points(ps.down.points, pt.down.points, sorted, &m.src, &m.tgt);
+  m.weight.assign(sorted.size(), 1.0f);
+  m.record.model_s = now_s() - t0;
+  return m;
+}
+}  // namespace
+
+EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& source, const PointCloud& target,
+                                   const EvalTableOptions& opts) {
+  opts.validate();
+  EvalPairInference inf;
+  inf.n_src_points = source.size();
+  inf.n_tgt_points = target.size();
+  if (model && !opts.matchers.empty()) {
+    const double t0 = now_s();
+    const PointCloud s = register_learned_voxelise(*model, source), t = register_learned_voxelise(*model, target);
+    ag::Tape tape;
+    ag::NoGradGuard no_grad(tape);
+    const CotregForward f = cotreg_forward(tape, *model, s.points, t.points, "eval");
+    inf.forward_s = now_s() - t0;
+    for (Matcher m : opts.matchers) {
+      EvalMethodInference mi = learned_method(*model, f, m);
+      mi.record.model_s += inf.forward_s;
+      inf.methods.push_back(std::move(mi));
+    }
+  }
+  if (opts.fpfh) inf.methods.push_back(fpfh_method(source, target, opts));
+  for (auto& m : inf.methods) estimate_cells(&m, opts);
+  return inf;
+}
+
+EvalPairRecord eval_table_score(const PairEntry& e, int index, const Eigen::Matrix<double, 6, 6>* info, const PointCloud& source,
+                                const EvalPairInference& inf, const EvalTableOptions& opts) {
+  EvalPairRecord r;
+  r.index = index;
+  r.source = e.source;
+  r.target = e.target;
+  r.scene = e.scene;
+  r.group = e.benchmark.empty() ? "all" : e.benchmark;
+  r.source_id = e.source_id;
+  r.target_id = e.target_id;
+  r.has_gt = e.has_gt;
+  r.has_info = e.has_gt && info != nullptr;
+  r.official = r.has_info && e.source_id - e.target_id > 1;
+  r.n_src_points = inf.n_src_points;
+  r.n_tgt_points = inf.n_tgt_points;
+  r.forward_s = inf.forward_s;
+  for (const EvalMethodInference& m : inf.methods) {
+    EvalMethodRecord rec = m.record;
+    if (e.has_gt) {
+      for (EvalCell& cell : rec.cells) {
+        cell.inlier_ratio = metrics_inlier_ratio(m.src.topRows(cell.n), m.tgt.topRows(cell.n), e.T, opts.ir_threshold);
+        for (EvalEstimate& est : cell.estimates) {
+          if (!est.ok) continue;
+          est.rre_deg = metrics_rre_deg(est.T, e.T);
+          est.rte_m = metrics_rte(est.T, e.T);
+          est.rmse_m = metrics_rmse(source.points, est.T, e.T);
+          if (r.has_info) {
+            est.error2 = metrics_3dmatch_error2(est.T, e.T, *info);
+            est.success = est.error2 < k3DMatchRecallThreshold2;
+          } else {
+            est.success = est.rmse_m < opts.rmse_threshold;
+          }
+        }
+      }
+    }
+    r.methods.push_back(std::move(rec));
+  }
+  return r;
+}
+
+// ---------------------------------------------------------------- records <-> JSON
+
+namespace {
+nlohmann::json matrix_json(const Eigen::Matrix4d& T) {
+  nlohmann::json a = nlohmann::json::array();
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) a.push_back(T(i, j));
+  return a;
+}
+Eigen::Matrix4d matrix_of(const nlohmann::json& a) {
+  COTREG_CHECK(a.is_array() && a.size() == 16, "record: T must be 16 numbers");
+  Eigen::Matrix4d T;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) T(i, j) = a.at(i * 4 + j).get<double>();
+  return T;
+}
+}  // namespace
+
+nlohmann::json eval_record_to_json(const EvalPairRecord& r) {
+  nlohmann::json j = {{"index", r.index}, {"source", r.source}, {"target", r.target}};
+  if (!r.error.empty()) {
+    j["error"] = r.error;
+    return j;
+  }
+  j.update({{"scene", r.scene}, {"group", r.group}, {"source_id", r.source_id}, {"target_id", r.target_id},
+            {"has_gt", r.has_gt}, {"has_info", r.has_info}, {"official", r.official},
+            {"n_points", {r.n_src_points, r.n_tgt_points}}, {"forward_s", r.forward_s}});
+  nlohmann::json methods = nlohmann::json::array();
+  for (const EvalMethodRecord& m : r.methods) {
+    nlohmann::json cells = nlohmann::json::array();
+    for (const EvalCell& c : m.cells) {
+      nlohmann::json ests = nlohmann::json::array();
+      for (const EvalEstimate& e : c.estimates)
+        ests.push_back({{"estimator", eval_estimator_name(e.estimator)}, {"ok", e.ok}, {"status", e.status}, {"T", matrix_json(e.T)},
+                        {"pose_s", e.pose_s}, {"rre_deg", e.rre_deg}, {"rte_m", e.rte_m}, {"rmse_m", e.rmse_m},
+                        {"error2", e.error2}, {"success", e.success}});
+      cells.push_back({{"samples", c.samples}, {"n", c.n}, {"inlier_ratio", c.inlier_ratio}, {"estimates", ests}});
+    }
+    methods.push_back({{"method", m.method}, {"status", m.status}, {"model_s", m.model_s}, {"n_corr", m.n_corr},
+                       {"n_coarse", m.n_coarse}, {"digest", m.digest}, {"cells", cells}});
+  }
+  j["methods"] = methods;
+  return j;
+}
+
+EvalPairRecord eval_record_from_json(const nlohmann::json& j) {
+  EvalPairRecord r;
+  try {
+    r.index = j.at("index").get<int>();
+    r.source = j.at("source").get<std::string>();
+    r.target = j.at("target").get<std::string>();
+    if (j.contains("error")) {
+      r.error = j.at("error").get<std::string>();
+      return r;
+    }
+    r.scene = j.at("scene").get<std::string>();
+    r.group = j.at("group").get<std::string>();
+    r.source_id = j.at("source_id").get<int>();
+    r.target_id = j.at("target_id").get<int>();
+    r.has_gt = j.at("has_gt").get<bool>();
+    r.has_info = j.at("has_info").get<bool>();
+    r.official = j.at("official").get<bool>();
+    r.n_src_points = j.at("n_points").at(0).get<int64_t>();
+    r.n_tgt_points = j.at("n_points").at(1).get<int64_t>();
+    r.forward_s = j.at("forward_s").get<double>();
+    for (const auto& jm : j.at("methods")) {
+      EvalMethodRecord m;
+      m.method = jm.at("method").get<std::string>();
+      m.status = jm.at("status").get<std::string>();
+      m.model_s = jm.at("model_s").get<double>();
+      m.n_corr = jm.at("n_corr").get<int>();
+      m.n_coarse = jm.at("n_coarse").get<int>();
+      m.digest = jm.at("digest").get<std::string>();
+      for (const auto& jc : jm.at("cells")) {
+        EvalCell c;
+        c.samples = jc.at("samples").get<int>();
+        c.n = jc.at("n").get<int>();
+        c.inlier_ratio = jc.at("inlier_ratio").get<double>();
+        for (const auto& je : jc.at("estimates")) {
+          EvalEstimate e;
+          const std::string name = je.at("estimator").get<std::string>();
+          COTREG_CHECK(name == "ransac" || name == "svd", "unknown estimator '" << name << "'");
+          e.estimator = name == "ransac" ? Estimator::kRansac : Estimator::kSvd;
+          e.ok = je.at("ok").get<bool>();
+          e.status = je.at("status").get<std::string>();
+          e.T = matrix_of(je.at("T"));
+          e.pose_s = je.at("pose_s").get<double>();
+          e.rre_deg = je.at("rre_deg").get<double>();
+          e.rte_m = je.at("rte_m").get<double>();
+          e.rmse_m = je.at("rmse_m").get<double>();
+          e.error2 = je.at("error2").get<double>();
+          e.success = je.at("success").get<bool>();
+          c.estimates.push_back(e);
+        }
+        m.cells.push_back(std::move(c));
+      }
+      r.methods.push_back(std::move(m));
+    }
+  } catch (const nlohmann::json::exception& ex) {
+    throw Error(std::string("malformed eval record: ") + ex.what());
+  }
+  return r;
+}
+
+// ---------------------------------------------------------------- the run
+
+namespace {
+// Reads the records of an earlier run with the same config; drops a torn last line.
+std::map<int, EvalPairRecord> resume_records(const std::string& path, const nlohmann::json& config) {
+  std::map<int, EvalPairRecord> done;
+  if (!io_is_file(path)) return done;
+  const std::string text = io_read_file(path);
+  const auto lines = io_split_lines(text);
+  std::vector<std::string> kept;
+  for (size_t k = 0; k < lines.size(); ++k) {
+    if (lines[k].empty()) continue;
+    nlohmann::json j = nlohmann::json::parse(lines[k], nullptr, false);
+    if (j.is_discarded()) {
+      if (k + 1 == lines.size()) break;  // a line torn by an interruption
+      throw Error(path + ":" + std::to_string(k + 1) + ": not JSON (delete the file or pass --fresh)");
+    }
+    if (kept.empty()) {
+      if (!j.contains("config") || j["config"] != config)
+        throw Error(path + ": written by a run with another configuration (model, dataset or options); pass --fresh or use another --out");
+    } else {
+      EvalPairRecord r = eval_record_from_json(j);
+      done[r.index] = std::move(r);
+    }
+    kept.emplace_back(lines[k]);
+  }
+  std::string clean;
+  for (const auto& l : kept) clean += l + "\n";
+  io_write_file_atomic(path, clean);
+  return done;
+}
+
+void append_line(const std::string& path, const std::string& line) {
+  std::ofstream f(path, std::ios::app | std::ios::binary);
+  f << line << "\n";
+  f.flush();
+  if (!f) throw Error(path + ": cannot append a record");
+}
+}  // namespace
+
+std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel* model, const EvalTableOptions& opts,
+                                           const nlohmann::json& config, const EvalRunOptions& run) {
+  opts.validate();
+  COTREG_CHECK(run.limit >= 0, "eval table: limit must be >= 0, got " << run.limit);
+  size_t n = ds.pairs.size();
+  if (run.limit > 0) n = std::min<size_t>(n, run.limit);
+  if (n == 0) throw Error(ds.name + ": the dataset has no pairs");
+  std::map<int, EvalPairRecord> done;
+  if (!run.jsonl.empty()) {
+    if (!run.fresh) done = resume_records(run.jsonl, config);
+    if (done.empty()) io_write_file_atomic(run.jsonl, nlohmann::json({{"config", config}}).dump() + "\n");
+  }
+  std::vector<EvalPairRecord> out;
+  const double t0 = now_s();
+  int computed = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const PairEntry& e = ds.pairs[i];
+    const int index = static_cast<int>(i);
+    const auto it = done.find(index);
+    if (it != done.end() && it->second.source == e.source && it->second.target == e.target) {
+      out.push_back(it->second);
+      continue;
+    }
+    if (run.progress) {
+      std::string label = e.source.substr(e.source.find_last_of('/') + 1) + " -> " + e.target.substr(e.target.find_last_of('/') + 1);
+      if (computed > 0) {
+        char eta[64];
+        std::snprintf(eta, sizeof eta, "  (%.1f s/pair, ETA %.0f s)", (now_s() - t0) / computed,
+                      (now_s() - t0) / computed * static_cast<double>(n - i));
+        label += eta;
+      }
+      run.progress(index, static_cast<int>(n), label);
+    }
+    EvalPairRecord r;
+    try {
+      const PointCloud src = cloud_read(e.source);
+      const PointCloud tgt = cloud_read(e.target);
+      const EvalPairInference inf = eval_table_infer(model, src, tgt, opts);
+      const auto info = ds.info.find({e.scene, e.target_id, e.source_id});
+      r = eval_table_score(e, index, info == ds.info.end() ? nullptr : &info->second, src, inf, opts);
+    } catch (const std::exception& ex) {
+      r = EvalPairRecord{};
+      r.index = index;
+      r.source = e.source;
+      r.target = e.target;
+      r.error = ex.what();
+    }
+    ++computed;
+    if (!run.jsonl.empty()) append_line(run.jsonl, eval_record_to_json(r).dump());
+    out.push_back(std::move(r));
+  }
+  if (run.progress) run.progress(static_cast<int>(n), static_cast<int>(n), "done");
+  return out;
+}
+
+}  // namespace cotreg

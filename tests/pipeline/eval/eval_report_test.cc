@@ -1,0 +1,146 @@
+#include "pipeline/eval/eval_report.h"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+namespace cotreg {
+namespace {
+
+EvalTableOptions two_samples() {
+  EvalTableOptions o;
+  o.samples = {5000, 250};
+  o.estimators = {Estimator::kRansac, Estimator::kSvd};
+  return o;
+}
+
+// A scored record with one method; ir / ok / success / e2 per (samples, estimator) cell.
+struct CellSpec {
+  double ir;
+  bool ok[2];
+  bool success[2];
+  double error2[2];
+};
+EvalPairRecord record(int index, const std::string& group, const std::string& scene, int tgt, int src, bool info,
+                      const std::vector<CellSpec>& cells, const std::string& method = "cotreg-cot") {
+  EvalPairRecord r;
+  r.index = index;
+  r.source = "s" + std::to_string(index);
+  r.target = "t" + std::to_string(index);
+  r.group = group;
+  r.scene = scene;
+  r.target_id = tgt;
+  r.source_id = src;
+  r.has_gt = true;
+  r.has_info = info;
+  r.official = info && src - tgt > 1;
+  EvalMethodRecord m;
+  m.method = method;
+  m.model_s = 1.0 + index;
+  const int samples[2] = {5000, 250};
+  for (size_t s = 0; s < cells.size(); ++s) {
+    EvalCell c;
+    c.samples = samples[s];
+    c.n = samples[s];
+    c.inlier_ratio = cells[s].ir;
+    for (int k = 0; k < 2; ++k) {
+      EvalEstimate e;
+      e.estimator = k == 0 ? Estimator::kRansac : Estimator::kSvd;
+      e.ok = cells[s].ok[k];
+      e.success = cells[s].success[k];
+      e.error2 = cells[s].error2[k];
+      e.rre_deg = 2.0 * (index + 1);
+      e.rte_m = 0.01 * (index + 1);
+      e.pose_s = k == 0 ? 0.5 : 0.001;
+      c.estimates.push_back(e);
+    }
+    m.cells.push_back(c);
+  }
+  r.methods.push_back(m);
+  return r;
+}
+
+TEST(EvalReport, OfficialRecallCountsOnlyNonConsecutivePairsWithInfoAndFailedPosesFail) {
+  const CellSpec good = {0.30, {true, true}, {true, false}, {0.01, 0.5}};
+  // A failed estimate carries error2 = 0: it must not count as registered.
+  const CellSpec failed = {0.02, {false, false}, {false, false}, {0.0, 0.0}};
+  std::vector<EvalPairRecord> recs = {
+      record(0, "3DMatch", "a", 0, 6, true, {good, good}),
+      record(1, "3DMatch", "a", 0, 1, true, {good, good}),        // consecutive: not counted for RR
+      record(2, "3DMatch", "b", 0, 5, true, {failed, failed}),
+      record(3, "3DLoMatch", "a", 0, 9, true, {good, failed}),
+  };
+  const auto groups = eval_table_summarise(recs, two_samples());
+  ASSERT_EQ(groups.size(), 2u);
+  const EvalGroupSummary& g = groups[0];
+  EXPECT_EQ(g.group, "3DMatch");
+  EXPECT_EQ(g.rr_rule, "3dmatch-official");
+  EXPECT_EQ(g.pairs, 3);
+  EXPECT_EQ(g.official, 2);
+  const EvalSamplesSummary& s5000 = g.methods[0].by_samples[0];
+  // Scene a: 1 of 1 counted pair registered, scene b: 0 of 1 -> mean over scenes 0.5.
+  EXPECT_EQ(s5000.estimates[0].counted, 2);
+  EXPECT_EQ(s5000.estimates[0].succeeded, 1);
+  EXPECT_NEAR(s5000.estimates[0].rr, 0.5, 1e-12);
+  EXPECT_NEAR(s5000.estimates[1].rr, 0.0, 1e-12);  // SVD: e^2 = 0.5 everywhere
+  // IR: scene a mean (0.3 + 0.3) / 2, scene b 0.02 -> (0.3 + 0.02) / 2; FMR (IR > 5 %): (1 + 0) / 2.
+  EXPECT_NEAR(s5000.inlier_ratio, 0.16, 1e-12);
+  EXPECT_NEAR(s5000.fmr, 0.5, 1e-12);
+  // RRE / RTE over the registered counted pair only (index 0).
+  EXPECT_NEAR(s5000.estimates[0].rre_deg, 2.0, 1e-12);
+  EXPECT_NEAR(s5000.estimates[0].rte_m, 0.01, 1e-12);
+  EXPECT_NEAR(s5000.estimates[0].pose_s, 0.5, 1e-12);
+  EXPECT_NEAR(g.methods[0].model_s, 2.0, 1e-12);  // (1 + 2 + 3) / 3
+  EXPECT_NEAR(groups[1].methods[0].by_samples[1].estimates[0].rr, 0.0, 1e-12);
+  EXPECT_NEAR(groups[1].methods[0].by_samples[0].estimates[0].rr, 1.0, 1e-12);
+}
+
+TEST(EvalReport, WithoutInfoTheRecallIsTheRmseRule) {
+  const CellSpec ok = {0.5, {true, true}, {true, true}, {0, 0}};
+  const CellSpec bad = {0.5, {true, true}, {false, false}, {0, 0}};
+  std::vector<EvalPairRecord> recs = {record(0, "all", "", -1, -1, false, {ok, ok}), record(1, "all", "", -1, -1, false, {bad, ok}),
+                                      record(2, "all", "", -1, -1, false, {bad, bad})};
+  EvalPairRecord no_gt = record(3, "all", "", -1, -1, false, {ok, ok});
+  no_gt.has_gt = false;
+  recs.push_back(no_gt);
+  const auto groups = eval_table_summarise(recs, two_samples());
+  ASSERT_EQ(groups.size(), 1u);
+  EXPECT_EQ(groups[0].rr_rule.rfind("rmse<0.2", 0), 0u) << groups[0].rr_rule;
+  EXPECT_EQ(groups[0].with_gt, 3);
+  const EvalMethodSummary& m = groups[0].methods[0];
+  EXPECT_EQ(m.pairs, 3);
+  EXPECT_NEAR(m.by_samples[0].estimates[0].rr, 1.0 / 3.0, 1e-12);
+  EXPECT_NEAR(m.by_samples[1].estimates[0].rr, 2.0 / 3.0, 1e-12);
+  EXPECT_EQ(m.by_samples[1].estimates[0].counted, 3);
+}
+
+TEST(EvalReport, TablesCarryThePaperNumbersBesideOurs) {
+  const CellSpec good = {0.4321, {true, true}, {true, false}, {0.01, 0.5}};
+  std::vector<EvalPairRecord> recs = {record(0, "3DMatch", "a", 0, 6, true, {good, good}),
+                                      record(1, "3DLoMatch", "a", 0, 34, true, {good, good}),
+                                      record(0, "3DMatch", "a", 0, 6, true, {good, good}, "fpfh")};
+  recs[0].methods.push_back(recs[2].methods[0]);
+  recs.pop_back();
+  const EvalTableOptions o = two_samples();
+  const auto groups = eval_table_summarise(recs, o);
+  EvalTableMeta meta;
+  meta.model_name = "cotreg-test";
+  meta.dataset = "d";
+  const std::string md = eval_table_markdown(groups, meta, o);
+  EXPECT_NE(md.find("| COTReg (paper) | 85.4 | 86.9 | 54.2 | 59.3 |"), std::string::npos) << md;  // IR, Table 1
+  EXPECT_NE(md.find("| COTReg (paper) | 93.1 | 92.4 | 80.9 | 74.6 |"), std::string::npos) << md;  // RR, Table 1
+  EXPECT_NE(md.find("| COTReg (paper) | RANSAC-50k | 5000 | 93.1 | 80.9 | 0.652 | 1.463 | 2.115 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| COTReg cotreg-test (ours, COT) | 43.2 | 43.2 | 43.2 | 43.2 |"), std::string::npos) << md;
+  // FPFH ran on the 3DMatch pair only: no 3DLoMatch figure.
+  EXPECT_NE(md.find("| FPFH (ours) | 43.2 | 43.2 | - | - |"), std::string::npos) << md;
+  const nlohmann::json j = eval_table_json(groups, meta, o);
+  EXPECT_EQ(j["groups"][0]["group"], "3DMatch");
+  EXPECT_NEAR(j["groups"][0]["paper_cotreg_table1"]["rr"]["5000"].get<double>(), 0.931, 1e-12);
+  EXPECT_NEAR(j["groups"][0]["methods"][0]["by_samples"][0]["estimators"]["ransac"]["rr"].get<double>(), 1.0, 1e-12);
+  double v = 0;
+  EXPECT_FALSE(eval_paper_table1("rr", "KITTI", 5000, &v));
+  EXPECT_FALSE(eval_paper_table1("ir", "3DMatch", 123, &v));
+}
+
+}  // namespace
+}  // namespace cotreg

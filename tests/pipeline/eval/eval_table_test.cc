@@ -1,0 +1,257 @@
+#include "pipeline/eval/eval_table.h"
+
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+
+#include <string>
+
+#include "common/check.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/file_util.h"
+#include "../test_util.h"
+
+namespace cotreg {
+namespace {
+
+const std::string kScene = "7-scenes-redkitchen";
+
+std::string fragments_dir() { return test::data_dir() + "/3dmatch/fragments/" + kScene; }
+
+void copy_file(const std::string& from, const std::string& to) { io_write_file_atomic(to, io_read_file(from)); }
+
+void make_dirs(const std::string& path) {
+  std::string cur;
+  for (size_t k = 0; k <= path.size(); ++k)
+    if (k == path.size() || (path[k] == '/' && k > 0)) {
+      cur = path.substr(0, k);
+      ::mkdir(cur.c_str(), 0755);
+    }
+}
+
+// An untrained model on a 15 cm grid (a few hundred superpoints per fragment): inference is
+// deterministic whatever the weights, which is all these tests need.
+const CotregModel& small_model() {
+  static const CotregModel model = [] {
+    CotregConfig c = CotregConfig::cpu_small();
+    c.backbone.first_feats = 16;
+    c.backbone.bottleneck = 32;
+    c.backbone.pyramid.num_stages = 3;
+    c.backbone.pyramid.neighbor_limits = {20, 20, 20};
+    c.backbone.pyramid.first_voxel = 0.15;
+    c.patch_k = 16;
+    c.coarse_ot.n_outer = 4;
+    c.fine_ot.n_outer = 2;
+    c.fine_ot.n_inner = 30;
+    c.seed = 7;
+    return cotreg_model_make(c);
+  }();
+  return model;
+}
+
+EvalTableOptions small_options() {
+  EvalTableOptions o;
+  o.samples = {400, 100};
+  o.ransac.max_iterations = 2000;
+  o.fpfh_options.voxel = 0.1;
+  return o;
+}
+
+// The real pair (0, 6) as a 3DMatch-layout folder with its ground truth (pairs.txt + gt.info).
+std::string make_folder_with_gt(const std::string& root) {
+  make_dirs(root + "/fragments/" + kScene);
+  make_dirs(root + "/gt_subset/" + kScene);
+  for (const char* id : {"0", "6"})
+    copy_file(fragments_dir() + "/cloud_bin_" + id + ".ds025.ply", root + "/fragments/" + kScene + "/cloud_bin_" + id + ".ds025.ply");
+  copy_file(test::data_dir() + "/3dmatch/gt_subset/" + kScene + "/gt.info", root + "/gt_subset/" + kScene + "/gt.info");
+  std::string pairs = "# scene target_id source_id benchmark gt_overlap_log overlap_ds025 overlap_full T\n";
+  const std::string all = io_read_file(test::data_dir() + "/3dmatch/pairs.txt");
+  for (const auto line : io_split_lines(all))
+    if (line.rfind(kScene + " 0 6 ", 0) == 0) pairs += std::string(line) + "\n";
+  io_write_file_atomic(root + "/pairs.txt", pairs);
+  return root;
+}
+
+// The same two clouds in a folder with no ground-truth file at all: a 2-column pair list.
+std::string make_list_without_gt(const std::string& root) {
+  make_dirs(root);
+  for (const char* id : {"0", "6"})
+    copy_file(fragments_dir() + "/cloud_bin_" + id + ".ds025.ply", root + "/cloud_bin_" + id + ".ply");
+  io_write_file_atomic(root + "/list.txt", "cloud_bin_6.ply cloud_bin_0.ply\n");
+  return root + "/list.txt";
+}
+
+TEST(EvalTable, InferenceIsBitIdenticalWithAndWithoutGroundTruthFiles) {
+  const std::string base = test::temp_path("eval_gt");
+  const Dataset with = dataset_open(make_folder_with_gt(base + "/with"));
+  const Dataset without = dataset_open(make_list_without_gt(base + "/without"));
+  ASSERT_EQ(with.pairs.size(), 1u);
+  ASSERT_TRUE(with.pairs[0].has_gt);
+  ASSERT_FALSE(without.pairs[0].has_gt);
+  ASSERT_EQ(with.info.count({kScene, 0, 6}), 1u);
+  const EvalTableOptions o = small_options();
+  const auto a = eval_table_run(with, &small_model(), o, {}, {});
+  const auto b = eval_table_run(without, &small_model(), o, {}, {});
+  ASSERT_EQ(a.size(), 1u);
+  ASSERT_EQ(b.size(), 1u);
+  ASSERT_TRUE(a[0].error.empty()) << a[0].error;
+  ASSERT_TRUE(b[0].error.empty()) << b[0].error;
+  EXPECT_TRUE(a[0].has_gt && a[0].has_info && a[0].official);
+  EXPECT_FALSE(b[0].has_gt || b[0].has_info);
+  ASSERT_EQ(a[0].methods.size(), 3u);  // cot, mnn, fpfh
+  ASSERT_EQ(b[0].methods.size(), 3u);
+  for (size_t m = 0; m < 3; ++m) {
+    const EvalMethodRecord& x = a[0].methods[m];
+    const EvalMethodRecord& y = b[0].methods[m];
+    EXPECT_EQ(x.method, y.method);
+    EXPECT_GT(x.n_corr, 0) << x.method;
+    EXPECT_EQ(x.n_corr, y.n_corr) << x.method;
+    EXPECT_EQ(x.n_coarse, y.n_coarse) << x.method;
+    EXPECT_EQ(x.digest, y.digest) << x.method;  // same correspondences, order and weights, bit for bit
+    ASSERT_EQ(x.cells.size(), y.cells.size());
+    for (size_t c = 0; c < x.cells.size(); ++c) {
+      EXPECT_EQ(x.cells[c].n, y.cells[c].n);
+      for (size_t e = 0; e < x.cells[c].estimates.size(); ++e) {
+        EXPECT_EQ(x.cells[c].estimates[e].status, y.cells[c].estimates[e].status);
+        EXPECT_TRUE(x.cells[c].estimates[e].T == y.cells[c].estimates[e].T) << x.method << " cell " << c << " estimate " << e;
+      }
+    }
+  }
+  // Only the run with ground truth is scored.
+  EXPECT_GT(a[0].methods[0].cells[0].estimates[0].rmse_m, 0.0);
+  EXPECT_EQ(b[0].methods[0].cells[0].estimates[0].rmse_m, 0.0);
+}
+
+TEST(EvalTable, CellsTakeTheMostConfidentCorrespondences) {
+  const Dataset ds = dataset_open(make_folder_with_gt(test::temp_path("eval_topn")));
+  const PairEntry& e = ds.pairs[0];
+  EvalTableOptions o = small_options();
+  o.estimators = {Estimator::kSvd};
+  const EvalPairInference inf = eval_table_infer(&small_model(), cloud_read(e.source), cloud_read(e.target), o);
+  ASSERT_EQ(inf.methods.size(), 3u);
+  for (const EvalMethodInference& m : inf.methods) {
+    ASSERT_EQ(m.weight.size(), static_cast<size_t>(m.src.rows()));
+    for (size_t k = 1; k < m.weight.size(); ++k) ASSERT_LE(m.weight[k], m.weight[k - 1]) << m.record.method;
+    ASSERT_EQ(m.record.cells.size(), 2u);
+    for (const EvalCell& c : m.record.cells) EXPECT_EQ(c.n, std::min(c.samples, m.record.n_corr));
+    if (m.record.method == kEvalMethodFpfh) {
+      for (float w : m.weight) EXPECT_EQ(w, 1.0f);
+    } else {
+      EXPECT_GT(m.weight.front(), 0.0f);
+      EXPECT_LE(m.weight.front(), 1.0f);
+    }
+  }
+  // The weighted SVD of the top 100 is the Kabsch fit of exactly those rows.
+  const EvalMethodInference& cot = inf.methods[0];
+  const int n = cot.record.cells[1].n;
+  Eigen::VectorXd w(n);
+  for (int k = 0; k < n; ++k) w[k] = cot.weight[k];
+  const KabschResult ref = kabsch_solve(cot.src.topRows(n), cot.tgt.topRows(n), w);
+  EXPECT_TRUE(ref.T.isApprox(cot.record.cells[1].estimates[0].T, 1e-12));
+}
+
+TEST(EvalTable, ResumesWithoutRedoingFinishedPairs) {
+  const std::string root = make_folder_with_gt(test::temp_path("eval_resume"));
+  // Two pairs: (0, 6) and the same pair again under another index.
+  const std::string pairs = io_read_file(root + "/pairs.txt");
+  const std::string last(io_split_lines(pairs).back());
+  io_write_file_atomic(root + "/pairs.txt", pairs + last + "\n");
+  const Dataset ds = dataset_open(root);
+  ASSERT_EQ(ds.pairs.size(), 2u);
+  EvalTableOptions o = small_options();
+  o.matchers = {Matcher::kCoupledOt};
+  o.fpfh = false;
+  const nlohmann::json config = {{"test", 1}};
+  EvalRunOptions run;
+  run.jsonl = root + "/pairs.jsonl";
+  int computed = 0;
+  run.progress = [&](int done, int total, const std::string&) { computed += done < total; };
+  const auto first = eval_table_run(ds, &small_model(), o, config, run);
+  EXPECT_EQ(computed, 2);
+  // Interrupted during the second pair: header, first record, a torn line.
+  const std::string text = io_read_file(run.jsonl);
+  const auto lines = io_split_lines(text);
+  ASSERT_EQ(lines.size(), 3u);
+  io_write_file_atomic(run.jsonl, std::string(lines[0]) + "\n" + std::string(lines[1]) + "\n" + std::string(lines[2].substr(0, 40)));
+  computed = 0;
+  const auto second = eval_table_run(ds, &small_model(), o, config, run);
+  EXPECT_EQ(computed, 1);
+  ASSERT_EQ(second.size(), 2u);
+  for (size_t k = 0; k < 2; ++k) {
+    EXPECT_EQ(second[k].index, static_cast<int>(k));
+    EXPECT_EQ(second[k].methods[0].digest, first[k].methods[0].digest);
+    EXPECT_TRUE(second[k].methods[0].cells[0].estimates[0].T == first[k].methods[0].cells[0].estimates[0].T);
+  }
+  EXPECT_EQ(io_split_lines(io_read_file(run.jsonl)).size(), 3u);
+  // A finished run recomputes nothing; another configuration is refused.
+  computed = 0;
+  eval_table_run(ds, &small_model(), o, config, run);
+  EXPECT_EQ(computed, 0);
+  EXPECT_THROW(eval_table_run(ds, &small_model(), o, nlohmann::json{{"test", 2}}, run), Error);
+  run.fresh = true;
+  computed = 0;
+  eval_table_run(ds, &small_model(), o, nlohmann::json{{"test", 2}}, run);
+  EXPECT_EQ(computed, 2);
+}
+
+TEST(EvalTable, RecordsRoundTripThroughJson) {
+  EvalPairRecord r;
+  r.index = 3;
+  r.source = "a.ply";
+  r.target = "b.ply";
+  r.scene = "s";
+  r.group = "3DLoMatch";
+  r.source_id = 9;
+  r.target_id = 2;
+  r.has_gt = r.has_info = r.official = true;
+  r.n_src_points = 10;
+  r.n_tgt_points = 12;
+  r.forward_s = 0.25;
+  EvalMethodRecord m;
+  m.method = "cotreg-cot";
+  m.n_corr = 7;
+  m.digest = "00ff";
+  EvalCell c;
+  c.samples = 250;
+  c.n = 7;
+  c.inlier_ratio = 1.0 / 3.0;
+  EvalEstimate e;
+  e.estimator = Estimator::kSvd;
+  e.ok = true;
+  e.status = "ok";
+  e.T(0, 3) = 0.1 + 1e-17;
+  e.T(1, 2) = 1.0 / 7.0;
+  e.error2 = 0.0123456789012345;
+  e.success = true;
+  c.estimates.push_back(e);
+  m.cells.push_back(c);
+  r.methods.push_back(m);
+  const EvalPairRecord back = eval_record_from_json(nlohmann::json::parse(eval_record_to_json(r).dump()));
+  EXPECT_EQ(back.group, "3DLoMatch");
+  EXPECT_EQ(back.source_id, 9);
+  ASSERT_EQ(back.methods.size(), 1u);
+  const EvalEstimate& be = back.methods[0].cells[0].estimates[0];
+  EXPECT_EQ(be.estimator, Estimator::kSvd);
+  EXPECT_TRUE(be.T == e.T);
+  EXPECT_EQ(be.error2, e.error2);
+  EXPECT_EQ(back.methods[0].cells[0].inlier_ratio, c.inlier_ratio);
+  EXPECT_THROW(eval_record_from_json(nlohmann::json{{"index", 1}}), Error);
+}
+
+TEST(EvalTable, OptionsAreValidated) {
+  EvalTableOptions o;
+  o.samples = {};
+  EXPECT_THROW(o.validate(), Error);
+  o = {};
+  o.samples = {100, 0};
+  EXPECT_THROW(o.validate(), Error);
+  o = {};
+  o.matchers.clear();
+  o.fpfh = false;
+  EXPECT_THROW(o.validate(), Error);
+  o = {};
+  o.estimators.clear();
+  EXPECT_THROW(o.validate(), Error);
+}
+
+}  // namespace
+}  // namespace cotreg
