@@ -1,1 +1,3 @@
 # experiments/: filled by its issue.
+add_subdirectory(samples)
+add_subdirectory(estimators)

@@ -43,8 +43,9 @@ add_subdirectory(train)
 add_subdirectory(model)
 
 # ---- the paper's Table 1 / 2 evaluation (cotreg eval --table)
-add_library(cotreg_eval eval/eval_table.cc eval/eval_report.cc)
-target_link_libraries(cotreg_eval PUBLIC cotreg_model cotreg_metrics cotreg_registration cotreg_io nlohmann_json::nlohmann_json)
+add_library(cotreg_eval eval/eval_table.cc eval/eval_report.cc eval/eval_experiment.cc)
+target_link_libraries(cotreg_eval PUBLIC cotreg_model cotreg_metrics cotreg_registration cotreg_io nlohmann_json::nlohmann_json CLI11::CLI11)
+target_compile_definitions(cotreg_eval PRIVATE COTREG_SOURCE_DIR="${CMAKE_SOURCE_DIR}" COTREG_DATA_DIR="${COTREG_DATA_DIR}")  # models/, default data
 
 # ---- the `cotreg` executable (build/cotreg). Subcommands: cli/cmd_<name>.cc, listed in main.cc.
 add_executable(cotreg
@@ -56,7 +57,6 @@ add_executable(cotreg
   cli/cmd_convert.cc
   cli/cmd_ransac.cc
   cli/cmd_train.cc)
-target_compile_definitions(cotreg PRIVATE COTREG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")  # demo: default models/ folder
 target_link_libraries(cotreg PRIVATE cotreg_eval cotreg_trainer cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 

@@ -1,41 +1,18 @@
 // cotreg demo --data DIR: the real 3DMatch pair cloud_bin_6 -> cloud_bin_0 (7-scenes-redkitchen),
 // registered by the shipped COTReg weights (models/cotreg-*.bin) and by FPFH + RANSAC, side by side.
-#include <dirent.h>
-
 #include <algorithm>
 #include <cstdio>
 #include <iostream>
 
 #include "common/check.h"
 #include "pipeline/cli/cli_common.h"
+#include "pipeline/eval/eval_table.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/transform_text.h"
 
 namespace cotreg {
 namespace {
-
-// The last models/cotreg-*.bin in name order (v1 after v0), looked up in ./models, then in the
-// source tree's models/; "" when there is none.
-std::string default_model() {
-  std::vector<std::string> dirs = {"models"};
-#ifdef COTREG_SOURCE_DIR
-  dirs.push_back(std::string(COTREG_SOURCE_DIR) + "/models");
-#endif
-  for (const std::string& dir : dirs) {
-    DIR* d = ::opendir(dir.c_str());
-    if (!d) continue;
-    std::vector<std::string> names;
-    while (const dirent* e = ::readdir(d)) {
-      const std::string n = e->d_name;
-      if (n.rfind("cotreg-", 0) == 0 && n.size() > 4 && n.compare(n.size() - 4, 4, ".bin") == 0) names.push_back(n);
-    }
-    ::closedir(d);
-    std::sort(names.begin(), names.end());
-    if (!names.empty() && io_is_file(dir + "/" + names.back())) return dir + "/" + names.back();
-  }
-  return "";
-}
 
 void print_row(const std::string& name, const PairReport& r) {
   const PairMetrics& m = r.metrics;
@@ -61,7 +38,7 @@ Subcommand cli_add_demo(CLI::App& root) {
   return {app, [args]() {
             RegisterCli& reg = args->reg;
             const bool default_search = reg.model_path.empty();
-            if (default_search) reg.model_path = default_model();
+            if (default_search) reg.model_path = eval_find_shipped_model();
             if (!reg.model_path.empty() && !io_is_file(reg.model_path))
               throw Error(reg.model_path + ": model file not found");
             reg.finalize();

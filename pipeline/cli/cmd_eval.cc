@@ -12,7 +12,6 @@
 #include "pipeline/eval/eval_table.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
-#include "nn/checkpoint.h"
 
 namespace cotreg {
 namespace {
@@ -85,20 +84,7 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
 
   std::vector<std::string> matchers;
   for (Matcher m : o.matchers) matchers.push_back(matcher_name(m));
-  std::string model_digest;
-  if (reg.model) {
-    const std::string bytes = io_read_file(reg.model_path);
-    char hex[17];
-    std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(nn::fnv1a64(bytes.data(), bytes.size())));
-    model_digest = hex;
-  }
-  const nlohmann::json config = {{"dataset", dataset}, {"model", reg.model_path}, {"model_fnv1a", model_digest},
-                                 {"samples", o.samples}, {"matchers", matchers}, {"fpfh", o.fpfh}, {"estimators", t.estimators},
-                                 {"ransac", {o.ransac.max_correspondence_distance, o.ransac.max_iterations, o.ransac.confidence,
-                                             o.ransac.seed, o.ransac.ransac_n, o.ransac.edge_length_similarity,
-                                             o.ransac.distance_check, o.ransac.refit}},
-                                 {"fpfh_voxel", o.fpfh_options.voxel}, {"fpfh_mutual", o.fpfh_options.match.mutual},
-                                 {"fpfh_top_k", o.fpfh_options.match.top_k}};
+  const nlohmann::json config = eval_table_config(dataset, reg.model ? reg.model_path : "", o);
   EvalRunOptions run;
   run.jsonl = out + "/pairs.jsonl";
   run.fresh = t.fresh;

@@ -29,7 +29,8 @@ struct EvalEstimatorSummary {
 };
 struct EvalSamplesSummary {
   int samples = 0;
-  double n_mean = 0;  // correspondences actually used (fewer than samples when the method has fewer)
+  double n_mean =
+      0;  // correspondences actually used (fewer than samples when the method has fewer)
   double inlier_ratio = 0, fmr = 0;
   std::vector<EvalEstimatorSummary> estimates;
 };
@@ -48,7 +49,8 @@ struct EvalGroupSummary {
 };
 
 // Groups in order 3DMatch, 3DLoMatch, then others by first appearance.
-std::vector<EvalGroupSummary> eval_table_summarise(const std::vector<EvalPairRecord>& records, const EvalTableOptions& opts);
+std::vector<EvalGroupSummary> eval_table_summarise(const std::vector<EvalPairRecord>& records,
+                                                   const EvalTableOptions& opts);
 
 // Labels for the tables.
 struct EvalTableMeta {
@@ -59,9 +61,15 @@ struct EvalTableMeta {
 
 // The paper's COTReg numbers (Tables 1 and 2), by group ("3DMatch", "3DLoMatch") and #samples;
 // false when the paper has none for that cell.
-bool eval_paper_table1(const std::string& metric /* "ir" | "fmr" | "rr" */, const std::string& group, int samples, double* percent);
+bool eval_paper_table1(const std::string& metric /* "ir" | "fmr" | "rr" */,
+                       const std::string& group, int samples, double* percent);
 
-nlohmann::json eval_table_json(const std::vector<EvalGroupSummary>& groups, const EvalTableMeta& meta, const EvalTableOptions& opts);
-std::string eval_table_markdown(const std::vector<EvalGroupSummary>& groups, const EvalTableMeta& meta, const EvalTableOptions& opts);
+nlohmann::json eval_table_json(const std::vector<EvalGroupSummary>& groups,
+                               const EvalTableMeta& meta, const EvalTableOptions& opts);
+// The header (data, command, protocol) and Table 1 and/or Table 2.
+enum EvalTables { kEvalTable1 = 1, kEvalTable2 = 2, kEvalTablesBoth = 3 };
+std::string eval_table_markdown(const std::vector<EvalGroupSummary>& groups,
+                                const EvalTableMeta& meta, const EvalTableOptions& opts,
+                                int tables = kEvalTablesBoth);
 
 }  // namespace cotreg

@@ -1,5 +1,7 @@
 #include "pipeline/eval/eval_table.h"
 
+#include <dirent.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -31,12 +33,16 @@ void EvalTableOptions::validate() const {
   ransac.validate();
   fpfh_options.validate();
   COTREG_CHECK(ir_threshold > 0, "eval table: ir_threshold must be > 0, got " << ir_threshold);
-  COTREG_CHECK(fmr_threshold >= 0 && fmr_threshold < 1, "eval table: fmr_threshold must be in [0, 1), got " << fmr_threshold);
-  COTREG_CHECK(rmse_threshold > 0, "eval table: rmse_threshold must be > 0, got " << rmse_threshold);
+  COTREG_CHECK(fmr_threshold >= 0 && fmr_threshold < 1,
+               "eval table: fmr_threshold must be in [0, 1), got " << fmr_threshold);
+  COTREG_CHECK(rmse_threshold > 0,
+               "eval table: rmse_threshold must be > 0, got " << rmse_threshold);
 }
 
 namespace {
-double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+double now_s() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 
 std::string digest_of(const PointsF& src, const PointsF& tgt, const std::vector<float>& w) {
   std::string bytes;
@@ -44,7 +50,8 @@ std::string digest_of(const PointsF& src, const PointsF& tgt, const std::vector<
   bytes.append(reinterpret_cast<const char*>(tgt.data()), sizeof(float) * tgt.size());
   bytes.append(reinterpret_cast<const char*>(w.data()), sizeof(float) * w.size());
   char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(nn::fnv1a64(bytes.data(), bytes.size())));
+  std::snprintf(hex, sizeof hex, "%016llx",
+                static_cast<unsigned long long>(nn::fnv1a64(bytes.data(), bytes.size())));
   return hex;
 }
 
@@ -79,7 +86,8 @@ void estimate_cells(EvalMethodInference* m, const EvalTableOptions& opts) {
   }
 }
 
-EvalMethodInference learned_method(const CotregModel& model, const CotregForward& f, Matcher matcher) {
+EvalMethodInference learned_method(const CotregModel& model, const CotregForward& f,
+                                   Matcher matcher) {
   EvalMethodInference m;
   m.record.method = eval_method_id(matcher);
   const double t0 = now_s();
@@ -88,14 +96,16 @@ EvalMethodInference learned_method(const CotregModel& model, const CotregForward
   const CotregMatches cm = cotreg_match(model, f, mo);
   m.record.model_s = now_s() - t0;
   m.record.n_coarse = static_cast<int>(cm.coarse.size());
-  if (cm.coarse_status != ot::CoupledStatus::Ok) m.record.status = std::string("coarse OT: ") + ot::to_string(cm.coarse_status);
+  if (cm.coarse_status != ot::CoupledStatus::Ok)
+    m.record.status = std::string("coarse OT: ") + ot::to_string(cm.coarse_status);
   m.src = cm.src;  // sorted by confidence
   m.tgt = cm.tgt;
   m.weight = cm.score;
   return m;
 }
 
-EvalMethodInference fpfh_method(const PointCloud& source, const PointCloud& target, const EvalTableOptions& opts) {
+EvalMethodInference fpfh_method(const PointCloud& source, const PointCloud& target,
+                                const EvalTableOptions& opts) {
   EvalMethodInference m;
   m.record.method = kEvalMethodFpfh;
   const double t0 = now_s();
@@ -105,7 +115,9 @@ EvalMethodInference fpfh_method(const PointCloud& source, const PointCloud& targ
   // Best first: smallest feature distance, ties by source index (features_match order).
   std::vector<size_t> order(mr.corr.size());
   std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return mr.corr.feature_dist[a] < mr.corr.feature_dist[b]; });
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return mr.corr.feature_dist[a] < mr.corr.feature_dist[b];
+  });
   Correspondences sorted;
   for (size_t k : order) {
     sorted.src.push_back(mr.corr.src[k]);
@@ -119,15 +131,16 @@ EvalMethodInference fpfh_method(const PointCloud& source, const PointCloud& targ
 }
 }  // namespace
 
-EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& source, const PointCloud& target,
-                                   const EvalTableOptions& opts) {
+EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& source,
+                                   const PointCloud& target, const EvalTableOptions& opts) {
   opts.validate();
   EvalPairInference inf;
   inf.n_src_points = source.size();
   inf.n_tgt_points = target.size();
   if (model && !opts.matchers.empty()) {
     const double t0 = now_s();
-    const PointCloud s = register_learned_voxelise(*model, source), t = register_learned_voxelise(*model, target);
+    const PointCloud s = register_learned_voxelise(*model, source),
+                     t = register_learned_voxelise(*model, target);
     ag::Tape tape;
     ag::NoGradGuard no_grad(tape);
     const CotregForward f = cotreg_forward(tape, *model, s.points, t.points, "eval");
@@ -143,7 +156,8 @@ EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& s
   return inf;
 }
 
-EvalPairRecord eval_table_score(const PairEntry& e, int index, const Eigen::Matrix<double, 6, 6>* info, const PointCloud& source,
+EvalPairRecord eval_table_score(const PairEntry& e, int index,
+                                const Eigen::Matrix<double, 6, 6>* info, const PointCloud& source,
                                 const EvalPairInference& inf, const EvalTableOptions& opts) {
   EvalPairRecord r;
   r.index = index;
@@ -163,7 +177,8 @@ EvalPairRecord eval_table_score(const PairEntry& e, int index, const Eigen::Matr
     EvalMethodRecord rec = m.record;
     if (e.has_gt) {
       for (EvalCell& cell : rec.cells) {
-        cell.inlier_ratio = metrics_inlier_ratio(m.src.topRows(cell.n), m.tgt.topRows(cell.n), e.T, opts.ir_threshold);
+        cell.inlier_ratio = metrics_inlier_ratio(m.src.topRows(cell.n), m.tgt.topRows(cell.n), e.T,
+                                                 opts.ir_threshold);
         for (EvalEstimate& est : cell.estimates) {
           if (!est.ok) continue;
           est.rre_deg = metrics_rre_deg(est.T, e.T);
@@ -207,22 +222,43 @@ nlohmann::json eval_record_to_json(const EvalPairRecord& r) {
     j["error"] = r.error;
     return j;
   }
-  j.update({{"scene", r.scene}, {"group", r.group}, {"source_id", r.source_id}, {"target_id", r.target_id},
-            {"has_gt", r.has_gt}, {"has_info", r.has_info}, {"official", r.official},
-            {"n_points", {r.n_src_points, r.n_tgt_points}}, {"forward_s", r.forward_s}});
+  j.update({{"scene", r.scene},
+            {"group", r.group},
+            {"source_id", r.source_id},
+            {"target_id", r.target_id},
+            {"has_gt", r.has_gt},
+            {"has_info", r.has_info},
+            {"official", r.official},
+            {"n_points", {r.n_src_points, r.n_tgt_points}},
+            {"forward_s", r.forward_s}});
   nlohmann::json methods = nlohmann::json::array();
   for (const EvalMethodRecord& m : r.methods) {
     nlohmann::json cells = nlohmann::json::array();
     for (const EvalCell& c : m.cells) {
       nlohmann::json ests = nlohmann::json::array();
       for (const EvalEstimate& e : c.estimates)
-        ests.push_back({{"estimator", eval_estimator_name(e.estimator)}, {"ok", e.ok}, {"status", e.status}, {"T", matrix_json(e.T)},
-                        {"pose_s", e.pose_s}, {"rre_deg", e.rre_deg}, {"rte_m", e.rte_m}, {"rmse_m", e.rmse_m},
-                        {"error2", e.error2}, {"success", e.success}});
-      cells.push_back({{"samples", c.samples}, {"n", c.n}, {"inlier_ratio", c.inlier_ratio}, {"estimates", ests}});
+        ests.push_back({{"estimator", eval_estimator_name(e.estimator)},
+                        {"ok", e.ok},
+                        {"status", e.status},
+                        {"T", matrix_json(e.T)},
+                        {"pose_s", e.pose_s},
+                        {"rre_deg", e.rre_deg},
+                        {"rte_m", e.rte_m},
+                        {"rmse_m", e.rmse_m},
+                        {"error2", e.error2},
+                        {"success", e.success}});
+      cells.push_back({{"samples", c.samples},
+                       {"n", c.n},
+                       {"inlier_ratio", c.inlier_ratio},
+                       {"estimates", ests}});
     }
-    methods.push_back({{"method", m.method}, {"status", m.status}, {"model_s", m.model_s}, {"n_corr", m.n_corr},
-                       {"n_coarse", m.n_coarse}, {"digest", m.digest}, {"cells", cells}});
+    methods.push_back({{"method", m.method},
+                       {"status", m.status},
+                       {"model_s", m.model_s},
+                       {"n_corr", m.n_corr},
+                       {"n_coarse", m.n_coarse},
+                       {"digest", m.digest},
+                       {"cells", cells}});
   }
   j["methods"] = methods;
   return j;
@@ -289,9 +325,71 @@ EvalPairRecord eval_record_from_json(const nlohmann::json& j) {
 
 // ---------------------------------------------------------------- the run
 
+nlohmann::json eval_table_config(const std::string& dataset, const std::string& model_path,
+                                 const EvalTableOptions& o) {
+  std::string model_digest;
+  if (!model_path.empty()) {
+    const std::string bytes = io_read_file(model_path);
+    char hex[17];
+    std::snprintf(hex, sizeof hex, "%016llx",
+                  static_cast<unsigned long long>(nn::fnv1a64(bytes.data(), bytes.size())));
+    model_digest = hex;
+  }
+  std::vector<std::string> matchers, estimators;
+  for (Matcher m : o.matchers) matchers.push_back(matcher_name(m));
+  for (Estimator e : o.estimators) estimators.push_back(eval_estimator_name(e));
+  const RansacOptions& r = o.ransac;
+  const RegisterOptions& f = o.fpfh_options;
+  return {{"dataset", dataset},
+          {"model", model_path},
+          {"model_fnv1a", model_digest},
+          {"samples", o.samples},
+          {"matchers", model_path.empty() ? std::vector<std::string>{} : matchers},
+          {"fpfh", o.fpfh},
+          {"estimators", estimators},
+          {"ransac",
+           {{"distance", r.max_correspondence_distance},
+            {"max_iterations", r.max_iterations},
+            {"confidence", r.confidence},
+            {"seed", r.seed},
+            {"ransac_n", r.ransac_n},
+            {"edge_length_similarity", r.edge_length_similarity},
+            {"distance_check", r.distance_check},
+            {"refit", r.refit}}},
+          {"fpfh_options",
+           {{"voxel", f.voxel},
+            {"normal_radius_factor", f.normal_radius_factor},
+            {"fpfh_radius_factor", f.fpfh_radius_factor},
+            {"mutual", f.match.mutual},
+            {"top_k", f.match.top_k}}},
+          {"thresholds", {o.ir_threshold, o.fmr_threshold, o.rmse_threshold}}};
+}
+
+std::string eval_find_shipped_model() {
+  std::vector<std::string> dirs = {"models"};
+#ifdef COTREG_SOURCE_DIR
+  dirs.push_back(std::string(COTREG_SOURCE_DIR) + "/models");
+#endif
+  for (const std::string& dir : dirs) {
+    DIR* d = ::opendir(dir.c_str());
+    if (!d) continue;
+    std::vector<std::string> names;
+    while (const dirent* e = ::readdir(d)) {
+      const std::string n = e->d_name;
+      if (n.rfind("cotreg-", 0) == 0 && n.size() > 4 && n.compare(n.size() - 4, 4, ".bin") == 0)
+        names.push_back(n);
+    }
+    ::closedir(d);
+    std::sort(names.begin(), names.end());
+    if (!names.empty() && io_is_file(dir + "/" + names.back())) return dir + "/" + names.back();
+  }
+  return "";
+}
+
 namespace {
 // Reads the records of an earlier run with the same config; drops a torn last line.
-std::map<int, EvalPairRecord> resume_records(const std::string& path, const nlohmann::json& config) {
+std::map<int, EvalPairRecord> resume_records(const std::string& path,
+                                             const nlohmann::json& config) {
   std::map<int, EvalPairRecord> done;
   if (!io_is_file(path)) return done;
   const std::string text = io_read_file(path);
@@ -302,11 +400,14 @@ std::map<int, EvalPairRecord> resume_records(const std::string& path, const nloh
     nlohmann::json j = nlohmann::json::parse(lines[k], nullptr, false);
     if (j.is_discarded()) {
       if (k + 1 == lines.size()) break;  // a line torn by an interruption
-      throw Error(path + ":" + std::to_string(k + 1) + ": not JSON (delete the file or pass --fresh)");
+      throw Error(path + ":" + std::to_string(k + 1) +
+                  ": not JSON (delete the file or pass --fresh)");
     }
     if (kept.empty()) {
       if (!j.contains("config") || j["config"] != config)
-        throw Error(path + ": written by a run with another configuration (model, dataset or options); pass --fresh or use another --out");
+        throw Error(path +
+                    ": written by a run with another configuration (model, dataset or options); "
+                    "pass --fresh or use another --out");
     } else {
       EvalPairRecord r = eval_record_from_json(j);
       done[r.index] = std::move(r);
@@ -327,8 +428,10 @@ void append_line(const std::string& path, const std::string& line) {
 }
 }  // namespace
 
-std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel* model, const EvalTableOptions& opts,
-                                           const nlohmann::json& config, const EvalRunOptions& run) {
+std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel* model,
+                                           const EvalTableOptions& opts,
+                                           const nlohmann::json& config,
+                                           const EvalRunOptions& run) {
   opts.validate();
   COTREG_CHECK(run.limit >= 0, "eval table: limit must be >= 0, got " << run.limit);
   size_t n = ds.pairs.size();
@@ -337,7 +440,8 @@ std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel*
   std::map<int, EvalPairRecord> done;
   if (!run.jsonl.empty()) {
     if (!run.fresh) done = resume_records(run.jsonl, config);
-    if (done.empty()) io_write_file_atomic(run.jsonl, nlohmann::json({{"config", config}}).dump() + "\n");
+    if (done.empty())
+      io_write_file_atomic(run.jsonl, nlohmann::json({{"config", config}}).dump() + "\n");
   }
   std::vector<EvalPairRecord> out;
   const double t0 = now_s();
@@ -351,7 +455,8 @@ std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel*
       continue;
     }
     if (run.progress) {
-      std::string label = e.source.substr(e.source.find_last_of('/') + 1) + " -> " + e.target.substr(e.target.find_last_of('/') + 1);
+      std::string label = e.source.substr(e.source.find_last_of('/') + 1) + " -> " +
+                          e.target.substr(e.target.find_last_of('/') + 1);
       if (computed > 0) {
         char eta[64];
         std::snprintf(eta, sizeof eta, "  (%.1f s/pair, ETA %.0f s)", (now_s() - t0) / computed,
@@ -366,7 +471,8 @@ std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel*
       const PointCloud tgt = cloud_read(e.target);
       const EvalPairInference inf = eval_table_infer(model, src, tgt, opts);
       const auto info = ds.info.find({e.scene, e.target_id, e.source_id});
-      r = eval_table_score(e, index, info == ds.info.end() ? nullptr : &info->second, src, inf, opts);
+      r = eval_table_score(e, index, info == ds.info.end() ? nullptr : &info->second, src, inf,
+                           opts);
     } catch (const std::exception& ex) {
       r = EvalPairRecord{};
       r.index = index;

@@ -24,9 +24,11 @@
 namespace cotreg {
 
 struct EvalTableOptions {
-  std::vector<int> samples = {5000, 2500, 1000, 500, 250};  // #Samples of Table 1 (top n by confidence)
-  std::vector<Matcher> matchers = {Matcher::kCoupledOt, Matcher::kMutualNn};  // learned rows (need a model)
-  bool fpfh = true;  // the FPFH row
+  std::vector<int> samples = {5000, 2500, 1000, 500,
+                              250};  // #Samples of Table 1 (top n by confidence)
+  std::vector<Matcher> matchers = {Matcher::kCoupledOt,
+                                   Matcher::kMutualNn};  // learned rows (need a model)
+  bool fpfh = true;                                      // the FPFH row
   std::vector<Estimator> estimators = {Estimator::kRansac, Estimator::kSvd};
   RansacOptions ransac = [] {  // RANSAC-50k as the peers run it: 5 cm, 50k iterations; every row
     RansacOptions r;
@@ -50,30 +52,32 @@ const char* eval_estimator_name(Estimator e);  // "ransac", "svd"
 // One (method, n, estimator) pose; the fields after `pose_s` are filled by eval_table_score.
 struct EvalEstimate {
   Estimator estimator = Estimator::kRansac;
-  bool ok = false;      // a pose was produced
+  bool ok = false;  // a pose was produced
   std::string status;
   Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
-  double pose_s = 0;    // estimator wall time
+  double pose_s = 0;  // estimator wall time
   double rre_deg = 0, rte_m = 0, rmse_m = 0;
-  double error2 = 0;    // official 3DMatch e^2 (pair has a gt.info record)
-  bool success = false; // e^2 < 0.04 with gt.info, else RMSE < rmse_threshold
+  double error2 = 0;     // official 3DMatch e^2 (pair has a gt.info record)
+  bool success = false;  // e^2 < 0.04 with gt.info, else RMSE < rmse_threshold
 };
 
 // The n most confident correspondences of one method (n <= samples when fewer exist).
 struct EvalCell {
   int samples = 0;
   int n = 0;
-  double inlier_ratio = 0;  // ground truth: fraction of the n within ir_threshold
+  double inlier_ratio = 0;              // ground truth: fraction of the n within ir_threshold
   std::vector<EvalEstimate> estimates;  // in EvalTableOptions::estimators order
 };
 
 struct EvalMethodRecord {
   std::string method;
   std::string status = "ok";  // "ok", or why no correspondences (coarse OT status)
-  double model_s = 0;  // learned: shared forward + this matcher; FPFH: downsample + normals + FPFH + matching
-  int n_corr = 0;      // all correspondences before top-n
-  int n_coarse = 0;    // learned: coarse (superpoint) matches
-  std::string digest;  // FNV-1a 64 of the ordered correspondences and weights (hex): bit-identity checks
+  double model_s =
+      0;  // learned: shared forward + this matcher; FPFH: downsample + normals + FPFH + matching
+  int n_corr = 0;    // all correspondences before top-n
+  int n_coarse = 0;  // learned: coarse (superpoint) matches
+  std::string
+      digest;  // FNV-1a 64 of the ordered correspondences and weights (hex): bit-identity checks
   std::vector<EvalCell> cells;  // in EvalTableOptions::samples order
 };
 
@@ -85,7 +89,7 @@ struct EvalPairRecord {
   bool has_gt = false, has_info = false;
   bool official = false;  // counts for the official recall: gt.info record and j - i > 1
   int64_t n_src_points = 0, n_tgt_points = 0;  // input clouds
-  double forward_s = 0;                        // the network's forward pass (shared by the matchers)
+  double forward_s = 0;  // the network's forward pass (shared by the matchers)
   std::vector<EvalMethodRecord> methods;
   std::string error;  // non-empty: the pair failed (message), nothing else is set
 };
@@ -103,28 +107,39 @@ struct EvalPairInference {
 };
 
 // Inference on one pair: no ground truth in reach. model may be null (FPFH rows only).
-EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& source, const PointCloud& target,
-                                   const EvalTableOptions& opts);
+EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& source,
+                                   const PointCloud& target, const EvalTableOptions& opts);
 // The record of `e` from its inference; scores against e.T when e.has_gt. info may be null.
-EvalPairRecord eval_table_score(const PairEntry& e, int index, const Eigen::Matrix<double, 6, 6>* info, const PointCloud& source,
+EvalPairRecord eval_table_score(const PairEntry& e, int index,
+                                const Eigen::Matrix<double, 6, 6>* info, const PointCloud& source,
                                 const EvalPairInference& inf, const EvalTableOptions& opts);
 
 nlohmann::json eval_record_to_json(const EvalPairRecord& r);
-EvalPairRecord eval_record_from_json(const nlohmann::json& j);  // throws cotreg::Error on a malformed record
+EvalPairRecord eval_record_from_json(
+    const nlohmann::json& j);  // throws cotreg::Error on a malformed record
 
 struct EvalRunOptions {
-  std::string jsonl;  // per-pair records; "" = keep them in memory only
-  bool fresh = false; // ignore (overwrite) an existing jsonl instead of resuming
-  int limit = 0;      // first N pairs (0 = all)
+  std::string jsonl;   // per-pair records; "" = keep them in memory only
+  bool fresh = false;  // ignore (overwrite) an existing jsonl instead of resuming
+  int limit = 0;       // first N pairs (0 = all)
   // Called before each pair and once at the end: (done, total, label).
   std::function<void(int, int, const std::string&)> progress;
 };
+
+// What a resumed run must match: dataset, model file (path and FNV-1a of its bytes), every option.
+nlohmann::json eval_table_config(const std::string& dataset, const std::string& model_path,
+                                 const EvalTableOptions& opts);
+
+// The shipped weights: the last models/cotreg-*.bin in name order (v1 after v0), looked up in
+// ./models, then in the source tree's models/ (COTREG_SOURCE_DIR); "" when there is none.
+std::string eval_find_shipped_model();
 
 // Runs every pair of ds (reading each pair's clouds; a failing pair becomes a record with
 // `error`). With a jsonl: line 1 is {"config": config}; resuming requires the same config (else
 // cotreg::Error naming the file); records already there are kept, a torn last line is dropped.
 // Returns the records in dataset order.
-std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel* model, const EvalTableOptions& opts,
+std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel* model,
+                                           const EvalTableOptions& opts,
                                            const nlohmann::json& config, const EvalRunOptions& run);
 
 }  // namespace cotreg

@@ -21,8 +21,9 @@ struct CellSpec {
   bool success[2];
   double error2[2];
 };
-EvalPairRecord record(int index, const std::string& group, const std::string& scene, int tgt, int src, bool info,
-                      const std::vector<CellSpec>& cells, const std::string& method = "cotreg-cot") {
+EvalPairRecord record(int index, const std::string& group, const std::string& scene, int tgt,
+                      int src, bool info, const std::vector<CellSpec>& cells,
+                      const std::string& method = "cotreg-cot") {
   EvalPairRecord r;
   r.index = index;
   r.source = "s" + std::to_string(index);
@@ -66,7 +67,7 @@ TEST(EvalReport, OfficialRecallCountsOnlyNonConsecutivePairsWithInfoAndFailedPos
   const CellSpec failed = {0.02, {false, false}, {false, false}, {0.0, 0.0}};
   std::vector<EvalPairRecord> recs = {
       record(0, "3DMatch", "a", 0, 6, true, {good, good}),
-      record(1, "3DMatch", "a", 0, 1, true, {good, good}),        // consecutive: not counted for RR
+      record(1, "3DMatch", "a", 0, 1, true, {good, good}),  // consecutive: not counted for RR
       record(2, "3DMatch", "b", 0, 5, true, {failed, failed}),
       record(3, "3DLoMatch", "a", 0, 9, true, {good, failed}),
   };
@@ -83,7 +84,8 @@ TEST(EvalReport, OfficialRecallCountsOnlyNonConsecutivePairsWithInfoAndFailedPos
   EXPECT_EQ(s5000.estimates[0].succeeded, 1);
   EXPECT_NEAR(s5000.estimates[0].rr, 0.5, 1e-12);
   EXPECT_NEAR(s5000.estimates[1].rr, 0.0, 1e-12);  // SVD: e^2 = 0.5 everywhere
-  // IR: scene a mean (0.3 + 0.3) / 2, scene b 0.02 -> (0.3 + 0.02) / 2; FMR (IR > 5 %): (1 + 0) / 2.
+  // IR: scene a mean (0.3 + 0.3) / 2, scene b 0.02 -> (0.3 + 0.02) / 2; FMR (IR > 5 %): (1 + 0)
+  // / 2.
   EXPECT_NEAR(s5000.inlier_ratio, 0.16, 1e-12);
   EXPECT_NEAR(s5000.fmr, 0.5, 1e-12);
   // RRE / RTE over the registered counted pair only (index 0).
@@ -98,7 +100,8 @@ TEST(EvalReport, OfficialRecallCountsOnlyNonConsecutivePairsWithInfoAndFailedPos
 TEST(EvalReport, WithoutInfoTheRecallIsTheRmseRule) {
   const CellSpec ok = {0.5, {true, true}, {true, true}, {0, 0}};
   const CellSpec bad = {0.5, {true, true}, {false, false}, {0, 0}};
-  std::vector<EvalPairRecord> recs = {record(0, "all", "", -1, -1, false, {ok, ok}), record(1, "all", "", -1, -1, false, {bad, ok}),
+  std::vector<EvalPairRecord> recs = {record(0, "all", "", -1, -1, false, {ok, ok}),
+                                      record(1, "all", "", -1, -1, false, {bad, ok}),
                                       record(2, "all", "", -1, -1, false, {bad, bad})};
   EvalPairRecord no_gt = record(3, "all", "", -1, -1, false, {ok, ok});
   no_gt.has_gt = false;
@@ -127,16 +130,24 @@ TEST(EvalReport, TablesCarryThePaperNumbersBesideOurs) {
   meta.model_name = "cotreg-test";
   meta.dataset = "d";
   const std::string md = eval_table_markdown(groups, meta, o);
-  EXPECT_NE(md.find("| COTReg (paper) | 85.4 | 86.9 | 54.2 | 59.3 |"), std::string::npos) << md;  // IR, Table 1
-  EXPECT_NE(md.find("| COTReg (paper) | 93.1 | 92.4 | 80.9 | 74.6 |"), std::string::npos) << md;  // RR, Table 1
-  EXPECT_NE(md.find("| COTReg (paper) | RANSAC-50k | 5000 | 93.1 | 80.9 | 0.652 | 1.463 | 2.115 |"), std::string::npos) << md;
-  EXPECT_NE(md.find("| COTReg cotreg-test (ours, COT) | 43.2 | 43.2 | 43.2 | 43.2 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| COTReg (paper) | 85.4 | 86.9 | 54.2 | 59.3 |"), std::string::npos)
+      << md;  // IR, Table 1
+  EXPECT_NE(md.find("| COTReg (paper) | 93.1 | 92.4 | 80.9 | 74.6 |"), std::string::npos)
+      << md;  // RR, Table 1
+  EXPECT_NE(md.find("| COTReg (paper) | RANSAC-50k | 5000 | 93.1 | 80.9 | 0.652 | 1.463 | 2.115 |"),
+            std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| COTReg cotreg-test (ours, COT) | 43.2 | 43.2 | 43.2 | 43.2 |"),
+            std::string::npos)
+      << md;
   // FPFH ran on the 3DMatch pair only: no 3DLoMatch figure.
   EXPECT_NE(md.find("| FPFH (ours) | 43.2 | 43.2 | - | - |"), std::string::npos) << md;
   const nlohmann::json j = eval_table_json(groups, meta, o);
   EXPECT_EQ(j["groups"][0]["group"], "3DMatch");
   EXPECT_NEAR(j["groups"][0]["paper_cotreg_table1"]["rr"]["5000"].get<double>(), 0.931, 1e-12);
-  EXPECT_NEAR(j["groups"][0]["methods"][0]["by_samples"][0]["estimators"]["ransac"]["rr"].get<double>(), 1.0, 1e-12);
+  EXPECT_NEAR(
+      j["groups"][0]["methods"][0]["by_samples"][0]["estimators"]["ransac"]["rr"].get<double>(),
+      1.0, 1e-12);
   double v = 0;
   EXPECT_FALSE(eval_paper_table1("rr", "KITTI", 5000, &v));
   EXPECT_FALSE(eval_paper_table1("ir", "3DMatch", 123, &v));

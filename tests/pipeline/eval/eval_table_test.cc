@@ -5,10 +5,10 @@
 
 #include <string>
 
+#include "../test_util.h"
 #include "common/check.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/file_util.h"
-#include "../test_util.h"
 
 namespace cotreg {
 namespace {
@@ -17,7 +17,9 @@ const std::string kScene = "7-scenes-redkitchen";
 
 std::string fragments_dir() { return test::data_dir() + "/3dmatch/fragments/" + kScene; }
 
-void copy_file(const std::string& from, const std::string& to) { io_write_file_atomic(to, io_read_file(from)); }
+void copy_file(const std::string& from, const std::string& to) {
+  io_write_file_atomic(to, io_read_file(from));
+}
 
 void make_dirs(const std::string& path) {
   std::string cur;
@@ -61,9 +63,12 @@ std::string make_folder_with_gt(const std::string& root) {
   make_dirs(root + "/fragments/" + kScene);
   make_dirs(root + "/gt_subset/" + kScene);
   for (const char* id : {"0", "6"})
-    copy_file(fragments_dir() + "/cloud_bin_" + id + ".ds025.ply", root + "/fragments/" + kScene + "/cloud_bin_" + id + ".ds025.ply");
-  copy_file(test::data_dir() + "/3dmatch/gt_subset/" + kScene + "/gt.info", root + "/gt_subset/" + kScene + "/gt.info");
-  std::string pairs = "# scene target_id source_id benchmark gt_overlap_log overlap_ds025 overlap_full T\n";
+    copy_file(fragments_dir() + "/cloud_bin_" + id + ".ds025.ply",
+              root + "/fragments/" + kScene + "/cloud_bin_" + id + ".ds025.ply");
+  copy_file(test::data_dir() + "/3dmatch/gt_subset/" + kScene + "/gt.info",
+            root + "/gt_subset/" + kScene + "/gt.info");
+  std::string pairs =
+      "# scene target_id source_id benchmark gt_overlap_log overlap_ds025 overlap_full T\n";
   const std::string all = io_read_file(test::data_dir() + "/3dmatch/pairs.txt");
   for (const auto line : io_split_lines(all))
     if (line.rfind(kScene + " 0 6 ", 0) == 0) pairs += std::string(line) + "\n";
@@ -75,7 +80,8 @@ std::string make_folder_with_gt(const std::string& root) {
 std::string make_list_without_gt(const std::string& root) {
   make_dirs(root);
   for (const char* id : {"0", "6"})
-    copy_file(fragments_dir() + "/cloud_bin_" + id + ".ds025.ply", root + "/cloud_bin_" + id + ".ply");
+    copy_file(fragments_dir() + "/cloud_bin_" + id + ".ds025.ply",
+              root + "/cloud_bin_" + id + ".ply");
   io_write_file_atomic(root + "/list.txt", "cloud_bin_6.ply cloud_bin_0.ply\n");
   return root + "/list.txt";
 }
@@ -106,13 +112,15 @@ TEST(EvalTable, InferenceIsBitIdenticalWithAndWithoutGroundTruthFiles) {
     EXPECT_GT(x.n_corr, 0) << x.method;
     EXPECT_EQ(x.n_corr, y.n_corr) << x.method;
     EXPECT_EQ(x.n_coarse, y.n_coarse) << x.method;
-    EXPECT_EQ(x.digest, y.digest) << x.method;  // same correspondences, order and weights, bit for bit
+    EXPECT_EQ(x.digest, y.digest)
+        << x.method;  // same correspondences, order and weights, bit for bit
     ASSERT_EQ(x.cells.size(), y.cells.size());
     for (size_t c = 0; c < x.cells.size(); ++c) {
       EXPECT_EQ(x.cells[c].n, y.cells[c].n);
       for (size_t e = 0; e < x.cells[c].estimates.size(); ++e) {
         EXPECT_EQ(x.cells[c].estimates[e].status, y.cells[c].estimates[e].status);
-        EXPECT_TRUE(x.cells[c].estimates[e].T == y.cells[c].estimates[e].T) << x.method << " cell " << c << " estimate " << e;
+        EXPECT_TRUE(x.cells[c].estimates[e].T == y.cells[c].estimates[e].T)
+            << x.method << " cell " << c << " estimate " << e;
       }
     }
   }
@@ -126,11 +134,13 @@ TEST(EvalTable, CellsTakeTheMostConfidentCorrespondences) {
   const PairEntry& e = ds.pairs[0];
   EvalTableOptions o = small_options();
   o.estimators = {Estimator::kSvd};
-  const EvalPairInference inf = eval_table_infer(&small_model(), cloud_read(e.source), cloud_read(e.target), o);
+  const EvalPairInference inf =
+      eval_table_infer(&small_model(), cloud_read(e.source), cloud_read(e.target), o);
   ASSERT_EQ(inf.methods.size(), 3u);
   for (const EvalMethodInference& m : inf.methods) {
     ASSERT_EQ(m.weight.size(), static_cast<size_t>(m.src.rows()));
-    for (size_t k = 1; k < m.weight.size(); ++k) ASSERT_LE(m.weight[k], m.weight[k - 1]) << m.record.method;
+    for (size_t k = 1; k < m.weight.size(); ++k)
+      ASSERT_LE(m.weight[k], m.weight[k - 1]) << m.record.method;
     ASSERT_EQ(m.record.cells.size(), 2u);
     for (const EvalCell& c : m.record.cells) EXPECT_EQ(c.n, std::min(c.samples, m.record.n_corr));
     if (m.record.method == kEvalMethodFpfh) {
@@ -171,7 +181,8 @@ TEST(EvalTable, ResumesWithoutRedoingFinishedPairs) {
   const std::string text = io_read_file(run.jsonl);
   const auto lines = io_split_lines(text);
   ASSERT_EQ(lines.size(), 3u);
-  io_write_file_atomic(run.jsonl, std::string(lines[0]) + "\n" + std::string(lines[1]) + "\n" + std::string(lines[2].substr(0, 40)));
+  io_write_file_atomic(run.jsonl, std::string(lines[0]) + "\n" + std::string(lines[1]) + "\n" +
+                                      std::string(lines[2].substr(0, 40)));
   computed = 0;
   const auto second = eval_table_run(ds, &small_model(), o, config, run);
   EXPECT_EQ(computed, 1);
@@ -179,7 +190,8 @@ TEST(EvalTable, ResumesWithoutRedoingFinishedPairs) {
   for (size_t k = 0; k < 2; ++k) {
     EXPECT_EQ(second[k].index, static_cast<int>(k));
     EXPECT_EQ(second[k].methods[0].digest, first[k].methods[0].digest);
-    EXPECT_TRUE(second[k].methods[0].cells[0].estimates[0].T == first[k].methods[0].cells[0].estimates[0].T);
+    EXPECT_TRUE(second[k].methods[0].cells[0].estimates[0].T ==
+                first[k].methods[0].cells[0].estimates[0].T);
   }
   EXPECT_EQ(io_split_lines(io_read_file(run.jsonl)).size(), 3u);
   // A finished run recomputes nothing; another configuration is refused.
@@ -225,7 +237,8 @@ TEST(EvalTable, RecordsRoundTripThroughJson) {
   c.estimates.push_back(e);
   m.cells.push_back(c);
   r.methods.push_back(m);
-  const EvalPairRecord back = eval_record_from_json(nlohmann::json::parse(eval_record_to_json(r).dump()));
+  const EvalPairRecord back =
+      eval_record_from_json(nlohmann::json::parse(eval_record_to_json(r).dump()));
   EXPECT_EQ(back.group, "3DLoMatch");
   EXPECT_EQ(back.source_id, 9);
   ASSERT_EQ(back.methods.size(), 1u);

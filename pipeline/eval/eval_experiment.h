@@ -1,0 +1,59 @@
+// The shared driver of experiments/samples and experiments/estimators (issue 7): one resumable
+// eval_table run on a dataset, written to a results folder as
+//   pairs.jsonl  per-pair records (a rerun resumes; --fresh starts over)
+//   table.json   every figure of Tables 1 and 2 (and the paper's)
+//   table.md     both tables
+//   run.json     command, commit, config, seed, machine facts, wall time
+// Each experiment then adds its own figure and results.md.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "pipeline/eval/eval_report.h"
+#include "pipeline/eval/eval_table.h"
+
+namespace cotreg {
+
+struct EvalExperimentArgs {
+  std::string name;  // "samples", "estimators"
+  std::string data;  // dataset; default <COTREG_DATA_DIR>/3dmatch (its 3DMatch and 3DLoMatch pairs)
+  std::string model;  // default: eval_find_shipped_model()
+  std::string out;    // default: <source>/experiments/results/<name>
+  int limit = 0;      // first N pairs (0 = all)
+  bool fresh = false;
+  bool full = false;  // full scale: RANSAC runs all its iterations (confidence 1, as the peers'
+                      // Open3D calls)
+  int threads = 0;
+};
+
+// --data, --model, --out, --limit, --fresh, --full, --threads, --max-iterations, --seed.
+void eval_experiment_add_options(CLI::App& app, EvalExperimentArgs* args, EvalTableOptions* opts);
+
+struct EvalExperimentRun {
+  EvalExperimentArgs args;  // with the defaults resolved
+  EvalTableOptions opts;
+  std::vector<EvalPairRecord> records;
+  std::vector<EvalGroupSummary> groups;
+  EvalTableMeta meta;
+};
+
+// Resolves the defaults, runs (or resumes) the evaluation with a progress line on stderr and
+// writes the four files above. `command` is recorded as given. Throws cotreg::Error.
+EvalExperimentRun eval_experiment_run(EvalExperimentArgs args, EvalTableOptions opts,
+                                      const std::string& command);
+
+// argv joined with spaces (the command line to record).
+std::string eval_experiment_command(int argc, char** argv);
+
+// Writes and prints <out>/results.md: `title`, the command to regenerate, `figures` (Markdown),
+// then Table 1 and/or 2 (EvalTables). Returns 0, or 1 when a pair failed.
+int eval_experiment_report(const EvalExperimentRun& run, const std::string& title,
+                           const std::string& figures, int tables);
+
+// An experiment's main(): runs `body`; an exception becomes "<name>: error: ..." and exit code 1.
+int eval_experiment_main(const char* name, const std::function<int()>& body);
+
+}  // namespace cotreg
