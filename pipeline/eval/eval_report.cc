@@ -363,15 +363,17 @@ std::string eval_table_markdown(const std::vector<EvalGroupSummary>& groups,
       md += "| **" + title + "**";
       for (size_t k = 0; k < gs.size() * opts.samples.size(); ++k) md += " | ";
       md += " |\n";
-      if (paper_metric) {
-        md += "| COTReg (paper)";
+      if (paper_metric) {  // only where the paper has a figure (3DMatch / 3DLoMatch)
+        std::string row = "| COTReg (paper)";
+        bool any = false;
         for (const auto* g : gs)
           for (int n : opts.samples) {
             double v;
-            md += " | " + (eval_paper_table1(paper_metric, g->group, n, &v) ? fmt("%.1f", v)
-                                                                            : std::string("-"));
+            const bool has = eval_paper_table1(paper_metric, g->group, n, &v);
+            any |= has;
+            row += " | " + (has ? fmt("%.1f", v) : std::string("-"));
           }
-        md += " |\n";
+        if (any) md += row + " |\n";
       }
       for (const auto& id : ids) {
         md += "| " + method_label(id, meta);
