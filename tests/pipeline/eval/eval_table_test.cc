@@ -159,6 +159,33 @@ TEST(EvalTable, CellsTakeTheMostConfidentCorrespondences) {
   EXPECT_TRUE(ref.T.isApprox(cot.record.cells[1].estimates[0].T, 1e-12));
 }
 
+TEST(EvalTable, InferenceIsIdenticalForOneAndTwoThreads) {
+  const Dataset ds = dataset_open(make_folder_with_gt(test::temp_path("eval_threads")));
+  const PairEntry& e = ds.pairs[0];
+  const PointCloud src = cloud_read(e.source), tgt = cloud_read(e.target);
+  auto run_with = [&](int threads) {
+#ifdef COTREG_HAVE_OPENMP
+    const int saved = omp_get_max_threads();
+    omp_set_num_threads(threads);
+#endif
+    EvalPairInference inf = eval_table_infer(&small_model(), src, tgt, small_options());
+#ifdef COTREG_HAVE_OPENMP
+    omp_set_num_threads(saved);
+#endif
+    return inf;
+  };
+  const EvalPairInference one = run_with(1), two = run_with(2);
+  ASSERT_EQ(one.methods.size(), two.methods.size());
+  for (size_t m = 0; m < one.methods.size(); ++m) {
+    EXPECT_EQ(one.methods[m].record.digest, two.methods[m].record.digest)
+        << one.methods[m].record.method;
+    for (size_t c = 0; c < one.methods[m].record.cells.size(); ++c)
+      for (size_t k = 0; k < one.methods[m].record.cells[c].estimates.size(); ++k)
+        EXPECT_TRUE(one.methods[m].record.cells[c].estimates[k].T ==
+                    two.methods[m].record.cells[c].estimates[k].T);
+  }
+}
+
 TEST(EvalTable, ResumesWithoutRedoingFinishedPairs) {
   const std::string root = make_folder_with_gt(test::temp_path("eval_resume"));
   // Two pairs: (0, 6) and the same pair again under another index.
