@@ -16,6 +16,7 @@ namespace {
 std::string short_label(const std::string& id) {
   if (id == "cotreg-cot") return "COT";
   if (id == "cotreg-mnn") return "MNN";
+  if (id == "cotreg-cot-pm") return "COT-PM";
   return id == kEvalMethodFpfh ? "FPFH" : id;
 }
 

@@ -15,6 +15,7 @@ namespace {
 std::string label_of(const std::string& id, const EvalTableMeta& meta) {
   if (id == "cotreg-cot") return "COTReg " + meta.model_name + " (COT)";
   if (id == "cotreg-mnn") return "COTReg " + meta.model_name + " feats + mutual NN";
+  if (id == "cotreg-cot-pm") return "COTReg " + meta.model_name + " (COT, PM only)";
   return id == kEvalMethodFpfh ? "FPFH" : id;
 }
 

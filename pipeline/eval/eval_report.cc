@@ -200,6 +200,7 @@ std::string method_label(const std::string& id, const EvalTableMeta& meta) {
   const std::string model = meta.model_name.empty() ? "COTReg" : "COTReg " + meta.model_name;
   if (id == "cotreg-cot") return model + " (ours, COT)";
   if (id == "cotreg-mnn") return model + " features + mutual NN (ours)";
+  if (id == "cotreg-cot-pm") return model + " (ours, COT without SM: PM only)";
   if (id == kEvalMethodFpfh) return "FPFH (ours)";
   return id;
 }

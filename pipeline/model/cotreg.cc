@@ -278,17 +278,26 @@ Tensor cotreg_loss(Tape& tape, const CotregModel& model, const CotregForward& f,
 
 // ---------------------------------------------------------------- inference
 
-const char* matcher_name(Matcher m) { return m == Matcher::kCoupledOt ? "cot" : "mnn"; }
+const char* matcher_name(Matcher m) {
+  switch (m) {
+    case Matcher::kCoupledOt: return "cot";
+    case Matcher::kMutualNn: return "mnn";
+    case Matcher::kCoupledOtPointwise: return "cot-pm";
+  }
+  return "?";
+}
 
 Matcher matcher_parse(const std::string& name) {
   if (name == "cot") return Matcher::kCoupledOt;
   if (name == "mnn") return Matcher::kMutualNn;
-  throw Error("unknown matcher '" + name + "' (expected cot or mnn)");
+  if (name == "cot-pm") return Matcher::kCoupledOtPointwise;
+  throw Error("unknown matcher '" + name + "' (expected cot, mnn or cot-pm)");
 }
 
 void CotregMatchOptions::validate() const {
   COTREG_CHECK(max_coarse >= 0, "CotregMatchOptions: max_coarse must be >= 0, got " << max_coarse);
-  COTREG_CHECK(matcher == Matcher::kCoupledOt || matcher == Matcher::kMutualNn, "CotregMatchOptions: unknown matcher");
+  COTREG_CHECK(matcher == Matcher::kCoupledOt || matcher == Matcher::kMutualNn || matcher == Matcher::kCoupledOtPointwise,
+               "CotregMatchOptions: unknown matcher");
 }
 
 namespace {
@@ -316,9 +325,9 @@ MatD coords_of(const PointsF& p, const std::vector<int32_t>& rows) {
   return m;
 }
 
-ot::CoupledOtOptions ot_options(const CotregConfig& c, const ot::CoupledOtOptions& base) {
+ot::CoupledOtOptions ot_options(const CotregConfig& c, const ot::CoupledOtOptions& base, bool pointwise_only = false) {
   ot::CoupledOtOptions o = base;
-  if (!c.structural_matching) o.xi2 = 0.0;
+  if (!c.structural_matching || pointwise_only) o.xi2 = 0.0;
   return o;
 }
 
@@ -348,13 +357,14 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
   std::vector<int32_t> all_p(f.ns_src), all_q(f.ns_tgt);
   std::iota(all_p.begin(), all_p.end(), 0);
   std::iota(all_q.begin(), all_q.end(), 0);
-  const bool use_ot = opts.matcher == Matcher::kCoupledOt;
+  const bool use_ot = opts.matcher != Matcher::kMutualNn;
+  const bool pointwise_only = opts.matcher == Matcher::kCoupledOtPointwise;
   if (use_ot) {
     const std::vector<float> node_prob_p = sigmoid_of(f.node_logits_src), node_prob_q = sigmoid_of(f.node_logits_tgt);
     const ot::CoupledOtResult<double> coarse = ot::coupled_ot<double>(
         ot::cost_feature(Fp, Fq), ot::cost_structure(coords_of(f.src_nodes, all_p), Fp, c.lambda),
         ot::cost_structure(coords_of(f.tgt_nodes, all_q), Fq, c.lambda), marginal(c, node_prob_p, all_p, 0),
-        marginal(c, node_prob_q, all_q, 0), ot_options(c, c.coarse_ot));
+        marginal(c, node_prob_q, all_q, 0), ot_options(c, c.coarse_ot, pointwise_only));
     out.coarse_status = coarse.status;
     if (coarse.status != ot::CoupledStatus::Ok) return out;
     const double max_log = coarse.log_plan.maxCoeff();
@@ -373,7 +383,7 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
   const std::vector<float> prob = sigmoid_of(f.point_logits);
   const MatD Fall = to_mat(f.point_feats, 0, f.n_src + f.n_tgt);
   std::vector<std::vector<FineHit>> hits(out.coarse.size());
-  const ot::CoupledOtOptions fine_opts = ot_options(c, c.fine_ot);
+  const ot::CoupledOtOptions fine_opts = ot_options(c, c.fine_ot, pointwise_only);
 #pragma omp parallel for schedule(dynamic, 1)
   for (int64_t m = 0; m < static_cast<int64_t>(out.coarse.size()); ++m) {
     const CoarseMatch& cm = out.coarse[m];

@@ -106,8 +106,10 @@ ag::Tensor cotreg_loss(ag::Tape& tape, const CotregModel& model, const CotregFor
 //    in descriptor space at both levels, score exp(-|f_i - g_j|^2) on the L2-normalised
 //    features (GeoTransformer's superpoint similarity), fine score times the coarse score.
 //    The baseline of the paper's PM vs PM+SM comparison.
-enum class Matcher { kCoupledOt, kMutualNn };
-const char* matcher_name(Matcher m);  // "cot", "mnn"
+//  kCoupledOtPointwise: kCoupledOt with xi2 = 0 in both OT layers (pointwise matching only, the
+//    paper's PM row of Table 5) on a model trained with SM: the SM switch at inference time.
+enum class Matcher { kCoupledOt, kMutualNn, kCoupledOtPointwise };
+const char* matcher_name(Matcher m);  // "cot", "mnn", "cot-pm"
 Matcher matcher_parse(const std::string& name);  // throws cotreg::Error on anything else
 
 struct CotregMatchOptions {

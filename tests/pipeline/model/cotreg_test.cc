@@ -178,6 +178,31 @@ TEST(Cotreg, MutualNnMatcherPairsMutualNearestFeatures) {
   EXPECT_THROW(matcher_parse("sinkhorn"), Error);
 }
 
+// cot-pm is the SM switch at inference time: the same matches as a model configured with
+// structural_matching = false.
+TEST(Cotreg, PointwiseMatcherEqualsTheStructuralMatchingSwitch) {
+  CotregConfig c = tiny_config();
+  const CotregModel with_sm = cotreg_model_make(c);
+  c.structural_matching = false;
+  CotregModel without_sm = with_sm;
+  without_sm.config = c;
+  const CropPair& p = real_pair();
+  ag::Tape tape;
+  ag::NoGradGuard ng(tape);
+  const CotregForward f = cotreg_forward(tape, with_sm, p.source.points, p.target.points);
+  CotregMatchOptions pm;
+  pm.matcher = Matcher::kCoupledOtPointwise;
+  const CotregMatches a = cotreg_match(with_sm, f, pm);
+  const CotregMatches b = cotreg_match(without_sm, f);
+  const CotregMatches full = cotreg_match(with_sm, f);
+  ASSERT_GT(a.score.size(), 0u);
+  EXPECT_EQ(a.src_index, b.src_index);
+  EXPECT_EQ(a.tgt_index, b.tgt_index);
+  EXPECT_EQ(a.score, b.score);
+  EXPECT_NE(a.score, full.score);
+  EXPECT_EQ(matcher_parse("cot-pm"), Matcher::kCoupledOtPointwise);
+}
+
 TEST(Cotreg, AblationSwitchesChangeTheCoarsePlan) {
   CotregConfig c = tiny_config();
   const CropPair& p = real_pair();
