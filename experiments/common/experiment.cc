@@ -1,0 +1,436 @@
+#include "experiments/common/experiment.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <thread>
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+#include "common/check.h"
+#include "pipeline/geometry/transform.h"
+#include "pipeline/io/file_util.h"
+
+namespace cotreg {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+std::string run_capture(const std::string& cmd) {
+  std::string out;
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (p == nullptr) return out;
+  char buf[256];
+  while (std::fgets(buf, sizeof buf, p) != nullptr) out += buf;
+  ::pclose(p);
+  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
+  return out;
+}
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::tm tm{};
+  ::gmtime_r(&t, &tm);
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+std::string shell_quote(const std::string& s) {
+  if (!s.empty() && s.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_./=:,+") == std::string::npos)
+    return s;
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+std::string items_path(const Experiment& e) { return experiment_path(e, "items.jsonl"); }
+
+// Reads items.jsonl; a torn last line (killed mid-write) is dropped and the file rewritten.
+std::vector<nlohmann::json> items_load(const std::string& path) {
+  std::vector<nlohmann::json> items;
+  if (!io_is_file(path)) return items;
+  const std::string text = io_read_file(path);
+  bool dropped = false;
+  std::size_t lineno = 0;
+  for (std::string_view line : io_split_lines(text)) {
+    ++lineno;
+    if (line.empty()) continue;
+    nlohmann::json j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
+    if (j.is_discarded() || !j.is_object() || !j.contains("key") || !j["key"].is_string()) {
+      std::cerr << "experiment: " << path << ":" << lineno << ": unreadable item dropped (interrupted write?)\n";
+      dropped = true;
+      continue;
+    }
+    items.push_back(std::move(j));
+  }
+  if (dropped) {
+    std::string out;
+    for (const auto& j : items) out += j.dump() + "\n";
+    io_write_file_atomic(path, out);
+  }
+  return items;
+}
+
+void mkdirs(const std::string& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  COTREG_CHECK(!ec && io_is_dir(dir), "experiment: cannot create results folder '" << dir << "': " << ec.message());
+}
+
+// Writes run.json; refuses to mix with a previous run of another config (unless --fresh).
+void run_json_write(Experiment& e) {
+  const std::string path = experiment_path(e, "run.json");
+  if (io_is_file(path) && !e.args.fresh && !e.items.empty()) {
+    const nlohmann::json prev = nlohmann::json::parse(io_read_file(path), nullptr, false);
+    if (!prev.is_discarded() && prev.contains("config") && prev["config"] != e.config)
+      throw Error("experiment: " + e.dir + " holds " + std::to_string(e.items.size()) +
+                  " items of a run with another config (" + prev["config"].dump() +
+                  "); pass --fresh to start over or --out to write elsewhere");
+  }
+  nlohmann::json run = {{"experiment", e.name},
+                        {"command", experiment_command_line(e)},
+                        {"cwd", fs::current_path().string()},
+                        {"git_commit", experiment_git_commit()},
+                        {"git_dirty", experiment_git_dirty()},
+                        {"config", e.config},
+                        {"seed", e.args.seed},
+                        {"data_dir", e.args.data_dir},
+                        {"model", e.args.model_path},
+                        {"full", e.args.full},
+                        {"machine", experiment_machine()},
+                        {"resumed_items", e.items.size()}};
+  io_write_file_atomic(path, run.dump(1) + "\n");
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- facts
+
+std::string experiment_git_commit() {
+  const std::string c = run_capture(std::string("git -C '") + COTREG_SOURCE_DIR + "' rev-parse HEAD 2>/dev/null");
+  return c.size() == 40 ? c : "unknown";
+}
+
+bool experiment_git_dirty() {
+  return !run_capture(std::string("git -C '") + COTREG_SOURCE_DIR + "' status --porcelain --untracked-files=no 2>/dev/null").empty();
+}
+
+nlohmann::json experiment_machine() {
+  std::string cpu = "unknown";
+  std::ifstream info("/proc/cpuinfo");  // a /proc file has no size: read it as a stream
+  for (std::string line; std::getline(info, line);) {
+    if (line.rfind("model name", 0) == 0 && line.find(':') != std::string::npos) {
+      cpu = line.substr(line.find(':') + 2);
+      break;
+    }
+  }
+  char host[256] = {0};
+  ::gethostname(host, sizeof host - 1);
+  int omp_threads = 1;
+#ifdef COTREG_HAVE_OPENMP
+  omp_threads = omp_get_max_threads();
+#endif
+  return {{"nproc", static_cast<int>(::sysconf(_SC_NPROCESSORS_ONLN))},
+          {"hardware_concurrency", std::thread::hardware_concurrency()},
+          {"omp_threads", omp_threads},
+          {"cpu_model", cpu},
+          {"hostname", host},
+          {"date_utc", utc_now()}};
+}
+
+std::string experiment_default_model() {
+  const fs::path dir = fs::path(COTREG_SOURCE_DIR) / "models";
+  std::vector<std::string> found;
+  std::error_code ec;
+  for (const auto& ent : fs::directory_iterator(dir, ec)) {
+    const std::string f = ent.path().filename().string();
+    if (f.rfind("cotreg-", 0) == 0 && ent.path().extension() == ".bin") found.push_back(ent.path().string());
+  }
+  std::sort(found.begin(), found.end());
+  return found.empty() ? "" : found.back();
+}
+
+std::string experiment_command_line(const Experiment& e) {
+  std::string s;
+  for (const std::string& a : e.argv) s += (s.empty() ? "" : " ") + shell_quote(a);
+  return s;
+}
+
+std::string experiment_path(const Experiment& e, const std::string& file) { return (fs::path(e.dir) / file).string(); }
+
+// ---------------------------------------------------------------- items
+
+bool experiment_done(const Experiment& e, const std::string& key) {
+  return std::any_of(e.items.begin(), e.items.end(), [&](const nlohmann::json& j) { return j["key"] == key; });
+}
+
+const nlohmann::json& experiment_item(const Experiment& e, const std::string& key) {
+  for (const auto& j : e.items)
+    if (j["key"] == key) return j;
+  throw Error("experiment " + e.name + ": no finished item '" + key + "'");
+}
+
+void experiment_append(Experiment& e, const std::string& key, nlohmann::json item) {
+  COTREG_CHECK(item.is_object(), "experiment_append: item must be a JSON object");
+  COTREG_CHECK(!experiment_done(e, key), "experiment_append: item '" << key << "' is already finished");
+  item["key"] = key;
+  const std::string line = item.dump() + "\n";
+  const std::string path = items_path(e);
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  COTREG_CHECK(fd >= 0, "experiment: cannot open " << path << " for appending");
+  const ssize_t n = ::write(fd, line.data(), line.size());
+  ::fsync(fd);
+  ::close(fd);
+  COTREG_CHECK(n == static_cast<ssize_t>(line.size()), "experiment: short write to " << path);
+  e.items.push_back(std::move(item));
+}
+
+void experiment_progress(const Experiment& e, const std::string& label) {
+  const int done = static_cast<int>(e.items.size());
+  const double el = now_s() - e.started_s;
+  char extra[96];
+  std::snprintf(extra, sizeof extra, " (%.0f s)", el);
+  cli_progress(done, std::max(e.total, done), label + extra);
+}
+
+// ---------------------------------------------------------------- outputs
+
+void experiment_write_results(const Experiment& e, const std::string& markdown, const nlohmann::json& summary) {
+  const std::string commit = experiment_git_commit();
+  std::string md = "<!-- written by experiments/" + e.name + " ; regenerate with the command below -->\n\n" + markdown;
+  md += "\n---\nCommand: `" + experiment_command_line(e) + "`  \nCommit: `" + commit + (experiment_git_dirty() ? " (dirty)" : "") +
+        "`, date " + utc_now() + ", seed " + std::to_string(e.args.seed) + ". Machine and config: `run.json`; per-item results: `items.jsonl`.\n";
+  io_write_file_atomic(experiment_path(e, "results.md"), md);
+  const nlohmann::json all = {{"experiment", e.name}, {"summary", summary}, {"items", e.items}};
+  io_write_file_atomic(experiment_path(e, "results.json"), all.dump(1) + "\n");
+}
+
+// ---------------------------------------------------------------- main
+
+int experiment_main(int argc, char** argv, const ExperimentDef& def) {
+  COTREG_CHECK(!def.name.empty() && def.run, "experiment_main: name and run are required");
+  Experiment e;
+  e.name = def.name;
+  e.argv.assign(argv, argv + argc);
+  e.args.data_dir = COTREG_DATA_DIR;
+  e.args.model_path = experiment_default_model();
+  CLI::App app{def.description.empty() ? def.name : def.description};
+  app.add_option("--data", e.args.data_dir, "data folder (../shared/data layout)")->capture_default_str();
+  app.add_option("--model", e.args.model_path, "trained COTReg model for the learned rows")->capture_default_str();
+  app.add_option("--out", e.args.out_dir, "results folder (default experiments/results/" + def.name + ")");
+  app.add_flag("--full", e.args.full, "full scale (default: CPU-friendly small scale)");
+  app.add_option("--limit", e.args.limit, "at most N items (0 = the scale's default)")->capture_default_str();
+  app.add_option("--seed", e.args.seed, "seed of every random choice")->capture_default_str();
+  app.add_flag("--fresh", e.args.fresh, "drop finished items and start over");
+  app.add_option("--threads", e.args.threads, "OpenMP threads (0 = OMP_NUM_THREADS / all)")->capture_default_str();
+  if (def.add_options) def.add_options(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& ex) {
+    return app.exit(ex);
+  } catch (const CLI::ParseError& ex) {
+    app.exit(ex);
+    return kExitUsage;
+  }
+  try {
+    COTREG_CHECK(e.args.limit >= 0 && e.args.threads >= 0, "--limit and --threads must be >= 0");
+#ifdef COTREG_HAVE_OPENMP
+    if (e.args.threads > 0) omp_set_num_threads(e.args.threads);
+#endif
+    if (e.args.out_dir.empty()) e.args.out_dir = (fs::path(COTREG_SOURCE_DIR) / "experiments" / "results" / def.name).string();
+    e.dir = e.args.out_dir;
+    COTREG_CHECK(io_is_dir(e.args.data_dir), "--data: no such folder '" << e.args.data_dir << "'");
+    e.config = def.config ? def.config() : nlohmann::json::object();
+    e.config["full"] = e.args.full;
+    e.config["limit"] = e.args.limit;
+    e.config["seed"] = e.args.seed;
+    e.config["model"] = fs::path(e.args.model_path).filename().string();
+    mkdirs(e.dir);
+    if (e.args.fresh) std::remove(items_path(e).c_str());
+    e.items = items_load(items_path(e));
+    run_json_write(e);
+    if (!e.items.empty()) std::cerr << e.name << ": resuming, " << e.items.size() << " item(s) already done in " << items_path(e) << "\n";
+    e.started_s = now_s();
+    return def.run(e);
+  } catch (const std::exception& ex) {
+    std::cerr << "\n" << def.name << ": error: " << ex.what() << "\n";
+    return kExitError;
+  }
+}
+
+// ---------------------------------------------------------------- registration rows
+
+Method method_fpfh(const std::string& name, double voxel, uint64_t seed) {
+  Method m;
+  m.name = name;
+  m.reg.opts.voxel = voxel;
+  m.reg.opts.ransac.max_iterations = 50000;
+  m.reg.opts.ransac.seed = seed;
+  m.reg.finalize();
+  return m;
+}
+
+Method method_learned(const std::string& name, const std::string& model_path, int samples, double corr_distance,
+                      double scale, uint64_t seed) {
+  COTREG_CHECK(!model_path.empty() && io_is_file(model_path), "--model: no model file '" << model_path << "'");
+  COTREG_CHECK(scale > 0 && std::isfinite(scale), "learned method: scale must be > 0, got " << scale);
+  Method m;
+  m.name = name;
+  m.scale = scale;
+  m.reg.model_path = model_path;
+  m.reg.num_samples = samples;
+  m.reg.corr_distance = corr_distance;
+  m.reg.opts.ransac.max_iterations = 50000;
+  m.reg.opts.ransac.seed = seed;
+  m.reg.finalize();
+  return m;
+}
+
+PairReport experiment_register(const Method& m, const PointCloud& source, const PointCloud& target, const Eigen::Matrix4d& T_gt) {
+  PairReport r;
+  r.has_gt = true;
+  const auto scaled = [&](const PointCloud& c) {
+    PointCloud s = c;
+    if (m.scale != 1.0) s.points *= static_cast<float>(m.scale);
+    return s;
+  };
+  const PointCloud s = scaled(source), t = scaled(target);
+  r.reg = m.reg.model ? register_learned(*m.reg.model, s, t, m.reg.learned) : register_pair(s, t, m.reg.opts);
+  r.ok = r.reg.ok;
+  r.status = r.reg.status;
+  r.T = r.reg.T;
+  r.T.block<3, 1>(0, 3) /= m.scale;  // p_t s = R p_s s + t_s  →  p_t = R p_s + t_s / s
+  PointsF cs, ct;
+  correspondences_points(r.reg.src.down.points, r.reg.tgt.down.points, r.reg.matches.corr, &cs, &ct);
+  if (m.scale != 1.0) {
+    cs /= static_cast<float>(m.scale);
+    ct /= static_cast<float>(m.scale);
+  }
+  r.metrics = metrics_evaluate_pair(source.points, r.T, T_gt, cs, ct, nullptr);
+  return r;
+}
+
+nlohmann::json experiment_pair_json(const PairReport& r) {
+  std::vector<double> T(16);
+  for (int a = 0; a < 4; ++a)
+    for (int b = 0; b < 4; ++b) T[a * 4 + b] = r.T(a, b);
+  const RegisterResult& g = r.reg;
+  return {{"ok", r.ok},
+          {"status", r.status},
+          {"T", T},
+          {"rre_deg", r.metrics.rre_deg},
+          {"rte_m", r.metrics.rte_m},
+          {"rmse_m", r.metrics.rmse_m},
+          {"inlier_ratio_10cm", r.metrics.inlier_ratio},
+          {"n_matches", g.matches.corr.size()},
+          {"n_src_down", g.src.down.size()},
+          {"n_tgt_down", g.tgt.down.size()},
+          {"t_features_s", g.src.t_downsample + g.tgt.t_downsample + g.src.t_normals + g.tgt.t_normals + g.src.t_features + g.tgt.t_features},
+          {"t_match_s", g.t_match},
+          {"t_estimate_s", g.t_estimate},
+          {"t_total_s", g.t_total}};
+}
+
+void experiment_register_pairs(Experiment& e, const std::vector<ExperimentPair>& pairs, const std::vector<Method>& methods,
+                               const std::function<bool(double, double)>& success) {
+  e.total = static_cast<int>(pairs.size() * methods.size());
+  for (const ExperimentPair& p : pairs) {
+    bool loaded = false;
+    PointCloud src, tgt;
+    for (const Method& m : methods) {
+      const std::string key = m.name + "|" + p.key;
+      if (experiment_done(e, key)) continue;
+      experiment_progress(e, key);
+      if (!loaded) p.load(&src, &tgt), loaded = true;
+      const PairReport r = experiment_register(m, src, tgt, p.T);
+      nlohmann::json j = experiment_pair_json(r);
+      j["method"] = m.name;
+      j["pair"] = p.key;
+      j["success"] = success(r.metrics.rre_deg, r.metrics.rte_m);
+      for (const auto& [k, v] : p.info.items()) j[k] = v;
+      experiment_append(e, key, j);
+    }
+  }
+  experiment_progress(e, "done");
+  std::cerr << "\n";
+}
+
+std::vector<RecallRow> experiment_recall(const std::vector<nlohmann::json>& items, const std::string& group, bool also_all) {
+  std::map<std::pair<std::string, std::string>, RecallRow> rows;
+  for (const auto& j : items) {
+    std::vector<std::string> groups = {j.at(group).get<std::string>()};
+    if (also_all) groups.push_back("all pairs");
+    for (const std::string& g : groups) {
+      RecallRow& r = rows[{g, j.at("method").get<std::string>()}];
+      r.group = g, r.method = j.at("method").get<std::string>();
+      ++r.pairs;
+      r.mean_time_s += j.at("t_total_s").get<double>();
+      if (j.at("success").get<bool>()) {
+        ++r.successes;
+        r.mean_rre_deg += j.at("rre_deg").get<double>();
+        r.mean_rte_m += j.at("rte_m").get<double>();
+      }
+    }
+  }
+  std::vector<RecallRow> out;
+  for (auto& [k, r] : rows) {
+    r.rr_percent = 100.0 * r.successes / r.pairs;
+    r.mean_time_s /= r.pairs;
+    r.mean_rre_deg = r.successes ? r.mean_rre_deg / r.successes : NAN;
+    r.mean_rte_m = r.successes ? r.mean_rte_m / r.successes : NAN;
+    out.push_back(r);
+  }
+  return out;
+}
+
+nlohmann::json experiment_recall_json(const std::vector<RecallRow>& rows) {
+  nlohmann::json out = nlohmann::json::array();
+  auto num = [](double v) { return std::isnan(v) ? nlohmann::json() : nlohmann::json(v); };
+  for (const RecallRow& r : rows)
+    out.push_back({{"group", r.group}, {"method", r.method}, {"pairs", r.pairs}, {"successes", r.successes},
+                   {"rr_percent", r.rr_percent}, {"mean_rre_deg_successes", num(r.mean_rre_deg)},
+                   {"mean_rte_m_successes", num(r.mean_rte_m)}, {"mean_time_s", r.mean_time_s}});
+  return out;
+}
+
+// ---------------------------------------------------------------- formatting
+
+std::string fmt(double v, int decimals) {
+  if (std::isnan(v)) return "-";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
+  return buf;
+}
+
+std::string md_table(const std::vector<std::string>& header, const std::vector<std::vector<std::string>>& rows) {
+  auto line = [](const std::vector<std::string>& cells) {
+    std::string s = "|";
+    for (const std::string& c : cells) s += " " + c + " |";
+    return s + "\n";
+  };
+  std::string md = line(header) + "|";
+  for (std::size_t k = 0; k < header.size(); ++k) md += "---|";
+  md += "\n";
+  for (const auto& r : rows) {
+    COTREG_CHECK(r.size() == header.size(), "md_table: a row has " << r.size() << " cells, the header " << header.size());
+    md += line(r);
+  }
+  return md;
+}
+
+}  // namespace cotreg
