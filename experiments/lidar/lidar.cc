@@ -1,0 +1,283 @@
+// experiment_lidar: the KITTI protocol of the paper's Table 3 (success iff RRE < 5 deg and
+// RTE < 2 m; RR, mean RRE / RTE over the successful pairs), on
+//  (a) the KITTI registration benchmark (test pairs of ../shared/data/kitti/geotransformer_pairs,
+//      ICP-refined T) when an official odometry folder is given (--kitti-root, containing
+//      sequences/XX/velodyne/*.bin): a user with KITTI runs this unchanged;
+//  (b) the real LiDAR pairs present in ../shared/data (always): KITTI sequence 00 frames 94/95
+//      and 198/199 (GT from the official poses through our loader), the Argoverse 2 pair (map
+//      poses), and two pairs with reference (ICP) alignments only, reported separately.
+// Rows: FPFH + RANSAC-50k at the paper's 30 cm voxel, and the learned model (trained indoors at
+// 5 cm) fed clouds scaled by first_voxel / 0.30 so its receptive field sees 30 cm LiDAR voxels.
+#include <cmath>
+#include <iostream>
+#include <map>
+
+#include "common/check.h"
+#include "common/rng.h"
+#include "experiments/common/experiment.h"
+#include "experiments/lidar/kitti_odometry.h"
+#include "pipeline/geometry/transform.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/plot.h"
+#include "pipeline/io/transform_text.h"
+
+namespace cotreg {
+namespace {
+
+constexpr double kRreMaxDeg = 5.0, kRteMaxM = 2.0;  // Table 3 protocol
+
+struct LidarPair {
+  std::string key;     // unique, stable across runs (resume)
+  std::string set;     // "kitti-benchmark", "real (official GT)", "real (reference GT)"
+  std::string source, target;
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  std::string gt;      // where T comes from
+  bool drop_origin = false;  // invalid returns stored at (0, 0, 0)
+  double yaw_deg = 0;        // the source is turned about z by this much (GT updated) ...
+  Eigen::Matrix4d T_orig = Eigen::Matrix4d::Identity();  // ... from this original GT
+};
+
+const char* kSetBench = "KITTI 08-10 benchmark";
+const char* kSetOfficial = "real pairs here, official GT";
+const char* kSetReference = "real pairs here, reference GT";
+const char* kSetYaw = "real pairs here, official GT, yaw-rotated";
+
+std::string frame_name(int f) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%06d", f);
+  return buf;
+}
+
+// The pairs of ../shared/data; `checks` records how our KITTI loader's T compares with the
+// folder's own pairs.txt (the same formula computed independently).
+std::vector<LidarPair> pairs_here(const std::string& data, nlohmann::json* checks) {
+  std::vector<LidarPair> out;
+  const std::string k00 = data + "/kitti_seq00_scancontext";
+  const std::string poses00 = data + "/kitti/poses/00.txt", calib = data + "/kitti/calib_Tr_velo_to_cam.txt";
+  if (io_is_file(k00 + "/pairs.txt") && io_is_file(poses00) && io_is_file(calib)) {
+    const auto P = kitti_poses_read(poses00);
+    const Eigen::Matrix4d Tr = kitti_calib_groups_tr(io_read_file(calib), calib, 0);
+    for (const PairEntry& e : pairs_convert_dataset(k00)) {
+      const int src = std::stoi(e.source.substr(e.source.find_last_of('/') + 1));
+      const int tgt = std::stoi(e.target.substr(e.target.find_last_of('/') + 1));
+      LidarPair p;
+      p.key = "kitti00/" + frame_name(src) + "->" + frame_name(tgt);
+      p.set = kSetOfficial;
+      p.source = e.source, p.target = e.target;
+      p.T = kitti_velo_relative(P.at(tgt), P.at(src), Tr);
+      p.gt = "official KITTI poses 00 + Tr (our loader)";
+      (*checks)[p.key] = {{"vs_pairs_txt_rre_deg", metrics_rre_deg(p.T, e.T)}, {"vs_pairs_txt_rte_m", metrics_rte(p.T, e.T)}};
+      out.push_back(p);
+    }
+  }
+  const std::string av2 = data + "/lidar_av2_pair";
+  if (io_is_file(av2 + "/pairs.txt"))
+    for (const PairEntry& e : pairs_convert_dataset(av2))
+      out.push_back({"av2/" + e.source.substr(e.source.find_last_of('/') + 1), kSetOfficial, e.source, e.target, e.T,
+                     "Argoverse 2 city_SE3_egovehicle poses", false});
+  const std::string hdl = data + "/lidar_hdl32_smallgicp";
+  if (io_is_file(hdl + "/T_target_source.txt"))
+    out.push_back({"hdl32/source->target", kSetReference, hdl + "/source.ply", hdl + "/target.ply",
+                   transform_text_read(hdl + "/T_target_source.txt"), "small_gicp reference alignment", true});
+  const std::string onet = data + "/kitti/overlapnet_scans";
+  if (io_is_file(onet + "/T_icp_000001_to_000000.txt"))
+    out.push_back({"overlapnet/000001->000000", kSetReference, onet + "/000001.bin", onet + "/000000.bin",
+                   transform_text_read(onet + "/T_icp_000001_to_000000.txt"), "ICP estimate (no official GT)", false});
+  return out;
+}
+
+PointCloud read_lidar(const std::string& path, bool drop_origin) {
+  PointCloud c = cloud_read(path);
+  if (!drop_origin) return c;
+  PointCloud kept;
+  kept.points.resize(c.points.rows(), 3);
+  Eigen::Index n = 0;
+  for (Eigen::Index i = 0; i < c.points.rows(); ++i)
+    if (c.points.row(i).squaredNorm() > 0) kept.points.row(n++) = c.points.row(i);
+  kept.points.conservativeResize(n, 3);
+  return kept;
+}
+
+}  // namespace
+}  // namespace cotreg
+
+int main(int argc, char** argv) {
+  using namespace cotreg;
+  std::string kitti_root, pairs_file;
+  double voxel = 0.30;
+  int bench_small = 20;
+  bool no_learned = false, no_yaw = false;
+  ExperimentDef def;
+  def.name = "lidar";
+  def.description = "KITTI protocol (paper Table 3): RR (RRE < 5 deg, RTE < 2 m), mean RRE/RTE over successes";
+  def.add_options = [&](CLI::App& app) {
+    app.add_option("--kitti-root", kitti_root, "official KITTI odometry folder (sequences/XX/velodyne/*.bin, poses/XX.txt)");
+    app.add_option("--pairs", pairs_file, "KITTI pair list (default <data>/kitti/geotransformer_pairs/test_pairs.txt)");
+    app.add_option("--voxel", voxel, "voxel size in metres (paper: 0.30)")->capture_default_str();
+    app.add_option("--bench-pairs", bench_small, "KITTI benchmark pairs at small scale (--full: all)")->capture_default_str();
+    app.add_flag("--no-learned", no_learned, "FPFH rows only");
+    app.add_flag("--no-yaw", no_yaw, "skip the yaw-rotated copies of the official-GT pairs");
+  };
+  def.config = [&] {
+    return nlohmann::json{{"voxel", voxel}, {"kitti_root", kitti_root}, {"pairs", pairs_file}, {"bench_pairs", bench_small},
+                          {"learned", !no_learned}, {"yaw_copies", !no_yaw}, {"rre_max_deg", kRreMaxDeg}, {"rte_max_m", kRteMaxM}};
+  };
+  def.run = [&](Experiment& e) {
+    COTREG_CHECK(voxel > 0, "--voxel must be > 0");
+    nlohmann::json checks = nlohmann::json::object();
+    std::vector<LidarPair> pairs;
+    // (a) the benchmark, when KITTI is present
+    const std::string root = kitti_root.empty() ? e.args.data_dir + "/kitti" : kitti_root;
+    if (pairs_file.empty()) pairs_file = e.args.data_dir + "/kitti/geotransformer_pairs/test_pairs.txt";
+    if (kitti_has_odometry(root)) {
+      std::vector<KittiPair> list = kitti_pairs_read(pairs_file);
+      const std::size_t n = e.args.full ? list.size() : std::min<std::size_t>(list.size(), bench_small);
+      list.resize(n);
+      for (const KittiResolved& r : kitti_resolve(root, list, e.args.data_dir + "/kitti/calib_Tr_velo_to_cam.txt")) {
+        const std::string s = r.entry.source, t = r.entry.target;
+        LidarPair p{"kitti" + s.substr(s.find("sequences/") + 10, 2) + "/" + s.substr(s.size() - 10, 6) + "->" + t.substr(t.size() - 10, 6),
+                    kSetBench, s, t, r.entry.T, "pair list (ICP-refined)", false};
+        if (r.has_pose_T) checks[p.key] = {{"list_vs_poses_rre_deg", metrics_rre_deg(r.entry.T, r.pose_T)},
+                                           {"list_vs_poses_rte_m", metrics_rte(r.entry.T, r.pose_T)}};
+        pairs.push_back(p);
+      }
+    } else {
+      std::cerr << "lidar: no KITTI odometry folder at " << root << " (sequences/ missing): running on the real pairs here only\n";
+    }
+    // (b) the real pairs here
+    const std::vector<LidarPair> here = pairs_here(e.args.data_dir, &checks);
+    pairs.insert(pairs.end(), here.begin(), here.end());
+    // The same official-GT pairs with the source turned by a seeded random yaw in [-180, 180) deg.
+    for (std::size_t k = 0; k < here.size(); ++k) {
+      if (here[k].set != std::string(kSetOfficial) || no_yaw) continue;
+      LidarPair p = here[k];
+      Rng rng(rng_stream_seed(e.args.seed, k));
+      p.yaw_deg = rng.uniform(-180.0, 180.0);
+      Eigen::Matrix4d A = Eigen::Matrix4d::Identity();
+      const double a = p.yaw_deg * M_PI / 180;
+      A(0, 0) = std::cos(a), A(0, 1) = -std::sin(a), A(1, 0) = std::sin(a), A(1, 1) = std::cos(a);
+      p.T_orig = p.T;
+      p.T = p.T * transform_inverse(A);
+      p.key = "yaw/" + p.key;
+      p.set = kSetYaw;
+      pairs.push_back(p);
+    }
+    if (e.args.limit > 0 && pairs.size() > static_cast<std::size_t>(e.args.limit)) pairs.resize(e.args.limit);
+    COTREG_CHECK(!pairs.empty(), "lidar: no LiDAR pairs found under " << e.args.data_dir);
+
+    std::vector<Method> methods;
+    methods.push_back(method_fpfh("FPFH + RANSAC (ours)", voxel, e.args.seed));
+    if (!no_learned) {
+      Method m = method_learned("COTReg cpu-small, indoor 5 cm model (ours)", e.args.model_path, 0, 0.30, 1.0, e.args.seed);
+      m.scale = m.reg.model->config.backbone.pyramid.first_voxel / voxel;
+      m.reg.learned.ransac.max_correspondence_distance = 0.30 * m.scale;  // 30 cm in the metric frame
+      methods.push_back(std::move(m));
+    }
+    std::vector<ExperimentPair> todo;
+    for (const LidarPair& p : pairs) {
+      ExperimentPair x;
+      x.key = p.key;
+      x.T = p.T;
+      x.load = [p](PointCloud* s, PointCloud* t) {
+        *s = read_lidar(p.source, p.drop_origin);
+        *t = read_lidar(p.target, p.drop_origin);
+        if (p.yaw_deg != 0) s->points = transform_points(transform_inverse(p.T) * p.T_orig, s->points);
+      };
+      x.info = {{"set", p.set}, {"gt", p.gt}, {"gt_motion_m", p.T.block<3, 1>(0, 3).norm()},
+                {"gt_rotation_deg", metrics_rre_deg(p.T, Eigen::Matrix4d::Identity())}};
+      todo.push_back(std::move(x));
+    }
+    experiment_register_pairs(e, todo, methods, [](double rre, double rte) { return rre < kRreMaxDeg && rte < kRteMaxM; });
+
+    // ---- summary from the items (resumed ones included), plus what no registration at all gives
+    std::vector<nlohmann::json> with_identity = e.items;
+    for (const LidarPair& p : pairs) {
+      const double rre = metrics_rre_deg(p.T, Eigen::Matrix4d::Identity()), rte = p.T.block<3, 1>(0, 3).norm();
+      with_identity.push_back({{"set", p.set}, {"method", "identity (no registration)"}, {"rre_deg", rre}, {"rte_m", rte},
+                               {"success", rre < kRreMaxDeg && rte < kRteMaxM}, {"t_total_s", 0.0}});
+    }
+    const std::vector<RecallRow> recall = experiment_recall(with_identity, "set", false);
+    std::vector<std::vector<std::string>> rows = {
+        {"FCGF (paper)", "RANSAC", "9.5", "0.30", "96.6", "555", "KITTI 08-10"},
+        {"D3Feat (paper)", "RANSAC", "7.2", "0.30", "99.8", "555", "KITTI 08-10"},
+        {"SpinNet (paper)", "RANSAC", "9.9", "0.47", "99.1", "555", "KITTI 08-10"},
+        {"Predator (paper)", "RANSAC", "6.8", "0.27", "99.8", "555", "KITTI 08-10"},
+        {"CoFiNet (paper)", "RANSAC", "8.5", "0.41", "99.8", "555", "KITTI 08-10"},
+        {"GeoTrans (paper)", "RANSAC", "7.4", "0.27", "99.8", "555", "KITTI 08-10"},
+        {"**COTReg (paper)**", "RANSAC", "**4.9**", "**0.22**", "**99.8**", "555", "KITTI 08-10"}};
+    for (const RecallRow& r : recall)
+      rows.push_back({r.method, r.method.rfind("identity", 0) == 0 ? "-" : "RANSAC-50k", fmt(100 * r.mean_rte_m, 1), fmt(r.mean_rre_deg, 2),
+                      fmt(r.rr_percent, 1), std::to_string(r.pairs), r.group});
+    std::string md = "# lidar: the KITTI protocol (paper Table 3)\n\n"
+                     "Success iff RRE < 5 deg and RTE < 2 m; RR = successes / pairs; RTE and RRE are means over the "
+                     "successful pairs (Predator / CoFiNet protocol). Voxel " + fmt(voxel, 2) + " m. The learned model is the "
+                     "indoor `" + e.config["model"].get<std::string>() + "` (trained at 5 cm on indoor scans), fed clouds scaled by "
+                     "first_voxel / voxel so that its 5 cm voxels see " + fmt(100 * voxel, 0) + " cm of LiDAR; it has never seen a LiDAR scan.\n\n";
+    md += "## Table 3 layout (paper rows: 555 KITTI test pairs, GPU-trained KITTI models)\n\n";
+    md += md_table({"Method", "Estimator", "RTE (cm)", "RRE (deg)", "RR (%)", "pairs", "data"}, rows);
+    md += "\nThe paper's rows are on the KITTI odometry test split (sequences 08-10, 555 pairs at least 10 m apart). Ours are on the "
+          "pairs present here: consecutive scans 0.07-0.7 m apart, where even no registration at all (the identity row) passes the "
+          "5 deg / 2 m test. The 'yaw-rotated' set turns each official-GT source by a seeded random yaw (up to 180 deg, GT updated), "
+          "which makes the pairs a real, if still easy, test. A handful of pairs: a smoke test of the protocol and the pipeline, not an "
+          "accuracy comparison. Reference-GT pairs are only good to a few cm.\n";
+    std::vector<std::vector<std::string>> per;
+    for (const auto& j : e.items)
+      per.push_back({j["pair"].get<std::string>(), j["method"].get<std::string>(), fmt(j["gt_motion_m"].get<double>(), 3),
+                     fmt(j["gt_rotation_deg"].get<double>(), 1), fmt(j["rre_deg"].get<double>(), 3), fmt(100 * j["rte_m"].get<double>(), 1),
+                     j["success"].get<bool>() ? "yes" : "no", std::to_string(j["n_src_down"].get<int>()) + " / " + std::to_string(j["n_tgt_down"].get<int>()),
+                     fmt(j["t_total_s"].get<double>(), 2), j["gt"].get<std::string>()});
+    md += "\n## Per pair\n\n" + md_table({"pair", "method", "GT motion (m)", "GT rotation (deg)", "RRE (deg)", "RTE (cm)", "success", "points (down)", "time (s)", "ground truth"}, per);
+    if (!checks.empty()) {
+      md += "\n## Ground-truth checks\n\nOur KITTI loader (poses + Tr) against each folder's own transform:\n\n";
+      std::vector<std::vector<std::string>> cr;
+      for (const auto& [k, v] : checks.items()) {
+        const bool here = v.contains("vs_pairs_txt_rre_deg");
+        cr.push_back({k, here ? "kitti_seq00_scancontext/pairs.txt" : "pair list vs poses",
+                      fmt(v[here ? "vs_pairs_txt_rre_deg" : "list_vs_poses_rre_deg"].get<double>(), 5),
+                      fmt(100 * v[here ? "vs_pairs_txt_rte_m" : "list_vs_poses_rte_m"].get<double>(), 3)});
+      }
+      md += md_table({"pair", "compared with", "rotation diff (deg)", "translation diff (cm)"}, cr);
+    }
+    const nlohmann::json summary = experiment_recall_json(recall);
+    // ---- plot: RTE vs RRE per pair and method, thresholds dashed
+    PlotSpec ps;
+    ps.title = "LiDAR pairs: rotation vs translation error";
+    ps.xlabel = "RTE (m)";
+    ps.ylabel = "RRE (deg)";
+    ps.log_x = ps.log_y = true;
+    std::map<std::string, int> idx;
+    for (const auto& j : e.items) {
+      const std::string m = j["method"];
+      if (!idx.count(m)) {
+        idx[m] = static_cast<int>(ps.series.size());
+        PlotSeries s{m, {}, {}};
+        s.style.line = false;
+        s.style.marker = idx[m] == 0 ? PlotMarker::kCircle : PlotMarker::kTriangle;
+        s.style.marker_size = 5;
+        ps.series.push_back(s);
+      }
+      PlotSeries& s = ps.series[idx[m]];
+      s.x.push_back(std::max(1e-3, j["rte_m"].get<double>()));
+      s.y.push_back(std::max(1e-3, j["rre_deg"].get<double>()));
+    }
+    double xmax = kRteMaxM * 2, ymax = kRreMaxDeg * 2;
+    for (const auto& s : ps.series)
+      for (std::size_t k = 0; k < s.x.size(); ++k) xmax = std::max(xmax, s.x[k] * 1.5), ymax = std::max(ymax, s.y[k] * 1.5);
+    PlotSeries th{"success region (RTE < 2 m, RRE < 5 deg)", {1e-3, kRteMaxM, kRteMaxM}, {kRreMaxDeg, kRreMaxDeg, 1e-3}};
+    th.style.dashed = true;
+    th.style.marker = PlotMarker::kNone;
+    th.style.color = 7;
+    ps.series.push_back(th);
+    ps.x_min = ps.y_min = 1e-3;
+    ps.x_max = xmax, ps.y_max = ymax;
+    ps.legend = PlotLegend::kTopLeft;
+    plot_write_png(ps, experiment_path(e, "rre_rte.png"));
+    md += "\n## Plot\n\n![RRE vs RTE per pair](rre_rte.png)\n\nErrors below 1e-3 are drawn at 1e-3.\n";
+    experiment_write_results(e, md, {{"rows", summary}, {"gt_checks", checks}});
+    for (const auto& s : summary) std::cout << s.dump() << "\n";
+    std::cout << "wrote " << e.dir << "/results.md\n";
+    return 0;
+  };
+  return experiment_main(argc, argv, def);
+}
