@@ -1,0 +1,74 @@
+// Cross-source registration (paper Table 4): the 3DCSR benchmark layout and protocol, and the
+// proxy we run here (single Kinect frames against fused 3DMatch fragments of the same scene).
+//
+// 3DCSR layout (Huang et al., "A comprehensive survey on point cloud registration", 2021; read
+// from the benchmark's own loader `crosssource_loader.py`, see docs/decisions.md):
+//   <root>/kinect_sfm/{easy,hard}/<scene>/{kinect.ply, sfm.ply, T_gt.txt}
+//   <root>/kinect_lidar/<scene>/<part>/{kinect.ply, lidar.ply, T_gt.txt}
+// Assumed: T_gt (4x4 text) maps the sfm / lidar cloud into the Kinect cloud's frame, metric
+// units (the benchmark loader rescales each cloud to the unit ball before its FGR baseline; we
+// register the clouds as stored). So source = sfm/lidar, target = kinect.
+// Protocol: success iff RRE < 15 deg and RTE < 0.3 (the benchmark's evaluate script; the paper
+// prints "RTE < 6m", inconsistent with its own 0.21-0.27 mean RTE column); RR = successes /
+// pairs, mean RRE / RTE over the successes.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "pipeline/geometry/point_cloud.h"
+#include "pipeline/io/pairs.h"
+
+namespace cotreg {
+
+struct CsrPair {
+  std::string category;  // "kinect_sfm/easy", "kinect_sfm/hard", "kinect_lidar"
+  std::string name;      // the pair folder relative to root
+  PairEntry entry;       // source = sfm/lidar cloud, target = kinect.ply, T = T_gt
+};
+// Every pair folder under root, sorted by name within each category. Throws cotreg::Error naming
+// the folder when a pair folder lacks a file, or when root holds no pair at all.
+std::vector<CsrPair> csr_find_pairs(const std::string& root);
+
+struct CsrThresholds {
+  double rre_deg = 15.0;
+  double rte = 0.3;
+};
+bool csr_success(double rre_deg, double rte, const CsrThresholds& th = {});
+
+// ---- the proxy: 7-Scenes redkitchen frames 8-49 (rgbd_sequence) vs 3DMatch fragments
+//
+// Chain (all maps p_dst = T p_src):
+//   frame i camera --P_i--> 7-Scenes world --X--> fragment 0 frame --M_k--> fragment k frame
+// P_i: rgbd_sequence/poses.txt (camera-to-world). X: world → fragment 0 = camera of frame 0
+// (3DMatch fused fragment 0 from frames 0-49 in frame 0's camera). Frame 0's pose is not in the
+// data, so X is estimated once: point-to-plane ICP of the union of the frames (in the world
+// frame) against cloud_bin_0, started from inv(P_8) (the camera barely moves between frames 0
+// and 8). M_k: from the official gt.log records (i, j), which map fragment j into fragment i,
+// chained from fragment 0. GT of (frame i → fragment k) = M_k X P_i.
+struct CsrFrameCheck {
+  int frame = 0;
+  double within_1cm = 0, within_2cm = 0, median_m = 0;  // frame points vs cloud_bin_0 under X P_i
+  double identity_within_1cm = 0;                        // the same with no transform (a baseline)
+};
+struct CsrChain {
+  Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
+  double icp_fitness = 0, icp_rmse = 0;
+  std::vector<CsrFrameCheck> checks;
+  std::vector<int> frames;             // frame numbers, in poses.txt order
+  std::vector<Eigen::Matrix4d> poses;  // P_i
+};
+// data: the ../shared/data folder. Reads rgbd_sequence/poses.txt, clouds/frame-NNNNNN.ply and
+// 3dmatch/fragments/7-scenes-redkitchen/cloud_bin_0.ply; checks `check_frames` frame numbers.
+CsrChain csr_proxy_chain(const std::string& data, const std::vector<int>& check_frames);
+
+// M_k for each fragment id reachable from fragment 0 through the gt.log records of
+// 3dmatch/benchmarks/{3DMatch,3DLoMatch}/7-scenes-redkitchen/gt.log (breadth-first, 3DMatch
+// records first). Returns (fragment id, M_k) pairs, fragment 0 first.
+std::vector<std::pair<int, Eigen::Matrix4d>> csr_fragment_chain(const std::string& data);
+
+// Fraction of `source` points (mapped by T) with a `target` point within `radius`.
+double csr_overlap(const PointsF& source, const PointsF& target, const Eigen::Matrix4d& T, double radius);
+
+}  // namespace cotreg

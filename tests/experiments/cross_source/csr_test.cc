@@ -1,0 +1,108 @@
+#include "experiments/cross_source/csr.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <map>
+
+#include "common/check.h"
+#include "pipeline/geometry/transform.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/pairs.h"
+#include "pipeline/io/ply.h"
+#include "pipeline/io/transform_text.h"
+
+namespace cotreg {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CsrLayout {
+  std::string root = "/tmp/cotreg_test_" + std::to_string(::getpid()) + "_3dcsr";
+  CsrLayout() {
+    fs::remove_all(root);
+    PointCloud c;
+    c.points = PointsF::Random(20, 3);
+    auto pair = [&](const std::string& dir, const char* other, double tx) {
+      fs::create_directories(root + "/" + dir);
+      ply_write(root + "/" + dir + "/kinect.ply", c);
+      ply_write(root + "/" + dir + "/" + other, c);
+      Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+      T(0, 3) = tx;
+      transform_text_write(root + "/" + dir + "/T_gt.txt", T);
+    };
+    pair("kinect_sfm/easy/scene_b", "sfm.ply", 1);
+    pair("kinect_sfm/easy/scene_a", "sfm.ply", 2);
+    pair("kinect_sfm/hard/scene_c", "sfm.ply", 3);
+    pair("kinect_lidar/hall/part_1", "lidar.ply", 4);
+  }
+  ~CsrLayout() { fs::remove_all(root); }
+};
+
+TEST(Csr, FindsEveryPairFolderOfTheBenchmarkLayout) {
+  const CsrLayout L;
+  const auto pairs = csr_find_pairs(L.root);
+  ASSERT_EQ(pairs.size(), 4u);
+  EXPECT_EQ(pairs[0].category, "kinect_sfm/easy");
+  EXPECT_EQ(pairs[0].name, "kinect_sfm/easy/scene_a");  // sorted
+  EXPECT_EQ(pairs[2].category, "kinect_sfm/hard");
+  EXPECT_EQ(pairs[3].category, "kinect_lidar");
+  EXPECT_EQ(pairs[3].name, "kinect_lidar/hall/part_1");
+  // source = the sfm / lidar cloud, target = the Kinect cloud, T = T_gt
+  EXPECT_EQ(pairs[0].entry.source, L.root + "/kinect_sfm/easy/scene_a/sfm.ply");
+  EXPECT_EQ(pairs[0].entry.target, L.root + "/kinect_sfm/easy/scene_a/kinect.ply");
+  EXPECT_EQ(pairs[3].entry.source, L.root + "/kinect_lidar/hall/part_1/lidar.ply");
+  EXPECT_NEAR(pairs[0].entry.T(0, 3), 2.0, 1e-9);
+  EXPECT_NEAR(pairs[3].entry.T(0, 3), 4.0, 1e-9);
+}
+
+TEST(Csr, IncompleteOrEmptyLayoutsAreErrors) {
+  const CsrLayout L;
+  fs::remove(L.root + "/kinect_lidar/hall/part_1/T_gt.txt");
+  try {
+    csr_find_pairs(L.root);
+    ADD_FAILURE() << "no error for a missing T_gt.txt";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("part_1 has no T_gt.txt"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(csr_find_pairs(L.root + "/kinect_sfm/easy/scene_a"), Error);
+}
+
+TEST(Csr, SuccessUsesBothThresholdsStrictly) {
+  EXPECT_TRUE(csr_success(14.9, 0.29));
+  EXPECT_FALSE(csr_success(15.0, 0.1));
+  EXPECT_FALSE(csr_success(1.0, 0.3));
+  EXPECT_TRUE(csr_success(20, 1.0, {25, 2}));
+}
+
+TEST(Csr, OverlapCountsPointsWithinTheRadius) {
+  PointsF a(4, 3), b(2, 3);
+  a << 0, 0, 0, 1, 0, 0, 5, 0, 0, 9, 9, 9;
+  b << 0.01, 0, 0, 1.5, 0, 0;
+  EXPECT_DOUBLE_EQ(csr_overlap(a, b, Eigen::Matrix4d::Identity(), 0.05), 0.25);
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T(0, 3) = 0.5;  // a + 0.5: 1.5 hits b[1]
+  EXPECT_DOUBLE_EQ(csr_overlap(a, b, T, 0.05), 0.25);
+  EXPECT_DOUBLE_EQ(csr_overlap(a, b, T, 0.6), 0.5);
+}
+
+TEST(Csr, FragmentChainReproducesTheOfficialRecords) {
+  const std::string data = COTREG_DATA_DIR;
+  const auto chain = csr_fragment_chain(data);
+  ASSERT_FALSE(chain.empty());
+  EXPECT_EQ(chain[0].first, 0);
+  std::map<int, Eigen::Matrix4d> M(chain.begin(), chain.end());
+  ASSERT_TRUE(M.count(6) && M.count(21) && M.count(34));
+  // pairs.txt: T(j → i). M_k maps fragment 0 into fragment k, so M_i inv(M_j) must equal T(j → i)
+  // for every listed pair, whichever records the chain went through. The official records are
+  // printed independently (8-9 digits) from one reconstruction, so products of records agree with
+  // a direct record to ~1e-3 (sub-mm, < 0.1 deg); a wrong direction would be off by ~1.
+  for (const PairEntry& p : pairs_convert_dataset(data + "/3dmatch")) {
+    const Eigen::Matrix4d T = M[p.target_id] * transform_inverse(M[p.source_id]);
+    EXPECT_NEAR((T - p.T).norm(), 0.0, 2e-3) << p.target_id << " <- " << p.source_id;
+  }
+}
+
+}  // namespace
+}  // namespace cotreg
