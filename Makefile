@@ -4,7 +4,7 @@ JOBS ?= $(shell nproc)
 DATA ?= $(abspath ../shared/data)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test bench demo clean
+.PHONY: all deps configure build test bench demo experiments clean
 all: build
 
 deps:
@@ -24,6 +24,9 @@ bench: build
 
 demo: build
 	@$(BUILD)/cotreg demo --data $(DATA)
+
+experiments: configure
+	@cmake --build $(BUILD) -j $(JOBS) --target experiments_build && experiments/run_all.sh $(BUILD) --data $(DATA)
 
 clean:
 	rm -rf $(BUILD)
