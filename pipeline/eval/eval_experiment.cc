@@ -62,8 +62,8 @@ nlohmann::json machine_facts() {
 
 void eval_experiment_add_options(CLI::App& app, EvalExperimentArgs* a, EvalTableOptions* o) {
   app.add_option("--data", a->data,
-                 "dataset (any layout cotreg eval accepts; default: the 3DMatch/3DLoMatch pairs of "
-                 "COTREG_DATA_DIR/3dmatch)");
+                 "dataset (any layout cotreg eval accepts), or a data root holding 3dmatch/ (default: "
+                 "COTREG_DATA_DIR, i.e. its 3dmatch pairs)");
   app.add_option("--model", a->model, "COTReg model file (default: the last models/cotreg-*.bin)");
   app.add_option("--out", a->out, "results folder (default: experiments/results/<name>)");
   app.add_option("--limit", a->limit, "first N pairs only (0 = all)")->capture_default_str();
@@ -91,7 +91,9 @@ EvalExperimentRun eval_experiment_run(EvalExperimentArgs a, EvalTableOptions o,
 #ifdef COTREG_HAVE_OPENMP
   if (a.threads > 0) omp_set_num_threads(a.threads);
 #endif
-  if (a.data.empty()) a.data = std::string(COTREG_DATA_DIR) + "/3dmatch";
+  if (a.data.empty()) a.data = COTREG_DATA_DIR;
+  // The shared data root (what `make experiments` passes to every experiment) means its 3dmatch/.
+  if (io_is_file(a.data + "/3dmatch/pairs.txt")) a.data += "/3dmatch";
   if (a.model.empty()) a.model = eval_find_shipped_model();
   if (a.out.empty()) a.out = source_dir() + "/experiments/results/" + a.name;
   if (a.full) o.ransac.confidence = 1.0;

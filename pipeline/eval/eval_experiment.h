@@ -19,7 +19,7 @@ namespace cotreg {
 
 struct EvalExperimentArgs {
   std::string name;  // "samples", "estimators"
-  std::string data;  // dataset; default <COTREG_DATA_DIR>/3dmatch (its 3DMatch and 3DLoMatch pairs)
+  std::string data;   // dataset, or a data root holding 3dmatch/ (its 3DMatch and 3DLoMatch pairs); default COTREG_DATA_DIR
   std::string model;  // default: eval_find_shipped_model()
   std::string out;    // default: <source>/experiments/results/<name>
   int limit = 0;      // first N pairs (0 = all)
