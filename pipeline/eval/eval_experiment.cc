@@ -132,9 +132,10 @@ EvalExperimentRun eval_experiment_run(EvalExperimentArgs a, EvalTableOptions o,
   }
   const std::string src = source_dir();
   const std::string commit = shell_output("git -C '" + src + "' rev-parse HEAD 2>/dev/null");
-  const bool dirty =
-      !shell_output("git -C '" + src + "' status --porcelain --untracked-files=no 2>/dev/null")
-           .empty();
+  // Dirty: tracked sources differ from the commit (experiments/results are the runs' own outputs).
+  const bool dirty = !shell_output("git -C '" + src +
+                                   "' status --porcelain --untracked-files=no -- . ':!experiments/results' 2>/dev/null")
+                          .empty();
   char date[64];
   const std::time_t now = std::time(nullptr);
   std::strftime(date, sizeof date, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
