@@ -42,6 +42,11 @@ target_link_libraries(cotreg_metrics PUBLIC cotreg_geometry cotreg_common cotreg
 add_subdirectory(train)
 add_subdirectory(model)
 
+# ---- the paper's Table 1 / 2 evaluation (cotreg eval --table)
+add_library(cotreg_eval eval/eval_table.cc eval/eval_report.cc eval/eval_experiment.cc)
+target_link_libraries(cotreg_eval PUBLIC cotreg_model cotreg_metrics cotreg_registration cotreg_io nlohmann_json::nlohmann_json CLI11::CLI11)
+target_compile_definitions(cotreg_eval PRIVATE COTREG_SOURCE_DIR="${CMAKE_SOURCE_DIR}" COTREG_DATA_DIR="${COTREG_DATA_DIR}")  # models/, default data
+
 # ---- the `cotreg` executable (build/cotreg). Subcommands: cli/cmd_<name>.cc, listed in main.cc.
 add_executable(cotreg
   cli/main.cc
@@ -52,7 +57,7 @@ add_executable(cotreg
   cli/cmd_convert.cc
   cli/cmd_ransac.cc
   cli/cmd_train.cc)
-target_link_libraries(cotreg PRIVATE cotreg_trainer cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
+target_link_libraries(cotreg PRIVATE cotreg_eval cotreg_trainer cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # ---- benchmarks (make bench)
