@@ -45,6 +45,13 @@ target_include_directories(cotreg_flags INTERFACE ${CMAKE_SOURCE_DIR})
 target_compile_options(cotreg_flags INTERFACE -Wall -Wextra -Wno-unused-parameter)
 if(COTREG_NATIVE)
   target_compile_options(cotreg_flags INTERFACE -march=native)
+  # Debian's Ceres (libceres.a, the target its CMake config exports) is built for baseline x86-64,
+  # where Eigen assumes at most 16-byte alignment. Its copies of Eigen's inline templates
+  # (aligned_malloc, kernels) are link-once symbols that can win over ours at link time; with
+  # AVX-512 our copies assume 64-byte alignment, and memory from Ceres' allocator then crashed an
+  # aligned load in the OT backward (docs/decisions.md, "Build and errors"). Capping Eigen's
+  # alignment at 16 bytes makes both copies agree; unaligned vector loads cost nothing measurable here.
+  target_compile_definitions(cotreg_flags INTERFACE EIGEN_MAX_ALIGN_BYTES=16 EIGEN_MAX_STATIC_ALIGN_BYTES=16)
 endif()
 target_link_libraries(cotreg_flags INTERFACE Eigen3::Eigen Threads::Threads)
 if(COTREG_OPENMP)
