@@ -1,1 +1,3 @@
 # experiments/: filled by its issue.
+add_subdirectory(ot_study)
+add_subdirectory(ablation)

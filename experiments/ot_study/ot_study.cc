@@ -1,0 +1,482 @@
+// ot_study: the OT-gradient study of issue 7 on real superpoint problems of a trained model.
+//
+//   (a) convergence of Algorithm 1 at the model's (= the paper's) N_O, N_I vs run to convergence:
+//       inner fixed-point residual, marginal deviation, objective, outer movement, IR of the
+//       mutual-NN matches;
+//   (b) gradients through the layer: unrolled vs implicit vs envelope (ot/coupled_grad.h) as N_I
+//       and N_O grow, across eps x tau, against the implicit gradient of the converged solver, plus
+//       a directional finite-difference check;
+//   (c) time and peak memory of each gradient mode as the problem grows (real point-level
+//       problems of n points per cloud).
+//
+// Writes <out>/ot_study.json, <out>/*.md and <out>/records.jsonl (resumable: finished units are
+// not recomputed; --fresh starts over). See experiments/README.md ("ot-study").
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <set>
+#include <sys/stat.h>
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+#include "common/check.h"
+#include "common/rng.h"
+#include "experiments/ot_study/ot_grad.h"
+#include "experiments/ot_study/ot_problem.h"
+#include "experiments/ot_study/records.h"
+#include "experiments/ot_study/study_report.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/datasets.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/model/model_io.h"
+
+namespace cotreg {
+namespace {
+
+using json = nlohmann::json;
+using MatD = ot::Mat<double>;
+using ot::GradMode;
+
+struct StudyArgs {
+  std::string data = COTREG_DATA_DIR;
+  std::string model = std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v0.bin";
+  std::string out = std::string(COTREG_SOURCE_DIR) + "/experiments/results/ot-study";
+  std::string parts = "abc";
+  bool full = false, fresh = false;
+  int limit = 0, threads = 1;
+  uint64_t seed = 0;
+  double tol = 1e-9;     // inner tolerance of "run to convergence" (log units)
+  int inner_cap = 100000;  // its half-step cap
+};
+
+// The sweeps; --full widens them.
+struct Sweeps {
+  std::vector<int> n_inner, n_outer, grad_inner, grad_outer, sizes;
+  std::vector<double> eps = {1e-3, 1e-2, 5e-2}, tau = {1, 5, 25};
+  bool const_schedule = false;  // (a): also the unramped schedule (Schedule::Const)
+  int b_pairs = 2;              // (b) runs on the first b_pairs pairs
+};
+Sweeps sweeps_for(bool full) {
+  Sweeps s;
+  s.n_inner = {10, 25, 50, 100, 200, 500, 1000, 2000};
+  s.n_outer = {20, 40};  // converged inner loops; the last is the reference
+  s.grad_inner = {1, 2, 5, 10, 25, 50, 100, 200, 500, 1000};
+  s.grad_outer = {1, 2, 5, 10, 20};
+  s.sizes = {64, 128, 256, 512};
+  if (full) {
+    s.n_inner.push_back(5000);
+    s.n_outer = {5, 10, 20, 40, 80};
+    s.grad_inner.insert(s.grad_inner.end(), {2000, 5000});
+    s.grad_outer.insert(s.grad_outer.end(), {40});
+    s.sizes.insert(s.sizes.end(), {1024, 2048});
+    s.const_schedule = true;
+    s.b_pairs = 1 << 20;
+  }
+  return s;
+}
+
+struct StudyPair {
+  std::string name, benchmark;
+  OtProblem coarse;
+  CoarseTruth truth;
+};
+
+std::string short_name(const std::string& p) {
+  const auto k = p.find_last_of('/');
+  std::string s = k == std::string::npos ? p : p.substr(k + 1);
+  const auto d = s.find('.');
+  return d == std::string::npos ? s : s.substr(0, d);
+}
+
+// opt with the iteration counts replaced; n_outer also sets the ramp length (outer_count -1:
+// k = 0 .. N_O inclusive, as the model's options). tol > 0: inner loops to that tolerance.
+ot::CoupledOtOptions iterations(ot::CoupledOtOptions opt, int n_outer, int n_inner, double tol) {
+  opt.n_outer = n_outer;
+  opt.n_inner = n_inner;
+  opt.inner_tol = tol;
+  return opt;
+}
+
+json options_json(const ot::CoupledOtOptions& o) {
+  return {{"eps", o.eps}, {"tau", o.tau}, {"xi1", o.xi1}, {"xi2", o.xi2}, {"n_outer", o.n_outer},
+          {"n_inner", o.n_inner}, {"outer_count", o.resolved_outer_count()}, {"inner_tol", o.inner_tol}};
+}
+
+// Traced forwards of one pair, keyed by their options: parts (a) and (b) share them (the
+// converged runs cost ~1e5 inner half-steps per outer step at eps = 1e-3).
+struct ForwardCache {
+  const OtProblem* problem = nullptr;
+  std::map<std::string, TracedForward> runs;
+  const TracedForward& get(const ot::CoupledOtOptions& opt) {
+    const std::string key = options_json(opt).dump() + (opt.schedule == ot::Schedule::Const ? "const" : "");
+    auto it = runs.find(key);
+    if (it == runs.end()) it = runs.emplace(key, ot_study_forward(*problem, opt)).first;
+    return it->second;
+  }
+};
+
+// ---------------------------------------------------------------- (a) convergence
+
+std::set<std::pair<int, int>> match_set(const json& list) {
+  std::set<std::pair<int, int>> s;
+  for (const json& m : list) s.insert({m[0].get<int>(), m[1].get<int>()});
+  return s;
+}
+
+json convergence_run(const StudyPair& sp, const TracedForward& f, const std::set<std::pair<int, int>>* ref,
+                     bool with_history) {
+  const ot::CoupledOtOptions& opt = f.options;
+  const ot::CoupledOtResult<double>& r = f.result;
+  const auto matches = ot::extract_mutual(r.log_plan);
+  const MatchQuality q = ot_study_match_quality(matches, sp.truth);
+  const ot::CoupledOuterDiag& last = r.history.back();
+  double res_max = 0;
+  int inner_total = 0, capped = 0;
+  for (const auto& h : r.history) {
+    res_max = std::max({res_max, h.res_u, h.res_v});
+    inner_total += h.inner_steps;
+    capped += h.inner_steps >= opt.n_inner;
+  }
+  json list = json::array();
+  for (const auto& m : matches) list.push_back({m.i, m.j});
+  const OtProblem& p = sp.coarse;
+  json j = {{"options", options_json(opt)},
+            {"inner_residual_last", std::max(last.res_u, last.res_v)},
+            {"inner_residual_max", res_max},
+            {"marginal_dev", (last.row_l1 + last.col_l1) / (p.mu.sum() + p.nu.sum())},
+            {"objective", last.E_xi2_end},
+            {"objective_entropic", last.E_entropic},
+            {"prox_kl_last", last.prox_kl},
+            {"mass", last.mass},
+            {"inner_steps_total", inner_total},
+            {"outer_steps_at_cap", capped},
+            {"matches", q.matches},
+            {"match_list", list},
+            {"ir_overlap", q.ir_overlap},
+            {"pir", q.pir},
+            {"ir_dist", q.ir_dist},
+            {"seconds", f.seconds}};
+  const auto mine = match_set(list);
+  const std::set<std::pair<int, int>>& other = ref ? *ref : mine;
+  int inter = 0;
+  for (const auto& m : mine) inter += other.count(m);
+  const size_t uni = mine.size() + other.size() - inter;
+  j["agreement"] = uni ? double(inter) / double(uni) : 1.0;
+  if (with_history) {
+    json h = json::array();
+    for (const auto& d : r.history)
+      h.push_back({{"k", d.k}, {"xi2", d.xi2}, {"res", std::max(d.res_u, d.res_v)}, {"objective", d.E_xi2_end},
+                   {"E", d.E}, {"prox_kl", d.prox_kl}, {"row_l1", d.row_l1}, {"col_l1", d.col_l1},
+                   {"inner_steps", d.inner_steps}});
+    j["history"] = h;
+  }
+  return j;
+}
+
+void part_a(Records& rec, const StudyPair& sp, ForwardCache& cache, const StudyArgs& a, const Sweeps& sw, json& runs) {
+  const ot::CoupledOtOptions& base = sp.coarse.options;
+  auto add = [&](const std::string& label, const ot::CoupledOtOptions& opt, const std::set<std::pair<int, int>>* ref,
+                 bool hist) -> const json& {
+    const std::string key = "a/" + sp.name + "/" + label;
+    const json& stored = records_get(rec, key, [&] { return convergence_run(sp, cache.get(opt), ref, hist); });
+    json j = stored;
+    j.erase("match_list");
+    j["pair"] = sp.name;
+    j["benchmark"] = sp.benchmark;
+    j["label"] = label;
+    runs.push_back(j);
+    std::fprintf(stderr, "  (a) %s %-40s IR %.3f residual %.2e\n", sp.name.c_str(), label.c_str(),
+                 j["ir_overlap"].get<double>(), j["inner_residual_last"].get<double>());
+    return stored;
+  };
+  // The reference: the longest ramp with every inner loop converged.
+  const int ref_outer = sw.n_outer.back();
+  const json& ref = add("reference: outer=" + std::to_string(ref_outer) + ",inner=converged",
+                        iterations(base, ref_outer, a.inner_cap, a.tol), nullptr, false);
+  const auto ref_set = match_set(ref["match_list"]);
+  add("paper", base, &ref_set, true);
+  for (int ni : sw.n_inner) add("inner=" + std::to_string(ni), iterations(base, base.n_outer, ni, 0.0), &ref_set, false);
+  add("inner=converged", iterations(base, base.n_outer, a.inner_cap, a.tol), &ref_set, true);
+  for (int no : sw.n_outer)
+    if (no != base.n_outer && no != ref_outer)
+      add("outer=" + std::to_string(no) + ",inner=converged", iterations(base, no, a.inner_cap, a.tol), &ref_set, false);
+  if (sw.const_schedule) {
+    ot::CoupledOtOptions cst = iterations(base, ref_outer, a.inner_cap, a.tol);
+    cst.schedule = ot::Schedule::Const;  // no ramp: the proximal point method at xi2 throughout
+    add("const-xi2,outer=" + std::to_string(ref_outer) + ",inner=converged", cst, &ref_set, false);
+  }
+}
+
+// ---------------------------------------------------------------- (b) gradients
+
+// The two fixed upstream gradients dL/dGamma: L_rand = <W, Gamma>, W_ij ~ N(0, 1) seeded;
+// L_overlap = -<O, Gamma>, O the ground-truth patch overlap (mass on true superpoint pairs).
+MatD upstream(const StudyPair& sp, const std::string& loss, uint64_t seed) {
+  if (loss == "overlap") return -sp.truth.overlap;
+  Rng rng(seed);
+  MatD W(sp.coarse.rows(), sp.coarse.cols());
+  for (long j = 0; j < W.cols(); ++j)
+    for (long i = 0; i < W.rows(); ++i) W(i, j) = rng.normal();
+  return W;
+}
+
+json comparison_json(const GradComparison& c) {
+  auto one = [](const VecComparison& v) { return json{{"cos", v.cos}, {"ratio", v.ratio}}; };
+  return {{"cost", one(c.cost)}, {"marginals", one(c.marginals)}, {"structure", one(c.structure)}};
+}
+
+// U, I, E at `opt`; R = implicit at the same N_O with converged inner loops. Ratios: |I|/|U|,
+// |X|/|R|.
+json gradient_point(const StudyPair& sp, ForwardCache& cache, const ot::CoupledOtOptions& opt, const MatD& dplan,
+                    const StudyArgs& a) {
+  const TracedForward& f = cache.get(opt);
+  const TracedForward& fr = cache.get(iterations(opt, opt.n_outer, a.inner_cap, a.tol));
+  const GradRun U = ot_study_backward(sp.coarse, f, dplan, GradMode::Unrolled);
+  const GradRun I = ot_study_backward(sp.coarse, f, dplan, GradMode::Implicit);
+  const GradRun E = ot_study_backward(sp.coarse, f, dplan, GradMode::Envelope);
+  const GradRun R = ot_study_backward(sp.coarse, fr, dplan, GradMode::Implicit);
+  int ref_capped = 0;
+  for (const auto& h : fr.result.history) ref_capped += h.inner_steps >= a.inner_cap;
+  return {{"options", options_json(opt)},
+          {"inner_residual", U.inner_residual},
+          {"ref_inner_residual", R.inner_residual},
+          {"ref_outer_steps_at_cap", ref_capped},
+          {"loss", U.loss},
+          {"unrolled_vs_implicit", comparison_json(ot_study_compare(U.grad, I.grad))},
+          {"unrolled_vs_ref", comparison_json(ot_study_compare(R.grad, U.grad))},
+          {"implicit_vs_ref", comparison_json(ot_study_compare(R.grad, I.grad))},
+          {"envelope_vs_ref", comparison_json(ot_study_compare(R.grad, E.grad))},
+          {"envelope_vs_unrolled", comparison_json(ot_study_compare(U.grad, E.grad))},
+          {"norms", {{"unrolled_cost", U.grad.cost.norm()}, {"implicit_cost", I.grad.cost.norm()},
+                     {"unrolled_marginals", U.grad.marginals.norm()}, {"implicit_marginals", I.grad.marginals.norm()}}},
+          {"backward_s", {{"unrolled", U.backward_s}, {"implicit", I.backward_s}, {"envelope", E.backward_s}}},
+          {"forward_s", f.seconds}};
+}
+
+// <grad, D> against central differences of L along D (Cpq direction, then marginal direction).
+json finite_difference_check(const StudyPair& sp, ForwardCache& cache, const ot::CoupledOtOptions& opt,
+                             const MatD& dplan, uint64_t seed) {
+  const OtProblem& p = sp.coarse;
+  Rng rng(seed);
+  MatD Dc(p.rows(), p.cols());
+  for (long j = 0; j < Dc.cols(); ++j)
+    for (long i = 0; i < Dc.rows(); ++i) Dc(i, j) = rng.normal();
+  ot::Vec<double> Dm(p.rows()), Dn(p.cols());
+  for (long i = 0; i < Dm.size(); ++i) Dm[i] = rng.normal() * p.mu[i];  // relative perturbation of mu
+  for (long j = 0; j < Dn.size(); ++j) Dn[j] = rng.normal() * p.nu[j];
+  auto loss = [&](const MatD& Cpq, const ot::Vec<double>& mu, const ot::Vec<double>& nu) {
+    return (dplan.array() * ot::coupled_ot<double>(Cpq, p.Cp, p.Cq, mu, nu, opt).plan.array()).sum();
+  };
+  const double h = 1e-6;
+  const double fd_cost = (loss(p.Cpq + h * Dc, p.mu, p.nu) - loss(p.Cpq - h * Dc, p.mu, p.nu)) / (2 * h);
+  const double fd_marg = (loss(p.Cpq, p.mu + h * Dm, p.nu + h * Dn) - loss(p.Cpq, p.mu - h * Dm, p.nu - h * Dn)) / (2 * h);
+  const ot::Vec<double> Dc_flat = Eigen::Map<const ot::Vec<double>>(Dc.data(), Dc.size());
+  ot::Vec<double> Dmn(Dm.size() + Dn.size());
+  Dmn << Dm, Dn;
+  json j = {{"options", options_json(opt)}, {"fd_cost", fd_cost}, {"fd_marginals", fd_marg}, {"h", h}};
+  const TracedForward& f = cache.get(opt);
+  for (GradMode m : {GradMode::Unrolled, GradMode::Implicit, GradMode::Envelope}) {
+    const GradRun g = ot_study_backward(p, f, dplan, m);
+    j[ot::to_string(m)] = {{"cost", g.grad.cost.dot(Dc_flat)}, {"marginals", g.grad.marginals.dot(Dmn)}};
+  }
+  return j;
+}
+
+void part_b(Records& rec, const StudyPair& sp, size_t pi, ForwardCache& cache, const StudyArgs& a, const Sweeps& sw,
+            json& out) {
+  const ot::CoupledOtOptions& base = sp.coarse.options;
+  for (const std::string loss : {"random", "overlap"}) {
+    const MatD dplan = upstream(sp, loss, a.seed * 1000003ull + pi);
+    auto add = [&](const char* list, const std::string& label, const ot::CoupledOtOptions& opt) {
+      const std::string key = "b/" + sp.name + "/" + loss + "/" + label;
+      json j = records_get(rec, key, [&] { return gradient_point(sp, cache, opt, dplan, a); });
+      j["pair"] = sp.name;
+      j["loss"] = loss;
+      j["label"] = label;
+      out[list].push_back(j);
+      std::fprintf(stderr, "  (b) %s %-7s %-22s cos(U,I) Cpq %.4f mu %.4f\n", sp.name.c_str(), loss.c_str(), label.c_str(),
+                   j["unrolled_vs_implicit"]["cost"]["cos"].get<double>(),
+                   j["unrolled_vs_implicit"]["marginals"]["cos"].get<double>());
+    };
+    for (int ni : sw.grad_inner) add("iters", "inner=" + std::to_string(ni), iterations(base, base.n_outer, ni, 0.0));
+    for (int no : sw.grad_outer) add("iters", "outer=" + std::to_string(no), iterations(base, no, base.n_inner, 0.0));
+    for (double eps : sw.eps)
+      for (double tau : sw.tau) {
+        ot::CoupledOtOptions o = base;
+        o.eps = eps;
+        o.tau = tau;
+        char label[64];
+        std::snprintf(label, sizeof label, "eps=%g,tau=%g", eps, tau);
+        add("eps_tau", label, o);
+      }
+    if (pi == 0) {
+      for (const bool converged : {false, true}) {
+        const ot::CoupledOtOptions o = converged ? iterations(base, base.n_outer, a.inner_cap, a.tol) : base;
+        const std::string label = converged ? "inner=converged" : "paper";
+        json j = records_get(rec, "b/fd/" + sp.name + "/" + loss + "/" + label,
+                             [&] { return finite_difference_check(sp, cache, o, dplan, a.seed + 7); });
+        j["pair"] = sp.name;
+        j["loss"] = loss;
+        j["label"] = label;
+        out["fd"].push_back(j);
+      }
+    }
+  }
+}
+
+// ---------------------------------------------------------------- (c) cost
+
+json part_c(Records& rec, const CotregModel& model, const CotregForward& fwd, const std::string& pair,
+            const StudyArgs& a, const Sweeps& sw) {
+  json runs = json::array();
+  for (int n : sw.sizes) {
+    const OtProblem p = ot_study_point_problem(model, fwd, n, a.seed + 17);
+    const ot::CoupledOtOptions& opt = p.options;
+    const int count = opt.resolved_outer_count();
+    const int s_sqrt = std::max(1, static_cast<int>(std::lround(std::sqrt(double(count)))));
+    Rng rng(a.seed + 23);
+    MatD dplan(p.rows(), p.cols());
+    for (long j = 0; j < dplan.cols(); ++j)
+      for (long i = 0; i < dplan.rows(); ++i) dplan(i, j) = rng.normal();
+    struct Mode {
+      std::string label;
+      bool backward;
+      GradMode mode;
+      int s;
+    };
+    const std::vector<Mode> modes = {{"forward only", false, GradMode::Unrolled, 1},
+                                     {"unrolled (s=1)", true, GradMode::Unrolled, 1},
+                                     {"unrolled (s=" + std::to_string(s_sqrt) + ")", true, GradMode::Unrolled, s_sqrt},
+                                     {"implicit", true, GradMode::Implicit, 1},
+                                     {"envelope", true, GradMode::Envelope, 1}};
+    for (const Mode& m : modes) {
+      const std::string key = "c/" + pair + "/n=" + std::to_string(n) + "/" + m.label;
+      json j = records_get(rec, key, [&] {
+        const GradRun g = m.backward ? ot_study_gradient(p, opt, dplan, m.mode, m.s, true) : ot_study_forward_only(p, opt, true);
+        return json{{"N", p.rows()}, {"M", p.cols()}, {"forward_s", g.forward_s}, {"backward_s", g.backward_s},
+                    {"total_s", g.forward_s + g.backward_s}, {"peak_mb", g.peak_mb}, {"trace_mb", g.trace_mb},
+                    {"options", options_json(opt)}};
+      });
+      j["pair"] = pair;
+      j["n"] = n;
+      j["mode"] = m.label;
+      runs.push_back(j);
+      std::fprintf(stderr, "  (c) n=%-5d %-16s %.3f s  peak %.1f MB\n", n, m.label.c_str(), j["total_s"].get<double>(),
+                   j["peak_mb"].get<double>());
+    }
+  }
+  return runs;
+}
+
+// ---------------------------------------------------------------- main
+
+int run(const StudyArgs& a) {
+#ifdef COTREG_HAVE_OPENMP
+  if (a.threads > 0) omp_set_num_threads(a.threads);
+#endif
+  COTREG_CHECK(a.parts.find_first_not_of("abc") == std::string::npos && !a.parts.empty(),
+               "--parts must be letters of 'abc', got '" << a.parts << "'");
+  const auto t_start = std::chrono::steady_clock::now();
+  const CotregModel model = cotreg_model_load(a.model);
+  const Dataset ds = dataset_open(a.data + "/3dmatch");
+  size_t n = ds.pairs.size();
+  if (a.limit > 0) n = std::min<size_t>(n, a.limit);
+  COTREG_CHECK(n > 0, a.data << "/3dmatch: no pairs");
+  ::mkdir(a.out.c_str(), 0755);
+  COTREG_CHECK(io_is_dir(a.out), a.out << ": cannot create the output folder");
+  // Records are reused only for the same model file, scale and settings.
+  const json meta = {{"model", a.model}, {"model_bytes", io_read_file(a.model).size()}, {"data", a.data},
+                     {"full", a.full}, {"seed", a.seed}, {"tol", a.tol}, {"inner_cap", a.inner_cap}};
+  Records rec = records_open(a.out + "/records.jsonl", a.fresh);
+  if (rec.done.count("meta") && rec.done["meta"]["meta"] != meta) {
+    std::fprintf(stderr, "records.jsonl was made with other settings or another model: starting over\n");
+    rec = records_open(a.out + "/records.jsonl", true);
+  }
+  records_get(rec, "meta", [&] { return json{{"meta", meta}}; });
+  const Sweeps sw = sweeps_for(a.full);
+
+  std::vector<StudyPair> pairs;
+  json problems = json::array();
+  CotregForward first_fwd;
+  std::string first_name;
+  const double voxel = model.config.backbone.pyramid.first_voxel;
+  for (size_t i = 0; i < n; ++i) {
+    const PairEntry& e = ds.pairs[i];
+    StudyPair sp;
+    sp.name = short_name(e.source) + "->" + short_name(e.target);
+    sp.benchmark = e.benchmark;
+    std::fprintf(stderr, "[%zu/%zu] forward %s\n", i + 1, n, sp.name.c_str());
+    COTREG_CHECK(e.has_gt, e.source << ": the pair has no ground truth");
+    const PointCloud src = ot_study_voxelise(cloud_read(e.source), voxel);
+    const PointCloud tgt = ot_study_voxelise(cloud_read(e.target), voxel);
+    ag::Tape tape;
+    ag::NoGradGuard no_grad(tape);
+    CotregForward f = cotreg_forward(tape, model, src.points, tgt.points, sp.name);
+    sp.coarse = ot_study_coarse_problem(model, f);
+    sp.truth = ot_study_coarse_truth(model, f, e.T);
+    problems.push_back({{"pair", sp.name}, {"benchmark", sp.benchmark}, {"N", sp.coarse.rows()}, {"M", sp.coarse.cols()},
+                        {"points", {f.n_src, f.n_tgt}}, {"mu_mean", sp.coarse.mu.mean()}, {"nu_mean", sp.coarse.nu.mean()},
+                        {"gt_positive_pairs", (sp.truth.overlap.array() >= sp.truth.pos_overlap).count()},
+                        {"options", options_json(sp.coarse.options)}});
+    if (i == 0) {
+      first_fwd = std::move(f);
+      first_name = sp.name;
+    }
+    pairs.push_back(std::move(sp));
+  }
+
+  json result = {{"model", a.model}, {"data", a.data}, {"full", a.full}, {"seed", a.seed}, {"threads", a.threads},
+                 {"converged", {{"inner_tol", a.tol}, {"inner_cap", a.inner_cap}}},
+                 {"dist_radius", pairs.front().truth.dist_radius}, {"pos_overlap", pairs.front().truth.pos_overlap},
+                 {"problems", problems}};
+  json runs_a = json::array(), runs_b = {{"iters", json::array()}, {"eps_tau", json::array()}, {"fd", json::array()}};
+  for (size_t pi = 0; pi < pairs.size(); ++pi) {
+    ForwardCache cache;
+    cache.problem = &pairs[pi].coarse;
+    if (a.parts.find('a') != std::string::npos) part_a(rec, pairs[pi], cache, a, sw, runs_a);
+    if (a.parts.find('b') != std::string::npos && static_cast<int>(pi) < sw.b_pairs)
+      part_b(rec, pairs[pi], pi, cache, a, sw, runs_b);
+  }
+  if (a.parts.find('a') != std::string::npos) result["a"] = runs_a;
+  if (a.parts.find('b') != std::string::npos) result["b"] = runs_b;
+  if (a.parts.find('c') != std::string::npos) result["c"] = part_c(rec, model, first_fwd, first_name, a, sw);
+  result["wall_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  result["records"] = {{"reused", rec.reused}, {"computed", rec.computed}};
+  io_write_file_atomic(a.out + "/ot_study.json", result.dump(1) + "\n");
+  study_report_write(result, a.out);
+  std::printf("wrote %s/ot_study.json and the tables (%d records computed, %d reused)\n", a.out.c_str(), rec.computed,
+              rec.reused);
+  return 0;
+}
+
+}  // namespace
+}  // namespace cotreg
+
+int main(int argc, char** argv) {
+  cotreg::StudyArgs a;
+  CLI::App app{"OT-gradient study (issue 7): convergence, gradients and cost of the coupled OT layer"};
+  app.add_option("--data", a.data, "the shared data folder (holds 3dmatch/)")->capture_default_str();
+  app.add_option("--model", a.model, "trained COTReg model file")->capture_default_str();
+  app.add_option("--out", a.out, "results folder")->capture_default_str();
+  app.add_option("--parts", a.parts, "which parts to run: any of a, b, c")->capture_default_str();
+  app.add_flag("--full", a.full, "wider sweeps and larger problems (slow)");
+  app.add_flag("--fresh", a.fresh, "ignore records.jsonl and recompute everything");
+  app.add_option("--limit", a.limit, "use only the first N pairs (0 = all)")->capture_default_str();
+  app.add_option("--threads", a.threads, "OpenMP threads")->capture_default_str();
+  app.add_option("--seed", a.seed, "seed of the random upstream gradients and subsets")->capture_default_str();
+  app.add_option("--tol", a.tol, "inner tolerance of the converged runs")->capture_default_str();
+  app.add_option("--inner-cap", a.inner_cap, "half-step cap of the converged runs")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    return cotreg::run(a);
+  } catch (const std::exception& e) {
+    std::cerr << "ot_study: " << e.what() << "\n";
+    return 1;
+  }
+}
