@@ -178,7 +178,9 @@ int run(const AblationArgs& a) {
     json row = {{"model_set", s.model_set}, {"model_path", s.model_path}, {"pe", s.pe}, {"os", s.os}, {"sm", s.sm},
                 {"in_paper", paper_row(s.pe, s.os, s.sm) != nullptr}};
     if (s.model_path.empty()) {
-      row["needs_retraining"] = "experiments/ablation/train_pe.sh, then ablation --model-pe-on ... --model-pe-off ...";
+      row["needs_retraining"] =
+          "experiments/ablation/train_pe.sh && build/ablation --model-pe-on experiments/results/ablation/tmp/train_pe_on/model.bin"
+          " --model-pe-off experiments/results/ablation/tmp/train_pe_off/model.bin";
       result["rows"].push_back(row);
       continue;
     }

@@ -22,8 +22,10 @@ Records records_open(const std::string& path, bool fresh) {
     ++line_no;
     if (line.empty()) continue;
     try {
-      nlohmann::json j = nlohmann::json::parse(line);
-      if (j.contains("key") && j["key"].is_string()) r.done[j["key"].get<std::string>()] = std::move(j);
+      nlohmann::json j = nlohmann::json::parse(std::string(line));
+      if (!j.contains("key") || !j["key"].is_string()) continue;
+      const std::string key = j["key"].get<std::string>();  // before j is moved from
+      r.done[key] = std::move(j);
     } catch (const std::exception&) {
       std::cerr << path << ":" << line_no << ": dropped a malformed record (interrupted write?)\n";
     }

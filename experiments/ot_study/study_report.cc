@@ -1,5 +1,6 @@
 #include "experiments/ot_study/study_report.h"
 
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -7,6 +8,7 @@
 #include <vector>
 
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/plot.h"
 
 namespace cotreg {
 
@@ -178,12 +180,214 @@ void write_cost(const json& r, const std::string& out) {
   io_write_file_atomic(out + "/cost.md", md);
 }
 
+
+// ---------------------------------------------------------------- plots
+
+// The number after `prefix` in a label ("inner=100" -> 100); NaN when the label does not start so.
+double label_value(const std::string& label, const std::string& prefix) {
+  if (label.compare(0, prefix.size(), prefix) != 0) return std::numeric_limits<double>::quiet_NaN();
+  const std::string rest = label.substr(prefix.size());
+  if (rest.empty() || !std::isdigit(static_cast<unsigned char>(rest[0]))) return std::numeric_limits<double>::quiet_NaN();
+  return std::stod(rest);
+}
+
+// y = mean over pairs of `path` against x = the number in the label, over labels "prefix<number>"
+// only (labels with a ',' are other sweeps); points with a non-finite or (log) non-positive y dropped.
+PlotSeries sweep_series(const std::vector<std::pair<std::string, std::vector<json>>>& groups, const std::string& prefix,
+                        const std::string& path, const std::string& name, bool positive = false) {
+  PlotSeries s;
+  s.name = name;
+  for (const auto& [label, rs] : groups) {
+    const double x = label_value(label, prefix);
+    if (!std::isfinite(x)) continue;
+    if (label.find(',') != std::string::npos) continue;
+    const double y = mean(rs, path);
+    if (!std::isfinite(y) || (positive && y <= 0)) continue;
+    s.x.push_back(x);
+    s.y.push_back(y);
+  }
+  return s;
+}
+
+PlotSeries dashed(PlotSeries s) {
+  s.style.dashed = true;
+  s.style.marker = PlotMarker::kNone;
+  return s;
+}
+
+// A horizontal reference line at y over [x0, x1].
+PlotSeries hline(const std::string& name, double x0, double x1, double y, int color) {
+  PlotSeries s;
+  s.name = name;
+  s.x = {x0, x1};
+  s.y = {y, y};
+  s.style.dashed = true;
+  s.style.marker = PlotMarker::kNone;
+  s.style.color = color;
+  return s;
+}
+
+void write_plot(PlotSpec spec, const std::string& path) {
+  std::vector<PlotSeries> kept;
+  for (auto& s : spec.series)
+    if (!s.y.empty()) kept.push_back(std::move(s));
+  if (kept.empty()) return;
+  spec.series = std::move(kept);
+  plot_write_png(spec, path);
+}
+
+void plot_convergence(const json& r, const std::string& out) {
+  const auto g = group_by(r["a"], "label");
+  double ref_ir = NAN, conv_ir = NAN, conv_obj = NAN;
+  for (const auto& [label, rs] : g) {
+    if (label.rfind("reference", 0) == 0) ref_ir = mean(rs, "ir_overlap");
+    if (label == "inner=converged") {
+      conv_ir = mean(rs, "ir_overlap");
+      conv_obj = mean(rs, "objective");
+    }
+  }
+  const PlotSeries res = sweep_series(g, "inner=", "inner_residual_last", "inner residual (log units)", true);
+  if (res.x.empty()) return;
+  const double x0 = res.x.front(), x1 = res.x.back();
+  PlotSpec a;
+  a.title = "(a) inner fixed-point residual at the end of Algorithm 1";
+  a.xlabel = "N_I (inner half-steps per outer step), N_O = paper";
+  a.ylabel = "residual, mean over pairs";
+  a.log_x = a.log_y = true;
+  a.series = {res, sweep_series(g, "inner=", "marginal_dev", "marginal deviation (rel. L1)", true)};
+  write_plot(a, out + "/a_residual_vs_inner.png");
+
+  PlotSpec b;
+  b.title = "(a) IR of the mutual-NN superpoint matches";
+  b.xlabel = "N_I (inner half-steps per outer step), N_O = paper";
+  b.ylabel = "inlier ratio, mean over pairs";
+  b.log_x = true;
+  b.y_min = 0;
+  b.series = {sweep_series(g, "inner=", "ir_overlap", "IR (o_ij >= 0.1)"), sweep_series(g, "inner=", "pir", "PIR (o_ij > 0)"),
+              sweep_series(g, "inner=", "ir_dist", "IR dist"), hline("IR, converged inner", x0, x1, conv_ir, 0),
+              hline("IR, reference", x0, x1, ref_ir, 3)};
+  if (!std::isfinite(conv_ir)) b.series.pop_back(), b.series.pop_back();
+  write_plot(b, out + "/a_ir_vs_inner.png");
+
+  PlotSpec c;
+  c.title = "(a) objective (Eq. rotp at the final xi2)";
+  c.xlabel = "N_I (inner half-steps per outer step), N_O = paper";
+  c.ylabel = "objective, mean over pairs";
+  c.log_x = true;
+  c.series = {sweep_series(g, "inner=", "objective", "objective"), hline("converged inner", x0, x1, conv_obj, 1)};
+  write_plot(c, out + "/a_objective_vs_inner.png");
+
+  // Outer-step history of the first pair: paper counts vs converged inner loops.
+  PlotSpec h;
+  h.title = "(a) per outer step, first pair";
+  h.xlabel = "outer step k";
+  h.ylabel = "inner residual after the step (log units)";
+  h.log_y = true;
+  for (const json& j : r["a"]) {
+    if (j["pair"] != r["a"][0]["pair"] || !j.contains("history")) continue;
+    PlotSeries s;
+    s.name = j["label"].get<std::string>();
+    for (const json& d : j["history"]) {
+      const double v = at(d, "res");
+      if (v > 0) {
+        s.x.push_back(at(d, "k"));
+        s.y.push_back(v);
+      }
+    }
+    h.series.push_back(s);
+  }
+  write_plot(h, out + "/a_history_residual.png");
+}
+
+void plot_gradients(const json& r, const std::string& out) {
+  const auto g = group_by(r["b"]["iters"], "label", "loss", "random");
+  for (const std::string axis : {"inner", "outer"}) {
+    const std::string pre = axis + "=";
+    PlotSpec c;
+    c.title = "(b) gradient agreement vs N_" + std::string(axis == "inner" ? "I" : "O") + " (loss <W, Gamma>)";
+    c.xlabel = axis == "inner" ? "N_I (inner half-steps per outer step), N_O = paper" : "N_O (outer steps), N_I = paper";
+    c.ylabel = "cosine similarity, mean over pairs";
+    c.log_x = true;
+    c.y_min = -1;
+    c.y_max = 1;
+    c.series = {sweep_series(g, pre, "unrolled_vs_implicit.cost.cos", "cos(U, I) dCpq"),
+                sweep_series(g, pre, "unrolled_vs_implicit.marginals.cos", "cos(U, I) dmu"),
+                sweep_series(g, pre, "unrolled_vs_ref.cost.cos", "cos(U, R) dCpq"),
+                sweep_series(g, pre, "implicit_vs_ref.cost.cos", "cos(I, R) dCpq"),
+                sweep_series(g, pre, "envelope_vs_ref.cost.cos", "cos(E, R) dCpq")};
+    c.legend = PlotLegend::kBottomRight;
+    write_plot(c, out + "/b_cos_vs_" + axis + ".png");
+
+    PlotSpec n;
+    n.title = "(b) gradient norm ratio vs N_" + std::string(axis == "inner" ? "I" : "O") + " (loss <W, Gamma>)";
+    n.xlabel = c.xlabel;
+    n.ylabel = "norm ratio, mean over pairs";
+    n.log_x = n.log_y = true;
+    n.series = {sweep_series(g, pre, "unrolled_vs_implicit.cost.ratio", "|I| / |U| dCpq", true),
+                sweep_series(g, pre, "unrolled_vs_implicit.marginals.ratio", "|I| / |U| dmu", true),
+                sweep_series(g, pre, "unrolled_vs_ref.cost.ratio", "|U| / |R| dCpq", true),
+                sweep_series(g, pre, "envelope_vs_ref.cost.ratio", "|E| / |R| dCpq", true)};
+    write_plot(n, out + "/b_ratio_vs_" + axis + ".png");
+  }
+  // eps x tau: grouped bars.
+  const auto et = group_by(r["b"]["eps_tau"], "label", "loss", "random");
+  PlotSpec b;
+  b.title = "(b) cos(unrolled, implicit) across eps and tau (paper N_O, N_I; loss <W, Gamma>)";
+  b.ylabel = "cosine similarity, mean over pairs";
+  b.y_min = -1;
+  b.y_max = 1;
+  PlotSeries sc{"dCpq", {}, {}, {}}, sm{"dmu", {}, {}, {}}, sr{"cos(U, R) dCpq", {}, {}, {}};
+  for (const auto& [label, rs] : et) {
+    b.categories.push_back(label);
+    sc.y.push_back(mean(rs, "unrolled_vs_implicit.cost.cos"));
+    sm.y.push_back(mean(rs, "unrolled_vs_implicit.marginals.cos"));
+    sr.y.push_back(mean(rs, "unrolled_vs_ref.cost.cos"));
+  }
+  if (!b.categories.empty()) {
+    b.series = {sc, sm, sr};
+    b.width = 1200;
+    plot_write_png(b, out + "/b_eps_tau.png");
+  }
+}
+
+void plot_cost(const json& r, const std::string& out) {
+  const auto g = group_by(r["c"], "mode");
+  PlotSpec t, m;
+  t.title = "(c) forward + backward time vs problem size (1 thread)";
+  m.title = "(c) peak memory growth vs problem size";
+  t.xlabel = m.xlabel = "n points per cloud (N = M = n)";
+  t.ylabel = "seconds";
+  m.ylabel = "MB";
+  t.log_x = t.log_y = m.log_x = m.log_y = true;
+  for (const auto& [mode, rs] : g) {
+    PlotSeries st{mode, {}, {}, {}}, sm{mode, {}, {}, {}};
+    for (const json& j : rs) {
+      if (at(j, "total_s") > 0) st.x.push_back(at(j, "n")), st.y.push_back(at(j, "total_s"));
+      if (at(j, "peak_mb") > 0) sm.x.push_back(at(j, "n")), sm.y.push_back(at(j, "peak_mb"));
+    }
+    t.series.push_back(st);
+    m.series.push_back(sm);
+  }
+  t.legend = m.legend = PlotLegend::kTopLeft;
+  write_plot(t, out + "/c_time.png");
+  write_plot(m, out + "/c_memory.png");
+}
+
 }  // namespace
 
 void study_report_write(const json& result, const std::string& out) {
-  if (result.contains("a")) write_convergence(result, out);
-  if (result.contains("b")) write_gradients(result, out);
-  if (result.contains("c")) write_cost(result, out);
+  if (result.contains("a")) {
+    write_convergence(result, out);
+    plot_convergence(result, out);
+  }
+  if (result.contains("b")) {
+    write_gradients(result, out);
+    plot_gradients(result, out);
+  }
+  if (result.contains("c")) {
+    write_cost(result, out);
+    plot_cost(result, out);
+  }
 }
 
 }  // namespace cotreg
