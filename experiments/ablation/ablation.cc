@@ -25,6 +25,7 @@
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/plot.h"
 #include "pipeline/metrics/metrics.h"
 #include "pipeline/model/model_io.h"
 #include "pipeline/model/register_learned.h"
@@ -131,6 +132,9 @@ std::string markdown(const json& result, const AblationArgs& a) {
       "xi2 = 0). PE needs its own weights: rows of the `retrained` set come from two matched short trainings (" +
       (a.retrain_note.empty() ? std::string("see below") : a.retrain_note) + "); rows of the `shipped` set use `" +
       result["model"].get<std::string>() + "`. Rows marked `extra` are not in the paper's table.\n\n"
+      "Command: `" + result["run"]["command"].get<std::string>() + "` at commit " +
+      result["run"]["commit"].get<std::string>().substr(0, 10) + " (machine facts in run.json; `experiments/ablation/run.sh` "
+      "runs it with the retrained pair when present).\n\n"
       "| model set | PE | OS | PM | SM | 3DMatch RR | FMR | IR | 3DLoMatch RR | FMR | IR | pairs (3DM / 3DLo) |\n"
       "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const json& r : result["rows"]) {
@@ -153,7 +157,33 @@ std::string markdown(const json& result, const AblationArgs& a) {
   return md;
 }
 
-int run(const AblationArgs& a) {
+// Grouped bars: mean IR per evaluated row, 3DMatch and 3DLoMatch, with the paper's beside.
+void plot_rows(const json& result, const std::string& path) {
+  PlotSpec s;
+  s.title = "Ablation (Table 5): inlier ratio per row, ours vs paper";
+  s.ylabel = "IR (%)";
+  s.y_min = 0;
+  s.y_max = 100;
+  PlotSeries m{"3DMatch (ours)", {}, {}, {}}, l{"3DLoMatch (ours)", {}, {}, {}}, pm{"3DMatch (paper)", {}, {}, {}},
+      pl{"3DLoMatch (paper)", {}, {}, {}};
+  for (const json& r : result["rows"]) {
+    if (r.contains("needs_retraining")) continue;
+    const PaperRow* p = paper_row(r["pe"], r["os"], r["sm"]);
+    s.categories.push_back(r["model_set"].get<std::string>().substr(0, 4) + " " +
+                           switches({"", "", r["pe"].get<bool>(), r["os"].get<bool>(), r["sm"].get<bool>()}));
+    m.y.push_back(100.0 * r["3DMatch"].value("ir", 0.0));
+    l.y.push_back(100.0 * r["3DLoMatch"].value("ir", 0.0));
+    pm.y.push_back(p ? p->m_ir : 0.0);
+    pl.y.push_back(p ? p->lo_ir : 0.0);
+  }
+  if (s.categories.empty()) return;
+  s.series = {m, l, pm, pl};
+  s.width = 1400;
+  s.legend = PlotLegend::kTopRight;
+  plot_write_png(s, path);
+}
+
+int run(const AblationArgs& a, int argc, char** argv) {
 #ifdef COTREG_HAVE_OPENMP
   if (a.threads > 0) omp_set_num_threads(a.threads);
 #endif
@@ -208,8 +238,14 @@ int run(const AblationArgs& a) {
     row["3DLoMatch"] = summarise(lo);
     result["rows"].push_back(row);
   }
+  result["run"] = run_facts(argc, argv);
+  io_write_file_atomic(a.out + "/run.json", json{{"run", result["run"]}, {"samples", a.samples}, {"model", a.model},
+                                                 {"model_pe_on", a.model_pe_on}, {"model_pe_off", a.model_pe_off},
+                                                 {"retrain_note", a.retrain_note}}
+                                                     .dump(1) + "\n");
   io_write_file_atomic(a.out + "/ablation.json", result.dump(1) + "\n");
-  io_write_file_atomic(a.out + "/ablation.md", markdown(result, a));
+  io_write_file_atomic(a.out + "/ablation.md", markdown(result, a) + "\n![IR per row](ablation_ir.png)\n");
+  plot_rows(result, a.out + "/ablation_ir.png");
   std::printf("wrote %s/ablation.json and ablation.md (%d pair evaluations computed, %d reused)\n", a.out.c_str(),
               rec.computed, rec.reused);
   return 0;
@@ -233,7 +269,7 @@ int main(int argc, char** argv) {
   app.add_flag("--fresh", a.fresh, "ignore records.jsonl and recompute everything");
   CLI11_PARSE(app, argc, argv);
   try {
-    return cotreg::run(a);
+    return cotreg::run(a, argc, argv);
   } catch (const std::exception& e) {
     std::cerr << "ablation: " << e.what() << "\n";
     return 1;

@@ -6,6 +6,7 @@ add_library(cotreg_ot_study
   records.cc
   study_report.cc)
 target_link_libraries(cotreg_ot_study PUBLIC cotreg_model cotreg_ot cotreg_io cotreg_flags nlohmann_json::nlohmann_json)
+target_compile_definitions(cotreg_ot_study PRIVATE COTREG_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 add_executable(ot_study ot_study.cc)
 target_link_libraries(ot_study PRIVATE cotreg_ot_study cotreg_model cotreg_io cotreg_flags CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -376,7 +376,7 @@ json part_c(Records& rec, const CotregModel& model, const CotregForward& fwd, co
 
 // ---------------------------------------------------------------- main
 
-int run(const StudyArgs& a) {
+int run(const StudyArgs& a, int argc, char** argv) {
 #ifdef COTREG_HAVE_OPENMP
   if (a.threads > 0) omp_set_num_threads(a.threads);
 #endif
@@ -446,6 +446,11 @@ int run(const StudyArgs& a) {
   if (a.parts.find('a') != std::string::npos) result["a"] = runs_a;
   if (a.parts.find('b') != std::string::npos) result["b"] = runs_b;
   if (a.parts.find('c') != std::string::npos) result["c"] = part_c(rec, model, first_fwd, first_name, a, sw);
+  result["run"] = run_facts(argc, argv);
+  io_write_file_atomic(a.out + "/run.json", json{{"run", result["run"]}, {"model", a.model}, {"data", a.data},
+                                                 {"full", a.full}, {"seed", a.seed}, {"threads", a.threads},
+                                                 {"parts", a.parts}, {"inner_tol", a.tol}, {"inner_cap", a.inner_cap}}
+                                                     .dump(1) + "\n");
   result["wall_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   result["records"] = {{"reused", rec.reused}, {"computed", rec.computed}};
   io_write_file_atomic(a.out + "/ot_study.json", result.dump(1) + "\n");
@@ -474,7 +479,7 @@ int main(int argc, char** argv) {
   app.add_option("--inner-cap", a.inner_cap, "half-step cap of the converged runs")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   try {
-    return cotreg::run(a);
+    return cotreg::run(a, argc, argv);
   } catch (const std::exception& e) {
     std::cerr << "ot_study: " << e.what() << "\n";
     return 1;

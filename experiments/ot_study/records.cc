@@ -1,5 +1,9 @@
 #include "experiments/ot_study/records.h"
 
+#include <unistd.h>
+
+#include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <iostream>
 
@@ -51,6 +55,53 @@ const nlohmann::json& records_get(Records& r, const std::string& key, const std:
   if (!out) throw Error(r.path + ": cannot append a record");
   ++r.computed;
   return r.done.emplace(key, std::move(j)).first->second;
+}
+
+namespace {
+// First line of a shell command's output ("" on failure).
+std::string first_line_of(const std::string& cmd) {
+  FILE* f = popen(cmd.c_str(), "r");
+  if (!f) return "";
+  char buf[512] = {0};
+  const bool ok = std::fgets(buf, sizeof buf, f) != nullptr;
+  pclose(f);
+  std::string s = ok ? buf : "";
+  while (!s.empty() && (s.back() == '\n' || s.back() == '\r')) s.pop_back();
+  return s;
+}
+}  // namespace
+
+std::string run_command_line(int argc, char** argv) {
+  std::string s;
+  for (int i = 0; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a.find_first_of(" \t'\"$|&;<>()*?") != std::string::npos) {
+      std::string q = "'";
+      for (char c : a) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+      a = q + "'";
+    }
+    s += (i ? " " : "") + a;
+  }
+  return s;
+}
+
+nlohmann::json run_facts(int argc, char** argv) {
+  const std::string src = COTREG_SOURCE_DIR;
+  char host[256] = {0};
+  gethostname(host, sizeof host - 1);
+  char date[64];
+  const std::time_t now = std::time(nullptr);
+  std::strftime(date, sizeof date, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  return {{"command", run_command_line(argc, argv)},
+          {"cwd", first_line_of("pwd")},
+          {"commit", first_line_of("git -C '" + src + "' rev-parse HEAD 2>/dev/null")},
+          {"dirty", !first_line_of("git -C '" + src + "' status --porcelain --untracked-files=no 2>/dev/null").empty()},
+          {"date_utc", date},
+          {"hostname", host},
+          {"nproc", sysconf(_SC_NPROCESSORS_ONLN)},
+          {"cpu", first_line_of("grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//'")},
+          {"omp_num_threads", std::getenv("OMP_NUM_THREADS") ? std::getenv("OMP_NUM_THREADS") : ""},
+          {"omp_wait_policy", std::getenv("OMP_WAIT_POLICY") ? std::getenv("OMP_WAIT_POLICY") : ""}};
 }
 
 }  // namespace cotreg

@@ -22,4 +22,9 @@ Records records_open(const std::string& path, bool fresh);
 // The record of `key`: the stored one, or compute() appended (and flushed) to the file.
 const nlohmann::json& records_get(Records& r, const std::string& key, const std::function<nlohmann::json()>& compute);
 
+// The facts of a run for run.json: the command line (shell-quoted argv), the git commit of the
+// source tree (+ whether it had uncommitted changes), the UTC date, hostname, cores and CPU model.
+nlohmann::json run_facts(int argc, char** argv);
+std::string run_command_line(int argc, char** argv);
+
 }  // namespace cotreg
