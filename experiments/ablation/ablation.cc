@@ -9,7 +9,8 @@
 // Metrics as `cotreg eval` (pipeline/metrics/metrics.h), at #Samples = 1000 as the paper's table:
 // IR at 10 cm of the sampled correspondences, FMR (IR > 5 %, per scene then mean) and the
 // official RR (e^2 < 0.04 over pairs with a gt.info record and j - i > 1), per benchmark.
-// Writes <out>/ablation.json, <out>/ablation.md and <out>/records.jsonl (resumable).
+// build/experiment_ablation (experiments/common/experiment.h): results.md, results.json,
+// items.jsonl (resumable), run.json and ablation_ir.png in experiments/results/ablation/.
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
@@ -21,7 +22,7 @@
 #endif
 
 #include "common/check.h"
-#include "experiments/ot_study/records.h"
+#include "experiments/ot_study/items.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
@@ -37,14 +38,11 @@ namespace {
 using json = nlohmann::json;
 
 struct AblationArgs {
-  std::string data = COTREG_DATA_DIR;
-  std::string model = std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v0.bin";
+  std::string data, model, out;
   std::string model_pe_on, model_pe_off;  // the matched retrained pair (train_pe.sh)
   std::string retrain_note;               // how the pair was trained (goes into the table)
-  std::string out = std::string(COTREG_SOURCE_DIR) + "/experiments/results/ablation";
   int samples = 1000;
-  int limit = 0, threads = 1;
-  bool fresh = false;
+  int limit = 0;
 };
 
 // Table 5 of the paper: PE, OS, SM (PM is always on), then 3DMatch RR / FMR / IR and 3DLoMatch
@@ -123,7 +121,7 @@ std::string paper_pct(const PaperRow* p, double PaperRow::*f) {
 
 std::string markdown(const json& result, const AblationArgs& a) {
   std::string md =
-      "# Ablation (paper Table 5): PE / OS / PM / SM\n\n"
+      "## Ablation (paper Table 5): PE / OS / PM / SM\n\n"
       "Ours / paper, in percent, at #Samples = " + std::to_string(a.samples) + " (RANSAC 50k on the top-n correspondences "
       "by confidence, as `cotreg eval --samples`). RR: official 3DMatch registration recall (e^2 < 0.04, pairs with "
       "j - i > 1 and a gt.info record); FMR: pairs with IR > 5 %; IR: inlier ratio at 10 cm, mean over pairs. Per "
@@ -132,9 +130,7 @@ std::string markdown(const json& result, const AblationArgs& a) {
       "xi2 = 0). PE needs its own weights: rows of the `retrained` set come from two matched short trainings (" +
       (a.retrain_note.empty() ? std::string("see below") : a.retrain_note) + "); rows of the `shipped` set use `" +
       result["model"].get<std::string>() + "`. Rows marked `extra` are not in the paper's table.\n\n"
-      "Command: `" + result["run"]["command"].get<std::string>() + "` at commit " +
-      result["run"]["commit"].get<std::string>().substr(0, 10) + " (machine facts in run.json; `experiments/ablation/run.sh` "
-      "runs it with the retrained pair when present).\n\n"
+      "`experiments/ablation/run.sh` runs this with the retrained pair when present.\n\n"
       "| model set | PE | OS | PM | SM | 3DMatch RR | FMR | IR | 3DLoMatch RR | FMR | IR | pairs (3DM / 3DLo) |\n"
       "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const json& r : result["rows"]) {
@@ -183,19 +179,14 @@ void plot_rows(const json& result, const std::string& path) {
   plot_write_png(s, path);
 }
 
-int run(const AblationArgs& a, int argc, char** argv) {
-#ifdef COTREG_HAVE_OPENMP
-  if (a.threads > 0) omp_set_num_threads(a.threads);
-#endif
+int run(Experiment& rec, const AblationArgs& a) {
   COTREG_CHECK(a.samples >= 0, "--samples must be >= 0");
+  COTREG_CHECK(!a.model.empty(), "--model: no model file (and none in models/)");
   COTREG_CHECK(a.model_pe_on.empty() == a.model_pe_off.empty(), "--model-pe-on and --model-pe-off go together");
   const Dataset ds = dataset_open(a.data + "/3dmatch");
   size_t n = ds.pairs.size();
   if (a.limit > 0) n = std::min<size_t>(n, a.limit);
   COTREG_CHECK(n > 0, a.data << "/3dmatch: no pairs");
-  ::mkdir(a.out.c_str(), 0755);
-  COTREG_CHECK(io_is_dir(a.out), a.out << ": cannot create the output folder");
-  Records rec = records_open(a.out + "/records.jsonl", a.fresh);
 
   std::vector<RowSpec> specs;
   for (const auto& [os, sm] : {std::pair{true, true}, {true, false}, {false, true}, {false, false}})
@@ -209,7 +200,7 @@ int run(const AblationArgs& a, int argc, char** argv) {
                 {"in_paper", paper_row(s.pe, s.os, s.sm) != nullptr}};
     if (s.model_path.empty()) {
       row["needs_retraining"] =
-          "experiments/ablation/train_pe.sh && build/ablation --model-pe-on experiments/results/ablation/tmp/train_pe_on/model.bin"
+          "experiments/ablation/train_pe.sh && build/experiment_ablation --model-pe-on experiments/results/ablation/tmp/train_pe_on/model.bin"
           " --model-pe-off experiments/results/ablation/tmp/train_pe_off/model.bin";
       result["rows"].push_back(row);
       continue;
@@ -226,7 +217,7 @@ int run(const AblationArgs& a, int argc, char** argv) {
                               "|samples=" + std::to_string(a.samples) + "|" + short_name(e.source) + "->" + short_name(e.target);
       std::fprintf(stderr, "[%s %s] pair %zu/%zu %s\n", s.model_set.c_str(), switches(s).c_str(), i + 1, n,
                    (short_name(e.source) + " -> " + short_name(e.target)).c_str());
-      json r = records_get(rec, key, [&] { return evaluate_pair(model, e, ds, a.samples); });
+      json r = experiment_item_or(rec, key, [&] { return evaluate_pair(model, e, ds, a.samples); });
       r["scene"] = e.scene;
       r["target_id"] = e.target_id;
       r["source_id"] = e.source_id;
@@ -238,16 +229,12 @@ int run(const AblationArgs& a, int argc, char** argv) {
     row["3DLoMatch"] = summarise(lo);
     result["rows"].push_back(row);
   }
-  result["run"] = run_facts(argc, argv);
-  io_write_file_atomic(a.out + "/run.json", json{{"run", result["run"]}, {"samples", a.samples}, {"model", a.model},
-                                                 {"model_pe_on", a.model_pe_on}, {"model_pe_off", a.model_pe_off},
-                                                 {"retrain_note", a.retrain_note}}
-                                                     .dump(1) + "\n");
-  io_write_file_atomic(a.out + "/ablation.json", result.dump(1) + "\n");
-  io_write_file_atomic(a.out + "/ablation.md", markdown(result, a) + "\n![IR per row](ablation_ir.png)\n");
+  result["run"] = {{"command", experiment_command_line(rec)}, {"commit", experiment_git_commit()}};
   plot_rows(result, a.out + "/ablation_ir.png");
-  std::printf("wrote %s/ablation.json and ablation.md (%d pair evaluations computed, %d reused)\n", a.out.c_str(),
-              rec.computed, rec.reused);
+  const std::string md = markdown(result, a) + "\n![IR per row](ablation_ir.png)\n";
+  for (json& row : result["rows"]) row.erase("pairs");  // the items hold them
+  experiment_write_results(rec, md, result);
+  std::printf("wrote %s/results.md and results.json\n", a.out.c_str());
   return 0;
 }
 
@@ -256,22 +243,24 @@ int run(const AblationArgs& a, int argc, char** argv) {
 
 int main(int argc, char** argv) {
   cotreg::AblationArgs a;
-  CLI::App app{"Table 5 ablation: PE / OS / PM / SM on the 3DMatch pairs"};
-  app.add_option("--data", a.data, "the shared data folder (holds 3dmatch/)")->capture_default_str();
-  app.add_option("--model", a.model, "the shipped model (PE on): rows with OS / SM switched")->capture_default_str();
-  app.add_option("--model-pe-on", a.model_pe_on, "matched retrained model with PE on (train_pe.sh)");
-  app.add_option("--model-pe-off", a.model_pe_off, "matched retrained model with PE off (train_pe.sh)");
-  app.add_option("--retrain-note", a.retrain_note, "how the matched pair was trained (printed in the table)");
-  app.add_option("--samples", a.samples, "top-n correspondences (the paper's table: 1000)")->capture_default_str();
-  app.add_option("--out", a.out, "results folder")->capture_default_str();
-  app.add_option("--limit", a.limit, "use only the first N pairs (0 = all)")->capture_default_str();
-  app.add_option("--threads", a.threads, "OpenMP threads")->capture_default_str();
-  app.add_flag("--fresh", a.fresh, "ignore records.jsonl and recompute everything");
-  CLI11_PARSE(app, argc, argv);
-  try {
-    return cotreg::run(a, argc, argv);
-  } catch (const std::exception& e) {
-    std::cerr << "ablation: " << e.what() << "\n";
-    return 1;
-  }
+  cotreg::ExperimentDef def;
+  def.name = "ablation";
+  def.description = "Table 5 ablation: PE / OS / PM / SM on the 3DMatch pairs";
+  def.add_options = [&](CLI::App& app) {
+    app.add_option("--model-pe-on", a.model_pe_on, "matched retrained model with PE on (train_pe.sh)");
+    app.add_option("--model-pe-off", a.model_pe_off, "matched retrained model with PE off (train_pe.sh)");
+    app.add_option("--retrain-note", a.retrain_note, "how the matched pair was trained (printed in the table)");
+    app.add_option("--samples", a.samples, "top-n correspondences (the paper's table: 1000)")->capture_default_str();
+  };
+  def.config = [&] {
+    return nlohmann::json{{"samples", a.samples}, {"model_pe_on", a.model_pe_on}, {"model_pe_off", a.model_pe_off}};
+  };
+  def.run = [&](cotreg::Experiment& e) {
+    a.data = e.args.data_dir;
+    a.model = e.args.model_path;
+    a.out = e.dir;
+    a.limit = e.args.limit;
+    return cotreg::run(e, a);
+  };
+  return cotreg::experiment_main(argc, argv, def);
 }

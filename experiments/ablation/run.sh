@@ -19,4 +19,4 @@ if [ -f "$on" ] && [ -f "$off" ]; then
   args+=(--model-pe-on "$on" --model-pe-off "$off"
          --retrain-note "PE on: $steps_on steps, PE off: $steps_off steps, configs/cpu-small.json recipe, seed 0, 1 thread; experiments/ablation/train_pe.sh")
 fi
-OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} "$BUILD/ablation" "${args[@]}" "$@"
+OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=${OMP_NUM_THREADS:-1} "$BUILD/experiment_ablation" "${args[@]}" "$@"

@@ -9,8 +9,9 @@
 //   (c) time and peak memory of each gradient mode as the problem grows (real point-level
 //       problems of n points per cloud).
 //
-// Writes <out>/ot_study.json, <out>/*.md and <out>/records.jsonl (resumable: finished units are
-// not recomputed; --fresh starts over). See experiments/README.md ("ot-study").
+// build/experiment_ot_study (the experiments framework, experiments/common/experiment.h): writes
+// experiments/results/ot-study/{results.md, results.json, items.jsonl, run.json, *.png}; finished
+// units are not recomputed (--fresh starts over). See experiments/README.md ("ot-study").
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
@@ -29,7 +30,7 @@
 #include "common/rng.h"
 #include "experiments/ot_study/ot_grad.h"
 #include "experiments/ot_study/ot_problem.h"
-#include "experiments/ot_study/records.h"
+#include "experiments/ot_study/items.h"
 #include "experiments/ot_study/study_report.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/datasets.h"
@@ -44,14 +45,12 @@ using MatD = ot::Mat<double>;
 using ot::GradMode;
 
 struct StudyArgs {
-  std::string data = COTREG_DATA_DIR;
-  std::string model = std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v0.bin";
-  std::string out = std::string(COTREG_SOURCE_DIR) + "/experiments/results/ot-study";
+  std::string data, model, out;
   std::string parts = "abc";
-  bool full = false, fresh = false;
-  int limit = 0, threads = 1;
+  bool full = false;
+  int limit = 0;
   uint64_t seed = 0;
-  double tol = 1e-9;     // inner tolerance of "run to convergence" (log units)
+  double tol = 1e-9;       // inner tolerance of "run to convergence" (log units)
   int inner_cap = 100000;  // its half-step cap
 };
 
@@ -179,12 +178,12 @@ json convergence_run(const StudyPair& sp, const TracedForward& f, const std::set
   return j;
 }
 
-void part_a(Records& rec, const StudyPair& sp, ForwardCache& cache, const StudyArgs& a, const Sweeps& sw, json& runs) {
+void part_a(Experiment& rec, const StudyPair& sp, ForwardCache& cache, const StudyArgs& a, const Sweeps& sw, json& runs) {
   const ot::CoupledOtOptions& base = sp.coarse.options;
   auto add = [&](const std::string& label, const ot::CoupledOtOptions& opt, const std::set<std::pair<int, int>>* ref,
-                 bool hist) -> const json& {
+                 bool hist) -> json {
     const std::string key = "a/" + sp.name + "/" + label;
-    const json& stored = records_get(rec, key, [&] { return convergence_run(sp, cache.get(opt), ref, hist); });
+    const json stored = experiment_item_or(rec, key, [&] { return convergence_run(sp, cache.get(opt), ref, hist); });
     json j = stored;
     j.erase("match_list");
     j["pair"] = sp.name;
@@ -197,7 +196,7 @@ void part_a(Records& rec, const StudyPair& sp, ForwardCache& cache, const StudyA
   };
   // The reference: the longest ramp with every inner loop converged.
   const int ref_outer = sw.n_outer.back();
-  const json& ref = add("reference: outer=" + std::to_string(ref_outer) + ",inner=converged",
+  const json ref = add("reference: outer=" + std::to_string(ref_outer) + ",inner=converged",
                         iterations(base, ref_outer, a.inner_cap, a.tol), nullptr, false);
   const auto ref_set = match_set(ref["match_list"]);
   add("paper", base, &ref_set, true);
@@ -288,14 +287,14 @@ json finite_difference_check(const StudyPair& sp, ForwardCache& cache, const ot:
   return j;
 }
 
-void part_b(Records& rec, const StudyPair& sp, size_t pi, ForwardCache& cache, const StudyArgs& a, const Sweeps& sw,
+void part_b(Experiment& rec, const StudyPair& sp, size_t pi, ForwardCache& cache, const StudyArgs& a, const Sweeps& sw,
             json& out) {
   const ot::CoupledOtOptions& base = sp.coarse.options;
   for (const std::string loss : {"random", "overlap"}) {
     const MatD dplan = upstream(sp, loss, a.seed * 1000003ull + pi);
     auto add = [&](const char* list, const std::string& label, const ot::CoupledOtOptions& opt) {
       const std::string key = "b/" + sp.name + "/" + loss + "/" + label;
-      json j = records_get(rec, key, [&] { return gradient_point(sp, cache, opt, dplan, a); });
+      json j = experiment_item_or(rec, key, [&] { return gradient_point(sp, cache, opt, dplan, a); });
       j["pair"] = sp.name;
       j["loss"] = loss;
       j["label"] = label;
@@ -319,7 +318,7 @@ void part_b(Records& rec, const StudyPair& sp, size_t pi, ForwardCache& cache, c
       for (const bool converged : {false, true}) {
         const ot::CoupledOtOptions o = converged ? iterations(base, base.n_outer, a.inner_cap, a.tol) : base;
         const std::string label = converged ? "inner=converged" : "paper";
-        json j = records_get(rec, "b/fd/" + sp.name + "/" + loss + "/" + label,
+        json j = experiment_item_or(rec, "b/fd/" + sp.name + "/" + loss + "/" + label,
                              [&] { return finite_difference_check(sp, cache, o, dplan, a.seed + 7); });
         j["pair"] = sp.name;
         j["loss"] = loss;
@@ -332,7 +331,7 @@ void part_b(Records& rec, const StudyPair& sp, size_t pi, ForwardCache& cache, c
 
 // ---------------------------------------------------------------- (c) cost
 
-json part_c(Records& rec, const CotregModel& model, const CotregForward& fwd, const std::string& pair,
+json part_c(Experiment& rec, const CotregModel& model, const CotregForward& fwd, const std::string& pair,
             const StudyArgs& a, const Sweeps& sw) {
   json runs = json::array();
   for (int n : sw.sizes) {
@@ -357,7 +356,7 @@ json part_c(Records& rec, const CotregModel& model, const CotregForward& fwd, co
                                      {"envelope", true, GradMode::Envelope, 1}};
     for (const Mode& m : modes) {
       const std::string key = "c/" + pair + "/n=" + std::to_string(n) + "/" + m.label;
-      json j = records_get(rec, key, [&] {
+      json j = experiment_item_or(rec, key, [&] {
         const GradRun g = m.backward ? ot_study_gradient(p, opt, dplan, m.mode, m.s, true) : ot_study_forward_only(p, opt, true);
         return json{{"N", p.rows()}, {"M", p.cols()}, {"forward_s", g.forward_s}, {"backward_s", g.backward_s},
                     {"total_s", g.forward_s + g.backward_s}, {"peak_mb", g.peak_mb}, {"trace_mb", g.trace_mb},
@@ -376,29 +375,16 @@ json part_c(Records& rec, const CotregModel& model, const CotregForward& fwd, co
 
 // ---------------------------------------------------------------- main
 
-int run(const StudyArgs& a, int argc, char** argv) {
-#ifdef COTREG_HAVE_OPENMP
-  if (a.threads > 0) omp_set_num_threads(a.threads);
-#endif
+int run(Experiment& rec, const StudyArgs& a) {
   COTREG_CHECK(a.parts.find_first_not_of("abc") == std::string::npos && !a.parts.empty(),
                "--parts must be letters of 'abc', got '" << a.parts << "'");
+  COTREG_CHECK(!a.model.empty(), "--model: no model file (and none in models/)");
   const auto t_start = std::chrono::steady_clock::now();
   const CotregModel model = cotreg_model_load(a.model);
   const Dataset ds = dataset_open(a.data + "/3dmatch");
   size_t n = ds.pairs.size();
   if (a.limit > 0) n = std::min<size_t>(n, a.limit);
   COTREG_CHECK(n > 0, a.data << "/3dmatch: no pairs");
-  ::mkdir(a.out.c_str(), 0755);
-  COTREG_CHECK(io_is_dir(a.out), a.out << ": cannot create the output folder");
-  // Records are reused only for the same model file, scale and settings.
-  const json meta = {{"model", a.model}, {"model_bytes", io_read_file(a.model).size()}, {"data", a.data},
-                     {"full", a.full}, {"seed", a.seed}, {"tol", a.tol}, {"inner_cap", a.inner_cap}};
-  Records rec = records_open(a.out + "/records.jsonl", a.fresh);
-  if (rec.done.count("meta") && rec.done["meta"]["meta"] != meta) {
-    std::fprintf(stderr, "records.jsonl was made with other settings or another model: starting over\n");
-    rec = records_open(a.out + "/records.jsonl", true);
-  }
-  records_get(rec, "meta", [&] { return json{{"meta", meta}}; });
   const Sweeps sw = sweeps_for(a.full);
 
   std::vector<StudyPair> pairs;
@@ -431,7 +417,7 @@ int run(const StudyArgs& a, int argc, char** argv) {
     pairs.push_back(std::move(sp));
   }
 
-  json result = {{"model", a.model}, {"data", a.data}, {"full", a.full}, {"seed", a.seed}, {"threads", a.threads},
+  json result = {{"model", a.model}, {"data", a.data}, {"full", a.full}, {"seed", a.seed},
                  {"converged", {{"inner_tol", a.tol}, {"inner_cap", a.inner_cap}}},
                  {"dist_radius", pairs.front().truth.dist_radius}, {"pos_overlap", pairs.front().truth.pos_overlap},
                  {"problems", problems}};
@@ -446,17 +432,12 @@ int run(const StudyArgs& a, int argc, char** argv) {
   if (a.parts.find('a') != std::string::npos) result["a"] = runs_a;
   if (a.parts.find('b') != std::string::npos) result["b"] = runs_b;
   if (a.parts.find('c') != std::string::npos) result["c"] = part_c(rec, model, first_fwd, first_name, a, sw);
-  result["run"] = run_facts(argc, argv);
-  io_write_file_atomic(a.out + "/run.json", json{{"run", result["run"]}, {"model", a.model}, {"data", a.data},
-                                                 {"full", a.full}, {"seed", a.seed}, {"threads", a.threads},
-                                                 {"parts", a.parts}, {"inner_tol", a.tol}, {"inner_cap", a.inner_cap}}
-                                                     .dump(1) + "\n");
+  result["run"] = {{"command", experiment_command_line(rec)}, {"commit", experiment_git_commit()}};
   result["wall_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  result["records"] = {{"reused", rec.reused}, {"computed", rec.computed}};
-  io_write_file_atomic(a.out + "/ot_study.json", result.dump(1) + "\n");
-  study_report_write(result, a.out);
-  std::printf("wrote %s/ot_study.json and the tables (%d records computed, %d reused)\n", a.out.c_str(), rec.computed,
-              rec.reused);
+  const std::string md = study_report_write(result, a.out);
+  for (const char* part : {"a", "b", "c"}) result.erase(part);  // the items hold them
+  experiment_write_results(rec, md, result);
+  std::printf("wrote %s/results.md, results.json and the plots\n", a.out.c_str());
   return 0;
 }
 
@@ -465,23 +446,23 @@ int run(const StudyArgs& a, int argc, char** argv) {
 
 int main(int argc, char** argv) {
   cotreg::StudyArgs a;
-  CLI::App app{"OT-gradient study (issue 7): convergence, gradients and cost of the coupled OT layer"};
-  app.add_option("--data", a.data, "the shared data folder (holds 3dmatch/)")->capture_default_str();
-  app.add_option("--model", a.model, "trained COTReg model file")->capture_default_str();
-  app.add_option("--out", a.out, "results folder")->capture_default_str();
-  app.add_option("--parts", a.parts, "which parts to run: any of a, b, c")->capture_default_str();
-  app.add_flag("--full", a.full, "wider sweeps and larger problems (slow)");
-  app.add_flag("--fresh", a.fresh, "ignore records.jsonl and recompute everything");
-  app.add_option("--limit", a.limit, "use only the first N pairs (0 = all)")->capture_default_str();
-  app.add_option("--threads", a.threads, "OpenMP threads")->capture_default_str();
-  app.add_option("--seed", a.seed, "seed of the random upstream gradients and subsets")->capture_default_str();
-  app.add_option("--tol", a.tol, "inner tolerance of the converged runs")->capture_default_str();
-  app.add_option("--inner-cap", a.inner_cap, "half-step cap of the converged runs")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
-  try {
-    return cotreg::run(a, argc, argv);
-  } catch (const std::exception& e) {
-    std::cerr << "ot_study: " << e.what() << "\n";
-    return 1;
-  }
+  cotreg::ExperimentDef def;
+  def.name = "ot-study";
+  def.description = "OT-gradient study (issue 7): convergence, gradients and cost of the coupled OT layer";
+  def.add_options = [&](CLI::App& app) {
+    app.add_option("--parts", a.parts, "which parts to run: any of a, b, c")->capture_default_str();
+    app.add_option("--tol", a.tol, "inner tolerance of the converged runs")->capture_default_str();
+    app.add_option("--inner-cap", a.inner_cap, "half-step cap of the converged runs")->capture_default_str();
+  };
+  def.config = [&] { return nlohmann::json{{"parts", a.parts}, {"inner_tol", a.tol}, {"inner_cap", a.inner_cap}}; };
+  def.run = [&](cotreg::Experiment& e) {
+    a.data = e.args.data_dir;
+    a.model = e.args.model_path;
+    a.out = e.dir;
+    a.full = e.args.full;
+    a.limit = e.args.limit;
+    a.seed = e.args.seed;
+    return cotreg::run(e, a);
+  };
+  return cotreg::experiment_main(argc, argv, def);
 }

@@ -90,17 +90,15 @@ std::string problems_table(const json& r) {
 }
 
 std::string header(const json& r, const std::string& title) {
-  return "# " + title + "\n\nModel `" + r["model"].get<std::string>() + "`, data `" + r["data"].get<std::string>() +
+  return "## " + title + "\n\nModel `" + r["model"].get<std::string>() + "`, data `" + r["data"].get<std::string>() +
          "/3dmatch`, seed " + std::to_string(r["seed"].get<uint64_t>()) + (r["full"].get<bool>() ? ", --full" : "") +
-         ". Command: `" + (r.contains("run") ? r["run"].value("command", std::string()) : std::string()) + "` at commit " +
-         (r.contains("run") ? r["run"].value("commit", std::string()).substr(0, 10) : std::string()) +
-         " (machine facts in run.json). Converged runs: inner loops "
+         ". Converged runs: inner loops "
          "until both half-steps change the potentials by < " + sci(at(r, "converged.inner_tol")) + " (cap " +
          num(at(r, "converged.inner_cap"), "%.0f") + " half-steps).\n\n" + problems_table(r) + "\n";
 }
 
-void write_convergence(const json& r, const std::string& out) {
-  std::string md = header(r, "OT study (a): convergence of Algorithm 1 on the coarse problems");
+std::string convergence_md(const json& r) {
+  std::string md = "## (a) Convergence of Algorithm 1 on the coarse problems\n\n";
   md += "Means over the pairs. residual: max change of log_u / log_v by one more half-step at the end (log units; 0 at "
         "the inner fixed point). marg. dev: (|Gamma 1 - mu_p|_1 + |Gamma^T 1 - mu_q|_1) / (sum mu_p + sum mu_q) (not 0 "
         "at the optimum: the marginals are KL-relaxed). objective: Eq. rotp at the final xi2. prox KL: KL(Gamma^K+1 | "
@@ -125,7 +123,9 @@ void write_convergence(const json& r, const std::string& out) {
           num(at(j, "objective")) + " | " + num(at(j, "matches"), "%.0f") + " | " + num(at(j, "ir_overlap"), "%.3f") + " | " +
           num(at(j, "pir"), "%.3f") + " | " + num(at(j, "ir_dist"), "%.3f") + " | " + num(at(j, "agreement"), "%.3f") + " |\n";
   }
-  io_write_file_atomic(out + "/convergence.md", md);
+  md += "\n![residual](a_residual_vs_inner.png) ![IR](a_ir_vs_inner.png) ![objective](a_objective_vs_inner.png) "
+        "![history](a_history_residual.png)\n\n";
+  return md;
 }
 
 std::string gradient_table(const std::vector<std::pair<std::string, std::vector<json>>>& groups) {
@@ -144,8 +144,8 @@ std::string gradient_table(const std::vector<std::pair<std::string, std::vector<
   return md;
 }
 
-void write_gradients(const json& r, const std::string& out) {
-  std::string md = header(r, "OT study (b): gradients through the coupled OT layer");
+std::string gradients_md(const json& r) {
+  std::string md = "## (b) Gradients through the coupled OT layer\n\n";
   md += "U = unrolled (exact reverse mode of the iterations run), I = implicit (each inner solve differentiated at its "
         "fixed point, outer steps chained), E = envelope (last proximal step, centre fixed), R = implicit gradient of the "
         "solver with converged inner loops at the same N_O (the gradient of the converged layer). Losses: `random` L = "
@@ -153,12 +153,12 @@ void write_gradients(const json& r, const std::string& out) {
         "Gradients w.r.t. the feature cost Cpq, the marginals [mu_p; mu_q] (the overlap scores) and the structure costs "
         "[Cp; Cq]. cos: cosine similarity; abs(I)/abs(U): norm ratio. Means over pairs (last column: the worst pair).\n\n";
   for (const std::string loss : {"random", "overlap"}) {
-    md += "## Loss `" + loss + "`: as the iteration count grows (other count at the paper's value)\n\n";
+    md += "### Loss `" + loss + "`: as the iteration count grows (other count at the paper's value)\n\n";
     md += gradient_table(group_by(r["b"]["iters"], "label", "loss", loss)) + "\n";
-    md += "## Loss `" + loss + "`: eps x tau at the paper's iteration counts\n\n";
+    md += "### Loss `" + loss + "`: eps x tau at the paper's iteration counts\n\n";
     md += gradient_table(group_by(r["b"]["eps_tau"], "label", "loss", loss)) + "\n";
   }
-  md += "## Directional finite differences (first pair)\n\nCentral differences of L along a random direction D of Cpq "
+  md += "### Directional finite differences (first pair)\n\nCentral differences of L along a random direction D of Cpq "
         "(D_ij ~ N(0, 1)) and of the marginals (D_i ~ mu_i N(0, 1)), step " + sci(r["b"]["fd"].empty() ? NAN : at(r["b"]["fd"][0], "h")) +
         ", against <grad, D> of each mode.\n\n| loss | solver | FD Cpq | U | I | E | FD mu | U | I | E |\n|---|---|---|---|---|---|---|---|---|---|\n";
   for (const json& j : r["b"]["fd"])
@@ -166,11 +166,13 @@ void write_gradients(const json& r, const std::string& out) {
           sci(at(j, "unrolled.cost")) + " | " + sci(at(j, "implicit.cost")) + " | " + sci(at(j, "envelope.cost")) + " | " +
           sci(at(j, "fd_marginals")) + " | " + sci(at(j, "unrolled.marginals")) + " | " + sci(at(j, "implicit.marginals")) +
           " | " + sci(at(j, "envelope.marginals")) + " |\n";
-  io_write_file_atomic(out + "/gradients.md", md);
+  md += "\n![cos vs N_I](b_cos_vs_inner.png) ![ratio vs N_I](b_ratio_vs_inner.png) ![cos vs N_O](b_cos_vs_outer.png) "
+        "![ratio vs N_O](b_ratio_vs_outer.png) ![eps x tau](b_eps_tau.png)\n\n";
+  return md;
 }
 
-void write_cost(const json& r, const std::string& out) {
-  std::string md = header(r, "OT study (c): time and peak memory of each gradient mode");
+std::string cost_md(const json& r) {
+  std::string md = "## (c) Time and peak memory of each gradient mode\n\n";
   md += "Point-level problems of the first pair: n stage-0 points per cloud (seeded subset) with the model's 32-d "
         "descriptors and per-point overlap scores, the model's fine-level solver options. One thread. peak: growth of "
         "the process's peak resident memory over forward + backward (VmHWM after a reset via /proc/self/clear_refs). "
@@ -180,7 +182,8 @@ void write_cost(const json& r, const std::string& out) {
     md += "| " + num(at(j, "n"), "%.0f") + " | " + num(at(j, "N"), "%.0f") + " x " + num(at(j, "M"), "%.0f") + " | " +
           j["mode"].get<std::string>() + " | " + num(at(j, "forward_s"), "%.3f") + " | " + num(at(j, "backward_s"), "%.3f") +
           " | " + num(at(j, "total_s"), "%.3f") + " | " + num(at(j, "peak_mb"), "%.1f") + " | " + num(at(j, "trace_mb"), "%.1f") + " |\n";
-  io_write_file_atomic(out + "/cost.md", md);
+  md += "\n![time](c_time.png) ![memory](c_memory.png)\n";
+  return md;
 }
 
 
@@ -385,19 +388,21 @@ void plot_cost(const json& r, const std::string& out) {
 
 }  // namespace
 
-void study_report_write(const json& result, const std::string& out) {
+std::string study_report_write(const json& result, const std::string& out) {
+  std::string md = header(result, "OT study: the coupled OT layer on a trained model's real problems");
   if (result.contains("a")) {
-    write_convergence(result, out);
+    md += convergence_md(result);
     plot_convergence(result, out);
   }
   if (result.contains("b")) {
-    write_gradients(result, out);
+    md += gradients_md(result);
     plot_gradients(result, out);
   }
   if (result.contains("c")) {
-    write_cost(result, out);
+    md += cost_md(result);
     plot_cost(result, out);
   }
+  return md;
 }
 
 }  // namespace cotreg

@@ -1,4 +1,4 @@
-// Markdown tables (and PNG plots) of the OT-gradient study from its result JSON (ot_study.cc).
+// Markdown tables and PNG plots of the OT-gradient study from its result JSON (ot_study.cc).
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -6,7 +6,8 @@
 
 namespace cotreg {
 
-// Writes <out>/convergence.md, gradients.md, cost.md (whichever parts `result` holds).
-void study_report_write(const nlohmann::json& result, const std::string& out);
+// The Markdown of whichever parts `result` holds (tables, with the plots linked) for results.md;
+// writes the PNG plots into `out`.
+std::string study_report_write(const nlohmann::json& result, const std::string& out);
 
 }  // namespace cotreg

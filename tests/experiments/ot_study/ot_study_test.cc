@@ -1,5 +1,5 @@
 // Tests of the OT-gradient study's pieces (experiments/ot_study): the coarse problem is the one
-// cotreg_match solves, the match-quality and comparison measures, the gradient runs, the records.
+// cotreg_match solves, the match-quality and comparison measures, the gradient runs, resuming.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -9,7 +9,7 @@
 #include "common/rng.h"
 #include "experiments/ot_study/ot_grad.h"
 #include "experiments/ot_study/ot_problem.h"
-#include "experiments/ot_study/records.h"
+#include "experiments/ot_study/items.h"
 #include "ot/costs.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/pairs.h"
@@ -161,21 +161,22 @@ TEST(OtStudyGradient, TimesAndTraceAreReported) {
   EXPECT_EQ(g.grad.structure.size(), 200);
 }
 
-TEST(OtStudyRecords, ResumesStoredKeysAndDropsATornLine) {
-  const std::string path = testing::TempDir() + "/ot_study_records.jsonl";
-  {
-    Records r = records_open(path, true);
-    records_get(r, "x", [] { return nlohmann::json{{"v", 1}}; });
-    EXPECT_EQ(r.computed, 1);
-  }
-  { std::ofstream(path, std::ios::app) << "{\"key\": \"y\", \"v\""; }  // a run killed mid-write
-  Records r = records_open(path, false);
+TEST(OtStudyItems, ComputesOnceThenReusesTheFinishedItem) {
+  Experiment e;
+  e.name = "ot-study-test";
+  e.dir = testing::TempDir();
+  std::remove((e.dir + "/items.jsonl").c_str());
   int calls = 0;
-  EXPECT_EQ(records_get(r, "x", [&] { ++calls; return nlohmann::json{{"v", 2}}; })["v"], 1);
-  EXPECT_EQ(records_get(r, "y", [&] { ++calls; return nlohmann::json{{"v", 3}}; })["v"], 3);
-  EXPECT_EQ(calls, 1);
-  EXPECT_EQ(records_open(path, false).done.size(), 2u);
-  std::remove(path.c_str());
+  auto compute = [&] {
+    ++calls;
+    return nlohmann::json{{"v", calls}};
+  };
+  EXPECT_EQ(experiment_item_or(e, "x", compute)["v"], 1);
+  EXPECT_EQ(experiment_item_or(e, "x", compute)["v"], 1);
+  EXPECT_EQ(experiment_item_or(e, "y", compute)["v"], 2);
+  EXPECT_EQ(calls, 2);
+  EXPECT_EQ(e.items.size(), 2u);
+  std::remove((e.dir + "/items.jsonl").c_str());
 }
 
 }  // namespace
