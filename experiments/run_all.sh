@@ -8,7 +8,8 @@ build="${1:-build}"
 shift || true
 export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"
 shopt -s nullglob
-bins=("$build"/experiment_*)
+bins=()
+for b in "$build"/experiment_*; do [[ "$b" == *_tests ]] || bins+=("$b"); done
 if [[ ${#bins[@]} -eq 0 ]]; then
   echo "run_all: no experiment binaries in $build (build the target experiments_build first)" >&2
   exit 1

@@ -143,7 +143,7 @@ int main(int argc, char** argv) {
     PlotSpec ps;
     ps.title = "Cross-source proxy: registration recall by pair set";
     ps.ylabel = "RR (%)";
-    ps.y_min = 0, ps.y_max = 100;
+    ps.y_min = 0, ps.y_max = 112;  // room for the value labels above 100 %
     ps.bar_values = true;
     std::map<std::string, int> mi;
     for (const RecallRow& r : recall) {
@@ -155,7 +155,9 @@ int main(int argc, char** argv) {
     for (auto& s : ps.series) s.y.assign(ps.categories.size(), 0.0);
     for (const RecallRow& r : recall)
       ps.series[mi[r.method]].y[std::find(ps.categories.begin(), ps.categories.end(), r.group) - ps.categories.begin()] = r.rr_percent;
-    for (std::string& c : ps.categories) c = c.rfind("proxy: ", 0) == 0 ? c.substr(7) : c;
+    for (std::string& c : ps.categories)  // short labels: they must fit a slot at the normal font size
+      c = c == "all pairs" ? "all" : c.find("inside") != std::string::npos ? "frame in fragment"
+                               : c.rfind("proxy: ", 0) == 0 ? c.substr(7) : c;
     ps.width = 1000;
     plot_write_png(ps, experiment_path(e, "rr.png"));
 

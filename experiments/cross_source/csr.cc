@@ -7,6 +7,9 @@
 #include <filesystem>
 #include <map>
 
+#include <Eigen/LU>
+#include <Eigen/SVD>
+
 #include "common/check.h"
 #include "pipeline/geometry/neighbors.h"
 #include "pipeline/geometry/normals.h"
@@ -48,6 +51,16 @@ CsrPair csr_pair_at(const std::string& root, const std::string& dir, const std::
 }
 
 }  // namespace
+
+Eigen::Matrix4d csr_orthonormalise(const Eigen::Matrix4d& P) {
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(P.block<3, 3>(0, 0), Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+  Eigen::Matrix4d out = P;
+  out.block<3, 3>(0, 0) = svd.matrixU() * D * svd.matrixV().transpose();
+  out.row(3) << 0, 0, 0, 1;
+  return out;
+}
 
 std::vector<CsrPair> csr_find_pairs(const std::string& root) {
   std::vector<CsrPair> out;
@@ -115,7 +128,7 @@ CsrChain csr_proxy_chain(const std::string& data, const std::vector<int>& check_
     COTREG_CHECK(tok.size() == 16, poses_path << ":" << lineno << ": a pose has 16 numbers, found " << tok.size());
     Eigen::Matrix4d P;
     for (int k = 0; k < 16; ++k) P(k / 4, k % 4) = io_expect_double(tok[k], poses_path, lineno, "pose");
-    c.poses.push_back(P);
+    c.poses.push_back(csr_orthonormalise(P));  // 7-Scenes rotations are orthonormal to 1e-4 only
     c.frames.push_back(8 + static_cast<int>(c.poses.size()) - 1);  // line k is frame 8 + k (README)
   }
   COTREG_CHECK(!c.poses.empty(), poses_path << ": no poses");

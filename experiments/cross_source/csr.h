@@ -41,7 +41,8 @@ bool csr_success(double rre_deg, double rte, const CsrThresholds& th = {});
 //
 // Chain (all maps p_dst = T p_src):
 //   frame i camera --P_i--> 7-Scenes world --X--> fragment 0 frame --M_k--> fragment k frame
-// P_i: rgbd_sequence/poses.txt (camera-to-world). X: world → fragment 0 = camera of frame 0
+// P_i: rgbd_sequence/poses.txt (camera-to-world), rotation re-orthonormalised (the 7-Scenes
+// rotations are orthonormal only to ~1e-4, which alone reads as a 1 deg RRE). X: world → fragment 0 = camera of frame 0
 // (3DMatch fused fragment 0 from frames 0-49 in frame 0's camera). Frame 0's pose is not in the
 // data, so X is estimated once: point-to-plane ICP of the union of the frames (in the world
 // frame) against cloud_bin_0, started from inv(P_8) (the camera barely moves between frames 0
@@ -67,6 +68,9 @@ CsrChain csr_proxy_chain(const std::string& data, const std::vector<int>& check_
 // 3dmatch/benchmarks/{3DMatch,3DLoMatch}/7-scenes-redkitchen/gt.log (breadth-first, 3DMatch
 // records first). Returns (fragment id, M_k) pairs, fragment 0 first.
 std::vector<std::pair<int, Eigen::Matrix4d>> csr_fragment_chain(const std::string& data);
+
+// The nearest rigid transform (SVD projection of the rotation block, det +1).
+Eigen::Matrix4d csr_orthonormalise(const Eigen::Matrix4d& P);
 
 // Fraction of `source` points (mapped by T) with a `target` point within `radius`.
 double csr_overlap(const PointsF& source, const PointsF& target, const Eigen::Matrix4d& T, double radius);

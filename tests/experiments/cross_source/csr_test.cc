@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <map>
 
+#include <Eigen/Geometry>
+
 #include "common/check.h"
 #include "pipeline/geometry/transform.h"
 #include "pipeline/io/file_util.h"
@@ -85,6 +87,16 @@ TEST(Csr, OverlapCountsPointsWithinTheRadius) {
   T(0, 3) = 0.5;  // a + 0.5: 1.5 hits b[1]
   EXPECT_DOUBLE_EQ(csr_overlap(a, b, T, 0.05), 0.25);
   EXPECT_DOUBLE_EQ(csr_overlap(a, b, T, 0.6), 0.5);
+}
+
+TEST(Csr, OrthonormaliseMakesTheNearestRotation) {
+  Eigen::Matrix4d P = Eigen::Matrix4d::Identity();
+  P.block<3, 3>(0, 0) = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix() * 1.0002;  // 7-Scenes-like drift
+  P(0, 3) = 1.5;
+  const Eigen::Matrix4d Q = csr_orthonormalise(P);
+  EXPECT_TRUE(transform_is_rigid(Q, 1e-12));
+  EXPECT_NEAR((Q.block<3, 3>(0, 0) - P.block<3, 3>(0, 0) / 1.0002).norm(), 0.0, 1e-12);
+  EXPECT_EQ(Q(0, 3), 1.5);
 }
 
 TEST(Csr, FragmentChainReproducesTheOfficialRecords) {
