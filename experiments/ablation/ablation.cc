@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <sys/stat.h>
 #ifdef COTREG_HAVE_OPENMP
@@ -71,6 +72,12 @@ struct RowSpec {
 
 std::string switches(const RowSpec& r) {
   return std::string(r.pe ? "PE" : "-") + "/" + (r.os ? "OS" : "-") + "/PM/" + (r.sm ? "SM" : "-");
+}
+
+// "<folder>/<file>" of a model path: stable across absolute / relative spellings.
+std::string model_tag(const std::string& p) {
+  const std::filesystem::path f(p);
+  return f.parent_path().filename().string() + "/" + f.filename().string();
 }
 
 std::string short_name(const std::string& p) {
@@ -200,8 +207,7 @@ int run(Experiment& rec, const AblationArgs& a) {
                 {"in_paper", paper_row(s.pe, s.os, s.sm) != nullptr}};
     if (s.model_path.empty()) {
       row["needs_retraining"] =
-          "experiments/ablation/train_pe.sh && build/experiment_ablation --model-pe-on experiments/results/ablation/tmp/train_pe_on/model.bin"
-          " --model-pe-off experiments/results/ablation/tmp/train_pe_off/model.bin";
+          "experiments/ablation/train_pe.sh && experiments/ablation/run.sh";
       result["rows"].push_back(row);
       continue;
     }
@@ -213,7 +219,7 @@ int run(Experiment& rec, const AblationArgs& a) {
     std::vector<json> m, lo;
     for (size_t i = 0; i < n; ++i) {
       const PairEntry& e = ds.pairs[i];
-      const std::string key = s.model_path + "|" + std::to_string(io_read_file(s.model_path).size()) + "|" + switches(s) +
+      const std::string key = model_tag(s.model_path) + "|" + std::to_string(io_read_file(s.model_path).size()) + "|" + switches(s) +
                               "|samples=" + std::to_string(a.samples) + "|" + short_name(e.source) + "->" + short_name(e.target);
       std::fprintf(stderr, "[%s %s] pair %zu/%zu %s\n", s.model_set.c_str(), switches(s).c_str(), i + 1, n,
                    (short_name(e.source) + " -> " + short_name(e.target)).c_str());
@@ -252,8 +258,22 @@ int main(int argc, char** argv) {
     app.add_option("--retrain-note", a.retrain_note, "how the matched pair was trained (printed in the table)");
     app.add_option("--samples", a.samples, "top-n correspondences (the paper's table: 1000)")->capture_default_str();
   };
+  // The matched pair of train_pe.sh, when present, is used without flags (so `make experiments`
+  // and run.sh produce the same rows); the note names its step counts from the training logs.
+  const std::string tmp = std::string(COTREG_SOURCE_DIR) + "/experiments/results/ablation/tmp/train_pe_";
+  if (cotreg::io_is_file(tmp + "on/model.bin") && cotreg::io_is_file(tmp + "off/model.bin")) {
+    a.model_pe_on = tmp + "on/model.bin";
+    a.model_pe_off = tmp + "off/model.bin";
+    auto steps = [](const std::string& log) {
+      return cotreg::io_is_file(log) ? std::to_string(cotreg::io_split_lines(cotreg::io_read_file(log)).size() - 1) : std::string("?");
+    };
+    a.retrain_note = "PE on: " + steps(tmp + "on/train_log.csv") + " steps, PE off: " + steps(tmp + "off/train_log.csv") +
+                     " steps, configs/cpu-small.json recipe, seed 0, 1 thread; experiments/ablation/train_pe.sh";
+  }
   def.config = [&] {
-    return nlohmann::json{{"samples", a.samples}, {"model_pe_on", a.model_pe_on}, {"model_pe_off", a.model_pe_off}};
+    return nlohmann::json{{"samples", a.samples}, {"model_pe_on", a.model_pe_on.empty() ? "" : cotreg::model_tag(a.model_pe_on)},
+                          {"model_pe_off", a.model_pe_off.empty() ? "" : cotreg::model_tag(a.model_pe_off)},
+                          {"retrain_note", a.retrain_note}};
   };
   def.run = [&](cotreg::Experiment& e) {
     a.data = e.args.data_dir;
