@@ -48,16 +48,27 @@ const char* to_string(CoupledStatus s) {
   return "?";
 }
 
+namespace {
+
+// State of one inner loop that the solver keeps across outer steps (no (N, M) allocation per
+// step) and reads again for the fixed-point residuals.
 template <typename T>
-int coupled_inner_loop(const Mat<T>& log_K, const Vec<T>& log_mu, const Vec<T>& log_nu, T rho,
-                       InnerUpdate upd, int max_steps, double tol, Vec<T>& log_u, Vec<T>& log_v,
-                       double* du, double* dv, std::vector<HalfStep<T>>* rec) {
+struct InnerWorkspace {
+  Mat<T> log_Kt;          // (M, N): log_K^T, the u half-steps reduce over its rows
+  ScreenedLse<T> su, sv;  // screened LSE over log_Kt (u) and log_K (v)
   Vec<T> lse_u, lse_v, nu_new, nv_new;
+};
+
+template <typename T>
+int inner_loop(const Mat<T>& log_K, const Vec<T>& log_mu, const Vec<T>& log_nu, T rho, InnerUpdate upd,
+               int max_steps, double tol, Vec<T>& log_u, Vec<T>& log_v, double* du, double* dv,
+               std::vector<HalfStep<T>>* rec, InnerWorkspace<T>& w) {
+  Vec<T>&lse_u = w.lse_u, &lse_v = w.lse_v, &nu_new = w.nu_new, &nv_new = w.nv_new;
   double cu = NAN, cv = NAN;
   // Screened LSE (lse_screen.h): u half-steps reduce over the rows of log_K^T, v over log_K.
-  const Mat<T> log_Kt = log_K.transpose();
-  ScreenedLse<T> su, sv;
-  screened_lse_reset(su, log_Kt);
+  w.log_Kt = log_K.transpose();
+  ScreenedLse<T>&su = w.su, &sv = w.sv;
+  screened_lse_reset(su, w.log_Kt);
   screened_lse_reset(sv, log_K);
   auto step_u = [&] {
     screened_lse(su, log_v, lse_u);
@@ -89,6 +100,16 @@ int coupled_inner_loop(const Mat<T>& log_K, const Vec<T>& log_mu, const Vec<T>& 
   if (du) *du = cu;
   if (dv) *dv = cv;
   return steps;
+}
+
+}  // namespace
+
+template <typename T>
+int coupled_inner_loop(const Mat<T>& log_K, const Vec<T>& log_mu, const Vec<T>& log_nu, T rho,
+                       InnerUpdate upd, int max_steps, double tol, Vec<T>& log_u, Vec<T>& log_v,
+                       double* du, double* dv, std::vector<HalfStep<T>>* rec) {
+  InnerWorkspace<T> w;
+  return inner_loop(log_K, log_mu, log_nu, rho, upd, max_steps, tol, log_u, log_v, du, dv, rec, w);
 }
 
 namespace {
@@ -187,7 +208,8 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
   Mat<T> H, log_K(N, M), logG_prev, G_prev;
   gw_h_rank1(Cp, Cq, mu, nu, ws, H);  // H(G^0), G^0 rank one
   Vec<T> log_u = Vec<T>::Zero(N), log_v = Vec<T>::Zero(M);
-  res.workspace_bytes = sizeof(T) * size_t(N * M) * 8 + sizeof(T) * size_t(N * N + M * M);
+  InnerWorkspace<T> iw;
+  res.workspace_bytes = sizeof(T) * size_t(N * M) * 8 + sizeof(T) * size_t(N * N + 2 * M * M);
 
   const int count = opt.resolved_outer_count();
   const double xi2_end = opt.xi2_at(opt.k_start + count - 1);
@@ -217,8 +239,8 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
       log_v *= T(eps_prev / eps_s);
       const T tes = T(eps_s);
       if (opt.prox) log_K = logG - (x1 * Cpq + hx * H) / tes; else log_K = -(x1 * Cpq + hx * H) / tes;
-      coupled_inner_loop<T>(log_K, log_mu, log_nu, T(opt.tau / (opt.tau + eps_s)), opt.inner_update,
-                            opt.n_inner, opt.inner_tol, log_u, log_v, nullptr, nullptr, nullptr);
+      inner_loop<T>(log_K, log_mu, log_nu, T(opt.tau / (opt.tau + eps_s)), opt.inner_update, opt.n_inner,
+                    opt.inner_tol, log_u, log_v, nullptr, nullptr, nullptr, iw);
       eps_prev = eps_s;
     }
     if (eps_prev != eps) {
@@ -227,8 +249,8 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
     }
     // Cbar = xi1 Cpq + h xi2_k H(G^k); log_K = log G^k - Cbar / eps   (the reference's op order)
     if (opt.prox) log_K = logG - (x1 * Cpq + hx * H) / te; else log_K = -(x1 * Cpq + hx * H) / te;
-    d.inner_steps = coupled_inner_loop<T>(log_K, log_mu, log_nu, rho, opt.inner_update, opt.n_inner,
-                                          opt.inner_tol, log_u, log_v, &d.du, &d.dv, nullptr);
+    d.inner_steps = inner_loop<T>(log_K, log_mu, log_nu, rho, opt.inner_update, opt.n_inner, opt.inner_tol,
+                                  log_u, log_v, &d.du, &d.dv, nullptr, iw);
     if (trace) trace->inner_steps.push_back(d.inner_steps);
     logG_prev.swap(logG);
     G_prev.swap(G);
@@ -237,11 +259,13 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
     gw_h(Cp, Cq, G, ws, H);  // for the objective and the next outer step
     outer_diagnostics(Cpq, G, logG, H, G_prev, logG_prev, mu, nu, opt, xi2_k, xi2_end, d);
     {
+      // Fixed-point residuals from the inner loop's screened LSE (exact to its e^-50 bound)
+      // instead of two dense passes: iw.su reduces log_K + log_v over j, iw.sv log_K + log_u over i.
       Vec<T> lse, next;
-      lse_rows(log_K, log_v, lse);
+      screened_lse(iw.su, log_v, lse);
       half_step(log_mu, lse, rho, next);
       d.res_u = double(max_change(next, log_u));
-      lse_cols(log_K, log_u, lse);
+      screened_lse(iw.sv, log_u, lse);
       half_step(log_nu, lse, rho, next);
       d.res_v = double(max_change(next, log_v));
     }

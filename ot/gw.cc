@@ -9,7 +9,44 @@ template <typename T>
 void GwWorkspace<T>::prepare(const Mat<T>& Cp, const Mat<T>& Cq) {
   Cp2 = Cp.cwiseAbs2();
   Cq2 = Cq.cwiseAbs2();
+  CqT = Cq.transpose();
+  // H's dense GEMM reads Cp^T: a column-major copy packs faster than Eigen's transposed view.
+  if (Cp == Cp.transpose()) CpT.resize(0, 0); else CpT = Cp.transpose();
 }
+
+namespace {
+
+// Sparse path of gw_h: ws.tmp = (G Cq)^T (M, N) from G's non-zeros (CSR, each row in column
+// order), 2 nnz M flops; each column of tmp is one thread's sequence of axpys, so the result does
+// not depend on the thread count. row_ptr holds the per-row counts on entry.
+template <typename T>
+void gw_sparse_gcq(const Mat<T>& G, GwWorkspace<T>& ws) {
+  const long N = G.rows(), M = G.cols();
+  for (long i = 0; i < N; ++i) ws.row_ptr[i + 1] += ws.row_ptr[i];
+  const long nnz = ws.row_ptr[N];
+  ws.col_idx.resize(nnz);
+  ws.val.resize(nnz);
+  std::vector<long> pos(ws.row_ptr.begin(), ws.row_ptr.end() - 1);
+  for (long j = 0; j < M; ++j) {
+    const T* g = G.col(j).data();
+    for (long i = 0; i < N; ++i)
+      if (g[i] != T(0)) {
+        ws.col_idx[pos[i]] = int(j);
+        ws.val[pos[i]++] = g[i];
+      }
+  }
+  ws.tmp.resize(M, N);
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static) if (double(nnz) * double(M) >= double(1 << 16))
+#endif
+  for (long i = 0; i < N; ++i) {
+    auto t = ws.tmp.col(i);
+    t.setZero();
+    for (long k = ws.row_ptr[i]; k < ws.row_ptr[i + 1]; ++k) t.noalias() += ws.val[k] * ws.CqT.col(ws.col_idx[k]);
+  }
+}
+
+}  // namespace
 
 template <typename T>
 void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& ws, Mat<T>& H) {
@@ -19,8 +56,23 @@ void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& w
                                 << " and Cq " << Cq.rows() << "x" << Cq.cols());
   COTREG_CHECK(ws.Cp2.rows() == N && ws.Cq2.rows() == M, "gw_h: workspace not prepared for these sizes");
   const Vec<T> r = G.rowwise().sum(), c = G.colwise().sum().transpose();
-  gemm<T>(false, false, T(1), G, Cq, T(0), ws.tmp);    // tmp = G Cq            (N, M)
-  gemm<T>(true, false, T(-2), Cp, ws.tmp, T(0), H);    // H = -2 Cp^T G Cq      (N, M)
+  // Non-zeros per row (one pass): decides the path, and is the CSR's row count.
+  ws.row_ptr.assign(N + 1, 0);
+  for (long j = 0; j < M; ++j) {
+    const T* g = G.col(j).data();
+    for (long i = 0; i < N; ++i) ws.row_ptr[i + 1] += g[i] != T(0);
+  }
+  long nnz = 0;
+  for (long i = 0; i < N; ++i) nnz += ws.row_ptr[i + 1];
+  ws.last_nnz = nnz;
+  ws.last_sparse = double(nnz) <= kGwSparseFraction * double(N) * double(M) && ws.CqT.rows() == M;
+  if (ws.last_sparse) {
+    gw_sparse_gcq(G, ws);                               // tmp = (G Cq)^T        (M, N)
+    gemm<T>(false, true, T(-2), ws.CpT.size() ? ws.CpT : Cp, ws.tmp, T(0), H);  // H = -2 Cp^T G Cq
+  } else {
+    gemm<T>(false, false, T(1), G, Cq, T(0), ws.tmp);  // tmp = G Cq            (N, M)
+    gemm<T>(true, false, T(-2), Cp, ws.tmp, T(0), H);  // H = -2 Cp^T G Cq      (N, M)
+  }
   const Vec<T> a = ws.Cp2.transpose() * r, b = ws.Cq2.transpose() * c;
   H.colwise() += a;
   H.rowwise() += b.transpose();

@@ -5,18 +5,33 @@
 //   H(Cp, Cq, G)_kl = sum_ij (Cp_ik - Cq_jl)^2 G_ij
 //                   = [(Cp o Cp)^T r]_k + [(Cq o Cq)^T c]_l - 2 (Cp^T G Cq)_kl,   r = G 1, c = G^T 1
 //
-// Two GEMMs: 2 N^2 M + 2 N M^2 flops. Cp, Cq need not be symmetric.
+// Two GEMMs: 2 N^2 M + 2 N M^2 flops. Cp, Cq need not be symmetric. When the plan is sparse
+// (at most kGwSparseFraction of its entries non-zero, as at eps = 0.001 after the first outer
+// steps, where exp underflows to exact zeros) G Cq is formed from the non-zeros only
+// (2 nnz M flops) and only the Cp^T (G Cq) GEMM stays dense. Skipped entries are exact zeros,
+// so the result differs from the dense form by summation order only (ulps).
 #pragma once
 
 #include "ot/types.h"
 
+#include <vector>
+
 namespace cotreg::ot {
 
 // Squares and scratch reused across calls (no allocation in the solver's outer loop).
+constexpr double kGwSparseFraction = 1.0 / 8;
+
 template <typename T>
 struct GwWorkspace {
   Mat<T> Cp2, Cq2;  // (N, N), (M, M): Cp o Cp, Cq o Cq
-  Mat<T> tmp;       // (N, M)
+  Mat<T> CqT;       // (M, M): Cq^T, columns = rows of Cq (sparse path)
+  Mat<T> CpT;       // (N, N): Cp^T, empty when Cp is exactly symmetric (then Cp itself is used)
+  Mat<T> tmp;       // (N, M), or (M, N) = (G Cq)^T on the sparse path
+  std::vector<long> row_ptr;  // sparse path: CSR of G, (N + 1)
+  std::vector<int> col_idx;
+  std::vector<T> val;
+  long last_nnz = -1;         // diagnostics: non-zeros of the last plan (-1: dense path not counted)
+  bool last_sparse = false;
   void prepare(const Mat<T>& Cp, const Mat<T>& Cq);
 };
 
