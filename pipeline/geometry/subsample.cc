@@ -32,10 +32,13 @@ VoxelResult voxel_subsample(const PointCloud& cloud, const VoxelOptions& opts) {
   res.point_to_voxel.resize(n);
   std::unordered_map<std::array<int64_t, 3>, int32_t, KeyHash> key_to_voxel;
   key_to_voxel.reserve(static_cast<std::size_t>(n / 4 + 16));
+  double lo[3] = {0, 0, 0};
+  if (opts.anchor == VoxelAnchor::kOpen3d && n > 0)
+    for (int c = 0; c < 3; ++c) lo[c] = static_cast<double>(cloud.points.col(c).minCoeff()) - opts.voxel_size * 0.5;
   for (Eigen::Index i = 0; i < n; ++i) {
     std::array<int64_t, 3> key;
     for (int c = 0; c < 3; ++c) {
-      const double q = std::floor(static_cast<double>(cloud.points(i, c)) / opts.voxel_size);
+      const double q = std::floor((static_cast<double>(cloud.points(i, c)) - lo[c]) / opts.voxel_size);
       if (std::fabs(q) > 4.0e18) throw Error("voxel_subsample: voxel index overflow (voxel_size too small for the cloud extent)");
       key[c] = static_cast<int64_t>(q);
     }

@@ -1,5 +1,6 @@
-// Voxel-grid subsampling. Voxel key = floor(p / voxel_size) per coordinate (grid anchored at
-// the origin, as the 3DMatch .ds025 files). Voxels are numbered in order of their first point
+// Voxel-grid subsampling. Voxel key = floor((p - anchor) / voxel_size) per coordinate, the
+// anchor being the origin (as the 3DMatch .ds025 files; the default) or Open3D's
+// voxel_down_sample grid (min bound - voxel / 2, in double: kOpen3d). Voxels are numbered in order of their first point
 // in the input, so the output order is deterministic and follows the input order.
 #pragma once
 
@@ -15,9 +16,15 @@ enum class VoxelMode {
   kFirstPoint,  // the voxel's first point in input order (reproduces the .ds025 files)
 };
 
+enum class VoxelAnchor {
+  kOrigin,  // floor(p / v): reproduces the .ds025 files
+  kOpen3d,  // floor((p - (min_bound - v / 2)) / v): Open3D 0.16 PointCloud::VoxelDownSample
+};
+
 struct VoxelOptions {
   double voxel_size = 0.025;  // metres, > 0
   VoxelMode mode = VoxelMode::kBarycentre;
+  VoxelAnchor anchor = VoxelAnchor::kOrigin;
   void validate() const;
 };
 

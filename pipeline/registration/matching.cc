@@ -29,22 +29,63 @@ float exact_dist2(const float* a, const float* b, int dim) {
   return r;
 }
 
-// Bound on |d_gemm - d_exact| for |a|^2 + |b|^2 = s (float rounding of the expansion, generous).
-inline float gemm_tolerance(float s) { return 64.0f * std::numeric_limits<float>::epsilon() * s + 1e-30f; }
+// Bound on |d_tile - d_exact| for |a|^2 + |b|^2 = s: float rounding of the 33-term dot product,
+// of the norms and of the expansion, and of exact_dist2 itself (about 70 ulp of s; doubled).
+inline float tile_tolerance(float s) { return 128.0f * std::numeric_limits<float>::epsilon() * s + 1e-30f; }
 
-constexpr Eigen::Index kBlock = 256;
+constexpr int kTileRows = 8;    // rows of a per register tile
+constexpr int kTileCols = 16;   // columns of b per register tile (one AVX-512 float vector)
+constexpr int kRowsPerTask = 64;
 
-// G(r, j) = |a_r|^2 + |b_j|^2 - 2 a_r . b_j for the block's rows. G: (kBlock, nb) scratch.
-void block_distances(const FloatMatrix& a, const FloatMatrix& b, const Eigen::VectorXf& norm_a, const Eigen::VectorXf& norm_b,
-                     Eigen::Index r0, Eigen::Index rows, FloatMatrix* G) {
-  G->topRows(rows).noalias() = a.middleRows(r0, rows) * b.transpose();
-  const Eigen::Index nb = b.rows();
-  for (Eigen::Index r = 0; r < rows; ++r) {
-    float* g = G->row(r).data();
-    const float na = norm_a(r0 + r);
-    const float* nbp = norm_b.data();
+// The smallest and second-smallest value seen and the argmin (earliest index on ties).
+inline void top2_push(float d, int idx, float& m1, float& m2, int& arg) {
+  m2 = std::min(m2, std::max(m1, d));
+  const bool lt = d < m1;
+  m1 = lt ? d : m1;
+  arg = lt ? idx : arg;
+}
+
+// Merges another (smallest, second smallest, argmin) triple into (m1, m2, arg); ties by index.
+inline void top2_merge(float v1, float v2, int k1, float& m1, float& m2, int& arg) {
+  if (v1 < m1 || (v1 == m1 && k1 >= 0 && (arg < 0 || k1 < arg))) {
+    m2 = std::min({m2, v2, m1});
+    m1 = v1;
+    arg = k1;
+  } else {
+    m2 = std::min(m2, v1);
+  }
+}
+
+// Exact nearest row of X to the query q (a near tie of the tiled pass): distances to every row
+// by the same expansion (vectorised over xt, X dimension-major (dim, np), norms xn with +inf
+// padding), then exact_dist2 on the rows within the rounding bound of the smallest; the
+// earliest index wins ties. x_rows: X row-major (n, dim) for exact_dist2.
+void nearest_exact(const float* q, float nq, const float* xt, const float* xn, Eigen::Index n, Eigen::Index np,
+                   int dim, float max_nx, const float* x_rows, int32_t* best, float* best_d, std::vector<float>* buf) {
+  buf->assign(np, 0.0f);
+  float* g = buf->data();
+  for (int d = 0; d < dim; ++d) {
+    const float qd = q[d];
+    const float* xd = xt + d * np;
 #pragma omp simd
-    for (Eigen::Index j = 0; j < nb; ++j) g[j] = na + nbp[j] - 2.0f * g[j];
+    for (Eigen::Index j = 0; j < np; ++j) g[j] += qd * xd[j];
+  }
+  float m = std::numeric_limits<float>::infinity();
+#pragma omp simd reduction(min : m)
+  for (Eigen::Index j = 0; j < np; ++j) {
+    g[j] = nq + xn[j] - 2.0f * g[j];
+    m = std::min(m, g[j]);
+  }
+  const float lim = m + tile_tolerance(nq + max_nx);
+  *best = -1;
+  *best_d = std::numeric_limits<float>::infinity();
+  for (Eigen::Index j = 0; j < n; ++j) {
+    if (g[j] > lim) continue;
+    const float dd = exact_dist2(q, x_rows + j * dim, dim);
+    if (dd < *best_d) {
+      *best_d = dd;
+      *best = static_cast<int32_t>(j);
+    }
   }
 }
 
@@ -60,88 +101,143 @@ FeatureNN features_nearest(const FloatMatrix& a, const FloatMatrix& b) {
   out.tgt_to_src.assign(nb, -1);
   out.tgt_dist2.assign(nb, std::numeric_limits<float>::infinity());
   if (na == 0 || nb == 0) return out;
-  const Eigen::Index nblocks = (na + kBlock - 1) / kBlock;
-  const Eigen::VectorXf norm_a = a.rowwise().squaredNorm(), norm_b = b.rowwise().squaredNorm();
-  const float max_na = norm_a.maxCoeff(), max_nb = norm_b.maxCoeff();
+  const float inf = std::numeric_limits<float>::infinity();
+  // b dimension-major and padded to whole tiles: bt(d, j) = b(j, d); padding columns have norm
+  // +inf, so their distances are +inf and never win. Rows of a are padded the same way.
+  const Eigen::Index nbp = (nb + kTileCols - 1) / kTileCols * kTileCols;
+  std::vector<float> bt(static_cast<std::size_t>(dim) * nbp, 0.0f), norm_b(nbp, inf);
+  for (Eigen::Index j = 0; j < nb; ++j) {
+    for (int d = 0; d < dim; ++d) bt[d * nbp + j] = b(j, d);
+    norm_b[j] = b.row(j).squaredNorm();
+  }
+  const Eigen::VectorXf norm_a = a.rowwise().squaredNorm();
+  const float max_na = norm_a.maxCoeff(), max_nb = b.rowwise().squaredNorm().maxCoeff();
   int nthreads = 1;
 #ifdef COTREG_HAVE_OPENMP
   nthreads = omp_get_max_threads();
 #endif
-  // One GEMM pass. Rows: the GEMM minimum, then every candidate within the rounding bound is
-  // re-scored directly. Columns: per-thread smallest and second-smallest GEMM value and the
-  // argmin (earliest row on ties); merged exactly, so the result does not depend on the threads.
-  const float inf = std::numeric_limits<float>::infinity();
-  std::vector<Eigen::VectorXf> cm1(nthreads, Eigen::VectorXf::Constant(nb, inf)), cm2 = cm1;
-  std::vector<Eigen::VectorXi> carg(nthreads, Eigen::VectorXi::Constant(nb, -1));
+  // One pass over all (row, column) pairs, never stored: the distance |a|^2 + |b|^2 - 2 a.b of
+  // an 8 x 16 register tile, and per row and per column the smallest and second-smallest value
+  // and the argmin (earliest index on ties). Where the two are further apart than the rounding
+  // bound the argmin is the exact nearest neighbour; otherwise (a near tie) the row or column is
+  // decided by a direct scan with exact_dist2. Column statistics are per thread, merged exactly,
+  // so the result does not depend on the thread count (and equals knn_search_brute's).
+  std::vector<Eigen::VectorXf> cm1(nthreads, Eigen::VectorXf::Constant(nbp, inf)), cm2 = cm1;
+  std::vector<Eigen::VectorXi> carg(nthreads, Eigen::VectorXi::Constant(nbp, -1));
+  std::vector<float> row_m1(na), row_m2(na);
+  std::vector<int> row_arg(na);
+  const Eigen::Index ntasks = (na + kRowsPerTask - 1) / kRowsPerTask;
 #pragma omp parallel
   {
     int tid = 0;
 #ifdef COTREG_HAVE_OPENMP
     tid = omp_get_thread_num();
 #endif
-    float* m1 = cm1[tid].data();
-    float* m2 = cm2[tid].data();
-    int* arg = carg[tid].data();
-    FloatMatrix G(kBlock, nb);
+    float* c1 = cm1[tid].data();
+    float* c2 = cm2[tid].data();
+    int* ca = carg[tid].data();
+    std::vector<float> at(static_cast<std::size_t>(dim) * kTileRows);
 #pragma omp for schedule(dynamic, 1)
-    for (Eigen::Index blk = 0; blk < nblocks; ++blk) {
-      const Eigen::Index r0 = blk * kBlock, rows = std::min(kBlock, na - r0);
-      block_distances(a, b, norm_a, norm_b, r0, rows, &G);
-      for (Eigen::Index r = 0; r < rows; ++r) {
-        const float* g = G.row(r).data();
-        const int i = static_cast<int>(r0 + r);
-        float m = inf;
-#pragma omp simd reduction(min : m)
-        for (Eigen::Index j = 0; j < nb; ++j) {
-          const float d = g[j], c1 = m1[j];
-          m = std::min(m, d);
-          m2[j] = std::min(m2[j], std::max(c1, d));
-          const bool lt = d < c1;
-          m1[j] = lt ? d : c1;
-          arg[j] = lt ? i : arg[j];
+    for (Eigen::Index task = 0; task < ntasks; ++task) {
+      const Eigen::Index t0 = task * kRowsPerTask, t1 = std::min<Eigen::Index>(na, t0 + kRowsPerTask);
+      for (Eigen::Index i0 = t0; i0 < t1; i0 += kTileRows) {
+        float na_t[kTileRows];
+        for (int r = 0; r < kTileRows; ++r) {  // the tile's rows, dimension-major
+          const Eigen::Index i = i0 + r;
+          const bool real = i < t1;
+          na_t[r] = real ? norm_a(i) : inf;
+          for (int d = 0; d < dim; ++d) at[d * kTileRows + r] = real ? a(i, d) : 0.0f;
         }
-        const float lim = m + gemm_tolerance(norm_a(i) + max_nb);
-        for (Eigen::Index j = 0; j < nb; ++j) {
-          if (g[j] > lim) continue;
-          const float d = exact_dist2(a.row(i).data(), b.row(j).data(), dim);
-          if (d < out.src_dist2[i] || (d == out.src_dist2[i] && j < out.src_to_tgt[i])) {
-            out.src_dist2[i] = d;
-            out.src_to_tgt[i] = static_cast<int32_t>(j);
+        float r1[kTileRows][kTileCols], r2[kTileRows][kTileCols];
+        int ra[kTileRows][kTileCols];
+        for (int r = 0; r < kTileRows; ++r)
+          for (int c = 0; c < kTileCols; ++c) {
+            r1[r][c] = r2[r][c] = inf;
+            ra[r][c] = -1;
           }
+        for (Eigen::Index j0 = 0; j0 < nbp; j0 += kTileCols) {
+          float acc[kTileRows][kTileCols] = {};
+          for (int d = 0; d < dim; ++d) {
+            const float* bd = bt.data() + d * nbp + j0;
+            const float* ad = at.data() + d * kTileRows;
+            for (int r = 0; r < kTileRows; ++r) {
+#pragma omp simd
+              for (int c = 0; c < kTileCols; ++c) acc[r][c] += ad[r] * bd[c];
+            }
+          }
+          const float* nbj = norm_b.data() + j0;
+          for (int r = 0; r < kTileRows; ++r) {
+            const int i = static_cast<int>(i0 + r);
+#pragma omp simd
+            for (int c = 0; c < kTileCols; ++c) {
+              const float dist = na_t[r] + nbj[c] - 2.0f * acc[r][c];
+              acc[r][c] = dist;
+              top2_push(dist, static_cast<int>(j0 + c), r1[r][c], r2[r][c], ra[r][c]);
+            }
+            if (i >= t1) continue;
+#pragma omp simd
+            for (int c = 0; c < kTileCols; ++c) top2_push(acc[r][c], i, c1[j0 + c], c2[j0 + c], ca[j0 + c]);
+          }
+        }
+        for (int r = 0; r < kTileRows && i0 + r < t1; ++r) {  // merge the 16 lanes of each row
+          float m1 = inf, m2 = inf;
+          int arg = -1;
+          for (int c = 0; c < kTileCols; ++c) top2_merge(r1[r][c], r2[r][c], ra[r][c], m1, m2, arg);
+          row_m1[i0 + r] = m1;
+          row_m2[i0 + r] = m2;
+          row_arg[i0 + r] = arg;
         }
       }
     }
   }
-  std::vector<Eigen::Index> ambiguous;
+  std::vector<Eigen::Index> amb_rows, amb_cols;
+  for (Eigen::Index i = 0; i < na; ++i) {
+    if (row_arg[i] < 0 || row_m2[i] - row_m1[i] <= tile_tolerance(norm_a(i) + max_nb)) {
+      amb_rows.push_back(i);
+      continue;
+    }
+    out.src_to_tgt[i] = row_arg[i];
+    out.src_dist2[i] = exact_dist2(a.row(i).data(), b.row(row_arg[i]).data(), dim);
+  }
   for (Eigen::Index j = 0; j < nb; ++j) {
     float v1 = cm1[0](j), v2 = cm2[0](j);
     int i1 = carg[0](j);
-    for (int t = 1; t < nthreads; ++t) {
-      const float w1 = cm1[t](j), w2 = cm2[t](j);
-      const int k1 = carg[t](j);
-      if (w1 < v1 || (w1 == v1 && k1 >= 0 && (i1 < 0 || k1 < i1))) {
-        v2 = std::min({v2, w2, v1});
-        v1 = w1;
-        i1 = k1;
-      } else {
-        v2 = std::min({v2, w2, w1});
-      }
-    }
-    if (i1 < 0 || v2 - v1 <= gemm_tolerance(max_na + norm_b(j))) {
-      ambiguous.push_back(j);  // a near tie: decided by a direct scan below
+    for (int t = 1; t < nthreads; ++t) top2_merge(cm1[t](j), cm2[t](j), carg[t](j), v1, v2, i1);
+    if (i1 < 0 || v2 - v1 <= tile_tolerance(max_na + norm_b[j])) {
+      amb_cols.push_back(j);
       continue;
     }
     out.tgt_to_src[j] = i1;
     out.tgt_dist2[j] = exact_dist2(b.row(j).data(), a.row(i1).data(), dim);
   }
-#pragma omp parallel for schedule(dynamic, 4)
-  for (std::size_t k = 0; k < ambiguous.size(); ++k) {
-    const Eigen::Index j = ambiguous[k];
+  // Near ties: re-scored against every row / column (nearest_exact).
+  if (!amb_rows.empty()) {
+#pragma omp parallel
+    {
+      std::vector<float> buf;
+#pragma omp for schedule(dynamic, 4)
+      for (std::size_t k = 0; k < amb_rows.size(); ++k) {
+        const Eigen::Index i = amb_rows[k];
+        nearest_exact(a.row(i).data(), norm_a(i), bt.data(), norm_b.data(), nb, nbp, dim, max_nb, b.data(),
+                      &out.src_to_tgt[i], &out.src_dist2[i], &buf);
+      }
+    }
+  }
+  if (!amb_cols.empty()) {
+    const Eigen::Index nap = (na + kTileCols - 1) / kTileCols * kTileCols;
+    std::vector<float> at(static_cast<std::size_t>(dim) * nap, 0.0f), norm_ap(nap, inf);
     for (Eigen::Index i = 0; i < na; ++i) {
-      const float d = exact_dist2(b.row(j).data(), a.row(i).data(), dim);
-      if (d < out.tgt_dist2[j]) {  // strict: the earliest row wins ties
-        out.tgt_dist2[j] = d;
-        out.tgt_to_src[j] = static_cast<int32_t>(i);
+      for (int d = 0; d < dim; ++d) at[d * nap + i] = a(i, d);
+      norm_ap[i] = norm_a(i);
+    }
+#pragma omp parallel
+    {
+      std::vector<float> buf;
+#pragma omp for schedule(dynamic, 4)
+      for (std::size_t k = 0; k < amb_cols.size(); ++k) {
+        const Eigen::Index j = amb_cols[k];
+        nearest_exact(b.row(j).data(), norm_b[j], at.data(), norm_ap.data(), na, nap, dim, max_na, a.data(),
+                      &out.tgt_to_src[j], &out.tgt_dist2[j], &buf);
       }
     }
   }

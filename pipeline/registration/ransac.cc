@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "common/check.h"
 #include "pipeline/registration/kabsch.h"
@@ -23,8 +24,96 @@ struct Hypothesis {
   bool valid = false;
   int inliers = 0;
   double sse = 0;  // sum of squared residuals over the inliers
+  int fit = 0;     // kOpen3dFitness: source-cloud points with a target point within d
+  double fit_sse = 0;
   Eigen::Matrix4d T;
 };
+
+// Uniform grid over the target cloud with cells of at least d, so every target point within d
+// of a query lies in the 27 cells around the query's cell. Points sorted by linear cell index
+// (x fastest), so each (y, z) row of three cells is one contiguous range.
+class TargetGrid {
+ public:
+  TargetGrid(PointsCRef t, double d) {
+    const Eigen::Index n = t.rows();
+    const Eigen::Vector3f lo = t.colwise().minCoeff(), hi = t.colwise().maxCoeff();
+    double cell = d;
+    for (;;) {  // at most 2^24 cells: coarser cells stay exact (>= d), only slower
+      for (int c = 0; c < 3; ++c) dims_[c] = static_cast<long>(std::floor((hi[c] - lo[c]) / cell)) + 1;
+      if (double(dims_[0]) * double(dims_[1]) * double(dims_[2]) <= double(1 << 24)) break;
+      cell *= 2;
+    }
+    inv_ = static_cast<float>(1.0 / cell);
+    for (int c = 0; c < 3; ++c) lo_[c] = lo[c];
+    const long ncells = dims_[0] * dims_[1] * dims_[2];
+    std::vector<long> key(n);
+    start_.assign(ncells + 1, 0);
+    for (Eigen::Index i = 0; i < n; ++i) {
+      long k[3];
+      for (int c = 0; c < 3; ++c) k[c] = std::min<long>(dims_[c] - 1, static_cast<long>((t(i, c) - lo_[c]) * inv_));
+      key[i] = (k[2] * dims_[1] + k[1]) * dims_[0] + k[0];
+      ++start_[key[i] + 1];
+    }
+    for (long c = 0; c < ncells; ++c) start_[c + 1] += start_[c];
+    std::vector<long> pos(start_.begin(), start_.end() - 1);
+    pts_.resize(3 * static_cast<std::size_t>(n));
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const long p = pos[key[i]]++;
+      for (int c = 0; c < 3; ++c) pts_[3 * p + c] = t(i, c);
+    }
+  }
+
+  // Smallest squared distance to a target point if it is < d2, else -1.
+  float nearest(const float q[3], float d2) const {
+    long k[3];
+    for (int c = 0; c < 3; ++c) {
+      const float f = std::floor((q[c] - lo_[c]) * inv_);
+      if (f < -1.0f || f > static_cast<float>(dims_[c])) return -1.0f;  // no cell within reach
+      k[c] = static_cast<long>(f);
+    }
+    const long x0 = std::max<long>(0, k[0] - 1), x1 = std::min<long>(dims_[0] - 1, k[0] + 1);
+    if (x0 > x1) return -1.0f;
+    float best = d2;
+    for (long z = std::max<long>(0, k[2] - 1); z <= std::min<long>(dims_[2] - 1, k[2] + 1); ++z)
+      for (long y = std::max<long>(0, k[1] - 1); y <= std::min<long>(dims_[1] - 1, k[1] + 1); ++y) {
+        const long row = (z * dims_[1] + y) * dims_[0];
+        for (long p = start_[row + x0]; p < start_[row + x1 + 1]; ++p) {
+          const float* t = &pts_[3 * p];
+          const float dx = q[0] - t[0], dy = q[1] - t[1], dz = q[2] - t[2];
+          best = std::min(best, dx * dx + dy * dy + dz * dz);
+        }
+      }
+    return best < d2 ? best : -1.0f;
+  }
+
+ private:
+  long dims_[3] = {1, 1, 1};
+  float lo_[3] = {0, 0, 0};
+  float inv_ = 1;
+  std::vector<long> start_;
+  std::vector<float> pts_;
+};
+
+// Open3D's score of T over the source cloud: points with a target point within d, and the sum
+// of their squared distances (float transform, as score()).
+void score_fitness(PointsCRef source, const TargetGrid& grid, const Eigen::Matrix4d& T, float d2, int* count,
+                   double* sse) {
+  const Eigen::Matrix4f Tf = T.cast<float>();
+  int cnt = 0;
+  double acc = 0;
+  for (Eigen::Index i = 0; i < source.rows(); ++i) {
+    const float q[3] = {Tf(0, 0) * source(i, 0) + Tf(0, 1) * source(i, 1) + Tf(0, 2) * source(i, 2) + Tf(0, 3),
+                        Tf(1, 0) * source(i, 0) + Tf(1, 1) * source(i, 1) + Tf(1, 2) * source(i, 2) + Tf(1, 3),
+                        Tf(2, 0) * source(i, 0) + Tf(2, 1) * source(i, 1) + Tf(2, 2) * source(i, 2) + Tf(2, 3)};
+    const float e = grid.nearest(q, d2);
+    if (e >= 0) {
+      ++cnt;
+      acc += e;
+    }
+  }
+  *count = cnt;
+  *sse = acc;
+}
 
 // Correspondences in structure-of-arrays float form for the scoring loop.
 struct CorrSoA {
@@ -65,6 +154,14 @@ bool better(int inl_a, double sse_a, int inl_b, double sse_b) {
   return inl_a > inl_b || (inl_a == inl_b && sse_a < sse_b);
 }
 
+// Open3D's IsBetterRANSACThan: higher fitness, ties by lower inlier RMSE.
+bool better_fit(int fit_a, double sse_a, int fit_b, double sse_b) {
+  if (fit_a != fit_b) return fit_a > fit_b;
+  return fit_a > 0 && sse_a / fit_a < sse_b / fit_b;
+}
+
+RansacResult ransac_impl(PointsCRef src, PointsCRef tgt, const RansacClouds* clouds, const RansacOptions& opts);
+
 }  // namespace
 
 const char* ransac_status_name(RansacStatus s) {
@@ -91,6 +188,19 @@ uint64_t ransac_random(uint64_t seed, uint64_t iteration, uint64_t draw) {
 }
 
 RansacResult ransac_register(PointsCRef src, PointsCRef tgt, const RansacOptions& opts) {
+  COTREG_CHECK(opts.score == RansacScore::kCorrespondenceInliers,
+               "ransac_register: RansacScore::kOpen3dFitness needs the clouds (the RansacClouds overload)");
+  return ransac_impl(src, tgt, nullptr, opts);
+}
+
+RansacResult ransac_register(PointsCRef src, PointsCRef tgt, const RansacClouds& clouds, const RansacOptions& opts) {
+  COTREG_CHECK(clouds.source.allFinite() && clouds.target.allFinite(), "ransac_register: NaN/Inf in the clouds");
+  return ransac_impl(src, tgt, &clouds, opts);
+}
+
+namespace {
+
+RansacResult ransac_impl(PointsCRef src, PointsCRef tgt, const RansacClouds* clouds, const RansacOptions& opts) {
   opts.validate();
   COTREG_CHECK(src.rows() == tgt.rows(), "ransac_register: " << src.rows() << " source vs " << tgt.rows() << " target points");
   COTREG_CHECK(src.allFinite() && tgt.allFinite(), "ransac_register: NaN/Inf in correspondences");
@@ -105,10 +215,16 @@ RansacResult ransac_register(PointsCRef src, PointsCRef tgt, const RansacOptions
   const float d2 = static_cast<float>(d * d);
   const int n = opts.ransac_n;
   const double sim = opts.edge_length_similarity;
+  const bool by_fit = opts.score == RansacScore::kOpen3dFitness;
+  std::unique_ptr<TargetGrid> grid;
+  if (by_fit && clouds->source.rows() > 0 && clouds->target.rows() > 0) grid = std::make_unique<TargetGrid>(clouds->target, d);
+  const double n_source = by_fit ? std::max<double>(1.0, static_cast<double>(clouds->source.rows())) : 0.0;
 
   // Evaluates iteration `it` (pure function of (seed, it) and the inputs).
   auto evaluate = [&](int64_t it, Hypothesis* h) {
     h->valid = false;
+    h->fit = 0;
+    h->fit_sse = 0;
     int idx[kMaxRansacN];
     Eigen::Vector3d s[kMaxRansacN], t[kMaxRansacN];
     for (int j = 0; j < n; ++j) {
@@ -134,11 +250,12 @@ RansacResult ransac_register(PointsCRef src, PointsCRef tgt, const RansacOptions
     }
     h->T = k.T;
     score(soa, k.T, d2, &h->inliers, &h->sse);
+    if (grid) score_fitness(clouds->source, *grid, k.T, d2, &h->fit, &h->fit_sse);
     h->valid = true;
   };
 
-  int best_inl = -1;
-  double best_sse = std::numeric_limits<double>::infinity();
+  int best_inl = -1, best_fit = -1;
+  double best_sse = std::numeric_limits<double>::infinity(), best_fit_sse = std::numeric_limits<double>::infinity();
   int64_t est_k = opts.max_iterations;
   // Blocks start at block_size iterations and double (up to 16 x): few parallel regions (each
   // ends in a barrier, costly on a loaded machine) and little wasted work after an early exit.
@@ -157,11 +274,17 @@ RansacResult ransac_register(PointsCRef src, PointsCRef tgt, const RansacOptions
       const Hypothesis& h = block[it - it0];
       if (!h.valid) continue;
       ++res.valid_hypotheses;
-      if (!better(h.inliers, h.sse, best_inl, best_sse)) continue;
+      if (by_fit ? !better_fit(h.fit, h.fit_sse, best_fit, best_fit_sse) : !better(h.inliers, h.sse, best_inl, best_sse))
+        continue;
       best_inl = h.inliers;
       best_sse = h.sse;
+      best_fit = h.fit;
+      best_fit_sse = h.fit_sse;
       res.T_hypothesis = h.T;
       res.best_iteration = static_cast<int>(it);
+      // The early exit uses the best hypothesis's correspondence inlier ratio in both modes (the
+      // chance that a drawn correspondence is an inlier, what the formula assumes); Open3D puts
+      // its fitness there, which stops after a few hundred iterations (docs/decisions.md).
       if (opts.confidence < 1.0 && best_inl > 0) {
         const double w = static_cast<double>(best_inl) / static_cast<double>(K);
         const double denom = std::log(1.0 - std::pow(w, n));
@@ -195,21 +318,30 @@ RansacResult ransac_register(PointsCRef src, PointsCRef tgt, const RansacOptions
     }
     const KabschResult k = kabsch_solve(s.data(), t.data(), nullptr, static_cast<int>(s.size()));
     if (k.status == KabschStatus::kOk) {
-      int inl = 0;
-      double e = 0;
+      int inl = 0, fit = 0;
+      double e = 0, fe = 0;
       score(soa, k.T, d2, &inl, &e);
-      if (inl >= best_inl) {
+      if (grid) score_fitness(clouds->source, *grid, k.T, d2, &fit, &fe);
+      if (by_fit ? fit >= best_fit : inl >= best_inl) {
         res.T = k.T;
         res.inliers = inl;
         sse = e;
+        best_fit = fit;
+        best_fit_sse = fe;
         res.refit_applied = true;
       }
     }
   }
   res.inlier_ratio = static_cast<double>(res.inliers) / static_cast<double>(K);
   res.inlier_rmse = res.inliers > 0 ? std::sqrt(sse / res.inliers) : 0.0;
+  if (by_fit) {
+    res.fitness = static_cast<double>(std::max(best_fit, 0)) / n_source;
+    res.fitness_rmse = best_fit > 0 ? std::sqrt(best_fit_sse / best_fit) : 0.0;
+  }
   return res;
 }
+
+}  // namespace
 
 Open3dScore open3d_fitness(PointsCRef source, const KdTree& target_tree, const Eigen::Matrix4d& T, double distance) {
   COTREG_CHECK(distance > 0, "open3d_fitness: distance must be > 0");

@@ -6,9 +6,11 @@
 //  - early exit after k = log(1 - confidence) / log(1 - w^n) iterations, w = best inlier ratio
 //    (confidence >= 1 never stops early: the peers' (50000, 1000) criteria);
 // and two deliberate differences, both documented in docs/decisions.md:
-//  - hypotheses are scored by correspondence inliers (|T s_k - t_k| < d), ties by lower inlier
-//    RMSE, then by earlier iteration; Open3D scores by the fraction of source points with any
-//    target point within d (open3d_fitness() reports that score for comparison);
+//  - by default hypotheses are scored by correspondence inliers (|T s_k - t_k| < d), ties by
+//    lower inlier RMSE, then by earlier iteration; Open3D scores by the fraction of source points
+//    with any target point within d. That score is RansacScore::kOpen3dFitness (needs the two
+//    clouds: ransac_register's RansacClouds overload; the FPFH pipeline uses it), and
+//    open3d_fitness() reports it for any T;
 //  - a final Kabsch refit on the inliers (kept only if it does not lose inliers).
 // Iteration i's sample comes from a counter-based generator keyed by (seed, i), and iterations are
 // evaluated in parallel blocks then accepted in index order, so the result is identical for
@@ -24,6 +26,11 @@
 
 namespace cotreg {
 
+enum class RansacScore {
+  kCorrespondenceInliers,  // |T s_k - t_k| < d over the K correspondences
+  kOpen3dFitness,          // Open3D 0.16: source-cloud points with a target-cloud point within d
+};
+
 struct RansacOptions {
   double max_correspondence_distance = 0.0375;  // metres; inlier iff |T s - t| < d (peer: 1.5 x voxel)
   int ransac_n = 3;                             // points per hypothesis, >= 3
@@ -33,6 +40,7 @@ struct RansacOptions {
   bool distance_check = true;                   // Open3D CorrespondenceCheckerBasedOnDistance(d)
   bool refit = true;                            // Kabsch on the inliers of the best hypothesis
   uint64_t seed = 0;
+  RansacScore score = RansacScore::kCorrespondenceInliers;  // kOpen3dFitness needs RansacClouds
   int block_size = 2048;                        // first parallel block; blocks double up to 16 x (performance only)
   void validate() const;
 };
@@ -56,10 +64,23 @@ struct RansacResult {
   double inlier_ratio = 0;    // inliers / K
   double inlier_rmse = 0;     // RMS |T s - t| over the inliers of T
   bool refit_applied = false;
+  double fitness = 0;         // kOpen3dFitness: Open3D's fitness of T (fraction of source-cloud points)
+  double fitness_rmse = 0;    // ... and its inlier RMSE
+};
+
+// The clouds Open3D's score is computed on (the downsampled source and target), not owned.
+struct RansacClouds {
+  PointsCRef source;  // (Ns, 3)
+  PointsCRef target;  // (Nt, 3)
 };
 
 // src, tgt: (K, 3); row k is putative correspondence k.
 RansacResult ransac_register(PointsCRef src, PointsCRef tgt, const RansacOptions& opts);
+// The same with the clouds for RansacScore::kOpen3dFitness: a hypothesis is better when more
+// source-cloud points have a target-cloud point within d (ties: lower RMSE of those distances,
+// then earlier iteration); the early exit uses that fitness, as Open3D does. The best
+// hypothesis is refit on its correspondence inliers, kept only if the fitness does not drop.
+RansacResult ransac_register(PointsCRef src, PointsCRef tgt, const RansacClouds& clouds, const RansacOptions& opts);
 
 // Open3D's score of T: the fraction of `source` points whose nearest `target` point (tree over
 // the target) is within `distance`, and the RMSE over those (Open3D's fitness / inlier_rmse).

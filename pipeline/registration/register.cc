@@ -27,7 +27,7 @@ PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& o
   opts.validate();
   PreparedCloud out;
   double t0 = now_s();
-  out.down = voxel_subsample(cloud, {opts.voxel, opts.voxel_mode}).cloud;
+  out.down = voxel_subsample(cloud, {opts.voxel, opts.voxel_mode, opts.voxel_anchor}).cloud;
   double t1 = now_s();
   NormalOptions no;
   no.radius = opts.normal_radius_factor * opts.voxel;
@@ -46,6 +46,7 @@ RegisterResult register_pair(const PointCloud& source, const PointCloud& target,
   opts.validate();
   RansacOptions ropts = opts.ransac;
   ropts.max_correspondence_distance = opts.ransac_distance_factor * opts.voxel;
+  ropts.score = opts.ransac_score;
   ropts.validate();
   IcpOptions iopts = opts.icp;
   iopts.max_correspondence_distance = opts.icp_distance_factor * opts.voxel;
@@ -64,7 +65,7 @@ RegisterResult register_pair(const PointCloud& source, const PointCloud& target,
   correspondences_points(res.src.down.points, res.tgt.down.points, res.matches.corr, &cs, &ct);
   t0 = now_s();
   if (opts.estimator == Estimator::kRansac) {
-    res.ransac = ransac_register(cs, ct, ropts);
+    res.ransac = ransac_register(cs, ct, RansacClouds{res.src.down.points, res.tgt.down.points}, ropts);
     res.ok = res.ransac.status == RansacStatus::kOk;
     res.status = ransac_status_name(res.ransac.status);
     res.T = res.ransac.T;

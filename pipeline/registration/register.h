@@ -21,6 +21,7 @@ enum class Estimator { kRansac, kSvd };
 struct RegisterOptions {
   double voxel = 0.025;               // metres
   VoxelMode voxel_mode = VoxelMode::kBarycentre;  // Open3D's voxel_down_sample takes voxel means
+  VoxelAnchor voxel_anchor = VoxelAnchor::kOpen3d;  // ... on its grid (min bound - v/2; docs/decisions.md)
   double normal_radius_factor = 2.0;  // normals: radius = factor x voxel, max_nn 30
   int normal_max_nn = 30;
   double fpfh_radius_factor = 5.0;    // FPFH: radius = factor x voxel, max_nn 100
@@ -29,6 +30,7 @@ struct RegisterOptions {
   Estimator estimator = Estimator::kRansac;
   double ransac_distance_factor = 1.5;  // RANSAC inlier distance = factor x voxel
   RansacOptions ransac;                 // its max_correspondence_distance is overwritten from the factor
+  RansacScore ransac_score = RansacScore::kOpen3dFitness;  // overwrites ransac.score: Open3D's (docs/decisions.md)
   bool refine_icp = false;
   double icp_distance_factor = 0.4;     // ICP distance = factor x voxel
   IcpOptions icp;                       // its distances are overwritten from the factor

@@ -33,6 +33,20 @@ TEST(VoxelSubsample, BarycentreAndAssignmentOnHandCase) {
   EXPECT_EQ(f.cloud.points.row(2), c.points.row(3));
 }
 
+TEST(VoxelSubsample, Open3dAnchorIsMinBoundMinusHalfVoxel) {
+  // Points on the origin-anchored 0.1 grid, one per voxel there; Open3D's grid starts at
+  // min - 0.05, so x = 0.02 and 0.08 (and 0.12, 0.18) share voxels.
+  PointCloud c;
+  c.points.resize(4, 3);
+  c.points << 0.02, 0, 0,  0.08, 0, 0,  0.12, 0, 0,  0.18, 0, 0;
+  EXPECT_EQ(voxel_subsample(c, {0.1, VoxelMode::kBarycentre, VoxelAnchor::kOrigin}).cloud.size(), 2);
+  const VoxelResult r = voxel_subsample(c, {0.1, VoxelMode::kBarycentre, VoxelAnchor::kOpen3d});
+  // keys floor((x - (0.02 - 0.05)) / 0.1) = floor(0.5), floor(1.1), floor(1.5), floor(2.1) → 0, 1, 1, 2
+  ASSERT_EQ(r.cloud.size(), 3);
+  EXPECT_EQ(r.point_to_voxel, (std::vector<int32_t>{0, 1, 1, 2}));
+  EXPECT_NEAR(r.cloud.points(1, 0), 0.10, 1e-7);
+}
+
 TEST(VoxelSubsample, KeepFirstReproducesThe3DMatchDs025File) {
   // README rule: the .ds025 file is the keep-first 2.5 cm subsample of the full cloud.
   const std::string dir = test::data_dir() + "/3dmatch/fragments/7-scenes-redkitchen/";

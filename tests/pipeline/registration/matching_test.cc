@@ -61,5 +61,29 @@ TEST(Matching, GemmNearestMatchesBruteForceBothWays) {
   for (int j = 0; j < 900; ++j) EXPECT_EQ(nn.tgt_to_src[j], ts.indices(j, 0));
 }
 
+TEST(Matching, TiledNearestResolvesTiesByEarliestIndexLikeBruteForce) {
+  // Duplicated rows on both sides (exact ties, as FPFH gives for flat patches) and sizes that
+  // are not multiples of the 8 x 16 tile.
+  std::mt19937 rng(5);
+  std::uniform_int_distribution<int> u(0, 4);  // coarse values: many equal distances
+  FloatMatrix f(203, 33), g(317, 33);
+  for (int i = 0; i < f.size(); ++i) f.data()[i] = static_cast<float>(u(rng));
+  for (int i = 0; i < g.size(); ++i) g.data()[i] = static_cast<float>(u(rng));
+  for (int i = 0; i < 40; ++i) f.row(100 + i) = f.row(i);
+  for (int j = 0; j < 60; ++j) g.row(200 + j) = g.row(j);
+  for (int j = 0; j < 20; ++j) g.row(260 + j) = f.row(j);
+  const FeatureNN nn = features_nearest(f, g);
+  const KnnResult st = knn_search_brute(g.data(), g.rows(), f.data(), f.rows(), 33, 1);
+  const KnnResult ts = knn_search_brute(f.data(), f.rows(), g.data(), g.rows(), 33, 1);
+  for (int i = 0; i < f.rows(); ++i) {
+    EXPECT_EQ(nn.src_to_tgt[i], st.indices(i, 0)) << i;
+    EXPECT_EQ(nn.src_dist2[i], st.dist2(i, 0)) << i;
+  }
+  for (int j = 0; j < g.rows(); ++j) {
+    EXPECT_EQ(nn.tgt_to_src[j], ts.indices(j, 0)) << j;
+    EXPECT_EQ(nn.tgt_dist2[j], ts.dist2(j, 0)) << j;
+  }
+}
+
 }  // namespace
 }  // namespace cotreg

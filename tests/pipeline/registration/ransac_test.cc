@@ -133,5 +133,56 @@ TEST(Ransac, Open3dFitnessCountsSourcePointsNearAnyTarget) {
   EXPECT_NEAR(sc.inlier_rmse, std::sqrt((0.01 * 0.01 + 0.02 * 0.02) / 2), 1e-6);
 }
 
+// Clouds for the Open3D score: the true correspondences' endpoints plus random clutter.
+struct Clouds {
+  PointsF source, target;
+};
+Clouds make_clouds(const Synthetic& s, uint32_t seed) {
+  Clouds c;
+  const PointsF extra = test::random_points(800, seed, 1.5f);
+  c.source.resize(s.num_inliers + extra.rows(), 3);
+  c.source << s.src.topRows(s.num_inliers), extra;
+  c.target = transform_points(s.T, c.source.topRows(s.num_inliers + 400));  // half the clutter overlaps
+  return c;
+}
+
+TEST(Ransac, Open3dFitnessScoreRecoversPoseAndMatchesTheKdTreeScore) {
+  const Synthetic s = make_synthetic(2000, 0.10, 6);
+  const Clouds c = make_clouds(s, 7);
+  RansacOptions o;
+  o.max_correspondence_distance = 0.05;
+  o.score = RansacScore::kOpen3dFitness;
+  EXPECT_THROW(ransac_register(s.src, s.tgt, o), Error);  // the score needs the clouds
+  const RansacResult r = ransac_register(s.src, s.tgt, RansacClouds{c.source, c.target}, o);
+  ASSERT_EQ(r.status, RansacStatus::kOk);
+  EXPECT_LT(metrics_rre_deg(r.T, s.T), 0.5);
+  EXPECT_LT(metrics_rte(r.T, s.T), 0.01);
+  // The grid's score equals the k-d tree one (open3d_fitness) for the returned pose.
+  const KdTree tree(c.target);
+  const Open3dScore sc = open3d_fitness(c.source, tree, r.T, o.max_correspondence_distance);
+  EXPECT_NEAR(r.fitness, sc.fitness, 1.0 / c.source.rows() + 1e-12);
+  EXPECT_NEAR(r.fitness_rmse, sc.inlier_rmse, 1e-5);
+  EXPECT_GT(r.fitness, 0.5);
+}
+
+TEST(Ransac, Open3dFitnessScoreIdenticalForThreadCounts) {
+  const Synthetic s = make_synthetic(3000, 0.05, 8);
+  const Clouds c = make_clouds(s, 9);
+  RansacOptions o;
+  o.max_correspondence_distance = 0.05;
+  o.max_iterations = 5000;
+  o.score = RansacScore::kOpen3dFitness;
+  std::vector<RansacResult> rs;
+  for (int threads : {1, 2}) {
+#ifdef COTREG_HAVE_OPENMP
+    omp_set_num_threads(threads);
+#endif
+    rs.push_back(ransac_register(s.src, s.tgt, RansacClouds{c.source, c.target}, o));
+  }
+  EXPECT_EQ(rs[0].T, rs[1].T);
+  EXPECT_EQ(rs[0].best_iteration, rs[1].best_iteration);
+  EXPECT_EQ(rs[0].fitness, rs[1].fitness);
+}
+
 }  // namespace
 }  // namespace cotreg
