@@ -101,23 +101,21 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
     // (R) within e^+-30; 0 on rows that are -inf (empty)
     const Vec<T> w = (a.array() == neg_inf<T>()).select(T(0), (a - s.alpha).array().exp()).matrix();
     out.resize(C);
+    auto column = [&](long c) { out[c] = s.l[c] == neg_inf<T>() ? neg_inf<T>() : s.l[c] + std::log(s.Kt.col(c).dot(w)); };
+    if (R * C < kLseParallelMin) {  // no OpenMP region for small work (see below)
+      for (long c = 0; c < C; ++c) column(c);
+      return;
+    }
 #ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static) if (R * C >= kLseParallelMin)
+#pragma omp parallel for schedule(static)
 #endif
-    for (long c = 0; c < C; ++c) out[c] = s.l[c] == neg_inf<T>() ? neg_inf<T>() : s.l[c] + std::log(s.Kt.col(c).dot(w));
+    for (long c = 0; c < C; ++c) column(c);
     return;
   }
   out.resize(C);
   const long work = s.ptr[C] + C;  // entries touched: thread only when it pays
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel if (work >= kLseParallelMin)
-#endif
-  {
-    std::vector<T> buf;
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp for schedule(static)
-#endif
-    for (long c = 0; c < C; ++c) {
+  auto columns = [&](long c0, long c1, std::vector<T>& buf) {
+    for (long c = c0; c < c1; ++c) {
       const long b = s.ptr[c], n = s.ptr[c + 1] - b;
       if (n == 0) {
         out[c] = neg_inf<T>();
@@ -142,6 +140,22 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
         out[c] = std::log(((x - m).max(lse_floor<T>())).exp().sum()) + m;
       }
     }
+  };
+  // Small work runs outside any OpenMP region: even a one-thread region costs futex calls
+  // (about 3 us each on this machine), more than the whole half-step at N = 128.
+  if (work < kLseParallelMin) {
+    columns(0, C, s.buf);
+    return;
+  }
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel
+#endif
+  {
+    std::vector<T> buf;
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp for schedule(static)
+#endif
+    for (long c = 0; c < C; ++c) columns(c, c + 1, buf);
   }
 }
 

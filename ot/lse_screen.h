@@ -44,6 +44,7 @@ struct ScreenedLse {
   Mat<T> Kt;                  // dense mode: (R, C) absorbed kernel
   Vec<T> alpha, l;            // dense mode: a and the LSE at the last absorption
   bool absorbed = false;
+  std::vector<T> buf;         // one-thread scratch
   long rebuilds = 0;          // diagnostics
   long absorptions = 0;
   long calls = 0;
