@@ -260,12 +260,15 @@ RansacResult ransac_impl(PointsCRef src, PointsCRef tgt, const RansacClouds* clo
   // Blocks start at block_size iterations and double (up to 16 x): few parallel regions (each
   // ends in a barrier, costly on a loaded machine) and little wasted work after an early exit.
   const int64_t max_block = std::min<int64_t>(static_cast<int64_t>(opts.block_size) * 16, opts.max_iterations);
-  std::vector<Hypothesis> block(static_cast<std::size_t>(max_block));
-  int64_t block_len = std::min<int64_t>(opts.block_size, max_block);
+  std::vector<Hypothesis> block;  // grows with the blocks (no 16 x block_size allocation up front)
+  // Scoring by fitness costs a pass over the source cloud per valid hypothesis: start with small
+  // blocks, so an early exit (easy pairs) wastes little.
+  int64_t block_len = std::min<int64_t>(by_fit ? std::min(opts.block_size, 64) : opts.block_size, max_block);
   int64_t it0 = 0;
   while (it0 < est_k) {
     const int64_t it1 = std::min<int64_t>(it0 + block_len, est_k);
     block_len = std::min<int64_t>(block_len * 2, max_block);
+    if (block.size() < static_cast<std::size_t>(it1 - it0)) block.resize(static_cast<std::size_t>(it1 - it0));
 #pragma omp parallel for schedule(dynamic, 64)
     for (int64_t it = it0; it < it1; ++it) evaluate(it, &block[it - it0]);
     // Accept in index order, exactly as the sequential loop would.
