@@ -155,8 +155,9 @@ TEST(Ransac, Open3dFitnessScoreRecoversPoseAndMatchesTheKdTreeScore) {
   EXPECT_THROW(ransac_register(s.src, s.tgt, o), Error);  // the score needs the clouds
   const RansacResult r = ransac_register(s.src, s.tgt, RansacClouds{c.source, c.target}, o);
   ASSERT_EQ(r.status, RansacStatus::kOk);
-  EXPECT_LT(metrics_rre_deg(r.T, s.T), 0.5);
-  EXPECT_LT(metrics_rte(r.T, s.T), 0.01);
+  // The fitness saturates within about d of the true pose (coarser than correspondence inliers).
+  EXPECT_LT(metrics_rre_deg(r.T, s.T), 2.0);
+  EXPECT_LT(metrics_rte(r.T, s.T), 0.03);
   // The grid's score equals the k-d tree one (open3d_fitness) for the returned pose.
   const KdTree tree(c.target);
   const Open3dScore sc = open3d_fitness(c.source, tree, r.T, o.max_correspondence_distance);
