@@ -29,6 +29,146 @@ void check_ot_inputs(const char* who, const Mat<T>& C, const Vec<T>& a, const Ve
   COTREG_CHECK(b.size() == 0 || b.sum() > 0, who << ": the target marginal is all zero");
 }
 
+namespace {
+
+// Dense fast path of sinkhorn_iterate (large eps: the screened lists would hold most entries).
+// One kernel with both potentials absorbed (Schmitzer 2019), rows contiguous:
+//   Kr(j, i) = exp(log_K_ij + alpha_i + beta_j),  u~ = exp(log_u - alpha),  v~ = exp(log_v - beta)
+//   LSE_j(log_K_ij + log_v_j) = log (Kr^T v~)_i - alpha_i,  LSE_i(log_K_ij + log_u_i) = log (Kr u~)_j - beta_j
+// and one sweep over the rows per iteration: row i's dot product gives the new u_i, and the
+// same row, still in cache, is added into the column sums with weight u~_i, so the kernel is
+// read once per u+v iteration instead of twice. Rows are cut into kChunks fixed chunks (a
+// function of N only), each with its own column accumulator, summed in chunk order: the result
+// does not depend on the thread count. Re-absorbs when a potential drifts by more than
+// kAbsorbDrift from the absorbed one (u~, v~ stay within e^+-30); returns false (the caller
+// falls back to the screened path) if a row or column sum underflows to 0 or is not finite.
+template <typename T>
+struct FusedDense {
+  static constexpr long kChunks = 16;
+  Mat<T> Kr;           // (M, N)
+  Vec<T> alpha, beta;  // (N), (M): the absorbed potentials (-inf rows / columns: empty)
+  Mat<T> acc;          // (M, kChunks): per-chunk column sums
+  bool absorbed = false;
+  long absorptions = 0;  // diagnostics
+};
+
+template <typename T>
+Vec<T> finite_or_zero(const Vec<T>& x) {
+  return (x.array() == neg_inf<T>()).select(T(0), x.array()).matrix();
+}
+
+template <typename T>
+void fused_absorb(FusedDense<T>& f, const Mat<T>& log_K, const Vec<T>& log_u, const Vec<T>& log_v) {
+  const long N = log_K.rows(), M = log_K.cols();
+  f.alpha = log_u;
+  f.beta = log_v;
+  const Vec<T> a = finite_or_zero(log_u), b = finite_or_zero(log_v);
+  f.Kr.resize(M, N);
+  auto row = [&](long i) {
+    if (log_u[i] == neg_inf<T>()) {
+      f.Kr.col(i).setZero();
+      return;
+    }
+    f.Kr.col(i) = exp_flush((log_K.row(i).transpose().array() + a[i] + b.array()).matrix());
+    for (long j = 0; j < M; ++j)
+      if (log_v[j] == neg_inf<T>()) f.Kr(j, i) = 0;
+  };
+  if (N * M < kLseParallelMin) {
+    for (long i = 0; i < N; ++i) row(i);
+  } else {
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static)
+#endif
+    for (long i = 0; i < N; ++i) row(i);
+  }
+  f.absorbed = true;
+  ++f.absorptions;
+}
+
+// One u then v iteration; false: a sum underflowed (nothing was updated).
+template <typename T>
+bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log_b, T rho,
+                     const Vec<T>& log_u, const Vec<T>& log_v, Vec<T>& new_u, Vec<T>& new_v) {
+  const long N = log_K.rows(), M = log_K.cols();
+  if (!f.absorbed || max_change(log_u, f.alpha) > T(kAbsorbDrift) || max_change(log_v, f.beta) > T(kAbsorbDrift))
+    fused_absorb(f, log_K, log_u, log_v);
+  const Vec<T> vt = (log_v.array() == neg_inf<T>()).select(T(0), (log_v - f.beta).array().exp()).matrix();
+  new_u.resize(N);
+  f.acc.setZero(M, FusedDense<T>::kChunks);
+  const long nc = std::min<long>(FusedDense<T>::kChunks, N);
+  bool ok = true, drifted = false;
+  auto chunk = [&](long c) {
+    const long i0 = N * c / nc, i1 = N * (c + 1) / nc;
+    auto acc = f.acc.col(c);
+    bool chunk_ok = true, chunk_drift = false;
+    for (long i = i0; i < i1; ++i) {
+      if (log_a[i] == neg_inf<T>() || f.alpha[i] == neg_inf<T>()) {
+        new_u[i] = log_a[i] == neg_inf<T>() ? neg_inf<T>() : T(0);
+        chunk_ok = chunk_ok && log_a[i] == neg_inf<T>();
+        continue;
+      }
+      const T sdot = f.Kr.col(i).dot(vt);
+      if (!(sdot > T(0)) || !std::isfinite(sdot)) {
+        chunk_ok = false;
+        continue;
+      }
+      new_u[i] = rho * (log_a[i] - (std::log(sdot) - f.alpha[i]));  // half_step()
+      const T du = new_u[i] - f.alpha[i];
+      if (std::abs(du) > T(kAbsorbDrift)) chunk_drift = true;  // u~ out of range: second pass below
+      if (!chunk_drift) acc.noalias() += std::exp(du) * f.Kr.col(i);
+    }
+    return std::make_pair(chunk_ok, chunk_drift);
+  };
+  if (N * M < kLseParallelMin) {
+    for (long c = 0; c < nc; ++c) {
+      const auto r = chunk(c);
+      ok = ok && r.first;
+      drifted = drifted || r.second;
+    }
+  } else {
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static) reduction(&& : ok) reduction(|| : drifted)
+#endif
+    for (long c = 0; c < nc; ++c) {
+      const auto r = chunk(c);
+      ok = ok && r.first;
+      drifted = drifted || r.second;
+    }
+  }
+  if (!ok) return false;
+  if (drifted) {  // the new u left the absorbed range: absorb it, then the v half-step alone
+    fused_absorb(f, log_K, new_u, log_v);
+    f.acc.setZero(M, FusedDense<T>::kChunks);
+    auto chunk2 = [&](long c) {
+      const long i0 = N * c / nc, i1 = N * (c + 1) / nc;
+      for (long i = i0; i < i1; ++i)
+        if (new_u[i] != neg_inf<T>()) f.acc.col(c).noalias() += f.Kr.col(i);  // u~ = 1 after absorbing
+    };
+    if (N * M < kLseParallelMin) {
+      for (long c = 0; c < nc; ++c) chunk2(c);
+    } else {
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static)
+#endif
+      for (long c = 0; c < nc; ++c) chunk2(c);
+    }
+  }
+  new_v.resize(M);
+  for (long j = 0; j < M; ++j) {
+    T s = 0;
+    for (long c = 0; c < nc; ++c) s += f.acc(j, c);
+    if (log_b[j] == neg_inf<T>()) {
+      new_v[j] = neg_inf<T>();
+      continue;
+    }
+    if (f.beta[j] == neg_inf<T>() || !(s > T(0)) || !std::isfinite(s)) return false;
+    new_v[j] = rho * (log_b[j] - (std::log(s) - f.beta[j]));
+  }
+  return true;
+}
+
+}  // namespace
+
 template <typename T>
 int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log_b, T rho,
                      int max_iter, T tol, Vec<T>& log_u, Vec<T>& log_v, T* last_change) {
@@ -36,17 +176,43 @@ int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log
   if (log_u.size() != N) log_u = Vec<T>::Zero(N);
   if (log_v.size() != M) log_v = Vec<T>::Zero(M);
   Vec<T> lse_u(N), lse_v(M), new_u(N), new_v(M);
-  const Mat<T> log_Kt = log_K.transpose();  // u half-steps reduce over its columns
+  Mat<T> log_Kt;  // u half-steps of the screened path reduce over its columns
   ScreenedLse<T> su, sv;
-  screened_lse_reset(su, log_Kt);
-  screened_lse_reset(sv, log_K);
+  bool screened = false;
+  FusedDense<T> fused;
+  bool use_fused = true;  // until the screened lists turn out sparse or a fused sum underflows
   T change = std::numeric_limits<T>::infinity();
   int it = 0;
   while (it < max_iter) {
-    screened_lse(su, log_v, lse_u);
-    half_step(log_a, lse_u, rho, new_u);
-    screened_lse(sv, new_u, lse_v);
-    half_step(log_b, lse_v, rho, new_v);
+    if (use_fused && it == 0) {
+      // Decide once: the screened lists of the first u half-step tell whether the kernel is dense.
+      log_Kt = log_K.transpose();
+      screened_lse_reset(su, log_Kt);
+      screened_lse_reset(sv, log_K);
+      screened = true;
+      screened_lse(su, log_v, lse_u);
+      use_fused = su.dense;
+    }
+    bool done = false;
+    if (use_fused) {
+      done = fused_iteration(fused, log_K, log_a, log_b, rho, log_u, log_v, new_u, new_v);
+      if (!done) {
+        use_fused = false;
+        fused.Kr.resize(0, 0);
+      }
+    }
+    if (!done) {
+      if (!screened) {
+        log_Kt = log_K.transpose();
+        screened_lse_reset(su, log_Kt);
+        screened_lse_reset(sv, log_K);
+        screened = true;
+      }
+      screened_lse(su, log_v, lse_u);
+      half_step(log_a, lse_u, rho, new_u);
+      screened_lse(sv, new_u, lse_v);
+      half_step(log_b, lse_v, rho, new_v);
+    }
     change = std::max(max_change(new_u, log_u), max_change(new_v, log_v));
     log_u.swap(new_u);
     log_v.swap(new_v);
