@@ -131,8 +131,10 @@ namespace {
 // Runs query(q, &row) for every q; each thread takes one contiguous range of queries and
 // appends to its own buffers, concatenated in thread (= query) order: no per-query allocation,
 // and the layout does not depend on the thread count.
+// reserve_per_query: expected row length (max_neighbors when capped), so the buffers do not
+// grow by reallocation (memmove + page faults were a tenth of FPFH's time).
 template <typename QueryFn>
-RadiusNeighbors gather_rows(Eigen::Index nq, QueryFn&& query) {
+RadiusNeighbors gather_rows(Eigen::Index nq, QueryFn&& query, int reserve_per_query = 0) {
   int nthreads = 1;
 #ifdef COTREG_HAVE_OPENMP
   nthreads = omp_get_max_threads();
@@ -149,6 +151,8 @@ RadiusNeighbors gather_rows(Eigen::Index nq, QueryFn&& query) {
     nt = omp_get_num_threads();
 #endif
     const Eigen::Index q0 = nq * t / nt, q1 = nq * (t + 1) / nt;
+    idx[t].reserve(static_cast<std::size_t>((q1 - q0) * reserve_per_query));
+    dst[t].reserve(static_cast<std::size_t>((q1 - q0) * reserve_per_query));
     std::vector<std::pair<uint32_t, float>> row;
     for (Eigen::Index q = q0; q < q1; ++q) {
       query(q, &row);
@@ -160,6 +164,11 @@ RadiusNeighbors gather_rows(Eigen::Index nq, QueryFn&& query) {
     }
   }
   for (Eigen::Index q = 0; q < nq; ++q) nb.offsets[q + 1] += nb.offsets[q];
+  if (nthreads == 1) {
+    nb.indices = std::move(idx[0]);
+    nb.dist2 = std::move(dst[0]);
+    return nb;
+  }
   nb.indices.reserve(nb.offsets[nq]);
   nb.dist2.reserve(nb.offsets[nq]);
   for (int t = 0; t < nthreads; ++t) {
@@ -182,7 +191,7 @@ RadiusNeighbors radius_search(const KdTree& tree, PointsCRef queries, float radi
   return gather_rows(queries.rows(), [&](Eigen::Index q, std::vector<std::pair<uint32_t, float>>* row) {
     const float p[3] = {queries(q, 0), queries(q, 1), queries(q, 2)};
     tree.radius_query(p, radius2, max_neighbors, row);
-  });
+  }, max_neighbors);
 }
 
 RadiusNeighbors radius_search_brute(PointsCRef supports, PointsCRef queries, float radius2, int max_neighbors) {
