@@ -27,6 +27,20 @@ namespace cotreg::ot {
 // Work below this many entries runs on one thread (an OpenMP region costs a few microseconds).
 constexpr long kLseParallelMin = 1L << 15;
 
+// fn(k) for k in [0, n): OpenMP-parallel when work >= kLseParallelMin, else with no OpenMP
+// region at all (a one-thread region still costs futex calls).
+template <typename Fn>
+void for_each_index(long n, long work, Fn&& fn) {
+  if (work < kLseParallelMin) {
+    for (long k = 0; k < n; ++k) fn(k);
+    return;
+  }
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(static)
+#endif
+  for (long k = 0; k < n; ++k) fn(k);
+}
+
 // Inside an OpenMP region: this thread's contiguous block [r0, r1) of N rows (all rows when
 // not threaded). Blocks are multiples of 16 rows, so vector loops run on full packets.
 inline void thread_row_block(long N, long& r0, long& r1) {

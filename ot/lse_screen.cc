@@ -102,14 +102,7 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
     const Vec<T> w = (a.array() == neg_inf<T>()).select(T(0), (a - s.alpha).array().exp()).matrix();
     out.resize(C);
     auto column = [&](long c) { out[c] = s.l[c] == neg_inf<T>() ? neg_inf<T>() : s.l[c] + std::log(s.Kt.col(c).dot(w)); };
-    if (R * C < kLseParallelMin) {  // no OpenMP region for small work (see below)
-      for (long c = 0; c < C; ++c) column(c);
-      return;
-    }
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static)
-#endif
-    for (long c = 0; c < C; ++c) column(c);
+    for_each_index(C, R * C, column);
     return;
   }
   out.resize(C);

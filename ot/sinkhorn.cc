@@ -73,14 +73,7 @@ void fused_absorb(FusedDense<T>& f, const Mat<T>& log_K, const Vec<T>& log_u, co
     for (long j = 0; j < M; ++j)
       if (log_v[j] == neg_inf<T>()) f.Kr(j, i) = 0;
   };
-  if (N * M < kLseParallelMin) {
-    for (long i = 0; i < N; ++i) row(i);
-  } else {
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static)
-#endif
-    for (long i = 0; i < N; ++i) row(i);
-  }
+  for_each_index(N, N * M, row);
   f.absorbed = true;
   ++f.absorptions;
 }
@@ -144,14 +137,7 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_K, const Vec<T>& log_a,
       for (long i = i0; i < i1; ++i)
         if (new_u[i] != neg_inf<T>()) f.acc.col(c).noalias() += f.Kr.col(i);  // u~ = 1 after absorbing
     };
-    if (N * M < kLseParallelMin) {
-      for (long c = 0; c < nc; ++c) chunk2(c);
-    } else {
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static)
-#endif
-      for (long c = 0; c < nc; ++c) chunk2(c);
-    }
+    for_each_index(nc, N * M, chunk2);
   }
   new_v.resize(M);
   for (long j = 0; j < M; ++j) {
