@@ -40,6 +40,24 @@ TEST(GwH, DecompositionMatchesBruteForce) {
   }
 }
 
+TEST(GwH, SparsePlanPathMatchesBruteForce) {
+  // At most 1/8 of G non-zero (some rows empty): gw_h forms G Cq from the non-zeros.
+  std::mt19937 rng(5);
+  for (int rep = 0; rep < 2; ++rep) {
+    Mat<double> Cp = rnd(16, 16, rng), Cq = rnd(24, 24, rng);
+    if (rep == 0) Cp = (Cp + Cp.transpose()).eval();  // symmetric Cp: no Cp^T copy
+    Mat<double> G = Mat<double>::Zero(16, 24);
+    for (int k = 0; k < 30; ++k) G(int(rng() % 14), int(rng() % 24)) = 0.1 + double(rng() % 100) / 50;
+    GwWorkspace<double> ws;
+    ws.prepare(Cp, Cq);
+    Mat<double> H;
+    gw_h(Cp, Cq, G, ws, H);
+    EXPECT_TRUE(ws.last_sparse) << ws.last_nnz;
+    const Mat<double> Hb = gw_h_bruteforce(Cp, Cq, G);
+    EXPECT_LE((H - Hb).cwiseAbs().maxCoeff(), 1e-12 * Hb.cwiseAbs().maxCoeff()) << rep;
+  }
+}
+
 TEST(GwH, RankOneFormMatchesGeneral) {
   std::mt19937 rng(4);
   const Mat<double> Cp = rnd(9, 9, rng), Cq = rnd(7, 7, rng);

@@ -5,6 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
 
 namespace cotreg::ot {
 namespace {
@@ -153,6 +156,31 @@ TEST(Sinkhorn, EmptySetGivesEmptyPlan) {
   const auto r = sinkhorn_log<double>(Mat<double>(0, 3), Vec<double>(0), Vec<double>::Ones(3), SinkhornOptions{});
   EXPECT_EQ(r.plan.rows(), 0);
   EXPECT_EQ(r.plan.cols(), 3);
+}
+
+TEST(Sinkhorn, FusedDensePathIsThreadIndependentAndAtTheFixedPoint) {
+  // 240 x 200 = 48 000 entries (threaded) at eps 0.05: dense kernel, the fused one-pass sweep.
+  const long N = 240, M = 200;
+  const Mat<double> C = random_matrix(N, M, 7);
+  const Vec<double> a = random_weights(N, 8), b = random_weights(M, 9);
+  SinkhornOptions o;
+  o.eps = 0.05;
+  o.tau = 5;
+  o.tol = 1e-12;
+  o.max_iter = 100000;
+  std::vector<SinkhornResult<double>> rs;
+  for (int threads : {1, 2}) {
+#ifdef COTREG_HAVE_OPENMP
+    omp_set_num_threads(threads);
+#endif
+    rs.push_back(sinkhorn_log<double>(C, a, b, o));
+  }
+  EXPECT_EQ(rs[0].iterations, rs[1].iterations);
+  EXPECT_EQ(rs[0].log_u, rs[1].log_u);
+  EXPECT_EQ(rs[0].log_v, rs[1].log_v);
+  ASSERT_TRUE(rs[0].converged);
+  EXPECT_LT(rs[0].residual_u, 1e-9);  // dense lse_rows / lse_cols check of the fused iterate
+  EXPECT_LT(rs[0].residual_v, 1e-9);
 }
 
 }  // namespace
