@@ -143,7 +143,7 @@ int main(int argc, char** argv) {
     PlotSpec ps;
     ps.title = "Cross-source proxy: registration recall by pair set";
     ps.ylabel = "RR (%)";
-    ps.y_min = 0, ps.y_max = 112;  // room for the value labels above 100 %
+    ps.y_min = 0, ps.y_max = 135;  // room above 100 % for the value labels and the legend
     ps.bar_values = true;
     std::map<std::string, int> mi;
     for (const RecallRow& r : recall) {
