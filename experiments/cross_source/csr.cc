@@ -121,7 +121,8 @@ CsrChain csr_proxy_chain(const std::string& data, const std::vector<int>& check_
   const std::string frag0 = data + "/3dmatch/fragments/7-scenes-redkitchen/cloud_bin_0.ply";
   COTREG_CHECK(io_is_file(poses_path) && io_is_file(frag0), "cross-source: needs " << poses_path << " and " << frag0);
   std::size_t lineno = 0;
-  for (std::string_view line : io_split_lines(io_read_file(poses_path))) {
+  const std::string poses_text = io_read_file(poses_path);  // the lines below view into it
+  for (std::string_view line : io_split_lines(poses_text)) {
     ++lineno;
     const auto tok = io_split_tokens(line);
     if (tok.empty()) continue;
