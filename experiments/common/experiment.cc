@@ -215,6 +215,9 @@ void experiment_write_results(const Experiment& e, const std::string& markdown, 
   std::string md = "<!-- written by experiments/" + e.name + " ; regenerate with the command below -->\n\n" + markdown;
   md += "\n---\nCommand: `" + experiment_command_line(e) + "`  \nCommit: `" + commit + (experiment_git_dirty() ? " (dirty)" : "") +
         "`, date " + utc_now() + ", seed " + std::to_string(e.args.seed) + ". Machine and config: `run.json`; per-item results: `items.jsonl`.\n";
+  if (e.resumed > 0)
+    md += "This invocation resumed " + std::to_string(e.resumed) + " of " + std::to_string(e.items.size()) +
+          " items from `items.jsonl` (computed by earlier invocations of the same config).\n";
   io_write_file_atomic(experiment_path(e, "results.md"), md);
   const nlohmann::json all = {{"experiment", e.name}, {"summary", summary}, {"items", e.items}};
   io_write_file_atomic(experiment_path(e, "results.json"), all.dump(1) + "\n");
@@ -263,6 +266,7 @@ int experiment_main(int argc, char** argv, const ExperimentDef& def) {
     mkdirs(e.dir);
     if (e.args.fresh) std::remove(items_path(e).c_str());
     e.items = items_load(items_path(e));
+    e.resumed = static_cast<int>(e.items.size());
     run_json_write(e);
     if (!e.items.empty()) std::cerr << e.name << ": resuming, " << e.items.size() << " item(s) already done in " << items_path(e) << "\n";
     e.started_s = now_s();

@@ -66,6 +66,7 @@ struct Experiment {
   std::vector<std::string> argv;
   // Finished items in file order: {"key": ..., ...}; loaded from items.jsonl at start.
   std::vector<nlohmann::json> items;
+  int resumed = 0;         // items already finished when this invocation started
   int total = 0;           // set by the experiment for the progress line (0 = unknown)
   double started_s = 0;
 };

@@ -80,6 +80,7 @@ TEST(Experiment, ResumesWithoutRedoingFinishedItems) {
   EXPECT_EQ(computed, 2);  // b and c only
   const nlohmann::json res = nlohmann::json::parse(io_read_file(d.path + "/results.json"));
   EXPECT_EQ(res["summary"]["sum"], 'a' + 'b' + 'c');
+  EXPECT_NE(io_read_file(d.path + "/results.md").find("resumed 1 of 3 items"), std::string::npos);
   computed = 0;
   ASSERT_EQ(run_toy(d.path, &computed, "x"), 0);
   EXPECT_EQ(computed, 0);  // everything finished
