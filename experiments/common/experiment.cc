@@ -255,7 +255,8 @@ int experiment_main(int argc, char** argv, const ExperimentDef& def) {
 #ifdef COTREG_HAVE_OPENMP
     if (e.args.threads > 0) omp_set_num_threads(e.args.threads);
 #endif
-    if (e.args.out_dir.empty()) e.args.out_dir = (fs::path(COTREG_SOURCE_DIR) / "experiments" / "results" / def.name).string();
+    if (e.args.out_dir.empty())  // full-scale runs get their own folder, so they never meet the small one
+      e.args.out_dir = (fs::path(COTREG_SOURCE_DIR) / "experiments" / "results" / (def.name + (e.args.full ? "_full" : ""))).string();
     e.dir = e.args.out_dir;
     COTREG_CHECK(io_is_dir(e.args.data_dir), "--data: no such folder '" << e.args.data_dir << "'");
     e.config = def.config ? def.config() : nlohmann::json::object();

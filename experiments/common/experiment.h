@@ -31,7 +31,8 @@
 // Common flags (experiment_main): --data DIR (default: COTREG_DATA_DIR, ../shared/data at
 // configure time), --model FILE (default: the newest models/cotreg-*.bin), --full (full scale;
 // default a CPU-friendly small scale), --limit N, --seed S, --out DIR (default
-// experiments/results/<name> in the source tree), --fresh (drop finished items), --threads N.
+// experiments/results/<name> in the source tree, <name>_full with --full), --fresh (drop
+// finished items), --threads N.
 // A results folder whose run.json holds a different config is refused unless --fresh is given,
 // so items of different settings never mix.
 #pragma once
