@@ -51,7 +51,7 @@ namespace cotreg {
 struct ExperimentArgs {
   std::string data_dir;     // default COTREG_DATA_DIR
   std::string model_path;   // default experiment_default_model()
-  std::string out_dir;      // default <source>/experiments/results/<name>
+  std::string out_dir;      // default <source>/experiments/results/<name> (<name>_full with --full)
   bool full = false;        // full scale (every pair / setting); default small scale
   int limit = 0;            // at most N items (0 = the scale's default)
   uint64_t seed = 0;        // every random choice of the experiment derives from it

@@ -311,6 +311,8 @@ std::vector<std::pair<double, double>> data_samples(const PlotSpec& spec, const 
         const double x = px_of(L.frame, L.ax, double(g) - 0.4 + (i + 0.5) * 0.8 / k);
         const double y0 = py_of(L.frame, L.ay, std::max(L.ay.lo, 0.0)), y1 = py_of(L.frame, L.ay, to_axis(spec.series[i].y[g], spec.log_y));
         for (int s = 0; s <= 10; ++s) pts.emplace_back(x, y0 + (y1 - y0) * s / 10.0);
+        if (spec.bar_values)  // the value label above the bar
+          for (int s = 1; s <= 3; ++s) pts.emplace_back(x, y1 - 7.0 * s);
       }
     return pts;
   }
