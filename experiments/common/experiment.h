@@ -31,7 +31,8 @@
 // Common flags (experiment_main): --data DIR (default: COTREG_DATA_DIR, ../shared/data at
 // configure time), --model FILE (default: the newest models/cotreg-*.bin), --full (full scale;
 // default a CPU-friendly small scale), --limit N, --seed S, --out DIR (default
-// experiments/results/<name> in the source tree), --fresh (drop finished items), --threads N.
+// experiments/results/<name> in the source tree, <name>_full with --full), --fresh (drop
+// finished items), --threads N.
 // A results folder whose run.json holds a different config is refused unless --fresh is given,
 // so items of different settings never mix.
 #pragma once
@@ -50,7 +51,7 @@ namespace cotreg {
 struct ExperimentArgs {
   std::string data_dir;     // default COTREG_DATA_DIR
   std::string model_path;   // default experiment_default_model()
-  std::string out_dir;      // default <source>/experiments/results/<name>
+  std::string out_dir;      // default <source>/experiments/results/<name> (<name>_full with --full)
   bool full = false;        // full scale (every pair / setting); default small scale
   int limit = 0;            // at most N items (0 = the scale's default)
   uint64_t seed = 0;        // every random choice of the experiment derives from it
@@ -66,6 +67,7 @@ struct Experiment {
   std::vector<std::string> argv;
   // Finished items in file order: {"key": ..., ...}; loaded from items.jsonl at start.
   std::vector<nlohmann::json> items;
+  int resumed = 0;         // items already finished when this invocation started
   int total = 0;           // set by the experiment for the progress line (0 = unknown)
   double started_s = 0;
 };
