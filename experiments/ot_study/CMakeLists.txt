@@ -5,11 +5,9 @@ add_library(cotreg_ot_study
   ot_grad.cc
   items.cc
   study_report.cc)
-# cotreg_ot is named before cotreg_experiment on purpose: the experiment framework pulls objects
-# of the static libceres.a (built without -march=native) into the link, and whichever archive
-# comes first supplies the shared Eigen template instantiations. With Ceres first, Eigen's
-# allocations in ot/ lose their 64-byte alignment and the AVX-512 aligned loads of the backward
-# fault (seen as a segfault in coupled_ot_backward). See docs/decisions.md.
+# The link order here once mattered (Ceres' Eigen copies vs ours, an aligned-load fault in
+# coupled_ot_backward); the global EIGEN_MAX_ALIGN_BYTES=16 cap in CMakeLists.txt makes any order
+# safe. See docs/decisions.md ("Build and errors").
 target_link_libraries(cotreg_ot_study PUBLIC cotreg_ot cotreg_model cotreg_io cotreg_experiment cotreg_flags
   nlohmann_json::nlohmann_json)
 

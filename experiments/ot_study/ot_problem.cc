@@ -72,15 +72,6 @@ OtProblem problem_from(const CotregConfig& c, const MatD& Fp, const MatD& Fq, co
 
 }  // namespace
 
-PointCloud ot_study_voxelise(const PointCloud& cloud, double voxel) {
-  VoxelOptions vo;
-  vo.voxel_size = voxel;
-  vo.mode = VoxelMode::kBarycentre;
-  PointCloud out = voxel_subsample(cloud, vo).cloud;
-  out.normals.resize(0, 3);
-  return out;
-}
-
 OtProblem ot_study_coarse_problem(const CotregModel& model, const CotregForward& f) {
   COTREG_CHECK(f.ns_src > 0 && f.ns_tgt > 0, "ot_study: a side of the pair has no superpoints");
   const CotregConfig& c = model.config;

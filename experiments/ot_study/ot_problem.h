@@ -44,9 +44,6 @@ struct CoarseTruth {
   double dist_radius = 0;     // superpoint voxel (last pyramid stage): the distance-inlier radius
 };
 
-// The model's voxelisation of a raw cloud before its forward pass (register_learned's step).
-PointCloud ot_study_voxelise(const PointCloud& cloud, double voxel);
-
 // fwd: cotreg_forward of `model` on the pair. Throws cotreg::Error on an empty side.
 OtProblem ot_study_coarse_problem(const CotregModel& model, const CotregForward& fwd);
 CoarseTruth ot_study_coarse_truth(const CotregModel& model, const CotregForward& fwd, const Transform& T_gt);

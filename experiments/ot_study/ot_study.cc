@@ -36,6 +36,7 @@
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/model/model_io.h"
+#include "pipeline/model/register_learned.h"
 
 namespace cotreg {
 namespace {
@@ -391,7 +392,6 @@ int run(Experiment& rec, const StudyArgs& a) {
   json problems = json::array();
   CotregForward first_fwd;
   std::string first_name;
-  const double voxel = model.config.backbone.pyramid.first_voxel;
   for (size_t i = 0; i < n; ++i) {
     const PairEntry& e = ds.pairs[i];
     StudyPair sp;
@@ -399,8 +399,8 @@ int run(Experiment& rec, const StudyArgs& a) {
     sp.benchmark = e.benchmark;
     std::fprintf(stderr, "[%zu/%zu] forward %s\n", i + 1, n, sp.name.c_str());
     COTREG_CHECK(e.has_gt, e.source << ": the pair has no ground truth");
-    const PointCloud src = ot_study_voxelise(cloud_read(e.source), voxel);
-    const PointCloud tgt = ot_study_voxelise(cloud_read(e.target), voxel);
+    const PointCloud src = register_learned_voxelise(model, cloud_read(e.source));
+    const PointCloud tgt = register_learned_voxelise(model, cloud_read(e.target));
     ag::Tape tape;
     ag::NoGradGuard no_grad(tape);
     CotregForward f = cotreg_forward(tape, model, src.points, tgt.points, sp.name);

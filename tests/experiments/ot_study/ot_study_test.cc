@@ -12,6 +12,7 @@
 #include "experiments/ot_study/items.h"
 #include "ot/costs.h"
 #include "pipeline/io/cloud_io.h"
+#include "pipeline/model/register_learned.h"
 #include "pipeline/io/pairs.h"
 #include "pipeline/model/model_io.h"
 
@@ -32,8 +33,8 @@ const Forwarded& forwarded() {
     Forwarded r;
     r.model = cotreg_model_load(std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v0.bin");
     const PairEntry e = pairs_convert_dataset(std::string(COTREG_DATA_DIR) + "/3dmatch").front();
-    const double voxel = r.model.config.backbone.pyramid.first_voxel;
-    const PointCloud s = ot_study_voxelise(cloud_read(e.source), voxel), t = ot_study_voxelise(cloud_read(e.target), voxel);
+    const PointCloud s = register_learned_voxelise(r.model, cloud_read(e.source)),
+                     t = register_learned_voxelise(r.model, cloud_read(e.target));
     ag::Tape tape;
     ag::NoGradGuard no_grad(tape);
     r.fwd = cotreg_forward(tape, r.model, s.points, t.points);
