@@ -36,7 +36,7 @@ void RegisterCli::add_to(CLI::App* app) {
 }
 
 void RegisterCli::finalize() {
-  opts.estimator = estimator == "svd" ? Estimator::kSvd : Estimator::kRansac;
+  COTREG_CHECK(estimator_parse(estimator, &opts.estimator), "--estimator: unknown estimator '" << estimator << "'");
   opts.refine_icp = refine == "icp";
   COTREG_CHECK(threads >= 0, "--threads must be >= 0");
 #ifdef COTREG_HAVE_OPENMP

@@ -73,7 +73,11 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
     for (const auto& m : t.matchers) o.matchers.push_back(matcher_parse(m));
   o.fpfh = !t.no_fpfh;
   o.estimators.clear();
-  for (const auto& e : t.estimators) o.estimators.push_back(e == "svd" ? Estimator::kSvd : Estimator::kRansac);
+  for (const auto& name : t.estimators) {
+    Estimator e;
+    COTREG_CHECK(estimator_parse(name, &e), "--estimators: unknown estimator '" << name << "'");
+    o.estimators.push_back(e);
+  }
   o.ransac = reg.opts.ransac;
   o.ransac.max_correspondence_distance = reg.corr_distance;
   o.fpfh_options = reg.opts;

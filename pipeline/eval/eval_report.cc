@@ -102,7 +102,7 @@ EvalGroupSummary summarise_group(const std::string& group,
           const EvalCell& c = mrecs[p]->cells[s];
           COTREG_CHECK(k < c.estimates.size() && c.estimates[k].estimator == es.estimator,
                        "eval table: record of pair " << prs[p]->index << " lacks estimator "
-                                                     << eval_estimator_name(es.estimator));
+                                                     << estimator_name(es.estimator));
           const EvalEstimate& e = c.estimates[k];
           es.pose_s += e.pose_s;
           const double e2 = e.ok ? e.error2 : std::numeric_limits<double>::infinity();
@@ -273,7 +273,7 @@ nlohmann::json eval_table_json(const std::vector<EvalGroupSummary>& groups,
       for (const auto& s : m.by_samples) {
         nlohmann::json ests = nlohmann::json::object();
         for (const auto& e : s.estimates)
-          ests[eval_estimator_name(e.estimator)] = {{"rr", e.rr},
+          ests[estimator_name(e.estimator)] = {{"rr", e.rr},
                                                     {"counted", e.counted},
                                                     {"succeeded", e.succeeded},
                                                     {"rre_deg", e.rre_deg},

@@ -23,7 +23,6 @@ const char* const kEvalMethodFpfh = "fpfh";
 
 std::string eval_method_id(Matcher m) { return std::string("cotreg-") + matcher_name(m); }
 
-const char* eval_estimator_name(Estimator e) { return e == Estimator::kRansac ? "ransac" : "svd"; }
 
 void EvalTableOptions::validate() const {
   COTREG_CHECK(!samples.empty(), "eval table: samples must not be empty");
@@ -237,7 +236,7 @@ nlohmann::json eval_record_to_json(const EvalPairRecord& r) {
     for (const EvalCell& c : m.cells) {
       nlohmann::json ests = nlohmann::json::array();
       for (const EvalEstimate& e : c.estimates)
-        ests.push_back({{"estimator", eval_estimator_name(e.estimator)},
+        ests.push_back({{"estimator", estimator_name(e.estimator)},
                         {"ok", e.ok},
                         {"status", e.status},
                         {"T", matrix_json(e.T)},
@@ -300,8 +299,7 @@ EvalPairRecord eval_record_from_json(const nlohmann::json& j) {
         for (const auto& je : jc.at("estimates")) {
           EvalEstimate e;
           const std::string name = je.at("estimator").get<std::string>();
-          COTREG_CHECK(name == "ransac" || name == "svd", "unknown estimator '" << name << "'");
-          e.estimator = name == "ransac" ? Estimator::kRansac : Estimator::kSvd;
+          COTREG_CHECK(estimator_parse(name, &e.estimator), "unknown estimator '" << name << "'");
           e.ok = je.at("ok").get<bool>();
           e.status = je.at("status").get<std::string>();
           e.T = matrix_of(je.at("T"));
@@ -337,7 +335,7 @@ nlohmann::json eval_table_config(const std::string& dataset, const std::string& 
   }
   std::vector<std::string> matchers, estimators;
   for (Matcher m : o.matchers) matchers.push_back(matcher_name(m));
-  for (Estimator e : o.estimators) estimators.push_back(eval_estimator_name(e));
+  for (Estimator e : o.estimators) estimators.push_back(estimator_name(e));
   const RansacOptions& r = o.ransac;
   const RegisterOptions& f = o.fpfh_options;
   return {{"dataset", dataset},

@@ -47,7 +47,6 @@ struct EvalTableOptions {
 // Method ids in records and tables: "cotreg-cot", "cotreg-mnn", "fpfh".
 std::string eval_method_id(Matcher m);
 extern const char* const kEvalMethodFpfh;
-const char* eval_estimator_name(Estimator e);  // "ransac", "svd"
 
 // One (method, n, estimator) pose; the fields after `pose_s` are filled by eval_table_score.
 struct EvalEstimate {

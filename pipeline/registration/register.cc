@@ -7,6 +7,15 @@
 #include "pipeline/registration/kabsch.h"
 
 namespace cotreg {
+
+const char* estimator_name(Estimator e) { return e == Estimator::kRansac ? "ransac" : "svd"; }
+
+bool estimator_parse(const std::string& name, Estimator* e) {
+  if (name == "ransac") *e = Estimator::kRansac;
+  else if (name == "svd") *e = Estimator::kSvd;
+  else return false;
+  return true;
+}
 namespace {
 
 double now_s() {

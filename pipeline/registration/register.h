@@ -17,6 +17,10 @@
 namespace cotreg {
 
 enum class Estimator { kRansac, kSvd };
+// "ransac" / "svd": the names the CLI, configs and result files use.
+const char* estimator_name(Estimator e);
+// Parses a name of estimator_name; false (e untouched) for anything else.
+bool estimator_parse(const std::string& name, Estimator* e);
 
 struct RegisterOptions {
   double voxel = 0.025;               // metres

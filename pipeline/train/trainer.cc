@@ -106,9 +106,8 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
     json_read(v, "samples", c.validation.reg.num_samples, what);
     std::string est = "ransac";
     json_read(v, "estimator", est, what);
-    if (est == "ransac") c.validation.reg.estimator = Estimator::kRansac;
-    else if (est == "svd") c.validation.reg.estimator = Estimator::kSvd;
-    else json_fail(what, "validation.estimator must be \"ransac\" or \"svd\", got \"" + est + "\"");
+    if (!estimator_parse(est, &c.validation.reg.estimator))
+      json_fail(what, "validation.estimator must be \"ransac\" or \"svd\", got \"" + est + "\"");
   }
   c.crop.voxel = c.model.backbone.pyramid.first_voxel;
   c.crop.overlap_radius = c.model.overlap_radius;
@@ -151,7 +150,7 @@ json train_config_to_json(const TrainConfig& c) {
                        {"every_epochs", c.validation.every_epochs},
                        {"max_pairs", c.validation.max_pairs},
                        {"samples", c.validation.reg.num_samples},
-                       {"estimator", c.validation.reg.estimator == Estimator::kRansac ? "ransac" : "svd"}};
+                       {"estimator", estimator_name(c.validation.reg.estimator)}};
   return j;
 }
 

@@ -42,6 +42,19 @@ TEST(RegisterPair, RegistersReal3DMatchPairAndIsThreadIndependent) {
   EXPECT_LT(metrics_3dmatch_error2(a.T, e.T, info[0].info), k3DMatchRecallThreshold2);
 }
 
+TEST(Estimator, NamesRoundTripAndUnknownNamesAreRefused) {
+  for (Estimator e : {Estimator::kRansac, Estimator::kSvd}) {
+    Estimator back = e == Estimator::kRansac ? Estimator::kSvd : Estimator::kRansac;
+    ASSERT_TRUE(estimator_parse(estimator_name(e), &back));
+    EXPECT_EQ(back, e);
+  }
+  EXPECT_STREQ(estimator_name(Estimator::kSvd), "svd");
+  Estimator e = Estimator::kSvd;
+  EXPECT_FALSE(estimator_parse("RANSAC", &e));
+  EXPECT_FALSE(estimator_parse("", &e));
+  EXPECT_EQ(e, Estimator::kSvd);  // untouched on failure
+}
+
 TEST(RegisterPair, RejectsTinyClouds) {
   PointCloud two;
   two.points = test::random_points(2, 1);
