@@ -50,6 +50,39 @@ void BM_Pipeline_Fpfh(benchmark::State& st) {
 }
 BENCHMARK(BM_Pipeline_Fpfh)->Unit(benchmark::kMillisecond);
 
+// The bunny scans at the 5 mm voxel of the Open3D comparison (~1 300 points): the case where
+// normals + FPFH dominate the whole pipeline (docs/benchmarks.md, A2).
+const PreparedCloud& bunny_prepared() {
+  static const PreparedCloud p = [] {
+    RegisterOptions o;
+    o.voxel = 0.005;
+    return register_prepare(ply_read(std::string(COTREG_DATA_DIR) + "/bunny/bun045.ply"), o);
+  }();
+  return p;
+}
+
+void BM_Pipeline_Normals_Bunny(benchmark::State& st) {
+  const auto& p = bunny_prepared();
+  NormalOptions o;
+  o.radius = 0.01;
+  for (auto _ : st) benchmark::DoNotOptimize(normals_estimate(p.down.points, o));
+}
+BENCHMARK(BM_Pipeline_Normals_Bunny)->Unit(benchmark::kMillisecond);
+
+void BM_Pipeline_Fpfh_Bunny(benchmark::State& st) {
+  const auto& p = bunny_prepared();
+  for (auto _ : st) benchmark::DoNotOptimize(fpfh_compute(p.down.points, p.down.normals, {0.025, 100}));
+}
+BENCHMARK(BM_Pipeline_Fpfh_Bunny)->Unit(benchmark::kMillisecond);
+
+void BM_Pipeline_Prepare_Bunny(benchmark::State& st) {
+  static const PointCloud cloud = ply_read(std::string(COTREG_DATA_DIR) + "/bunny/bun045.ply");
+  RegisterOptions o;
+  o.voxel = 0.005;
+  for (auto _ : st) benchmark::DoNotOptimize(register_prepare(cloud, o));
+}
+BENCHMARK(BM_Pipeline_Prepare_Bunny)->Unit(benchmark::kMillisecond);
+
 void BM_Pipeline_FeatureMatch(benchmark::State& st) {
   const auto& in = inputs();
   for (auto _ : st) benchmark::DoNotOptimize(features_match(in.ps.features, in.pt.features, MatchOptions{}));

@@ -1,6 +1,7 @@
 #include "pipeline/geometry/neighbors.h"
 
 #include <algorithm>
+#include <cstring>
 #include <limits>
 #include <nanoflann.hpp>
 #ifdef COTREG_HAVE_OPENMP
@@ -31,14 +32,47 @@ inline bool by_dist_then_index(const std::pair<uint32_t, float>& a, const std::p
   return a.second < b.second || (a.second == b.second && a.first < b.first);
 }
 
-// Sorts by (dist2, index) and keeps the first max_neighbors (0 = all); partial when capped.
-void sort_and_cap(std::vector<std::pair<uint32_t, float>>* v, int max_neighbors) {
-  const auto cmp = [](const std::pair<uint32_t, float>& a, const std::pair<uint32_t, float>& b) { return by_dist_then_index(a, b); };
-  if (max_neighbors > 0 && v->size() > static_cast<std::size_t>(max_neighbors)) {
-    std::nth_element(v->begin(), v->begin() + max_neighbors, v->end(), cmp);
-    v->resize(max_neighbors);
+// A nanoflann result set for radius queries that stores (dist2, index) as one integer key:
+// dist2 >= 0, so its float bits order like the value, and key order is (dist2, index) order.
+// Sorting 64-bit keys is several times faster than sorting pairs with a two-field comparator
+// (the sort was a fifth of FPFH's time on the bunny scans).
+struct KeyRadiusResultSet {
+  using DistanceType = float;
+  using IndexType = uint32_t;
+  float radius;
+  std::vector<uint64_t>* keys;
+  void init() { keys->clear(); }
+  std::size_t size() const { return keys->size(); }
+  bool full() const { return true; }
+  bool addPoint(float dist, uint32_t index) {
+    if (dist < radius) keys->push_back(key_of(dist, index));  // strict, as nanoflann's RadiusResultSet
+    return true;
   }
-  std::sort(v->begin(), v->end(), cmp);
+  float worstDist() const { return radius; }
+  static uint64_t key_of(float dist, uint32_t index) {
+    uint32_t bits;
+    std::memcpy(&bits, &dist, sizeof bits);
+    return (static_cast<uint64_t>(bits) << 32) | index;
+  }
+};
+
+// Keeps the max_neighbors smallest keys (0 = all) in `order` and writes them as pairs.
+void sort_and_cap(std::vector<uint64_t>* keys, int max_neighbors, std::vector<std::pair<uint32_t, float>>* out,
+                  RowOrder order = RowOrder::kSorted) {
+  if (max_neighbors > 0 && keys->size() > static_cast<std::size_t>(max_neighbors)) {
+    std::nth_element(keys->begin(), keys->begin() + max_neighbors, keys->end());
+    keys->resize(max_neighbors);
+  }
+  if (order == RowOrder::kSorted) std::sort(keys->begin(), keys->end());
+  else if (!keys->empty()) std::iter_swap(keys->begin(), std::min_element(keys->begin(), keys->end()));
+  out->resize(keys->size());
+  for (std::size_t k = 0; k < keys->size(); ++k) {
+    const uint64_t key = (*keys)[k];
+    const uint32_t bits = static_cast<uint32_t>(key >> 32);
+    float dist;
+    std::memcpy(&dist, &bits, sizeof dist);
+    (*out)[k] = {static_cast<uint32_t>(key & 0xffffffffu), dist};
+  }
 }
 
 // Same accumulation order as nanoflann's L2_Simple_Adaptor.
@@ -84,13 +118,16 @@ KdTree::KdTree(const float* data, Eigen::Index n, int dim, int leaf_size)
 KdTree::~KdTree() = default;
 
 void KdTree::radius_query(const float* q, float radius2, int max_neighbors,
-                          std::vector<std::pair<uint32_t, float>>* out) const {
+                          std::vector<std::pair<uint32_t, float>>* out, RowOrder order) const {
   out->clear();
   if (n_ == 0) return;
+  thread_local std::vector<uint64_t> keys;
+  KeyRadiusResultSet rs{radius2, &keys};
+  rs.init();
   const nanoflann::SearchParams sp(32, 0.0f, false);
-  if (impl_->tree3) impl_->tree3->radiusSearch(q, radius2, *out, sp);
-  else impl_->treex->radiusSearch(q, radius2, *out, sp);
-  sort_and_cap(out, max_neighbors);
+  if (impl_->tree3) impl_->tree3->findNeighbors(rs, q, sp);
+  else impl_->treex->findNeighbors(rs, q, sp);
+  sort_and_cap(&keys, max_neighbors, out, order);
 }
 
 int KdTree::knn_query(const float* q, int k, int32_t* indices, float* dist2) const {
@@ -185,12 +222,13 @@ void check_radius_args(float radius2, int max_neighbors) {
 
 }  // namespace
 
-RadiusNeighbors radius_search(const KdTree& tree, PointsCRef queries, float radius2, int max_neighbors) {
+RadiusNeighbors radius_search(const KdTree& tree, PointsCRef queries, float radius2, int max_neighbors,
+                              RowOrder order) {
   check_radius_args(radius2, max_neighbors);
   COTREG_CHECK(tree.dim() == 3, "radius_search: tree has dim " << tree.dim() << ", queries are 3-D");
   return gather_rows(queries.rows(), [&](Eigen::Index q, std::vector<std::pair<uint32_t, float>>* row) {
     const float p[3] = {queries(q, 0), queries(q, 1), queries(q, 2)};
-    tree.radius_query(p, radius2, max_neighbors, row);
+    tree.radius_query(p, radius2, max_neighbors, row, order);
   }, max_neighbors);
 }
 
@@ -198,13 +236,14 @@ RadiusNeighbors radius_search_brute(PointsCRef supports, PointsCRef queries, flo
   check_radius_args(radius2, max_neighbors);
   return gather_rows(queries.rows(), [&](Eigen::Index q, std::vector<std::pair<uint32_t, float>>* row) {
     const float p[3] = {queries(q, 0), queries(q, 1), queries(q, 2)};
-    row->clear();
+    thread_local std::vector<uint64_t> keys;
+    keys.clear();
     for (Eigen::Index i = 0; i < supports.rows(); ++i) {
       const float s[3] = {supports(i, 0), supports(i, 1), supports(i, 2)};
       const float d = dist2_of(p, s, 3);
-      if (d < radius2) row->push_back({static_cast<uint32_t>(i), d});
+      if (d < radius2) keys.push_back(KeyRadiusResultSet::key_of(d, static_cast<uint32_t>(i)));
     }
-    sort_and_cap(row, max_neighbors);
+    sort_and_cap(&keys, max_neighbors, row);
   });
 }
 

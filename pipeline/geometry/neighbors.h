@@ -20,6 +20,13 @@ namespace cotreg {
 using IndexMatrix = Eigen::Matrix<int32_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using FloatMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
+// Order of the neighbours in a radius-query row. Both hold the same set.
+enum class RowOrder {
+  kSorted,        // by (dist2, index)
+  kNearestFirst,  // the nearest by (dist2, index) first, the rest in a deterministic order (no
+                  // sort: for consumers that only sum over the row, e.g. FPFH)
+};
+
 class KdTree {
  public:
   // supports: (N, 3). The Ref must view storage that outlives the tree.
@@ -34,10 +41,11 @@ class KdTree {
   int dim() const { return dim_; }
   const float* data() const { return data_; }
 
-  // One query (dim floats). Appends nothing else: *out is cleared, then holds
-  // (index, dist2) sorted by (dist2, index), capped at max_neighbors (0 = no cap).
+  // One query (dim floats). Appends nothing else: *out is cleared, then holds the
+  // (index, dist2) within radius (strictly), the max_neighbors nearest by (dist2, index) when
+  // capped (0 = no cap), in `order`.
   void radius_query(const float* q, float radius2, int max_neighbors,
-                    std::vector<std::pair<uint32_t, float>>* out) const;
+                    std::vector<std::pair<uint32_t, float>>* out, RowOrder order = RowOrder::kSorted) const;
   // The min(k, size()) nearest, sorted by (dist2, index). Returns the count written.
   int knn_query(const float* q, int k, int32_t* indices, float* dist2) const;
 
@@ -63,7 +71,8 @@ struct KnnResult {
 };
 
 // OpenMP over queries; identical results for any thread count.
-RadiusNeighbors radius_search(const KdTree& tree, PointsCRef queries, float radius2, int max_neighbors = 0);
+RadiusNeighbors radius_search(const KdTree& tree, PointsCRef queries, float radius2, int max_neighbors = 0,
+                              RowOrder order = RowOrder::kSorted);
 // Fixed-width table (Nq, W), W = max_neighbors if > 0 else the longest row; missing slots hold
 // the shadow index tree.size() (as KPConv-PyTorch's neighbors.cpp).
 IndexMatrix radius_search_padded(const KdTree& tree, PointsCRef queries, float radius2, int max_neighbors = 0);

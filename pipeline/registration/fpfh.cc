@@ -11,8 +11,11 @@ namespace {
 
 // Open3D's ComputePairFeatures: (alpha = atan2(w.n2, n1.n2), phi = v.n2, theta = n1.d/|d|, |d|),
 // with the source/target roles swapped so that the smaller angle to the line is the source.
+// alpha is returned as its two arguments, (w.n2, phi, theta, |d|) and alpha_x = n1.n2, and binned
+// by fpfh_alpha_bin without calling atan2 (atan2 was a tenth of FPFH's time).
 Eigen::Vector4d pair_features(const Eigen::Vector3d& p1, const Eigen::Vector3d& n1, const Eigen::Vector3d& p2,
-                              const Eigen::Vector3d& n2) {
+                              const Eigen::Vector3d& n2, double& alpha_x) {
+  alpha_x = 1.0;
   Eigen::Vector4d result;
   Eigen::Vector3d dp2p1 = p2 - p1;
   result(3) = dp2p1.norm();
@@ -36,7 +39,8 @@ Eigen::Vector4d pair_features(const Eigen::Vector3d& p1, const Eigen::Vector3d& 
   v /= v_norm;
   const Eigen::Vector3d w = n1c.cross(v);
   result(1) = v.dot(n2c);
-  result(0) = std::atan2(w.dot(n2c), n1c.dot(n2c));
+  result(0) = w.dot(n2c);   // alpha = atan2(result(0), alpha_x): binned by fpfh_alpha_bin
+  alpha_x = n1c.dot(n2c);
   return result;
 }
 
@@ -44,6 +48,51 @@ inline int bin11(double x) {  // x in [0, 1] → bin 0..10, clamped
   const int h = static_cast<int>(std::floor(11 * x));
   return h < 0 ? 0 : h >= 11 ? 10 : h;
 }
+
+// atan(z) for z in [0, 1]: one reduction by pi/6 to |z'| <= tan(pi/12) = 0.268, then the Taylor
+// series to z'^11, whose truncation error is below 0.268^13 / 13 = 3e-9 rad.
+inline double atan_unit(double z) {
+  constexpr double kInvSqrt3 = 0.57735026918962576451;
+  double base = 0.0;
+  if (z > 0.26794919243112270) {
+    z = (z - kInvSqrt3) / (1.0 + z * kInvSqrt3);
+    base = M_PI / 6.0;
+  }
+  const double z2 = z * z;
+  const double p = 1.0 / 11.0;
+  const double s = ((((-p * z2 + 1.0 / 9.0) * z2 - 1.0 / 7.0) * z2 + 1.0 / 5.0) * z2 - 1.0 / 3.0) * z2 + 1.0;
+  return base + z * s;
+}
+
+inline double atan2_approx(double y, double x) {
+  const double ax = std::fabs(x), ay = std::fabs(y);
+  const double mx = std::max(ax, ay);
+  if (mx == 0.0) return std::atan2(y, x);  // signed zeros: atan2's own conventions
+  double r = atan_unit(std::min(ax, ay) / mx);
+  if (ay > ax) r = M_PI / 2 - r;
+  if (std::signbit(x)) r = M_PI - r;
+  return std::signbit(y) ? -r : r;
+}
+
+}  // namespace
+
+double fpfh_atan2_approx(double y, double x) { return atan2_approx(y, x); }
+
+namespace {
+inline int alpha_bin(double y, double x) {
+  // Bin of (atan2(y, x) + pi) / (2 pi) as bin11 computes it. The approximation is off by < 1e-8
+  // rad; within 1e-4 of a bin edge (6e-5 rad) the exact expression decides, so the bin always
+  // equals the one from std::atan2 (tests/pipeline/registration/fpfh_test.cc).
+  const double t = (atan2_approx(y, x) + M_PI) * (11.0 / (2.0 * M_PI));
+  if (std::fabs(t - std::nearbyint(t)) < 1e-4) return bin11((std::atan2(y, x) + M_PI) / (2.0 * M_PI));
+  const int h = static_cast<int>(t);  // t > 0 away from the edges
+  return h >= 11 ? 10 : h;
+}
+}  // namespace
+
+int fpfh_alpha_bin(double y, double x) { return alpha_bin(y, x); }
+
+namespace {
 
 }  // namespace
 
@@ -62,7 +111,9 @@ FpfhResult fpfh_compute(PointsCRef points, PointsCRef normals, const FpfhOptions
   const float r2 = static_cast<float>(opts.radius * opts.radius);
 
   // One neighbourhood query per point, shared by both passes. nb_*: CSR like RadiusNeighbors.
-  const RadiusNeighbors nb = radius_search(tree, pts, r2, opts.max_nn);
+  // Only sums run over a row, so it need not be sorted (the sort was ~15 % of FPFH's time); the
+  // nearest (the point itself) comes first and is skipped.
+  const RadiusNeighbors nb = radius_search(tree, pts, r2, opts.max_nn, RowOrder::kNearestFirst);
 
   // Pass 1: SPFH, (N, 33) in double.
   Eigen::Matrix<double, Eigen::Dynamic, kFpfhDim, Eigen::RowMajor> spfh =
@@ -75,8 +126,10 @@ FpfhResult fpfh_compute(PointsCRef points, PointsCRef normals, const FpfhOptions
     const Eigen::Vector3d p = pts.row(i).cast<double>(), ni = normals.row(i).cast<double>();
     for (int64_t k = b + 1; k < e; ++k) {  // k = b is the nearest (the point itself)
       const int j = nb.indices[k];
-      const Eigen::Vector4d pf = pair_features(p, ni, pts.row(j).cast<double>(), normals.row(j).cast<double>());
-      spfh(i, bin11((pf(0) + M_PI) / (2.0 * M_PI))) += incr;
+      double alpha_x;
+      const Eigen::Vector4d pf = pair_features(p, ni, pts.row(j).cast<double>(), normals.row(j).cast<double>(), alpha_x);
+      // A zero feature vector (coincident points / parallel normal) is alpha = atan2(0, 1) = 0.
+      spfh(i, alpha_bin(pf(0), alpha_x)) += incr;
       spfh(i, 11 + bin11((pf(1) + 1.0) * 0.5)) += incr;
       spfh(i, 22 + bin11((pf(2) + 1.0) * 0.5)) += incr;
     }
@@ -94,7 +147,6 @@ FpfhResult fpfh_compute(PointsCRef points, PointsCRef normals, const FpfhOptions
       continue;
     }
     double acc[kFpfhDim] = {0};
-    double sum[3] = {0, 0, 0};
     const Eigen::Vector3d p = pts.row(i).cast<double>();
     for (int64_t k = b + 1; k < e; ++k) {
       const int j = nb.indices[k];
@@ -102,12 +154,10 @@ FpfhResult fpfh_compute(PointsCRef points, PointsCRef normals, const FpfhOptions
       if (dist == 0.0) continue;
       const double* sj = spfh.row(j).data();
       const double inv = 1.0 / dist;
-      for (int c = 0; c < kFpfhDim; ++c) {
-        const double val = sj[c] * inv;
-        sum[c / 11] += val;
-        acc[c] += val;
-      }
+      for (int c = 0; c < kFpfhDim; ++c) acc[c] += sj[c] * inv;  // vectorised; block sums after
     }
+    double sum[3] = {0, 0, 0};
+    for (int c = 0; c < kFpfhDim; ++c) sum[c / 11] += acc[c];
     for (double& s : sum)
       if (s != 0.0) s = 100.0 / s;
     for (int c = 0; c < kFpfhDim; ++c) res.features(i, c) = static_cast<float>(acc[c] * sum[c / 11] + spfh(i, c));

@@ -22,6 +22,12 @@ struct FpfhResult {
   int num_empty = 0;       // points with no neighbour in the radius
 };
 
+// atan2(y, x) to within 1e-8 rad (octant reduction + a series), several times faster than libm's.
+double fpfh_atan2_approx(double y, double x);
+// The alpha-histogram bin of FPFH, floor(11 (atan2(y, x) + pi) / (2 pi)) clamped to 0..10,
+// always equal to the bin from std::atan2 (near a bin edge it calls std::atan2).
+int fpfh_alpha_bin(double y, double x);
+
 // points and normals: (N, 3); normals unit. Computed in double, stored as float.
 FpfhResult fpfh_compute(PointsCRef points, PointsCRef normals, const FpfhOptions& opts);
 

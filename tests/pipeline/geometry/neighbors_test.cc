@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 #ifdef COTREG_HAVE_OPENMP
 #include <omp.h>
@@ -45,6 +46,37 @@ TEST(Neighbors, ResultsSortedAndInsideRadius) {
       }
     }
   }
+}
+
+// kNearestFirst keeps exactly the sorted row's set (also when capped, ties by index) with the
+// nearest first; only the order of the rest may differ.
+TEST(Neighbors, NearestFirstRowsHoldTheSortedSet) {
+  PointsF supports = test::random_points(2000, 4);
+  supports.row(7) = supports.row(3);  // a duplicate: ties at distance 0 go by index
+  const KdTree tree(supports);
+  for (int cap : {0, 9}) {
+    const RadiusNeighbors s = radius_search(tree, supports, 0.04f, cap);
+    const RadiusNeighbors u = radius_search(tree, supports, 0.04f, cap, RowOrder::kNearestFirst);
+    ASSERT_EQ(s.offsets, u.offsets);
+    int reordered = 0;
+    for (std::size_t q = 0; q + 1 < s.offsets.size(); ++q) {
+      const int64_t b = s.offsets[q], e = s.offsets[q + 1];
+      ASSERT_GE(e - b, 1);
+      EXPECT_EQ(u.indices[b], s.indices[b]) << "query " << q;
+      std::vector<std::pair<int32_t, float>> a, c;
+      for (int64_t j = b; j < e; ++j) {
+        a.push_back({s.indices[j], s.dist2[j]});
+        c.push_back({u.indices[j], u.dist2[j]});
+      }
+      reordered += a != c;
+      std::sort(a.begin(), a.end());
+      std::sort(c.begin(), c.end());
+      EXPECT_EQ(a, c) << "query " << q;
+    }
+    if (cap == 0) EXPECT_GT(reordered, 0);  // the option does skip the sort
+  }
+  EXPECT_EQ(radius_search(tree, supports, 0.04f, 0, RowOrder::kNearestFirst).indices[
+                radius_search(tree, supports, 0.04f).offsets[7]], 3);  // the tie by index
 }
 
 TEST(Neighbors, PaddedTableUsesShadowIndex) {

@@ -6,6 +6,7 @@
 #include <algorithm>
 
 #include "common/check.h"
+#include "common/rng.h"
 #include "pipeline/io/npy.h"
 
 namespace cotreg {
@@ -44,6 +45,42 @@ TEST(Fpfh, BlocksSumTo200AndInvariantToRigidMotion) {
   for (Eigen::Index i = 0; i < f.features.rows(); ++i) err.push_back((f.features.row(i) - g.features.row(i)).cwiseAbs().maxCoeff());
   std::nth_element(err.begin(), err.begin() + err.size() / 2, err.end());
   EXPECT_LT(err[err.size() / 2], 1e-2);
+}
+
+// The fast alpha bin must equal the bin from std::atan2 everywhere, including right at the bin
+// edges (where it falls back to atan2) and on the axes and signed zeros.
+TEST(Fpfh, AlphaBinEqualsAtan2BinIncludingEdges) {
+  const auto ref_bin = [](double y, double x) {
+    const int h = static_cast<int>(std::floor(11 * ((std::atan2(y, x) + M_PI) / (2.0 * M_PI))));
+    return h < 0 ? 0 : h >= 11 ? 10 : h;
+  };
+  Rng rng(7);
+  double max_err = 0;
+  int checked = 0;
+  for (int i = 0; i < 200000; ++i) {
+    const double y = rng.normal(), x = rng.normal();
+    max_err = std::max(max_err, std::fabs(fpfh_atan2_approx(y, x) - std::atan2(y, x)));
+    ASSERT_EQ(fpfh_alpha_bin(y, x), ref_bin(y, x)) << y << " " << x;
+    ++checked;
+  }
+  EXPECT_LT(max_err, 1e-8);
+  // Directions at every bin edge -pi + 2 pi k / 11, nudged by a few ulps either way.
+  for (int k = 0; k <= 11; ++k) {
+    const double a = -M_PI + 2.0 * M_PI * k / 11.0;
+    for (double d : {-1e-15, -1e-13, 0.0, 1e-13, 1e-15, 1e-7, -1e-7}) {
+      for (double scale : {1e-3, 1.0, 7.0}) {
+        const double y = scale * std::sin(a + d), x = scale * std::cos(a + d);
+        ASSERT_EQ(fpfh_alpha_bin(y, x), ref_bin(y, x)) << "edge " << k << " offset " << d;
+        ++checked;
+      }
+    }
+  }
+  for (double y : {0.0, -0.0, 1.0, -1.0})
+    for (double x : {0.0, -0.0, 1.0, -1.0}) {
+      EXPECT_EQ(fpfh_alpha_bin(y, x), ref_bin(y, x)) << y << " " << x;
+      EXPECT_NEAR(fpfh_atan2_approx(y, x), std::atan2(y, x), 1e-8) << y << " " << x;
+    }
+  EXPECT_GT(checked, 200000);
 }
 
 TEST(Fpfh, RejectsMismatchedNormals) {
