@@ -1,10 +1,14 @@
-// Small seeded RNG for kpconv/ (kernel dispositions, layer kernels): SplitMix64 with our own
-// uniform/normal conversions, so the numbers do not depend on the standard library's
-// distribution implementations.
+// Small seeded RNG for kpconv/ (kernel dispositions, layer kernels): the SplitMix64 sequence
+// (common/rng.h's mixer) with our own uniform/normal conversions, so the numbers do not depend
+// on the standard library's distribution implementations. Kept apart from common/rng.h's
+// xoshiro Rng because the committed kpconv fixtures (tests/fixtures/gen_kpconv_*.py) replay
+// exactly this sequence.
 #pragma once
 
 #include <cmath>
 #include <cstdint>
+
+#include "common/rng.h"
 
 namespace cotreg {
 
@@ -12,10 +16,9 @@ struct SplitMix64 {
   uint64_t state;
   explicit SplitMix64(uint64_t seed) : state(seed) {}
   uint64_t next() {
-    uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
+    const uint64_t z = rng_mix64(state);  // mixes state + golden ratio
+    state += 0x9E3779B97F4A7C15ull;
+    return z;
   }
   // Uniform in [0, 1) with 53 random bits.
   double uniform() { return double(next() >> 11) * (1.0 / 9007199254740992.0); }
