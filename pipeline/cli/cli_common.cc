@@ -12,6 +12,7 @@
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/npy.h"
 #include "pipeline/io/transform_text.h"
+#include "pipeline/model/config_json.h"
 #include "pipeline/model/model_io.h"
 
 namespace cotreg {
@@ -21,6 +22,10 @@ void RegisterCli::add_to(CLI::App* app) {
   app->add_option("--features", features, "descriptor: fpfh (classical) or cotreg (needs --model)")
       ->check(CLI::IsMember({"fpfh", "cotreg"}))->capture_default_str();
   app->add_option("--model", model_path, "trained COTReg model file (implies --features cotreg)");
+  app->add_option("--ot-override", ot_override,
+                  "learned path: JSON that changes the model's OT solvers at inference, e.g. "
+                  "'{\"coarse_ot\": {\"eps\": 0.01, \"n_inner\": 1000, \"inner_tol\": 1e-6}}' (keys of coarse_ot / fine_ot: "
+                  "eps, tau, n_inner, n_outer, xi1, xi2, inner_tol; docs/cli.md)");
   app->add_option("--samples", num_samples, "learned path: keep the n most confident correspondences (0 = all)")->capture_default_str();
   app->add_option("--corr-distance", corr_distance, "learned path: RANSAC inlier distance in metres")->capture_default_str();
   app->add_option("--matcher", matcher, "learned path: cot (coupled OT, the paper), mnn (mutual nearest neighbours on the same features) or cot-pm (coupled OT with xi2 = 0: pointwise matching only)")
@@ -50,7 +55,17 @@ void RegisterCli::finalize() {
   if (features == "cotreg") {
     if (model_path.empty()) throw Error("--features cotreg needs --model FILE");
     COTREG_CHECK(opts.refine_icp == false, "--refine icp is not available on the learned path");
-    model = std::make_shared<const CotregModel>(cotreg_model_load(model_path));
+    CotregModel m = cotreg_model_load(model_path);
+    if (!ot_override.empty()) {
+      nlohmann::json j;
+      try {
+        j = nlohmann::json::parse(ot_override);
+      } catch (const nlohmann::json::exception& e) {
+        throw Error(std::string("--ot-override: not valid JSON: ") + e.what());
+      }
+      cotreg_config_override_ot(m.config, j, "--ot-override");
+    }
+    model = std::make_shared<const CotregModel>(std::move(m));
     learned.num_samples = num_samples;
     learned.estimator = opts.estimator;
     learned.ransac = opts.ransac;

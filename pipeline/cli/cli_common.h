@@ -36,6 +36,7 @@ struct RegisterCli {
   int threads = 0;
   // Learned path (--model FILE, or --features cotreg): the trained COTReg network.
   std::string model_path;
+  std::string ot_override;  // --ot-override JSON: the loaded model's coarse_ot / fine_ot changed at inference
   int num_samples = 0;           // --samples: top-n correspondences by confidence, 0 = all
   double corr_distance = 0.05;   // --corr-distance: RANSAC inlier distance on learned matches (peers: 5 cm)
   std::string matcher = "cot";   // --matcher: cot (coupled OT, the paper) or mnn (mutual NN on the same features)

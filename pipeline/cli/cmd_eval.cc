@@ -12,6 +12,7 @@
 #include "pipeline/eval/eval_table.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/model/config_json.h"
 
 namespace cotreg {
 namespace {
@@ -88,7 +89,13 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
 
   std::vector<std::string> matchers;
   for (Matcher m : o.matchers) matchers.push_back(matcher_name(m));
-  const nlohmann::json config = eval_table_config(dataset, reg.model ? reg.model_path : "", o);
+  nlohmann::json config = eval_table_config(dataset, reg.model ? reg.model_path : "", o);
+  // The model's OT solvers as run (with --ot-override applied): part of the resume identity.
+  if (reg.model)
+    config["model_ot"] = {{"coarse_ot", cotreg_config_to_json(reg.model->config)["coarse_ot"]},
+                          {"fine_ot", cotreg_config_to_json(reg.model->config)["fine_ot"]},
+                          {"coarse_inner_tol", reg.model->config.coarse_ot.inner_tol},
+                          {"fine_inner_tol", reg.model->config.fine_ot.inner_tol}};
   EvalRunOptions run;
   run.jsonl = out + "/pairs.jsonl";
   run.fresh = t.fresh;
@@ -101,7 +108,8 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
   meta.dataset = dataset;
   meta.command = "cotreg eval " + dataset + " --table" + (reg.model ? " --model " + reg.model_path : std::string()) +
                  " --matchers " + joined(matchers) + " --estimators " + joined(t.estimators) + (o.fpfh ? "" : " --no-fpfh") +
-                 (limit > 0 ? " --limit " + std::to_string(limit) : std::string());
+                 (limit > 0 ? " --limit " + std::to_string(limit) : std::string()) +
+                 (reg.ot_override.empty() ? std::string() : " --ot-override '" + reg.ot_override + "'");
   const std::vector<EvalGroupSummary> groups = eval_table_summarise(records, o);
   nlohmann::json j = eval_table_json(groups, meta, o);
   const std::string md = eval_table_markdown(groups, meta, o);

@@ -20,8 +20,14 @@ void json_check_keys(const json& j, const std::vector<std::string>& allowed, con
 
 namespace {
 
-void read_ot(const json& j, ot::CoupledOtOptions& o, const std::string& what, const std::string& where) {
-  json_check_keys(j, {"eps", "tau", "n_inner", "n_outer", "xi1", "xi2"}, what, where);
+// inference: also "inner_tol" (convergence-based inner stopping), which only the inference
+// override accepts: training's unrolled gradient is defined for a fixed iteration count.
+void read_ot(const json& j, ot::CoupledOtOptions& o, const std::string& what, const std::string& where,
+             bool inference = false) {
+  std::vector<std::string> keys = {"eps", "tau", "n_inner", "n_outer", "xi1", "xi2"};
+  if (inference) keys.push_back("inner_tol");
+  json_check_keys(j, keys, what, where);
+  json_read(j, "inner_tol", o.inner_tol, what, where);
   json_read(j, "eps", o.eps, what, where);
   json_read(j, "tau", o.tau, what, where);
   json_read(j, "n_inner", o.n_inner, what, where);
@@ -35,6 +41,18 @@ json ot_json(const ot::CoupledOtOptions& o) {
 }
 
 }  // namespace
+
+void cotreg_config_override_ot(CotregConfig& c, const json& j, const std::string& what) {
+  json_check_keys(j, {"coarse_ot", "fine_ot"}, what, "");
+  if (j.contains("coarse_ot")) read_ot(j.at("coarse_ot"), c.coarse_ot, what, "coarse_ot.", true);
+  if (j.contains("fine_ot")) read_ot(j.at("fine_ot"), c.fine_ot, what, "fine_ot.", true);
+  try {
+    c.coarse_ot.validate();
+    c.fine_ot.validate();
+  } catch (const Error& e) {
+    json_fail(what, e.what());
+  }
+}
 
 CotregConfig cotreg_config_from_json(const json& j, const std::string& what) {
   json_check_keys(j,

@@ -3,5 +3,6 @@ cotreg_add_tests(model_tests
     losses_test.cc
     overlap_attention_test.cc
     patches_test.cc
+    config_json_test.cc
     cotreg_test.cc
   LIBS cotreg_model cotreg_io)

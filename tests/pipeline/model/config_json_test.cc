@@ -1,0 +1,58 @@
+#include "pipeline/model/config_json.h"
+
+#include <gtest/gtest.h>
+
+#include "common/check.h"
+
+namespace cotreg {
+namespace {
+
+TEST(ConfigJson, RoundTripsEveryField) {
+  CotregConfig c = CotregConfig::cpu_small();
+  c.coarse_ot.eps = 0.02;
+  c.fine_ot.n_inner = 37;
+  c.patch_k = 24;
+  const CotregConfig d = cotreg_config_from_json(cotreg_config_to_json(c), "test");
+  EXPECT_EQ(cotreg_config_to_json(d), cotreg_config_to_json(c));
+  EXPECT_EQ(d.coarse_ot.eps, 0.02);
+  EXPECT_EQ(d.fine_ot.n_inner, 37);
+}
+
+TEST(ConfigJson, OtOverrideChangesOnlyTheSolvers) {
+  CotregConfig c = CotregConfig::cpu_small();
+  const nlohmann::json before = cotreg_config_to_json(c);
+  cotreg_config_override_ot(
+      c, nlohmann::json::parse(R"({"coarse_ot": {"eps": 0.01, "n_inner": 1000, "inner_tol": 1e-6}, "fine_ot": {"xi2": 0}})"),
+      "--ot-override");
+  EXPECT_EQ(c.coarse_ot.eps, 0.01);
+  EXPECT_EQ(c.coarse_ot.n_inner, 1000);
+  EXPECT_EQ(c.coarse_ot.inner_tol, 1e-6);
+  EXPECT_EQ(c.coarse_ot.tau, CotregConfig::cpu_small().coarse_ot.tau);  // untouched keys stay
+  EXPECT_EQ(c.fine_ot.xi2, 0.0);
+  nlohmann::json after = cotreg_config_to_json(c);
+  after["coarse_ot"] = before["coarse_ot"];
+  after["fine_ot"] = before["fine_ot"];
+  EXPECT_EQ(after, before);  // nothing outside the two solvers moved
+}
+
+TEST(ConfigJson, OtOverrideRejectsArchitectureKeysAndBadValues) {
+  CotregConfig c = CotregConfig::cpu_small();
+  const auto fails = [&](const char* text, const char* needle) {
+    try {
+      cotreg_config_override_ot(c, nlohmann::json::parse(text), "--ot-override");
+      ADD_FAILURE() << "accepted " << text;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  fails(R"({"patch_k": 8})", "patch_k");                       // would not fit the weights
+  fails(R"({"coarse_ot": {"epsilon": 0.1}})", "coarse_ot.epsilon");
+  fails(R"({"coarse_ot": {"eps": "big"}})", "coarse_ot.eps");
+  fails(R"({"coarse_ot": {"eps": -1}})", "--ot-override");
+  // inner_tol is for inference only: a model or training config may not carry it.
+  EXPECT_THROW(cotreg_config_from_json(nlohmann::json::parse(R"({"preset": "cpu-small", "coarse_ot": {"inner_tol": 1e-6}})"), "cfg"),
+               Error);
+}
+
+}  // namespace
+}  // namespace cotreg
