@@ -66,7 +66,7 @@ int inner_loop(const Mat<T>& log_K, const Vec<T>& log_mu, const Vec<T>& log_nu, 
   Vec<T>&lse_u = w.lse_u, &lse_v = w.lse_v, &nu_new = w.nu_new, &nv_new = w.nv_new;
   double cu = NAN, cv = NAN;
   // Screened LSE (lse_screen.h): u half-steps reduce over the rows of log_K^T, v over log_K.
-  w.log_Kt = log_K.transpose();
+  transpose_into(log_K, w.log_Kt);
   ScreenedLse<T>&su = w.su, &sv = w.sv;
   screened_lse_reset(su, w.log_Kt);
   screened_lse_reset(sv, log_K);
@@ -125,22 +125,23 @@ double kl_gen(const Vec<T>& x, const Vec<T>& y) {
   return s;
 }
 
-template <typename T>
-void outer_diagnostics(const Mat<T>& Cpq, const Mat<T>& G, const Mat<T>& logG, const Mat<T>& H,
-                       const Mat<T>& G_prev, const Mat<T>& logG_prev, const Vec<T>& mu, const Vec<T>& nu,
+// The objective terms of G^{k+1} (Eq. rotp) from its non-zeros: zero entries add nothing to W,
+// GW, the entropy or the prox KL's g log(g / g_prev) part, whose -g + g_prev part is
+// mass_prev - mass. each(fn) calls fn(i, j, g) for the non-zeros in column order. r, c: G 1, G^T 1.
+template <typename T, typename Each>
+void outer_diagnostics(Each&& each, const Mat<T>& Cpq, const Mat<T>& logG, const Mat<T>& H, const Mat<T>& logG_prev,
+                       const Vec<T>& r, const Vec<T>& c, double mass_prev, const Vec<T>& mu, const Vec<T>& nu,
                        const CoupledOtOptions& opt, double xi2_k, double xi2_end, CoupledOuterDiag& d) {
-  const long N = G.rows(), M = G.cols();
   double W = 0, GW = 0, negent = 0, pkl = 0;
-  for (long j = 0; j < M; ++j)
-    for (long i = 0; i < N; ++i) {
-      const double g = G(i, j), lg = logG(i, j);
-      W += double(Cpq(i, j)) * g;
-      GW += double(H(i, j)) * g;
-      if (g > 0) negent += g * (lg - 1.0);
-      if (std::isfinite(lg)) pkl += g * (lg - double(logG_prev(i, j)));
-      pkl += -g + double(G_prev(i, j));
-    }
-  const Vec<T> r = G.rowwise().sum(), c = G.colwise().sum().transpose();
+  each([&](long i, long j, double g) {
+    const double lg = logG(i, j);
+    W += double(Cpq(i, j)) * g;
+    GW += double(H(i, j)) * g;
+    negent += g * (lg - 1.0);
+    pkl += g * (lg - double(logG_prev(i, j)));
+  });
+  d.mass = double(r.sum());
+  pkl += mass_prev - d.mass;
   d.W = W;
   d.GW = GW;
   d.negent = negent;
@@ -151,9 +152,34 @@ void outer_diagnostics(const Mat<T>& Cpq, const Mat<T>& G, const Mat<T>& logG, c
   d.E_xi2_end = opt.xi1 * W + xi2_end * GW + klm;
   d.E_entropic = opt.xi1 * W + xi2_k * GW + opt.eps * negent + klm;
   d.prox_kl = pkl;
-  d.mass = double(r.sum());
   d.row_l1 = double((r - mu).cwiseAbs().sum());
   d.col_l1 = double((c - nu).cwiseAbs().sum());
+}
+
+// The new plan in one pass over the columns: log G = (log_u (+) log_v) + log_K (the reference's
+// op order) and G = exp_flush(log G), counting G's non-zeros per column. When at most
+// kGwSparseFraction of G is non-zero, S receives them (column order) and true is returned: the
+// H step and the objective then work on the non-zeros only.
+template <typename T>
+bool new_plan(const Mat<T>& log_K, const Vec<T>& log_u, const Vec<T>& log_v, Mat<T>& logG, Mat<T>& G,
+              SparsePlan<T>& S) {
+  const long N = log_K.rows(), M = log_K.cols();
+  logG.resize(N, M);
+  G.resize(N, M);
+  S.rows = N;
+  S.cols = M;
+  S.col_ptr.assign(M + 1, 0);
+  auto column = [&](long j) {
+    logG.col(j) = (log_u.array() + log_v[j]).matrix() + log_K.col(j);
+    G.col(j) = exp_flush(logG.col(j));
+    S.col_ptr[j + 1] = (G.col(j).array() != T(0)).count();
+  };
+  for_each_index(M, N * M, column);
+  for (long j = 0; j < M; ++j) S.col_ptr[j + 1] += S.col_ptr[j];
+  const long nnz = S.nnz();
+  if (double(nnz) > kGwSparseFraction * double(N) * double(M)) return false;
+  sparse_plan_fill(G, S);
+  return true;
 }
 
 }  // namespace
@@ -205,11 +231,12 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
   ws.prepare(Cp, Cq);
   Mat<T> logG = log_mu.replicate(1, M) + log_nu.transpose().replicate(N, 1);  // log G^0
   Mat<T> G = mu * nu.transpose();                                            // G^0 = mu nu^T
-  Mat<T> H, log_K(N, M), logG_prev, G_prev;
+  double mass_prev = double(G.sum());
+  Mat<T> H, log_K(N, M), logG_prev;
   gw_h_rank1(Cp, Cq, mu, nu, ws, H);  // H(G^0), G^0 rank one
-  Vec<T> log_u = Vec<T>::Zero(N), log_v = Vec<T>::Zero(M);
+  Vec<T> log_u = Vec<T>::Zero(N), log_v = Vec<T>::Zero(M), r, c;
   InnerWorkspace<T> iw;
-  res.workspace_bytes = sizeof(T) * size_t(N * M) * 8 + sizeof(T) * size_t(N * N + 2 * M * M);
+  SparsePlan<T> sp;
 
   const int count = opt.resolved_outer_count();
   const double xi2_end = opt.xi2_at(opt.k_start + count - 1);
@@ -247,17 +274,45 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
       log_u *= T(eps_prev / eps);
       log_v *= T(eps_prev / eps);
     }
+    auto lap = [&, t = clock::now()]() mutable {
+      const auto now = clock::now();
+      const double dt = std::chrono::duration<double>(now - t).count();
+      t = now;
+      return dt;
+    };
     // Cbar = xi1 Cpq + h xi2_k H(G^k); log_K = log G^k - Cbar / eps   (the reference's op order)
     if (opt.prox) log_K = logG - (x1 * Cpq + hx * H) / te; else log_K = -(x1 * Cpq + hx * H) / te;
+    d.t_kernel = lap();
     d.inner_steps = inner_loop<T>(log_K, log_mu, log_nu, rho, opt.inner_update, opt.n_inner, opt.inner_tol,
                                   log_u, log_v, &d.du, &d.dv, nullptr, iw);
+    d.t_inner = lap();
     if (trace) trace->inner_steps.push_back(d.inner_steps);
     logG_prev.swap(logG);
-    G_prev.swap(G);
-    logG = (log_u.replicate(1, M) + log_v.transpose().replicate(N, 1)) + log_K;
-    G = exp_flush(logG);
-    gw_h(Cp, Cq, G, ws, H);  // for the objective and the next outer step
-    outer_diagnostics(Cpq, G, logG, H, G_prev, logG_prev, mu, nu, opt, xi2_k, xi2_end, d);
+    const bool sparse = new_plan(log_K, log_u, log_v, logG, G, sp);
+    d.t_plan = lap();
+    if (sparse) {  // H and the objective from the non-zeros
+      sparse_plan_sums(sp, r, c);
+      gw_h_sparse(Cp, Cq, sp, r, c, ws, H);  // for the objective and the next outer step
+    } else {
+      gw_h(Cp, Cq, G, ws, H);
+      r = G.rowwise().sum();
+      c = G.colwise().sum().transpose();
+    }
+    d.t_h = lap();
+    d.plan_nnz = sp.nnz();
+    d.h_sparse = ws.last_sparse;
+    auto each_nonzero = [&](auto&& fn) {
+      if (sparse) {
+        for (long j = 0; j < M; ++j)
+          for (long t = sp.col_ptr[j]; t < sp.col_ptr[j + 1]; ++t) fn(long(sp.row[t]), j, double(sp.val[t]));
+        return;
+      }
+      for (long j = 0; j < M; ++j)
+        for (long i = 0; i < N; ++i)
+          if (G(i, j) != T(0)) fn(i, j, double(G(i, j)));
+    };
+    outer_diagnostics(each_nonzero, Cpq, logG, H, logG_prev, r, c, mass_prev, mu, nu, opt, xi2_k, xi2_end, d);
+    mass_prev = d.mass;
     {
       // Fixed-point residuals from the inner loop's screened LSE (exact to its e^-50 bound)
       // instead of two dense passes: iw.su reduces log_K + log_v over j, iw.sv log_K + log_u over i.
@@ -269,11 +324,16 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
       half_step(log_nu, lse, rho, next);
       d.res_v = double(max_change(next, log_v));
     }
+    d.t_diag = lap();
     d.k = k;
     d.xi2 = xi2_k;
     d.seconds = std::chrono::duration<double>(clock::now() - t0).count();
     res.history.push_back(d);
   }
+  // The matrices the solver held at the end (all live until it returns).
+  res.workspace_bytes = sizeof(T) * size_t(logG.size() + logG_prev.size() + G.size() + log_K.size() + H.size() +
+                                           iw.log_Kt.size() + iw.su.Kt.size() + iw.sv.Kt.size() + ws.tmp.size() +
+                                           ws.Cp2.size() + ws.Cq2.size() + ws.CqT.size() + ws.CpT.size());
   res.plan = std::move(G);
   res.log_plan = std::move(logG);
   res.log_u = std::move(log_u);

@@ -2,6 +2,7 @@
 
 #include "common/check.h"
 #include "ot/gemm.h"
+#include "ot/lse.h"
 
 namespace cotreg::ot {
 
@@ -9,32 +10,76 @@ template <typename T>
 void GwWorkspace<T>::prepare(const Mat<T>& Cp, const Mat<T>& Cq) {
   Cp2 = Cp.cwiseAbs2();
   Cq2 = Cq.cwiseAbs2();
-  CqT = Cq.transpose();
+  transpose_into(Cq, CqT);
   // H's dense GEMM reads Cp^T: a column-major copy packs faster than Eigen's transposed view.
-  if (Cp == Cp.transpose()) CpT.resize(0, 0); else CpT = Cp.transpose();
+  if (is_symmetric(Cp)) CpT.resize(0, 0); else transpose_into(Cp, CpT);
 }
 
-namespace {
-
-// Sparse path of gw_h: ws.tmp = (G Cq)^T (M, N) from G's non-zeros (CSR, each row in column
-// order), 2 nnz M flops; each column of tmp is one thread's sequence of axpys, so the result does
-// not depend on the thread count. row_ptr holds the per-row counts on entry.
 template <typename T>
-void gw_sparse_gcq(const Mat<T>& G, GwWorkspace<T>& ws) {
+void sparse_plan_fill(const Mat<T>& G, SparsePlan<T>& S) {
   const long N = G.rows(), M = G.cols();
-  for (long i = 0; i < N; ++i) ws.row_ptr[i + 1] += ws.row_ptr[i];
-  const long nnz = ws.row_ptr[N];
-  ws.col_idx.resize(nnz);
-  ws.val.resize(nnz);
-  std::vector<long> pos(ws.row_ptr.begin(), ws.row_ptr.end() - 1);
-  for (long j = 0; j < M; ++j) {
+  S.rows = N;
+  S.cols = M;
+  S.row.resize(S.nnz());
+  S.val.resize(S.nnz());
+  auto fill = [&](long j) {
+    long t = S.col_ptr[j];
+    if (S.col_ptr[j + 1] == t) return;
     const T* g = G.col(j).data();
     for (long i = 0; i < N; ++i)
       if (g[i] != T(0)) {
-        ws.col_idx[pos[i]] = int(j);
-        ws.val[pos[i]++] = g[i];
+        S.row[t] = int(i);
+        S.val[t++] = g[i];
       }
+  };
+  for_each_index(M, N * M, fill);
+}
+
+template <typename T>
+void sparse_plan_from(const Mat<T>& G, SparsePlan<T>& S) {
+  const long M = G.cols();
+  S.col_ptr.assign(M + 1, 0);
+  for (long j = 0; j < M; ++j) S.col_ptr[j + 1] = S.col_ptr[j] + (G.col(j).array() != T(0)).count();
+  sparse_plan_fill(G, S);
+}
+
+template <typename T>
+void sparse_plan_sums(const SparsePlan<T>& S, Vec<T>& r, Vec<T>& c) {
+  r.setZero(S.rows);
+  c.resize(S.cols);
+  for (long j = 0; j < S.cols; ++j) {
+    T cj = 0;
+    for (long t = S.col_ptr[j]; t < S.col_ptr[j + 1]; ++t) {
+      r[S.row[t]] += S.val[t];
+      cj += S.val[t];
+    }
+    c[j] = cj;
   }
+}
+
+template <typename T>
+void gw_h_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, const Vec<T>& r, const Vec<T>& c,
+                 GwWorkspace<T>& ws, Mat<T>& H) {
+  const long N = S.rows, M = S.cols;
+  COTREG_CHECK(Cp.rows() == N && Cq.rows() == M && ws.CqT.rows() == M && long(S.col_ptr.size()) == M + 1,
+               "gw_h_sparse: plan is " << N << "x" << M << " but Cp is " << Cp.rows() << "x" << Cp.cols()
+                                       << " and Cq " << Cq.rows() << "x" << Cq.cols());
+  // CSR of G by rows (counting sort of the column-ordered entries: each row stays in column order).
+  const long nnz = S.nnz();
+  ws.row_ptr.assign(N + 1, 0);
+  for (long t = 0; t < nnz; ++t) ++ws.row_ptr[S.row[t] + 1];
+  for (long i = 0; i < N; ++i) ws.row_ptr[i + 1] += ws.row_ptr[i];
+  ws.col_idx.resize(nnz);
+  ws.val.resize(nnz);
+  std::vector<long> pos(ws.row_ptr.begin(), ws.row_ptr.end() - 1);
+  for (long j = 0; j < M; ++j)
+    for (long t = S.col_ptr[j]; t < S.col_ptr[j + 1]; ++t) {
+      const long p = pos[S.row[t]]++;
+      ws.col_idx[p] = int(j);
+      ws.val[p] = S.val[t];
+    }
+  // tmp = (G Cq)^T (M, N): each column is one thread's sequence of axpys, so the result does not
+  // depend on the thread count.
   ws.tmp.resize(M, N);
 #ifdef COTREG_HAVE_OPENMP
 #pragma omp parallel for schedule(static) if (double(nnz) * double(M) >= double(1 << 16))
@@ -44,9 +89,13 @@ void gw_sparse_gcq(const Mat<T>& G, GwWorkspace<T>& ws) {
     t.setZero();
     for (long k = ws.row_ptr[i]; k < ws.row_ptr[i + 1]; ++k) t.noalias() += ws.val[k] * ws.CqT.col(ws.col_idx[k]);
   }
+  gemm<T>(false, true, T(-2), ws.CpT.size() ? ws.CpT : Cp, ws.tmp, T(0), H);  // H = -2 Cp^T G Cq
+  const Vec<T> a = ws.Cp2.transpose() * r, b = ws.Cq2.transpose() * c;
+  H.colwise() += a;
+  H.rowwise() += b.transpose();
+  ws.last_nnz = nnz;
+  ws.last_sparse = true;
 }
-
-}  // namespace
 
 template <typename T>
 void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& ws, Mat<T>& H) {
@@ -55,27 +104,22 @@ void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& w
                "gw_h: plan is " << N << "x" << M << " but Cp is " << Cp.rows() << "x" << Cp.cols()
                                 << " and Cq " << Cq.rows() << "x" << Cq.cols());
   COTREG_CHECK(ws.Cp2.rows() == N && ws.Cq2.rows() == M, "gw_h: workspace not prepared for these sizes");
+  const long nnz = (G.array() != T(0)).count();
+  if (double(nnz) <= kGwSparseFraction * double(N) * double(M) && ws.CqT.rows() == M) {
+    sparse_plan_from(G, ws.plan);
+    Vec<T> r, c;
+    sparse_plan_sums(ws.plan, r, c);
+    gw_h_sparse(Cp, Cq, ws.plan, r, c, ws, H);
+    return;
+  }
   const Vec<T> r = G.rowwise().sum(), c = G.colwise().sum().transpose();
-  // Non-zeros per row (one pass): decides the path, and is the CSR's row count.
-  ws.row_ptr.assign(N + 1, 0);
-  for (long j = 0; j < M; ++j) {
-    const T* g = G.col(j).data();
-    for (long i = 0; i < N; ++i) ws.row_ptr[i + 1] += g[i] != T(0);
-  }
-  long nnz = 0;
-  for (long i = 0; i < N; ++i) nnz += ws.row_ptr[i + 1];
-  ws.last_nnz = nnz;
-  ws.last_sparse = double(nnz) <= kGwSparseFraction * double(N) * double(M) && ws.CqT.rows() == M;
-  if (ws.last_sparse) {
-    gw_sparse_gcq(G, ws);                               // tmp = (G Cq)^T        (M, N)
-    gemm<T>(false, true, T(-2), ws.CpT.size() ? ws.CpT : Cp, ws.tmp, T(0), H);  // H = -2 Cp^T G Cq
-  } else {
-    gemm<T>(false, false, T(1), G, Cq, T(0), ws.tmp);  // tmp = G Cq            (N, M)
-    gemm<T>(true, false, T(-2), Cp, ws.tmp, T(0), H);  // H = -2 Cp^T G Cq      (N, M)
-  }
+  gemm<T>(false, false, T(1), G, Cq, T(0), ws.tmp);  // tmp = G Cq            (N, M)
+  gemm<T>(true, false, T(-2), Cp, ws.tmp, T(0), H);  // H = -2 Cp^T G Cq      (N, M)
   const Vec<T> a = ws.Cp2.transpose() * r, b = ws.Cq2.transpose() * c;
   H.colwise() += a;
   H.rowwise() += b.transpose();
+  ws.last_nnz = nnz;
+  ws.last_sparse = false;
 }
 
 template <typename T>
@@ -129,6 +173,11 @@ void gw_h_backward(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, const Ma
 
 #define COTREG_GW_INSTANTIATE(T)                                                                   \
   template struct GwWorkspace<T>;                                                                  \
+  template void sparse_plan_from<T>(const Mat<T>&, SparsePlan<T>&);                                \
+  template void sparse_plan_fill<T>(const Mat<T>&, SparsePlan<T>&);                                \
+  template void sparse_plan_sums<T>(const SparsePlan<T>&, Vec<T>&, Vec<T>&);                       \
+  template void gw_h_sparse<T>(const Mat<T>&, const Mat<T>&, const SparsePlan<T>&, const Vec<T>&,  \
+                               const Vec<T>&, GwWorkspace<T>&, Mat<T>&);                           \
   template void gw_h<T>(const Mat<T>&, const Mat<T>&, const Mat<T>&, GwWorkspace<T>&, Mat<T>&);    \
   template Mat<T> gw_h<T>(const Mat<T>&, const Mat<T>&, const Mat<T>&);                            \
   template void gw_h_rank1<T>(const Mat<T>&, const Mat<T>&, const Vec<T>&, const Vec<T>&, GwWorkspace<T>&, \

@@ -19,7 +19,18 @@
 namespace cotreg::ot {
 
 // Squares and scratch reused across calls (no allocation in the solver's outer loop).
-constexpr double kGwSparseFraction = 1.0 / 8;
+constexpr double kGwSparseFraction = 1.0 / 4;  // crossover measured at N = 1024 (docs/decisions.md, ot/)
+
+// A plan's non-zeros in column order (CSC): column j holds rows row[col_ptr[j] .. col_ptr[j + 1])
+// in increasing order with values val[...]. The solver fills it while it forms the plan.
+template <typename T>
+struct SparsePlan {
+  long rows = 0, cols = 0;
+  std::vector<long> col_ptr;  // (cols + 1)
+  std::vector<int> row;
+  std::vector<T> val;
+  long nnz() const { return col_ptr.empty() ? 0 : col_ptr.back(); }
+};
 
 template <typename T>
 struct GwWorkspace {
@@ -30,12 +41,31 @@ struct GwWorkspace {
   std::vector<long> row_ptr;  // sparse path: CSR of G, (N + 1)
   std::vector<int> col_idx;
   std::vector<T> val;
-  long last_nnz = -1;         // diagnostics: non-zeros of the last plan (-1: dense path not counted)
+  SparsePlan<T> plan;         // gw_h's own copy of G's non-zeros (sparse path)
+  long last_nnz = -1;         // diagnostics: non-zeros of the last plan
   bool last_sparse = false;
   void prepare(const Mat<T>& Cp, const Mat<T>& Cq);
 };
 
-// H: (N, M). Cp: (N, N), Cq: (M, M), G: (N, M); ws prepared for Cp, Cq.
+// S = the non-zeros of G (one scan, column by column).
+template <typename T>
+void sparse_plan_from(const Mat<T>& G, SparsePlan<T>& S);
+// The same when S.col_ptr already holds the prefix sums of G's per-column non-zero counts.
+template <typename T>
+void sparse_plan_fill(const Mat<T>& G, SparsePlan<T>& S);
+
+// r = G 1 (N), c = G^T 1 (M) from the non-zeros, each entry summed in column order.
+template <typename T>
+void sparse_plan_sums(const SparsePlan<T>& S, Vec<T>& r, Vec<T>& c);
+
+// H from the plan's non-zeros: (G Cq)^T by 2 nnz M flops, then the one dense GEMM
+// -2 Cp^T (G Cq), plus the marginal terms with r, c = the plan's marginals (sparse_plan_sums).
+template <typename T>
+void gw_h_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, const Vec<T>& r, const Vec<T>& c,
+                 GwWorkspace<T>& ws, Mat<T>& H);
+
+// H: (N, M). Cp: (N, N), Cq: (M, M), G: (N, M); ws prepared for Cp, Cq. Takes the sparse path
+// (sparse_plan_from, gw_h_sparse) when at most kGwSparseFraction of G is non-zero.
 template <typename T>
 void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& ws, Mat<T>& H);
 

@@ -172,7 +172,7 @@ int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log
   while (it < max_iter) {
     if (use_fused && it == 0) {
       // Decide once: the screened lists of the first u half-step tell whether the kernel is dense.
-      log_Kt = log_K.transpose();
+      transpose_into(log_K, log_Kt);
       screened_lse_reset(su, log_Kt);
       screened_lse_reset(sv, log_K);
       screened = true;
@@ -189,7 +189,7 @@ int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log
     }
     if (!done) {
       if (!screened) {
-        log_Kt = log_K.transpose();
+        transpose_into(log_K, log_Kt);
         screened_lse_reset(su, log_Kt);
         screened_lse_reset(sv, log_K);
         screened = true;

@@ -115,6 +115,10 @@ int main(int argc, char** argv) try {
     row["sinkhorn_eps"] = sk_eps;
     row["sinkhorn_iters"] = sk_iters;
     row["sinkhorn_s"] = median(sk_times);
+    for (const auto& h : r.history)  // the last repeat's steps: where the time goes
+      row["steps"].push_back({{"k", h.k}, {"s", h.seconds}, {"kernel", h.t_kernel}, {"inner", h.t_inner},
+                              {"plan", h.t_plan}, {"h", h.t_h}, {"diag", h.t_diag}, {"nnz", h.plan_nnz},
+                              {"sparse", h.h_sparse}});
     out["runs"].push_back(row);
   }
   if (study) {

@@ -41,7 +41,8 @@ TEST(GwH, DecompositionMatchesBruteForce) {
 }
 
 TEST(GwH, SparsePlanPathMatchesBruteForce) {
-  // At most 1/8 of G non-zero (some rows empty): gw_h forms G Cq from the non-zeros.
+  // At most 30 of 384 entries non-zero (some rows empty), below kGwSparseFraction: gw_h forms
+  // G Cq from the non-zeros.
   std::mt19937 rng(5);
   for (int rep = 0; rep < 2; ++rep) {
     Mat<double> Cp = rnd(16, 16, rng), Cq = rnd(24, 24, rng);
@@ -56,6 +57,35 @@ TEST(GwH, SparsePlanPathMatchesBruteForce) {
     const Mat<double> Hb = gw_h_bruteforce(Cp, Cq, G);
     EXPECT_LE((H - Hb).cwiseAbs().maxCoeff(), 1e-12 * Hb.cwiseAbs().maxCoeff()) << rep;
   }
+}
+
+TEST(GwH, SparsePlanHoldsTheNonZerosAndTheirSums) {
+  // What the solver hands to gw_h_sparse: the non-zeros in column order, r = G 1, c = G^T 1.
+  std::mt19937 rng(6);
+  const Mat<double> Cp = rnd(12, 12, rng), Cq = rnd(9, 9, rng);
+  Mat<double> G = Mat<double>::Zero(12, 9);
+  for (int k = 0; k < 15; ++k) G(int(rng() % 10), int(rng() % 9)) = 0.5 + double(rng() % 100) / 25;
+  SparsePlan<double> S;
+  sparse_plan_from(G, S);
+  EXPECT_EQ(S.nnz(), (G.array() != 0).count());
+  Mat<double> back = Mat<double>::Zero(12, 9);
+  for (long j = 0; j < 9; ++j)
+    for (long t = S.col_ptr[j]; t < S.col_ptr[j + 1]; ++t) {
+      if (t > S.col_ptr[j]) EXPECT_LT(S.row[t - 1], S.row[t]);  // rows increase within a column
+      back(S.row[t], j) = S.val[t];
+    }
+  EXPECT_EQ(back, G);
+  Vec<double> r, c;
+  sparse_plan_sums(S, r, c);
+  EXPECT_LE((r - G.rowwise().sum()).cwiseAbs().maxCoeff(), 1e-14);
+  EXPECT_LE((c - G.colwise().sum().transpose()).cwiseAbs().maxCoeff(), 1e-14);
+  EXPECT_EQ(r[10], 0.0);  // rows 10, 11 are empty
+  GwWorkspace<double> ws;
+  ws.prepare(Cp, Cq);
+  Mat<double> H;
+  gw_h_sparse(Cp, Cq, S, r, c, ws, H);
+  const Mat<double> Hb = gw_h_bruteforce(Cp, Cq, G);
+  EXPECT_LE((H - Hb).cwiseAbs().maxCoeff(), 1e-12 * Hb.cwiseAbs().maxCoeff());
 }
 
 TEST(GwH, RankOneFormMatchesGeneral) {
