@@ -4,6 +4,11 @@
 #include "ot/lse.h"
 
 #include <cmath>
+#include <type_traits>
+
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 
 namespace cotreg::ot {
 
@@ -14,6 +19,34 @@ void screened_lse_reset(ScreenedLse<T>& s, const Mat<T>& A) {
 }
 
 namespace {
+
+// The rows r of column x (n entries) with (x_r + a_r) - m >= lo, in order, into idx / val;
+// stops after the `count` of them (counted with the same expression). With AVX-512 the test
+// runs on 8 doubles at a time and only the set bits are visited: late in a solve a column has
+// one or two candidates among 1024 rows.
+template <typename T>
+void collect_column(const T* x, const T* a, long n, T m, T lo, long count, int* idx, T* val) {
+  long t = 0, r = 0;
+#if defined(__AVX512F__)
+  if constexpr (std::is_same_v<T, double>) {
+    const __m512d vm = _mm512_set1_pd(m), vlo = _mm512_set1_pd(lo);
+    for (; r + 8 <= n && t < count; r += 8) {
+      const __m512d v = _mm512_sub_pd(_mm512_add_pd(_mm512_loadu_pd(x + r), _mm512_loadu_pd(a + r)), vm);
+      unsigned k = _mm512_cmp_pd_mask(v, vlo, _CMP_GE_OQ);
+      for (; k; k &= k - 1) {
+        const long q = r + __builtin_ctz(k);
+        idx[t] = int(q);
+        val[t++] = x[q];
+      }
+    }
+  }
+#endif
+  for (; r < n && t < count; ++r)
+    if (x[r] + a[r] - m >= lo) {
+      idx[t] = int(r);
+      val[t++] = x[r];
+    }
+}
 
 // Candidate lists for reference a: rows within drop + 2 slack of each column's maximum.
 template <typename T>
@@ -46,13 +79,8 @@ void build(ScreenedLse<T>& s, const Vec<T>& a) {
 #endif
   for (long c = 0; c < C; ++c) {
     if (mx[c] == neg_inf<T>()) continue;
-    long t = s.ptr[c];
-    for (long r = 0; r < R; ++r)
-      if (A(r, c) + a[r] - mx[c] >= -keep) {
-        s.idx[t] = int(r);
-        s.val[t] = A(r, c);
-        ++t;
-      }
+    collect_column(A.col(c).data(), a.data(), R, mx[c], -keep, s.ptr[c + 1] - s.ptr[c], s.idx.data() + s.ptr[c],
+                   s.val.data() + s.ptr[c]);
   }
 }
 
@@ -112,6 +140,10 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
       const long b = s.ptr[c], n = s.ptr[c + 1] - b;
       if (n == 0) {
         out[c] = neg_inf<T>();
+        continue;
+      }
+      if (n == 1) {  // one candidate (the usual case late in a solve): LSE = the term, exactly
+        out[c] = s.val[b] + a[s.idx[b]];
         continue;
       }
       buf.resize(n);

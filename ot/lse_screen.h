@@ -29,7 +29,7 @@
 namespace cotreg::ot {
 
 constexpr double kScreenDrop = 50.0;   // terms below m_c - 50 are left out
-constexpr double kScreenSlack = 150.0;  // drift of a allowed before the lists are rebuilt
+constexpr double kScreenSlack = 80.0;  // drift of a allowed before the lists are rebuilt
 constexpr double kAbsorbDrift = 30.0;   // dense mode: drift allowed before re-absorbing
 
 template <typename T>
