@@ -70,13 +70,14 @@ void gemm(bool ta, bool tb, T alpha, const Mat<T>& A, const Mat<T>& B, T beta, M
   }
 #endif
   if (beta == T(0)) C.setZero(); else if (beta != T(1)) C *= beta;
-  // Deterministic threading: C is cut into fixed column blocks (128 columns, or n / 4 rounded
-  // down to a multiple of 128 when wider: fewer repacks of op(A), 5-10 % faster at n >= 1024), each computed by a
-  // single-threaded Eigen GEMM (Eigen does not thread inside an OpenMP region), the blocks
-  // spread over the threads. The blocking never depends on the thread count, so results are
-  // bit-identical for 1 and 2 threads (Eigen's own threaded GEMM picks its blocking from the
+  // Deterministic threading: C is cut into fixed column blocks (128 columns, or n / 2 rounded
+  // down to a multiple of 128 when wider: each block repacks op(A), so fewer blocks are faster,
+  // 3 % at n = 1024 against n / 4, and two blocks still split evenly over 2 threads), each
+  // computed by a single-threaded Eigen GEMM (Eigen does not thread inside an OpenMP region), the
+  // blocks spread over the threads. The blocking never depends on the thread count, so results
+  // are bit-identical for 1 and 2 threads (Eigen's own threaded GEMM picks its blocking from the
   // thread count and is not). Products below 2^24 multiply-adds run as one block.
-  const long blk = std::max(128L, (n / 4) / 128 * 128);  // a function of n only (1024: 256, 2048: 512)
+  const long blk = std::max(128L, (n / 2) / 128 * 128);  // a function of n only (1024: 512, 2048: 1024)
   const bool one = double(m) * double(n) * double(k) < double(1 << 24) || n < 2 * blk;
   const long nblk = one ? 1 : (n + blk - 1) / blk;
   auto block = [&](long b) {

@@ -15,6 +15,19 @@ void GwWorkspace<T>::prepare(const Mat<T>& Cp, const Mat<T>& Cq) {
   if (is_symmetric(Cp)) CpT.resize(0, 0); else transpose_into(Cp, CpT);
 }
 
+namespace {
+
+// H = [(Cp o Cp)^T r]_k + [(Cq o Cq)^T c]_l, the GEMM term is then accumulated into it (no
+// separate zeroing and addition passes over H).
+template <typename T>
+void gw_h_marginal_terms(const Vec<T>& r, const Vec<T>& c, const GwWorkspace<T>& ws, Mat<T>& H) {
+  const Vec<T> a = ws.Cp2.transpose() * r, b = ws.Cq2.transpose() * c;
+  H.resize(a.size(), b.size());
+  for (long j = 0; j < b.size(); ++j) H.col(j) = (a.array() + b[j]).matrix();
+}
+
+}  // namespace
+
 template <typename T>
 void sparse_plan_fill(const Mat<T>& G, SparsePlan<T>& S) {
   const long N = G.rows(), M = G.cols();
@@ -89,10 +102,8 @@ void gw_h_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, con
     t.setZero();
     for (long k = ws.row_ptr[i]; k < ws.row_ptr[i + 1]; ++k) t.noalias() += ws.val[k] * ws.CqT.col(ws.col_idx[k]);
   }
-  gemm<T>(false, true, T(-2), ws.CpT.size() ? ws.CpT : Cp, ws.tmp, T(0), H);  // H = -2 Cp^T G Cq
-  const Vec<T> a = ws.Cp2.transpose() * r, b = ws.Cq2.transpose() * c;
-  H.colwise() += a;
-  H.rowwise() += b.transpose();
+  gw_h_marginal_terms(r, c, ws, H);
+  gemm<T>(false, true, T(-2), ws.CpT.size() ? ws.CpT : Cp, ws.tmp, T(1), H);  // H += -2 Cp^T G Cq
   ws.last_nnz = nnz;
   ws.last_sparse = true;
 }
@@ -114,10 +125,8 @@ void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& w
   }
   const Vec<T> r = G.rowwise().sum(), c = G.colwise().sum().transpose();
   gemm<T>(false, false, T(1), G, Cq, T(0), ws.tmp);  // tmp = G Cq            (N, M)
-  gemm<T>(true, false, T(-2), Cp, ws.tmp, T(0), H);  // H = -2 Cp^T G Cq      (N, M)
-  const Vec<T> a = ws.Cp2.transpose() * r, b = ws.Cq2.transpose() * c;
-  H.colwise() += a;
-  H.rowwise() += b.transpose();
+  gw_h_marginal_terms(r, c, ws, H);
+  gemm<T>(true, false, T(-2), Cp, ws.tmp, T(1), H);  // H += -2 Cp^T G Cq     (N, M)
   ws.last_nnz = nnz;
   ws.last_sparse = false;
 }

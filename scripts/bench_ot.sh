@@ -9,7 +9,10 @@
 #      OUT (default /tmp/cotreg_bench_ot), SK_ITERS (1000), GW_ITERS (20),
 #      REUSE_PEER=1 (keep an existing peer run and bundle in OUT; re-time ours only),
 #      STUDY=1 (also what inner_tol / eps-scaling change, ot_compare --study), REPEATS (3),
-#      TABLE_ONLY=1 (print the tables from the JSON files already in OUT).
+#      TABLE_ONLY=1 (print the tables from the JSON files already in OUT),
+#      POT_REPEATS (5): POT's sinkhorn_unbalanced is timed again on the bundle's Cpq, mu, nu,
+#      POT_REPEATS calls each with OpenBLAS on 1 and on 2 threads (median), against our
+#      sinkhorn_log with the same iterations, POT_REPEATS calls per thread count (median).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${BUILD:-build}
@@ -32,8 +35,30 @@ for n in $SIZES; do
       --eps-list 0.01 --pot-methods sinkhorn --pot-iters "$SK_ITERS" --pot-stopthr 0 \
       --gw-eps-list 0.01 --gw-iters "$GW_ITERS" --save "$OUT/n$n/" | tail -n 1 > "$OUT/peer_$n.json"
   fi
-  "$BUILD/ot_compare" "$OUT/n$n" --threads 1,2 --sinkhorn-eps 0.01 \
+  "$BUILD/ot_compare" "$OUT/n$n" --threads 1,2 --sinkhorn-eps 0.01 --sinkhorn-repeats "${POT_REPEATS:-5}" \
     --sinkhorn-iters "$SK_ITERS" --study "${STUDY:-0}" --repeats "${REPEATS:-3}" > "$OUT/ours_$n.json"
+  # POT on equal work, thread for thread: the same call as the peer's (eps 0.01, tau, stopThr 0,
+  # SK_ITERS iterations, the peer's malloc tuning), repeated; OpenBLAS threads fixed per process.
+  for thr in 1 2; do
+    OPENBLAS_NUM_THREADS=$thr OMP_NUM_THREADS=$thr /usr/bin/python3 - "$OUT/n$n" "$SK_ITERS" "${POT_REPEATS:-5}" \
+        "$PEERS" "$thr" > "$OUT/pot_${n}_t$thr.json" <<'PY'
+import json, sys, time
+bundle, iters, reps, peers, thr = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4], int(sys.argv[5])
+sys.path.insert(0, peers)
+from pot_coupled_ot import tune_malloc
+tuned = tune_malloc()
+import numpy as np, ot
+tau = json.load(open(bundle + "/params.json"))["tau"]
+C, mu, nu = (np.load("%s/%s.npy" % (bundle, k)) for k in ("Cpq", "mu", "nu"))
+times = []
+for _ in range(reps):
+    t0 = time.perf_counter()
+    G = ot.unbalanced.sinkhorn_unbalanced(mu, nu, C, 0.01, tau, method="sinkhorn", numItermax=iters, stopThr=0)
+    times.append(time.perf_counter() - t0)
+print(json.dumps({"threads": thr, "iters": iters, "times_s": times, "median_s": sorted(times)[len(times) // 2],
+                  "malloc_tuned": tuned, "mass": float(G.sum()), "finite": bool(np.isfinite(G).all())}))
+PY
+  done
 done
 /usr/bin/python3 - "$OUT" $SIZES <<'PY'
 import json, sys
@@ -57,6 +82,21 @@ for n in sizes:
         gw.get("time_per_outer_s") or float("nan"), fgw.get("time_per_outer_s") or float("nan"),
         max(r1["plan_max_abs_diff_rel"], r2["plan_max_abs_diff_rel"]),
         ", ".join(b.split("/")[-1] for b in peer.get("blas_loaded") or [])))
+print()
+print("| N | POT sinkhorn_unbalanced %s it, 1 thr | ours, 1 thr | POT / ours | POT, 2 thr | ours, 2 thr | POT / ours |"
+      % json.load(open("%s/ours_%s.json" % (out, sizes[0])))["runs"][0]["sinkhorn_iters"])
+print("|---" * 7 + "|")
+for n in sizes:
+    try:
+        pot = [json.load(open("%s/pot_%s_t%d.json" % (out, n, t))) for t in (1, 2)]
+    except FileNotFoundError:
+        continue
+    runs = json.load(open("%s/ours_%s.json" % (out, n)))["runs"]
+    cells = []
+    for p, r in zip(pot, (runs[0], runs[-1])):
+        cells += ["%.4f s (%d)" % (p["median_s"], len(p["times_s"])),
+                  "%.4f s (%d)" % (r["sinkhorn_s"], r.get("sinkhorn_repeats", 0)), "%.1fx" % (p["median_s"] / r["sinkhorn_s"])]
+    print("| %s | %s |" % (n, " | ".join(cells)))
 study = [(n, json.load(open("%s/ours_%s.json" % (out, n))).get("study")) for n in sizes]
 if any(s for _, s in study):
     print()

@@ -8,7 +8,8 @@
 //     the paper's fixed 100 half-steps (time, inner steps, E, mass, marginal errors, plan
 //     distance and row-argmax agreement with the default plan).
 // Prints one JSON object.
-//   ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps 0.01] [--sinkhorn-iters 1000] [--study 1]
+//   ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps 0.01] [--sinkhorn-iters 1000]
+//              [--sinkhorn-repeats R (default: --repeats)] [--study 1]
 #include "common/check.h"
 #include "ot/coupled.h"
 #include "ot/reference_params.h"
@@ -45,7 +46,7 @@ int main(int argc, char** argv) try {
   COTREG_CHECK(argc >= 2, "usage: ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps E] [--sinkhorn-iters K]");
   const std::string dir = argv[1];
   std::vector<int> threads = {1, 2};
-  int repeats = 3, sk_iters = 1000, study = 0;
+  int repeats = 3, sk_iters = 1000, study = 0, sk_repeats = -1;
   double sk_eps = 0.01;
   for (int a = 2; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
@@ -60,6 +61,8 @@ int main(int argc, char** argv) try {
       sk_eps = std::stod(v);
     } else if (k == "--study") {
       study = std::stoi(v);
+    } else if (k == "--sinkhorn-repeats") {
+      sk_repeats = std::stoi(v);
     } else if (k == "--sinkhorn-iters") {
       sk_iters = std::stoi(v);
     } else {
@@ -100,7 +103,7 @@ int main(int argc, char** argv) try {
     so.reference = Reference::Uniform;  // POT 0.8.2's sinkhorn_unbalanced (entropy form)
     so.max_iter = sk_iters;
     so.tol = 0;
-    for (int rep = 0; rep < repeats; ++rep) {
+    for (int rep = 0; rep < (sk_repeats > 0 ? sk_repeats : repeats); ++rep) {
       const auto t0 = clock::now();
       const auto s = sinkhorn_log<double>(Cpq, mu, nu, so);
       sk_times.push_back(std::chrono::duration<double>(clock::now() - t0).count());
@@ -115,6 +118,7 @@ int main(int argc, char** argv) try {
     row["sinkhorn_eps"] = sk_eps;
     row["sinkhorn_iters"] = sk_iters;
     row["sinkhorn_s"] = median(sk_times);
+    row["sinkhorn_repeats"] = long(sk_times.size());
     for (const auto& h : r.history)  // the last repeat's steps: where the time goes
       row["steps"].push_back({{"k", h.k}, {"s", h.seconds}, {"kernel", h.t_kernel}, {"inner", h.t_inner},
                               {"plan", h.t_plan}, {"h", h.t_h}, {"diag", h.t_diag}, {"nnz", h.plan_nnz},
