@@ -119,14 +119,14 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
   const long R = A.rows(), C = A.cols();
   COTREG_CHECK(a.size() == R, "screened_lse: vector has " << a.size() << " entries, matrix " << R << " rows");
   ++s.calls;
-  if (!s.built || max_change(a, s.ref) > T(kScreenSlack)) build(s, a);
+  if (!s.built || (!s.dense && max_change(a, s.ref) > T(kScreenSlack))) build(s, a);
   if (s.dense) {
-    if (!s.absorbed || max_change(a, s.alpha) > T(kAbsorbDrift)) {
+    if (!s.absorbed || max_change(a, s.alpha) > T(absorb_drift<T>())) {
       absorb(s, a);
       out = s.l;  // exact at the absorption point
       return;
     }
-    // (R) within e^+-30; 0 on rows that are -inf (empty)
+    // (R) within e^+-absorb_drift; 0 on rows that are -inf (empty)
     const Vec<T> w = (a.array() == neg_inf<T>()).select(T(0), (a - s.alpha).array().exp()).matrix();
     out.resize(C);
     auto column = [&](long c) { out[c] = s.l[c] == neg_inf<T>() ? neg_inf<T>() : s.l[c] + std::log(s.Kt.col(c).dot(w)); };

@@ -14,9 +14,13 @@
 // kernel (the stabilised Sinkhorn of Schmitzer 2019):
 //   Kt_rc = exp(A_rc + alpha_r - l_c),  alpha = a, l = LSE at the last absorption,
 //   out_c = l_c + log sum_r Kt_rc exp(a_r - alpha_r)
-// which is one GEMV and R exps per call instead of R C exps. Each column of Kt has its maximum
-// in [1/R, 1], so nothing underflows that matters; the kernel is re-absorbed (R C exps) when
-// max |a - alpha| exceeds kAbsorbDrift = 30, so exp(a - alpha) stays within e^+-30.
+// which is one GEMV and R exps per call instead of R C exps. The kernel is re-absorbed (R C exps)
+// when max |a - alpha| exceeds D = absorb_drift<T>(), so w = exp(a - alpha) stays within e^+-D.
+// Each column of Kt has its maximum in [1/R, 1]; after a drift of at most D its largest term is
+// at least e^-D / R, and a term within e^-kScreenDrop of that has Kt >= e^(-2D - kScreenDrop) / R,
+// which must not underflow: D = 200 in double (e^-457 / R), 30 in float (as before; float plans are
+// approximate anyway). In dense mode the lists are not rebuilt (they are not read); the next
+// outer step starts afresh.
 //
 // Results are deterministic (the same calls give the same bits for any thread count) and
 // differ from the dense kernel only by the left-out terms.
@@ -24,13 +28,20 @@
 
 #include "ot/types.h"
 
+#include <type_traits>
 #include <vector>
 
 namespace cotreg::ot {
 
 constexpr double kScreenDrop = 50.0;   // terms below m_c - 50 are left out
 constexpr double kScreenSlack = 80.0;  // drift of a allowed before the lists are rebuilt
-constexpr double kAbsorbDrift = 30.0;   // dense mode: drift allowed before re-absorbing
+constexpr double kAbsorbDrift = 30.0;   // the fused dense Sinkhorn (sinkhorn.cc): drift before re-absorbing
+
+// Dense mode of the screened LSE: drift of a allowed before re-absorbing (see above).
+template <typename T>
+constexpr double absorb_drift() {
+  return std::is_same_v<T, float> ? 30.0 : 200.0;
+}
 
 template <typename T>
 struct ScreenedLse {
