@@ -164,8 +164,8 @@ template <typename T>
 bool new_plan(const Mat<T>& log_K, const Vec<T>& log_u, const Vec<T>& log_v, Mat<T>& logG, Mat<T>& G,
               SparsePlan<T>& S) {
   const long N = log_K.rows(), M = log_K.cols();
-  logG.resize(N, M);
-  G.resize(N, M);
+  resize_huge(logG, N, M);
+  resize_huge(G, N, M);
   S.rows = N;
   S.cols = M;
   S.col_ptr.assign(M + 1, 0);
@@ -229,10 +229,11 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
 
   GwWorkspace<T> ws;
   ws.prepare(Cp, Cq);
-  Mat<T> logG = log_mu.replicate(1, M) + log_nu.transpose().replicate(N, 1);  // log G^0
-  Mat<T> G = mu * nu.transpose();                                            // G^0 = mu nu^T
+  Mat<T> logG, G, H, log_K, logG_prev;
+  for (Mat<T>* m : {&logG, &G, &H, &log_K}) resize_huge(*m, N, M);
+  logG = log_mu.replicate(1, M) + log_nu.transpose().replicate(N, 1);  // log G^0
+  G = mu * nu.transpose();                                            // G^0 = mu nu^T
   double mass_prev = double(G.sum());
-  Mat<T> H, log_K(N, M), logG_prev;
   gw_h_rank1(Cp, Cq, mu, nu, ws, H);  // H(G^0), G^0 rank one
   Vec<T> log_u = Vec<T>::Zero(N), log_v = Vec<T>::Zero(M), r, c;
   InnerWorkspace<T> iw;

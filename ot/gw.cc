@@ -8,6 +8,8 @@ namespace cotreg::ot {
 
 template <typename T>
 void GwWorkspace<T>::prepare(const Mat<T>& Cp, const Mat<T>& Cq) {
+  resize_huge(Cp2, Cp.rows(), Cp.cols());
+  resize_huge(Cq2, Cq.rows(), Cq.cols());
   Cp2 = Cp.cwiseAbs2();
   Cq2 = Cq.cwiseAbs2();
   transpose_into(Cq, CqT);
@@ -22,7 +24,7 @@ namespace {
 template <typename T>
 void gw_h_marginal_terms(const Vec<T>& r, const Vec<T>& c, const GwWorkspace<T>& ws, Mat<T>& H) {
   const Vec<T> a = ws.Cp2.transpose() * r, b = ws.Cq2.transpose() * c;
-  H.resize(a.size(), b.size());
+  resize_huge(H, a.size(), b.size());
   for (long j = 0; j < b.size(); ++j) H.col(j) = (a.array() + b[j]).matrix();
 }
 
@@ -93,7 +95,7 @@ void gw_h_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, con
     }
   // tmp = (G Cq)^T (M, N): each column is one thread's sequence of axpys, so the result does not
   // depend on the thread count.
-  ws.tmp.resize(M, N);
+  resize_huge(ws.tmp, M, N);
 #ifdef COTREG_HAVE_OPENMP
 #pragma omp parallel for schedule(static) if (double(nnz) * double(M) >= double(1 << 16))
 #endif
@@ -124,6 +126,7 @@ void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& w
     return;
   }
   const Vec<T> r = G.rowwise().sum(), c = G.colwise().sum().transpose();
+  resize_huge(ws.tmp, N, M);
   gemm<T>(false, false, T(1), G, Cq, T(0), ws.tmp);  // tmp = G Cq            (N, M)
   gw_h_marginal_terms(r, c, ws, H);
   gemm<T>(true, false, T(-2), Cp, ws.tmp, T(1), H);  // H += -2 Cp^T G Cq     (N, M)

@@ -93,7 +93,7 @@ void absorb(ScreenedLse<T>& s, const Vec<T>& a) {
   lse_cols(A, a, s.l);
   s.alpha = a;  // raw (-inf kept, so the drift test ignores rows that stay empty)
   const Vec<T> af = (a.array() == neg_inf<T>()).select(T(0), a.array()).matrix();
-  s.Kt.resize(R, C);
+  resize_huge(s.Kt, R, C);
 #ifdef COTREG_HAVE_OPENMP
 #pragma omp parallel for schedule(static) if (R * C >= kLseParallelMin)
 #endif

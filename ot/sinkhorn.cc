@@ -63,7 +63,7 @@ void fused_absorb(FusedDense<T>& f, const Mat<T>& log_K, const Vec<T>& log_u, co
   f.alpha = log_u;
   f.beta = log_v;
   const Vec<T> a = finite_or_zero(log_u), b = finite_or_zero(log_v);
-  f.Kr.resize(M, N);
+  resize_huge(f.Kr, M, N);
   auto row = [&](long i) {
     if (log_u[i] == neg_inf<T>()) {
       f.Kr.col(i).setZero();
@@ -227,7 +227,10 @@ SinkhornResult<T> sinkhorn_log(const Mat<T>& C, const Vec<T>& a, const Vec<T>& b
   const T eps = T(opt.eps);
   const T rho = std::isinf(opt.tau) ? T(1) : T(opt.tau / (opt.tau + opt.eps));
   const Vec<T> log_a = a.array().log().matrix(), log_b = b.array().log().matrix();
-  Mat<T> log_K = -C / eps;
+  Mat<T> log_K;
+  resize_huge(log_K, N, M);
+  for (Mat<T>* m : {&res.log_plan, &res.plan}) resize_huge(*m, N, M);
+  log_K = -C / eps;
   if (opt.reference == Reference::Product) log_K += log_a.replicate(1, M) + log_b.transpose().replicate(N, 1);
   res.iterations = sinkhorn_iterate<T>(log_K, log_a, log_b, rho, opt.max_iter, T(opt.tol), res.log_u,
                                        res.log_v, &res.last_change);

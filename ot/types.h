@@ -5,8 +5,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <type_traits>
+
+#ifdef __linux__
+#include <sys/mman.h>
+#endif
 
 namespace cotreg::ot {
 
@@ -42,13 +48,37 @@ auto exp_flush(const Eigen::MatrixBase<Derived>& x) {
   return (x.array() < lo).select(T(0), x.array().exp()).matrix();
 }
 
+// Asks the kernel for transparent huge pages on [p, p + bytes) (Linux, THP in madvise mode; a
+// hint, failure is harmless). The solvers' (N, M) buffers are first touched once per call, and a
+// page fault costs 5-10 us on this VM: 2048 of them per 8 MB buffer were a quarter of the first
+// outer step at N = 1024 (docs/benchmarks.md, ot/); with 2 MB pages an 8 MB buffer takes a few.
+inline void advise_huge_pages(void* p, size_t bytes) {
+#ifdef __linux__
+  constexpr uintptr_t kHuge = uintptr_t(2) << 20;
+  if (bytes < 2 * kHuge) return;
+  const uintptr_t b = (uintptr_t(p) + kHuge - 1) & ~(kHuge - 1), e = (uintptr_t(p) + bytes) & ~(kHuge - 1);
+  if (e > b) madvise(reinterpret_cast<void*>(b), e - b, MADV_HUGEPAGE);
+#else
+  (void)p;
+  (void)bytes;
+#endif
+}
+
+// x.resize(rows, cols), with huge pages asked for when it allocates (before the first touch).
+template <typename T>
+void resize_huge(Mat<T>& x, long rows, long cols) {
+  if (x.rows() == rows && x.cols() == cols) return;
+  x.resize(rows, cols);
+  advise_huge_pages(x.data(), sizeof(T) * size_t(x.size()));
+}
+
 // out = x^T copied in 32 x 32 tiles: a plain transposed copy walks one side with the stride of a
 // whole column (3x slower at 1024 x 1024 here, 6.2 vs 1.8 ms).
 template <typename T>
 void transpose_into(const Mat<T>& x, Mat<T>& out) {
   constexpr long b = 32;
   const long R = x.rows(), C = x.cols();
-  out.resize(C, R);
+  resize_huge(out, C, R);
   for (long j0 = 0; j0 < C; j0 += b)
     for (long i0 = 0; i0 < R; i0 += b) {
       const long h = std::min(b, R - i0), w = std::min(b, C - j0);

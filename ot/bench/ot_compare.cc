@@ -23,6 +23,10 @@
 #include <omp.h>
 #endif
 
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
+
 #include <algorithm>
 #include <chrono>
 #include <fstream>
@@ -69,6 +73,13 @@ int main(int argc, char** argv) try {
       COTREG_CHECK(false, "ot_compare: unknown option " << k);
     }
   }
+  // The peer's malloc tuning (pot_coupled_ot.py tune_malloc, applied to the numpy reference in
+  // the same script): freed (N, M) buffers stay in the heap, so repeated solves do not fault
+  // their pages in again. The first solve of a process still does (huge pages, types.h).
+  bool malloc_tuned = false;
+#ifdef __GLIBC__
+  malloc_tuned = mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024) == 1 && mallopt(M_TRIM_THRESHOLD, 512 * 1024 * 1024) == 1;
+#endif
   std::ifstream pin(dir + "/params.json");
   COTREG_CHECK(pin, "ot_compare: cannot open " << dir << "/params.json");
   const auto params = nlohmann::json::parse(pin);
@@ -84,6 +95,7 @@ int main(int argc, char** argv) try {
   out["N"] = Cpq.rows();
   out["M"] = Cpq.cols();
   out["outer_count"] = opt.resolved_outer_count();
+  out["malloc_tuned"] = malloc_tuned;
   out["gemm_backend"] = gemm_backend() == GemmBackend::Eigen ? "eigen" : "openblas";
   for (int t : threads) {
 #ifdef COTREG_HAVE_OPENMP
