@@ -8,6 +8,11 @@
 
 #include <chrono>
 #include <cmath>
+#include <type_traits>
+
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 
 namespace cotreg::ot {
 
@@ -54,8 +59,7 @@ namespace {
 // step) and reads again for the fixed-point residuals.
 template <typename T>
 struct InnerWorkspace {
-  Mat<T> log_Kt;          // (M, N): log_K^T, the u half-steps reduce over its rows
-  ScreenedLse<T> su, sv;  // screened LSE over log_Kt (u) and log_K (v)
+  ScreenedLse<T> su, sv;  // screened LSE over the rows (u) and the columns (v) of log_K
   Vec<T> lse_u, lse_v, nu_new, nv_new;
 };
 
@@ -65,10 +69,9 @@ int inner_loop(const Mat<T>& log_K, const Vec<T>& log_mu, const Vec<T>& log_nu, 
                std::vector<HalfStep<T>>* rec, InnerWorkspace<T>& w) {
   Vec<T>&lse_u = w.lse_u, &lse_v = w.lse_v, &nu_new = w.nu_new, &nv_new = w.nv_new;
   double cu = NAN, cv = NAN;
-  // Screened LSE (lse_screen.h): u half-steps reduce over the rows of log_K^T, v over log_K.
-  transpose_into(log_K, w.log_Kt);
+  // Screened LSE (lse_screen.h): u half-steps reduce along the rows of log_K, v along its columns.
   ScreenedLse<T>&su = w.su, &sv = w.sv;
-  screened_lse_reset(su, w.log_Kt);
+  screened_lse_reset_rows(su, log_K);
   screened_lse_reset(sv, log_K);
   auto step_u = [&] {
     screened_lse(su, log_v, lse_u);
@@ -156,6 +159,33 @@ void outer_diagnostics(Each&& each, const Mat<T>& Cpq, const Mat<T>& logG, const
   d.col_l1 = double((c - nu).cwiseAbs().sum());
 }
 
+// g = exp_flush(x) on one column of n entries (types.h); returns its non-zeros. With AVX-512 in
+// double the underflow test runs on 8 entries at a time and exp only where it does not underflow
+// (late in a solve about one entry per column); NaN stays NaN (and counts).
+template <typename T>
+long exp_flush_column(const T* x, T* g, long n) {
+  long r = 0, nnz = 0;
+#if defined(__AVX512F__)
+  if constexpr (std::is_same_v<T, double>) {
+    const double lo = -708.3;  // as exp_flush
+    const __m512d vlo = _mm512_set1_pd(lo);
+    for (; r + 8 <= n; r += 8) {
+      unsigned k = _mm512_cmp_pd_mask(_mm512_loadu_pd(x + r), vlo, _CMP_NLT_UQ);  // !(x < lo)
+      _mm512_storeu_pd(g + r, _mm512_setzero_pd());
+      for (; k; k &= k - 1, ++nnz) g[r + __builtin_ctz(k)] = std::exp(x[r + __builtin_ctz(k)]);
+    }
+    for (; r < n; ++r) {
+      g[r] = x[r] < lo ? 0.0 : std::exp(x[r]);
+      nnz += g[r] != 0.0;
+    }
+    return nnz;
+  }
+#endif
+  Eigen::Map<Vec<T>> gm(g, n);
+  gm = exp_flush(Eigen::Map<const Vec<T>>(x, n));
+  return (gm.array() != T(0)).count();
+}
+
 // The new plan in one pass over the columns: log G = (log_u (+) log_v) + log_K (the reference's
 // op order) and G = exp_flush(log G), counting G's non-zeros per column. When at most
 // kGwSparseFraction of G is non-zero, S receives them (column order) and true is returned: the
@@ -171,8 +201,7 @@ bool new_plan(const Mat<T>& log_K, const Vec<T>& log_u, const Vec<T>& log_v, Mat
   S.col_ptr.assign(M + 1, 0);
   auto column = [&](long j) {
     logG.col(j) = (log_u.array() + log_v[j]).matrix() + log_K.col(j);
-    G.col(j) = exp_flush(logG.col(j));
-    S.col_ptr[j + 1] = (G.col(j).array() != T(0)).count();
+    S.col_ptr[j + 1] = exp_flush_column(logG.col(j).data(), G.col(j).data(), N);
   };
   for_each_index(M, N * M, column);
   for (long j = 0; j < M; ++j) S.col_ptr[j + 1] += S.col_ptr[j];
@@ -333,7 +362,7 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
   }
   // The matrices the solver held at the end (all live until it returns).
   res.workspace_bytes = sizeof(T) * size_t(logG.size() + logG_prev.size() + G.size() + log_K.size() + H.size() +
-                                           iw.log_Kt.size() + iw.su.Kt.size() + iw.sv.Kt.size() + ws.tmp.size() +
+                                           iw.su.Kt.size() + iw.su.At.size() + iw.sv.Kt.size() + ws.tmp.size() +
                                            ws.Cp2.size() + ws.Cq2.size() + ws.CqT.size() + ws.CpT.size());
   res.plan = std::move(G);
   res.log_plan = std::move(logG);

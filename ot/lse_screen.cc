@@ -3,7 +3,9 @@
 #include "common/check.h"
 #include "ot/lse.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <type_traits>
 
 #if defined(__AVX512F__)
@@ -15,6 +17,14 @@ namespace cotreg::ot {
 template <typename T>
 void screened_lse_reset(ScreenedLse<T>& s, const Mat<T>& A) {
   s.A = &A;
+  s.rows = false;
+  s.built = false;
+}
+
+template <typename T>
+void screened_lse_reset_rows(ScreenedLse<T>& s, const Mat<T>& A) {
+  s.A = &A;
+  s.rows = true;
   s.built = false;
 }
 
@@ -87,8 +97,7 @@ void build(ScreenedLse<T>& s, const Vec<T>& a) {
 // Dense mode: Kt = exp(A + alpha (+) -l) with alpha = a and l = the exact LSE for this a;
 // rows where a = -inf are excluded (zeroed).
 template <typename T>
-void absorb(ScreenedLse<T>& s, const Vec<T>& a) {
-  const Mat<T>& A = *s.A;
+void absorb(ScreenedLse<T>& s, const Mat<T>& A, const Vec<T>& a) {
   const long R = A.rows(), C = A.cols();
   lse_cols(A, a, s.l);
   s.alpha = a;  // raw (-inf kept, so the drift test ignores rows that stay empty)
@@ -110,19 +119,92 @@ void absorb(ScreenedLse<T>& s, const Vec<T>& a) {
   ++s.absorptions;
 }
 
+// Rows mode works on kRowChunks fixed blocks of rows (a function of R only, so the same for any
+// thread count); each block walks the columns, loads contiguous.
+constexpr long kRowChunks = 16;
+
+// Rows mode of build: per row r, the columns within drop + 2 slack of max_c (A_rc + a_c), in
+// column order (the lists build() makes on A^T).
+template <typename T>
+void build_rows(ScreenedLse<T>& s, const Vec<T>& a) {
+  const Mat<T>& A = *s.A;
+  const long R = A.rows(), C = A.cols(), nq = std::min(kRowChunks, std::max(R, 1L));
+  const T keep = T(kScreenDrop + 2 * kScreenSlack);
+  Vec<T> mx(R);
+  s.ptr.assign(R + 1, 0);
+  auto chunk_counts = [&](long q) {
+    const long r0 = R * q / nq, n = R * (q + 1) / nq - r0;
+    if (n == 0) return;
+    auto m = mx.segment(r0, n).array();
+    m.setConstant(neg_inf<T>());
+    for (long c = 0; c < C; ++c) m = m.max(A.col(c).segment(r0, n).array() + a[c]);
+    Eigen::Array<long, Eigen::Dynamic, 1> cnt = Eigen::Array<long, Eigen::Dynamic, 1>::Zero(n);
+    for (long c = 0; c < C; ++c)
+      cnt += ((A.col(c).segment(r0, n).array() + a[c] - m) >= -keep).template cast<long>();
+    for (long i = 0; i < n; ++i) s.ptr[r0 + i + 1] = m[i] == neg_inf<T>() ? 0 : cnt[i];
+  };
+  for_each_index(nq, R * C, chunk_counts);
+  for (long r = 0; r < R; ++r) s.ptr[r + 1] += s.ptr[r];
+  s.dense = double(s.ptr[R]) > 0.25 * double(R) * double(C);
+  s.ref = a;
+  s.built = true;
+  s.absorbed = false;
+  ++s.rebuilds;
+  if (s.dense) {  // the dense mode runs as on A^T (the same sums in the same order as build())
+    transpose_into(A, s.At);
+    return;
+  }
+  s.idx.resize(s.ptr[R]);
+  s.val.resize(s.ptr[R]);
+  auto chunk_fill = [&](long q) {
+    const long r0 = R * q / nq, r1 = R * (q + 1) / nq;
+    std::vector<long> pos(s.ptr.begin() + r0, s.ptr.begin() + r1);
+    for (long c = 0; c < C; ++c) {
+      const T* x = A.col(c).data();
+      const T ac = a[c];
+      long r = r0;
+#if defined(__AVX512F__)
+      if constexpr (std::is_same_v<T, double>) {
+        const __m512d va = _mm512_set1_pd(ac), vlo = _mm512_set1_pd(-keep);
+        for (; r + 8 <= r1; r += 8) {
+          const __m512d v = _mm512_sub_pd(_mm512_add_pd(_mm512_loadu_pd(x + r), va), _mm512_loadu_pd(mx.data() + r));
+          for (unsigned k = _mm512_cmp_pd_mask(v, vlo, _CMP_GE_OQ); k; k &= k - 1) {
+            const long i = r + __builtin_ctz(k);
+            const long p = pos[i - r0]++;
+            s.idx[p] = int(c);
+            s.val[p] = x[i];
+          }
+        }
+      }
+#endif
+      for (; r < r1; ++r)
+        if (x[r] + ac - mx[r] >= -keep) {
+          const long p = pos[r - r0]++;
+          s.idx[p] = int(c);
+          s.val[p] = x[r];
+        }
+    }
+  };
+  for_each_index(nq, R * C, chunk_fill);
+}
+
 }  // namespace
 
 template <typename T>
 void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
   COTREG_CHECK(s.A != nullptr, "screened_lse: call screened_lse_reset first");
   const Mat<T>& A = *s.A;
-  const long R = A.rows(), C = A.cols();
-  COTREG_CHECK(a.size() == R, "screened_lse: vector has " << a.size() << " entries, matrix " << R << " rows");
+  // R: entries of a (reduced over), C: outputs; swapped in rows mode
+  const long R = s.rows ? A.cols() : A.rows(), C = s.rows ? A.rows() : A.cols();
+  COTREG_CHECK(a.size() == R, "screened_lse: vector has " << a.size() << " entries, matrix " << A.rows() << "x"
+                                                          << A.cols() << (s.rows ? " (rows mode)" : ""));
   ++s.calls;
-  if (!s.built || (!s.dense && max_change(a, s.ref) > T(kScreenSlack))) build(s, a);
+  if (!s.built || (!s.dense && max_change(a, s.ref) > T(kScreenSlack))) {
+    if (s.rows) build_rows(s, a); else build(s, a);
+  }
   if (s.dense) {
     if (!s.absorbed || max_change(a, s.alpha) > T(absorb_drift<T>())) {
-      absorb(s, a);
+      absorb(s, s.rows ? s.At : A, a);
       out = s.l;  // exact at the absorption point
       return;
     }
@@ -186,6 +268,8 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
 
 template void screened_lse_reset<float>(ScreenedLse<float>&, const Mat<float>&);
 template void screened_lse_reset<double>(ScreenedLse<double>&, const Mat<double>&);
+template void screened_lse_reset_rows<float>(ScreenedLse<float>&, const Mat<float>&);
+template void screened_lse_reset_rows<double>(ScreenedLse<double>&, const Mat<double>&);
 template void screened_lse<float>(ScreenedLse<float>&, const Vec<float>&, Vec<float>&);
 template void screened_lse<double>(ScreenedLse<double>&, const Vec<double>&, Vec<double>&);
 

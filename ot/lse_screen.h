@@ -46,13 +46,15 @@ constexpr double absorb_drift() {
 template <typename T>
 struct ScreenedLse {
   const Mat<T>* A = nullptr;  // (R, C), not owned; must outlive the calls
-  std::vector<long> ptr;      // (C + 1) CSC offsets into idx / val
-  std::vector<int> idx;       // candidate rows per column
-  std::vector<T> val;         // A_rc of the candidates (contiguous per column)
+  bool rows = false;          // reduce along the rows instead: out_r = LSE_c(A_rc + a_c)
+  std::vector<long> ptr;      // (C + 1) CSC offsets into idx / val ((R + 1), CSR, in rows mode)
+  std::vector<int> idx;       // candidate rows per column (columns per row)
+  std::vector<T> val;         // A_rc of the candidates (contiguous per column / row)
   Vec<T> ref;                 // a at the last build
   bool built = false;
   bool dense = false;         // lists too full: scaling-domain kernel below
-  Mat<T> Kt;                  // dense mode: (R, C) absorbed kernel
+  Mat<T> Kt;                  // dense mode: (R, C) absorbed kernel ((C, R) of A^T in rows mode)
+  Mat<T> At;                  // rows mode, dense: A^T, formed when the lists turn out dense
   Vec<T> alpha, l;            // dense mode: a and the LSE at the last absorption
   bool absorbed = false;
   std::vector<T> buf;         // one-thread scratch
@@ -65,7 +67,13 @@ struct ScreenedLse {
 template <typename T>
 void screened_lse_reset(ScreenedLse<T>& s, const Mat<T>& A);
 
-// out: (C) = LSE_r(A_rc + a_r); a: (R). -inf columns give -inf.
+// The same over the rows of A (out_r = LSE_c(A_rc + a_c)), without forming A^T: the u half-steps
+// on log_K. Lists and results are those of screened_lse_reset on A^T (same candidates, same
+// order, same sums); only the dense mode forms A^T.
+template <typename T>
+void screened_lse_reset_rows(ScreenedLse<T>& s, const Mat<T>& A);
+
+// out: (C) = LSE_r(A_rc + a_r); a: (R). -inf columns give -inf. Rows mode: out (R), a (C).
 template <typename T>
 void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out);
 

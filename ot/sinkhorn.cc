@@ -58,8 +58,8 @@ Vec<T> finite_or_zero(const Vec<T>& x) {
 }
 
 template <typename T>
-void fused_absorb(FusedDense<T>& f, const Mat<T>& log_K, const Vec<T>& log_u, const Vec<T>& log_v) {
-  const long N = log_K.rows(), M = log_K.cols();
+void fused_absorb(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_u, const Vec<T>& log_v) {
+  const long M = log_Kt.rows(), N = log_Kt.cols();  // log_Kt: (M, N) = log_K^T, rows of log_K contiguous
   f.alpha = log_u;
   f.beta = log_v;
   const Vec<T> a = finite_or_zero(log_u), b = finite_or_zero(log_v);
@@ -69,7 +69,7 @@ void fused_absorb(FusedDense<T>& f, const Mat<T>& log_K, const Vec<T>& log_u, co
       f.Kr.col(i).setZero();
       return;
     }
-    f.Kr.col(i) = exp_flush((log_K.row(i).transpose().array() + a[i] + b.array()).matrix());
+    f.Kr.col(i) = exp_flush((log_Kt.col(i).array() + a[i] + b.array()).matrix());
     for (long j = 0; j < M; ++j)
       if (log_v[j] == neg_inf<T>()) f.Kr(j, i) = 0;
   };
@@ -80,11 +80,11 @@ void fused_absorb(FusedDense<T>& f, const Mat<T>& log_K, const Vec<T>& log_u, co
 
 // One u then v iteration; false: a sum underflowed (nothing was updated).
 template <typename T>
-bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log_b, T rho,
+bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a, const Vec<T>& log_b, T rho,
                      const Vec<T>& log_u, const Vec<T>& log_v, Vec<T>& new_u, Vec<T>& new_v) {
-  const long N = log_K.rows(), M = log_K.cols();
+  const long N = log_Kt.cols(), M = log_Kt.rows();
   if (!f.absorbed || max_change(log_u, f.alpha) > T(kAbsorbDrift) || max_change(log_v, f.beta) > T(kAbsorbDrift))
-    fused_absorb(f, log_K, log_u, log_v);
+    fused_absorb(f, log_Kt, log_u, log_v);
   const Vec<T> vt = (log_v.array() == neg_inf<T>()).select(T(0), (log_v - f.beta).array().exp()).matrix();
   new_u.resize(N);
   f.acc.setZero(M, FusedDense<T>::kChunks);
@@ -130,7 +130,7 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_K, const Vec<T>& log_a,
   }
   if (!ok) return false;
   if (drifted) {  // the new u left the absorbed range: absorb it, then the v half-step alone
-    fused_absorb(f, log_K, new_u, log_v);
+    fused_absorb(f, log_Kt, new_u, log_v);
     f.acc.setZero(M, FusedDense<T>::kChunks);
     auto chunk2 = [&](long c) {
       const long i0 = N * c / nc, i1 = N * (c + 1) / nc;
@@ -181,7 +181,7 @@ int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log
     }
     bool done = false;
     if (use_fused) {
-      done = fused_iteration(fused, log_K, log_a, log_b, rho, log_u, log_v, new_u, new_v);
+      done = fused_iteration(fused, log_Kt, log_a, log_b, rho, log_u, log_v, new_u, new_v);
       if (!done) {
         use_fused = false;
         fused.Kr.resize(0, 0);
