@@ -10,6 +10,8 @@
 #      REUSE_PEER=1 (keep an existing peer run and bundle in OUT; re-time ours only),
 #      STUDY=1 (also what inner_tol / eps-scaling change, ot_compare --study), REPEATS (3),
 #      TABLE_ONLY=1 (print the tables from the JSON files already in OUT),
+#      MEDIAN_RUNS="OUT1 OUT2 ..." (only print, per size, every run's ratios and their median,
+#      from OUT directories of earlier runs),
 #      POT_REPEATS (5): POT's sinkhorn_unbalanced is timed again on the bundle's Cpq, mu, nu,
 #      POT_REPEATS calls each with OpenBLAS on 1 and on 2 threads (median), against our
 #      sinkhorn_log with the same iterations, POT_REPEATS calls per thread count (median).
@@ -22,6 +24,39 @@ OUT=${OUT:-/tmp/cotreg_bench_ot}
 SK_ITERS=${SK_ITERS:-1000}
 GW_ITERS=${GW_ITERS:-20}
 SIZES=${*:-128 256 512 1024 2048}
+if [ -n "${MEDIAN_RUNS:-}" ]; then
+  /usr/bin/python3 - "$SIZES" $MEDIAN_RUNS <<'PY'
+import json, statistics as st, sys
+sizes, runs = sys.argv[1].split(), sys.argv[2:]
+load = lambda d, f: json.load(open("%s/%s" % (d, f)))
+cs = lambda v, fmt: ", ".join(fmt % x for x in v)
+print("| N | numpy ref / outer (runs %s) | ours 1 thr / outer | ref / ours, 1 thr | median | ours 2 thr / outer "
+      "| ref / ours, 2 thr | median | plan vs ref (max rel) |" % ", ".join(str(i + 1) for i in range(len(runs))))
+print("|---" * 9 + "|")
+for n in sizes:
+    ref = [load(d, "peer_%s.json" % n)["reference"]["time_per_outer_s"] for d in runs]
+    ours = [load(d, "ours_%s.json" % n)["runs"] for d in runs]
+    o1, o2 = [r[0]["coupled_per_outer_s"] for r in ours], [r[-1]["coupled_per_outer_s"] for r in ours]
+    same = all(r[0]["E_final"] == r[-1]["E_final"] for r in ours)
+    r1, r2 = [a / b for a, b in zip(ref, o1)], [a / b for a, b in zip(ref, o2)]
+    plan = max(max(x["plan_max_abs_diff_rel"] for x in r) for r in ours)
+    print("| %s | %s | %s | %s | %.1fx | %s | %s | %.1fx | %.1e%s |" % (n, cs(ref, "%.4f"), cs(o1, "%.4f"), cs(r1, "%.1f"),
+          st.median(r1), cs(o2, "%.4f"), cs(r2, "%.1f"), st.median(r2), plan, "" if same else " (1 != 2 threads!)"))
+print()
+print("| N | POT 1 thr (median of its calls, per run) | ours 1 thr | POT / ours | median | POT 2 thr | ours 2 thr "
+      "| POT / ours | median |")
+print("|---" * 9 + "|")
+for n in sizes:
+    cells = []
+    for t, idx in ((1, 0), (2, -1)):
+        p = [load(d, "pot_%s_t%d.json" % (n, t))["median_s"] for d in runs]
+        o = [load(d, "ours_%s.json" % n)["runs"][idx]["sinkhorn_s"] for d in runs]
+        r = [a / b for a, b in zip(p, o)]
+        cells.append("%s | %s | %s | %.1fx" % (cs(p, "%.3f"), cs(o, "%.3f"), cs(r, "%.1f"), st.median(r)))
+    print("| %s | %s |" % (n, " | ".join(cells)))
+PY
+  exit 0
+fi
 cmake --build "$BUILD" --target ot_compare -j2 >/dev/null 2>&1 || { echo "build of ot_compare failed" >&2; exit 1; }
 # Idle OpenMP threads sleep instead of spinning: on a shared 2-core machine spinning workers
 # starve the other thread (the peers README sets the same for torch).
@@ -97,6 +132,18 @@ for n in sizes:
         cells += ["%.4f s (%d)" % (p["median_s"], len(p["times_s"])),
                   "%.4f s (%d)" % (r["sinkhorn_s"], r.get("sinkhorn_repeats", 0)), "%.1fx" % (p["median_s"] / r["sinkhorn_s"])]
     print("| %s | %s |" % (n, " | ".join(cells)))
+print()
+print("| N | where 1 thread spends a solve (last repeat, sums over the outer steps) | steps 0, 1, 2 | a late step | workspace |")
+print("|---" * 5 + "|")
+for n in sizes:
+    r = json.load(open("%s/ours_%s.json" % (out, n)))["runs"][0]
+    st = r.get("steps") or []
+    if not st:
+        continue
+    tot = lambda k: sum(s[k] for s in st)
+    print("| %s | %.3f s: H %.3f, inner %.3f, plan %.3f, objective %.3f, kernel %.3f | %s s | %.4f s | %.0f MB |" % (
+        n, tot("s"), tot("h"), tot("inner"), tot("plan"), tot("diag"), tot("kernel"),
+        ", ".join("%.4f" % s["s"] for s in st[:3]), st[-1]["s"], r["workspace_MB"]))
 study = [(n, json.load(open("%s/ours_%s.json" % (out, n))).get("study")) for n in sizes]
 if any(s for _, s in study):
     print()
