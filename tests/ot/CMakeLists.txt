@@ -10,4 +10,5 @@ cotreg_add_tests(ot_tests
     coupled_grad_test.cc
     op_test.cc
     npy_test.cc
+    lse_screen_test.cc
   LIBS cotreg_ot cotreg_io nlohmann_json::nlohmann_json)

@@ -1,0 +1,64 @@
+#include "ot/lse_screen.h"
+
+#include "ot/lse.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace cotreg::ot {
+namespace {
+
+// A = -C / eps for C uniform in [0, 1] (203 x 29: the rows-mode chunks of 12-13 rows and the
+// columns of 29 both run the 8-wide mask scans and their scalar tails), with one
+// empty row (all -inf), as log_K has for a zero marginal entry.
+Mat<double> log_kernel(double eps, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> U(0, 1);
+  Mat<double> A(203, 29);
+  for (long t = 0; t < A.size(); ++t) A.data()[t] = -U(rng) / eps;
+  A.row(5).setConstant(neg_inf<double>());
+  return A;
+}
+
+// A random walk of potentials with steps up to `step` (drifts past kScreenSlack and
+// absorb_drift, so the lists are rebuilt and the dense kernel re-absorbed along the way).
+std::vector<Vec<double>> walk(long n, int count, double step, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> U(-step, step);
+  std::vector<Vec<double>> out;
+  Vec<double> a = Vec<double>::Zero(n);
+  for (int t = 0; t < count; ++t) {
+    for (long i = 0; i < n; ++i) a[i] += U(rng);
+    out.push_back(a);
+  }
+  return out;
+}
+
+TEST(ScreenedLse, RowsModeGivesTheBitsOfColumnsModeOnTheTranspose) {
+  // eps 0.001: entries spread over 1000 units, sparse lists; eps 0.5: every entry a candidate,
+  // the dense (absorbed kernel) mode.
+  for (const double eps : {0.001, 0.5}) {
+    const Mat<double> A = log_kernel(eps, 7);
+    const Mat<double> At = A.transpose();
+    ScreenedLse<double> cols, rows;
+    screened_lse_reset(cols, At);
+    screened_lse_reset_rows(rows, A);
+    for (const Vec<double>& a : walk(A.cols(), 40, eps < 0.01 ? 40.0 : 60.0, 11)) {
+      Vec<double> oc, orow, exact;
+      screened_lse(cols, a, oc);
+      screened_lse(rows, a, orow);
+      ASSERT_EQ(orow.size(), A.rows());
+      for (long i = 0; i < A.rows(); ++i) EXPECT_EQ(orow[i], oc[i]) << "eps " << eps << " row " << i;
+      lse_rows(A, a, exact);  // the dense reference: equal to ulps (left-out terms are < e^-50)
+      EXPECT_EQ(orow[5], neg_inf<double>());
+      for (long i = 0; i < A.rows(); ++i)
+        if (i != 5) EXPECT_NEAR(orow[i], exact[i], 1e-12 * std::max(1.0, std::abs(exact[i]))) << "eps " << eps;
+    }
+    EXPECT_EQ(rows.dense, eps > 0.01);
+    EXPECT_GT(rows.rebuilds + rows.absorptions, 2);  // the walk did move the lists / the kernel
+  }
+}
+
+}  // namespace
+}  // namespace cotreg::ot
