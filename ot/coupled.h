@@ -79,7 +79,8 @@ struct CoupledOuterDiag {
   double res_u = 0, res_v = 0;  // fixed-point residuals of both inner equations (log units)
   double seconds = 0;
   // Where the step's time went: building log_K, the inner loop, the new plan (log G, G), the H
-  // step of the new plan, the objective and residuals. plan_nnz: non-zeros of G^{k+1};
+  // step of the new plan, the objective and residuals (eps-scaling stages, when on, are in
+  // `seconds` only). plan_nnz: non-zeros of G^{k+1};
   // h_sparse: its H step took the sparse path (gw.h).
   double t_kernel = 0, t_inner = 0, t_plan = 0, t_h = 0, t_diag = 0;
   long plan_nnz = 0;
