@@ -14,9 +14,13 @@
 // kernel (the stabilised Sinkhorn of Schmitzer 2019):
 //   Kt_rc = exp(A_rc + alpha_r - l_c),  alpha = a, l = LSE at the last absorption,
 //   out_c = l_c + log sum_r Kt_rc exp(a_r - alpha_r)
-// which is one GEMV and R exps per call instead of R C exps. Each column of Kt has its maximum
-// in [1/R, 1], so nothing underflows that matters; the kernel is re-absorbed (R C exps) when
-// max |a - alpha| exceeds kAbsorbDrift = 30, so exp(a - alpha) stays within e^+-30.
+// which is one GEMV and R exps per call instead of R C exps. The kernel is re-absorbed (R C exps)
+// when max |a - alpha| exceeds D = absorb_drift<T>(), so w = exp(a - alpha) stays within e^+-D.
+// Each column of Kt has its maximum in [1/R, 1]; after a drift of at most D its largest term is
+// at least e^-D / R, and a term within e^-kScreenDrop of that has Kt >= e^(-2D - kScreenDrop) / R,
+// which must not underflow: D = 200 in double (e^-457 / R), 30 in float (as before; float plans are
+// approximate anyway). In dense mode the lists are not rebuilt (they are not read); the next
+// outer step starts afresh.
 //
 // Results are deterministic (the same calls give the same bits for any thread count) and
 // differ from the dense kernel only by the left-out terms.
@@ -24,24 +28,33 @@
 
 #include "ot/types.h"
 
+#include <type_traits>
 #include <vector>
 
 namespace cotreg::ot {
 
 constexpr double kScreenDrop = 50.0;   // terms below m_c - 50 are left out
-constexpr double kScreenSlack = 150.0;  // drift of a allowed before the lists are rebuilt
-constexpr double kAbsorbDrift = 30.0;   // dense mode: drift allowed before re-absorbing
+constexpr double kScreenSlack = 80.0;  // drift of a allowed before the lists are rebuilt
+constexpr double kAbsorbDrift = 30.0;   // the fused dense Sinkhorn (sinkhorn.cc): drift before re-absorbing
+
+// Dense mode of the screened LSE: drift of a allowed before re-absorbing (see above).
+template <typename T>
+constexpr double absorb_drift() {
+  return std::is_same_v<T, float> ? 30.0 : 200.0;
+}
 
 template <typename T>
 struct ScreenedLse {
   const Mat<T>* A = nullptr;  // (R, C), not owned; must outlive the calls
-  std::vector<long> ptr;      // (C + 1) CSC offsets into idx / val
-  std::vector<int> idx;       // candidate rows per column
-  std::vector<T> val;         // A_rc of the candidates (contiguous per column)
+  bool rows = false;          // reduce along the rows instead: out_r = LSE_c(A_rc + a_c)
+  std::vector<long> ptr;      // (C + 1) CSC offsets into idx / val ((R + 1), CSR, in rows mode)
+  std::vector<int> idx;       // candidate rows per column (columns per row)
+  std::vector<T> val;         // A_rc of the candidates (contiguous per column / row)
   Vec<T> ref;                 // a at the last build
   bool built = false;
   bool dense = false;         // lists too full: scaling-domain kernel below
-  Mat<T> Kt;                  // dense mode: (R, C) absorbed kernel
+  Mat<T> Kt;                  // dense mode: (R, C) absorbed kernel ((C, R) of A^T in rows mode)
+  Mat<T> At;                  // rows mode, dense: A^T, formed when the lists turn out dense
   Vec<T> alpha, l;            // dense mode: a and the LSE at the last absorption
   bool absorbed = false;
   std::vector<T> buf;         // one-thread scratch
@@ -54,7 +67,13 @@ struct ScreenedLse {
 template <typename T>
 void screened_lse_reset(ScreenedLse<T>& s, const Mat<T>& A);
 
-// out: (C) = LSE_r(A_rc + a_r); a: (R). -inf columns give -inf.
+// The same over the rows of A (out_r = LSE_c(A_rc + a_c)), without forming A^T: the u half-steps
+// on log_K. Lists and results are those of screened_lse_reset on A^T (same candidates, same
+// order, same sums); only the dense mode forms A^T.
+template <typename T>
+void screened_lse_reset_rows(ScreenedLse<T>& s, const Mat<T>& A);
+
+// out: (C) = LSE_r(A_rc + a_r); a: (R). -inf columns give -inf. Rows mode: out (R), a (C).
 template <typename T>
 void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out);
 

@@ -8,7 +8,8 @@
 //     the paper's fixed 100 half-steps (time, inner steps, E, mass, marginal errors, plan
 //     distance and row-argmax agreement with the default plan).
 // Prints one JSON object.
-//   ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps 0.01] [--sinkhorn-iters 1000] [--study 1]
+//   ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps 0.01] [--sinkhorn-iters 1000]
+//              [--sinkhorn-repeats R (default: --repeats)] [--study 1]
 #include "common/check.h"
 #include "ot/coupled.h"
 #include "ot/reference_params.h"
@@ -20,6 +21,10 @@
 
 #ifdef COTREG_HAVE_OPENMP
 #include <omp.h>
+#endif
+
+#ifdef __GLIBC__
+#include <malloc.h>
 #endif
 
 #include <algorithm>
@@ -45,7 +50,7 @@ int main(int argc, char** argv) try {
   COTREG_CHECK(argc >= 2, "usage: ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps E] [--sinkhorn-iters K]");
   const std::string dir = argv[1];
   std::vector<int> threads = {1, 2};
-  int repeats = 3, sk_iters = 1000, study = 0;
+  int repeats = 3, sk_iters = 1000, study = 0, sk_repeats = -1;
   double sk_eps = 0.01;
   for (int a = 2; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
@@ -60,12 +65,21 @@ int main(int argc, char** argv) try {
       sk_eps = std::stod(v);
     } else if (k == "--study") {
       study = std::stoi(v);
+    } else if (k == "--sinkhorn-repeats") {
+      sk_repeats = std::stoi(v);
     } else if (k == "--sinkhorn-iters") {
       sk_iters = std::stoi(v);
     } else {
       COTREG_CHECK(false, "ot_compare: unknown option " << k);
     }
   }
+  // The peer's malloc tuning (pot_coupled_ot.py tune_malloc, applied to the numpy reference in
+  // the same script): freed (N, M) buffers stay in the heap, so repeated solves do not fault
+  // their pages in again. The first solve of a process still does (huge pages, types.h).
+  bool malloc_tuned = false;
+#ifdef __GLIBC__
+  malloc_tuned = mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024) == 1 && mallopt(M_TRIM_THRESHOLD, 512 * 1024 * 1024) == 1;
+#endif
   std::ifstream pin(dir + "/params.json");
   COTREG_CHECK(pin, "ot_compare: cannot open " << dir << "/params.json");
   const auto params = nlohmann::json::parse(pin);
@@ -81,6 +95,7 @@ int main(int argc, char** argv) try {
   out["N"] = Cpq.rows();
   out["M"] = Cpq.cols();
   out["outer_count"] = opt.resolved_outer_count();
+  out["malloc_tuned"] = malloc_tuned;
   out["gemm_backend"] = gemm_backend() == GemmBackend::Eigen ? "eigen" : "openblas";
   for (int t : threads) {
 #ifdef COTREG_HAVE_OPENMP
@@ -100,7 +115,7 @@ int main(int argc, char** argv) try {
     so.reference = Reference::Uniform;  // POT 0.8.2's sinkhorn_unbalanced (entropy form)
     so.max_iter = sk_iters;
     so.tol = 0;
-    for (int rep = 0; rep < repeats; ++rep) {
+    for (int rep = 0; rep < (sk_repeats > 0 ? sk_repeats : repeats); ++rep) {
       const auto t0 = clock::now();
       const auto s = sinkhorn_log<double>(Cpq, mu, nu, so);
       sk_times.push_back(std::chrono::duration<double>(clock::now() - t0).count());
@@ -115,6 +130,11 @@ int main(int argc, char** argv) try {
     row["sinkhorn_eps"] = sk_eps;
     row["sinkhorn_iters"] = sk_iters;
     row["sinkhorn_s"] = median(sk_times);
+    row["sinkhorn_repeats"] = long(sk_times.size());
+    for (const auto& h : r.history)  // the last repeat's steps: where the time goes
+      row["steps"].push_back({{"k", h.k}, {"s", h.seconds}, {"kernel", h.t_kernel}, {"inner", h.t_inner},
+                              {"plan", h.t_plan}, {"h", h.t_h}, {"diag", h.t_diag}, {"nnz", h.plan_nnz},
+                              {"sparse", h.h_sparse}});
     out["runs"].push_back(row);
   }
   if (study) {
