@@ -91,11 +91,13 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
   for (Matcher m : o.matchers) matchers.push_back(matcher_name(m));
   nlohmann::json config = eval_table_config(dataset, reg.model ? reg.model_path : "", o);
   // The model's OT solvers as run (with --ot-override applied): part of the resume identity.
-  if (reg.model)
-    config["model_ot"] = {{"coarse_ot", cotreg_config_to_json(reg.model->config)["coarse_ot"]},
-                          {"fine_ot", cotreg_config_to_json(reg.model->config)["fine_ot"]},
+  if (reg.model) {
+    const nlohmann::json mc = cotreg_config_to_json(reg.model->config);
+    config["model_ot"] = {{"coarse_ot", mc.at("coarse_ot")},
+                          {"fine_ot", mc.at("fine_ot")},
                           {"coarse_inner_tol", reg.model->config.coarse_ot.inner_tol},
                           {"fine_inner_tol", reg.model->config.fine_ot.inner_tol}};
+  }
   EvalRunOptions run;
   run.jsonl = out + "/pairs.jsonl";
   run.fresh = t.fresh;
