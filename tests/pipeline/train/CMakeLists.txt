@@ -8,4 +8,5 @@ cotreg_add_tests(trainer_tests
     trainer_test.cc
     validation_test.cc
     train_plot_test.cc
+    crop_set_test.cc
   LIBS cotreg_trainer)

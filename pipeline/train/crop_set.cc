@@ -1,0 +1,101 @@
+#include "pipeline/train/crop_set.h"
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "common/check.h"
+#include "common/rng.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/ply.h"
+
+namespace cotreg {
+namespace fs = std::filesystem;
+
+namespace {
+// Separates this seed stream from the trainer's (which mixes the config seed with the epoch).
+constexpr uint64_t kCropSetDomain = 0x63726f707365742dULL;  // "cropset-"
+
+uint64_t name_hash(const std::string& s) {
+  uint64_t h = 1469598103934665603ULL;  // FNV-1a
+  for (char ch : s) h = (h ^ static_cast<unsigned char>(ch)) * 1099511628211ULL;
+  return h;
+}
+}  // namespace
+
+void CropSetOptions::validate() const {
+  crop.validate();
+  COTREG_CHECK(per_scan >= 1, "CropSetOptions: per_scan must be >= 1, got " << per_scan);
+}
+
+CropSetResult crop_set_write(const std::vector<std::string>& scans, const CropSetOptions& options,
+                             const std::string& out_dir) {
+  options.validate();
+  COTREG_CHECK(!scans.empty(), "crop_set_write: no scans given");
+  std::set<std::string> stems;
+  for (const auto& s : scans)
+    COTREG_CHECK(stems.insert(fs::path(s).stem().string()).second,
+                 "crop_set_write: two scans share the file name " << fs::path(s).stem().string()
+                                                                    << " (their crops would collide): " << s);
+  std::error_code ec;
+  fs::create_directories(fs::path(out_dir) / "clouds", ec);
+  COTREG_CHECK(!ec, "crop_set_write: cannot create " << (fs::path(out_dir) / "clouds").string() << ": " << ec.message());
+
+  CropSetResult r;
+  nlohmann::json manifest_pairs = nlohmann::json::array();
+  for (const auto& scan_path : scans) {
+    const PointCloud scan = cloud_read(scan_path);
+    const std::string stem = fs::path(scan_path).stem().string();
+    const uint64_t h = name_hash(fs::path(scan_path).filename().string());
+    for (int k = 0; k < options.per_scan; ++k) {
+      const uint64_t seed = rng_stream_seed(rng_stream_seed(options.seed ^ kCropSetDomain, static_cast<uint64_t>(k)), h);
+      const CropPair p = crop_pair_make(scan, options.crop, seed, scan_path);
+      CropSetPair out;
+      const std::string base = "clouds/" + stem + "_" + std::to_string(k);
+      out.entry.source = base + "_src.ply";
+      out.entry.target = base + "_tgt.ply";
+      out.entry.has_gt = true;
+      out.entry.T = p.T_gt;
+      out.overlap_drawn = p.overlap_drawn;
+      out.overlap_measured = p.overlap_measured;
+      out.source_points = p.source.size();
+      out.target_points = p.target.size();
+      ply_write((fs::path(out_dir) / out.entry.source).string(), p.source);
+      ply_write((fs::path(out_dir) / out.entry.target).string(), p.target);
+      manifest_pairs.push_back({{"source", out.entry.source},
+                                {"target", out.entry.target},
+                                {"scan", scan_path},
+                                {"index", k},
+                                {"seed", seed},
+                                {"overlap_drawn", p.overlap_drawn},
+                                {"overlap_measured", p.overlap_measured},
+                                {"source_points", out.source_points},
+                                {"target_points", out.target_points}});
+      r.pairs.push_back(std::move(out));
+    }
+  }
+  std::vector<PairEntry> entries;
+  for (const auto& p : r.pairs) entries.push_back(p.entry);
+  r.pair_list = (fs::path(out_dir) / "pairs.txt").string();
+  r.manifest = (fs::path(out_dir) / "crops.json").string();
+  pair_list_write(r.pair_list, entries);
+  const CropPairOptions& c = options.crop;
+  const nlohmann::json manifest = {
+      {"seed", options.seed},
+      {"per_scan", options.per_scan},
+      {"crop",
+       {{"overlap_min", c.overlap_min},
+        {"overlap_max", c.overlap_max},
+        {"split", c.split == CropSplit::kHorizontal ? "horizontal" : "any"},
+        {"voxel", c.voxel},
+        {"noise_sigma", c.noise_sigma},
+        {"max_rotation_deg", c.max_rotation_deg},
+        {"max_translation", c.max_translation},
+        {"overlap_radius", c.overlap_radius}}},
+      {"pairs", manifest_pairs}};
+  io_write_file_atomic(r.manifest, manifest.dump(1) + "\n");
+  return r;
+}
+
+}  // namespace cotreg

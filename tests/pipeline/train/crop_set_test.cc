@@ -1,0 +1,121 @@
+#include "pipeline/train/crop_set.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "common/check.h"
+#include "common/rng.h"
+#include "pipeline/geometry/neighbors.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/ply.h"
+#include "tests/pipeline/test_util.h"
+
+namespace cotreg {
+namespace {
+namespace fs = std::filesystem;
+
+// A 2 x 2 x 1 m box surface sampled with 6000 points: a scan big enough for 5 cm crops.
+std::string write_scan(const std::string& dir, const std::string& name) {
+  Rng rng(7);
+  PointCloud c;
+  c.points.resize(6000, 3);
+  for (int i = 0; i < 6000; ++i) {
+    Eigen::Vector3d p(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0, 1));
+    p[i % 3] = (i % 3 == 2) ? (i % 2 ? 0.0 : 1.0) : (i % 2 ? -1.0 : 1.0);
+    c.points.row(i) = p.transpose().cast<float>();
+  }
+  fs::create_directories(dir);
+  const std::string path = dir + "/" + name;
+  ply_write(path, c);
+  return path;
+}
+
+CropSetOptions small_options() {
+  CropSetOptions o;
+  o.per_scan = 3;
+  o.seed = 5;
+  o.crop.voxel = 0.05;
+  o.crop.overlap_min = 0.3;
+  o.crop.overlap_max = 0.5;
+  o.crop.overlap_radius = 0.075;
+  return o;
+}
+
+TEST(CropSet, WritesPairListWhoseGroundTruthAlignsTheCrops) {
+  const std::string dir = test::temp_path("cropset_gt");
+  const std::string scan = write_scan(dir, "box.ply");
+  const CropSetResult r = crop_set_write({scan}, small_options(), dir + "/set");
+  ASSERT_EQ(r.pairs.size(), 3u);
+  const std::vector<PairEntry> back = pair_list_read(r.pair_list);
+  ASSERT_EQ(back.size(), 3u);
+  for (size_t k = 0; k < back.size(); ++k) {
+    ASSERT_TRUE(back[k].has_gt);
+    EXPECT_LT((back[k].T - r.pairs[k].entry.T).cwiseAbs().maxCoeff(), 1e-9);
+    const PointCloud src = cloud_read(back[k].source);
+    const PointCloud tgt = cloud_read(back[k].target);
+    EXPECT_EQ(src.size(), r.pairs[k].source_points);
+    // Under T, the measured share of source points lands within the overlap radius of the
+    // target: recompute it from the files.
+    PointsF moved = ((back[k].T.topLeftCorner<3, 3>() * src.points.cast<double>().transpose()).colwise() +
+                     back[k].T.topRightCorner<3, 1>())
+                        .transpose()
+                        .cast<float>();
+    const KdTree tree(tgt.points);
+    int close = 0;
+    for (Eigen::Index i = 0; i < moved.rows(); ++i) {
+      const Eigen::RowVector3f q = moved.row(i);
+      int32_t idx = 0;
+      float d2 = 0;
+      ASSERT_EQ(tree.knn_query(q.data(), 1, &idx, &d2), 1);
+      if (d2 < 0.075f * 0.075f) ++close;
+    }
+    const double measured = static_cast<double>(close) / static_cast<double>(moved.rows());
+    EXPECT_NEAR(measured, r.pairs[k].overlap_measured, 0.01);
+    EXPECT_GT(measured, 0.2);
+    // Each crop is moved independently: the ground truth is not the identity.
+    EXPECT_GT((back[k].T - Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff(), 1e-3);
+  }
+  EXPECT_TRUE(fs::exists(r.manifest));
+  fs::remove_all(dir);
+}
+
+TEST(CropSet, SameSeedGivesByteIdenticalFilesAndAnotherSeedDiffers) {
+  const std::string dir = test::temp_path("cropset_seed");
+  const std::string scan = write_scan(dir, "box.ply");
+  CropSetOptions o = small_options();
+  const CropSetResult a = crop_set_write({scan}, o, dir + "/a");
+  const CropSetResult b = crop_set_write({scan}, o, dir + "/b");
+  o.seed = 6;
+  const CropSetResult c = crop_set_write({scan}, o, dir + "/c");
+  EXPECT_EQ(io_read_file(a.pair_list), io_read_file(b.pair_list));
+  EXPECT_EQ(io_read_file(dir + "/a/clouds/box_2_src.ply"), io_read_file(dir + "/b/clouds/box_2_src.ply"));
+  EXPECT_NE(io_read_file(a.pair_list), io_read_file(c.pair_list));
+  fs::remove_all(dir);
+}
+
+TEST(CropSet, RejectsDuplicateNamesMissingScansAndBadOptions) {
+  const std::string dir = test::temp_path("cropset_bad");
+  const std::string scan = write_scan(dir, "box.ply");
+  fs::create_directories(dir + "/other");
+  fs::copy_file(scan, dir + "/other/box.ply");
+  EXPECT_THROW(crop_set_write({scan, dir + "/other/box.ply"}, small_options(), dir + "/set"), Error);
+  try {
+    crop_set_write({dir + "/missing.ply"}, small_options(), dir + "/set");
+    FAIL() << "no error for a missing scan";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("missing.ply"), std::string::npos) << e.what();
+  }
+  CropSetOptions o = small_options();
+  o.per_scan = 0;
+  EXPECT_THROW(crop_set_write({scan}, o, dir + "/set"), Error);
+  o = small_options();
+  o.crop.overlap_min = 0.9;
+  EXPECT_THROW(crop_set_write({scan}, o, dir + "/set"), Error);
+  EXPECT_THROW(crop_set_write({}, small_options(), dir + "/set"), Error);
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace cotreg
