@@ -51,6 +51,7 @@ struct TableArgs {
   std::vector<int> samples = {5000, 2500, 1000, 500, 250};
   std::vector<std::string> matchers = {"cot", "mnn"};
   std::vector<std::string> estimators = {"ransac", "svd"};
+  double coarse_radius = 0;
 };
 
 std::string file_stem(const std::string& path) {
@@ -82,6 +83,7 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
   o.ransac = reg.opts.ransac;
   o.ransac.max_correspondence_distance = reg.corr_distance;
   o.fpfh_options = reg.opts;
+  o.coarse_radius = t.coarse_radius;
   o.validate();
   const Dataset ds = dataset_open(dataset);
   ::mkdir(out.c_str(), 0755);
@@ -159,6 +161,9 @@ Subcommand cli_add_eval(CLI::App& root) {
       ->delimiter(',')->check(CLI::IsMember({"cot", "mnn", "cot-pm"}))->capture_default_str();
   app->add_option("--estimators", args->table.estimators, "--table: ransac (RANSAC-50k at --corr-distance), svd (weighted SVD)")
       ->delimiter(',')->check(CLI::IsMember({"ransac", "svd"}))->capture_default_str();
+  app->add_option("--coarse-radius", args->table.coarse_radius,
+                  "--table: a coarse match is correct when its superpoints are within this distance (m) under the ground "
+                  "truth; 0 = the model's superpoint voxel")->capture_default_str();
   app->add_flag("--no-fpfh", args->table.no_fpfh, "--table: leave out the FPFH row");
   app->add_flag("--fresh", args->table.fresh, "--table: start over instead of resuming from <out>/pairs.jsonl");
   args->reg.add_to(app);

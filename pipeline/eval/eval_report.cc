@@ -69,11 +69,25 @@ EvalGroupSummary summarise_group(const std::string& group,
       prs.push_back(r);
       ms.model_s += m->model_s;
       ms.n_corr += m->n_corr;
+      ms.n_coarse += m->n_coarse;
     }
     ms.pairs = static_cast<int>(mrecs.size());
     if (ms.pairs > 0) {
       ms.model_s /= ms.pairs;
       ms.n_corr /= ms.pairs;
+      ms.n_coarse /= ms.pairs;
+    }
+    int with_cp = 0;
+    double cp = 0, cpt = 0;
+    for (const EvalMethodRecord* m : mrecs)
+      if (m->coarse_precision >= 0) {
+        ++with_cp;
+        cp += m->coarse_precision;
+        cpt += m->coarse_precision_top;
+      }
+    if (with_cp > 0) {
+      ms.coarse_precision = cp / with_cp;
+      ms.coarse_precision_top = cpt / with_cp;
     }
     for (size_t s = 0; s < opts.samples.size(); ++s) {
       EvalSamplesSummary ss;
@@ -291,6 +305,9 @@ nlohmann::json eval_table_json(const std::vector<EvalGroupSummary>& groups,
                          {"pairs", m.pairs},
                          {"model_s", m.model_s},
                          {"n_corr_mean", m.n_corr},
+                         {"n_coarse_mean", m.n_coarse},
+                         {"coarse_precision", m.coarse_precision},
+                         {"coarse_precision_top", m.coarse_precision_top},
                          {"by_samples", cells}});
     }
     nlohmann::json paper = nlohmann::json::object();
@@ -420,6 +437,27 @@ std::string eval_table_markdown(const std::vector<EvalGroupSummary>& groups,
       md += ";";
     }
     md += "\n\n";
+    bool any_cp = false;
+    for (const auto* g : gs)
+      for (const auto& m : g->methods) any_cp |= m.coarse_precision >= 0;
+    if (any_cp) {
+      md += "Coarse matches (mean count; precision: superpoints within " +
+            (opts.coarse_radius > 0 ? fmt("%g", opts.coarse_radius * 100) + " cm" : std::string("one superpoint voxel")) +
+            " under the ground truth, all / the " + std::to_string(kCoarseTop) + " most confident):";
+      for (const auto& id : ids) {
+        bool first = true;
+        for (const auto* g : gs) {
+          const EvalMethodSummary* m = method_of(*g, id);
+          if (!m || m->coarse_precision < 0) continue;
+          md += std::string(first ? " " + method_label(id, meta) + ":" : "") + " " + g->group + " " +
+                fmt("%.0f", m->n_coarse) + ", " + fmt("%.1f", 100 * m->coarse_precision) + " / " +
+                fmt("%.1f", 100 * m->coarse_precision_top) + " %";
+          first = false;
+        }
+        if (!first) md += ";";
+      }
+      md += "\n\n";
+    }
   }
   if (!(tables & kEvalTable2)) return md;
 

@@ -39,6 +39,9 @@ struct EvalMethodSummary {
   int pairs = 0;       // pairs with ground truth that entered the means
   double model_s = 0;  // mean over the pairs
   double n_corr = 0;   // mean correspondences before top-n
+  // Learned rows: mean coarse matches, and the mean over the pairs that have one of the coarse
+  // precision (all / top kCoarseTop; EvalMethodRecord), -1 when no pair has it.
+  double n_coarse = 0, coarse_precision = -1, coarse_precision_top = -1;
   std::vector<EvalSamplesSummary> by_samples;
 };
 struct EvalGroupSummary {

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -36,6 +37,8 @@ void EvalTableOptions::validate() const {
                "eval table: fmr_threshold must be in [0, 1), got " << fmr_threshold);
   COTREG_CHECK(rmse_threshold > 0,
                "eval table: rmse_threshold must be > 0, got " << rmse_threshold);
+  COTREG_CHECK(coarse_radius >= 0 && std::isfinite(coarse_radius),
+               "eval table: coarse_radius must be >= 0, got " << coarse_radius);
 }
 
 namespace {
@@ -86,7 +89,7 @@ void estimate_cells(EvalMethodInference* m, const EvalTableOptions& opts) {
 }
 
 EvalMethodInference learned_method(const CotregModel& model, const CotregForward& f,
-                                   Matcher matcher) {
+                                   Matcher matcher, const EvalTableOptions& opts) {
   EvalMethodInference m;
   m.record.method = eval_method_id(matcher);
   const double t0 = now_s();
@@ -95,6 +98,14 @@ EvalMethodInference learned_method(const CotregModel& model, const CotregForward
   const CotregMatches cm = cotreg_match(model, f, mo);
   m.record.model_s = now_s() - t0;
   m.record.n_coarse = static_cast<int>(cm.coarse.size());
+  m.coarse_src.resize(static_cast<Eigen::Index>(cm.coarse.size()), 3);
+  m.coarse_tgt.resize(static_cast<Eigen::Index>(cm.coarse.size()), 3);
+  for (size_t k = 0; k < cm.coarse.size(); ++k) {
+    m.coarse_src.row(static_cast<Eigen::Index>(k)) = f.src_nodes.row(cm.coarse[k].i);
+    m.coarse_tgt.row(static_cast<Eigen::Index>(k)) = f.tgt_nodes.row(cm.coarse[k].j);
+  }
+  const auto& pyr = model.config.backbone.pyramid;
+  m.coarse_radius = opts.coarse_radius > 0 ? opts.coarse_radius : pyr.voxel(pyr.num_stages - 1);
   if (cm.coarse_status != ot::CoupledStatus::Ok)
     m.record.status = std::string("coarse OT: ") + ot::to_string(cm.coarse_status);
   m.src = cm.src;  // sorted by confidence
@@ -145,7 +156,7 @@ EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& s
     const CotregForward f = cotreg_forward(tape, *model, s.points, t.points, "eval");
     inf.forward_s = now_s() - t0;
     for (Matcher m : opts.matchers) {
-      EvalMethodInference mi = learned_method(*model, f, m);
+      EvalMethodInference mi = learned_method(*model, f, m, opts);
       mi.record.model_s += inf.forward_s;
       inf.methods.push_back(std::move(mi));
     }
@@ -174,6 +185,12 @@ EvalPairRecord eval_table_score(const PairEntry& e, int index,
   r.forward_s = inf.forward_s;
   for (const EvalMethodInference& m : inf.methods) {
     EvalMethodRecord rec = m.record;
+    if (e.has_gt && m.coarse_src.rows() > 0) {
+      rec.coarse_precision = metrics_inlier_ratio(m.coarse_src, m.coarse_tgt, e.T, m.coarse_radius);
+      const Eigen::Index top = std::min<Eigen::Index>(kCoarseTop, m.coarse_src.rows());
+      rec.coarse_precision_top =
+          metrics_inlier_ratio(m.coarse_src.topRows(top), m.coarse_tgt.topRows(top), e.T, m.coarse_radius);
+    }
     if (e.has_gt) {
       for (EvalCell& cell : rec.cells) {
         cell.inlier_ratio = metrics_inlier_ratio(m.src.topRows(cell.n), m.tgt.topRows(cell.n), e.T,
@@ -256,6 +273,8 @@ nlohmann::json eval_record_to_json(const EvalPairRecord& r) {
                        {"model_s", m.model_s},
                        {"n_corr", m.n_corr},
                        {"n_coarse", m.n_coarse},
+                       {"coarse_precision", m.coarse_precision},
+                       {"coarse_precision_top", m.coarse_precision_top},
                        {"digest", m.digest},
                        {"cells", cells}});
   }
@@ -290,6 +309,8 @@ EvalPairRecord eval_record_from_json(const nlohmann::json& j) {
       m.model_s = jm.at("model_s").get<double>();
       m.n_corr = jm.at("n_corr").get<int>();
       m.n_coarse = jm.at("n_coarse").get<int>();
+      m.coarse_precision = jm.value("coarse_precision", -1.0);  // absent in records before session 4
+      m.coarse_precision_top = jm.value("coarse_precision_top", -1.0);
       m.digest = jm.at("digest").get<std::string>();
       for (const auto& jc : jm.at("cells")) {
         EvalCell c;
@@ -338,7 +359,7 @@ nlohmann::json eval_table_config(const std::string& dataset, const std::string& 
   for (Estimator e : o.estimators) estimators.push_back(estimator_name(e));
   const RansacOptions& r = o.ransac;
   const RegisterOptions& f = o.fpfh_options;
-  return {{"dataset", dataset},
+  nlohmann::json j = {{"dataset", dataset},
           {"model", model_path},
           {"model_fnv1a", model_digest},
           {"samples", o.samples},
@@ -361,6 +382,8 @@ nlohmann::json eval_table_config(const std::string& dataset, const std::string& 
             {"mutual", f.match.mutual},
             {"top_k", f.match.top_k}}},
           {"thresholds", {o.ir_threshold, o.fmr_threshold, o.rmse_threshold}}};
+  if (o.coarse_radius > 0) j["coarse_radius"] = o.coarse_radius;  // absent = default: old runs resume
+  return j;
 }
 
 std::string eval_find_shipped_model() {

@@ -41,8 +41,15 @@ struct EvalTableOptions {
   double ir_threshold = 0.10;    // m: inlier residual (IR)
   double fmr_threshold = 0.05;   // FMR: IR above this
   double rmse_threshold = 0.2;   // m: RR where no gt.info record exists
+  // m: a coarse match is correct when its superpoints are within this distance under the
+  // ground truth; 0 = the model's superpoint voxel (the last pyramid stage's, 0.4 m for
+  // cpu-small). A node-distance proxy of GeoTransformer's patch inlier ratio.
+  double coarse_radius = 0;
   void validate() const;         // throws cotreg::Error naming the field
 };
+
+// The coarse precision's "top" counts this many most confident coarse matches.
+constexpr int kCoarseTop = 64;
 
 // Method ids in records and tables: "cotreg-cot", "cotreg-mnn", "fpfh".
 std::string eval_method_id(Matcher m);
@@ -75,6 +82,10 @@ struct EvalMethodRecord {
       0;  // learned: shared forward + this matcher; FPFH: downsample + normals + FPFH + matching
   int n_corr = 0;    // all correspondences before top-n
   int n_coarse = 0;  // learned: coarse (superpoint) matches
+  // Learned, with ground truth: the share of coarse matches whose two superpoints lie within
+  // EvalTableOptions::coarse_radius of each other under the ground truth (all of them, and the
+  // kCoarseTop most confident); -1 when not computed (FPFH, no ground truth, no coarse match).
+  double coarse_precision = -1, coarse_precision_top = -1;
   std::string
       digest;  // FNV-1a 64 of the ordered correspondences and weights (hex): bit-identity checks
   std::vector<EvalCell> cells;  // in EvalTableOptions::samples order
@@ -98,6 +109,8 @@ struct EvalMethodInference {
   EvalMethodRecord record;  // cells hold n and the poses; ground-truth fields unset
   PointsF src, tgt;
   std::vector<float> weight;  // learned: confidence; FPFH: 1
+  PointsF coarse_src, coarse_tgt;  // learned: (n_coarse, 3) superpoints of the coarse matches, best first
+  double coarse_radius = 0;        // the radius coarse precision uses (m)
 };
 struct EvalPairInference {
   int64_t n_src_points = 0, n_tgt_points = 0;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
+#include <Eigen/Geometry>
 #include <string>
 
 #include "../test_util.h"
@@ -145,7 +146,11 @@ TEST(EvalTable, CellsTakeTheMostConfidentCorrespondences) {
     for (const EvalCell& c : m.record.cells) EXPECT_EQ(c.n, std::min(c.samples, m.record.n_corr));
     if (m.record.method == kEvalMethodFpfh) {
       for (float w : m.weight) EXPECT_EQ(w, 1.0f);
+      EXPECT_EQ(m.coarse_src.rows(), 0);
     } else {
+      EXPECT_EQ(m.coarse_src.rows(), m.record.n_coarse) << m.record.method;
+      EXPECT_EQ(m.coarse_tgt.rows(), m.record.n_coarse) << m.record.method;
+      EXPECT_NEAR(m.coarse_radius, 0.15 * 4, 1e-12);  // the 3-stage test model's superpoint voxel
       EXPECT_GT(m.weight.front(), 0.0f);
       EXPECT_LE(m.weight.front(), 1.0f);
     }
@@ -277,6 +282,54 @@ TEST(EvalTable, RecordsRoundTripThroughJson) {
   EXPECT_THROW(eval_record_from_json(nlohmann::json{{"index", 1}}), Error);
 }
 
+// 100 coarse matches, best first: 40 correct ones (the target superpoint is the source one moved
+// by T, 5 cm off) spread over the first 80, the others 1 m off. Precision = 40 / 100 over all of
+// them and (the correct ones among the first 64) / 64 over the top.
+TEST(EvalTable, CoarsePrecisionCountsSuperpointsWithinTheRadiusUnderTheGroundTruth) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.3, Eigen::Vector3d(0, 0, 1)).toRotationMatrix();
+  T.topRightCorner<3, 1>() = Eigen::Vector3d(0.5, -0.2, 0.1);
+  EvalPairInference inf;
+  EvalMethodInference m;
+  m.record.method = "cotreg-cot";
+  m.coarse_radius = 0.4;
+  m.coarse_src.resize(100, 3);
+  m.coarse_tgt.resize(100, 3);
+  int correct_top = 0;
+  for (int k = 0; k < 100; ++k) {
+    const Eigen::Vector3d p(0.1 * k, 0.05 * (k % 7), 1.0 - 0.02 * k);
+    const bool correct = k < 80 && k % 2 == 0;
+    correct_top += correct && k < kCoarseTop;
+    const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * p + T.topRightCorner<3, 1>() +
+                              Eigen::Vector3d(correct ? 0.05 : 1.0, 0, 0);
+    m.coarse_src.row(k) = p.transpose().cast<float>();
+    m.coarse_tgt.row(k) = q.transpose().cast<float>();
+  }
+  inf.methods.push_back(m);
+  EvalMethodInference fpfh;
+  fpfh.record.method = kEvalMethodFpfh;
+  inf.methods.push_back(fpfh);
+  PairEntry e;
+  e.has_gt = true;
+  e.T = T;
+  PointCloud source;
+  source.points = m.coarse_src;
+  const EvalPairRecord r = eval_table_score(e, 0, nullptr, source, inf, small_options());
+  EXPECT_NEAR(r.methods[0].coarse_precision, 0.40, 1e-12);
+  EXPECT_NEAR(r.methods[0].coarse_precision_top, correct_top / double(kCoarseTop), 1e-12);
+  EXPECT_EQ(r.methods[1].coarse_precision, -1);  // FPFH has no coarse level
+  // Without ground truth nothing is computed.
+  e.has_gt = false;
+  EXPECT_EQ(eval_table_score(e, 0, nullptr, source, inf, small_options()).methods[0].coarse_precision, -1);
+  // It survives the record's JSON, and a record written before the field existed reads as -1.
+  e.has_gt = true;
+  nlohmann::json j = eval_record_to_json(eval_table_score(e, 0, nullptr, source, inf, small_options()));
+  EXPECT_NEAR(eval_record_from_json(j).methods[0].coarse_precision_top, correct_top / double(kCoarseTop), 1e-15);
+  j["methods"][0].erase("coarse_precision");
+  j["methods"][0].erase("coarse_precision_top");
+  EXPECT_EQ(eval_record_from_json(j).methods[0].coarse_precision, -1);
+}
+
 TEST(EvalTable, OptionsAreValidated) {
   EvalTableOptions o;
   o.samples = {};
@@ -290,6 +343,9 @@ TEST(EvalTable, OptionsAreValidated) {
   EXPECT_THROW(o.validate(), Error);
   o = {};
   o.estimators.clear();
+  EXPECT_THROW(o.validate(), Error);
+  o = {};
+  o.coarse_radius = -0.1;
   EXPECT_THROW(o.validate(), Error);
 }
 
