@@ -28,8 +28,8 @@ void RegisterCli::add_to(CLI::App* app) {
                   "eps, tau, n_inner, n_outer, xi1, xi2, inner_tol; docs/cli.md)");
   app->add_option("--samples", num_samples, "learned path: keep the n most confident correspondences (0 = all)")->capture_default_str();
   app->add_option("--corr-distance", corr_distance, "learned path: RANSAC inlier distance in metres")->capture_default_str();
-  app->add_option("--matcher", matcher, "learned path: cot (coupled OT, the paper), mnn (mutual nearest neighbours on the same features) or cot-pm (coupled OT with xi2 = 0: pointwise matching only)")
-      ->check(CLI::IsMember({"cot", "mnn", "cot-pm"}))->capture_default_str();
+  app->add_option("--matcher", matcher, "learned path: cot (coupled OT, the paper), mnn (mutual nearest neighbours on the same features) cot-pm (coupled OT with xi2 = 0: pointwise matching only), cot-mnn (coarse OT, fine mutual NN) or mnn-cot (coarse mutual NN, fine OT)")
+      ->check(CLI::IsMember({"cot", "mnn", "cot-pm", "cot-mnn", "mnn-cot"}))->capture_default_str();
   app->add_option("--estimator", estimator, "pose estimator on the matches")->check(CLI::IsMember({"ransac", "svd"}))->capture_default_str();
   app->add_option("--refine", refine, "refinement after the estimator")->check(CLI::IsMember({"none", "icp"}))->capture_default_str();
   app->add_option("--max-iterations", opts.ransac.max_iterations, "RANSAC iterations")->capture_default_str();

@@ -157,8 +157,8 @@ Subcommand cli_add_eval(CLI::App& root) {
                 "<out>/table.md, table.json and pairs.jsonl (resumable). Runs the model once per pair (docs/cli.md)");
   app->add_option("--samples-list", args->table.samples, "--table: the #samples n (top n by confidence)")
       ->delimiter(',')->capture_default_str();
-  app->add_option("--matchers", args->table.matchers, "--table: learned rows (with --model): cot, mnn, cot-pm")
-      ->delimiter(',')->check(CLI::IsMember({"cot", "mnn", "cot-pm"}))->capture_default_str();
+  app->add_option("--matchers", args->table.matchers, "--table: learned rows (with --model): cot, mnn, cot-pm, cot-mnn, mnn-cot (coarse level from the first, fine from the second)")
+      ->delimiter(',')->check(CLI::IsMember({"cot", "mnn", "cot-pm", "cot-mnn", "mnn-cot"}))->capture_default_str();
   app->add_option("--estimators", args->table.estimators, "--table: ransac (RANSAC-50k at --corr-distance), svd (weighted SVD)")
       ->delimiter(',')->check(CLI::IsMember({"ransac", "svd"}))->capture_default_str();
   app->add_option("--coarse-radius", args->table.coarse_radius,

@@ -215,6 +215,8 @@ std::string method_label(const std::string& id, const EvalTableMeta& meta) {
   if (id == "cotreg-cot") return model + " (ours, COT)";
   if (id == "cotreg-mnn") return model + " features + mutual NN (ours)";
   if (id == "cotreg-cot-pm") return model + " (ours, COT without SM: PM only)";
+  if (id == "cotreg-cot-mnn") return model + " (ours, coarse COT, fine mutual NN)";
+  if (id == "cotreg-mnn-cot") return model + " (ours, coarse mutual NN, fine COT)";
   if (id == kEvalMethodFpfh) return "FPFH (ours)";
   return id;
 }

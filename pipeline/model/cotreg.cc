@@ -283,6 +283,8 @@ const char* matcher_name(Matcher m) {
     case Matcher::kCoupledOt: return "cot";
     case Matcher::kMutualNn: return "mnn";
     case Matcher::kCoupledOtPointwise: return "cot-pm";
+    case Matcher::kCoarseOtFineMnn: return "cot-mnn";
+    case Matcher::kCoarseMnnFineOt: return "mnn-cot";
   }
   return "?";
 }
@@ -291,12 +293,15 @@ Matcher matcher_parse(const std::string& name) {
   if (name == "cot") return Matcher::kCoupledOt;
   if (name == "mnn") return Matcher::kMutualNn;
   if (name == "cot-pm") return Matcher::kCoupledOtPointwise;
-  throw Error("unknown matcher '" + name + "' (expected cot, mnn or cot-pm)");
+  if (name == "cot-mnn") return Matcher::kCoarseOtFineMnn;
+  if (name == "mnn-cot") return Matcher::kCoarseMnnFineOt;
+  throw Error("unknown matcher '" + name + "' (expected cot, mnn, cot-pm, cot-mnn or mnn-cot)");
 }
 
 void CotregMatchOptions::validate() const {
   COTREG_CHECK(max_coarse >= 0, "CotregMatchOptions: max_coarse must be >= 0, got " << max_coarse);
-  COTREG_CHECK(matcher == Matcher::kCoupledOt || matcher == Matcher::kMutualNn || matcher == Matcher::kCoupledOtPointwise,
+  COTREG_CHECK(matcher == Matcher::kCoupledOt || matcher == Matcher::kMutualNn || matcher == Matcher::kCoupledOtPointwise ||
+                   matcher == Matcher::kCoarseOtFineMnn || matcher == Matcher::kCoarseMnnFineOt,
                "CotregMatchOptions: unknown matcher");
 }
 
@@ -357,9 +362,10 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
   std::vector<int32_t> all_p(f.ns_src), all_q(f.ns_tgt);
   std::iota(all_p.begin(), all_p.end(), 0);
   std::iota(all_q.begin(), all_q.end(), 0);
-  const bool use_ot = opts.matcher != Matcher::kMutualNn;
+  const bool coarse_ot = opts.matcher != Matcher::kMutualNn && opts.matcher != Matcher::kCoarseMnnFineOt;
+  const bool fine_ot = opts.matcher != Matcher::kMutualNn && opts.matcher != Matcher::kCoarseOtFineMnn;
   const bool pointwise_only = opts.matcher == Matcher::kCoupledOtPointwise;
-  if (use_ot) {
+  if (coarse_ot) {
     const std::vector<float> node_prob_p = sigmoid_of(f.node_logits_src), node_prob_q = sigmoid_of(f.node_logits_tgt);
     const ot::CoupledOtResult<double> coarse = ot::coupled_ot<double>(
         ot::cost_feature(Fp, Fq), ot::cost_structure(coords_of(f.src_nodes, all_p), Fp, c.lambda),
@@ -393,7 +399,7 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
     std::vector<int32_t> Qall(Q.size());
     for (size_t k = 0; k < Q.size(); ++k) Qall[k] = static_cast<int32_t>(Q[k] + f.n_src);
     const MatD Fi = gather_rows(Fall, P), Fj = gather_rows(Fall, Qall);
-    if (!use_ot) {
+    if (!fine_ot) {
       for (const auto& e : ot::extract_mutual(neg_sq_feature_distance(Fi, Fj)))
         hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(e.score) * cm.score)});
       continue;

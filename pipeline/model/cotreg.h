@@ -108,8 +108,10 @@ ag::Tensor cotreg_loss(ag::Tape& tape, const CotregModel& model, const CotregFor
 //    The baseline of the paper's PM vs PM+SM comparison.
 //  kCoupledOtPointwise: kCoupledOt with xi2 = 0 in both OT layers (pointwise matching only, the
 //    paper's PM row of Table 5) on a model trained with SM: the SM switch at inference time.
-enum class Matcher { kCoupledOt, kMutualNn, kCoupledOtPointwise };
-const char* matcher_name(Matcher m);  // "cot", "mnn", "cot-pm"
+//  kCoarseOtFineMnn, kCoarseMnnFineOt: one level from kCoupledOt and the other from kMutualNn,
+//    to tell which level the OT helps or hurts (the 2 x 2 design with cot and mnn).
+enum class Matcher { kCoupledOt, kMutualNn, kCoupledOtPointwise, kCoarseOtFineMnn, kCoarseMnnFineOt };
+const char* matcher_name(Matcher m);  // "cot", "mnn", "cot-pm", "cot-mnn", "mnn-cot"
 Matcher matcher_parse(const std::string& name);  // throws cotreg::Error on anything else
 
 struct CotregMatchOptions {

@@ -203,6 +203,44 @@ TEST(Cotreg, PointwiseMatcherEqualsTheStructuralMatchingSwitch) {
   EXPECT_EQ(matcher_parse("cot-pm"), Matcher::kCoupledOtPointwise);
 }
 
+// The hybrids take each level from its parent: cot-mnn has cot's coarse matches, mnn-cot has
+// mnn's, and each one's fine correspondences differ from both parents'.
+TEST(Cotreg, HybridMatchersTakeEachLevelFromItsParent) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  const CropPair& p = real_pair();
+  ag::Tape tape;
+  ag::NoGradGuard ng(tape);
+  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  auto run = [&](Matcher m) {
+    CotregMatchOptions o;
+    o.matcher = m;
+    return cotreg_match(model, f, o);
+  };
+  const CotregMatches cot = run(Matcher::kCoupledOt), mnn = run(Matcher::kMutualNn);
+  const CotregMatches cot_mnn = run(Matcher::kCoarseOtFineMnn), mnn_cot = run(Matcher::kCoarseMnnFineOt);
+  auto same_coarse = [](const CotregMatches& a, const CotregMatches& b) {
+    if (a.coarse.size() != b.coarse.size()) return false;
+    for (size_t k = 0; k < a.coarse.size(); ++k)
+      if (a.coarse[k].i != b.coarse[k].i || a.coarse[k].j != b.coarse[k].j || a.coarse[k].score != b.coarse[k].score)
+        return false;
+    return true;
+  };
+  ASSERT_GT(cot.coarse.size(), 0u);
+  ASSERT_GT(mnn.coarse.size(), 0u);
+  EXPECT_TRUE(same_coarse(cot_mnn, cot));
+  EXPECT_TRUE(same_coarse(mnn_cot, mnn));
+  EXPECT_FALSE(same_coarse(cot, mnn));
+  ASSERT_GT(cot_mnn.score.size(), 0u);
+  ASSERT_GT(mnn_cot.score.size(), 0u);
+  EXPECT_NE(cot_mnn.src_index, cot.src_index);
+  EXPECT_NE(mnn_cot.src_index, mnn.src_index);
+  // Mutual NN keeps at most one match per point on each side of a patch pair: fewer than
+  // OT's row U column argmax on the same coarse matches.
+  EXPECT_LT(cot_mnn.score.size(), cot.score.size());
+  EXPECT_EQ(matcher_parse("cot-mnn"), Matcher::kCoarseOtFineMnn);
+  EXPECT_STREQ(matcher_name(Matcher::kCoarseMnnFineOt), "mnn-cot");
+}
+
 TEST(Cotreg, AblationSwitchesChangeTheCoarsePlan) {
   CotregConfig c = tiny_config();
   const CropPair& p = real_pair();
