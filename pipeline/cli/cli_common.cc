@@ -30,6 +30,10 @@ void RegisterCli::add_to(CLI::App* app) {
   app->add_option("--corr-distance", corr_distance, "learned path: RANSAC inlier distance in metres")->capture_default_str();
   app->add_option("--matcher", matcher, "learned path: cot (coupled OT, the paper), mnn (mutual nearest neighbours on the same features) cot-pm (coupled OT with xi2 = 0: pointwise matching only), cot-mnn (coarse OT, fine mutual NN) or mnn-cot (coarse mutual NN, fine OT)")
       ->check(CLI::IsMember({"cot", "mnn", "cot-pm", "cot-mnn", "mnn-cot"}))->capture_default_str();
+  app->add_option("--fine-extraction", fine_extraction,
+                  "learned path: correspondences from each fine OT plan: union (row argmax U column argmax, CoFiNet) or "
+                  "mutual (entries that are both)")
+      ->check(CLI::IsMember({"union", "mutual"}))->capture_default_str();
   app->add_option("--estimator", estimator, "pose estimator on the matches")->check(CLI::IsMember({"ransac", "svd"}))->capture_default_str();
   app->add_option("--refine", refine, "refinement after the estimator")->check(CLI::IsMember({"none", "icp"}))->capture_default_str();
   app->add_option("--max-iterations", opts.ransac.max_iterations, "RANSAC iterations")->capture_default_str();
@@ -71,6 +75,7 @@ void RegisterCli::finalize() {
     learned.ransac = opts.ransac;
     learned.ransac.max_correspondence_distance = corr_distance;
     learned.match.matcher = matcher_parse(matcher);
+    learned.match.fine_extraction = fine_extraction_parse(fine_extraction);
     learned.validate();
   }
 }

@@ -40,6 +40,7 @@ struct RegisterCli {
   int num_samples = 0;           // --samples: top-n correspondences by confidence, 0 = all
   double corr_distance = 0.05;   // --corr-distance: RANSAC inlier distance on learned matches (peers: 5 cm)
   std::string matcher = "cot";   // --matcher: cot (coupled OT, the paper) or mnn (mutual NN on the same features)
+  std::string fine_extraction = "union";  // --fine-extraction: union (row U column argmax) or mutual
   std::shared_ptr<const CotregModel> model;  // loaded by finalize()
   LearnedRegisterOptions learned;
   void add_to(CLI::App* app);

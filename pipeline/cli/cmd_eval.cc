@@ -84,6 +84,7 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
   o.ransac.max_correspondence_distance = reg.corr_distance;
   o.fpfh_options = reg.opts;
   o.coarse_radius = t.coarse_radius;
+  o.fine_extraction = fine_extraction_parse(reg.fine_extraction);
   o.validate();
   const Dataset ds = dataset_open(dataset);
   ::mkdir(out.c_str(), 0755);
@@ -113,7 +114,8 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
   meta.command = "cotreg eval " + dataset + " --table" + (reg.model ? " --model " + reg.model_path : std::string()) +
                  " --matchers " + joined(matchers) + " --estimators " + joined(t.estimators) + (o.fpfh ? "" : " --no-fpfh") +
                  (limit > 0 ? " --limit " + std::to_string(limit) : std::string()) +
-                 (reg.ot_override.empty() ? std::string() : " --ot-override '" + reg.ot_override + "'");
+                 (reg.ot_override.empty() ? std::string() : " --ot-override '" + reg.ot_override + "'") +
+                 (o.fine_extraction == FineExtraction::kRowColUnion ? std::string() : " --fine-extraction " + reg.fine_extraction);
   const std::vector<EvalGroupSummary> groups = eval_table_summarise(records, o);
   nlohmann::json j = eval_table_json(groups, meta, o);
   const std::string md = eval_table_markdown(groups, meta, o);

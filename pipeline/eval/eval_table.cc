@@ -95,6 +95,7 @@ EvalMethodInference learned_method(const CotregModel& model, const CotregForward
   const double t0 = now_s();
   CotregMatchOptions mo;
   mo.matcher = matcher;
+  mo.fine_extraction = opts.fine_extraction;
   const CotregMatches cm = cotreg_match(model, f, mo);
   m.record.model_s = now_s() - t0;
   m.record.n_coarse = static_cast<int>(cm.coarse.size());
@@ -382,7 +383,9 @@ nlohmann::json eval_table_config(const std::string& dataset, const std::string& 
             {"mutual", f.match.mutual},
             {"top_k", f.match.top_k}}},
           {"thresholds", {o.ir_threshold, o.fmr_threshold, o.rmse_threshold}}};
-  if (o.coarse_radius > 0) j["coarse_radius"] = o.coarse_radius;  // absent = default: old runs resume
+  // Absent when default, so that runs recorded before these options existed still resume.
+  if (o.coarse_radius > 0) j["coarse_radius"] = o.coarse_radius;
+  if (o.fine_extraction != FineExtraction::kRowColUnion) j["fine_extraction"] = fine_extraction_name(o.fine_extraction);
   return j;
 }
 

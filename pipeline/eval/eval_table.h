@@ -45,6 +45,8 @@ struct EvalTableOptions {
   // ground truth; 0 = the model's superpoint voxel (the last pyramid stage's, 0.4 m for
   // cpu-small). A node-distance proxy of GeoTransformer's patch inlier ratio.
   double coarse_radius = 0;
+  // Learned rows with a fine OT level: how each fine plan becomes correspondences.
+  FineExtraction fine_extraction = FineExtraction::kRowColUnion;
   void validate() const;         // throws cotreg::Error naming the field
 };
 

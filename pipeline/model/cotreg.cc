@@ -298,6 +298,14 @@ Matcher matcher_parse(const std::string& name) {
   throw Error("unknown matcher '" + name + "' (expected cot, mnn, cot-pm, cot-mnn or mnn-cot)");
 }
 
+const char* fine_extraction_name(FineExtraction e) { return e == FineExtraction::kMutual ? "mutual" : "union"; }
+
+FineExtraction fine_extraction_parse(const std::string& name) {
+  if (name == "union") return FineExtraction::kRowColUnion;
+  if (name == "mutual") return FineExtraction::kMutual;
+  throw Error("unknown fine extraction '" + name + "' (expected union or mutual)");
+}
+
 void CotregMatchOptions::validate() const {
   COTREG_CHECK(max_coarse >= 0, "CotregMatchOptions: max_coarse must be >= 0, got " << max_coarse);
   COTREG_CHECK(matcher == Matcher::kCoupledOt || matcher == Matcher::kMutualNn || matcher == Matcher::kCoupledOtPointwise ||
@@ -410,10 +418,14 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
         marginal(c, prob, Q, f.n_src), fine_opts);
     if (r.status != ot::CoupledStatus::Ok) continue;
     const double mx = r.log_plan.maxCoeff();
-    for (const auto& list : {ot::extract_row_argmax(r.log_plan), ot::extract_col_argmax(r.log_plan)}) {
-      for (const auto& e : list) {
-        hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(e.score - mx) * cm.score)});
-      }
+    const auto add = [&](const std::vector<ot::Match<double>>& list) {
+      for (const auto& e : list) hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(e.score - mx) * cm.score)});
+    };
+    if (opts.fine_extraction == FineExtraction::kMutual) {
+      add(ot::extract_mutual(r.log_plan));
+    } else {
+      add(ot::extract_row_argmax(r.log_plan));
+      add(ot::extract_col_argmax(r.log_plan));
     }
   }
   // Merge in coarse order; a point pair found twice keeps its best confidence.

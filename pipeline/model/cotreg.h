@@ -114,9 +114,17 @@ enum class Matcher { kCoupledOt, kMutualNn, kCoupledOtPointwise, kCoarseOtFineMn
 const char* matcher_name(Matcher m);  // "cot", "mnn", "cot-pm", "cot-mnn", "mnn-cot"
 Matcher matcher_parse(const std::string& name);  // throws cotreg::Error on anything else
 
+// How a fine OT plan (one matched patch pair) becomes correspondences.
+//  kRowColUnion: row argmax U column argmax (CoFiNet's mutual=False; the default).
+//  kMutual: entries that are both their row's and their column's argmax (mutual NN on the plan).
+enum class FineExtraction { kRowColUnion, kMutual };
+const char* fine_extraction_name(FineExtraction e);            // "union", "mutual"
+FineExtraction fine_extraction_parse(const std::string& name);  // throws cotreg::Error on anything else
+
 struct CotregMatchOptions {
   int max_coarse = 0;  // keep at most this many coarse matches (best first), 0 = all mutual NN
   Matcher matcher = Matcher::kCoupledOt;
+  FineExtraction fine_extraction = FineExtraction::kRowColUnion;  // matchers with a fine OT level
   void validate() const;
 };
 struct CoarseMatch {

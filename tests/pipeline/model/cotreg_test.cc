@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
+
 #include <cmath>
 #include <string>
 
@@ -239,6 +241,32 @@ TEST(Cotreg, HybridMatchersTakeEachLevelFromItsParent) {
   EXPECT_LT(cot_mnn.score.size(), cot.score.size());
   EXPECT_EQ(matcher_parse("cot-mnn"), Matcher::kCoarseOtFineMnn);
   EXPECT_STREQ(matcher_name(Matcher::kCoarseMnnFineOt), "mnn-cot");
+}
+
+// Mutual extraction keeps exactly the union's entries that are both their row's and their
+// column's argmax: a subset of the default, with the same scores.
+TEST(Cotreg, MutualFineExtractionIsTheMutualSubsetOfTheUnion) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  const CropPair& p = real_pair();
+  ag::Tape tape;
+  ag::NoGradGuard ng(tape);
+  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  CotregMatchOptions o;
+  const CotregMatches all = cotreg_match(model, f, o);
+  o.fine_extraction = FineExtraction::kMutual;
+  const CotregMatches mutual = cotreg_match(model, f, o);
+  ASSERT_GT(mutual.score.size(), 0u);
+  EXPECT_LT(mutual.score.size(), all.score.size());
+  std::map<std::pair<int32_t, int32_t>, float> in_all;
+  for (size_t k = 0; k < all.score.size(); ++k) in_all[{all.src_index[k], all.tgt_index[k]}] = all.score[k];
+  for (size_t k = 0; k < mutual.score.size(); ++k) {
+    const auto it = in_all.find({mutual.src_index[k], mutual.tgt_index[k]});
+    ASSERT_NE(it, in_all.end()) << k;
+    EXPECT_EQ(it->second, mutual.score[k]);
+  }
+  EXPECT_EQ(fine_extraction_parse("mutual"), FineExtraction::kMutual);
+  EXPECT_STREQ(fine_extraction_name(FineExtraction::kRowColUnion), "union");
+  EXPECT_THROW(fine_extraction_parse("topk"), Error);
 }
 
 TEST(Cotreg, AblationSwitchesChangeTheCoarsePlan) {
