@@ -117,6 +117,34 @@ TEST(EvalReport, WithoutInfoTheRecallIsTheRmseRule) {
   EXPECT_EQ(m.by_samples[1].estimates[0].counted, 3);
 }
 
+// The coarse precision is averaged over the pairs that have one (-1 = not computed is skipped)
+// and printed; a method where no pair has one keeps -1 and prints nothing.
+TEST(EvalReport, CoarsePrecisionIsTheMeanOverPairsThatHaveIt) {
+  const CellSpec ok = {0.5, {true, true}, {true, true}, {0, 0}};
+  std::vector<EvalPairRecord> recs = {record(0, "all", "", -1, -1, false, {ok, ok}),
+                                      record(1, "all", "", -1, -1, false, {ok, ok}),
+                                      record(2, "all", "", -1, -1, false, {ok, ok})};
+  recs[0].methods[0].coarse_precision = 0.2;
+  recs[0].methods[0].coarse_precision_top = 0.5;
+  recs[0].methods[0].n_coarse = 10;
+  recs[1].methods[0].coarse_precision = 0.4;
+  recs[1].methods[0].coarse_precision_top = 0.7;
+  recs[1].methods[0].n_coarse = 30;
+  // recs[2]: not computed (-1) but still a pair of the method
+  const auto groups = eval_table_summarise(recs, two_samples());
+  const EvalMethodSummary& m = groups[0].methods[0];
+  EXPECT_NEAR(m.coarse_precision, 0.3, 1e-12);
+  EXPECT_NEAR(m.coarse_precision_top, 0.6, 1e-12);
+  EXPECT_NEAR(m.n_coarse, 40.0 / 3.0, 1e-12);
+  EvalTableMeta meta;
+  const std::string md = eval_table_markdown(groups, meta, two_samples());
+  EXPECT_NE(md.find("all 13, 30.0 / 60.0 %"), std::string::npos) << md;
+  for (auto& r : recs) r.methods[0].coarse_precision = r.methods[0].coarse_precision_top = -1;
+  const auto none = eval_table_summarise(recs, two_samples());
+  EXPECT_EQ(none[0].methods[0].coarse_precision, -1);
+  EXPECT_EQ(eval_table_markdown(none, meta, two_samples()).find("Coarse matches"), std::string::npos);
+}
+
 TEST(EvalReport, TablesCarryThePaperNumbersBesideOurs) {
   const CellSpec good = {0.4321, {true, true}, {true, false}, {0.01, 0.5}};
   std::vector<EvalPairRecord> recs = {record(0, "3DMatch", "a", 0, 6, true, {good, good}),
