@@ -34,6 +34,13 @@ void RegisterCli::add_to(CLI::App* app) {
                   "learned path: correspondences from each fine OT plan: union (row argmax U column argmax, CoFiNet) or "
                   "mutual (entries that are both)")
       ->check(CLI::IsMember({"union", "mutual"}))->capture_default_str();
+  app->add_option("--max-coarse", max_coarse,
+                  "learned path: keep the K most confident coarse (superpoint) matches before the fine level (0 = all; "
+                  "GeoTransformer keeps 256)")->capture_default_str();
+  app->add_option("--fine-confidence", fine_confidence,
+                  "learned path: confidence of a fine correspondence (times the coarse score): patch-max (G_kl / max G of "
+                  "its patch pair) or dual (G_kl^2 / (row sum x column sum), ranks across patch pairs)")
+      ->check(CLI::IsMember({"patch-max", "dual"}))->capture_default_str();
   app->add_option("--estimator", estimator, "pose estimator on the matches")->check(CLI::IsMember({"ransac", "svd"}))->capture_default_str();
   app->add_option("--refine", refine, "refinement after the estimator")->check(CLI::IsMember({"none", "icp"}))->capture_default_str();
   app->add_option("--max-iterations", opts.ransac.max_iterations, "RANSAC iterations")->capture_default_str();
@@ -76,6 +83,8 @@ void RegisterCli::finalize() {
     learned.ransac.max_correspondence_distance = corr_distance;
     learned.match.matcher = matcher_parse(matcher);
     learned.match.fine_extraction = fine_extraction_parse(fine_extraction);
+    learned.match.fine_confidence = fine_confidence_parse(fine_confidence);
+    learned.match.max_coarse = max_coarse;
     learned.validate();
   }
 }

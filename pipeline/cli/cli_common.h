@@ -41,6 +41,8 @@ struct RegisterCli {
   double corr_distance = 0.05;   // --corr-distance: RANSAC inlier distance on learned matches (peers: 5 cm)
   std::string matcher = "cot";   // --matcher: cot (coupled OT, the paper) or mnn (mutual NN on the same features)
   std::string fine_extraction = "union";  // --fine-extraction: union (row U column argmax) or mutual
+  std::string fine_confidence = "patch-max";  // --fine-confidence: patch-max or dual
+  int max_coarse = 0;                         // --max-coarse: keep the K most confident coarse matches (0 = all)
   std::shared_ptr<const CotregModel> model;  // loaded by finalize()
   LearnedRegisterOptions learned;
   void add_to(CLI::App* app);

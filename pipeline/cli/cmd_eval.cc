@@ -85,6 +85,8 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
   o.fpfh_options = reg.opts;
   o.coarse_radius = t.coarse_radius;
   o.fine_extraction = fine_extraction_parse(reg.fine_extraction);
+  o.fine_confidence = fine_confidence_parse(reg.fine_confidence);
+  o.max_coarse = reg.max_coarse;
   o.validate();
   const Dataset ds = dataset_open(dataset);
   ::mkdir(out.c_str(), 0755);
@@ -100,6 +102,7 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
                           {"fine_ot", mc.at("fine_ot")},
                           {"coarse_inner_tol", reg.model->config.coarse_ot.inner_tol},
                           {"fine_inner_tol", reg.model->config.fine_ot.inner_tol}};
+    if (!reg.model->config.overlap_marginals) config["model_ot"]["overlap_marginals"] = false;  // absent: default
   }
   EvalRunOptions run;
   run.jsonl = out + "/pairs.jsonl";
@@ -115,7 +118,9 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
                  " --matchers " + joined(matchers) + " --estimators " + joined(t.estimators) + (o.fpfh ? "" : " --no-fpfh") +
                  (limit > 0 ? " --limit " + std::to_string(limit) : std::string()) +
                  (reg.ot_override.empty() ? std::string() : " --ot-override '" + reg.ot_override + "'") +
-                 (o.fine_extraction == FineExtraction::kRowColUnion ? std::string() : " --fine-extraction " + reg.fine_extraction);
+                 (o.fine_extraction == FineExtraction::kRowColUnion ? std::string() : " --fine-extraction " + reg.fine_extraction) +
+                 (o.fine_confidence == FineConfidence::kPatchMax ? std::string() : " --fine-confidence " + reg.fine_confidence) +
+                 (o.max_coarse > 0 ? " --max-coarse " + std::to_string(o.max_coarse) : std::string());
   const std::vector<EvalGroupSummary> groups = eval_table_summarise(records, o);
   nlohmann::json j = eval_table_json(groups, meta, o);
   const std::string md = eval_table_markdown(groups, meta, o);

@@ -37,6 +37,7 @@ void EvalTableOptions::validate() const {
                "eval table: fmr_threshold must be in [0, 1), got " << fmr_threshold);
   COTREG_CHECK(rmse_threshold > 0,
                "eval table: rmse_threshold must be > 0, got " << rmse_threshold);
+  COTREG_CHECK(max_coarse >= 0, "eval table: max_coarse must be >= 0, got " << max_coarse);
   COTREG_CHECK(coarse_radius >= 0 && std::isfinite(coarse_radius),
                "eval table: coarse_radius must be >= 0, got " << coarse_radius);
 }
@@ -96,6 +97,8 @@ EvalMethodInference learned_method(const CotregModel& model, const CotregForward
   CotregMatchOptions mo;
   mo.matcher = matcher;
   mo.fine_extraction = opts.fine_extraction;
+  mo.fine_confidence = opts.fine_confidence;
+  mo.max_coarse = opts.max_coarse;
   const CotregMatches cm = cotreg_match(model, f, mo);
   m.record.model_s = now_s() - t0;
   m.record.n_coarse = static_cast<int>(cm.coarse.size());
@@ -386,6 +389,8 @@ nlohmann::json eval_table_config(const std::string& dataset, const std::string& 
   // Absent when default, so that runs recorded before these options existed still resume.
   if (o.coarse_radius > 0) j["coarse_radius"] = o.coarse_radius;
   if (o.fine_extraction != FineExtraction::kRowColUnion) j["fine_extraction"] = fine_extraction_name(o.fine_extraction);
+  if (o.fine_confidence != FineConfidence::kPatchMax) j["fine_confidence"] = fine_confidence_name(o.fine_confidence);
+  if (o.max_coarse > 0) j["max_coarse"] = o.max_coarse;
   return j;
 }
 

@@ -47,6 +47,8 @@ struct EvalTableOptions {
   double coarse_radius = 0;
   // Learned rows with a fine OT level: how each fine plan becomes correspondences.
   FineExtraction fine_extraction = FineExtraction::kRowColUnion;
+  FineConfidence fine_confidence = FineConfidence::kPatchMax;
+  int max_coarse = 0;  // learned rows: the most confident coarse matches kept (0 = all)
   void validate() const;         // throws cotreg::Error naming the field
 };
 

@@ -43,7 +43,8 @@ json ot_json(const ot::CoupledOtOptions& o) {
 }  // namespace
 
 void cotreg_config_override_ot(CotregConfig& c, const json& j, const std::string& what) {
-  json_check_keys(j, {"coarse_ot", "fine_ot"}, what, "");
+  json_check_keys(j, {"coarse_ot", "fine_ot", "overlap_marginals"}, what, "");
+  json_read(j, "overlap_marginals", c.overlap_marginals, what);
   if (j.contains("coarse_ot")) read_ot(j.at("coarse_ot"), c.coarse_ot, what, "coarse_ot.", true);
   if (j.contains("fine_ot")) read_ot(j.at("fine_ot"), c.fine_ot, what, "fine_ot.", true);
   try {

@@ -306,6 +306,14 @@ FineExtraction fine_extraction_parse(const std::string& name) {
   throw Error("unknown fine extraction '" + name + "' (expected union or mutual)");
 }
 
+const char* fine_confidence_name(FineConfidence c) { return c == FineConfidence::kDual ? "dual" : "patch-max"; }
+
+FineConfidence fine_confidence_parse(const std::string& name) {
+  if (name == "patch-max") return FineConfidence::kPatchMax;
+  if (name == "dual") return FineConfidence::kDual;
+  throw Error("unknown fine confidence '" + name + "' (expected patch-max or dual)");
+}
+
 void CotregMatchOptions::validate() const {
   COTREG_CHECK(max_coarse >= 0, "CotregMatchOptions: max_coarse must be >= 0, got " << max_coarse);
   COTREG_CHECK(matcher == Matcher::kCoupledOt || matcher == Matcher::kMutualNn || matcher == Matcher::kCoupledOtPointwise ||
@@ -418,8 +426,20 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
         marginal(c, prob, Q, f.n_src), fine_opts);
     if (r.status != ot::CoupledStatus::Ok) continue;
     const double mx = r.log_plan.maxCoeff();
+    // kDual: log of the row and column sums of G (log-sum-exp, shifted by the max).
+    Eigen::VectorXd lse_row, lse_col;
+    if (opts.fine_confidence == FineConfidence::kDual) {
+      const MatD G = (r.log_plan.array() - mx).exp().matrix();
+      lse_row = G.rowwise().sum().array().log() + mx;
+      lse_col = G.colwise().sum().transpose().array().log() + mx;
+    }
     const auto add = [&](const std::vector<ot::Match<double>>& list) {
-      for (const auto& e : list) hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(e.score - mx) * cm.score)});
+      for (const auto& e : list) {
+        const double log_conf = opts.fine_confidence == FineConfidence::kDual
+                                    ? 2 * e.score - lse_row[e.i] - lse_col[e.j]
+                                    : e.score - mx;
+        hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(log_conf) * cm.score)});
+      }
     };
     if (opts.fine_extraction == FineExtraction::kMutual) {
       add(ot::extract_mutual(r.log_plan));

@@ -121,10 +121,21 @@ enum class FineExtraction { kRowColUnion, kMutual };
 const char* fine_extraction_name(FineExtraction e);            // "union", "mutual"
 FineExtraction fine_extraction_parse(const std::string& name);  // throws cotreg::Error on anything else
 
+// The confidence of a fine correspondence (k, l) of one patch pair's plan G, times the coarse
+// score:
+//  kPatchMax: G_kl / max G (the default): every patch pair's best entry scores 1.
+//  kDual: (G_kl / sum_l' G_kl') (G_kl / sum_k' G_k'l), the dual normalisation GeoTransformer
+//    applies to superpoint scores: high only where both the row and the column are peaked, so
+//    it ranks across patch pairs.
+enum class FineConfidence { kPatchMax, kDual };
+const char* fine_confidence_name(FineConfidence c);             // "patch-max", "dual"
+FineConfidence fine_confidence_parse(const std::string& name);  // throws cotreg::Error on anything else
+
 struct CotregMatchOptions {
   int max_coarse = 0;  // keep at most this many coarse matches (best first), 0 = all mutual NN
   Matcher matcher = Matcher::kCoupledOt;
   FineExtraction fine_extraction = FineExtraction::kRowColUnion;  // matchers with a fine OT level
+  FineConfidence fine_confidence = FineConfidence::kPatchMax;     // matchers with a fine OT level
   void validate() const;
 };
 struct CoarseMatch {

@@ -347,6 +347,9 @@ TEST(EvalTable, OptionsAreValidated) {
   o = {};
   o.coarse_radius = -0.1;
   EXPECT_THROW(o.validate(), Error);
+  o = {};
+  o.max_coarse = -1;
+  EXPECT_THROW(o.validate(), Error);
 }
 
 }  // namespace

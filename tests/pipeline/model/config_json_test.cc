@@ -33,6 +33,10 @@ TEST(ConfigJson, OtOverrideChangesOnlyTheSolvers) {
   after["coarse_ot"] = before["coarse_ot"];
   after["fine_ot"] = before["fine_ot"];
   EXPECT_EQ(after, before);  // nothing outside the two solvers moved
+  // The marginals switch is inference-only too.
+  cotreg_config_override_ot(c, nlohmann::json::parse(R"({"overlap_marginals": false})"), "--ot-override");
+  EXPECT_FALSE(c.overlap_marginals);
+  EXPECT_EQ(c.coarse_ot.eps, 0.01);
 }
 
 TEST(ConfigJson, OtOverrideRejectsArchitectureKeysAndBadValues) {

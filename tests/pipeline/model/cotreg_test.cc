@@ -269,6 +269,59 @@ TEST(Cotreg, MutualFineExtractionIsTheMutualSubsetOfTheUnion) {
   EXPECT_THROW(fine_extraction_parse("topk"), Error);
 }
 
+// The dual confidence keeps the same correspondences and reorders them: each is
+// G_kl^2 / (row sum x column sum) of its patch plan times the coarse score, so it is in (0, 1]
+// and at most the coarse score (both ratios are <= 1).
+TEST(Cotreg, DualFineConfidenceReranksTheSameCorrespondences) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  const CropPair& p = real_pair();
+  ag::Tape tape;
+  ag::NoGradGuard ng(tape);
+  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  CotregMatchOptions o;
+  const CotregMatches base = cotreg_match(model, f, o);
+  o.fine_confidence = FineConfidence::kDual;
+  const CotregMatches dual = cotreg_match(model, f, o);
+  ASSERT_EQ(dual.score.size(), base.score.size());
+  std::map<std::pair<int32_t, int32_t>, float> base_score;
+  for (size_t k = 0; k < base.score.size(); ++k) base_score[{base.src_index[k], base.tgt_index[k]}] = base.score[k];
+  const float best_coarse = static_cast<float>(base.coarse.front().score);
+  for (size_t k = 0; k < dual.score.size(); ++k) {
+    ASSERT_NE(base_score.find({dual.src_index[k], dual.tgt_index[k]}), base_score.end());
+    EXPECT_GT(dual.score[k], 0.0f);
+    EXPECT_LE(dual.score[k], best_coarse * (1 + 1e-6f));
+    if (k > 0) EXPECT_LE(dual.score[k], dual.score[k - 1]);
+  }
+  EXPECT_NE(dual.src_index, base.src_index);  // a different order
+  EXPECT_EQ(fine_confidence_parse("dual"), FineConfidence::kDual);
+  EXPECT_STREQ(fine_confidence_name(FineConfidence::kPatchMax), "patch-max");
+  EXPECT_THROW(fine_confidence_parse("max"), Error);
+}
+
+// max_coarse keeps the K most confident coarse matches of the full list, and the fine level
+// only draws from their patch pairs.
+TEST(Cotreg, MaxCoarseKeepsTheMostConfidentCoarseMatches) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  const CropPair& p = real_pair();
+  ag::Tape tape;
+  ag::NoGradGuard ng(tape);
+  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  CotregMatchOptions o;
+  const CotregMatches all = cotreg_match(model, f, o);
+  ASSERT_GT(all.coarse.size(), 4u);
+  o.max_coarse = 3;
+  const CotregMatches top = cotreg_match(model, f, o);
+  ASSERT_EQ(top.coarse.size(), 3u);
+  for (size_t k = 0; k < 3; ++k) {
+    EXPECT_EQ(top.coarse[k].i, all.coarse[k].i);
+    EXPECT_EQ(top.coarse[k].j, all.coarse[k].j);
+  }
+  EXPECT_LT(top.score.size(), all.score.size());
+  EXPECT_GT(top.score.size(), 0u);
+  o.max_coarse = -1;
+  EXPECT_THROW(cotreg_match(model, f, o), Error);
+}
+
 TEST(Cotreg, AblationSwitchesChangeTheCoarsePlan) {
   CotregConfig c = tiny_config();
   const CropPair& p = real_pair();
