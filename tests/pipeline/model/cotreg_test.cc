@@ -205,14 +205,23 @@ TEST(Cotreg, PointwiseMatcherEqualsTheStructuralMatchingSwitch) {
   EXPECT_EQ(matcher_parse("cot-pm"), Matcher::kCoupledOtPointwise);
 }
 
+// The tiny model's forward pass on the real pair without gradients: what the matching tests share.
+struct TinyInference {
+  CotregModel model = cotreg_model_make(tiny_config());
+  ag::Tape tape;
+  CotregForward f;
+  TinyInference() {
+    ag::NoGradGuard ng(tape);
+    f = cotreg_forward(tape, model, real_pair().source.points, real_pair().target.points);
+  }
+};
+
 // The hybrids take each level from its parent: cot-mnn has cot's coarse matches, mnn-cot has
 // mnn's, and each one's fine correspondences differ from both parents'.
 TEST(Cotreg, HybridMatchersTakeEachLevelFromItsParent) {
-  const CotregModel model = cotreg_model_make(tiny_config());
-  const CropPair& p = real_pair();
-  ag::Tape tape;
-  ag::NoGradGuard ng(tape);
-  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  const TinyInference ti;
+  const CotregModel& model = ti.model;
+  const CotregForward& f = ti.f;
   auto run = [&](Matcher m) {
     CotregMatchOptions o;
     o.matcher = m;
@@ -246,11 +255,9 @@ TEST(Cotreg, HybridMatchersTakeEachLevelFromItsParent) {
 // Mutual extraction keeps exactly the union's entries that are both their row's and their
 // column's argmax: a subset of the default, with the same scores.
 TEST(Cotreg, MutualFineExtractionIsTheMutualSubsetOfTheUnion) {
-  const CotregModel model = cotreg_model_make(tiny_config());
-  const CropPair& p = real_pair();
-  ag::Tape tape;
-  ag::NoGradGuard ng(tape);
-  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  const TinyInference ti;
+  const CotregModel& model = ti.model;
+  const CotregForward& f = ti.f;
   CotregMatchOptions o;
   const CotregMatches all = cotreg_match(model, f, o);
   o.fine_extraction = FineExtraction::kMutual;
@@ -273,11 +280,9 @@ TEST(Cotreg, MutualFineExtractionIsTheMutualSubsetOfTheUnion) {
 // G_kl^2 / (row sum x column sum) of its patch plan times the coarse score, so it is in (0, 1]
 // and at most the coarse score (both ratios are <= 1).
 TEST(Cotreg, DualFineConfidenceReranksTheSameCorrespondences) {
-  const CotregModel model = cotreg_model_make(tiny_config());
-  const CropPair& p = real_pair();
-  ag::Tape tape;
-  ag::NoGradGuard ng(tape);
-  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  const TinyInference ti;
+  const CotregModel& model = ti.model;
+  const CotregForward& f = ti.f;
   CotregMatchOptions o;
   const CotregMatches base = cotreg_match(model, f, o);
   o.fine_confidence = FineConfidence::kDual;
@@ -301,11 +306,9 @@ TEST(Cotreg, DualFineConfidenceReranksTheSameCorrespondences) {
 // max_coarse keeps the K most confident coarse matches of the full list, and the fine level
 // only draws from their patch pairs.
 TEST(Cotreg, MaxCoarseKeepsTheMostConfidentCoarseMatches) {
-  const CotregModel model = cotreg_model_make(tiny_config());
-  const CropPair& p = real_pair();
-  ag::Tape tape;
-  ag::NoGradGuard ng(tape);
-  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  const TinyInference ti;
+  const CotregModel& model = ti.model;
+  const CotregForward& f = ti.f;
   CotregMatchOptions o;
   const CotregMatches all = cotreg_match(model, f, o);
   ASSERT_GT(all.coarse.size(), 4u);
