@@ -11,10 +11,9 @@
 #
 # Usage: scripts/tune_inference.sh [MODEL] [DATA_ROOT] [OUT]
 #   defaults: models/cotreg-cpu-small-v1.bin ../shared/data tune_inference
-# env: THREADS (1), COST_CAP (10), SETTINGS (all names below), EXTRACTIONS ("union mutual"),
+# env: THREADS (1), COST_CAP (10), CANDIDATES_EXTRA (one more "name extraction json"),
 #      COTREG_BIN (build/cotreg). Each eval resumes from its pairs.jsonl, so a rerun only does
-#      what is missing. About 40 minutes on one thread for v1 (the converged setting is not in
-#      the default list: at ~60x the paper setting's time it cannot pass the cap).
+#      what is missing. About an hour on one thread for v1 (results do not depend on THREADS).
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 MODEL=${1:-$ROOT/models/cotreg-cpu-small-v1.bin}
@@ -23,37 +22,52 @@ OUT=${3:-tune_inference}
 THREADS=${THREADS:-1}
 COST_CAP=${COST_CAP:-10}
 BIN=${COTREG_BIN:-$ROOT/build/cotreg}
-EXTRACTIONS=${EXTRACTIONS:-union mutual}
-declare -A OV=(
-  [paper]=""
-  [coarse-eps0.01]='{"coarse_ot": {"eps": 0.01, "n_inner": 1000}}'
-  [eps0.01]='{"coarse_ot": {"eps": 0.01, "n_inner": 1000}, "fine_ot": {"eps": 0.01, "n_inner": 1000}}'
-  [eps0.05]='{"coarse_ot": {"eps": 0.05, "n_inner": 1000}, "fine_ot": {"eps": 0.05, "n_inner": 1000}}'
-  [converged]='{"coarse_ot": {"n_inner": 20000, "inner_tol": 1e-6}, "fine_ot": {"n_inner": 20000, "inner_tol": 1e-6}}'
+# Candidates: "name extraction override-json". The tau grid (marginal KL weight of each level)
+# was added after the first grid showed on this set that the fine level's tau matters
+# (docs/decisions.md, amendment 2).
+CANDIDATES=(
+  "paper union "
+  "coarse-eps0.01 union {\"coarse_ot\": {\"eps\": 0.01, \"n_inner\": 1000}}"
+  "eps0.01 union {\"coarse_ot\": {\"eps\": 0.01, \"n_inner\": 1000}, \"fine_ot\": {\"eps\": 0.01, \"n_inner\": 1000}}"
+  "eps0.05 union {\"coarse_ot\": {\"eps\": 0.05, \"n_inner\": 1000}, \"fine_ot\": {\"eps\": 0.05, \"n_inner\": 1000}}"
+  "paper mutual "
+  "coarse-eps0.01 mutual {\"coarse_ot\": {\"eps\": 0.01, \"n_inner\": 1000}}"
+  "eps0.01 mutual {\"coarse_ot\": {\"eps\": 0.01, \"n_inner\": 1000}, \"fine_ot\": {\"eps\": 0.01, \"n_inner\": 1000}}"
+  "eps0.05 mutual {\"coarse_ot\": {\"eps\": 0.05, \"n_inner\": 1000}, \"fine_ot\": {\"eps\": 0.05, \"n_inner\": 1000}}"
 )
-SETTINGS=${SETTINGS:-paper coarse-eps0.01 eps0.01 eps0.05}
+for ct in 0.01 0.05 0.2 1; do
+  for ft in 0.02 0.05 0.2; do
+    CANDIDATES+=("tau-c$ct-f$ft union {\"coarse_ot\": {\"tau\": $ct}, \"fine_ot\": {\"tau\": $ft}}")
+  done
+done
+# The converged setting (eps 1e-3, inner loops to a 1e-6 residual) took ~60x the paper setting's
+# time on v1 and cannot pass the cap; add it with
+#   CANDIDATES_EXTRA='converged union {"coarse_ot": {"n_inner": 20000, "inner_tol": 1e-6}, "fine_ot": {"n_inner": 20000, "inner_tol": 1e-6}}'
+[ -n "${CANDIDATES_EXTRA:-}" ] && CANDIDATES+=("$CANDIDATES_EXTRA")
 mkdir -p "$OUT"
 S=$DATA/single_scans_unposed
 [ -f "$OUT/crops/pairs.txt" ] || "$BIN" crops "$S/scannet_scene0000_00_recon.ply" "$S/sunrgbd_000017_view.ply" \
   "$S/vigohome_bathroom_upstairs.ply" "$S/vigohome_livingroom_downstairs.ply" \
   --out "$OUT/crops" --per-scan 6 --seed 2026 --overlap-min 0.2 --overlap-max 0.5 --max-rotation-deg 30 --voxel 0.025
-for fx in $EXTRACTIONS; do
-  for name in $SETTINGS; do
-    args=(--fine-extraction "$fx")
-    [ -n "${OV[$name]}" ] && args+=(--ot-override "${OV[$name]}")
-    echo "[tune] $name / $fx" >&2
-    OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=$THREADS "$BIN" eval "$OUT/crops/pairs.txt" --table --model "$MODEL" \
-      --samples-list 5000 1000 250 100 50 --matchers cot mnn --estimators ransac --no-fpfh \
-      --out "$OUT/$name.$fx" "${args[@]}" > "$OUT/$name.$fx.log" 2>&1
-  done
+NAMES=()
+for c in "${CANDIDATES[@]}"; do
+  read -r name fx ov <<< "$c"
+  ov=${c#"$name $fx"}; ov=${ov# }
+  args=(--fine-extraction "$fx")
+  [ -n "$ov" ] && args+=(--ot-override "$ov")
+  echo "[tune] $name / $fx" >&2
+  OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=$THREADS "$BIN" eval "$OUT/crops/pairs.txt" --table --model "$MODEL" \
+    --samples-list 5000 1000 250 100 50 --matchers cot mnn --estimators ransac --no-fpfh \
+    --out "$OUT/$name.$fx" "${args[@]}" > "$OUT/$name.$fx.log" 2>&1
+  NAMES+=("$name.$fx")
 done
-python3 - "$OUT" "$COST_CAP" "$SETTINGS" "$EXTRACTIONS" <<'PY'
+python3 - "$OUT" "$COST_CAP" "${NAMES[@]}" <<'PY'
 import json, sys
-out, cap, settings, extractions = sys.argv[1], float(sys.argv[2]), sys.argv[3].split(), sys.argv[4].split()
+out, cap = sys.argv[1], float(sys.argv[2])
 rows = []
-for fx in extractions:
-    for name in settings:
-        j = json.load(open("%s/%s.%s/table.json" % (out, name, fx)))
+for run in sys.argv[3:]:
+        name, fx = run.rsplit(".", 1)
+        j = json.load(open("%s/%s/table.json" % (out, run)))
         for g in j["groups"]:
             for m in g["methods"]:
                 bs = m["by_samples"]
