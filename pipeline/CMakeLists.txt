@@ -57,7 +57,8 @@ add_executable(cotreg
   cli/cmd_convert.cc
   cli/cmd_ransac.cc
   cli/cmd_train.cc
-  cli/cmd_crops.cc)
+  cli/cmd_crops.cc
+  cli/cmd_retune.cc)
 target_link_libraries(cotreg PRIVATE cotreg_eval cotreg_trainer cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 

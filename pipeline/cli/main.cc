@@ -13,6 +13,7 @@ Subcommand cli_add_convert(CLI::App& root);
 Subcommand cli_add_ransac(CLI::App& root);
 Subcommand cli_add_train(CLI::App& root);
 Subcommand cli_add_crops(CLI::App& root);
+Subcommand cli_add_retune(CLI::App& root);
 }  // namespace cotreg
 
 int main(int argc, char** argv) {
@@ -20,7 +21,7 @@ int main(int argc, char** argv) {
   CLI::App root{"cotreg: point-cloud registration (classical FPFH + RANSAC, and the learned COTReg model)"};
   root.require_subcommand(1);
   std::vector<Subcommand> subs = {cli_add_register(root), cli_add_eval(root), cli_add_demo(root), cli_add_convert(root),
-                                 cli_add_ransac(root), cli_add_train(root), cli_add_crops(root)};
+                                 cli_add_ransac(root), cli_add_train(root), cli_add_crops(root), cli_add_retune(root)};
   try {
     root.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

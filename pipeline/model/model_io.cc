@@ -18,6 +18,15 @@ void cotreg_model_save(const std::string& path, const CotregModel& model) {
   nn::checkpoint_save(path, ckpt);
 }
 
+void cotreg_model_retune(const std::string& in_path, const nlohmann::json& ot_override, const std::string& out_path) {
+  CotregModel m = cotreg_model_load(in_path);
+  cotreg_config_override_ot(m.config, ot_override, in_path + " (retune)");
+  COTREG_CHECK(m.config.coarse_ot.inner_tol == 0 && m.config.fine_ot.inner_tol == 0,
+               "retune " << in_path << ": inner_tol is inference-only and cannot be stored in a model file "
+                         "(pass it with --ot-override at run time)");
+  cotreg_model_save(out_path, m);
+}
+
 CotregModel cotreg_model_from_checkpoint(const nn::Checkpoint& ckpt, const std::string& what) {
   nlohmann::json j;
   try {

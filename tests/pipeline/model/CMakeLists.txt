@@ -5,4 +5,5 @@ cotreg_add_tests(model_tests
     patches_test.cc
     config_json_test.cc
     cotreg_test.cc
+    model_io_test.cc
   LIBS cotreg_model cotreg_io)
