@@ -63,6 +63,7 @@ def main():
     ap.add_argument("--threads", default="2")
     ap.add_argument("--only", default=None, help="comma-separated dataset folders")
     ap.add_argument("--rgbd-limit", type=int, default=0, help="first N rgbd_sequence pairs only (0 = all 147)")
+    ap.add_argument("--seed", type=int, default=0, help="RANSAC seed of both sides in part A (Open3D: its global RNG)")
     ap.add_argument("--skip-a", action="store_true")
     ap.add_argument("--skip-b", action="store_true")
     args = ap.parse_args()
@@ -97,9 +98,9 @@ def main():
             for i, (src, tgt, T_gt) in enumerate(pairs):
                 gt_path = os.path.join(out, "gt_tmp.txt")
                 write_gt(T_gt, gt_path)
-                ocmd = [cotreg, "register", src, tgt, "--gt", gt_path, "--voxel", str(voxel), "--json"]
+                ocmd = [cotreg, "register", src, tgt, "--gt", gt_path, "--voxel", str(voxel), "--seed", str(args.seed), "--json"]
                 pcmd = [py, os.path.join(peers, "open3d_fpfh_ransac.py"), src, tgt, "--gt", gt_path,
-                        "--voxel", str(voxel), "--seed", "0", "--quiet"]
+                        "--voxel", str(voxel), "--seed", str(args.seed), "--quiet"]
                 if folder == "3dmatch":
                     pcmd += ["--save-corr", os.path.join(out, "o3d_corr_3dmatch_%d.npy" % i)]
                 # interleave (alternating order) so that both see the same machine load
