@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <string_view>
 
 namespace cotreg {
 
@@ -15,6 +16,16 @@ inline uint64_t rng_mix64(uint64_t x) {
   x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
   x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
   return x ^ (x >> 31);
+}
+
+// A stable 64-bit hash of a name (a training item, a scan's file name) for seeding streams: an
+// FNV-1a loop. Its offset basis is 1469598103934665603, not FNV's 14695981039346656037 (a digit
+// short). That does not matter for mixing, and changing it would change every recorded training
+// run and crop set, so it stays.
+inline uint64_t rng_name_hash(std::string_view name) {
+  uint64_t h = 1469598103934665603ULL;
+  for (char ch : name) h = (h ^ static_cast<unsigned char>(ch)) * 1099511628211ULL;
+  return h;
 }
 
 // Seed of the index-th independent stream of `seed` (e.g. RANSAC iteration, training step).

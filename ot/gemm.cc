@@ -89,9 +89,14 @@ void gemm(bool ta, bool tb, T alpha, const Mat<T>& A, const Mat<T>& B, T beta, M
     else Cb.noalias() += alpha * A.transpose() * B.middleRows(j0, w).transpose();
   };
   if (one) {
+    // Serial Eigen for this block, then the caller's setting back. Eigen's thread count is
+    // process-global, and autograd/gemm.cc keeps it at 1 for the whole process; resetting it to
+    // "follow OpenMP" here used to switch Eigen's own GEMM threading on for every later product,
+    // so training after a validation (which runs the OT) depended on the thread count.
+    const int prev = Eigen::nbThreads();
     Eigen::setNbThreads(1);
     block(0);
-    Eigen::setNbThreads(0);  // 0: follow omp_get_max_threads() again
+    Eigen::setNbThreads(prev);
     return;
   }
 #ifdef COTREG_HAVE_OPENMP

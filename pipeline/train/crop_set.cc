@@ -17,11 +17,6 @@ namespace {
 // Separates this seed stream from the trainer's (which mixes the config seed with the epoch).
 constexpr uint64_t kCropSetDomain = 0x63726f707365742dULL;  // "cropset-"
 
-uint64_t name_hash(const std::string& s) {
-  uint64_t h = 1469598103934665603ULL;  // FNV-1a
-  for (char ch : s) h = (h ^ static_cast<unsigned char>(ch)) * 1099511628211ULL;
-  return h;
-}
 }  // namespace
 
 void CropSetOptions::validate() const {
@@ -47,7 +42,7 @@ CropSetResult crop_set_write(const std::vector<std::string>& scans, const CropSe
   for (const auto& scan_path : scans) {
     const PointCloud scan = cloud_read(scan_path);
     const std::string stem = fs::path(scan_path).stem().string();
-    const uint64_t h = name_hash(fs::path(scan_path).filename().string());
+    const uint64_t h = rng_name_hash(fs::path(scan_path).filename().string());
     for (int k = 0; k < options.per_scan; ++k) {
       const uint64_t seed = rng_stream_seed(rng_stream_seed(options.seed ^ kCropSetDomain, static_cast<uint64_t>(k)), h);
       const CropPair p = crop_pair_make(scan, options.crop, seed, scan_path);

@@ -258,8 +258,7 @@ void add_noise(PointsF& p, double sigma, Rng& rng) {
 }
 
 uint64_t item_seed(const TrainConfig& c, const TrainItem& item, int64_t epoch) {
-  uint64_t h = 1469598103934665603ULL;  // FNV-1a of the item's name: stable across list orders
-  for (char ch : item.name()) h = (h ^ static_cast<unsigned char>(ch)) * 1099511628211ULL;
+  const uint64_t h = rng_name_hash(item.name());  // stable across list orders
   return rng_stream_seed(rng_stream_seed(c.seed, static_cast<uint64_t>(epoch)), h);
 }
 }  // namespace

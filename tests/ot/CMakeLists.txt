@@ -11,4 +11,5 @@ cotreg_add_tests(ot_tests
     op_test.cc
     npy_test.cc
     lse_screen_test.cc
+    gemm_test.cc
   LIBS cotreg_ot cotreg_io nlohmann_json::nlohmann_json)
