@@ -115,25 +115,4 @@ double max_rel_diff(const std::vector<A>& a, const std::vector<B>& b) {
 
 }  // namespace cotreg::test
 
-#ifdef COTREG_HAVE_OPENMP
-#include <omp.h>
-#endif
-namespace cotreg::test {
-// Runs the scope with n OpenMP threads, restoring the previous count. Finite-difference checks
-// run thousands of tiny forwards; one thread keeps them fast on a loaded machine (thread-count
-// independence has its own tests).
-struct OmpThreads {
-  int saved = 1;
-  explicit OmpThreads(int n) {
-#ifdef COTREG_HAVE_OPENMP
-    saved = omp_get_max_threads();
-    omp_set_num_threads(n);
-#endif
-  }
-  ~OmpThreads() {
-#ifdef COTREG_HAVE_OPENMP
-    omp_set_num_threads(saved);
-#endif
-  }
-};
-}  // namespace cotreg::test
+#include "tests/omp_threads.h"  // test::OmpThreads, used by the kpconv tests

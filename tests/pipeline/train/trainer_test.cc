@@ -9,6 +9,7 @@
 #include "nn/checkpoint.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/model/model_io.h"
+#include "tests/omp_threads.h"
 
 namespace cotreg {
 namespace {
@@ -135,6 +136,9 @@ TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
 // Validation after each epoch reads no training randomness: the losses and weights are those of a
 // run without it, and a checkpoint written without validation resumes with it switched on.
 TEST(Trainer, ValidationEachEpochLeavesTrainingUnchanged) {
+  // Two threads: validation runs the OT, which once switched Eigen's own GEMM threading on for
+  // the rest of the process (docs/decisions.md, "Threads and tests"); at 1 thread that is invisible.
+  const test::OmpThreads threads(2);
   const TrainConfig plain = tiny_train_config();
   TrainRunOptions o;
   o.out_dir = temp_dir("noval");
