@@ -12,27 +12,18 @@
 #include "nn/optim.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/train/crop_pairs.h"
+#include "tests/pipeline/model/tiny_config.h"
 
 namespace cotreg {
 namespace {
 
-// A small configuration (15 cm points, 60 cm superpoints) that runs the whole model in about
-// a second per step.
-CotregConfig tiny_config() {
-  CotregConfig c = CotregConfig::cpu_small();
-  c.backbone.first_feats = 16;
-  c.backbone.bottleneck = 32;
-  c.backbone.pyramid.num_stages = 3;
-  c.backbone.pyramid.neighbor_limits = {24, 24, 24};
-  c.backbone.pyramid.first_voxel = 0.15;  // superpoints at 40 cm: a few hundred per cloud
-  c.overlap_radius = c.pos_radius = 0.2;
-  c.neg_radius = 0.6;
-  c.patch_k = 16;
-  c.train_coarse_samples = 16;
-  c.coarse_ot.n_outer = 5;
-  c.fine_ot.n_outer = 3;
-  c.fine_ot.n_inner = 40;
-  return c;
+CotregConfig tiny_config() { return test::tiny_cotreg_config(); }
+
+// (source, target) point index -> confidence of a match list.
+std::map<std::pair<int32_t, int32_t>, float> score_by_pair(const CotregMatches& m) {
+  std::map<std::pair<int32_t, int32_t>, float> s;
+  for (size_t k = 0; k < m.score.size(); ++k) s[{m.src_index[k], m.tgt_index[k]}] = m.score[k];
+  return s;
 }
 
 const CropPair& real_pair() {
@@ -264,8 +255,7 @@ TEST(Cotreg, MutualFineExtractionIsTheMutualSubsetOfTheUnion) {
   const CotregMatches mutual = cotreg_match(model, f, o);
   ASSERT_GT(mutual.score.size(), 0u);
   EXPECT_LT(mutual.score.size(), all.score.size());
-  std::map<std::pair<int32_t, int32_t>, float> in_all;
-  for (size_t k = 0; k < all.score.size(); ++k) in_all[{all.src_index[k], all.tgt_index[k]}] = all.score[k];
+  const auto in_all = score_by_pair(all);
   for (size_t k = 0; k < mutual.score.size(); ++k) {
     const auto it = in_all.find({mutual.src_index[k], mutual.tgt_index[k]});
     ASSERT_NE(it, in_all.end()) << k;
@@ -288,8 +278,7 @@ TEST(Cotreg, DualFineConfidenceReranksTheSameCorrespondences) {
   o.fine_confidence = FineConfidence::kDual;
   const CotregMatches dual = cotreg_match(model, f, o);
   ASSERT_EQ(dual.score.size(), base.score.size());
-  std::map<std::pair<int32_t, int32_t>, float> base_score;
-  for (size_t k = 0; k < base.score.size(); ++k) base_score[{base.src_index[k], base.tgt_index[k]}] = base.score[k];
+  const auto base_score = score_by_pair(base);
   const float best_coarse = static_cast<float>(base.coarse.front().score);
   for (size_t k = 0; k < dual.score.size(); ++k) {
     ASSERT_NE(base_score.find({dual.src_index[k], dual.tgt_index[k]}), base_score.end());

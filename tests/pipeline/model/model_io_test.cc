@@ -3,27 +3,20 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstring>
 
 #include "../test_util.h"
 #include "common/check.h"
+#include "tests/pipeline/model/tiny_config.h"
 
 namespace cotreg {
 namespace {
-
-CotregConfig small_config() {
-  CotregConfig c = CotregConfig::cpu_small();
-  c.backbone.first_feats = 16;
-  c.backbone.bottleneck = 32;
-  c.backbone.pyramid.num_stages = 3;
-  c.backbone.pyramid.neighbor_limits = {24, 24, 24};
-  return c;
-}
 
 // A retuned file holds the same tensors bit for bit and the overridden OT config; nothing else in
 // the config moves.
 TEST(ModelIo, RetuneStoresTheOtOverrideAndKeepsTheWeights) {
   const std::string in = test::temp_path("retune_in.bin"), out = test::temp_path("retune_out.bin");
-  const CotregModel model = cotreg_model_make(small_config());
+  const CotregModel model = cotreg_model_make(test::tiny_cotreg_config());
   cotreg_model_save(in, model);
   cotreg_model_retune(in, nlohmann::json::parse(R"({"coarse_ot": {"tau": 0.05}, "fine_ot": {"tau": 0.05, "eps": 0.01}})"), out);
   const CotregModel a = cotreg_model_load(in), b = cotreg_model_load(out);

@@ -7,6 +7,7 @@
 #include "common/check.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/train/trainer.h"
+#include "tests/pipeline/model/tiny_config.h"
 
 namespace cotreg {
 namespace {
@@ -14,18 +15,7 @@ namespace {
 namespace fs = std::filesystem;
 
 // An untrained 15 cm model: small enough for a test.
-CotregModel tiny_model() {
-  CotregConfig c = CotregConfig::cpu_small();
-  c.backbone.first_feats = 16;
-  c.backbone.bottleneck = 32;
-  c.backbone.pyramid.num_stages = 3;
-  c.backbone.pyramid.neighbor_limits = {24, 24, 24};
-  c.backbone.pyramid.first_voxel = 0.15;
-  c.overlap_radius = c.pos_radius = 0.2;
-  c.neg_radius = 0.6;
-  c.patch_k = 16;
-  return cotreg_model_make(c);
-}
+CotregModel tiny_model() { return cotreg_model_make(test::tiny_cotreg_config()); }
 
 std::string write_pair_list(const std::string& name, const std::string& T16) {
   const fs::path dir = fs::temp_directory_path() / ("cotreg_validation_test_" + std::to_string(::getpid()));
