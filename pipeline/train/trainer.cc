@@ -61,7 +61,7 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
   static const std::vector<std::string> keys = {
       "model", "data_dir", "datasets", "pair_lists", "scans", "crops_per_scan", "crop", "epochs",
       "max_pairs_per_epoch", "lr", "lr_decay", "accumulate", "clip_norm", "weight_decay", "max_points",
-      "augment_rotation_deg", "augment_noise", "checkpoint_every", "seed", "validation"};
+      "augment_rotation_deg", "augment_crops", "augment_noise", "checkpoint_every", "seed", "validation"};
   json_check_keys(j, keys, what, "");
   TrainConfig c;
   if (j.contains("model")) c.model = cotreg_config_from_json(j.at("model"), what + " (model)");
@@ -94,6 +94,7 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
   json_read(j, "weight_decay", c.weight_decay, what);
   json_read(j, "max_points", c.max_points, what);
   json_read(j, "augment_rotation_deg", c.augment_rotation_deg, what);
+  json_read(j, "augment_crops", c.augment_crops, what);
   json_read(j, "augment_noise", c.augment_noise, what);
   json_read(j, "checkpoint_every", c.checkpoint_every, what);
   json_read(j, "seed", c.seed, what);
@@ -145,6 +146,7 @@ json train_config_to_json(const TrainConfig& c) {
           {"augment_noise", c.augment_noise},
           {"checkpoint_every", c.checkpoint_every},
           {"seed", c.seed}};
+  if (c.augment_crops) j["augment_crops"] = true;  // only when on: older run configs stay byte-identical
   if (c.validation.enabled())  // only when on: configs written before validation existed still resume
     j["validation"] = {{"dataset", c.validation.dataset},
                        {"every_epochs", c.validation.every_epochs},
@@ -268,20 +270,8 @@ TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64
   Rng rng(item_seed(c, item, epoch));
   TrainSample s;
   s.name = item.name();
-  if (item.generated) {
-    CropPairOptions o = c.crop;
-    o.voxel = voxel;
-    const CropPair p = crop_pair_make(cached_cloud(item.scan), o, rng.next_u64(), item.scan);
-    s.source = cap_points(p.source.points, c.max_points, rng);
-    s.target = cap_points(p.target.points, c.max_points, rng);
-    s.T = p.T_gt;
-    return s;
-  }
-  s.source = cap_points(voxelise(cached_cloud(item.source), voxel), c.max_points, rng);
-  s.target = cap_points(voxelise(cached_cloud(item.target), voxel), c.max_points, rng);
-  s.T = item.T;
-  if (c.augment_rotation_deg > 0) {
-    // Rotate the source about its centroid: src' = A src, so T' = T A^-1.
+  // Rotate the source about its centroid: src' = A src, so T' = T A^-1.
+  auto rotate_source = [&] {
     const Eigen::Vector3d centroid = s.source.cast<double>().colwise().mean().transpose();
     const Transform R = random_rigid_transform(rng, c.augment_rotation_deg, 0.0);
     Transform A = Transform::Identity();
@@ -289,7 +279,21 @@ TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64
     A.topRightCorner<3, 1>() = centroid - R.topLeftCorner<3, 3>() * centroid;
     s.source = transform_points(A, s.source);
     s.T = transform_compose(s.T, transform_inverse(A));
+  };
+  if (item.generated) {
+    CropPairOptions o = c.crop;
+    o.voxel = voxel;
+    const CropPair p = crop_pair_make(cached_cloud(item.scan), o, rng.next_u64(), item.scan);
+    s.source = cap_points(p.source.points, c.max_points, rng);
+    s.target = cap_points(p.target.points, c.max_points, rng);
+    s.T = p.T_gt;
+    if (c.augment_crops && c.augment_rotation_deg > 0) rotate_source();  // the crop has its own noise
+    return s;
   }
+  s.source = cap_points(voxelise(cached_cloud(item.source), voxel), c.max_points, rng);
+  s.target = cap_points(voxelise(cached_cloud(item.target), voxel), c.max_points, rng);
+  s.T = item.T;
+  if (c.augment_rotation_deg > 0) rotate_source();
   add_noise(s.source, c.augment_noise, rng);
   add_noise(s.target, c.augment_noise, rng);
   return s;

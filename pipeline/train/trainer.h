@@ -45,6 +45,11 @@ struct TrainConfig {
   double weight_decay = 0;
   int max_points = 8000;        // per cloud after voxelisation (seeded subsample), 0 = no cap
   double augment_rotation_deg = 180;  // random rotation of the source (GT updated), 0 = off
+  // Also rotate the source of generated crop pairs by augment_rotation_deg (about its centroid,
+  // after the crop's own motions). false: the rotation and augment_noise apply to posed pairs
+  // only and a crop pair's relative rotation comes from crop.max_rotation_deg alone (what every
+  // config before session 5 trained with; kept so those runs reproduce).
+  bool augment_crops = false;
   double augment_noise = 0.0;   // Gaussian noise sigma (m) added to both clouds, 0 = off
   int checkpoint_every = 0;     // also checkpoint every N optimiser steps (0: each epoch only)
   uint64_t seed = 0;

@@ -83,6 +83,29 @@ TEST(Trainer, SamplesAreDeterministicPerEpoch) {
   EXPECT_LE(a.source.rows(), 1500);
 }
 
+// augment_crops rotates a crop pair's source after the crop is made: the target and the points'
+// order are unchanged, and the updated ground truth maps the rotated source exactly where the
+// original ground truth maps the unrotated one. Off (the default), a crop pair ignores
+// augment_rotation_deg, as every config before it trained.
+TEST(Trainer, AugmentCropsRotatesTheCropSourceAndKeepsItsGroundTruthConsistent) {
+  TrainConfig off = tiny_train_config();
+  off.augment_rotation_deg = 180;
+  TrainConfig on = off;
+  on.augment_crops = true;
+  const std::vector<TrainItem> items = train_items(off);
+  const TrainSample a = train_sample_make(off, items[0], 0), b = train_sample_make(on, items[0], 0);
+  off.augment_rotation_deg = 0;
+  EXPECT_TRUE(train_sample_make(off, items[0], 0).T == a.T) << "off: the rotation must not touch crop pairs";
+  ASSERT_TRUE(a.target == b.target);
+  ASSERT_EQ(a.source.rows(), b.source.rows());
+  const PointsF mapped_a = transform_points(a.T, a.source), mapped_b = transform_points(b.T, b.source);
+  EXPECT_LT((mapped_a - mapped_b).cwiseAbs().maxCoeff(), 1e-4f);  // float32 points of a ~5 m scan
+  EXPECT_GT((a.source - b.source).cwiseAbs().maxCoeff(), 0.05f);   // and the source did move
+  // The key round-trips, and is written only when on (older run configs stay byte-identical).
+  EXPECT_FALSE(train_config_to_json(off).contains("augment_crops"));
+  EXPECT_TRUE(train_config_from_json(train_config_to_json(on), "on.json").augment_crops);
+}
+
 // Kill after 2 steps and resume: identical to 4 uninterrupted steps, bit for bit.
 TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
   const TrainConfig c = tiny_train_config();
