@@ -41,6 +41,14 @@ void RegisterCli::add_to(CLI::App* app) {
                   "learned path: confidence of a fine correspondence (times the coarse score): patch-max (G_kl / max G of "
                   "its patch pair) or dual (G_kl^2 / (row sum x column sum), ranks across patch pairs)")
       ->check(CLI::IsMember({"patch-max", "dual"}))->capture_default_str();
+  app->add_option("--rotation-search", rotation_search,
+                  "learned path: test-time rotation search: run the network on the source turned by every rotation of "
+                  "this group and keep the hypothesis with the most RANSAC inliers: none, t12, o24 or i60 (covering radius "
+                  "90 / 63 / 44 deg; the cost is that many forward passes)")
+      ->check(CLI::IsMember({"none", "t12", "o24", "i60"}))->capture_default_str();
+  app->add_option("--rotation-selection", rotation_selection,
+                  "learned path, with --rotation-search: the most confident correspondences of each hypothesis the "
+                  "selection RANSAC sees (0 = all)")->capture_default_str();
   app->add_option("--estimator", estimator, "pose estimator on the matches")->check(CLI::IsMember({"ransac", "svd"}))->capture_default_str();
   app->add_option("--refine", refine, "refinement after the estimator")->check(CLI::IsMember({"none", "icp"}))->capture_default_str();
   app->add_option("--max-iterations", opts.ransac.max_iterations, "RANSAC iterations")->capture_default_str();
@@ -85,6 +93,9 @@ void RegisterCli::finalize() {
     learned.match.fine_extraction = fine_extraction_parse(fine_extraction);
     learned.match.fine_confidence = fine_confidence_parse(fine_confidence);
     learned.match.max_coarse = max_coarse;
+    learned.rotation_search.group = rotation_group_parse(rotation_search);
+    learned.rotation_search.selection_samples = rotation_selection;
+    learned.rotation_search.ransac = learned.ransac;
     learned.validate();
   }
 }

@@ -87,6 +87,8 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
   o.fine_extraction = fine_extraction_parse(reg.fine_extraction);
   o.fine_confidence = fine_confidence_parse(reg.fine_confidence);
   o.max_coarse = reg.max_coarse;
+  o.rotation_group = rotation_group_parse(reg.rotation_search);
+  o.rotation_selection_samples = reg.rotation_selection;
   o.validate();
   const Dataset ds = dataset_open(dataset);
   ::mkdir(out.c_str(), 0755);
@@ -120,7 +122,11 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
                  (reg.ot_override.empty() ? std::string() : " --ot-override '" + reg.ot_override + "'") +
                  (o.fine_extraction == FineExtraction::kRowColUnion ? std::string() : " --fine-extraction " + reg.fine_extraction) +
                  (o.fine_confidence == FineConfidence::kPatchMax ? std::string() : " --fine-confidence " + reg.fine_confidence) +
-                 (o.max_coarse > 0 ? " --max-coarse " + std::to_string(o.max_coarse) : std::string());
+                 (o.max_coarse > 0 ? " --max-coarse " + std::to_string(o.max_coarse) : std::string()) +
+                 (o.rotation_group == RotationGroup::kNone
+                      ? std::string()
+                      : " --rotation-search " + reg.rotation_search + " --rotation-selection " +
+                            std::to_string(o.rotation_selection_samples));
   const std::vector<EvalGroupSummary> groups = eval_table_summarise(records, o);
   nlohmann::json j = eval_table_json(groups, meta, o);
   const std::string md = eval_table_markdown(groups, meta, o);

@@ -38,6 +38,8 @@ void EvalTableOptions::validate() const {
   COTREG_CHECK(rmse_threshold > 0,
                "eval table: rmse_threshold must be > 0, got " << rmse_threshold);
   COTREG_CHECK(max_coarse >= 0, "eval table: max_coarse must be >= 0, got " << max_coarse);
+  COTREG_CHECK(rotation_selection_samples >= 0,
+               "eval table: rotation_selection_samples must be >= 0, got " << rotation_selection_samples);
   COTREG_CHECK(coarse_radius >= 0 && std::isfinite(coarse_radius),
                "eval table: coarse_radius must be >= 0, got " << coarse_radius);
 }
@@ -89,32 +91,27 @@ void estimate_cells(EvalMethodInference* m, const EvalTableOptions& opts) {
   }
 }
 
-EvalMethodInference learned_method(const CotregModel& model, const CotregForward& f,
-                                   Matcher matcher, const EvalTableOptions& opts) {
+EvalMethodInference learned_method(const CotregModel& model, SearchedMatches&& sm, Matcher matcher,
+                                   const EvalTableOptions& opts) {
   EvalMethodInference m;
   m.record.method = eval_method_id(matcher);
-  const double t0 = now_s();
-  CotregMatchOptions mo;
-  mo.matcher = matcher;
-  mo.fine_extraction = opts.fine_extraction;
-  mo.fine_confidence = opts.fine_confidence;
-  mo.max_coarse = opts.max_coarse;
-  const CotregMatches cm = cotreg_match(model, f, mo);
-  m.record.model_s = now_s() - t0;
+  m.record.model_s = sm.match_s + sm.select_s;
+  if (opts.rotation_group != RotationGroup::kNone) m.record.hypothesis = sm.hypothesis;
+  const CotregMatches& cm = sm.matches;
   m.record.n_coarse = static_cast<int>(cm.coarse.size());
   m.coarse_src.resize(static_cast<Eigen::Index>(cm.coarse.size()), 3);
   m.coarse_tgt.resize(static_cast<Eigen::Index>(cm.coarse.size()), 3);
   for (size_t k = 0; k < cm.coarse.size(); ++k) {
-    m.coarse_src.row(static_cast<Eigen::Index>(k)) = f.src_nodes.row(cm.coarse[k].i);
-    m.coarse_tgt.row(static_cast<Eigen::Index>(k)) = f.tgt_nodes.row(cm.coarse[k].j);
+    m.coarse_src.row(static_cast<Eigen::Index>(k)) = sm.src_nodes.row(cm.coarse[k].i);
+    m.coarse_tgt.row(static_cast<Eigen::Index>(k)) = sm.tgt_nodes.row(cm.coarse[k].j);
   }
   const auto& pyr = model.config.backbone.pyramid;
   m.coarse_radius = opts.coarse_radius > 0 ? opts.coarse_radius : pyr.voxel(pyr.num_stages - 1);
   if (cm.coarse_status != ot::CoupledStatus::Ok)
     m.record.status = std::string("coarse OT: ") + ot::to_string(cm.coarse_status);
-  m.src = cm.src;  // sorted by confidence
-  m.tgt = cm.tgt;
-  m.weight = cm.score;
+  m.src = std::move(sm.matches.src);  // sorted by confidence
+  m.tgt = std::move(sm.matches.tgt);
+  m.weight = std::move(sm.matches.score);
   return m;
 }
 
@@ -155,12 +152,24 @@ EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& s
     const double t0 = now_s();
     const PointCloud s = register_learned_voxelise(*model, source),
                      t = register_learned_voxelise(*model, target);
-    ag::Tape tape;
-    ag::NoGradGuard no_grad(tape);
-    const CotregForward f = cotreg_forward(tape, *model, s.points, t.points, "eval");
-    inf.forward_s = now_s() - t0;
+    std::vector<CotregMatchOptions> mos;
     for (Matcher m : opts.matchers) {
-      EvalMethodInference mi = learned_method(*model, f, m, opts);
+      CotregMatchOptions mo;
+      mo.matcher = m;
+      mo.fine_extraction = opts.fine_extraction;
+      mo.fine_confidence = opts.fine_confidence;
+      mo.max_coarse = opts.max_coarse;
+      mos.push_back(mo);
+    }
+    RotationSearchOptions so;
+    so.group = opts.rotation_group;
+    so.selection_samples = opts.rotation_selection_samples;
+    so.ransac = opts.ransac;
+    RotationSearchResult search = cotreg_match_rotation_search(*model, s.points, t.points, mos, so, "eval");
+    inf.forward_s = now_s() - t0;
+    for (const auto& pm : search.per_matcher) inf.forward_s -= pm.match_s + pm.select_s;
+    for (size_t k = 0; k < opts.matchers.size(); ++k) {
+      EvalMethodInference mi = learned_method(*model, std::move(search.per_matcher[k]), opts.matchers[k], opts);
       mi.record.model_s += inf.forward_s;
       inf.methods.push_back(std::move(mi));
     }
@@ -281,6 +290,7 @@ nlohmann::json eval_record_to_json(const EvalPairRecord& r) {
                        {"coarse_precision_top", m.coarse_precision_top},
                        {"digest", m.digest},
                        {"cells", cells}});
+    if (m.hypothesis >= 0) methods.back()["hypothesis"] = m.hypothesis;
   }
   j["methods"] = methods;
   return j;
@@ -316,6 +326,7 @@ EvalPairRecord eval_record_from_json(const nlohmann::json& j) {
       m.coarse_precision = jm.value("coarse_precision", -1.0);  // absent in records before session 4
       m.coarse_precision_top = jm.value("coarse_precision_top", -1.0);
       m.digest = jm.at("digest").get<std::string>();
+      m.hypothesis = jm.value("hypothesis", -1);  // only with a rotation search
       for (const auto& jc : jm.at("cells")) {
         EvalCell c;
         c.samples = jc.at("samples").get<int>();
@@ -391,6 +402,9 @@ nlohmann::json eval_table_config(const std::string& dataset, const std::string& 
   if (o.fine_extraction != FineExtraction::kRowColUnion) j["fine_extraction"] = fine_extraction_name(o.fine_extraction);
   if (o.fine_confidence != FineConfidence::kPatchMax) j["fine_confidence"] = fine_confidence_name(o.fine_confidence);
   if (o.max_coarse > 0) j["max_coarse"] = o.max_coarse;
+  if (o.rotation_group != RotationGroup::kNone)
+    j["rotation_search"] = {{"group", rotation_group_name(o.rotation_group)},
+                            {"selection_samples", o.rotation_selection_samples}};
   return j;
 }
 

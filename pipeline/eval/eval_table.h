@@ -19,6 +19,7 @@
 
 #include "pipeline/io/datasets.h"
 #include "pipeline/model/cotreg.h"
+#include "pipeline/model/rotation_search.h"
 #include "pipeline/registration/register.h"
 
 namespace cotreg {
@@ -49,6 +50,11 @@ struct EvalTableOptions {
   FineExtraction fine_extraction = FineExtraction::kRowColUnion;
   FineConfidence fine_confidence = FineConfidence::kPatchMax;
   int max_coarse = 0;  // learned rows: the most confident coarse matches kept (0 = all)
+  // Learned rows: test-time rotation search (pipeline/model/rotation_search.h) over this group,
+  // the selection RANSAC (`ransac` above) on each hypothesis's `rotation_selection_samples` most
+  // confident correspondences. kNone: one forward pass.
+  RotationGroup rotation_group = RotationGroup::kNone;
+  int rotation_selection_samples = 1000;
   void validate() const;         // throws cotreg::Error naming the field
 };
 
@@ -90,6 +96,7 @@ struct EvalMethodRecord {
   // EvalTableOptions::coarse_radius of each other under the ground truth (all of them, and the
   // kCoarseTop most confident); -1 when not computed (FPFH, no ground truth, no coarse match).
   double coarse_precision = -1, coarse_precision_top = -1;
+  int hypothesis = -1;  // learned, with a rotation search: the chosen rotation's index, else -1
   std::string
       digest;  // FNV-1a 64 of the ordered correspondences and weights (hex): bit-identity checks
   std::vector<EvalCell> cells;  // in EvalTableOptions::samples order
@@ -103,7 +110,7 @@ struct EvalPairRecord {
   bool has_gt = false, has_info = false;
   bool official = false;  // counts for the official recall: gt.info record and j - i > 1
   int64_t n_src_points = 0, n_tgt_points = 0;  // input clouds
-  double forward_s = 0;  // the network's forward pass (shared by the matchers)
+  double forward_s = 0;  // the network's forward pass (shared by the matchers; all hypotheses)
   std::vector<EvalMethodRecord> methods;
   std::string error;  // non-empty: the pair failed (message), nothing else is set
 };

@@ -6,6 +6,7 @@ add_library(cotreg_model
   cotreg.cc
   config_json.cc
   model_io.cc
-  register_learned.cc)
+  register_learned.cc
+  rotation_search.cc)
 target_link_libraries(cotreg_model PUBLIC cotreg_registration cotreg_kpconv cotreg_ot cotreg_nn cotreg_autograd cotreg_train_data
   cotreg_geometry cotreg_common cotreg_flags nlohmann_json::nlohmann_json)

@@ -13,6 +13,7 @@ void LearnedRegisterOptions::validate() const {
   COTREG_CHECK(num_samples >= 0, "learned register: num_samples must be >= 0, got " << num_samples);
   ransac.validate();
   match.validate();
+  rotation_search.validate();
 }
 
 namespace {
@@ -44,7 +45,7 @@ void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& we
 }
 
 RegisterResult register_learned(const CotregModel& model, const PointCloud& source, const PointCloud& target,
-                                const LearnedRegisterOptions& opts, double* t_model) {
+                                const LearnedRegisterOptions& opts, double* t_model, int* hypothesis) {
   opts.validate();
   const double t0 = now_s();
   RegisterResult res;
@@ -53,10 +54,10 @@ RegisterResult register_learned(const CotregModel& model, const PointCloud& sour
   res.src.t_downsample = res.tgt.t_downsample = 0.5 * (now_s() - t0);
 
   const double t1 = now_s();
-  ag::Tape tape;
-  ag::NoGradGuard no_grad(tape);
-  const CotregForward f = cotreg_forward(tape, model, res.src.down.points, res.tgt.down.points, "register");
-  const CotregMatches m = cotreg_match(model, f, opts.match);
+  RotationSearchResult search = cotreg_match_rotation_search(model, res.src.down.points, res.tgt.down.points,
+                                                              {opts.match}, opts.rotation_search, "register");
+  if (hypothesis) *hypothesis = search.per_matcher[0].hypothesis;
+  const CotregMatches m = std::move(search.per_matcher[0].matches);
   // The pyramid's stage 0 is the voxelised input in order, so indices refer to res.*.down.
   const size_t n = opts.num_samples > 0 ? std::min<size_t>(m.score.size(), opts.num_samples) : m.score.size();
   for (size_t k = 0; k < n; ++k) {  // m is sorted by confidence

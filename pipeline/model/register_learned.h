@@ -9,6 +9,7 @@
 #pragma once
 
 #include "pipeline/model/cotreg.h"
+#include "pipeline/model/rotation_search.h"
 #include "pipeline/registration/register.h"
 
 namespace cotreg {
@@ -24,6 +25,7 @@ struct LearnedRegisterOptions {
     return r;
   }();
   CotregMatchOptions match;
+  RotationSearchOptions rotation_search;  // group kNone (default): one forward pass, no search
   void validate() const;
 };
 
@@ -35,8 +37,10 @@ PointCloud register_learned_voxelise(const CotregModel& model, const PointCloud&
 void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& weights, Estimator estimator,
                        const RansacOptions& ransac, RegisterResult* res);
 
-// Timings: t_total = model (forward + matching) + estimate.
+// Timings: t_total = model (forward + matching, and the selection RANSACs of a rotation search) +
+// estimate. `hypothesis` (may be null) receives the rotation search's chosen hypothesis.
 RegisterResult register_learned(const CotregModel& model, const PointCloud& source, const PointCloud& target,
-                                const LearnedRegisterOptions& opts, double* t_model = nullptr);
+                                const LearnedRegisterOptions& opts, double* t_model = nullptr,
+                                int* hypothesis = nullptr);
 
 }  // namespace cotreg

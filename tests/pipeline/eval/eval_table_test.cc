@@ -350,6 +350,31 @@ TEST(EvalTable, OptionsAreValidated) {
   o = {};
   o.max_coarse = -1;
   EXPECT_THROW(o.validate(), Error);
+  o = {};
+  o.rotation_selection_samples = -1;
+  EXPECT_THROW(o.validate(), Error);
+}
+
+// With a rotation search, every learned record names its chosen hypothesis (a valid index of the
+// group), the FPFH row has none, the record's JSON keeps it, and the resume identity carries the
+// search, which is absent when it is off so older runs still resume.
+TEST(EvalTable, RotationSearchRecordsTheChosenHypothesisAndEntersTheResumeIdentity) {
+  const std::string list = make_list_without_gt(::testing::TempDir() + "/eval_table_rotation");
+  const Dataset ds = dataset_open(list);
+  const PointCloud src = cloud_read(ds.pairs[0].source), tgt = cloud_read(ds.pairs[0].target);
+  EvalTableOptions o = small_options();
+  o.rotation_group = RotationGroup::kTetrahedral;
+  const EvalPairInference inf = eval_table_infer(&small_model(), src, tgt, o);
+  ASSERT_EQ(inf.methods.size(), 3u);
+  const EvalPairRecord r = eval_table_score(ds.pairs[0], 0, nullptr, src, inf, o);
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_GE(r.methods[k].hypothesis, 0);
+    EXPECT_LT(r.methods[k].hypothesis, 12);
+    EXPECT_EQ(eval_record_from_json(eval_record_to_json(r)).methods[k].hypothesis, r.methods[k].hypothesis);
+  }
+  EXPECT_EQ(r.methods[2].hypothesis, -1);
+  EXPECT_EQ(eval_table_config("d", "", o).at("rotation_search").at("group"), "t12");
+  EXPECT_FALSE(eval_table_config("d", "", small_options()).contains("rotation_search"));
 }
 
 }  // namespace

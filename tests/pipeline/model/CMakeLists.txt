@@ -6,4 +6,5 @@ cotreg_add_tests(model_tests
     config_json_test.cc
     cotreg_test.cc
     model_io_test.cc
+    rotation_search_test.cc
   LIBS cotreg_model cotreg_io)

@@ -1,0 +1,127 @@
+#include "pipeline/model/rotation_search.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <random>
+
+#include "common/check.h"
+#include "pipeline/geometry/transform.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/datasets.h"
+#include "pipeline/model/model_io.h"
+#include "pipeline/model/register_learned.h"
+#include "tests/pipeline/model/tiny_config.h"
+
+namespace cotreg {
+namespace {
+
+double angle_deg(const Eigen::Matrix3d& R) {
+  return std::acos(std::clamp((R.trace() - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+TEST(RotationGroup, ElementsAreDistinctRotationsClosedUnderProductIdentityFirst) {
+  for (auto [g, order] : {std::pair{RotationGroup::kNone, 1}, {RotationGroup::kTetrahedral, 12},
+                          {RotationGroup::kOctahedral, 24}, {RotationGroup::kIcosahedral, 60}}) {
+    const std::vector<Eigen::Matrix3d> G = rotation_group(g);
+    ASSERT_EQ(static_cast<int>(G.size()), order) << rotation_group_name(g);
+    EXPECT_TRUE(G[0] == Eigen::Matrix3d::Identity());
+    auto index_of = [&](const Eigen::Matrix3d& R) {
+      for (size_t k = 0; k < G.size(); ++k)
+        if ((G[k] - R).cwiseAbs().maxCoeff() < 1e-9) return static_cast<int>(k);
+      return -1;
+    };
+    for (size_t a = 0; a < G.size(); ++a) {
+      EXPECT_LT((G[a] * G[a].transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+      EXPECT_NEAR(G[a].determinant(), 1.0, 1e-12);
+      EXPECT_EQ(index_of(G[a]), static_cast<int>(a)) << "duplicate element";
+      for (size_t b = 0; b < G.size(); ++b) EXPECT_GE(index_of(G[a] * G[b]), 0) << "not closed";
+    }
+  }
+}
+
+// Every rotation lies within the group's covering radius of an element (exact radii: T 90 deg,
+// O 62.8 deg, I 44.5 deg); sampled rotations come close to it, so the bound is tight.
+TEST(RotationGroup, CoveringRadiusMatchesTheKnownValues) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> normal;
+  for (auto [g, radius] : {std::pair{RotationGroup::kTetrahedral, 90.0}, {RotationGroup::kOctahedral, 62.8},
+                           {RotationGroup::kIcosahedral, 44.5}}) {
+    const std::vector<Eigen::Matrix3d> G = rotation_group(g);
+    double worst = 0;
+    for (int s = 0; s < 20000; ++s) {
+      Eigen::Quaterniond q(normal(rng), normal(rng), normal(rng), normal(rng));
+      const Eigen::Matrix3d R = q.normalized().toRotationMatrix();
+      double nearest = 180;
+      for (const auto& e : G) nearest = std::min(nearest, angle_deg(e.transpose() * R));
+      worst = std::max(worst, nearest);
+    }
+    EXPECT_LE(worst, radius + 0.1) << rotation_group_name(g);
+    EXPECT_GE(worst, radius - 5.0) << rotation_group_name(g);
+  }
+  EXPECT_EQ(rotation_group_parse("o24"), RotationGroup::kOctahedral);
+  EXPECT_THROW(rotation_group_parse("o48"), Error);
+}
+
+// Group none is the plain path: one forward pass and cotreg_match, bit for bit.
+TEST(RotationSearch, GroupNoneEqualsThePlainForwardAndMatch) {
+  const CotregModel model = cotreg_model_make(test::tiny_cotreg_config());
+  const PointCloud cloud = register_learned_voxelise(
+      model, cloud_read(std::string(COTREG_DATA_DIR) + "/3dmatch/fragments/7-scenes-redkitchen/cloud_bin_6.ds025.ply"));
+  const PointsF src = cloud.points.topRows(cloud.points.rows() / 2), tgt = cloud.points.bottomRows(cloud.points.rows() / 2);
+  ag::Tape tape;
+  ag::NoGradGuard no_grad(tape);
+  const CotregForward f = cotreg_forward(tape, model, src, tgt);
+  const CotregMatches plain = cotreg_match(model, f, {});
+  const RotationSearchResult r = cotreg_match_rotation_search(model, src, tgt, {CotregMatchOptions{}}, {});
+  ASSERT_EQ(r.per_matcher.size(), 1u);
+  const CotregMatches& m = r.per_matcher[0].matches;
+  EXPECT_EQ(r.per_matcher[0].hypothesis, 0);
+  EXPECT_TRUE(r.per_matcher[0].inliers.empty());
+  EXPECT_TRUE(m.src == plain.src && m.tgt == plain.tgt);
+  EXPECT_EQ(m.score, plain.score);
+  EXPECT_EQ(m.src_index, plain.src_index);
+  EXPECT_TRUE(r.per_matcher[0].src_nodes == f.src_nodes);
+}
+
+// The shipped model handles 3DMatch pair 6 -> 0 (18 deg apart). Turned by a further 90 deg about
+// x it is lost; the o24 search turns it back (the group holds the inverse) and registers it, and
+// its correspondences are points of the input source (not of the turned copy).
+TEST(RotationSearch, RecoversASourceTurnedByAGroupRotation) {
+  const CotregModel model = cotreg_model_load(std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1t.bin");
+  const Dataset ds = dataset_open(std::string(COTREG_DATA_DIR) + "/3dmatch");
+  const PairEntry& e = ds.pairs.at(0);
+  ASSERT_EQ(e.source_id, 6);
+  ASSERT_EQ(e.target_id, 0);
+  const Transform G = transform_from_rt(Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix(),
+                                        Eigen::Vector3d(0.3, -0.2, 0.1));
+  const PointCloud source = transform_cloud(G, cloud_read(e.source)), target = cloud_read(e.target);
+  const Transform T_gt = transform_compose(e.T, transform_inverse(G));
+
+  LearnedRegisterOptions o;
+  auto rre = [&](const RegisterResult& r) {
+    return rotation_error_deg(r.T.topLeftCorner<3, 3>(), T_gt.topLeftCorner<3, 3>());
+  };
+  const RegisterResult plain = register_learned(model, source, target, o);
+  EXPECT_GT(rre(plain), 15.0) << "the turned pair should be out of the model's reach without a search";
+
+  o.rotation_search.group = RotationGroup::kOctahedral;
+  int hypothesis = -1;
+  const RegisterResult searched = register_learned(model, source, target, o, nullptr, &hypothesis);
+  ASSERT_TRUE(searched.ok) << searched.status;
+  EXPECT_LT(rre(searched), 10.0);
+  EXPECT_LT(translation_error(searched.T.topRightCorner<3, 1>(), T_gt.topRightCorner<3, 1>()), 0.3);
+  const Eigen::Matrix3d Rk = rotation_group(RotationGroup::kOctahedral).at(hypothesis);
+  // The chosen hypothesis undoes most of the turn: Rk G is close to the identity (the pair's own
+  // 18 deg aside).
+  EXPECT_LT(angle_deg(Rk * G.topLeftCorner<3, 3>()), 45.0);
+  // Correspondence indices refer to the voxelised input source.
+  const PointCloud down = register_learned_voxelise(model, source);
+  ASSERT_FALSE(searched.matches.corr.src.empty());
+  for (size_t k = 0; k < searched.matches.corr.src.size(); ++k)
+    ASSERT_LT(searched.matches.corr.src[k], down.points.rows());
+  EXPECT_TRUE(searched.src.down.points == down.points);
+}
+
+}  // namespace
+}  // namespace cotreg
