@@ -5,7 +5,8 @@
 # a pair near the edge registers for some seeds and not others.
 # Usage: scripts/rr_seeds.sh [MODEL] [DATA] [N] [OUT]
 #   defaults: models/cotreg-cpu-small-v1t.bin ../shared/data/3dmatch 5 rr_seeds
-# env: EXTRA (more eval flags for both rows, e.g. "--confidence 1"), THREADS (1), COTREG_BIN.
+# env: EXTRA (more eval flags for both rows, e.g. "--confidence 1"), MODEL_EXTRA (flags for the
+# learned row only, e.g. "--rotation-search o24"), THREADS (1), COTREG_BIN.
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 MODEL=${1:-$ROOT/models/cotreg-cpu-small-v1t.bin}
@@ -16,7 +17,7 @@ BIN=${COTREG_BIN:-$ROOT/build/cotreg}
 mkdir -p "$OUT"
 for s in $(seq 0 $((N - 1))); do
   # shellcheck disable=SC2086
-  OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=${THREADS:-1} "$BIN" eval "$DATA" --model "$MODEL" --seed "$s" ${EXTRA:-} --json --out "$OUT/model_$s" > /dev/null 2>&1 || true
+  OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=${THREADS:-1} "$BIN" eval "$DATA" --model "$MODEL" --seed "$s" ${EXTRA:-} ${MODEL_EXTRA:-} --json --out "$OUT/model_$s" > /dev/null 2>&1 || true
   # shellcheck disable=SC2086
   OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=${THREADS:-1} "$BIN" eval "$DATA" --seed "$s" ${EXTRA:-} --json --out "$OUT/fpfh_$s" > /dev/null 2>&1 || true
 done

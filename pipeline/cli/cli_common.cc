@@ -43,9 +43,13 @@ void RegisterCli::add_to(CLI::App* app) {
       ->check(CLI::IsMember({"patch-max", "dual"}))->capture_default_str();
   app->add_option("--rotation-search", rotation_search,
                   "learned path: test-time rotation search: run the network on the source turned by every rotation of "
-                  "this group and keep the hypothesis with the most RANSAC inliers: none, t12, o24 or i60 (covering radius "
-                  "90 / 63 / 44 deg; the cost is that many forward passes)")
-      ->check(CLI::IsMember({"none", "t12", "o24", "i60"}))->capture_default_str();
+                  "this set and keep the hypothesis with the most RANSAC inliers: none, t12, o24 or i60 (rotation groups, "
+                  "covering radius 90 / 63 / 44 deg) or plane (the source's dominant plane normal onto each of the "
+                  "target's three, both signs, spun in --rotation-spin steps: 73 at 30 deg); the cost is that many "
+                  "forward passes")
+      ->check(CLI::IsMember({"none", "t12", "o24", "i60", "plane"}))->capture_default_str();
+  app->add_option("--rotation-spin", rotation_spin, "learned path, --rotation-search plane: spin step in degrees (divides 360)")
+      ->capture_default_str();
   app->add_option("--rotation-selection", rotation_selection,
                   "learned path, with --rotation-search: the most confident correspondences of each hypothesis the "
                   "selection RANSAC sees (0 = all)")->capture_default_str();
@@ -95,6 +99,7 @@ void RegisterCli::finalize() {
     learned.match.max_coarse = max_coarse;
     learned.rotation_search.group = rotation_group_parse(rotation_search);
     learned.rotation_search.selection_samples = rotation_selection;
+    learned.rotation_search.spin_deg = rotation_spin;
     learned.rotation_search.ransac = learned.ransac;
     learned.validate();
   }

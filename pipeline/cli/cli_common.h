@@ -43,8 +43,9 @@ struct RegisterCli {
   std::string fine_extraction = "union";  // --fine-extraction: union (row U column argmax) or mutual
   std::string fine_confidence = "patch-max";  // --fine-confidence: patch-max or dual
   int max_coarse = 0;                         // --max-coarse: keep the K most confident coarse matches (0 = all)
-  std::string rotation_search = "none";       // --rotation-search: none, t12, o24, i60 (pipeline/model/rotation_search.h)
+  std::string rotation_search = "none";       // --rotation-search: none, t12, o24, i60, plane (pipeline/model/rotation_search.h)
   int rotation_selection = 1000;              // --rotation-selection: top-n the selection RANSAC sees
+  double rotation_spin = 30;                  // --rotation-spin: spin step (deg) of --rotation-search plane
   std::shared_ptr<const CotregModel> model;  // loaded by finalize()
   LearnedRegisterOptions learned;
   void add_to(CLI::App* app);

@@ -89,6 +89,7 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
   o.max_coarse = reg.max_coarse;
   o.rotation_group = rotation_group_parse(reg.rotation_search);
   o.rotation_selection_samples = reg.rotation_selection;
+  o.rotation_spin_deg = reg.rotation_spin;
   o.validate();
   const Dataset ds = dataset_open(dataset);
   ::mkdir(out.c_str(), 0755);
@@ -126,7 +127,9 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
                  (o.rotation_group == RotationGroup::kNone
                       ? std::string()
                       : " --rotation-search " + reg.rotation_search + " --rotation-selection " +
-                            std::to_string(o.rotation_selection_samples));
+                            std::to_string(o.rotation_selection_samples) +
+                            (o.rotation_group == RotationGroup::kPlane ? " --rotation-spin " + nlohmann::json(o.rotation_spin_deg).dump()
+                                                                       : std::string()));
   const std::vector<EvalGroupSummary> groups = eval_table_summarise(records, o);
   nlohmann::json j = eval_table_json(groups, meta, o);
   const std::string md = eval_table_markdown(groups, meta, o);

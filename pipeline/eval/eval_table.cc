@@ -38,6 +38,9 @@ void EvalTableOptions::validate() const {
   COTREG_CHECK(rmse_threshold > 0,
                "eval table: rmse_threshold must be > 0, got " << rmse_threshold);
   COTREG_CHECK(max_coarse >= 0, "eval table: max_coarse must be >= 0, got " << max_coarse);
+  RotationSearchOptions so;
+  so.spin_deg = rotation_spin_deg;
+  so.validate();
   COTREG_CHECK(rotation_selection_samples >= 0,
                "eval table: rotation_selection_samples must be >= 0, got " << rotation_selection_samples);
   COTREG_CHECK(coarse_radius >= 0 && std::isfinite(coarse_radius),
@@ -96,7 +99,10 @@ EvalMethodInference learned_method(const CotregModel& model, SearchedMatches&& s
   EvalMethodInference m;
   m.record.method = eval_method_id(matcher);
   m.record.model_s = sm.match_s + sm.select_s;
-  if (opts.rotation_group != RotationGroup::kNone) m.record.hypothesis = sm.hypothesis;
+  if (opts.rotation_group != RotationGroup::kNone) {
+    m.record.hypothesis = sm.hypothesis;
+    m.record.hypothesis_inliers = sm.inliers;
+  }
   const CotregMatches& cm = sm.matches;
   m.record.n_coarse = static_cast<int>(cm.coarse.size());
   m.coarse_src.resize(static_cast<Eigen::Index>(cm.coarse.size()), 3);
@@ -164,6 +170,7 @@ EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& s
     RotationSearchOptions so;
     so.group = opts.rotation_group;
     so.selection_samples = opts.rotation_selection_samples;
+    so.spin_deg = opts.rotation_spin_deg;
     so.ransac = opts.ransac;
     RotationSearchResult search = cotreg_match_rotation_search(*model, s.points, t.points, mos, so, "eval");
     inf.forward_s = now_s() - t0;
@@ -290,7 +297,10 @@ nlohmann::json eval_record_to_json(const EvalPairRecord& r) {
                        {"coarse_precision_top", m.coarse_precision_top},
                        {"digest", m.digest},
                        {"cells", cells}});
-    if (m.hypothesis >= 0) methods.back()["hypothesis"] = m.hypothesis;
+    if (m.hypothesis >= 0) {
+      methods.back()["hypothesis"] = m.hypothesis;
+      methods.back()["hypothesis_inliers"] = m.hypothesis_inliers;
+    }
   }
   j["methods"] = methods;
   return j;
@@ -327,6 +337,7 @@ EvalPairRecord eval_record_from_json(const nlohmann::json& j) {
       m.coarse_precision_top = jm.value("coarse_precision_top", -1.0);
       m.digest = jm.at("digest").get<std::string>();
       m.hypothesis = jm.value("hypothesis", -1);  // only with a rotation search
+      m.hypothesis_inliers = jm.value("hypothesis_inliers", std::vector<int>{});
       for (const auto& jc : jm.at("cells")) {
         EvalCell c;
         c.samples = jc.at("samples").get<int>();
@@ -405,6 +416,7 @@ nlohmann::json eval_table_config(const std::string& dataset, const std::string& 
   if (o.rotation_group != RotationGroup::kNone)
     j["rotation_search"] = {{"group", rotation_group_name(o.rotation_group)},
                             {"selection_samples", o.rotation_selection_samples}};
+  if (o.rotation_group == RotationGroup::kPlane) j["rotation_search"]["spin_deg"] = o.rotation_spin_deg;
   return j;
 }
 

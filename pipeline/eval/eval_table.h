@@ -55,6 +55,7 @@ struct EvalTableOptions {
   // confident correspondences. kNone: one forward pass.
   RotationGroup rotation_group = RotationGroup::kNone;
   int rotation_selection_samples = 1000;
+  double rotation_spin_deg = 30;  // kPlane's spin step
   void validate() const;         // throws cotreg::Error naming the field
 };
 
@@ -97,6 +98,7 @@ struct EvalMethodRecord {
   // kCoarseTop most confident); -1 when not computed (FPFH, no ground truth, no coarse match).
   double coarse_precision = -1, coarse_precision_top = -1;
   int hypothesis = -1;  // learned, with a rotation search: the chosen rotation's index, else -1
+  std::vector<int> hypothesis_inliers;  // ... and every hypothesis's selection score (RANSAC inliers)
   std::string
       digest;  // FNV-1a 64 of the ordered correspondences and weights (hex): bit-identity checks
   std::vector<EvalCell> cells;  // in EvalTableOptions::samples order

@@ -7,6 +7,7 @@
 
 #include "autograd/tape.h"
 #include "common/check.h"
+#include "pipeline/geometry/normals.h"
 
 namespace cotreg {
 
@@ -16,15 +17,16 @@ const char* rotation_group_name(RotationGroup g) {
     case RotationGroup::kTetrahedral: return "t12";
     case RotationGroup::kOctahedral: return "o24";
     case RotationGroup::kIcosahedral: return "i60";
+    case RotationGroup::kPlane: return "plane";
   }
   return "?";
 }
 
 RotationGroup rotation_group_parse(const std::string& name) {
   for (RotationGroup g : {RotationGroup::kNone, RotationGroup::kTetrahedral, RotationGroup::kOctahedral,
-                          RotationGroup::kIcosahedral})
+                          RotationGroup::kIcosahedral, RotationGroup::kPlane})
     if (name == rotation_group_name(g)) return g;
-  throw Error("unknown rotation group '" + name + "' (none, t12, o24, i60)");
+  throw Error("unknown rotation search '" + name + "' (none, t12, o24, i60, plane)");
 }
 
 namespace {
@@ -68,12 +70,119 @@ std::vector<Eigen::Matrix3d> rotation_group(RotationGroup g) {
       const double phi = 0.5 * (1.0 + std::sqrt(5.0));
       return closure({axis_angle(72, {0, 1, phi}), axis_angle(120, diag)}, 60);
     }
+    case RotationGroup::kPlane: break;
   }
-  return {};
+  throw Error("rotation_group: 'plane' is data-driven, use rotation_hypotheses");
+}
+
+namespace {
+// The candidate direction (from `cands`) shared by the most normals among `pool` (|n . d| > c),
+// refined as the mean of its sign-aligned inliers. Returns false when the pool is empty.
+bool dominant_direction(const std::vector<Eigen::Vector3d>& normals, const std::vector<int>& pool,
+                        const std::vector<int>& cands, double c, Eigen::Vector3d* dir, int* count) {
+  if (pool.empty() || cands.empty()) return false;
+  int best = -1, best_count = -1;
+  for (int k : cands) {
+    int n = 0;
+    for (int i : pool) n += std::abs(normals[i].dot(normals[k])) > c;
+    if (n > best_count) {
+      best_count = n;
+      best = k;
+    }
+  }
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (int i : pool) {
+    const double d = normals[i].dot(normals[best]);
+    if (std::abs(d) > c) sum += d > 0 ? normals[i] : Eigen::Vector3d(-normals[i]);
+  }
+  *dir = sum.normalized();
+  *count = best_count;
+  return true;
+}
+
+std::vector<int> strided(const std::vector<int>& pool, size_t cap) {
+  const size_t stride = std::max<size_t>(1, (pool.size() + cap - 1) / cap);
+  std::vector<int> out;
+  for (size_t k = 0; k < pool.size(); k += stride) out.push_back(pool[k]);
+  return out;
+}
+
+// Any unit vector perpendicular to d (deterministic).
+Eigen::Vector3d perpendicular(const Eigen::Vector3d& d) {
+  Eigen::Index least;
+  d.cwiseAbs().minCoeff(&least);
+  return d.cross(Eigen::Vector3d::Unit(least)).normalized();
+}
+
+// The rotation that takes unit a onto unit b by the shortest arc (a half turn about a
+// perpendicular when they are opposite).
+Eigen::Matrix3d align(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  const Eigen::Vector3d v = a.cross(b);
+  const double c = a.dot(b);
+  if (v.norm() < 1e-12) return c > 0 ? Eigen::Matrix3d::Identity() : Eigen::Matrix3d(Eigen::AngleAxisd(M_PI, perpendicular(a)));
+  return Eigen::AngleAxisd(std::atan2(v.norm(), c), v.normalized()).toRotationMatrix();
+}
+}  // namespace
+
+PlaneFrame plane_frame(PointsCRef points, double normal_radius, double tol_deg) {
+  COTREG_CHECK(points.rows() >= 3, "plane_frame: need at least 3 points, got " << points.rows());
+  COTREG_CHECK(normal_radius > 0 && tol_deg > 0 && tol_deg < 45, "plane_frame: bad radius or tolerance");
+  NormalOptions no;
+  no.radius = normal_radius;
+  no.orientation = NormalOrientation::kNone;
+  const PointsF nf = normals_estimate(points, no).normals;
+  std::vector<Eigen::Vector3d> normals(static_cast<size_t>(nf.rows()));
+  std::vector<int> all(normals.size());
+  for (Eigen::Index i = 0; i < nf.rows(); ++i) {
+    normals[static_cast<size_t>(i)] = nf.row(i).cast<double>().transpose().normalized();
+    all[static_cast<size_t>(i)] = static_cast<int>(i);
+  }
+  const double c = std::cos(tol_deg * M_PI / 180.0), s = std::sin(tol_deg * M_PI / 180.0);
+  constexpr size_t kCandidates = 2000;
+  PlaneFrame f;
+  Eigen::Vector3d d1, d2;
+  int n1 = 0, n2 = 0;
+  dominant_direction(normals, all, strided(all, kCandidates), c, &d1, &n1);
+  std::vector<int> perp;
+  for (int i : all)
+    if (std::abs(normals[static_cast<size_t>(i)].dot(d1)) < s) perp.push_back(i);
+  if (dominant_direction(normals, perp, strided(perp, kCandidates), c, &d2, &n2) &&
+      (d2 - d2.dot(d1) * d1).norm() > 1e-6) {
+    d2 = (d2 - d2.dot(d1) * d1).normalized();
+  } else {
+    d2 = perpendicular(d1);
+    n2 = 0;
+  }
+  f.axes.col(0) = d1;
+  f.axes.col(1) = d2;
+  f.axes.col(2) = d1.cross(d2);
+  f.fraction1 = double(n1) / double(normals.size());
+  f.fraction2 = double(n2) / double(normals.size());
+  return f;
+}
+
+std::vector<Eigen::Matrix3d> rotation_hypotheses(RotationGroup g, PointsCRef source, PointsCRef target,
+                                                 double normal_radius, double spin_deg) {
+  if (g != RotationGroup::kPlane) return rotation_group(g);
+  COTREG_CHECK(spin_deg > 0 && spin_deg <= 360 && std::abs(360.0 / spin_deg - std::round(360.0 / spin_deg)) < 1e-9,
+               "rotation search: spin_deg must divide 360, got " << spin_deg);
+  const Eigen::Vector3d ds = plane_frame(source, normal_radius).axes.col(0);
+  const Eigen::Matrix3d Mt = plane_frame(target, normal_radius).axes;
+  const int spins = static_cast<int>(std::lround(360.0 / spin_deg));
+  std::vector<Eigen::Matrix3d> out = {Eigen::Matrix3d::Identity()};
+  for (int axis = 0; axis < 3; ++axis)
+    for (double sign : {1.0, -1.0}) {
+      const Eigen::Vector3d a = sign * Mt.col(axis);
+      const Eigen::Matrix3d A0 = align(ds, a);
+      for (int k = 0; k < spins; ++k) out.push_back(Eigen::AngleAxisd(k * spin_deg * M_PI / 180.0, a) * A0);
+    }
+  return out;
 }
 
 void RotationSearchOptions::validate() const {
   COTREG_CHECK(selection_samples >= 0, "rotation search: selection_samples must be >= 0, got " << selection_samples);
+  COTREG_CHECK(spin_deg > 0 && spin_deg <= 360 && std::abs(360.0 / spin_deg - std::round(360.0 / spin_deg)) < 1e-9,
+               "rotation search: spin_deg must divide 360, got " << spin_deg);
   ransac.validate();
 }
 
@@ -83,7 +192,13 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
                                                   const RotationSearchOptions& opts, const std::string& what) {
   opts.validate();
   for (const auto& m : matchers) m.validate();
-  const std::vector<Eigen::Matrix3d> rotations = rotation_group(opts.group);
+  // Normals for the plane frames at 4 model voxels (20 cm for cpu-small: a neighbourhood that
+  // sees planes, not clutter).
+  const std::vector<Eigen::Matrix3d> rotations =
+      opts.group == RotationGroup::kNone
+          ? std::vector<Eigen::Matrix3d>{Eigen::Matrix3d::Identity()}
+          : rotation_hypotheses(opts.group, source, target, 4.0 * model.config.backbone.pyramid.first_voxel,
+                                opts.spin_deg);
   const bool search = rotations.size() > 1;
   RotationSearchResult out;
   out.per_matcher.resize(matchers.size());

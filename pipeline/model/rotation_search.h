@@ -10,6 +10,8 @@
 //
 // The group's covering radius bounds the rotation the network must bridge: every rotation is
 // within it of some R_k (measured on 200 000 random rotations: T12 89.6, O24 62.6, I60 44.3 deg).
+// kPlane instead uses the clouds' dominant planes (rotation_hypotheses) to place hypotheses
+// where indoor relative rotations are (the 3DMatch validation pairs: 3-14 deg from the nearest).
 //
 // Indices and points refer to the voxelised input source, never the turned copy, so the chosen
 // correspondences plug into the estimators and the metrics unchanged. Group kNone is the plain
@@ -25,17 +27,40 @@
 
 namespace cotreg {
 
-enum class RotationGroup { kNone, kTetrahedral, kOctahedral, kIcosahedral };
-const char* rotation_group_name(RotationGroup g);            // "none", "t12", "o24", "i60"
+// kPlane is not a group but a data-driven set (rotation_hypotheses): indoor scans are dominated
+// by a few planes (floor, walls), so the relative rotation is close to one that maps the
+// source's dominant plane normal onto one of the target's three principal plane normals.
+enum class RotationGroup { kNone, kTetrahedral, kOctahedral, kIcosahedral, kPlane };
+const char* rotation_group_name(RotationGroup g);            // "none", "t12", "o24", "i60", "plane"
 RotationGroup rotation_group_parse(const std::string& name);  // throws cotreg::Error on anything else
 
 // The group's rotations, the identity first, then in breadth-first order from two generators
-// (deterministic): 1, 12, 24 or 60 matrices.
+// (deterministic): 1, 12, 24 or 60 matrices. Throws cotreg::Error for kPlane (data-driven).
 std::vector<Eigen::Matrix3d> rotation_group(RotationGroup g);
+
+// The principal plane directions of a cloud: d1 = the normal direction shared by the most points
+// (|n . d| > cos tol), d2 = the same among the normals perpendicular to d1 (|n . d1| < sin tol),
+// orthogonalised, d3 = d1 x d2; each refined as the mean of its sign-aligned inlier normals.
+// Normals by local PCA (radius, 30 neighbours). Candidates are every k-th normal (at most 2000),
+// ties to the first: deterministic.
+struct PlaneFrame {
+  Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();  // columns d1, d2, d3 (a rotation)
+  double fraction1 = 0, fraction2 = 0;                  // share of the normals along d1, d2
+};
+PlaneFrame plane_frame(PointsCRef points, double normal_radius, double tol_deg = 10.0);
+
+// The hypotheses a search tries, the identity first. Fixed groups: rotation_group(g). kPlane:
+// the identity, then for each of the target's axes a in (d1, -d1, d2, -d2, d3, -d3) and each spin
+// angle 0, spin_deg, ... < 360 about a, the rotation Spin(a) Align(source d1 -> a): 1 + 6 x
+// 360 / spin_deg rotations (73 at 30 deg). Any rotation whose source d1 lands on a target axis is
+// then within spin_deg / 2 of a hypothesis (plus the frames' own error, a few degrees).
+std::vector<Eigen::Matrix3d> rotation_hypotheses(RotationGroup g, PointsCRef source, PointsCRef target,
+                                                 double normal_radius, double spin_deg = 30.0);
 
 struct RotationSearchOptions {
   RotationGroup group = RotationGroup::kNone;
   int selection_samples = 1000;  // the most confident correspondences the selection RANSAC sees (0 = all)
+  double spin_deg = 30;          // kPlane: spin step about the aligned axis (must divide 360)
   RansacOptions ransac = [] {    // the selection: the evaluation's RANSAC-50k at 5 cm
     RansacOptions r;
     r.max_correspondence_distance = 0.05;

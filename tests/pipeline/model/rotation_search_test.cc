@@ -8,6 +8,7 @@
 #include "common/check.h"
 #include "pipeline/geometry/transform.h"
 #include "pipeline/io/cloud_io.h"
+#include "pipeline/geometry/subsample.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/model/model_io.h"
 #include "pipeline/model/register_learned.h"
@@ -61,6 +62,73 @@ TEST(RotationGroup, CoveringRadiusMatchesTheKnownValues) {
   }
   EXPECT_EQ(rotation_group_parse("o24"), RotationGroup::kOctahedral);
   EXPECT_THROW(rotation_group_parse("o48"), Error);
+}
+
+// A room corner: floor z = 0 (60 % of the points), wall x = 0 (30 %), wall y = 0 (10 %), 5 cm
+// grid with 1 cm jitter, turned by R. The frame finds R e_z, then R e_x (up to sign).
+PointsF room_corner(const Eigen::Matrix3d& R, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> jitter(-0.01, 0.01);
+  std::vector<Eigen::Vector3d> p;
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j < 40; ++j) p.emplace_back(0.05 * i + 0.1, 0.05 * j + 0.1, jitter(rng));  // 2400
+  for (int i = 0; i < 30; ++i)
+    for (int j = 0; j < 40; ++j) p.emplace_back(jitter(rng), 0.05 * j + 0.1, 0.05 * i + 0.1);  // 1200
+  for (int i = 0; i < 20; ++i)
+    for (int j = 0; j < 20; ++j) p.emplace_back(0.05 * j + 0.1, jitter(rng), 0.05 * i + 0.1);  // 400
+  PointsF out(static_cast<Eigen::Index>(p.size()), 3);
+  for (size_t k = 0; k < p.size(); ++k) out.row(static_cast<Eigen::Index>(k)) = (R * p[k]).transpose().cast<float>();
+  return out;
+}
+
+TEST(PlaneFrame, FindsTheFloorThenTheLargerWallOfARoomCorner) {
+  const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const PlaneFrame f = plane_frame(room_corner(R, 1), 0.2);
+  EXPECT_GT(std::abs(f.axes.col(0).dot(R * Eigen::Vector3d::UnitZ())), std::cos(2.0 * M_PI / 180));
+  EXPECT_GT(std::abs(f.axes.col(1).dot(R * Eigen::Vector3d::UnitX())), std::cos(2.0 * M_PI / 180));
+  EXPECT_NEAR(f.axes.determinant(), 1.0, 1e-9);
+  // Points near the seams get mixed normals, so the shares are a little below 60 % and 30 %.
+  EXPECT_NEAR(f.fraction1, 0.6, 0.08);
+  EXPECT_NEAR(f.fraction2, 0.3, 0.08);
+}
+
+// Target = the corner turned by any A (with its own jitter): the plane set holds a hypothesis
+// within spin / 2 = 15 deg of A (plus the frames' error), the identity first, 1 + 6 x 12 in all.
+TEST(RotationHypotheses, PlaneSetHoldsARotationNearTheTrueOne) {
+  const PointsF source = room_corner(Eigen::Matrix3d::Identity(), 2);
+  for (const Eigen::Vector3d& axis : {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(1, -1, 0.5), Eigen::Vector3d(0.2, 1, -1)}) {
+    const Eigen::Matrix3d A = Eigen::AngleAxisd(2.6, axis.normalized()).toRotationMatrix();
+    const std::vector<Eigen::Matrix3d> H =
+        rotation_hypotheses(RotationGroup::kPlane, source, room_corner(A, 3), 0.2, 30.0);
+    ASSERT_EQ(H.size(), 73u);
+    EXPECT_TRUE(H[0] == Eigen::Matrix3d::Identity());
+    double nearest = 180;
+    for (const auto& h : H) nearest = std::min(nearest, angle_deg(h.transpose() * A));
+    EXPECT_LT(nearest, 17.0) << axis.transpose();
+  }
+  EXPECT_EQ(rotation_hypotheses(RotationGroup::kPlane, source, source, 0.2, 90.0).size(), 25u);
+  EXPECT_THROW(rotation_hypotheses(RotationGroup::kPlane, source, source, 0.2, 25.0), Error);  // 360 / 25
+  EXPECT_THROW(rotation_group(RotationGroup::kPlane), Error);
+  EXPECT_EQ(rotation_hypotheses(RotationGroup::kOctahedral, source, source, 0.2).size(), 24u);
+}
+
+// On the real validation pairs (18-167 deg apart) the plane set, built from the clouds alone on
+// the cpu-small model's 5 cm grid, holds a hypothesis within 16 deg of the true rotation (the
+// spin step's 15 plus the frames' error; measured 3-14 deg): the
+// rotation is then within reach of a model trained on small relative rotations.
+TEST(RotationHypotheses, PlaneSetReachesEveryThreeDMatchValidationRotation) {
+  const Dataset ds = dataset_open(std::string(COTREG_DATA_DIR) + "/3dmatch");
+  ASSERT_EQ(ds.pairs.size(), 5u);
+  VoxelOptions vo;
+  vo.voxel_size = 0.05;
+  for (const PairEntry& e : ds.pairs) {
+    const PointsF s = voxel_subsample(cloud_read(e.source), vo).cloud.points;
+    const PointsF t = voxel_subsample(cloud_read(e.target), vo).cloud.points;
+    const Eigen::Matrix3d R = e.T.topLeftCorner<3, 3>();
+    double nearest = 180;
+    for (const auto& h : rotation_hypotheses(RotationGroup::kPlane, s, t, 0.2)) nearest = std::min(nearest, angle_deg(h.transpose() * R));
+    EXPECT_LT(nearest, 16.0) << e.source << " -> " << e.target << " (" << angle_deg(R) << " deg apart)";
+  }
 }
 
 // Group none is the plain path: one forward pass and cotreg_match, bit for bit.
