@@ -102,6 +102,7 @@ EvalMethodInference learned_method(const CotregModel& model, SearchedMatches&& s
   if (opts.rotation_group != RotationGroup::kNone) {
     m.record.hypothesis = sm.hypothesis;
     m.record.hypothesis_inliers = sm.inliers;
+    m.record.hypothesis_T = sm.poses;
   }
   const CotregMatches& cm = sm.matches;
   m.record.n_coarse = static_cast<int>(cm.coarse.size());
@@ -300,6 +301,9 @@ nlohmann::json eval_record_to_json(const EvalPairRecord& r) {
     if (m.hypothesis >= 0) {
       methods.back()["hypothesis"] = m.hypothesis;
       methods.back()["hypothesis_inliers"] = m.hypothesis_inliers;
+      nlohmann::json poses = nlohmann::json::array();
+      for (const auto& T : m.hypothesis_T) poses.push_back(matrix_json(T));
+      methods.back()["hypothesis_T"] = poses;
     }
   }
   j["methods"] = methods;
@@ -338,6 +342,8 @@ EvalPairRecord eval_record_from_json(const nlohmann::json& j) {
       m.digest = jm.at("digest").get<std::string>();
       m.hypothesis = jm.value("hypothesis", -1);  // only with a rotation search
       m.hypothesis_inliers = jm.value("hypothesis_inliers", std::vector<int>{});
+      if (jm.contains("hypothesis_T"))
+        for (const auto& jt : jm.at("hypothesis_T")) m.hypothesis_T.push_back(matrix_of(jt));
       for (const auto& jc : jm.at("cells")) {
         EvalCell c;
         c.samples = jc.at("samples").get<int>();

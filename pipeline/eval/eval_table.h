@@ -99,6 +99,7 @@ struct EvalMethodRecord {
   double coarse_precision = -1, coarse_precision_top = -1;
   int hypothesis = -1;  // learned, with a rotation search: the chosen rotation's index, else -1
   std::vector<int> hypothesis_inliers;  // ... and every hypothesis's selection score (RANSAC inliers)
+  std::vector<Eigen::Matrix4d> hypothesis_T;  // ... and its selection pose (scripts/rotation_search_diag.py)
   std::string
       digest;  // FNV-1a 64 of the ordered correspondences and weights (hex): bit-identity checks
   std::vector<EvalCell> cells;  // in EvalTableOptions::samples order

@@ -202,7 +202,10 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
   const bool search = rotations.size() > 1;
   RotationSearchResult out;
   out.per_matcher.resize(matchers.size());
-  for (auto& pm : out.per_matcher) pm.inliers.assign(search ? rotations.size() : 0, -1);
+  for (auto& pm : out.per_matcher) {
+    pm.inliers.assign(search ? rotations.size() : 0, -1);
+    pm.poses.assign(search ? rotations.size() : 0, Eigen::Matrix4d::Identity());
+  }
 
   const Eigen::RowVector3d centroid =
       source.rows() > 0 ? Eigen::RowVector3d(source.cast<double>().colwise().mean()) : Eigen::RowVector3d::Zero();
@@ -236,6 +239,7 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
         if (m.coarse_status == ot::CoupledStatus::Ok && n >= opts.ransac.ransac_n) {
           const RansacResult r = ransac_register(m.src.topRows(n), m.tgt.topRows(n), opts.ransac);
           score = r.status == RansacStatus::kOk ? r.inliers : 0;
+          if (r.status == RansacStatus::kOk) best.poses[k] = r.T;
         }
         best.inliers[k] = score;
         best.select_s += now_s() - t2;

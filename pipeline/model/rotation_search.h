@@ -78,6 +78,7 @@ struct SearchedMatches {
   int hypothesis = 0;         // index into rotation_group(group)
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  // R_k of the chosen hypothesis
   std::vector<int> inliers;   // selection score of every hypothesis (empty for kNone)
+  std::vector<Eigen::Matrix4d> poses;  // every hypothesis's selection RANSAC pose (identity if none)
   double match_s = 0;         // this matcher over all hypotheses
   double select_s = 0;        // the selection RANSACs
 };

@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <string>
 
 #include "../test_util.h"
@@ -370,7 +371,14 @@ TEST(EvalTable, RotationSearchRecordsTheChosenHypothesisAndEntersTheResumeIdenti
   for (int k = 0; k < 2; ++k) {
     EXPECT_GE(r.methods[k].hypothesis, 0);
     EXPECT_LT(r.methods[k].hypothesis, 12);
-    EXPECT_EQ(eval_record_from_json(eval_record_to_json(r)).methods[k].hypothesis, r.methods[k].hypothesis);
+    ASSERT_EQ(r.methods[k].hypothesis_inliers.size(), 12u);
+    ASSERT_EQ(r.methods[k].hypothesis_T.size(), 12u);
+    EXPECT_EQ(*std::max_element(r.methods[k].hypothesis_inliers.begin(), r.methods[k].hypothesis_inliers.end()),
+              r.methods[k].hypothesis_inliers[r.methods[k].hypothesis]);  // the chosen one has the most
+    const EvalPairRecord back = eval_record_from_json(eval_record_to_json(r));
+    EXPECT_EQ(back.methods[k].hypothesis, r.methods[k].hypothesis);
+    EXPECT_EQ(back.methods[k].hypothesis_inliers, r.methods[k].hypothesis_inliers);
+    EXPECT_TRUE(back.methods[k].hypothesis_T.back() == r.methods[k].hypothesis_T.back());
   }
   EXPECT_EQ(r.methods[2].hypothesis, -1);
   EXPECT_EQ(eval_table_config("d", "", o).at("rotation_search").at("group"), "t12");
