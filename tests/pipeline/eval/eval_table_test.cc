@@ -11,6 +11,7 @@
 #include "common/check.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/file_util.h"
+#include "tests/pipeline/model/tiny_config.h"
 
 namespace cotreg {
 namespace {
@@ -36,13 +37,8 @@ void make_dirs(const std::string& path) {
 // deterministic whatever the weights, which is all these tests need.
 const CotregModel& small_model() {
   static const CotregModel model = [] {
-    CotregConfig c = CotregConfig::cpu_small();
-    c.backbone.first_feats = 16;
-    c.backbone.bottleneck = 32;
-    c.backbone.pyramid.num_stages = 3;
+    CotregConfig c = test::tiny_cotreg_config();
     c.backbone.pyramid.neighbor_limits = {20, 20, 20};
-    c.backbone.pyramid.first_voxel = 0.15;
-    c.patch_k = 16;
     c.coarse_ot.n_outer = 4;
     c.fine_ot.n_outer = 2;
     c.fine_ot.n_inner = 30;
