@@ -38,11 +38,11 @@ void EvalTableOptions::validate() const {
   COTREG_CHECK(rmse_threshold > 0,
                "eval table: rmse_threshold must be > 0, got " << rmse_threshold);
   COTREG_CHECK(max_coarse >= 0, "eval table: max_coarse must be >= 0, got " << max_coarse);
-  RotationSearchOptions so;
-  so.spin_deg = rotation_spin_deg;
-  so.validate();
-  COTREG_CHECK(rotation_selection_samples >= 0,
-               "eval table: rotation_selection_samples must be >= 0, got " << rotation_selection_samples);
+  RotationSearchOptions search;  // the learned rows' search, checked once by its own rules
+  search.group = rotation_group;
+  search.selection_samples = rotation_selection_samples;
+  search.spin_deg = rotation_spin_deg;
+  search.validate();
   COTREG_CHECK(coarse_radius >= 0 && std::isfinite(coarse_radius),
                "eval table: coarse_radius must be >= 0, got " << coarse_radius);
 }
