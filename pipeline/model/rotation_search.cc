@@ -56,6 +56,16 @@ std::vector<Eigen::Matrix3d> closure(const std::vector<Eigen::Matrix3d>& generat
 }
 
 double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+void check_spin(double spin_deg) {
+  COTREG_CHECK(spin_deg > 0 && spin_deg <= 360 && std::abs(360.0 / spin_deg - std::round(360.0 / spin_deg)) < 1e-9,
+               "rotation search: spin_deg must divide 360, got " << spin_deg);
+}
+
+// R (p - c) + c for every row p of `points` (R^T undoes it).
+PointsF turn(const PointsF& points, const Eigen::Matrix3d& R, const Eigen::RowVector3d& c) {
+  return (((points.cast<double>().rowwise() - c) * R.transpose()).rowwise() + c).cast<float>();
+}
 }  // namespace
 
 std::vector<Eigen::Matrix3d> rotation_group(RotationGroup g) {
@@ -164,8 +174,7 @@ PlaneFrame plane_frame(PointsCRef points, double normal_radius, double tol_deg) 
 std::vector<Eigen::Matrix3d> rotation_hypotheses(RotationGroup g, PointsCRef source, PointsCRef target,
                                                  double normal_radius, double spin_deg) {
   if (g != RotationGroup::kPlane) return rotation_group(g);
-  COTREG_CHECK(spin_deg > 0 && spin_deg <= 360 && std::abs(360.0 / spin_deg - std::round(360.0 / spin_deg)) < 1e-9,
-               "rotation search: spin_deg must divide 360, got " << spin_deg);
+  check_spin(spin_deg);
   const Eigen::Vector3d ds = plane_frame(source, normal_radius).axes.col(0);
   const Eigen::Matrix3d Mt = plane_frame(target, normal_radius).axes;
   const int spins = static_cast<int>(std::lround(360.0 / spin_deg));
@@ -181,8 +190,7 @@ std::vector<Eigen::Matrix3d> rotation_hypotheses(RotationGroup g, PointsCRef sou
 
 void RotationSearchOptions::validate() const {
   COTREG_CHECK(selection_samples >= 0, "rotation search: selection_samples must be >= 0, got " << selection_samples);
-  COTREG_CHECK(spin_deg > 0 && spin_deg <= 360 && std::abs(360.0 / spin_deg - std::round(360.0 / spin_deg)) < 1e-9,
-               "rotation search: spin_deg must divide 360, got " << spin_deg);
+  check_spin(spin_deg);
   ransac.validate();
 }
 
@@ -194,11 +202,8 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
   for (const auto& m : matchers) m.validate();
   // Normals for the plane frames at 4 model voxels (20 cm for cpu-small: a neighbourhood that
   // sees planes, not clutter).
-  const std::vector<Eigen::Matrix3d> rotations =
-      opts.group == RotationGroup::kNone
-          ? std::vector<Eigen::Matrix3d>{Eigen::Matrix3d::Identity()}
-          : rotation_hypotheses(opts.group, source, target, 4.0 * model.config.backbone.pyramid.first_voxel,
-                                opts.spin_deg);
+  const std::vector<Eigen::Matrix3d> rotations = rotation_hypotheses(
+      opts.group, source, target, 4.0 * model.config.backbone.pyramid.first_voxel, opts.spin_deg);
   const bool search = rotations.size() > 1;
   RotationSearchResult out;
   out.per_matcher.resize(matchers.size());
@@ -212,10 +217,8 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
   for (size_t k = 0; k < rotations.size(); ++k) {
     const Eigen::Matrix3d& R = rotations[k];
     const bool identity = k == 0;  // the plain path, bit for bit
-    // turned: R (p - c) + c for every source point p.
     PointsF turned;
-    if (!identity)
-      turned = (((source.cast<double>().rowwise() - centroid) * R.transpose()).rowwise() + centroid).cast<float>();
+    if (!identity) turned = turn(source, R, centroid);
     const double t0 = now_s();
     ag::Tape tape;
     ag::NoGradGuard no_grad(tape);
@@ -248,9 +251,7 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
       if (!better) continue;
       best.hypothesis = static_cast<int>(k);
       best.rotation = R;
-      best.src_nodes = identity ? f.src_nodes
-                                : PointsF((((f.src_nodes.cast<double>().rowwise() - centroid) * R).rowwise() + centroid)
-                                              .cast<float>());
+      best.src_nodes = identity ? f.src_nodes : turn(f.src_nodes, R.transpose(), centroid);
       best.tgt_nodes = f.tgt_nodes;
       best.matches = std::move(m);
     }

@@ -189,6 +189,20 @@ TEST(RotationSearch, RecoversASourceTurnedByAGroupRotation) {
   for (size_t k = 0; k < searched.matches.corr.src.size(); ++k)
     ASSERT_LT(searched.matches.corr.src[k], down.points.rows());
   EXPECT_TRUE(searched.src.down.points == down.points);
+
+  // The chosen hypothesis's superpoints come back to the input frame: each lies within one
+  // superpoint voxel of an input point (turned the wrong way they would be metres off).
+  CotregMatchOptions mnn;
+  mnn.matcher = Matcher::kMutualNn;
+  RotationSearchOptions so;
+  so.group = RotationGroup::kOctahedral;
+  const SearchedMatches sm = cotreg_match_rotation_search(model, down.points, register_learned_voxelise(model, target).points,
+                                                          {mnn}, so).per_matcher.at(0);
+  ASSERT_NE(sm.hypothesis, 0) << "the turned pair should pick a non-identity hypothesis";
+  const auto& pyr = model.config.backbone.pyramid;
+  for (Eigen::Index r = 0; r < sm.src_nodes.rows(); ++r)
+    ASSERT_LT((down.points.rowwise() - sm.src_nodes.row(r)).rowwise().norm().minCoeff(), pyr.voxel(pyr.num_stages - 1))
+        << "node " << r;
 }
 
 }  // namespace
