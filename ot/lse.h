@@ -27,6 +27,18 @@ namespace cotreg::ot {
 // Work below this many entries runs on one thread (an OpenMP region costs a few microseconds).
 constexpr long kLseParallelMin = 1L << 15;
 
+// Whether work of this size should open an OpenMP region: at least min_work entries and more
+// than one thread available (a one-thread region still costs futex calls).
+inline bool threaded(long work, long min_work = kLseParallelMin) {
+#ifdef COTREG_HAVE_OPENMP
+  return work >= min_work && omp_get_max_threads() > 1;
+#else
+  (void)work;
+  (void)min_work;
+  return false;
+#endif
+}
+
 // fn(k) for k in [0, n): OpenMP-parallel when work >= kLseParallelMin, else with no OpenMP
 // region at all (a one-thread region still costs futex calls).
 template <typename Fn>

@@ -35,22 +35,33 @@ namespace {
 // One kernel with both potentials absorbed (Schmitzer 2019), rows contiguous:
 //   Kr(j, i) = exp(log_K_ij + alpha_i + beta_j),  u~ = exp(log_u - alpha),  v~ = exp(log_v - beta)
 //   LSE_j(log_K_ij + log_v_j) = log (Kr^T v~)_i - alpha_i,  LSE_i(log_K_ij + log_u_i) = log (Kr u~)_j - beta_j
-// and one sweep over the rows per iteration: row i's dot product gives the new u_i, and the
-// same row, still in cache, is added into the column sums with weight u~_i, so the kernel is
-// read once per u+v iteration instead of twice. Rows are cut into kChunks fixed chunks (a
-// function of N only), each with its own column accumulator, summed in chunk order: the result
-// does not depend on the thread count. Re-absorbs when a potential drifts by more than
-// kAbsorbDrift from the absorbed one (u~, v~ stay within e^+-30); returns false (the caller
-// falls back to the screened path) if a row or column sum underflows to 0 or is not finite.
+// and one sweep over the rows per iteration. Rows go in blocks of kBlock (one cache line of
+// row indices): the block's kBlock dot products with v~ are one GEMV (Kr_block^T v~), the new
+// u_i and weights u~_i follow in one vector log and exp, and the same rows, still in cache, are
+// added into the column sums by a second GEMV (acc += Kr_block u~_block). The kernel is read
+// once per u+v iteration instead of twice, and no scalar log / exp runs per row. Rows are cut
+// into kChunks fixed chunks (a function of N only), each with its own column accumulator,
+// summed in chunk order: the result does not depend on the thread count. Re-absorbs when a
+// potential drifts by more than kAbsorbDrift from the absorbed one (u~, v~ stay within e^+-30);
+// returns false (the caller falls back to the screened path) if a row or column sum underflows
+// to 0 or is not finite.
 template <typename T>
 struct FusedDense {
   static constexpr long kChunks = 16;
+  static constexpr long kBlock = 64 / sizeof(T);  // rows per GEMV block: 8 (double), 16 (float)
   Mat<T> Kr;           // (M, N)
   Vec<T> alpha, beta;  // (N), (M): the absorbed potentials (-inf rows / columns: empty)
   Mat<T> acc;          // (M, kChunks): per-chunk column sums
+  Vec<T> vt, colsum;   // (M), (M): v~ and the summed column sums (scratch)
   bool absorbed = false;
   long absorptions = 0;  // diagnostics
 };
+
+// Work (N * M entries) below which the fused sweep runs on one thread. Measured with
+// `ot_bench --benchmark_filter=BM_SinkhornIterate_Eps01` (docs/benchmarks.md, session 6): two
+// threads lose at N = M = 256 and 512 (the sweep is a few tens of microseconds and the kernel
+// fits in cache, so the fork/join and the merge of 16 accumulators dominate) and win from 1024.
+constexpr long kFusedParallelMin = 1L << 19;
 
 template <typename T>
 Vec<T> finite_or_zero(const Vec<T>& x) {
@@ -82,10 +93,14 @@ void fused_absorb(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_u, c
 template <typename T>
 bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a, const Vec<T>& log_b, T rho,
                      const Vec<T>& log_u, const Vec<T>& log_v, Vec<T>& new_u, Vec<T>& new_v) {
+  using Block = Eigen::Array<T, FusedDense<T>::kBlock, 1>;
+  constexpr long B = FusedDense<T>::kBlock;
   const long N = log_Kt.cols(), M = log_Kt.rows();
   if (!f.absorbed || max_change(log_u, f.alpha) > T(kAbsorbDrift) || max_change(log_v, f.beta) > T(kAbsorbDrift))
     fused_absorb(f, log_Kt, log_u, log_v);
-  const Vec<T> vt = (log_v.array() == neg_inf<T>()).select(T(0), (log_v - f.beta).array().exp()).matrix();
+  f.vt = (log_v - f.beta).array().exp().matrix();
+  for (long j = 0; j < M; ++j)
+    if (log_v[j] == neg_inf<T>()) f.vt[j] = 0;  // an empty column (-inf - -inf would be NaN)
   new_u.resize(N);
   f.acc.setZero(M, FusedDense<T>::kChunks);
   const long nc = std::min<long>(FusedDense<T>::kChunks, N);
@@ -94,25 +109,41 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
     const long i0 = N * c / nc, i1 = N * (c + 1) / nc;
     auto acc = f.acc.col(c);
     bool chunk_ok = true, chunk_drift = false;
-    for (long i = i0; i < i1; ++i) {
-      if (log_a[i] == neg_inf<T>() || f.alpha[i] == neg_inf<T>()) {
-        new_u[i] = log_a[i] == neg_inf<T>() ? neg_inf<T>() : T(0);
-        chunk_ok = chunk_ok && log_a[i] == neg_inf<T>();
-        continue;
+    Block s, la, al, nu, w;
+    for (long ib = i0; ib < i1; ib += B) {
+      const long nb = std::min(B, i1 - ib);
+      // s: (nb) = Kr_block^T v~, the rows' sums; a short block's tail is padded (log 1 = 0).
+      s.head(nb).matrix().noalias() = f.Kr.middleCols(ib, nb).transpose() * f.vt;
+      la.head(nb) = log_a.segment(ib, nb).array();
+      al.head(nb) = f.alpha.segment(ib, nb).array();
+      if (nb < B) {
+        s.tail(B - nb).setOnes();
+        la.tail(B - nb).setZero();
+        al.tail(B - nb).setZero();
       }
-      const T sdot = f.Kr.col(i).dot(vt);
-      if (!(sdot > T(0)) || !std::isfinite(sdot)) {
-        chunk_ok = false;
-        continue;
+      nu = rho * (la - (s.log() - al));  // half_step()
+      w = (nu - al).exp();               // u~ of the new u
+      for (long k = 0; k < nb; ++k) {
+        const long i = ib + k;
+        if (la[k] == neg_inf<T>() || al[k] == neg_inf<T>()) {  // an empty row
+          new_u[i] = la[k] == neg_inf<T>() ? neg_inf<T>() : T(0);
+          chunk_ok = chunk_ok && la[k] == neg_inf<T>();
+          w[k] = 0;
+          continue;
+        }
+        if (!(s[k] > T(0)) || !std::isfinite(s[k])) {
+          chunk_ok = false;
+          w[k] = 0;
+          continue;
+        }
+        new_u[i] = nu[k];
+        if (std::abs(nu[k] - al[k]) > T(kAbsorbDrift)) chunk_drift = true;  // u~ out of range: second pass below
       }
-      new_u[i] = rho * (log_a[i] - (std::log(sdot) - f.alpha[i]));  // half_step()
-      const T du = new_u[i] - f.alpha[i];
-      if (std::abs(du) > T(kAbsorbDrift)) chunk_drift = true;  // u~ out of range: second pass below
-      if (!chunk_drift) acc.noalias() += std::exp(du) * f.Kr.col(i);
+      if (!chunk_drift) acc.noalias() += f.Kr.middleCols(ib, nb) * w.head(nb).matrix();
     }
     return std::make_pair(chunk_ok, chunk_drift);
   };
-  if (N * M < kLseParallelMin) {
+  if (!threaded(N * M, kFusedParallelMin)) {
     for (long c = 0; c < nc; ++c) {
       const auto r = chunk(c);
       ok = ok && r.first;
@@ -139,16 +170,17 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
     };
     for_each_index(nc, N * M, chunk2);
   }
-  new_v.resize(M);
+  // The column sums, chunk by chunk in index order (the same order for any thread count).
+  f.colsum = f.acc.col(0);
+  for (long c = 1; c < nc; ++c) f.colsum += f.acc.col(c);
+  new_v = (rho * (log_b.array() - (f.colsum.array().log() - f.beta.array()))).matrix();
   for (long j = 0; j < M; ++j) {
-    T s = 0;
-    for (long c = 0; c < nc; ++c) s += f.acc(j, c);
     if (log_b[j] == neg_inf<T>()) {
       new_v[j] = neg_inf<T>();
       continue;
     }
-    if (f.beta[j] == neg_inf<T>() || !(s > T(0)) || !std::isfinite(s)) return false;
-    new_v[j] = rho * (log_b[j] - (std::log(s) - f.beta[j]));
+    const T sj = f.colsum[j];
+    if (f.beta[j] == neg_inf<T>() || !(sj > T(0)) || !std::isfinite(sj)) return false;
   }
   return true;
 }

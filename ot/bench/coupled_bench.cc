@@ -5,6 +5,7 @@
 //   BM_GwH/N/threads               the H step (2 GEMMs), GFLOP/s of 2 N^2 M + 2 N M^2 flops
 //   BM_Gemm_{OpenBlas,Eigen}/N/t   the GEMM rate of the machine (N x N times N x N): the floor
 //   BM_Sinkhorn_Eps{01,001}/N/t    100 unbalanced Sinkhorn iterations on Cpq
+//   BM_SinkhornIterate_Eps01/N/t   the inner loop alone (the fused dense sweep), time per iteration
 //   BM_HalfStep_{U,V}/N/threads    one dense LSE half-step (entries per second)
 #include "ot/costs.h"
 #include "ot/coupled.h"
@@ -133,6 +134,27 @@ void sinkhorn_bench(benchmark::State& st, double eps) {
   st.counters["per_iter_s"] = benchmark::Counter(100.0 * st.iterations(), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 void BM_Sinkhorn_Eps01(benchmark::State& st) { sinkhorn_bench(st, 0.01); }
+
+// The inner loop alone: sinkhorn_iterate, 1000 u+v iterations at eps 0.01 (the fused dense
+// sweep) on a prepared log kernel, warm-started from 1000 earlier iterations. per_iter_s includes
+// the per-call setup (transpose, list build, one absorption: about a tenth at N = 256).
+void BM_SinkhornIterate_Eps01(benchmark::State& st) {
+  const long n = st.range(0);
+  set_threads(int(st.range(1)));
+  const Inputs& in = inputs(n);
+  const double eps = 0.01, tau = 5, rho = tau / (tau + eps);
+  const Vec<double> log_a = in.mu.array().log().matrix(), log_b = in.nu.array().log().matrix();
+  const Mat<double> log_K = ((-in.Cpq / eps).colwise() + log_a).rowwise() + log_b.transpose();
+  Vec<double> u0, v0;
+  double change = 0;
+  sinkhorn_iterate<double>(log_K, log_a, log_b, rho, 1000, 0.0, u0, v0, &change);
+  for (auto _ : st) {
+    Vec<double> u = u0, v = v0;
+    sinkhorn_iterate<double>(log_K, log_a, log_b, rho, 1000, 0.0, u, v, &change);
+    benchmark::DoNotOptimize(u.data());
+  }
+  st.counters["per_iter_s"] = benchmark::Counter(1000.0 * st.iterations(), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
 void BM_Sinkhorn_Eps001(benchmark::State& st) { sinkhorn_bench(st, 0.001); }
 
 void half_step_bench(benchmark::State& st, bool u) {
@@ -162,6 +184,7 @@ BENCHMARK(BM_GwH)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Gemm_OpenBlas)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Gemm_Eigen)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Sinkhorn_Eps01)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SinkhornIterate_Eps01)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Sinkhorn_Eps001)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_HalfStep_U)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_HalfStep_V)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();

@@ -1,6 +1,7 @@
 #include "ot/sinkhorn.h"
 
 #include "common/check.h"
+#include "ot/lse.h"
 
 #include <gtest/gtest.h>
 
@@ -181,6 +182,44 @@ TEST(Sinkhorn, FusedDensePathIsThreadIndependentAndAtTheFixedPoint) {
   ASSERT_TRUE(rs[0].converged);
   EXPECT_LT(rs[0].residual_u, 1e-9);  // dense lse_rows / lse_cols check of the fused iterate
   EXPECT_LT(rs[0].residual_v, 1e-9);
+}
+
+TEST(Sinkhorn, FusedDenseIteratesMatchTheNaiveLogDomainIterates) {
+  // The fused sweep (blocks of rows, absorbed kernel, vector log / exp) against the plain
+  // log-domain half-steps (dense lse_rows / lse_cols), iterate for iterate, before convergence.
+  // 250 x 190: row chunks of 15-16 rows, so full and short blocks; a zero entry in each
+  // marginal gives an empty row and column. With costs shifted by 0.5 at eps 0.01 the first u
+  // half-step moves the potentials by ~50, beyond the absorption range (30): the drifted second
+  // pass (re-absorb, then the v half-step alone) runs as well.
+  const long N = 250, M = 190;
+  const Mat<double> C = random_matrix(N, M, 21);
+  Vec<double> a = random_weights(N, 22), b = random_weights(M, 23);
+  a[17] = 0;
+  b[40] = 0;
+  const double tau = 5;
+  for (const auto& [eps, shift] : {std::pair{0.05, 0.0}, std::pair{0.01, 0.0}, std::pair{0.01, 0.5}}) {
+    const double rho = tau / (tau + eps);
+    const Vec<double> log_a = a.array().log().matrix(), log_b = b.array().log().matrix();
+    const Mat<double> log_K = ((-(C.array() + shift).matrix() / eps).colwise() + log_a).rowwise() + log_b.transpose();
+    for (int iters : {1, 7, 40}) {
+      Vec<double> fu, fv;
+      double change = 0;
+      ASSERT_EQ(sinkhorn_iterate<double>(log_K, log_a, log_b, rho, iters, 0.0, fu, fv, &change), iters);
+      Vec<double> nu = Vec<double>::Zero(N), nv = Vec<double>::Zero(M), lse;
+      for (int it = 0; it < iters; ++it) {
+        lse_rows(log_K, nv, lse);
+        half_step(log_a, lse, rho, nu);
+        lse_cols(log_K, nu, lse);
+        half_step(log_b, lse, rho, nv);
+      }
+      EXPECT_EQ(fu[17], neg_inf<double>());
+      EXPECT_EQ(fv[40], neg_inf<double>());
+      // Potentials of size up to ~100 at eps 0.01: 1e-9 absolute is ~1e-11 relative.
+      EXPECT_LT(max_change(fu, nu), 1e-9) << "eps " << eps << ", shift " << shift << ", " << iters << " iterations";
+      EXPECT_LT(max_change(fv, nv), 1e-9) << "eps " << eps << ", shift " << shift << ", " << iters << " iterations";
+      EXPECT_GT(nu.cwiseAbs().redux([](double x, double y) { return std::isinf(x) ? y : std::isinf(y) ? x : std::max(x, y); }), 1.0);
+    }
+  }
 }
 
 }  // namespace
