@@ -32,6 +32,7 @@ add_library(cotreg_registration
   registration/matching.cc
   registration/ransac.cc
   registration/icp.cc
+  registration/lgr.cc
   registration/register.cc)
 target_link_libraries(cotreg_registration PUBLIC cotreg_geometry cotreg_common cotreg_flags Ceres::ceres)
 

@@ -53,7 +53,14 @@ void RegisterCli::add_to(CLI::App* app) {
   app->add_option("--rotation-selection", rotation_selection,
                   "learned path, with --rotation-search: the most confident correspondences of each hypothesis the "
                   "selection RANSAC sees (0 = all)")->capture_default_str();
-  app->add_option("--estimator", estimator, "pose estimator on the matches")->check(CLI::IsMember({"ransac", "svd"}))->capture_default_str();
+  app->add_option("--estimator", estimator, "pose estimator on the matches")->check(CLI::IsMember({"ransac", "svd", "lgr"}))->capture_default_str();
+  app->add_option("--lgr-radius", lgr_radius,
+                  "learned path, --estimator lgr: inlier radius (m) that scores the per-patch hypotheses and refines the best")
+      ->capture_default_str();
+  app->add_option("--lgr-local", lgr_local,
+                  "learned path, --estimator lgr: a patch pair's hypotheses: fit (one weighted fit of its matches, "
+                  "GeoTransformer) or triplets (every triplet of its 8 most confident matches)")
+      ->check(CLI::IsMember({"fit", "triplets"}))->capture_default_str();
   app->add_option("--refine", refine, "refinement after the estimator")->check(CLI::IsMember({"none", "icp"}))->capture_default_str();
   app->add_option("--max-iterations", opts.ransac.max_iterations, "RANSAC iterations")->capture_default_str();
   app->add_option("--confidence", opts.ransac.confidence, "RANSAC confidence (1 = never stop early)")->capture_default_str();
@@ -75,6 +82,8 @@ void RegisterCli::finalize() {
   r.max_correspondence_distance = opts.ransac_distance_factor * opts.voxel;
   r.validate();
   if (!model_path.empty()) features = "cotreg";
+  COTREG_CHECK(opts.estimator != Estimator::kLgr || features == "cotreg",
+               "--estimator lgr needs the learned path (--model FILE): FPFH matches have no patch groups");
   if (features == "cotreg") {
     if (model_path.empty()) throw Error("--features cotreg needs --model FILE");
     COTREG_CHECK(opts.refine_icp == false, "--refine icp is not available on the learned path");
@@ -93,6 +102,8 @@ void RegisterCli::finalize() {
     learned.estimator = opts.estimator;
     learned.ransac = opts.ransac;
     learned.ransac.max_correspondence_distance = corr_distance;
+    learned.lgr.acceptance_radius = lgr_radius;
+    COTREG_CHECK(lgr_local_parse(lgr_local, &learned.lgr.local), "--lgr-local: unknown mode '" << lgr_local << "'");
     learned.match.matcher = matcher_parse(matcher);
     learned.match.fine_extraction = fine_extraction_parse(fine_extraction);
     learned.match.fine_confidence = fine_confidence_parse(fine_confidence);

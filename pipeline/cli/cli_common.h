@@ -39,6 +39,8 @@ struct RegisterCli {
   std::string ot_override;  // --ot-override JSON: the loaded model's coarse_ot / fine_ot changed at inference
   int num_samples = 0;           // --samples: top-n correspondences by confidence, 0 = all
   double corr_distance = 0.05;   // --corr-distance: RANSAC inlier distance on learned matches (peers: 5 cm)
+  double lgr_radius = 0.1;       // --lgr-radius: LGR acceptance radius on learned matches (GeoTransformer: 10 cm)
+  std::string lgr_local = "fit";  // --lgr-local: fit (one fit per patch pair, GeoTransformer) or triplets
   std::string matcher = "cot";   // --matcher: cot (coupled OT, the paper) or mnn (mutual NN on the same features)
   std::string fine_extraction = "union";  // --fine-extraction: union (row U column argmax) or mutual
   std::string fine_confidence = "patch-max";  // --fine-confidence: patch-max or dual

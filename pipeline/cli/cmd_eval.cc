@@ -82,6 +82,7 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
   }
   o.ransac = reg.opts.ransac;
   o.ransac.max_correspondence_distance = reg.corr_distance;
+  o.lgr = reg.learned.lgr;
   o.fpfh_options = reg.opts;
   o.coarse_radius = t.coarse_radius;
   o.fine_extraction = fine_extraction_parse(reg.fine_extraction);
@@ -124,6 +125,8 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
                  (o.fine_extraction == FineExtraction::kRowColUnion ? std::string() : " --fine-extraction " + reg.fine_extraction) +
                  (o.fine_confidence == FineConfidence::kPatchMax ? std::string() : " --fine-confidence " + reg.fine_confidence) +
                  (o.max_coarse > 0 ? " --max-coarse " + std::to_string(o.max_coarse) : std::string()) +
+                 (o.lgr.acceptance_radius != LgrOptions{}.acceptance_radius ? " --lgr-radius " + nlohmann::json(o.lgr.acceptance_radius).dump() : std::string()) +
+                 (o.lgr.local != LgrLocal::kFit ? std::string(" --lgr-local ") + lgr_local_name(o.lgr.local) : std::string()) +
                  (o.rotation_group == RotationGroup::kNone
                       ? std::string()
                       : " --rotation-search " + reg.rotation_search + " --rotation-selection " +
@@ -175,8 +178,10 @@ Subcommand cli_add_eval(CLI::App& root) {
       ->delimiter(',')->capture_default_str();
   app->add_option("--matchers", args->table.matchers, "--table: learned rows (with --model): cot, mnn, cot-pm, cot-mnn, mnn-cot (coarse level from the first, fine from the second)")
       ->delimiter(',')->check(CLI::IsMember({"cot", "mnn", "cot-pm", "cot-mnn", "mnn-cot"}))->capture_default_str();
-  app->add_option("--estimators", args->table.estimators, "--table: ransac (RANSAC-50k at --corr-distance), svd (weighted SVD)")
-      ->delimiter(',')->check(CLI::IsMember({"ransac", "svd"}))->capture_default_str();
+  app->add_option("--estimators", args->table.estimators,
+                  "--table: ransac (RANSAC-50k at --corr-distance), svd (weighted SVD), lgr (local-to-global, learned "
+                  "rows only, at --lgr-radius)")
+      ->delimiter(',')->check(CLI::IsMember({"ransac", "svd", "lgr"}))->capture_default_str();
   app->add_option("--coarse-radius", args->table.coarse_radius,
                   "--table: a coarse match is correct when its superpoints are within this distance (m) under the ground "
                   "truth; 0 = the model's superpoint voxel")->capture_default_str();

@@ -207,7 +207,12 @@ const PaperTable2Row kPaperTable2[] = {{"RANSAC-50k", 5000, 93.1, 80.9, 0.652, 1
                                        {"weighted SVD", 250, 87.2, 60.7, 0.652, 0.002, 0.654}};
 
 const char* estimator_label(Estimator e) {
-  return e == Estimator::kRansac ? "RANSAC-50k" : "weighted SVD";
+  switch (e) {
+    case Estimator::kRansac: return "RANSAC-50k";
+    case Estimator::kSvd: return "weighted SVD";
+    case Estimator::kLgr: return "LGR";
+  }
+  return "?";
 }
 
 std::string method_label(const std::string& id, const EvalTableMeta& meta) {

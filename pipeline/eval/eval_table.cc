@@ -31,6 +31,7 @@ void EvalTableOptions::validate() const {
   COTREG_CHECK(!matchers.empty() || fpfh, "eval table: no method (no matcher and no FPFH row)");
   COTREG_CHECK(!estimators.empty(), "eval table: estimators must not be empty");
   ransac.validate();
+  lgr.validate();
   fpfh_options.validate();
   COTREG_CHECK(ir_threshold > 0, "eval table: ir_threshold must be > 0, got " << ir_threshold);
   COTREG_CHECK(fmr_threshold >= 0 && fmr_threshold < 1,
@@ -74,6 +75,8 @@ void estimate_cells(EvalMethodInference* m, const EvalTableOptions& opts) {
     const PointsF s = m->src.topRows(cell.n), t = m->tgt.topRows(cell.n);
     Eigen::VectorXd w(cell.n);
     for (int k = 0; k < cell.n; ++k) w[k] = m->weight[k];
+    const std::vector<int32_t> groups =
+        m->group.empty() ? std::vector<int32_t>{} : std::vector<int32_t>(m->group.begin(), m->group.begin() + cell.n);
     for (Estimator est : opts.estimators) {
       EvalEstimate e;
       e.estimator = est;
@@ -82,7 +85,7 @@ void estimate_cells(EvalMethodInference* m, const EvalTableOptions& opts) {
         e.status = m->record.status;
       } else {
         RegisterResult res;
-        register_estimate(s, t, w, est, opts.ransac, &res);
+        register_estimate(s, t, w, groups, est, {opts.ransac, opts.lgr}, &res);
         e.ok = res.ok;
         e.status = res.status;
         e.T = res.T;
@@ -119,6 +122,7 @@ EvalMethodInference learned_method(const CotregModel& model, SearchedMatches&& s
   m.src = std::move(sm.matches.src);  // sorted by confidence
   m.tgt = std::move(sm.matches.tgt);
   m.weight = std::move(sm.matches.score);
+  m.group = std::move(sm.matches.patch);
   return m;
 }
 
@@ -416,6 +420,12 @@ nlohmann::json eval_table_config(const std::string& dataset, const std::string& 
           {"thresholds", {o.ir_threshold, o.fmr_threshold, o.rmse_threshold}}};
   // Absent when default, so that runs recorded before these options existed still resume.
   if (o.coarse_radius > 0) j["coarse_radius"] = o.coarse_radius;
+  if (std::find(o.estimators.begin(), o.estimators.end(), Estimator::kLgr) != o.estimators.end())
+    j["lgr"] = {{"acceptance_radius", o.lgr.acceptance_radius},
+                {"min_group", o.lgr.min_group},
+                {"refinement_steps", o.lgr.refinement_steps},
+                {"local", lgr_local_name(o.lgr.local)},
+                {"local_top", o.lgr.local_top}};
   if (o.fine_extraction != FineExtraction::kRowColUnion) j["fine_extraction"] = fine_extraction_name(o.fine_extraction);
   if (o.fine_confidence != FineConfidence::kPatchMax) j["fine_confidence"] = fine_confidence_name(o.fine_confidence);
   if (o.max_coarse > 0) j["max_coarse"] = o.max_coarse;

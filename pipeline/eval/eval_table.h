@@ -38,6 +38,7 @@ struct EvalTableOptions {
     r.confidence = 0.999;
     return r;
   }();
+  LgrOptions lgr;                // Estimator::kLgr (learned rows; the FPFH row has no patch groups)
   RegisterOptions fpfh_options;  // FPFH row: voxel 2.5 cm, normals / FPFH radii, mutual matching
   double ir_threshold = 0.10;    // m: inlier residual (IR)
   double fmr_threshold = 0.05;   // FMR: IR above this
@@ -123,6 +124,7 @@ struct EvalMethodInference {
   EvalMethodRecord record;  // cells hold n and the poses; ground-truth fields unset
   PointsF src, tgt;
   std::vector<float> weight;  // learned: confidence; FPFH: 1
+  std::vector<int32_t> group;  // learned: (K) coarse patch pair of each correspondence (LGR); FPFH: empty
   PointsF coarse_src, coarse_tgt;  // learned: (n_coarse, 3) superpoints of the coarse matches, best first
   double coarse_radius = 0;        // the radius coarse precision uses (m)
 };

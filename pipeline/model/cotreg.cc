@@ -448,17 +448,23 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
       add(ot::extract_col_argmax(r.log_plan));
     }
   }
-  // Merge in coarse order; a point pair found twice keeps its best confidence.
-  std::map<std::pair<int32_t, int32_t>, float> best;
-  for (const auto& list : hits)
-    for (const FineHit& h : list) {
-      auto [it, inserted] = best.emplace(std::make_pair(h.s, h.t), h.score);
-      if (!inserted) it->second = std::max(it->second, h.score);
+  // Merge in coarse order; a point pair found twice keeps its best confidence (and the patch
+  // pair that gave it; the earlier one on a tie).
+  std::map<std::pair<int32_t, int32_t>, std::pair<float, int32_t>> best;
+  for (size_t m = 0; m < hits.size(); ++m)
+    for (const FineHit& h : hits[m]) {
+      auto [it, inserted] = best.emplace(std::make_pair(h.s, h.t), std::make_pair(h.score, static_cast<int32_t>(m)));
+      if (!inserted && h.score > it->second.first) it->second = {h.score, static_cast<int32_t>(m)};
     }
-  std::vector<FineHit> merged;
+  struct Merged {
+    int32_t s, t;
+    float score;
+    int32_t patch;
+  };
+  std::vector<Merged> merged;
   merged.reserve(best.size());
-  for (const auto& [k, s] : best) merged.push_back({k.first, k.second, s});
-  std::stable_sort(merged.begin(), merged.end(), [](const FineHit& a, const FineHit& b) { return a.score > b.score; });
+  for (const auto& [k, v] : best) merged.push_back({k.first, k.second, v.first, v.second});
+  std::stable_sort(merged.begin(), merged.end(), [](const Merged& a, const Merged& b) { return a.score > b.score; });
   out.src.resize(static_cast<Eigen::Index>(merged.size()), 3);
   out.tgt.resize(static_cast<Eigen::Index>(merged.size()), 3);
   for (size_t k = 0; k < merged.size(); ++k) {
@@ -467,6 +473,7 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
     out.score.push_back(merged[k].score);
     out.src_index.push_back(merged[k].s);
     out.tgt_index.push_back(merged[k].t);
+    out.patch.push_back(merged[k].patch);
   }
   const auto t2 = std::chrono::steady_clock::now();
   out.coarse_seconds = std::chrono::duration<double>(t1 - t0).count();

@@ -147,6 +147,7 @@ struct CotregMatches {
   PointsF src, tgt;            // (K, 3) corresponding points, best first
   std::vector<float> score;    // (K) confidence in (0, 1]
   std::vector<int32_t> src_index, tgt_index;  // stage-0 point indices
+  std::vector<int32_t> patch;  // (K) index into `coarse` of the patch pair that found it (its best-confidence one)
   ot::CoupledStatus coarse_status = ot::CoupledStatus::Ok;  // always Ok for kMutualNn
   double coarse_seconds = 0, fine_seconds = 0;
 };

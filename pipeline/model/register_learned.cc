@@ -12,6 +12,7 @@ namespace cotreg {
 void LearnedRegisterOptions::validate() const {
   COTREG_CHECK(num_samples >= 0, "learned register: num_samples must be >= 0, got " << num_samples);
   ransac.validate();
+  lgr.validate();
   match.validate();
   rotation_search.validate();
 }
@@ -29,10 +30,21 @@ PointCloud register_learned_voxelise(const CotregModel& model, const PointCloud&
   return out;
 }
 
-void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& weights, Estimator estimator,
-                       const RansacOptions& ransac, RegisterResult* res) {
-  if (estimator == Estimator::kRansac) {
-    res->ransac = ransac_register(src, tgt, ransac);
+void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& weights,
+                       const std::vector<int32_t>& groups, Estimator estimator, const EstimateOptions& opts,
+                       RegisterResult* res) {
+  if (estimator == Estimator::kLgr) {
+    if (groups.empty() && src.rows() > 0) {
+      res->ok = false;
+      res->status = "lgr: no patch groups";
+      return;
+    }
+    res->lgr = lgr_register(src, tgt, weights, groups, opts.lgr);
+    res->ok = res->lgr.status != LgrStatus::kFailed;
+    res->status = res->lgr.status == LgrStatus::kOk ? "ok" : std::string("lgr: ") + lgr_status_name(res->lgr.status);
+    res->T = res->lgr.T;
+  } else if (estimator == Estimator::kRansac) {
+    res->ransac = ransac_register(src, tgt, opts.ransac);
     res->ok = res->ransac.status == RansacStatus::kOk;
     res->status = ransac_status_name(res->ransac.status);
     res->T = res->ransac.T;
@@ -80,7 +92,8 @@ RegisterResult register_learned(const CotregModel& model, const PointCloud& sour
     }
     Eigen::VectorXd w(static_cast<Eigen::Index>(n));
     for (size_t k = 0; k < n; ++k) w[k] = m.score[k];
-    register_estimate(cs, ct, w, opts.estimator, opts.ransac, &res);
+    const std::vector<int32_t> groups(m.patch.begin(), m.patch.begin() + static_cast<std::ptrdiff_t>(n));
+    register_estimate(cs, ct, w, groups, opts.estimator, {opts.ransac, opts.lgr}, &res);
   }
   res.t_estimate = now_s() - t2;
   res.t_total = now_s() - t0;

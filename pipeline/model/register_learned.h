@@ -1,7 +1,9 @@
 // Learned registration: the trained COTReg network gives correspondences with confidence
 // (cotreg_match), reduced to the top n by confidence (the #Samples protocol, 0 = all), then a pose
-// by RANSAC (Open3D semantics, pipeline/registration/ransac.h) or by one weighted SVD with the
-// confidences as weights. No ground truth is read or used.
+// by RANSAC (Open3D semantics, pipeline/registration/ransac.h), by one weighted SVD with the
+// confidences as weights, or by local-to-global registration (pipeline/registration/lgr.h: one
+// hypothesis per coarse patch pair, the correspondences grouped by CotregMatches::patch). No
+// ground truth is read or used.
 //
 // The result reuses the classical pipeline's RegisterResult so the CLI, metrics and reports
 // treat both paths alike: `src.down` / `tgt.down` are the model's stage-0 points, `matches.corr`
@@ -24,6 +26,7 @@ struct LearnedRegisterOptions {
     r.confidence = 0.999;
     return r;
   }();
+  LgrOptions lgr;                   // Estimator::kLgr: the peer's 3DMatch settings (0.1 m, 5 fits)
   CotregMatchOptions match;
   RotationSearchOptions rotation_search;  // group kNone (default): one forward pass, no search
   void validate() const;
@@ -32,10 +35,17 @@ struct LearnedRegisterOptions {
 // The model's input: `cloud` on the model's first voxel grid (barycentres, normals dropped).
 PointCloud register_learned_voxelise(const CotregModel& model, const PointCloud& cloud);
 
-// A pose from correspondences src, tgt: (K, 3): RANSAC (`ransac`), or one Kabsch fit weighted by
-// `weights` (K) for Estimator::kSvd. Sets res->{ransac or svd, ok, status, T}.
-void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& weights, Estimator estimator,
-                       const RansacOptions& ransac, RegisterResult* res);
+// The estimators' settings.
+struct EstimateOptions {
+  RansacOptions ransac;  // Estimator::kRansac
+  LgrOptions lgr;        // Estimator::kLgr
+};
+// A pose from correspondences src, tgt: (K, 3) with confidences `weights` (K): RANSAC, one
+// Kabsch fit weighted by `weights` (kSvd), or LGR over `groups` (K) (kLgr; empty groups: not ok,
+// status "lgr: no patch groups"). Sets res->{ransac, svd or lgr, ok, status, T}.
+void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& weights,
+                       const std::vector<int32_t>& groups, Estimator estimator, const EstimateOptions& opts,
+                       RegisterResult* res);
 
 // Timings: t_total = model (forward + matching, and the selection RANSACs of a rotation search) +
 // estimate. `hypothesis` (may be null) receives the rotation search's chosen hypothesis.

@@ -8,11 +8,19 @@
 
 namespace cotreg {
 
-const char* estimator_name(Estimator e) { return e == Estimator::kRansac ? "ransac" : "svd"; }
+const char* estimator_name(Estimator e) {
+  switch (e) {
+    case Estimator::kRansac: return "ransac";
+    case Estimator::kSvd: return "svd";
+    case Estimator::kLgr: return "lgr";
+  }
+  return "?";
+}
 
 bool estimator_parse(const std::string& name, Estimator* e) {
   if (name == "ransac") *e = Estimator::kRansac;
   else if (name == "svd") *e = Estimator::kSvd;
+  else if (name == "lgr") *e = Estimator::kLgr;
   else return false;
   return true;
 }
@@ -60,6 +68,9 @@ RegisterResult register_pair(const PointCloud& source, const PointCloud& target,
   IcpOptions iopts = opts.icp;
   iopts.max_correspondence_distance = opts.icp_distance_factor * opts.voxel;
   iopts.validate();
+  if (opts.estimator == Estimator::kLgr)
+    throw Error("register_pair: estimator lgr needs correspondences grouped by patch pair (the learned path, --model); "
+                "FPFH matches have none: use ransac or svd");
   if (source.size() < 3) throw Error("register_pair: the source cloud has " + std::to_string(source.size()) + " points (need >= 3)");
   if (target.size() < 3) throw Error("register_pair: the target cloud has " + std::to_string(target.size()) + " points (need >= 3)");
 

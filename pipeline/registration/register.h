@@ -11,13 +11,15 @@
 #include "pipeline/registration/fpfh.h"
 #include "pipeline/registration/icp.h"
 #include "pipeline/registration/kabsch.h"
+#include "pipeline/registration/lgr.h"
 #include "pipeline/registration/matching.h"
 #include "pipeline/registration/ransac.h"
 
 namespace cotreg {
 
-enum class Estimator { kRansac, kSvd };
-// "ransac" / "svd": the names the CLI, configs and result files use.
+// kLgr (local-to-global, lgr.h) needs correspondences grouped by patch pair: the learned path only.
+enum class Estimator { kRansac, kSvd, kLgr };
+// "ransac" / "svd" / "lgr": the names the CLI, configs and result files use.
 const char* estimator_name(Estimator e);
 // Parses a name of estimator_name; false (e untouched) for anything else.
 bool estimator_parse(const std::string& name, Estimator* e);
@@ -56,6 +58,7 @@ struct RegisterResult {
   MatchResult matches;
   RansacResult ransac;    // when estimator == kRansac
   KabschResult svd;       // when estimator == kSvd
+  LgrResult lgr;          // when estimator == kLgr (learned path)
   IcpResult icp;          // when refine_icp
   double t_match = 0, t_estimate = 0, t_icp = 0, t_total = 0;  // seconds
 };

@@ -20,6 +20,7 @@ cotreg_add_tests(pipeline_tests
     registration/matching_test.cc
     registration/ransac_test.cc
     registration/icp_test.cc
+    registration/lgr_test.cc
     registration/register_test.cc
     metrics/metrics_test.cc
   LIBS cotreg_io cotreg_geometry cotreg_registration cotreg_metrics)

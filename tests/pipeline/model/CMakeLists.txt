@@ -7,4 +7,5 @@ cotreg_add_tests(model_tests
     cotreg_test.cc
     model_io_test.cc
     rotation_search_test.cc
+    register_learned_test.cc
   LIBS cotreg_model cotreg_io)

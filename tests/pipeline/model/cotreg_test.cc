@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <map>
+#include <set>
 
 #include <cmath>
 #include <string>
@@ -11,6 +12,7 @@
 #include "common/check.h"
 #include "nn/optim.h"
 #include "pipeline/io/cloud_io.h"
+#include "pipeline/model/patches.h"
 #include "pipeline/train/crop_pairs.h"
 #include "tests/pipeline/model/tiny_config.h"
 
@@ -118,6 +120,30 @@ TEST(Cotreg, MatchingIsDeterministicAndConfident) {
     EXPECT_LE(a.score[k], 1.0f);
     if (k > 0) EXPECT_LE(a.score[k], a.score[k - 1]);
   }
+}
+
+// CotregMatches::patch (the LGR groups): each correspondence names a coarse match whose two
+// patches hold its source and target points, and whose confidence bounds its own.
+TEST(Cotreg, EachCorrespondenceNamesThePatchPairThatFoundIt) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  const CropPair& p = real_pair();
+  ag::Tape tape;
+  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  const CotregMatches m = cotreg_match(model, f);
+  ASSERT_GT(m.score.size(), 0u);
+  ASSERT_EQ(m.patch.size(), m.score.size());
+  const Patches ps = patches_partition(f.src_points, f.src_nodes), pt = patches_partition(f.tgt_points, f.tgt_nodes);
+  std::set<int32_t> used;
+  for (size_t k = 0; k < m.score.size(); ++k) {
+    ASSERT_GE(m.patch[k], 0);
+    ASSERT_LT(m.patch[k], static_cast<int32_t>(m.coarse.size()));
+    const CoarseMatch& c = m.coarse[m.patch[k]];
+    EXPECT_EQ(ps.point_to_node[m.src_index[k]], c.i) << k;
+    EXPECT_EQ(pt.point_to_node[m.tgt_index[k]], c.j) << k;
+    EXPECT_LE(m.score[k], c.score * (1 + 1e-6)) << k;
+    used.insert(m.patch[k]);
+  }
+  EXPECT_GT(used.size(), 1u);
 }
 
 // kMutualNn: coarse matches are exactly the mutual nearest neighbours of the L2-normalised
