@@ -6,6 +6,7 @@
 //   BM_Gemm_{OpenBlas,Eigen}/N/t   the GEMM rate of the machine (N x N times N x N): the floor
 //   BM_Sinkhorn_Eps{01,001}/N/t    100 unbalanced Sinkhorn iterations on Cpq
 //   BM_SinkhornIterate_Eps01/N/t   the inner loop alone (the fused dense sweep), time per iteration
+//   BM_KernelRead/N                one GEMV over an (N, N) double kernel: the sweep's floor
 //   BM_HalfStep_{U,V}/N/threads    one dense LSE half-step (entries per second)
 #include "ot/costs.h"
 #include "ot/coupled.h"
@@ -155,6 +156,23 @@ void BM_SinkhornIterate_Eps01(benchmark::State& st) {
   }
   st.counters["per_iter_s"] = benchmark::Counter(1000.0 * st.iterations(), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
+// The floor of the sweep above: one read of an (N, N) double kernel per iteration, as one
+// Eigen GEMV (K^T v, the block sweep's first product), 1 thread. bytes_per_second is the read
+// bandwidth at that size (in L2 up to N = 256 here, DRAM from 1024).
+void BM_KernelRead(benchmark::State& st) {
+  const long n = st.range(0);
+  set_threads(1);
+  const Mat<double> K = Mat<double>::Random(n, n).cwiseAbs();
+  const Vec<double> v = Vec<double>::Random(n).cwiseAbs();
+  Vec<double> out(n);
+  for (auto _ : st) {
+    out.noalias() = K.transpose() * v;
+    benchmark::DoNotOptimize(out.data());
+    benchmark::ClobberMemory();
+  }
+  st.SetBytesProcessed(int64_t(st.iterations()) * n * n * int64_t(sizeof(double)));
+  st.counters["per_read_s"] = benchmark::Counter(double(st.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
 void BM_Sinkhorn_Eps001(benchmark::State& st) { sinkhorn_bench(st, 0.001); }
 
 void half_step_bench(benchmark::State& st, bool u) {
@@ -185,6 +203,7 @@ BENCHMARK(BM_Gemm_OpenBlas)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRea
 BENCHMARK(BM_Gemm_Eigen)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Sinkhorn_Eps01)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_SinkhornIterate_Eps01)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_KernelRead)->ArgsProduct({{128, 256, 512, 1024, 2048}})->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_Sinkhorn_Eps001)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_HalfStep_U)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_HalfStep_V)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
