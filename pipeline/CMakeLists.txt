@@ -65,3 +65,4 @@ target_link_libraries(cotreg PRIVATE cotreg_eval cotreg_trainer cotreg_model cot
 
 # ---- benchmarks (make bench)
 cotreg_add_bench(pipeline_bench SOURCES bench/pipeline_bench.cc LIBS cotreg_registration cotreg_io)
+cotreg_add_bench(lgr_diag SOURCES bench/lgr_diag.cc LIBS cotreg_model cotreg_io)  # LGR diagnostics (docs/benchmarks.md)
