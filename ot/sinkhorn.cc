@@ -58,9 +58,10 @@ struct FusedDense {
 };
 
 // Work (N * M entries) below which the fused sweep runs on one thread. Measured with
-// `ot_bench --benchmark_filter=BM_SinkhornIterate_Eps01` (docs/benchmarks.md, session 6): two
-// threads lose at N = M = 256 and 512 (the sweep is a few tens of microseconds and the kernel
-// fits in cache, so the fork/join and the merge of 16 accumulators dominate) and win from 1024.
+// `ot_bench --benchmark_filter=BM_SinkhornIterate_Eps01` at a threshold of 2^15 (docs/benchmarks.md,
+// ot/, "Session 7"): 1 vs 2 threads 11.7 vs 31.0 us per iteration at N = M = 256, 54.8 vs 61.0 at
+// 512, 206 vs 147 at 1024. Below 1024 the kernel fits in cache and the sweep is tens of
+// microseconds, so the fork/join and the merge of 16 accumulators dominate.
 constexpr long kFusedParallelMin = 1L << 19;
 
 template <typename T>

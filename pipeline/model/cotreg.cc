@@ -364,6 +364,7 @@ MatD neg_sq_feature_distance(const MatD& f, const MatD& g) { return -ot::cost_fe
 struct FineHit {
   int32_t s = 0, t = 0;
   float score = 0;
+  int32_t patch = 0;  // index of the coarse match (patch pair) that found it
 };
 }  // namespace
 
@@ -417,7 +418,7 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
     const MatD Fi = gather_rows(Fall, P), Fj = gather_rows(Fall, Qall);
     if (!fine_ot) {
       for (const auto& e : ot::extract_mutual(neg_sq_feature_distance(Fi, Fj)))
-        hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(e.score) * cm.score)});
+        hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(e.score) * cm.score), static_cast<int32_t>(m)});
       continue;
     }
     const ot::CoupledOtResult<double> r = ot::coupled_ot<double>(
@@ -438,7 +439,7 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
         const double log_conf = opts.fine_confidence == FineConfidence::kDual
                                     ? 2 * e.score - lse_row[e.i] - lse_col[e.j]
                                     : e.score - mx;
-        hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(log_conf) * cm.score)});
+        hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(log_conf) * cm.score), static_cast<int32_t>(m)});
       }
     };
     if (opts.fine_extraction == FineExtraction::kMutual) {
@@ -450,21 +451,16 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
   }
   // Merge in coarse order; a point pair found twice keeps its best confidence (and the patch
   // pair that gave it; the earlier one on a tie).
-  std::map<std::pair<int32_t, int32_t>, std::pair<float, int32_t>> best;
-  for (size_t m = 0; m < hits.size(); ++m)
-    for (const FineHit& h : hits[m]) {
-      auto [it, inserted] = best.emplace(std::make_pair(h.s, h.t), std::make_pair(h.score, static_cast<int32_t>(m)));
-      if (!inserted && h.score > it->second.first) it->second = {h.score, static_cast<int32_t>(m)};
+  std::map<std::pair<int32_t, int32_t>, FineHit> best;
+  for (const auto& list : hits)
+    for (const FineHit& h : list) {
+      auto [it, inserted] = best.emplace(std::make_pair(h.s, h.t), h);
+      if (!inserted && h.score > it->second.score) it->second = h;
     }
-  struct Merged {
-    int32_t s, t;
-    float score;
-    int32_t patch;
-  };
-  std::vector<Merged> merged;
+  std::vector<FineHit> merged;
   merged.reserve(best.size());
-  for (const auto& [k, v] : best) merged.push_back({k.first, k.second, v.first, v.second});
-  std::stable_sort(merged.begin(), merged.end(), [](const Merged& a, const Merged& b) { return a.score > b.score; });
+  for (const auto& [k, h] : best) merged.push_back(h);
+  std::stable_sort(merged.begin(), merged.end(), [](const FineHit& a, const FineHit& b) { return a.score > b.score; });
   out.src.resize(static_cast<Eigen::Index>(merged.size()), 3);
   out.tgt.resize(static_cast<Eigen::Index>(merged.size()), 3);
   for (size_t k = 0; k < merged.size(); ++k) {

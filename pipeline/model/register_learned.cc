@@ -34,7 +34,7 @@ void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& we
                        const std::vector<int32_t>& groups, Estimator estimator, const EstimateOptions& opts,
                        RegisterResult* res) {
   if (estimator == Estimator::kLgr) {
-    if (groups.empty() && src.rows() > 0) {
+    if (groups.empty()) {
       res->ok = false;
       res->status = "lgr: no patch groups";
       return;

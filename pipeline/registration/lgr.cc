@@ -158,17 +158,19 @@ LgrResult lgr_register(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& we
   res.T = best->T;
   Score cur = best->score;
   // Refinement (fits 2..refinement_steps): weighted Kabsch on weights x inlier mask of the
-  // current pose. A fit that would lose inliers is not taken, and the loop stops there.
-  std::vector<double> mask(K), wm(K);
+  // current pose. A fit that would lose inliers is not taken, and the loop stops there. Each
+  // pass over the correspondences scores a fit and gives the next fit's mask.
+  std::vector<double> mask(K), next_mask(K), wm(K);
+  if (opts.refinement_steps > 1) score_pose(res.T, s, t, r2, &mask);
   for (int step = 1; step < opts.refinement_steps; ++step) {
-    score_pose(res.T, s, t, r2, &mask);
     for (Eigen::Index k = 0; k < K; ++k) wm[k] = w[k] * mask[k];
     const KabschResult fit = kabsch_solve(s.data(), t.data(), wm.data(), static_cast<int>(K));
     if (fit.status != KabschStatus::kOk) break;
-    const Score sc = score_pose(fit.T, s, t, r2, nullptr);
+    const Score sc = score_pose(fit.T, s, t, r2, &next_mask);
     if (sc.inliers < cur.inliers) break;
     res.T = fit.T;
     cur = sc;
+    mask.swap(next_mask);
   }
   res.inliers = cur.inliers;
   res.inlier_rmse = cur.inliers ? std::sqrt(cur.sq_sum / cur.inliers) : 0;
