@@ -43,6 +43,12 @@ find_path(STB_INCLUDE stb_image_write.h PATHS /usr/include/stb REQUIRED)
 add_library(cotreg_flags INTERFACE)
 target_include_directories(cotreg_flags INTERFACE ${CMAKE_SOURCE_DIR})
 target_compile_options(cotreg_flags INTERFACE -Wall -Wextra -Wno-unused-parameter)
+# GCC 12.0-12.2 reports false (maybe-)uninitialized values inside its own AVX-512 intrinsics that
+# take _mm512_undefined_pd() (Eigen's horizontal sums, max and vector log, reached from ot/,
+# experiments/ and tests; GCC bug 105593); opencv PR 22512 silences the same false positive.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 12.3)
+  target_compile_options(cotreg_flags INTERFACE -Wno-maybe-uninitialized -Wno-uninitialized)
+endif()
 if(COTREG_NATIVE)
   target_compile_options(cotreg_flags INTERFACE -march=native)
   # Debian's Ceres (libceres.a, the target its CMake config exports) is built for baseline x86-64,

@@ -215,12 +215,6 @@ PlotSeries sweep_series(const std::vector<std::pair<std::string, std::vector<jso
   return s;
 }
 
-PlotSeries dashed(PlotSeries s) {
-  s.style.dashed = true;
-  s.style.marker = PlotMarker::kNone;
-  return s;
-}
-
 // A horizontal reference line at y over [x0, x1].
 PlotSeries hline(const std::string& name, double x0, double x1, double y, int color) {
   PlotSeries s;

@@ -74,6 +74,11 @@ Dataset dataset_open(const std::string& path) {
       }
     return ds;
   }
+  if (io_is_file(path + "/T_target_source.txt")) {  // one pair: source.ply, target.ply
+    ds.pairs = pairs_convert_dataset(path);
+    ds.layout = "single-pair";
+    return ds;
+  }
   ds.layout = "3dmatch-official";
   if (io_is_file(path + "/gt.log")) {
     add_official_scene(&ds, path, basename_of(path));

@@ -3,7 +3,8 @@
 //      (+ gt_subset/<scene>/gt.info for the official recall);
 //  (b) the official 3DMatch benchmark layout: a scene folder (cloud_bin_*.ply, gt.log, gt.info)
 //      or a folder of such scene folders;
-//  (c) any other ../shared/data folder with a pairs.txt (bunny, rgbd_sequence, lidar_av2_pair, ...);
+//  (c) any other ../shared/data folder with a pairs.txt (bunny, rgbd_sequence, lidar_av2_pair, ...),
+//      or with source.ply, target.ply and T_target_source.txt (lidar_hdl32_smallgicp);
 //  (d) a pair-list file in our own format (see pairs.h, docs/cli.md).
 #pragma once
 
@@ -20,7 +21,7 @@ namespace cotreg {
 
 struct Dataset {
   std::string name;     // what was opened
-  std::string layout;   // "3dmatch", "3dmatch-official", "shared-pairs", "pair-list"
+  std::string layout;   // "3dmatch", "3dmatch-official", "shared-pairs", "single-pair", "pair-list"
   std::vector<PairEntry> pairs;  // cloud paths resolved
   // Official information matrices keyed by (scene, target_id, source_id).
   std::map<std::tuple<std::string, int, int>, Eigen::Matrix<double, 6, 6>> info;

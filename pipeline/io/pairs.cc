@@ -4,6 +4,7 @@
 
 #include "common/check.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/transform_text.h"
 
 namespace cotreg {
 namespace {
@@ -119,6 +120,17 @@ std::string pairs_resolve_cloud(const std::string& dir, const std::string& name)
 
 std::vector<PairEntry> pairs_convert_dataset(const std::string& dir) {
   const std::string list = dir + "/pairs.txt";
+  // A single-pair folder (lidar_hdl32_smallgicp): source.ply, target.ply, T_target_source.txt.
+  if (!io_is_file(list) && io_is_file(dir + "/T_target_source.txt")) {
+    PairEntry e;
+    e.source = dir + "/source.ply";
+    e.target = dir + "/target.ply";
+    for (const std::string& p : {e.source, e.target})
+      if (!io_is_file(p)) throw Error(dir + ": has T_target_source.txt but no " + p);
+    e.T = transform_text_read(dir + "/T_target_source.txt");
+    e.has_gt = true;
+    return {e};
+  }
   const std::string text = io_read_file(list);
   if (io_is_dir(dir + "/fragments")) {
     auto pairs = pairs_parse_3dmatch(text, list);

@@ -44,6 +44,8 @@ std::string pairs_resolve_cloud(const std::string& dir, const std::string& name)
 
 // Reads ../shared/data/<folder>/pairs.txt into a pair list with resolved cloud paths:
 // 3dmatch → fragments/<scene>/cloud_bin_<id>.ds025.ply; other folders via pairs_resolve_cloud.
+// A folder without pairs.txt but with source.ply, target.ply and T_target_source.txt (4x4,
+// p_target = T p_source; lidar_hdl32_smallgicp) is that one pair.
 std::vector<PairEntry> pairs_convert_dataset(const std::string& dir);
 
 }  // namespace cotreg

@@ -52,6 +52,18 @@ void TrainConfig::validate() const {
   COTREG_CHECK(augment_noise >= 0, "train config: augment_noise must be >= 0");
   COTREG_CHECK(checkpoint_every >= 0, "train config: checkpoint_every must be >= 0");
   validation.validate();
+  for (const auto& [key, factor] : scales) {
+    const auto named = [&](const std::vector<std::string>& v) { return std::find(v.begin(), v.end(), key) != v.end(); };
+    COTREG_CHECK(named(datasets) || named(pair_lists) || named(scans),
+                 "train config: scales names '" << key << "', which is not an entry of datasets, pair_lists or scans");
+    COTREG_CHECK(std::isfinite(factor) && factor > 0,
+                 "train config: scales['" << key << "'] must be a finite factor > 0, got " << factor);
+  }
+  for (const auto& [key, n] : scan_crops) {
+    COTREG_CHECK(std::find(scans.begin(), scans.end(), key) != scans.end(),
+                 "train config: scan_crops names '" << key << "', which is not an entry of scans");
+    COTREG_CHECK(n >= 1, "train config: scan_crops['" << key << "'] must be >= 1, got " << n);
+  }
   for (const auto& d : datasets)
     COTREG_CHECK(fs::path(d).filename() != "3dmatch",
                  "train config: '" << d << "' is the 3DMatch validation set; it must not be trained on");
@@ -61,7 +73,7 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
   static const std::vector<std::string> keys = {
       "model", "data_dir", "datasets", "pair_lists", "scans", "crops_per_scan", "crop", "epochs",
       "max_pairs_per_epoch", "lr", "lr_decay", "accumulate", "clip_norm", "weight_decay", "max_points",
-      "augment_rotation_deg", "augment_crops", "augment_noise", "checkpoint_every", "seed", "validation"};
+      "augment_rotation_deg", "augment_crops", "augment_noise", "checkpoint_every", "seed", "validation", "scales", "scan_crops"};
   json_check_keys(j, keys, what, "");
   TrainConfig c;
   if (j.contains("model")) c.model = cotreg_config_from_json(j.at("model"), what + " (model)");
@@ -69,6 +81,20 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
   json_read(j, "datasets", c.datasets, what);
   json_read(j, "pair_lists", c.pair_lists, what);
   json_read(j, "scans", c.scans, what);
+  // {"ENTRY": number} objects; integer_only for counts.
+  auto read_map = [&](const char* key, auto& out, bool integer_only) {
+    if (!j.contains(key)) return;
+    const json& m = j.at(key);
+    if (!m.is_object()) json_fail(what, std::string(key) + " must be an object {\"ENTRY\": " +
+                                            (integer_only ? "COUNT" : "FACTOR") + ", ...}");
+    for (const auto& [entry, value] : m.items()) {
+      if (integer_only ? !value.is_number_integer() : !value.is_number())
+        json_fail(what, std::string(key) + "['" + entry + "'] must be " + (integer_only ? "an integer" : "a number"));
+      out[entry] = value.template get<typename std::decay_t<decltype(out)>::mapped_type>();
+    }
+  };
+  read_map("scales", c.scales, false);
+  read_map("scan_crops", c.scan_crops, true);
   json_read(j, "crops_per_scan", c.crops_per_scan, what);
   if (j.contains("crop")) {
     const json& k = j.at("crop");
@@ -146,6 +172,8 @@ json train_config_to_json(const TrainConfig& c) {
           {"augment_noise", c.augment_noise},
           {"checkpoint_every", c.checkpoint_every},
           {"seed", c.seed}};
+  if (!c.scan_crops.empty()) j["scan_crops"] = c.scan_crops;  // likewise
+  if (!c.scales.empty()) j["scales"] = c.scales;  // only when set: older run configs stay byte-identical
   if (c.augment_crops) j["augment_crops"] = true;  // only when on: older run configs stay byte-identical
   if (c.validation.enabled())  // only when on: configs written before validation existed still resume
     j["validation"] = {{"dataset", c.validation.dataset},
@@ -178,13 +206,20 @@ std::string resolve(const TrainConfig& c, const std::string& p) {
   return fs::path(p).is_absolute() ? p : (fs::path(c.data_dir) / p).string();
 }
 
-void add_pairs(std::vector<TrainItem>& items, const std::vector<PairEntry>& pairs, const std::string& what) {
+double scale_of(const TrainConfig& c, const std::string& entry) {
+  const auto it = c.scales.find(entry);
+  return it == c.scales.end() ? 1.0 : it->second;
+}
+
+void add_pairs(std::vector<TrainItem>& items, const std::vector<PairEntry>& pairs, const std::string& what,
+               double scale) {
   for (const PairEntry& e : pairs) {
     if (!e.has_gt) throw Error(what + ": pair " + e.source + " -> " + e.target + " has no ground truth");
     TrainItem it;
     it.source = e.source;
     it.target = e.target;
     it.T = e.T;
+    it.scale = scale;
     items.push_back(it);
   }
 }
@@ -195,20 +230,22 @@ std::vector<TrainItem> train_items(const TrainConfig& c) {
   std::vector<TrainItem> items;
   for (const auto& d : c.datasets) {
     const std::string dir = resolve(c, d);
-    add_pairs(items, pairs_convert_dataset(dir), dir);
+    add_pairs(items, pairs_convert_dataset(dir), dir, scale_of(c, d));
   }
   for (const auto& l : c.pair_lists) {
     const std::string path = resolve(c, l);
-    add_pairs(items, pair_list_read(path), path);
+    add_pairs(items, pair_list_read(path), path, scale_of(c, l));
   }
   for (const auto& s : c.scans) {
     const std::string path = resolve(c, s);
     if (!io_is_file(path)) throw Error(path + ": scan not found");
-    for (int k = 0; k < c.crops_per_scan; ++k) {
+    const auto n = c.scan_crops.find(s);
+    for (int k = 0; k < (n == c.scan_crops.end() ? c.crops_per_scan : n->second); ++k) {
       TrainItem it;
       it.generated = true;
       it.scan = path;
       it.crop_index = k;
+      it.scale = scale_of(c, s);
       items.push_back(it);
     }
   }
@@ -224,12 +261,17 @@ std::vector<TrainItem> train_items(const TrainConfig& c) {
 }
 
 namespace {
-const PointCloud& cached_cloud(const std::string& path) {
+// The cloud at `path` with its points multiplied by `scale` (normals unchanged), read once.
+const PointCloud& cached_cloud(const std::string& path, double scale) {
   static std::mutex mu;
-  static std::map<std::string, PointCloud> cache;
+  static std::map<std::pair<std::string, double>, PointCloud> cache;
   std::lock_guard<std::mutex> lock(mu);
-  auto it = cache.find(path);
-  if (it == cache.end()) it = cache.emplace(path, cloud_read(path)).first;
+  auto it = cache.find({path, scale});
+  if (it == cache.end()) {
+    PointCloud cloud = cloud_read(path);
+    if (scale != 1) cloud.points *= static_cast<float>(scale);
+    it = cache.emplace(std::make_pair(path, scale), std::move(cloud)).first;
+  }
   return it->second;
 }
 
@@ -283,16 +325,17 @@ TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64
   if (item.generated) {
     CropPairOptions o = c.crop;
     o.voxel = voxel;
-    const CropPair p = crop_pair_make(cached_cloud(item.scan), o, rng.next_u64(), item.scan);
+    const CropPair p = crop_pair_make(cached_cloud(item.scan, item.scale), o, rng.next_u64(), item.scan);
     s.source = cap_points(p.source.points, c.max_points, rng);
     s.target = cap_points(p.target.points, c.max_points, rng);
     s.T = p.T_gt;
     if (c.augment_crops && c.augment_rotation_deg > 0) rotate_source();  // the crop has its own noise
     return s;
   }
-  s.source = cap_points(voxelise(cached_cloud(item.source), voxel), c.max_points, rng);
-  s.target = cap_points(voxelise(cached_cloud(item.target), voxel), c.max_points, rng);
-  s.T = item.T;
+  s.source = cap_points(voxelise(cached_cloud(item.source, item.scale), voxel), c.max_points, rng);
+  s.target = cap_points(voxelise(cached_cloud(item.target, item.scale), voxel), c.max_points, rng);
+  s.T = item.T;  // p_t = R p_s + t, so s p_t = R (s p_s) + s t
+  for (int r = 0; r < 3; ++r) s.T(r, 3) *= item.scale;
   if (c.augment_rotation_deg > 0) rotate_source();
   add_noise(s.source, c.augment_noise, rng);
   add_noise(s.target, c.augment_noise, rng);

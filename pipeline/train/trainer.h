@@ -16,6 +16,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -33,7 +34,15 @@ struct TrainConfig {
   std::vector<std::string> datasets;        // folders with a pairs.txt (e.g. "rgbd_tabletop_box")
   std::vector<std::string> pair_lists;      // files in our pair-list format (docs/cli.md)
   std::vector<std::string> scans;           // single scans for generated crop pairs
+  // Per-source scale factors, keyed by an entry of datasets, pair_lists or scans exactly as
+  // written there: that source's clouds (and its ground-truth translations) are multiplied by
+  // the factor before voxelising or cropping, e.g. 0.1 brings a LiDAR scan (tens of metres) to
+  // the indoor model's range and 10 a Stanford bunny scan (15 cm) to furniture size
+  // (docs/decisions.md, "Training data at other scales"). Absent = 1.
+  std::map<std::string, double> scales;
   int crops_per_scan = 2;                   // generated pairs per scan and epoch
+  std::map<std::string, int> scan_crops;    // per-scan override of crops_per_scan, keyed by the
+                                            // entry of scans as written (mixes sources unevenly)
   CropPairOptions crop;                     // crop generator options (crop.voxel is ignored:
                                             // clouds are voxelised at the model's first voxel)
   int epochs = 1;
@@ -74,6 +83,7 @@ struct TrainItem {
   Transform T = Transform::Identity();
   std::string scan;            // generated: the scan path
   int crop_index = 0;
+  double scale = 1;            // TrainConfig::scales of its source (clouds and T's translation)
   std::string name() const;
 };
 // Resolves datasets, pair lists and scans into items (files are checked to exist).

@@ -71,7 +71,9 @@ TEST(GwH, SparsePlanHoldsTheNonZerosAndTheirSums) {
   Mat<double> back = Mat<double>::Zero(12, 9);
   for (long j = 0; j < 9; ++j)
     for (long t = S.col_ptr[j]; t < S.col_ptr[j + 1]; ++t) {
-      if (t > S.col_ptr[j]) EXPECT_LT(S.row[t - 1], S.row[t]);  // rows increase within a column
+      if (t > S.col_ptr[j]) {
+        EXPECT_LT(S.row[t - 1], S.row[t]);  // rows increase within a column
+      }
       back(S.row[t], j) = S.val[t];
     }
   EXPECT_EQ(back, G);

@@ -53,7 +53,9 @@ TEST(ScreenedLse, RowsModeGivesTheBitsOfColumnsModeOnTheTranspose) {
       lse_rows(A, a, exact);  // the dense reference: equal to ulps (left-out terms are < e^-50)
       EXPECT_EQ(orow[5], neg_inf<double>());
       for (long i = 0; i < A.rows(); ++i)
-        if (i != 5) EXPECT_NEAR(orow[i], exact[i], 1e-12 * std::max(1.0, std::abs(exact[i]))) << "eps " << eps;
+        if (i != 5) {
+          EXPECT_NEAR(orow[i], exact[i], 1e-12 * std::max(1.0, std::abs(exact[i]))) << "eps " << eps;
+        }
     }
     EXPECT_EQ(rows.dense, eps > 0.01);
     EXPECT_GT(rows.rebuilds + rows.absorptions, 2);  // the walk did move the lists / the kernel

@@ -73,7 +73,9 @@ TEST(Neighbors, NearestFirstRowsHoldTheSortedSet) {
       std::sort(c.begin(), c.end());
       EXPECT_EQ(a, c) << "query " << q;
     }
-    if (cap == 0) EXPECT_GT(reordered, 0);  // the option does skip the sort
+    if (cap == 0) {
+      EXPECT_GT(reordered, 0);  // the option does skip the sort
+    }
   }
   EXPECT_EQ(radius_search(tree, supports, 0.04f, 0, RowOrder::kNearestFirst).indices[
                 radius_search(tree, supports, 0.04f).offsets[7]], 3);  // the tie by index

@@ -25,6 +25,10 @@ TEST(Datasets, OpensOfficialSceneLayoutAndSharedPairs) {
   const Dataset bunny = dataset_open(test::data_dir() + "/bunny");
   EXPECT_EQ(bunny.layout, "shared-pairs");
   EXPECT_EQ(bunny.pairs.size(), 3u);
+  const Dataset hdl = dataset_open(test::data_dir() + "/lidar_hdl32_smallgicp");
+  EXPECT_EQ(hdl.layout, "single-pair");
+  ASSERT_EQ(hdl.pairs.size(), 1u);
+  EXPECT_TRUE(hdl.pairs[0].has_gt);
   EXPECT_THROW(dataset_open("/nonexistent/folder"), Error);
 }
 

@@ -31,6 +31,18 @@ TEST(Pairs, ConvertsOtherSharedFolders) {
   EXPECT_NEAR(av2[0].T(0, 3), 0.066265, 1e-6);
 }
 
+// lidar_hdl32_smallgicp has no pairs.txt: source.ply, target.ply and T_target_source.txt.
+TEST(Pairs, ConvertsASinglePairFolderFromItsTransformFile) {
+  const auto hdl = pairs_convert_dataset(test::data_dir() + "/lidar_hdl32_smallgicp");
+  ASSERT_EQ(hdl.size(), 1u);
+  EXPECT_TRUE(hdl[0].has_gt);
+  EXPECT_NE(hdl[0].source.find("source.ply"), std::string::npos);
+  EXPECT_NE(hdl[0].target.find("target.ply"), std::string::npos);
+  EXPECT_NEAR(hdl[0].T(0, 3), 0.488882, 1e-6);   // the file's first row
+  EXPECT_NEAR(hdl[0].T(1, 0), -0.0121523, 1e-7);
+  EXPECT_THROW(pairs_convert_dataset(test::data_dir() + "/single_scans_unposed"), Error);  // neither layout
+}
+
 TEST(Pairs, PairListRoundTripResolvesRelativePaths) {
   std::vector<PairEntry> in(2);
   in[0].source = "a.ply"; in[0].target = "/abs/b.ply"; in[0].has_gt = true; in[0].T(1, 3) = -0.5;

@@ -118,7 +118,9 @@ TEST(Cotreg, MatchingIsDeterministicAndConfident) {
   for (size_t k = 0; k < a.score.size(); ++k) {
     EXPECT_GT(a.score[k], 0.0f);
     EXPECT_LE(a.score[k], 1.0f);
-    if (k > 0) EXPECT_LE(a.score[k], a.score[k - 1]);
+    if (k > 0) {
+      EXPECT_LE(a.score[k], a.score[k - 1]);
+    }
   }
 }
 
@@ -188,7 +190,9 @@ TEST(Cotreg, MutualNnMatcherPairsMutualNearestFeatures) {
   for (size_t k = 0; k < m.score.size(); ++k) {
     EXPECT_GT(m.score[k], 0.0f);
     EXPECT_LE(m.score[k], 1.0f);
-    if (k > 0) EXPECT_LE(m.score[k], m.score[k - 1]);
+    if (k > 0) {
+      EXPECT_LE(m.score[k], m.score[k - 1]);
+    }
   }
   const CotregMatches cot = cotreg_match(model, f);
   EXPECT_NE(cot.src_index, m.src_index);
@@ -310,7 +314,9 @@ TEST(Cotreg, DualFineConfidenceReranksTheSameCorrespondences) {
     ASSERT_NE(base_score.find({dual.src_index[k], dual.tgt_index[k]}), base_score.end());
     EXPECT_GT(dual.score[k], 0.0f);
     EXPECT_LE(dual.score[k], best_coarse * (1 + 1e-6f));
-    if (k > 0) EXPECT_LE(dual.score[k], dual.score[k - 1]);
+    if (k > 0) {
+      EXPECT_LE(dual.score[k], dual.score[k - 1]);
+    }
   }
   EXPECT_NE(dual.src_index, base.src_index);  // a different order
   EXPECT_EQ(fine_confidence_parse("dual"), FineConfidence::kDual);

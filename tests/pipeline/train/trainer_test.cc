@@ -106,6 +106,80 @@ TEST(Trainer, AugmentCropsRotatesTheCropSourceAndKeepsItsGroundTruthConsistent) 
   EXPECT_TRUE(train_config_from_json(train_config_to_json(on), "on.json").augment_crops);
 }
 
+// A source's scale multiplies its clouds and its ground-truth translation: a posed pair stays
+// consistent (the scaled GT maps the scaled source onto the scaled target as the original GT
+// does at 1:1), a crop pair is cut from the scaled scan, and bad entries are named.
+TEST(Trainer, ScalesMultiplyASourcesCloudsAndGroundTruthTranslation) {
+  TrainConfig one = tiny_train_config();
+  one.scans.clear();
+  one.datasets = {"bunny"};
+  one.model.backbone.pyramid.first_voxel = 0.004;  // a 15 cm bunny at 1:1
+  one.augment_rotation_deg = 0;
+  one.max_points = 0;
+  TrainConfig ten = one;
+  ten.scales["bunny"] = 10;
+  ten.model.backbone.pyramid.first_voxel = 0.04;  // the same grid relative to the scan
+  const std::vector<TrainItem> items1 = train_items(one), items10 = train_items(ten);
+  ASSERT_EQ(items10.size(), 3u);
+  EXPECT_EQ(items1[0].scale, 1.0);
+  EXPECT_EQ(items10[0].scale, 10.0);
+  const TrainSample a = train_sample_make(one, items1[0], 0), b = train_sample_make(ten, items10[0], 0);
+  // The same grid relative to the scan, up to float rounding at cell borders: nearly the same
+  // points, 10x as far out, and the scaled GT maps them 10x as far.
+  EXPECT_NEAR(double(b.source.rows()) / a.source.rows(), 1.0, 0.01);
+  const auto centroid = [](const PointsF& p) { return Eigen::Vector3d(p.cast<double>().colwise().mean()); };
+  EXPECT_LT((centroid(b.source) - 10 * centroid(a.source)).norm(), 1e-3);  // 1 mm of a 1.5 m bunny
+  EXPECT_LT((centroid(transform_points(b.T, b.source)) - 10 * centroid(transform_points(a.T, a.source))).norm(), 1e-3);
+  const Eigen::Matrix3d Ra = a.T.topLeftCorner(3, 3), Rb = b.T.topLeftCorner(3, 3);
+  const Eigen::Vector3d ta = a.T.topRightCorner(3, 1), tb = b.T.topRightCorner(3, 1);
+  EXPECT_TRUE(Ra == Rb);
+  EXPECT_LT((tb - 10 * ta).norm(), 1e-12);
+  EXPECT_GT(ta.norm(), 0.01);  // the bunny pair does translate
+  // Crops of a scaled scan have the scaled extent.
+  TrainConfig crops = tiny_train_config();
+  crops.scans.resize(1);
+  TrainConfig crops_half = crops;
+  crops_half.scales[crops.scans[0]] = 0.5;
+  const TrainSample c1 = train_sample_make(crops, train_items(crops)[0], 0);
+  const TrainSample c2 = train_sample_make(crops_half, train_items(crops_half)[0], 0);
+  const auto extent = [](const PointsF& p) { return (p.colwise().maxCoeff() - p.colwise().minCoeff()).maxCoeff(); };
+  EXPECT_NEAR(extent(c2.target) / extent(c1.target), 0.5, 0.1);
+  // The key round-trips and is written only when set.
+  EXPECT_FALSE(train_config_to_json(one).contains("scales"));
+  EXPECT_EQ(train_config_from_json(train_config_to_json(ten), "ten.json").scales.at("bunny"), 10.0);
+  nlohmann::json bad = train_config_to_json(ten);
+  bad["scales"] = {{"kitti", 0.1}};  // not an entry of datasets, pair_lists or scans
+  try {
+    train_config_from_json(bad, "scales.json");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("kitti"), std::string::npos) << e.what();
+  }
+  bad["scales"] = {{"bunny", -1}};
+  EXPECT_THROW(train_config_from_json(bad, "neg.json"), Error);
+  bad["scales"] = {{"bunny", "ten"}};
+  EXPECT_THROW(train_config_from_json(bad, "str.json"), Error);
+}
+
+// scan_crops overrides crops_per_scan for the scans it names, and only names scans.
+TEST(Trainer, ScanCropsSetsThatScansCropCount) {
+  TrainConfig c = tiny_train_config();
+  c.crops_per_scan = 3;
+  c.scan_crops[c.scans[1]] = 5;
+  const std::vector<TrainItem> items = train_items(c);
+  ASSERT_EQ(items.size(), 8u);
+  EXPECT_EQ(items[2].scan, items[0].scan);
+  EXPECT_NE(items[3].scan, items[0].scan);
+  EXPECT_EQ(items[7].crop_index, 4);
+  EXPECT_EQ(train_config_from_json(train_config_to_json(c), "c.json").scan_crops.at(c.scans[1]), 5);
+  EXPECT_FALSE(train_config_to_json(tiny_train_config()).contains("scan_crops"));
+  nlohmann::json bad = train_config_to_json(c);
+  bad["scan_crops"] = {{"bunny", 2}};
+  EXPECT_THROW(train_config_from_json(bad, "name.json"), Error);
+  bad["scan_crops"] = {{c.scans[1], 0}};
+  EXPECT_THROW(train_config_from_json(bad, "zero.json"), Error);
+}
+
 // Kill after 2 steps and resume: identical to 4 uninterrupted steps, bit for bit.
 TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
   const TrainConfig c = tiny_train_config();
