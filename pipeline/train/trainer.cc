@@ -172,8 +172,8 @@ json train_config_to_json(const TrainConfig& c) {
           {"augment_noise", c.augment_noise},
           {"checkpoint_every", c.checkpoint_every},
           {"seed", c.seed}};
-  if (!c.scan_crops.empty()) j["scan_crops"] = c.scan_crops;  // likewise
   if (!c.scales.empty()) j["scales"] = c.scales;  // only when set: older run configs stay byte-identical
+  if (!c.scan_crops.empty()) j["scan_crops"] = c.scan_crops;  // likewise
   if (c.augment_crops) j["augment_crops"] = true;  // only when on: older run configs stay byte-identical
   if (c.validation.enabled())  // only when on: configs written before validation existed still resume
     j["validation"] = {{"dataset", c.validation.dataset},
