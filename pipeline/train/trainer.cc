@@ -212,7 +212,7 @@ double scale_of(const TrainConfig& c, const std::string& entry) {
 }
 
 void add_pairs(std::vector<TrainItem>& items, const std::vector<PairEntry>& pairs, const std::string& what,
-               double scale) {
+               const std::string& origin, double scale) {
   for (const PairEntry& e : pairs) {
     if (!e.has_gt) throw Error(what + ": pair " + e.source + " -> " + e.target + " has no ground truth");
     TrainItem it;
@@ -220,6 +220,7 @@ void add_pairs(std::vector<TrainItem>& items, const std::vector<PairEntry>& pair
     it.target = e.target;
     it.T = e.T;
     it.scale = scale;
+    it.origin = origin;
     items.push_back(it);
   }
 }
@@ -230,11 +231,11 @@ std::vector<TrainItem> train_items(const TrainConfig& c) {
   std::vector<TrainItem> items;
   for (const auto& d : c.datasets) {
     const std::string dir = resolve(c, d);
-    add_pairs(items, pairs_convert_dataset(dir), dir, scale_of(c, d));
+    add_pairs(items, pairs_convert_dataset(dir), dir, d, scale_of(c, d));
   }
   for (const auto& l : c.pair_lists) {
     const std::string path = resolve(c, l);
-    add_pairs(items, pair_list_read(path), path, scale_of(c, l));
+    add_pairs(items, pair_list_read(path), path, l, scale_of(c, l));
   }
   for (const auto& s : c.scans) {
     const std::string path = resolve(c, s);
@@ -246,6 +247,7 @@ std::vector<TrainItem> train_items(const TrainConfig& c) {
       it.scan = path;
       it.crop_index = k;
       it.scale = scale_of(c, s);
+      it.origin = s;
       items.push_back(it);
     }
   }
@@ -258,6 +260,28 @@ std::vector<TrainItem> train_items(const TrainConfig& c) {
     }
   }
   return items;
+}
+
+std::string train_items_summary(const TrainConfig& c, const std::vector<TrainItem>& items) {
+  std::vector<std::string> order;  // entries in first-seen (= config) order
+  std::map<std::string, std::pair<int64_t, const TrainItem*>> count;
+  for (const TrainItem& it : items) {
+    auto [pos, fresh] = count.try_emplace(it.origin, 0, &it);
+    if (fresh) order.push_back(it.origin);
+    ++pos->second.first;
+  }
+  std::ostringstream out;
+  out << "training items: " << items.size();
+  if (c.max_pairs_per_epoch > 0 && c.max_pairs_per_epoch < static_cast<int>(items.size()))
+    out << " (a seeded " << c.max_pairs_per_epoch << " of them per epoch)";
+  out << "\n";
+  for (const std::string& o : order) {
+    const auto& [n, first] = count.at(o);
+    out << "  " << o << ": " << n << (first->generated ? " crops per epoch" : n == 1 ? " posed pair" : " posed pairs");
+    if (first->scale != 1) out << ", scale " << first->scale;
+    out << "\n";
+  }
+  return out.str();
 }
 
 namespace {
@@ -479,6 +503,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   const std::string config_text = train_config_to_json(c).dump(2);
 
   const std::vector<TrainItem> items = train_items(c);
+  if (opts.progress) std::fprintf(stderr, "%s", train_items_summary(c, items).c_str());
   const int64_t n_items = static_cast<int64_t>(items.size());
   const int64_t per_epoch = c.max_pairs_per_epoch > 0 ? std::min<int64_t>(c.max_pairs_per_epoch, n_items) : n_items;
   const int64_t steps_per_epoch = std::max<int64_t>(1, per_epoch / c.accumulate);

@@ -84,10 +84,14 @@ struct TrainItem {
   std::string scan;            // generated: the scan path
   int crop_index = 0;
   double scale = 1;            // TrainConfig::scales of its source (clouds and T's translation)
+  std::string origin;          // the entry of datasets, pair_lists or scans it came from
   std::string name() const;
 };
 // Resolves datasets, pair lists and scans into items (files are checked to exist).
 std::vector<TrainItem> train_items(const TrainConfig& c);
+// One line per config entry, in config order: "  ENTRY: N posed pairs" or "N crops per epoch",
+// with ", scale S" when scaled; then the share drawn per epoch. Printed by `cotreg train`.
+std::string train_items_summary(const TrainConfig& c, const std::vector<TrainItem>& items);
 
 struct TrainSample {
   PointsF source, target;  // voxelised at the model's first voxel, capped, augmented

@@ -123,6 +123,7 @@ TEST(Trainer, ScalesMultiplyASourcesCloudsAndGroundTruthTranslation) {
   ASSERT_EQ(items10.size(), 3u);
   EXPECT_EQ(items1[0].scale, 1.0);
   EXPECT_EQ(items10[0].scale, 10.0);
+  EXPECT_EQ(train_items_summary(ten, items10), "training items: 3\n  bunny: 3 posed pairs, scale 10\n");
   const TrainSample a = train_sample_make(one, items1[0], 0), b = train_sample_make(ten, items10[0], 0);
   // The same grid relative to the scan, up to float rounding at cell borders: nearly the same
   // points, 10x as far out, and the scaled GT maps them 10x as far.
@@ -172,6 +173,12 @@ TEST(Trainer, ScanCropsSetsThatScansCropCount) {
   EXPECT_NE(items[3].scan, items[0].scan);
   EXPECT_EQ(items[7].crop_index, 4);
   EXPECT_EQ(train_config_from_json(train_config_to_json(c), "c.json").scan_crops.at(c.scans[1]), 5);
+  c.scales[c.scans[1]] = 0.5;
+  c.max_pairs_per_epoch = 4;
+  EXPECT_EQ(train_items_summary(c, train_items(c)),
+            "training items: 8 (a seeded 4 of them per epoch)\n"
+            "  " + c.scans[0] + ": 3 crops per epoch\n"
+            "  " + c.scans[1] + ": 5 crops per epoch, scale 0.5\n");
   EXPECT_FALSE(train_config_to_json(tiny_train_config()).contains("scan_crops"));
   nlohmann::json bad = train_config_to_json(c);
   bad["scan_crops"] = {{"bunny", 2}};
