@@ -187,6 +187,21 @@ TEST(Trainer, ScanCropsSetsThatScansCropCount) {
   EXPECT_THROW(train_config_from_json(bad, "zero.json"), Error);
 }
 
+// Every config in configs/ parses, validates and resolves to existing training data.
+TEST(Trainer, EveryShippedConfigParsesAndFindsItsData) {
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(fs::path(COTREG_SOURCE_DIR) / "configs")) {
+    if (e.path().extension() != ".json") continue;
+    SCOPED_TRACE(e.path().string());
+    TrainConfig c = train_config_read(e.path().string());
+    c.data_dir = COTREG_DATA_DIR;
+    const std::vector<TrainItem> items = train_items(c);
+    EXPECT_GT(items.size(), 0u);
+    ++n;
+  }
+  EXPECT_GE(n, 9);  // cpu-small and its 7 variants, 3dmatch
+}
+
 // Kill after 2 steps and resume: identical to 4 uninterrupted steps, bit for bit.
 TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
   const TrainConfig c = tiny_train_config();
