@@ -86,7 +86,6 @@ void RegisterCli::finalize() {
                "--estimator lgr needs the learned path (--model FILE): FPFH matches have no patch groups");
   if (features == "cotreg") {
     if (model_path.empty()) throw Error("--features cotreg needs --model FILE");
-    COTREG_CHECK(opts.refine_icp == false, "--refine icp is not available on the learned path");
     CotregModel m = cotreg_model_load(model_path);
     if (!ot_override.empty()) {
       nlohmann::json j;
@@ -112,6 +111,8 @@ void RegisterCli::finalize() {
     learned.rotation_search.selection_samples = rotation_selection;
     learned.rotation_search.spin_deg = rotation_spin;
     learned.rotation_search.ransac = learned.ransac;
+    learned.refine_icp = opts.refine_icp;
+    learned.refine = opts;  // --voxel and the ICP settings
     learned.validate();
   }
 }

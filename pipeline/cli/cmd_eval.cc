@@ -68,6 +68,8 @@ std::string joined(const std::vector<std::string>& v) {
 
 // --table: every pair once through the model, reused for every #samples and estimator.
 int run_table(const std::string& dataset, const std::string& out, int limit, const RegisterCli& reg, const TableArgs& t) {
+  COTREG_CHECK(!reg.opts.refine_icp,
+               "--table: the paper's tables have no refinement; --refine icp is for eval without --table and register");
   EvalTableOptions o;
   o.samples = t.samples;
   o.matchers.clear();

@@ -4,6 +4,7 @@
 
 #include "common/check.h"
 #include "pipeline/geometry/subsample.h"
+#include "pipeline/registration/icp.h"
 #include "pipeline/registration/kabsch.h"
 #include "pipeline/registration/ransac.h"
 
@@ -15,6 +16,7 @@ void LearnedRegisterOptions::validate() const {
   lgr.validate();
   match.validate();
   rotation_search.validate();
+  if (refine_icp) refine.validate();
 }
 
 namespace {
@@ -96,6 +98,14 @@ RegisterResult register_learned(const CotregModel& model, const PointCloud& sour
     register_estimate(cs, ct, w, groups, opts.estimator, {opts.ransac, opts.lgr}, &res);
   }
   res.t_estimate = now_s() - t2;
+  if (res.ok && opts.refine_icp) {  // the same refinement as register_pair's
+    const double t3 = now_s();
+    IcpOptions io = opts.refine.icp;
+    io.max_correspondence_distance = opts.refine.icp_distance_factor * opts.refine.voxel;
+    res.icp = icp_refine(register_downsample(source, opts.refine), register_downsample(target, opts.refine), res.T, io);
+    if (res.icp.status != IcpStatus::kNoCorrespondences) res.T = res.icp.T;
+    res.t_icp = now_s() - t3;
+  }
   res.t_total = now_s() - t0;
   return res;
 }

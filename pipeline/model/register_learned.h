@@ -29,6 +29,12 @@ struct LearnedRegisterOptions {
   LgrOptions lgr;                   // Estimator::kLgr: the peer's 3DMatch settings (0.1 m, 5 fits)
   CotregMatchOptions match;
   RotationSearchOptions rotation_search;  // group kNone (default): one forward pass, no search
+  // Optional point-to-plane ICP after the estimator, as on the classical path: on the input
+  // clouds resampled by `refine.voxel` (not the model's grid) with normals, distance
+  // refine.icp_distance_factor x refine.voxel (the defaults: 2.5 cm grid, 1 cm). Only
+  // refine.voxel*, normal_*, icp_distance_factor and icp are read.
+  bool refine_icp = false;
+  RegisterOptions refine;
   void validate() const;
 };
 
@@ -48,7 +54,7 @@ void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& we
                        RegisterResult* res);
 
 // Timings: t_total = model (forward + matching, and the selection RANSACs of a rotation search) +
-// estimate. `hypothesis` (may be null) receives the rotation search's chosen hypothesis.
+// estimate (+ t_icp when refining). `hypothesis` (may be null) receives the rotation search's chosen hypothesis.
 RegisterResult register_learned(const CotregModel& model, const PointCloud& source, const PointCloud& target,
                                 const LearnedRegisterOptions& opts, double* t_model = nullptr,
                                 int* hypothesis = nullptr);

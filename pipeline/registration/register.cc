@@ -40,22 +40,27 @@ void RegisterOptions::validate() const {
   match.validate();
 }
 
-PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& opts) {
+PointCloud register_downsample(const PointCloud& cloud, const RegisterOptions& opts, double* t_downsample,
+                               double* t_normals) {
   opts.validate();
-  PreparedCloud out;
-  double t0 = now_s();
-  out.down = voxel_subsample(cloud, {opts.voxel, opts.voxel_mode, opts.voxel_anchor}).cloud;
-  double t1 = now_s();
+  const double t0 = now_s();
+  PointCloud down = voxel_subsample(cloud, {opts.voxel, opts.voxel_mode, opts.voxel_anchor}).cloud;
+  const double t1 = now_s();
   NormalOptions no;
   no.radius = opts.normal_radius_factor * opts.voxel;
   no.max_nn = opts.normal_max_nn;
-  out.down.normals = normals_estimate(out.down.points, no).normals;
-  double t2 = now_s();
+  down.normals = normals_estimate(down.points, no).normals;
+  if (t_downsample) *t_downsample = t1 - t0;
+  if (t_normals) *t_normals = now_s() - t1;
+  return down;
+}
+
+PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& opts) {
+  PreparedCloud out;
+  out.down = register_downsample(cloud, opts, &out.t_downsample, &out.t_normals);
+  const double t0 = now_s();
   out.features = fpfh_compute(out.down.points, out.down.normals, {opts.fpfh_radius_factor * opts.voxel, opts.fpfh_max_nn}).features;
-  double t3 = now_s();
-  out.t_downsample = t1 - t0;
-  out.t_normals = t2 - t1;
-  out.t_features = t3 - t2;
+  out.t_features = now_s() - t0;
   return out;
 }
 

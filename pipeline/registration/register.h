@@ -64,6 +64,10 @@ struct RegisterResult {
 };
 
 PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& opts);
+// The first two steps of register_prepare: `cloud` on the opts.voxel grid with normals (radius
+// normal_radius_factor x voxel), what ICP refines on. Sets the two timings when given.
+PointCloud register_downsample(const PointCloud& cloud, const RegisterOptions& opts, double* t_downsample = nullptr,
+                               double* t_normals = nullptr);
 RegisterResult register_pair(const PointCloud& source, const PointCloud& target, const RegisterOptions& opts);
 
 }  // namespace cotreg

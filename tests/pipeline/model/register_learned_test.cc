@@ -9,19 +9,34 @@
 #include "autograd/tape.h"
 #include "pipeline/geometry/transform.h"
 #include "pipeline/model/model_io.h"
+#include "pipeline/registration/icp.h"
 
 namespace cotreg {
 namespace {
+
+// The shipped v1t and 3DMatch pair 6 -> 0 (the first validation pair), read once.
+struct ShippedPair {
+  CotregModel model;
+  PairEntry e;
+  PointCloud source, target;
+};
+const ShippedPair& shipped_model_on_pair_6_0() {
+  static const ShippedPair p = [] {
+    ShippedPair q{cotreg_model_load(std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1t.bin"),
+                  dataset_open(std::string(COTREG_DATA_DIR) + "/3dmatch").pairs.at(0), {}, {}};
+    q.source = cloud_read(q.e.source);
+    q.target = cloud_read(q.e.target);
+    return q;
+  }();
+  return p;
+}
 
 // LGR on the shipped model's matches of 3DMatch pair 6 -> 0 (18 deg apart): it registers the
 // pair, and it is lgr_register on the top-n correspondences grouped by their patch pairs. The
 // triplet mode at 5 cm: v1t's patches are mostly outliers, and the peer's one fit per patch at
 // 10 cm ends 0.34 m off on this pair (docs/benchmarks.md, "LGR").
 TEST(RegisterLearned, LgrRegistersARealPairFromThePatchGroups) {
-  const CotregModel model = cotreg_model_load(std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1t.bin");
-  const Dataset ds = dataset_open(std::string(COTREG_DATA_DIR) + "/3dmatch");
-  const PairEntry& e = ds.pairs.at(0);
-  const PointCloud source = cloud_read(e.source), target = cloud_read(e.target);
+  const auto& [model, e, source, target] = shipped_model_on_pair_6_0();
   LearnedRegisterOptions o;
   o.estimator = Estimator::kLgr;
   o.lgr.local = LgrLocal::kTriplets;
@@ -46,6 +61,30 @@ TEST(RegisterLearned, LgrRegistersARealPairFromThePatchGroups) {
                                         std::vector<int32_t>(m.patch.begin(), m.patch.begin() + n), o.lgr);
   EXPECT_EQ(direct.best_group, r.lgr.best_group);
   EXPECT_EQ(direct.T, r.T);
+}
+
+// --refine icp on the learned path: the classical path's ICP on the input clouds at 2.5 cm, from
+// the RANSAC pose. On 6 -> 0 it takes v1t's 3.4 deg / 2.0 cm to 0.8 deg / 7.9 cm, as it takes
+// FPFH's 1.4 deg / 1.9 cm to 0.8 deg / 3.0 cm (the translation slides along the walls).
+TEST(RegisterLearned, IcpRefinesTheEstimateOnTheInputClouds) {
+  const auto& [model, e, source, target] = shipped_model_on_pair_6_0();
+  LearnedRegisterOptions o;
+  const RegisterResult plain = register_learned(model, source, target, o);
+  o.refine_icp = true;
+  const RegisterResult r = register_learned(model, source, target, o);
+  ASSERT_TRUE(plain.ok && r.ok) << plain.status << " / " << r.status;
+  EXPECT_EQ(plain.ransac.T, r.ransac.T);  // the same estimate before the refinement
+  ASSERT_NE(r.icp.status, IcpStatus::kNoCorrespondences);
+  EXPECT_EQ(r.T, r.icp.T);
+  EXPECT_GT(r.icp.correspondences, 500);  // within 1 cm on the 2.5 cm input clouds
+  EXPECT_GT(r.t_icp, 0.0);
+  const auto rre = [&](const RegisterResult& x) { return rotation_error_deg(x.T.topLeftCorner<3, 3>(), e.T.topLeftCorner<3, 3>()); };
+  const auto rte = [&](const RegisterResult& x) { return translation_error(x.T.topRightCorner<3, 1>(), e.T.topRightCorner<3, 1>()); };
+  ASSERT_LT(rre(plain), 10.0);
+  EXPECT_LT(rre(r), rre(plain));
+  EXPECT_LT(rre(r), 1.5);
+  EXPECT_LT(rte(r), 0.1);
+  EXPECT_EQ(plain.icp.correspondences, 0);  // off by default: no ICP ran
 }
 
 TEST(RegisterLearned, LgrWithoutPatchGroupsIsNotOk) {
