@@ -102,11 +102,21 @@ TEST(Cotreg, AdamStepsOnOnePairLowerTheLoss) {
   EXPECT_LT(losses.back(), 0.9 * losses.front()) << losses.front() << " -> " << losses.back();
 }
 
-TEST(Cotreg, MatchingIsDeterministicAndConfident) {
-  const CotregModel model = cotreg_model_make(tiny_config());
-  const CropPair& p = real_pair();
+// The tiny model's forward pass on the real pair without gradients: what the matching tests share.
+struct TinyInference {
+  CotregModel model = cotreg_model_make(tiny_config());
   ag::Tape tape;
-  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  CotregForward f;
+  TinyInference() {
+    ag::NoGradGuard ng(tape);
+    f = cotreg_forward(tape, model, real_pair().source.points, real_pair().target.points);
+  }
+};
+
+TEST(Cotreg, MatchingIsDeterministicAndConfident) {
+  const TinyInference ti;
+  const CotregModel& model = ti.model;
+  const CotregForward& f = ti.f;
   const CotregMatches a = cotreg_match(model, f);
   const CotregMatches b = cotreg_match(model, f);
   ASSERT_EQ(a.coarse_status, ot::CoupledStatus::Ok);
@@ -127,10 +137,9 @@ TEST(Cotreg, MatchingIsDeterministicAndConfident) {
 // CotregMatches::patch (the LGR groups): each correspondence names a coarse match whose two
 // patches hold its source and target points, and whose confidence bounds its own.
 TEST(Cotreg, EachCorrespondenceNamesThePatchPairThatFoundIt) {
-  const CotregModel model = cotreg_model_make(tiny_config());
-  const CropPair& p = real_pair();
-  ag::Tape tape;
-  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  const TinyInference ti;
+  const CotregModel& model = ti.model;
+  const CotregForward& f = ti.f;
   const CotregMatches m = cotreg_match(model, f);
   ASSERT_GT(m.score.size(), 0u);
   ASSERT_EQ(m.patch.size(), m.score.size());
@@ -151,11 +160,9 @@ TEST(Cotreg, EachCorrespondenceNamesThePatchPairThatFoundIt) {
 // kMutualNn: coarse matches are exactly the mutual nearest neighbours of the L2-normalised
 // superpoint features, scored exp(-d^2); fine matches are ordered, scored in (0, 1].
 TEST(Cotreg, MutualNnMatcherPairsMutualNearestFeatures) {
-  const CotregModel model = cotreg_model_make(tiny_config());
-  const CropPair& p = real_pair();
-  ag::Tape tape;
-  ag::NoGradGuard ng(tape);
-  const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+  const TinyInference ti;
+  const CotregModel& model = ti.model;
+  const CotregForward& f = ti.f;
   CotregMatchOptions mo;
   mo.matcher = Matcher::kMutualNn;
   const CotregMatches m = cotreg_match(model, f, mo);
@@ -225,17 +232,6 @@ TEST(Cotreg, PointwiseMatcherEqualsTheStructuralMatchingSwitch) {
   EXPECT_NE(a.score, full.score);
   EXPECT_EQ(matcher_parse("cot-pm"), Matcher::kCoupledOtPointwise);
 }
-
-// The tiny model's forward pass on the real pair without gradients: what the matching tests share.
-struct TinyInference {
-  CotregModel model = cotreg_model_make(tiny_config());
-  ag::Tape tape;
-  CotregForward f;
-  TinyInference() {
-    ag::NoGradGuard ng(tape);
-    f = cotreg_forward(tape, model, real_pair().source.points, real_pair().target.points);
-  }
-};
 
 // The hybrids take each level from its parent: cot-mnn has cot's coarse matches, mnn-cot has
 // mnn's, and each one's fine correspondences differ from both parents'.
