@@ -4,7 +4,6 @@
 
 #include "common/check.h"
 #include "pipeline/geometry/subsample.h"
-#include "pipeline/registration/icp.h"
 #include "pipeline/registration/kabsch.h"
 #include "pipeline/registration/ransac.h"
 
@@ -98,14 +97,9 @@ RegisterResult register_learned(const CotregModel& model, const PointCloud& sour
     register_estimate(cs, ct, w, groups, opts.estimator, {opts.ransac, opts.lgr}, &res);
   }
   res.t_estimate = now_s() - t2;
-  if (res.ok && opts.refine_icp) {  // the same refinement as register_pair's
-    const double t3 = now_s();
-    IcpOptions io = opts.refine.icp;
-    io.max_correspondence_distance = opts.refine.icp_distance_factor * opts.refine.voxel;
-    res.icp = icp_refine(register_downsample(source, opts.refine), register_downsample(target, opts.refine), res.T, io);
-    if (res.icp.status != IcpStatus::kNoCorrespondences) res.T = res.icp.T;
-    res.t_icp = now_s() - t3;
-  }
+  if (res.ok && opts.refine_icp)  // register_pair's refinement, on the input clouds at refine.voxel
+    register_refine_icp(register_downsample(source, opts.refine), register_downsample(target, opts.refine),
+                        opts.refine, &res);
   res.t_total = now_s() - t0;
   return res;
 }

@@ -55,6 +55,20 @@ PointCloud register_downsample(const PointCloud& cloud, const RegisterOptions& o
   return down;
 }
 
+IcpOptions icp_options_of(const RegisterOptions& opts) {
+  IcpOptions o = opts.icp;
+  o.max_correspondence_distance = opts.icp_distance_factor * opts.voxel;
+  return o;
+}
+
+void register_refine_icp(const PointCloud& src_down, const PointCloud& tgt_down, const RegisterOptions& opts,
+                         RegisterResult* res) {
+  const double t0 = now_s();
+  res->icp = icp_refine(src_down, tgt_down, res->T, icp_options_of(opts));
+  if (res->icp.status != IcpStatus::kNoCorrespondences) res->T = res->icp.T;
+  res->t_icp = now_s() - t0;
+}
+
 PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& opts) {
   PreparedCloud out;
   out.down = register_downsample(cloud, opts, &out.t_downsample, &out.t_normals);
@@ -70,9 +84,7 @@ RegisterResult register_pair(const PointCloud& source, const PointCloud& target,
   ropts.max_correspondence_distance = opts.ransac_distance_factor * opts.voxel;
   ropts.score = opts.ransac_score;
   ropts.validate();
-  IcpOptions iopts = opts.icp;
-  iopts.max_correspondence_distance = opts.icp_distance_factor * opts.voxel;
-  iopts.validate();
+  icp_options_of(opts).validate();
   if (opts.estimator == Estimator::kLgr)
     throw Error("register_pair: estimator lgr needs correspondences grouped by patch pair (the learned path, --model); "
                 "FPFH matches have none: use ransac or svd");
@@ -101,12 +113,7 @@ RegisterResult register_pair(const PointCloud& source, const PointCloud& target,
     res.T = res.svd.T;
   }
   res.t_estimate = now_s() - t0;
-  if (res.ok && opts.refine_icp) {
-    t0 = now_s();
-    res.icp = icp_refine(res.src.down, res.tgt.down, res.T, iopts);
-    res.t_icp = now_s() - t0;
-    if (res.icp.status != IcpStatus::kNoCorrespondences) res.T = res.icp.T;
-  }
+  if (res.ok && opts.refine_icp) register_refine_icp(res.src.down, res.tgt.down, opts, &res);
   res.t_total = now_s() - t_start;
   return res;
 }

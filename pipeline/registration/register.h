@@ -64,6 +64,12 @@ struct RegisterResult {
 };
 
 PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& opts);
+// opts.icp with its distance from the factor: icp_distance_factor x voxel.
+IcpOptions icp_options_of(const RegisterOptions& opts);
+// The refinement step of both paths: ICP from res->T on the prepared clouds (tgt_down with
+// normals); sets res->icp, res->t_icp and, unless ICP found no correspondences, res->T.
+void register_refine_icp(const PointCloud& src_down, const PointCloud& tgt_down, const RegisterOptions& opts,
+                         RegisterResult* res);
 // The first two steps of register_prepare: `cloud` on the opts.voxel grid with normals (radius
 // normal_radius_factor x voxel), what ICP refines on. Sets the two timings when given.
 PointCloud register_downsample(const PointCloud& cloud, const RegisterOptions& opts, double* t_downsample = nullptr,
