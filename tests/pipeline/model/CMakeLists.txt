@@ -8,4 +8,4 @@ cotreg_add_tests(model_tests
     model_io_test.cc
     rotation_search_test.cc
     register_learned_test.cc
-  LIBS cotreg_model cotreg_io)
+  LIBS cotreg_model cotreg_io cotreg_metrics)
