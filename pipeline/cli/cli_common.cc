@@ -46,8 +46,9 @@ void RegisterCli::add_to(CLI::App* app) {
                   "this set and keep the hypothesis with the most RANSAC inliers: none, t12, o24 or i60 (rotation groups, "
                   "covering radius 90 / 63 / 44 deg) or plane (the source's dominant plane normal onto each of the "
                   "target's three, both signs, spun in --rotation-spin steps: 73 at 30 deg); the cost is that many "
-                  "forward passes")
-      ->check(CLI::IsMember({"none", "t12", "o24", "i60", "plane"}))->capture_default_str();
+                  "forward passes. Default: the model file's stored setting (`cotreg retune --rotation-search`; none "
+                  "if it stores none); none is the paper's one-pass protocol")
+      ->check(CLI::IsMember({"none", "t12", "o24", "i60", "plane"}));
   app->add_option("--rotation-spin", rotation_spin, "learned path, --rotation-search plane: spin step in degrees (divides 360)")
       ->capture_default_str();
   app->add_option("--rotation-selection", rotation_selection,
@@ -82,6 +83,7 @@ void RegisterCli::finalize() {
   r.max_correspondence_distance = opts.ransac_distance_factor * opts.voxel;
   r.validate();
   if (!model_path.empty()) features = "cotreg";
+  if (features != "cotreg" && rotation_search.empty()) rotation_search = "none";
   COTREG_CHECK(opts.estimator != Estimator::kLgr || features == "cotreg",
                "--estimator lgr needs the learned path (--model FILE): FPFH matches have no patch groups");
   if (features == "cotreg") {
@@ -107,6 +109,10 @@ void RegisterCli::finalize() {
     learned.match.fine_extraction = fine_extraction_parse(fine_extraction);
     learned.match.fine_confidence = fine_confidence_parse(fine_confidence);
     learned.match.max_coarse = max_coarse;
+    if (rotation_search.empty()) {  // the model's stored default
+      rotation_search = model->config.rotation_search;
+      rotation_search_from_model = true;
+    }
     learned.rotation_search.group = rotation_group_parse(rotation_search);
     learned.rotation_search.selection_samples = rotation_selection;
     learned.rotation_search.spin_deg = rotation_spin;

@@ -45,7 +45,10 @@ struct RegisterCli {
   std::string fine_extraction = "union";  // --fine-extraction: union (row U column argmax) or mutual
   std::string fine_confidence = "patch-max";  // --fine-confidence: patch-max or dual
   int max_coarse = 0;                         // --max-coarse: keep the K most confident coarse matches (0 = all)
-  std::string rotation_search = "none";       // --rotation-search: none, t12, o24, i60, plane (pipeline/model/rotation_search.h)
+  // --rotation-search: none, t12, o24, i60, plane (pipeline/model/rotation_search.h); empty = the
+  // model's stored setting (CotregConfig::rotation_search), resolved by finalize().
+  std::string rotation_search;
+  bool rotation_search_from_model = false;    // finalize() took it from the model file
   int rotation_selection = 1000;              // --rotation-selection: top-n the selection RANSAC sees
   double rotation_spin = 30;                  // --rotation-spin: spin step (deg) of --rotation-search plane
   std::shared_ptr<const CotregModel> model;  // loaded by finalize()

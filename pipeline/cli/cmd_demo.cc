@@ -59,7 +59,8 @@ Subcommand cli_add_demo(CLI::App& root) {
             cli_print_report(fpfh, std::cout);
             PairReport learned;
             if (reg.model) {
-              std::cout << "\n== COTReg (" << reg.model_path << ", matcher " << reg.matcher << ") + " << reg.estimator << "\n";
+              std::cout << "\n== COTReg (" << reg.model_path << ", matcher " << reg.matcher << ", rotation search "
+                        << reg.rotation_search << ") + " << reg.estimator << "\n";
               learned = cli_register_entry(*pair, reg, info);
               cli_print_report(learned, std::cout);
             }
@@ -74,6 +75,7 @@ Subcommand cli_add_demo(CLI::App& root) {
               if (reg.model) {
                 j["cotreg"] = cli_report_json(learned);
                 j["model"] = reg.model_path;
+                j["rotation_search"] = reg.rotation_search;
               }
               std::cout << j.dump() << "\n";
             }

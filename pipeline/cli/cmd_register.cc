@@ -23,6 +23,11 @@ Subcommand cli_add_register(CLI::App& root) {
   args->reg.add_to(app);
   return {app, [args]() {
             args->reg.finalize();
+            const RegisterCli& reg = args->reg;
+            if (reg.model)
+              std::cout << "model " << reg.model_path << ": matcher " << reg.matcher << ", rotation search "
+                        << reg.rotation_search << (reg.rotation_search_from_model ? " (the model file's setting)" : "")
+                        << "\n";
             PairEntry e;
             e.source = args->source;
             e.target = args->target;
@@ -34,7 +39,11 @@ Subcommand cli_add_register(CLI::App& root) {
             cli_print_report(r, std::cout);
             if (!args->out.empty() && r.ok) transform_text_write(args->out, r.T);
             if (!args->save_corr.empty()) cli_save_correspondences(args->save_corr, r.reg);
-            if (args->json) std::cout << cli_report_json(r).dump() << "\n";
+            if (args->json) {
+              nlohmann::json j = cli_report_json(r);
+              if (reg.model) j["rotation_search"] = reg.rotation_search;
+              std::cout << j.dump() << "\n";
+            }
             if (!r.ok) {
               std::cerr << "cotreg register: no pose (" << r.status << ")\n";
               return kExitNotRegistered;

@@ -60,7 +60,7 @@ CotregConfig cotreg_config_from_json(const json& j, const std::string& what) {
              {"preset", "seed", "positional_encoding", "overlap_marginals", "structural_matching", "patch_k",
               "train_coarse_samples", "lambda", "overlap_radius", "pos_radius", "neg_radius", "first_voxel",
               "first_feats", "bottleneck", "num_stages", "neighbor_limits", "coarse_ot", "fine_ot",
-              "coarse_log_scale", "fine_log_scale"},
+              "coarse_log_scale", "fine_log_scale", "rotation_search"},
              what, "");
   std::string preset = "cpu-small";
   json_read(j, "preset", preset, what);
@@ -90,6 +90,7 @@ CotregConfig cotreg_config_from_json(const json& j, const std::string& what) {
   if (j.contains("fine_ot")) read_ot(j.at("fine_ot"), c.fine_ot, what, "fine_ot.");
   json_read(j, "coarse_log_scale", c.coarse_circle.log_scale, what);
   json_read(j, "fine_log_scale", c.fine_circle.log_scale, what);
+  json_read(j, "rotation_search", c.rotation_search, what);
   c.name = preset;
   try {
     c.validate();
@@ -100,7 +101,7 @@ CotregConfig cotreg_config_from_json(const json& j, const std::string& what) {
 }
 
 json cotreg_config_to_json(const CotregConfig& c) {
-  return {{"preset", c.name},
+  json j = {{"preset", c.name},
           {"seed", c.seed},
           {"positional_encoding", c.positional_encoding},
           {"overlap_marginals", c.overlap_marginals},
@@ -120,6 +121,9 @@ json cotreg_config_to_json(const CotregConfig& c) {
           {"fine_ot", ot_json(c.fine_ot)},
           {"coarse_log_scale", c.coarse_circle.log_scale},
           {"fine_log_scale", c.fine_circle.log_scale}};
+  // Written only when set, so model files from before the key load and save as they were.
+  if (c.rotation_search != "none") j["rotation_search"] = c.rotation_search;
+  return j;
 }
 
 }  // namespace cotreg

@@ -6,7 +6,8 @@
 //    "overlap_radius": 0.075, "pos_radius": 0.075, "neg_radius": 0.2, "first_voxel": 0.05,
 //    "first_feats": 64, "bottleneck": 128, "num_stages": 4, "neighbor_limits": [38, 36, 36, 38],
 //    "coarse_ot": {"eps": 0.001, "tau": 5, "n_inner": 100, "n_outer": 20, "xi1": 1, "xi2": 1},
-//    "fine_ot": {...}, "coarse_log_scale": 24, "fine_log_scale": 24}
+//    "fine_ot": {...}, "coarse_log_scale": 24, "fine_log_scale": 24, "rotation_search": "none"}
+// (rotation_search is written only when it is not "none").
 #pragma once
 
 #include <string>

@@ -40,6 +40,11 @@ struct CotregConfig {
   ot::CoupledOtOptions fine_ot;
   double lambda = 0.1;             // Eq. 10-11
   int patch_k = 64;                // K: 64 (3DMatch), 32 (KITTI)
+  // Inference only: the test-time rotation search the CLI (register, eval, demo) runs when
+  // --rotation-search is not given, by name ("none", "t12", "o24", "i60", "plane";
+  // pipeline/model/rotation_search.h). Stored by `cotreg retune --rotation-search`; library
+  // callers set LearnedRegisterOptions::rotation_search themselves (the experiments: none).
+  std::string rotation_search = "none";
 
   // Supervision radii (metres; 3DMatch values of the paper) and sampling.
   double overlap_radius = 0.0375;  // r_o

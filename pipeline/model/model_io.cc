@@ -18,12 +18,21 @@ void cotreg_model_save(const std::string& path, const CotregModel& model) {
   nn::checkpoint_save(path, ckpt);
 }
 
-void cotreg_model_retune(const std::string& in_path, const nlohmann::json& ot_override, const std::string& out_path) {
+void cotreg_model_retune(const std::string& in_path, const nlohmann::json& ot_override, const std::string& out_path,
+                         const std::string& rotation_search) {
   CotregModel m = cotreg_model_load(in_path);
-  cotreg_config_override_ot(m.config, ot_override, in_path + " (retune)");
+  if (!ot_override.is_null()) cotreg_config_override_ot(m.config, ot_override, in_path + " (retune)");
   COTREG_CHECK(m.config.coarse_ot.inner_tol == 0 && m.config.fine_ot.inner_tol == 0,
                "retune " << in_path << ": inner_tol is inference-only and cannot be stored in a model file "
                          "(pass it with --ot-override at run time)");
+  if (!rotation_search.empty()) {
+    m.config.rotation_search = rotation_search;
+    try {
+      m.config.validate();
+    } catch (const Error& e) {
+      throw Error("retune " + in_path + ": " + e.what());
+    }
+  }
   cotreg_model_save(out_path, m);
 }
 

@@ -20,10 +20,13 @@ void cotreg_model_save(const std::string& path, const CotregModel& model);
 // tensors that are missing, unexpected or wrongly shaped.
 CotregModel cotreg_model_load(const std::string& path);
 // Writes `out_path`: the model of `in_path` with the inference override `ot_override` (as
-// `--ot-override`: coarse_ot / fine_ot solver keys, overlap_marginals) stored in its config, so
-// `--model out_path` runs those settings by default. The weights are copied bit for bit.
-// inner_tol cannot be stored in a model config and is an error, as are the override's own errors.
-void cotreg_model_retune(const std::string& in_path, const nlohmann::json& ot_override, const std::string& out_path);
+// `--ot-override`: coarse_ot / fine_ot solver keys, overlap_marginals; null or {} = unchanged)
+// and, unless empty, the CLI's default test-time rotation search `rotation_search` ("none",
+// "t12", "o24", "i60", "plane") stored in its config, so `--model out_path` runs those settings
+// by default. The weights are copied bit for bit. inner_tol cannot be stored in a model config
+// and is an error, as are the override's own errors and an unknown rotation search.
+void cotreg_model_retune(const std::string& in_path, const nlohmann::json& ot_override, const std::string& out_path,
+                         const std::string& rotation_search = "");
 // Rebuilds the model a checkpoint describes and restores its tensors.
 CotregModel cotreg_model_from_checkpoint(const nn::Checkpoint& ckpt, const std::string& what);
 

@@ -27,3 +27,4 @@ cotreg_add_tests(pipeline_tests
 add_subdirectory(train)
 add_subdirectory(model)
 add_subdirectory(eval)
+add_subdirectory(cli)

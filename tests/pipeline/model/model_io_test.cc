@@ -7,6 +7,7 @@
 
 #include "../test_util.h"
 #include "common/check.h"
+#include "pipeline/model/config_json.h"
 #include "tests/pipeline/model/tiny_config.h"
 
 namespace cotreg {
@@ -37,6 +38,34 @@ TEST(ModelIo, RetuneStoresTheOtOverrideAndKeepsTheWeights) {
   EXPECT_THROW(cotreg_model_retune(in, nlohmann::json::parse(R"({"patch_k": 8})"), out), Error);
   EXPECT_THROW(cotreg_model_load(out), Error);
   std::remove(in.c_str());
+}
+
+// The CLI's default rotation search travels in the model file: absent from a plain model's config
+// (so older files load and save unchanged), stored by retune, kept by a later OT-only retune, and
+// an unknown name is refused without writing the output.
+TEST(ModelIo, RetuneStoresTheDefaultRotationSearch) {
+  const std::string in = test::temp_path("retune_rs_in.bin"), out = test::temp_path("retune_rs_out.bin"),
+                    out2 = test::temp_path("retune_rs_out2.bin");
+  cotreg_model_save(in, cotreg_model_make(test::tiny_cotreg_config()));
+  EXPECT_EQ(cotreg_model_load(in).config.rotation_search, "none");
+  EXPECT_FALSE(cotreg_config_to_json(cotreg_model_load(in).config).contains("rotation_search"));
+  cotreg_model_retune(in, nullptr, out, "plane");
+  const CotregModel b = cotreg_model_load(out);
+  EXPECT_EQ(b.config.rotation_search, "plane");
+  EXPECT_EQ(b.config.coarse_ot.tau, cotreg_model_load(in).config.coarse_ot.tau);
+  cotreg_model_retune(out, nlohmann::json::parse(R"({"coarse_ot": {"tau": 0.05}})"), out2);
+  EXPECT_EQ(cotreg_model_load(out2).config.rotation_search, "plane");
+  EXPECT_EQ(cotreg_model_load(out2).config.coarse_ot.tau, 0.05);
+  std::remove(out.c_str());
+  try {
+    cotreg_model_retune(in, nullptr, out, "spin");
+    ADD_FAILURE() << "an unknown rotation search was stored";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("rotation_search"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(in), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(cotreg_model_load(out), Error);
+  for (const auto& p : {in, out2}) std::remove(p.c_str());
 }
 
 }  // namespace

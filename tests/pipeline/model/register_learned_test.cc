@@ -88,21 +88,22 @@ TEST(RegisterLearned, IcpRefinesTheEstimateOnTheInputClouds) {
   EXPECT_EQ(plain.icp.correspondences, 0);  // off by default: no ICP ran
 }
 
-// The shipped wide model (models/cotreg-cpu-wide-v1t.bin) with the plane rotation search on
-// 3DMatch pair 21 -> 6, the harder 3DMatch validation pair (v1t misses it at 1 of 5 RANSAC seeds,
-// this model in one pass at 4 of 5; docs/models/README.md): the official rule (e^2 < 0.04 with
-// gt.info) registers it, at 7.0 deg / 0.13 m. Without the search RANSAC seed 0 ends at
-// 11.8 deg / 0.36 m (not asserted: that is the model's weakness, not a behaviour to keep).
-// 73 forward passes: about 25 s on one core.
-TEST(RegisterLearned, ShippedWideModelWithThePlaneSearchRegistersTheHardValidationPair) {
-  const CotregModel model = cotreg_model_load(std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-wide-v1t.bin");
+// The shipped wide model (models/cotreg-cpu-wide-v1ts.bin) with the rotation search its file
+// stores (plane: what register / eval / demo run with it by default) on 3DMatch pair 21 -> 6, the
+// harder 3DMatch validation pair (v1t misses it at 1 of 5 RANSAC seeds, these weights in one pass
+// at 4 of 5; docs/models/README.md): the official rule (e^2 < 0.04 with gt.info) registers it, at
+// 7.0 deg / 0.13 m. In one pass RANSAC seed 0 ends at 11.8 deg / 0.36 m (not asserted: that is
+// the model's weakness, not a behaviour to keep). 73 forward passes: about 25 s on one core.
+TEST(RegisterLearned, ShippedWideModelWithItsStoredSearchRegistersTheHardValidationPair) {
+  const CotregModel model = cotreg_model_load(std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-wide-v1ts.bin");
+  ASSERT_EQ(model.config.rotation_search, "plane");
   const Dataset ds = dataset_open(std::string(COTREG_DATA_DIR) + "/3dmatch");
   const PairEntry& e = ds.pairs.at(2);
   ASSERT_EQ(e.source_id, 21);
   ASSERT_EQ(e.target_id, 6);
   const PointCloud source = cloud_read(e.source), target = cloud_read(e.target);
   LearnedRegisterOptions o;
-  o.rotation_search.group = RotationGroup::kPlane;
+  o.rotation_search.group = rotation_group_parse(model.config.rotation_search);
   const RegisterResult r = register_learned(model, source, target, o);
   ASSERT_TRUE(r.ok) << r.status;
   const auto info = ds.info.find({e.scene, e.target_id, e.source_id});

@@ -1,0 +1,5 @@
+# CLI tests: scripts that run the `cotreg` executable on real data.
+add_test(NAME Cli.RegisterRunsTheModelFilesStoredRotationSearch
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/stored_rotation_search_test.sh $<TARGET_FILE:cotreg> ${CMAKE_SOURCE_DIR}
+                 ${COTREG_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/stored_rotation_search)
+set_tests_properties(Cli.RegisterRunsTheModelFilesStoredRotationSearch PROPERTIES TIMEOUT 300)
