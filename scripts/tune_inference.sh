@@ -12,6 +12,8 @@
 # Usage: scripts/tune_inference.sh [MODEL] [DATA_ROOT] [OUT]
 #   defaults: models/cotreg-cpu-small-v1.bin ../shared/data tune_inference
 # env: THREADS (1), COST_CAP (10), CANDIDATES_EXTRA (one more "name extraction json"),
+#      ONLY (a bash regex on "name.extraction": run only the candidates it matches, e.g.
+#      ONLY='^(paper|tau-.*)\.union$' for the tau grid; the paper setting is the cost baseline),
 #      COTREG_BIN (build/cotreg). Each eval resumes from its pairs.jsonl, so a rerun only does
 #      what is missing. About an hour on one thread for v1 (results do not depend on THREADS).
 set -euo pipefail
@@ -53,6 +55,7 @@ NAMES=()
 for c in "${CANDIDATES[@]}"; do
   read -r name fx ov <<< "$c"
   ov=${c#"$name $fx"}; ov=${ov# }
+  [ -n "${ONLY:-}" ] && ! [[ "$name.$fx" =~ $ONLY ]] && continue
   args=(--fine-extraction "$fx")
   [ -n "$ov" ] && args+=(--ot-override "$ov")
   echo "[tune] $name / $fx" >&2
