@@ -13,6 +13,7 @@
 #include "ot/costs.h"
 #include "ot/extract.h"
 #include "pipeline/model/patches.h"
+#include "pipeline/model/rotation_search.h"
 #include "pipeline/train/supervision.h"
 
 namespace cotreg {
@@ -44,9 +45,11 @@ void CotregConfig::validate() const {
   fine_ot.validate();
   COTREG_CHECK(lambda >= 0 && lambda <= 1, "config: lambda must be in [0, 1], got " << lambda);
   COTREG_CHECK(patch_k > 0, "config: patch_k must be > 0, got " << patch_k);
-  COTREG_CHECK(rotation_search == "none" || rotation_search == "t12" || rotation_search == "o24" ||
-                   rotation_search == "i60" || rotation_search == "plane",
-               "config: rotation_search must be none, t12, o24, i60 or plane, got '" << rotation_search << "'");
+  try {
+    rotation_group_parse(rotation_search);
+  } catch (const Error& e) {
+    throw Error(std::string("config: rotation_search: ") + e.what());
+  }
   COTREG_CHECK(overlap_radius > 0 && pos_radius > 0 && neg_radius >= pos_radius,
                "config: need overlap_radius > 0 and 0 < pos_radius <= neg_radius, got "
                    << overlap_radius << ", " << pos_radius << ", " << neg_radius);
