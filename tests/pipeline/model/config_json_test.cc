@@ -12,10 +12,23 @@ TEST(ConfigJson, RoundTripsEveryField) {
   c.coarse_ot.eps = 0.02;
   c.fine_ot.n_inner = 37;
   c.patch_k = 24;
+  c.rotation_search = "o24";
   const CotregConfig d = cotreg_config_from_json(cotreg_config_to_json(c), "test");
   EXPECT_EQ(cotreg_config_to_json(d), cotreg_config_to_json(c));
   EXPECT_EQ(d.coarse_ot.eps, 0.02);
   EXPECT_EQ(d.fine_ot.n_inner, 37);
+  EXPECT_EQ(d.rotation_search, "o24");
+}
+
+TEST(ConfigJson, RejectsAnUnknownRotationSearchNamingTheFile) {
+  try {
+    cotreg_config_from_json(nlohmann::json::parse(R"({"preset": "cpu-small", "rotation_search": "planes"})"), "m.json");
+    ADD_FAILURE() << "an unknown rotation search was accepted";
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("m.json"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("planes"), std::string::npos) << msg;
+  }
 }
 
 TEST(ConfigJson, OtOverrideChangesOnlyTheSolvers) {
