@@ -12,6 +12,8 @@
 #      TABLE_ONLY=1 (print the tables from the JSON files already in OUT),
 #      MEDIAN_RUNS="OUT1 OUT2 ..." (only print, per size, every run's ratios and their median,
 #      from OUT directories of earlier runs),
+#      REF_THREADS (unset): pin the peer run (numpy reference, POT, GW) to this many BLAS threads
+#      (OPENBLAS_NUM_THREADS, OMP_NUM_THREADS); unset leaves OpenBLAS at its default, all cores,
 #      POT_REPEATS (5): POT's sinkhorn_unbalanced is timed again on the bundle's Cpq, mu, nu,
 #      POT_REPEATS calls each with OpenBLAS on 1 and on 2 threads (median), against our
 #      sinkhorn_log with the same iterations, POT_REPEATS calls per thread count (median).
@@ -66,6 +68,7 @@ for n in $SIZES; do
   [ "${TABLE_ONLY:-0}" = 1 ] && break
   echo "== N = M = $n, d = 256" >&2
   if [ "${REUSE_PEER:-0}" != 1 ] || [ ! -s "$OUT/peer_$n.json" ]; then
+    ${REF_THREADS:+env OPENBLAS_NUM_THREADS=$REF_THREADS OMP_NUM_THREADS=$REF_THREADS} \
     /usr/bin/python3 "$PEERS/pot_coupled_ot.py" --n "$n" --m "$n" --d 256 --seed 0 --quiet \
       --eps-list 0.01 --pot-methods sinkhorn --pot-iters "$SK_ITERS" --pot-stopthr 0 \
       --gw-eps-list 0.01 --gw-iters "$GW_ITERS" --save "$OUT/n$n/" | tail -n 1 > "$OUT/peer_$n.json"
