@@ -8,6 +8,8 @@ option(COTREG_OPENBLAS "Use OpenBLAS for large GEMMs (else Eigen's own GEMM)" ON
 option(COTREG_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(COTREG_BUILD_BENCH "Build Google Benchmark targets" ON)
 option(COTREG_FUZZ "Build libFuzzer targets (needs clang; -fsanitize=fuzzer,address,undefined)" OFF)
+set(COTREG_SANITIZE "" CACHE STRING
+    "Instrument every cotreg target and test with these sanitizers, e.g. address,undefined (make sanitize)")
 set(COTREG_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Real scans (../shared/data)")
 set(COTREG_SHARED_DIR "${COTREG_DATA_DIR}/.." CACHE PATH "The shared/ folder (docs, peers, data)")
 
@@ -60,6 +62,13 @@ if(COTREG_NATIVE)
   target_compile_definitions(cotreg_flags INTERFACE EIGEN_MAX_ALIGN_BYTES=16 EIGEN_MAX_STATIC_ALIGN_BYTES=16)
 endif()
 target_link_libraries(cotreg_flags INTERFACE Eigen3::Eigen Threads::Threads)
+if(COTREG_SANITIZE)
+  # Debian's libraries (Ceres, OpenBLAS, libgomp) stay uninstrumented; ASan and UBSan tolerate that.
+  # -fno-sanitize-recover turns every UBSan report into a failing test.
+  target_compile_options(cotreg_flags INTERFACE -fsanitize=${COTREG_SANITIZE} -fno-sanitize-recover=all
+                         -fno-omit-frame-pointer -g)
+  target_link_options(cotreg_flags INTERFACE -fsanitize=${COTREG_SANITIZE})
+endif()
 if(COTREG_OPENMP)
   target_link_libraries(cotreg_flags INTERFACE OpenMP::OpenMP_CXX)
   target_compile_definitions(cotreg_flags INTERFACE COTREG_HAVE_OPENMP=1)

@@ -4,7 +4,7 @@ JOBS ?= $(shell nproc)
 DATA ?= $(abspath ../shared/data)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test bench demo experiments clean
+.PHONY: all deps configure build test sanitize bench demo experiments clean
 all: build
 
 deps:
@@ -18,6 +18,15 @@ build: configure
 
 test: build
 	@cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+
+# The whole suite built with ASan + UBSan (-fno-sanitize-recover: any report fails its test) in
+# $(BUILD)-asan. About 19 min to build and 7 min to run on 2 cores; not part of CI.
+sanitize: deps
+	@cmake -S . -B $(BUILD)-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCOTREG_SANITIZE=address,undefined \
+	  -DCOTREG_BUILD_BENCH=OFF -DCOTREG_DATA_DIR=$(DATA) $(CMAKE_FLAGS) >/dev/null
+	@cmake --build $(BUILD)-asan -j $(JOBS)
+	@cd $(BUILD)-asan && ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
+	  UBSAN_OPTIONS=print_stacktrace=1 ctest --output-on-failure -j $(JOBS) --timeout 3000
 
 bench: build
 	@cmake --build $(BUILD) -j $(JOBS) --target benchmarks
