@@ -9,6 +9,7 @@
 #      OUT (default /tmp/cotreg_bench_ot), SK_ITERS (1000), GW_ITERS (20),
 #      REUSE_PEER=1 (keep an existing peer run and bundle in OUT; re-time ours only),
 #      STUDY=1 (also what inner_tol / eps-scaling change, ot_compare --study), REPEATS (3),
+#      FLOAT (1): also time the same solve in float32 (ot_compare --float) and print its table,
 #      TABLE_ONLY=1 (print the tables from the JSON files already in OUT),
 #      MEDIAN_RUNS="OUT1 OUT2 ..." (only print, per size, every run's ratios and their median,
 #      from OUT directories of earlier runs),
@@ -74,7 +75,7 @@ for n in $SIZES; do
       --gw-eps-list 0.01 --gw-iters "$GW_ITERS" --save "$OUT/n$n/" | tail -n 1 > "$OUT/peer_$n.json"
   fi
   "$BUILD/ot_compare" "$OUT/n$n" --threads 1,2 --sinkhorn-eps 0.01 --sinkhorn-repeats "${POT_REPEATS:-5}" \
-    --sinkhorn-iters "$SK_ITERS" --study "${STUDY:-0}" --repeats "${REPEATS:-3}" > "$OUT/ours_$n.json"
+    --sinkhorn-iters "$SK_ITERS" --study "${STUDY:-0}" --float "${FLOAT:-1}" --repeats "${REPEATS:-3}" > "$OUT/ours_$n.json"
   # POT on equal work, thread for thread: the same call as the peer's (eps 0.01, tau, stopThr 0,
   # SK_ITERS iterations, the peer's malloc tuning), repeated; OpenBLAS threads fixed per process.
   for thr in 1 2; do
@@ -135,6 +136,20 @@ for n in sizes:
         cells += ["%.4f s (%d)" % (p["median_s"], len(p["times_s"])),
                   "%.4f s (%d)" % (r["sinkhorn_s"], r.get("sinkhorn_repeats", 0)), "%.1fx" % (p["median_s"] / r["sinkhorn_s"])]
     print("| %s | %s |" % (n, " | ".join(cells)))
+print()
+print("| N | numpy ref / outer | ours float32, 1 thr / outer | 2 thr / outer | ref / ours float32 (1 thr, 2 thr) "
+      "| float32 plan vs ref (max rel) | float32 plan vs our double (L1 rel) | row argmax = double | E float32 / E double |")
+print("|---" * 9 + "|")
+for n in sizes:
+    ours = json.load(open("%s/ours_%s.json" % (out, n)))
+    if not ours.get("float_runs"):
+        continue
+    ref = json.load(open("%s/peer_%s.json" % (out, n)))["reference"]["time_per_outer_s"]
+    f1, f2 = ours["float_runs"][0], ours["float_runs"][-1]
+    print("| %s | %.4f s | %.4f s | %.4f s | %.1fx, %.1fx | %.1e | %.1e | %.3f | %.6f |" % (
+        n, ref, f1["coupled_per_outer_s"], f2["coupled_per_outer_s"], ref / f1["coupled_per_outer_s"],
+        ref / f2["coupled_per_outer_s"], max(f1["plan_max_abs_diff_rel"], f2["plan_max_abs_diff_rel"]),
+        f1["plan_l1_vs_double_rel"], f1["row_argmax_agree_vs_double"], f1["E_final"] / f1["E_final_double"]))
 print()
 print("| N | where 1 thread spends a solve (last repeat, sums over the outer steps) | steps 0, 1, 2 | a late step | workspace |")
 print("|---" * 5 + "|")

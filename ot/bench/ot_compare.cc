@@ -4,12 +4,14 @@
 //     count: median total and per-outer-step time, and the plan's distance to the reference's;
 //   * sinkhorn_log (unbalanced, plain entropy as POT 0.8.2's sinkhorn_unbalanced) on Cpq for a
 //     fixed number of iterations (POT's work with stopThr 0);
+//   * with --float 1 (default): the same solve in float32 on the bundle cast to float, per thread
+//     count: time, and how far its plan is from the reference's and from our double plan;
 //   * with --study: what convergence-based stopping (inner_tol) and eps-scaling change against
 //     the paper's fixed 100 half-steps (time, inner steps, E, mass, marginal errors, plan
 //     distance and row-argmax agreement with the default plan).
 // Prints one JSON object.
 //   ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps 0.01] [--sinkhorn-iters 1000]
-//              [--sinkhorn-repeats R (default: --repeats)] [--study 1]
+//              [--sinkhorn-repeats R (default: --repeats)] [--study 1] [--float 0|1]
 #include "common/check.h"
 #include "ot/coupled.h"
 #include "ot/reference_params.h"
@@ -47,10 +49,11 @@ double median(std::vector<double> v) {
 }  // namespace
 
 int main(int argc, char** argv) try {
-  COTREG_CHECK(argc >= 2, "usage: ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps E] [--sinkhorn-iters K]");
+  COTREG_CHECK(argc >= 2, "usage: ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps E] [--sinkhorn-iters K] "
+                          "[--sinkhorn-repeats R] [--study 0|1] [--float 0|1]");
   const std::string dir = argv[1];
   std::vector<int> threads = {1, 2};
-  int repeats = 3, sk_iters = 1000, study = 0, sk_repeats = -1;
+  int repeats = 3, sk_iters = 1000, study = 0, sk_repeats = -1, run_float = 1;
   double sk_eps = 0.01;
   for (int a = 2; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
@@ -67,6 +70,8 @@ int main(int argc, char** argv) try {
       study = std::stoi(v);
     } else if (k == "--sinkhorn-repeats") {
       sk_repeats = std::stoi(v);
+    } else if (k == "--float") {
+      run_float = std::stoi(v);
     } else if (k == "--sinkhorn-iters") {
       sk_iters = std::stoi(v);
     } else {
@@ -136,6 +141,40 @@ int main(int argc, char** argv) try {
                               {"plan", h.t_plan}, {"h", h.t_h}, {"diag", h.t_diag}, {"nnz", h.plan_nnz},
                               {"sparse", h.h_sparse}});
     out["runs"].push_back(row);
+  }
+  if (run_float) {  // float32: the same options on the bundle cast to float
+    const auto base = coupled_ot<double>(Cpq, Cp, Cq, mu, nu, opt);
+    const Mat<float> Cpq_f = Cpq.cast<float>(), Cp_f = Cp.cast<float>(), Cq_f = Cq.cast<float>();
+    const Vec<float> mu_f = mu.cast<float>(), nu_f = nu.cast<float>();
+    for (int t : threads) {
+#ifdef COTREG_HAVE_OPENMP
+      omp_set_num_threads(t);
+#endif
+      gemm_set_threads(t);
+      std::vector<double> times;
+      CoupledOtResult<float> r;
+      for (int rep = 0; rep < repeats; ++rep) {
+        const auto t0 = clock::now();
+        r = coupled_ot<float>(Cpq_f, Cp_f, Cq_f, mu_f, nu_f, opt);
+        times.push_back(std::chrono::duration<double>(clock::now() - t0).count());
+      }
+      const Mat<double> G = r.plan.cast<double>();
+      long agree = 0;  // row argmax of the float plan against our double plan
+      for (long i = 0; i < G.rows(); ++i) {
+        long a = 0, b = 0;
+        G.row(i).maxCoeff(&a);
+        base.plan.row(i).maxCoeff(&b);
+        agree += a == b;
+      }
+      out["float_runs"].push_back(
+          {{"threads", t}, {"coupled_total_s", median(times)},
+           {"coupled_per_outer_s", median(times) / opt.resolved_outer_count()},
+           {"plan_max_abs_diff_rel", (G - G_ref).cwiseAbs().maxCoeff() / G_ref.maxCoeff()},
+           {"plan_l1_vs_double_rel", (G - base.plan).cwiseAbs().sum() / base.plan.sum()},
+           {"row_argmax_agree_vs_double", double(agree) / double(G.rows())},
+           {"E_final", r.history.back().E}, {"E_final_double", base.history.back().E},
+           {"workspace_MB", double(r.workspace_bytes) / 1e6}});
+    }
   }
   if (study) {
     const auto base = coupled_ot<double>(Cpq, Cp, Cq, mu, nu, opt);
