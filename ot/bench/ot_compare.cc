@@ -45,6 +45,18 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
+// Fraction of rows whose argmax is the same in a and b, both (N, M).
+double row_argmax_agreement(const Mat<double>& a, const Mat<double>& b) {
+  long agree = 0;
+  for (long i = 0; i < a.rows(); ++i) {
+    long ja = 0, jb = 0;
+    a.row(i).maxCoeff(&ja);
+    b.row(i).maxCoeff(&jb);
+    agree += ja == jb;
+  }
+  return double(agree) / double(a.rows());
+}
+
 
 }  // namespace
 
@@ -159,19 +171,12 @@ int main(int argc, char** argv) try {
         times.push_back(std::chrono::duration<double>(clock::now() - t0).count());
       }
       const Mat<double> G = r.plan.cast<double>();
-      long agree = 0;  // row argmax of the float plan against our double plan
-      for (long i = 0; i < G.rows(); ++i) {
-        long a = 0, b = 0;
-        G.row(i).maxCoeff(&a);
-        base.plan.row(i).maxCoeff(&b);
-        agree += a == b;
-      }
       out["float_runs"].push_back(
           {{"threads", t}, {"coupled_total_s", median(times)},
            {"coupled_per_outer_s", median(times) / opt.resolved_outer_count()},
            {"plan_max_abs_diff_rel", (G - G_ref).cwiseAbs().maxCoeff() / G_ref.maxCoeff()},
            {"plan_l1_vs_double_rel", (G - base.plan).cwiseAbs().sum() / base.plan.sum()},
-           {"row_argmax_agree_vs_double", double(agree) / double(G.rows())},
+           {"row_argmax_agree_vs_double", row_argmax_agreement(G, base.plan)},
            {"E_final", r.history.back().E}, {"E_final_double", base.history.back().E},
            {"workspace_MB", double(r.workspace_bytes) / 1e6}});
     }
@@ -201,19 +206,12 @@ int main(int argc, char** argv) try {
         steps += h.inner_steps;
         worst_res = std::max({worst_res, h.res_u, h.res_v});
       }
-      long agree = 0;
-      for (long i = 0; i < Cpq.rows(); ++i) {
-        long a = 0, b = 0;
-        r.log_plan.row(i).maxCoeff(&a);
-        base.log_plan.row(i).maxCoeff(&b);
-        agree += a == b;
-      }
       const auto& h = r.history.back();
       nlohmann::json row = {{"variant", v.name}, {"seconds", secs}, {"inner_steps_total", steps},
                             {"E_xi2_end", h.E_xi2_end}, {"mass", h.mass}, {"row_l1", h.row_l1},
                             {"col_l1", h.col_l1}, {"max_fixed_point_residual", worst_res},
                             {"plan_l1_vs_paper_rel", (r.plan - base.plan).cwiseAbs().sum() / base.plan.sum()},
-                            {"row_argmax_agree_vs_paper", double(agree) / double(Cpq.rows())}};
+                            {"row_argmax_agree_vs_paper", row_argmax_agreement(r.log_plan, base.log_plan)}};
       out["study"].push_back(row);
     }
   }
