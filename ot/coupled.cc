@@ -187,28 +187,26 @@ long exp_flush_column(const T* x, T* g, long n) {
 }
 
 // The new plan in one pass over the columns: log G = (log_u (+) log_v) + log_K (the reference's
-// op order) and G = exp_flush(log G), counting G's non-zeros per column. When at most
-// kGwSparseFraction of G is non-zero, S receives them (column order) and true is returned: the
-// H step and the objective then work on the non-zeros only.
+// op order) and G = exp_flush(log G); nnz receives G's non-zeros. When at most kGwSparseFraction
+// of G is at or above gw_h_support_floor, S receives those entries (column order) and true is
+// returned: the H step and the objective then work on them only.
 template <typename T>
 bool new_plan(const Mat<T>& log_K, const Vec<T>& log_u, const Vec<T>& log_v, Mat<T>& logG, Mat<T>& G,
-              SparsePlan<T>& S) {
+              SparsePlan<T>& S, long& nnz) {
   const long N = log_K.rows(), M = log_K.cols();
   resize_huge(logG, N, M);
   resize_huge(G, N, M);
-  S.rows = N;
-  S.cols = M;
-  S.col_ptr.assign(M + 1, 0);
+  std::vector<long>& count = S.col_ptr;  // scratch for the per-column non-zeros (sparse_plan_from refills it)
+  count.assign(M, 0);
   auto column = [&](long j) {
     logG.col(j) = (log_u.array() + log_v[j]).matrix() + log_K.col(j);
-    S.col_ptr[j + 1] = exp_flush_column(logG.col(j).data(), G.col(j).data(), N);
+    count[j] = exp_flush_column(logG.col(j).data(), G.col(j).data(), N);
   };
   for_each_index(M, N * M, column);
-  for (long j = 0; j < M; ++j) S.col_ptr[j + 1] += S.col_ptr[j];
-  const long nnz = S.nnz();
-  if (double(nnz) > kGwSparseFraction * double(N) * double(M)) return false;
-  sparse_plan_fill(G, S);
-  return true;
+  nnz = 0;
+  for (long j = 0; j < M; ++j) nnz += count[j];
+  const long max_sparse = long(kGwSparseFraction * double(N) * double(M));
+  return sparse_plan_from(G, S, gw_h_support_floor(G.maxCoeff(), N, M), max_sparse);
 }
 
 }  // namespace
@@ -318,7 +316,8 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
     d.t_inner = lap();
     if (trace) trace->inner_steps.push_back(d.inner_steps);
     logG_prev.swap(logG);
-    const bool sparse = new_plan(log_K, log_u, log_v, logG, G, sp);
+    long plan_nnz = 0;
+    const bool sparse = new_plan(log_K, log_u, log_v, logG, G, sp, plan_nnz);
     d.t_plan = lap();
     if (sparse) {  // H and the objective from the non-zeros
       sparse_plan_sums(sp, r, c);
@@ -329,8 +328,9 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
       c = G.colwise().sum().transpose();
     }
     d.t_h = lap();
-    d.plan_nnz = sp.nnz();
+    d.plan_nnz = plan_nnz;
     d.h_sparse = ws.last_sparse;
+    d.h_nnz = ws.last_nnz;
     auto each_nonzero = [&](auto&& fn) {
       if (sparse) {
         for (long j = 0; j < M; ++j)

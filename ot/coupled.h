@@ -80,10 +80,11 @@ struct CoupledOuterDiag {
   double seconds = 0;
   // Where the step's time went: building log_K, the inner loop, the new plan (log G, G), the H
   // step of the new plan, the objective and residuals (eps-scaling stages, when on, are in
-  // `seconds` only). plan_nnz: non-zeros of G^{k+1};
+  // `seconds` only). plan_nnz: non-zeros of G^{k+1}; h_nnz: the entries its H step used (those
+  // at or above gw_h_support_floor on the sparse path, all N M on the dense one);
   // h_sparse: its H step took the sparse path (gw.h).
   double t_kernel = 0, t_inner = 0, t_plan = 0, t_h = 0, t_diag = 0;
-  long plan_nnz = 0;
+  long plan_nnz = 0, h_nnz = 0;
   bool h_sparse = false;
 };
 

@@ -31,10 +31,21 @@ void gw_h_marginal_terms(const Vec<T>& r, const Vec<T>& c, const GwWorkspace<T>&
 }  // namespace
 
 template <typename T>
-void sparse_plan_fill(const Mat<T>& G, SparsePlan<T>& S) {
+bool sparse_plan_from(const Mat<T>& G, SparsePlan<T>& S, T floor, long max_nnz) {
   const long N = G.rows(), M = G.cols();
+  auto keep = [floor](T g) { return g != T(0) && !(std::abs(g) < floor); };
   S.rows = N;
   S.cols = M;
+  S.col_ptr.assign(M + 1, 0);
+  auto count = [&](long j) {
+    const T* g = G.col(j).data();
+    long n = 0;
+    for (long i = 0; i < N; ++i) n += keep(g[i]);
+    S.col_ptr[j + 1] = n;
+  };
+  for_each_index(M, N * M, count);
+  for (long j = 0; j < M; ++j) S.col_ptr[j + 1] += S.col_ptr[j];
+  if (S.nnz() > max_nnz) return false;
   S.row.resize(S.nnz());
   S.val.resize(S.nnz());
   auto fill = [&](long j) {
@@ -42,20 +53,13 @@ void sparse_plan_fill(const Mat<T>& G, SparsePlan<T>& S) {
     if (S.col_ptr[j + 1] == t) return;
     const T* g = G.col(j).data();
     for (long i = 0; i < N; ++i)
-      if (g[i] != T(0)) {
+      if (keep(g[i])) {
         S.row[t] = int(i);
         S.val[t++] = g[i];
       }
   };
   for_each_index(M, N * M, fill);
-}
-
-template <typename T>
-void sparse_plan_from(const Mat<T>& G, SparsePlan<T>& S) {
-  const long M = G.cols();
-  S.col_ptr.assign(M + 1, 0);
-  for (long j = 0; j < M; ++j) S.col_ptr[j + 1] = S.col_ptr[j] + (G.col(j).array() != T(0)).count();
-  sparse_plan_fill(G, S);
+  return true;
 }
 
 template <typename T>
@@ -117,9 +121,9 @@ void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& w
                "gw_h: plan is " << N << "x" << M << " but Cp is " << Cp.rows() << "x" << Cp.cols()
                                 << " and Cq " << Cq.rows() << "x" << Cq.cols());
   COTREG_CHECK(ws.Cp2.rows() == N && ws.Cq2.rows() == M, "gw_h: workspace not prepared for these sizes");
-  const long nnz = (G.array() != T(0)).count();
-  if (double(nnz) <= kGwSparseFraction * double(N) * double(M) && ws.CqT.rows() == M) {
-    sparse_plan_from(G, ws.plan);
+  const long max_sparse = long(kGwSparseFraction * double(N) * double(M));
+  const T floor = G.size() ? gw_h_support_floor(G.cwiseAbs().maxCoeff(), N, M) : T(0);
+  if (ws.CqT.rows() == M && sparse_plan_from(G, ws.plan, floor, max_sparse)) {
     Vec<T> r, c;
     sparse_plan_sums(ws.plan, r, c);
     gw_h_sparse(Cp, Cq, ws.plan, r, c, ws, H);
@@ -130,7 +134,7 @@ void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& w
   gemm<T>(false, false, T(1), G, Cq, T(0), ws.tmp);  // tmp = G Cq            (N, M)
   gw_h_marginal_terms(r, c, ws, H);
   gemm<T>(true, false, T(-2), Cp, ws.tmp, T(1), H);  // H += -2 Cp^T G Cq     (N, M)
-  ws.last_nnz = nnz;
+  ws.last_nnz = G.size();
   ws.last_sparse = false;
 }
 
@@ -185,8 +189,7 @@ void gw_h_backward(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, const Ma
 
 #define COTREG_GW_INSTANTIATE(T)                                                                   \
   template struct GwWorkspace<T>;                                                                  \
-  template void sparse_plan_from<T>(const Mat<T>&, SparsePlan<T>&);                                \
-  template void sparse_plan_fill<T>(const Mat<T>&, SparsePlan<T>&);                                \
+  template bool sparse_plan_from<T>(const Mat<T>&, SparsePlan<T>&, T, long);                       \
   template void sparse_plan_sums<T>(const SparsePlan<T>&, Vec<T>&, Vec<T>&);                       \
   template void gw_h_sparse<T>(const Mat<T>&, const Mat<T>&, const SparsePlan<T>&, const Vec<T>&,  \
                                const Vec<T>&, GwWorkspace<T>&, Mat<T>&);                           \

@@ -8,12 +8,16 @@
 // Two GEMMs: 2 N^2 M + 2 N M^2 flops. Cp, Cq need not be symmetric. When the plan is sparse
 // (at most kGwSparseFraction of its entries non-zero, as at eps = 0.001 after the first outer
 // steps, where exp underflows to exact zeros) G Cq is formed from the non-zeros only
-// (2 nnz M flops) and only the Cp^T (G Cq) GEMM stays dense. Skipped entries are exact zeros,
-// so the result differs from the dense form by summation order only (ulps).
+// (2 nnz M flops) and only the Cp^T (G Cq) GEMM stays dense. "Non-zero" means at or above
+// gw_h_support_floor: the entries skipped are exact zeros or hold together at most
+// 2^-(digits + 8) of the largest entry, so the result differs from the dense form by less than
+// its own rounding (gw_h_support_floor says why).
 #pragma once
 
 #include "ot/types.h"
 
+#include <cmath>
+#include <limits>
 #include <vector>
 
 namespace cotreg::ot {
@@ -42,17 +46,29 @@ struct GwWorkspace {
   std::vector<int> col_idx;
   std::vector<T> val;
   SparsePlan<T> plan;         // gw_h's own copy of G's non-zeros (sparse path)
-  long last_nnz = -1;         // diagnostics: non-zeros of the last plan
+  long last_nnz = -1;         // diagnostics: entries of the last plan H used (all, if dense)
   bool last_sparse = false;
   void prepare(const Mat<T>& Cp, const Mat<T>& Cq);
 };
 
-// S = the non-zeros of G (one scan, column by column).
+// The smallest plan entry H uses, for a plan G: (N, M) whose largest |entry| is g_max:
+//   floor = g_max 2^-(digits + 8) / (N M)      (digits = 53 in double, 24 in float).
+// The entries below it hold at most 2^-(digits + 8) g_max together, so leaving them out moves
+// each H_kl = sum_ij (Cp_ik - Cq_jl)^2 G_ij by at most 2^-(digits + 8) g_max D^2, D = the largest
+// |Cp_ik - Cq_jl|: 256 times less than one unit roundoff of the term g_max D^2 that H holds
+// for the largest entry. At the paper's eps = 0.001 the plan after the first outer step has half
+// its entries above exp's underflow but 1.3 % above this floor (N = M = 1024, docs/ot.md), so
+// every outer step's H takes the one-GEMM path (by non-zeros alone, the first two took two).
 template <typename T>
-void sparse_plan_from(const Mat<T>& G, SparsePlan<T>& S);
-// The same when S.col_ptr already holds the prefix sums of G's per-column non-zero counts.
+T gw_h_support_floor(T g_max, long N, long M) {
+  return g_max * std::ldexp(T(1), -(std::numeric_limits<T>::digits + 8)) / (T(N) * T(M));
+}
+
+// S = the entries of G that are non-zero and not below floor in magnitude (NaN counts as kept),
+// column by column, when there are at most max_nnz of them; returns false (S unfilled) otherwise.
 template <typename T>
-void sparse_plan_fill(const Mat<T>& G, SparsePlan<T>& S);
+bool sparse_plan_from(const Mat<T>& G, SparsePlan<T>& S, T floor = T(0),
+                      long max_nnz = std::numeric_limits<long>::max());
 
 // r = G 1 (N), c = G^T 1 (M) from the non-zeros, each entry summed in column order.
 template <typename T>
@@ -65,7 +81,8 @@ void gw_h_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, con
                  GwWorkspace<T>& ws, Mat<T>& H);
 
 // H: (N, M). Cp: (N, N), Cq: (M, M), G: (N, M); ws prepared for Cp, Cq. Takes the sparse path
-// (sparse_plan_from, gw_h_sparse) when at most kGwSparseFraction of G is non-zero.
+// (sparse_plan_from, gw_h_sparse) when at most kGwSparseFraction of G is at or above
+// gw_h_support_floor.
 template <typename T>
 void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& ws, Mat<T>& H);
 

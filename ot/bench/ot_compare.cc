@@ -150,7 +150,7 @@ int main(int argc, char** argv) try {
     row["sinkhorn_repeats"] = long(sk_times.size());
     for (const auto& h : r.history)  // the last repeat's steps: where the time goes
       row["steps"].push_back({{"k", h.k}, {"s", h.seconds}, {"kernel", h.t_kernel}, {"inner", h.t_inner},
-                              {"plan", h.t_plan}, {"h", h.t_h}, {"diag", h.t_diag}, {"nnz", h.plan_nnz},
+                              {"plan", h.t_plan}, {"h", h.t_h}, {"diag", h.t_diag}, {"nnz", h.plan_nnz}, {"h_nnz", h.h_nnz},
                               {"sparse", h.h_sparse}});
     out["runs"].push_back(row);
   }

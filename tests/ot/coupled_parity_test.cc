@@ -2,6 +2,7 @@
 // fixtures from tests/fixtures/gen_ot_coupled.py (seeded problems, both variants, raw and
 // normalised marginals, the reference's switches). Gamma must match to ~1e-10 of its maximum.
 #include "ot/coupled.h"
+#include "ot/gw.h"
 #include "ot/reference_params.h"
 #include "tests/ot/fixture.h"
 
@@ -90,6 +91,27 @@ TEST_P(CoupledParity, FloatTracksDouble) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Fixtures, CoupledParity, ::testing::ValuesIn(kCases));
+
+TEST(CoupledParityFloor, TheFixturesReachTheSupportFloorPath) {
+  // PlanMatchesNumpyReference covers the H steps that gw_h_support_floor makes sparse only if
+  // some fixture has them: plans with more than kGwSparseFraction of their entries non-zero
+  // (above exp's underflow) but few at or above the floor. Count those steps over the fixtures.
+  long floor_steps = 0, steps = 0;
+  for (const char* name : kCases) {
+    const std::string dir = fixture_dir(name);
+    const CoupledOtOptions opt = coupled_options_from_reference(testing::read_json(dir + "/params.json"));
+    const Mat<double> Cpq = npy_matrix(dir + "/Cpq.npy"), Cp = npy_matrix(dir + "/Cp.npy"),
+                      Cq = npy_matrix(dir + "/Cq.npy");
+    const auto res = coupled_ot<double>(Cpq, Cp, Cq, npy_vector(dir + "/o_p.npy"), npy_vector(dir + "/o_q.npy"), opt);
+    const double nm = double(Cpq.size());
+    for (const auto& h : res.history) {
+      ++steps;
+      EXPECT_LE(h.h_nnz, h.h_sparse ? h.plan_nnz : long(nm)) << name << " outer " << h.k;
+      floor_steps += h.h_sparse && double(h.plan_nnz) > kGwSparseFraction * nm;
+    }
+  }
+  EXPECT_GE(floor_steps, 20) << "of " << steps << " outer steps";
+}
 
 }  // namespace
 }  // namespace cotreg::ot

@@ -59,6 +59,46 @@ TEST(GwH, SparsePlanPathMatchesBruteForce) {
   }
 }
 
+TEST(GwH, SupportFloorIsTheLargestEntryTimesTwoToTheMinusDigitsPlus8OverNM) {
+  EXPECT_EQ(gw_h_support_floor(1.0, 1024, 1024), std::ldexp(1.0, -61 - 20));
+  EXPECT_EQ(gw_h_support_floor(3.0f, 16, 4), 3.0f * std::ldexp(1.0f, -32 - 6));
+  EXPECT_EQ(gw_h_support_floor(0.0, 5, 7), 0.0);
+}
+
+TEST(GwH, EntriesBelowTheSupportFloorAreLeftOutWithinRounding) {
+  // A peaked plan as at eps = 0.001: 30 entries of order one, every other entry non-zero but
+  // tiny (1e-300 .. 1e-25 of the largest, the floor being 2^-61 / 384 = 1.1e-21). Every entry is
+  // above exp's underflow, so by non-zeros alone H would be dense; below the floor it is sparse
+  // and still matches the brute-force sum over all 384 entries to rounding.
+  std::mt19937 rng(8);
+  const Mat<double> Cp = rnd(16, 16, rng), Cq = rnd(24, 24, rng);
+  Mat<double> G(16, 24);
+  for (long t = 0; t < G.size(); ++t) G.data()[t] = std::pow(10.0, -25.0 - double(rng() % 276));
+  for (int k = 0; k < 30; ++k) G(int(rng() % 16), int(rng() % 24)) = 0.1 + double(rng() % 100) / 50;
+  const long big = (G.array() > 1e-3).count();
+  GwWorkspace<double> ws;
+  ws.prepare(Cp, Cq);
+  Mat<double> H;
+  gw_h(Cp, Cq, G, ws, H);
+  EXPECT_TRUE(ws.last_sparse);
+  EXPECT_EQ(ws.last_nnz, big);
+  const Mat<double> Hb = gw_h_bruteforce(Cp, Cq, G);
+  EXPECT_LE((H - Hb).cwiseAbs().maxCoeff(), 1e-13 * Hb.cwiseAbs().maxCoeff());
+
+  // A tail just above the floor (1e-20 of the largest) is kept, so the plan stays dense.
+  G = G.cwiseMax(1e-20 * G.maxCoeff());
+  gw_h(Cp, Cq, G, ws, H);
+  EXPECT_FALSE(ws.last_sparse);
+  EXPECT_LE((H - gw_h_bruteforce(Cp, Cq, G)).cwiseAbs().maxCoeff(), 1e-13 * Hb.cwiseAbs().maxCoeff());
+
+  // sparse_plan_from with the floor keeps exactly the entries at or above it; max_nnz refuses.
+  SparsePlan<double> S;
+  const double floor = gw_h_support_floor(G.maxCoeff(), 16, 24);
+  EXPECT_TRUE(sparse_plan_from(G, S, 1e-10));
+  EXPECT_EQ(S.nnz(), (G.array() >= 1e-10).count());
+  EXPECT_FALSE(sparse_plan_from(G, S, floor, 100));
+}
+
 TEST(GwH, SparsePlanHoldsTheNonZerosAndTheirSums) {
   // What the solver hands to gw_h_sparse: the non-zeros in column order, r = G 1, c = G^T 1.
   std::mt19937 rng(6);
