@@ -206,7 +206,7 @@ bool new_plan(const Mat<T>& log_K, const Vec<T>& log_u, const Vec<T>& log_v, Mat
   nnz = 0;
   for (long j = 0; j < M; ++j) nnz += count[j];
   const long max_sparse = long(kGwSparseFraction * double(N) * double(M));
-  return sparse_plan_from(G, S, gw_h_support_floor(G.maxCoeff(), N, M), max_sparse);
+  return sparse_plan_from(G, S, gw_h_support_floor(G.cwiseAbs().maxCoeff(), N, M), max_sparse);
 }
 
 }  // namespace

@@ -55,8 +55,8 @@ struct GwWorkspace {
 //   floor = g_max 2^-(digits + 8) / (N M)      (digits = 53 in double, 24 in float).
 // The entries below it hold at most 2^-(digits + 8) g_max together, so leaving them out moves
 // each H_kl = sum_ij (Cp_ik - Cq_jl)^2 G_ij by at most 2^-(digits + 8) g_max D^2, D = the largest
-// |Cp_ik - Cq_jl|: 256 times less than one unit roundoff of the term g_max D^2 that H holds
-// for the largest entry. At the paper's eps = 0.001 the plan after the first outer step has half
+// |Cp_ik - Cq_jl|: 256 times less than one unit roundoff of g_max D^2, the size of H's largest
+// terms. At the paper's eps = 0.001 the plan after the first outer step has half
 // its entries above exp's underflow but 1.3 % above this floor (N = M = 1024, docs/ot.md), so
 // every outer step's H takes the one-GEMM path (by non-zeros alone, the first two took two).
 template <typename T>
