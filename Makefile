@@ -20,7 +20,7 @@ test: build
 	@cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
 # The whole suite built with ASan + UBSan (-fno-sanitize-recover: any report fails its test) in
-# $(BUILD)-asan. About 19 min to build and 7 min to run on 2 cores; not part of CI.
+# $(BUILD)-asan. About 19 min to build from scratch and 7.5-9 min to run on 2 cores; not part of CI.
 sanitize: deps
 	@cmake -S . -B $(BUILD)-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCOTREG_SANITIZE=address,undefined \
 	  -DCOTREG_BUILD_BENCH=OFF -DCOTREG_DATA_DIR=$(DATA) $(CMAKE_FLAGS) >/dev/null
