@@ -322,10 +322,10 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
     if (sparse) {  // H and the objective from the non-zeros
       sparse_plan_sums(sp, r, c);
       gw_h_sparse(Cp, Cq, sp, r, c, ws, H);  // for the objective and the next outer step
-    } else {
-      gw_h(Cp, Cq, G, ws, H);
+    } else {  // new_plan found G dense against the support floor: the two-GEMM form, no second test
       r = G.rowwise().sum();
       c = G.colwise().sum().transpose();
+      gw_h_dense(Cp, Cq, G, r, c, ws, H);
     }
     d.t_h = lap();
     d.plan_nnz = plan_nnz;

@@ -129,7 +129,13 @@ void gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, GwWorkspace<T>& w
     gw_h_sparse(Cp, Cq, ws.plan, r, c, ws, H);
     return;
   }
-  const Vec<T> r = G.rowwise().sum(), c = G.colwise().sum().transpose();
+  gw_h_dense<T>(Cp, Cq, G, G.rowwise().sum(), G.colwise().sum().transpose(), ws, H);
+}
+
+template <typename T>
+void gw_h_dense(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, const Vec<T>& r, const Vec<T>& c,
+                GwWorkspace<T>& ws, Mat<T>& H) {
+  const long N = G.rows(), M = G.cols();
   resize_huge(ws.tmp, N, M);
   gemm<T>(false, false, T(1), G, Cq, T(0), ws.tmp);  // tmp = G Cq            (N, M)
   gw_h_marginal_terms(r, c, ws, H);
@@ -194,6 +200,8 @@ void gw_h_backward(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, const Ma
   template void gw_h_sparse<T>(const Mat<T>&, const Mat<T>&, const SparsePlan<T>&, const Vec<T>&,  \
                                const Vec<T>&, GwWorkspace<T>&, Mat<T>&);                           \
   template void gw_h<T>(const Mat<T>&, const Mat<T>&, const Mat<T>&, GwWorkspace<T>&, Mat<T>&);    \
+  template void gw_h_dense<T>(const Mat<T>&, const Mat<T>&, const Mat<T>&, const Vec<T>&, const Vec<T>&, \
+                              GwWorkspace<T>&, Mat<T>&);                                           \
   template Mat<T> gw_h<T>(const Mat<T>&, const Mat<T>&, const Mat<T>&);                            \
   template void gw_h_rank1<T>(const Mat<T>&, const Mat<T>&, const Vec<T>&, const Vec<T>&, GwWorkspace<T>&, \
                               Mat<T>&);                                                            \

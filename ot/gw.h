@@ -92,6 +92,12 @@ template <typename T>
 void gw_h_rank1(const Mat<T>& Cp, const Mat<T>& Cq, const Vec<T>& mu, const Vec<T>& nu, GwWorkspace<T>& ws,
                 Mat<T>& H);
 
+// The two-GEMM form alone, with r = G 1, c = G^T 1 given: what gw_h runs when the plan is not
+// sparse. The solver calls it directly once new_plan has found the plan dense.
+template <typename T>
+void gw_h_dense(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, const Vec<T>& r, const Vec<T>& c,
+                GwWorkspace<T>& ws, Mat<T>& H);
+
 // Convenience form (allocates).
 template <typename T>
 Mat<T> gw_h(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G);

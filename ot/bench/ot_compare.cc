@@ -76,6 +76,7 @@ int main(int argc, char** argv) try {
       while (std::getline(ss, t, ',')) threads.push_back(std::stoi(t));
     } else if (k == "--repeats") {
       repeats = std::stoi(v);
+      COTREG_CHECK(repeats >= 1, "ot_compare: --repeats must be >= 1, got " << repeats);
     } else if (k == "--sinkhorn-eps") {
       sk_eps = std::stod(v);
     } else if (k == "--study") {
@@ -114,6 +115,7 @@ int main(int argc, char** argv) try {
   out["outer_count"] = opt.resolved_outer_count();
   out["malloc_tuned"] = malloc_tuned;
   out["gemm_backend"] = gemm_backend() == GemmBackend::Eigen ? "eigen" : "openblas";
+  CoupledOtResult<double> base;  // our double plan (identical for every thread count, tested)
   for (int t : threads) {
 #ifdef COTREG_HAVE_OPENMP
     omp_set_num_threads(t);
@@ -153,9 +155,10 @@ int main(int argc, char** argv) try {
                               {"plan", h.t_plan}, {"h", h.t_h}, {"diag", h.t_diag}, {"nnz", h.plan_nnz}, {"h_nnz", h.h_nnz},
                               {"sparse", h.h_sparse}});
     out["runs"].push_back(row);
+    base = std::move(r);
   }
+  if ((run_float || study) && base.history.empty()) base = coupled_ot<double>(Cpq, Cp, Cq, mu, nu, opt);
   if (run_float) {  // float32: the same options on the bundle cast to float
-    const auto base = coupled_ot<double>(Cpq, Cp, Cq, mu, nu, opt);
     const Mat<float> Cpq_f = Cpq.cast<float>(), Cp_f = Cp.cast<float>(), Cq_f = Cq.cast<float>();
     const Vec<float> mu_f = mu.cast<float>(), nu_f = nu.cast<float>();
     for (int t : threads) {
@@ -182,7 +185,6 @@ int main(int argc, char** argv) try {
     }
   }
   if (study) {
-    const auto base = coupled_ot<double>(Cpq, Cp, Cq, mu, nu, opt);
     struct Variant {
       const char* name;
       double tol;
