@@ -131,18 +131,22 @@ double kl_gen(const Vec<T>& x, const Vec<T>& y) {
 // The objective terms of G^{k+1} (Eq. rotp) from its non-zeros: zero entries add nothing to W,
 // GW, the entropy or the prox KL's g log(g / g_prev) part, whose -g + g_prev part is
 // mass_prev - mass. each(fn) calls fn(i, j, g) for the non-zeros in column order. r, c: G 1, G^T 1.
+// GW = <H, G> from H = H(G^{k+1}), or gw_given when not null (then H is not read).
 template <typename T, typename Each>
 void outer_diagnostics(Each&& each, const Mat<T>& Cpq, const Mat<T>& logG, const Mat<T>& H, const Mat<T>& logG_prev,
                        const Vec<T>& r, const Vec<T>& c, double mass_prev, const Vec<T>& mu, const Vec<T>& nu,
-                       const CoupledOtOptions& opt, double xi2_k, double xi2_end, CoupledOuterDiag& d) {
+                       const CoupledOtOptions& opt, double xi2_k, double xi2_end, const double* gw_given,
+                       CoupledOuterDiag& d) {
   double W = 0, GW = 0, negent = 0, pkl = 0;
+  const bool use_h = gw_given == nullptr;
   each([&](long i, long j, double g) {
     const double lg = logG(i, j);
     W += double(Cpq(i, j)) * g;
-    GW += double(H(i, j)) * g;
+    if (use_h) GW += double(H(i, j)) * g;
     negent += g * (lg - 1.0);
     pkl += g * (lg - double(logG_prev(i, j)));
   });
+  if (!use_h) GW = *gw_given;
   d.mass = double(r.sum());
   pkl += mass_prev - d.mass;
   d.W = W;
@@ -198,15 +202,21 @@ bool new_plan(const Mat<T>& log_K, const Vec<T>& log_u, const Vec<T>& log_v, Mat
   resize_huge(G, N, M);
   std::vector<long>& count = S.col_ptr;  // scratch for the per-column non-zeros (sparse_plan_from refills it)
   count.assign(M, 0);
+  std::vector<T> col_max(M);  // max of each column while it is in cache (no extra pass over G)
   auto column = [&](long j) {
     logG.col(j) = (log_u.array() + log_v[j]).matrix() + log_K.col(j);
     count[j] = exp_flush_column(logG.col(j).data(), G.col(j).data(), N);
+    col_max[j] = N ? G.col(j).maxCoeff() : T(0);  // G >= 0: max |G|
   };
   for_each_index(M, N * M, column);
   nnz = 0;
-  for (long j = 0; j < M; ++j) nnz += count[j];
+  T g_max = 0;
+  for (long j = 0; j < M; ++j) {
+    nnz += count[j];
+    g_max = std::max(g_max, col_max[j]);
+  }
   const long max_sparse = long(kGwSparseFraction * double(N) * double(M));
-  return sparse_plan_from(G, S, gw_h_support_floor(G.cwiseAbs().maxCoeff(), N, M), max_sparse);
+  return sparse_plan_from(G, S, gw_h_support_floor(g_max, N, M), max_sparse);
 }
 
 }  // namespace
@@ -319,7 +329,15 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
     long plan_nnz = 0;
     const bool sparse = new_plan(log_K, log_u, log_v, logG, G, sp, plan_nnz);
     d.t_plan = lap();
-    if (sparse) {  // H and the objective from the non-zeros
+    const bool last = it + 1 == count;
+    double gw_last = 0;
+    // The last step's H would serve the objective only: <H, G> at the non-zeros instead. H's
+    // storage (H(G^k), already in log_K) is the scratch for G Cq.
+    const bool objective_only = last && sparse && !opt.final_h;
+    if (objective_only) {
+      sparse_plan_sums(sp, r, c);
+      gw_last = gw_objective_sparse(Cp, Cq, sp, r, c, ws, H);
+    } else if (sparse) {  // H and the objective from the non-zeros
       sparse_plan_sums(sp, r, c);
       gw_h_sparse(Cp, Cq, sp, r, c, ws, H);  // for the objective and the next outer step
     } else {  // new_plan found G dense against the support floor: the two-GEMM form, no second test
@@ -331,6 +349,7 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
     d.plan_nnz = plan_nnz;
     d.h_sparse = ws.last_sparse;
     d.h_nnz = ws.last_nnz;
+    d.h_objective_only = objective_only;
     auto each_nonzero = [&](auto&& fn) {
       if (sparse) {
         for (long j = 0; j < M; ++j)
@@ -341,7 +360,8 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
         for (long i = 0; i < N; ++i)
           if (G(i, j) != T(0)) fn(i, j, double(G(i, j)));
     };
-    outer_diagnostics(each_nonzero, Cpq, logG, H, logG_prev, r, c, mass_prev, mu, nu, opt, xi2_k, xi2_end, d);
+    outer_diagnostics(each_nonzero, Cpq, logG, H, logG_prev, r, c, mass_prev, mu, nu, opt, xi2_k, xi2_end,
+                      objective_only ? &gw_last : nullptr, d);
     mass_prev = d.mass;
     {
       // Fixed-point residuals from the inner loop's screened LSE (exact to its e^-50 bound)
@@ -368,7 +388,7 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
   res.log_plan = std::move(logG);
   res.log_u = std::move(log_u);
   res.log_v = std::move(log_v);
-  res.H = std::move(H);
+  if (opt.final_h) res.H = std::move(H);  // else H holds scratch or an earlier step's H: dropped
   if (!res.plan.allFinite() || (res.log_plan.array().isNaN()).any()) {
     res.status = CoupledStatus::NonFinite;
     res.message = "the plan has NaN or Inf entries (costs too large for this eps?)";

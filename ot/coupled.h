@@ -52,6 +52,11 @@ struct CoupledOtOptions {
   // potentials u = eps log_u carried over), then the final stage at eps. 0 = off (the paper).
   int eps_scaling_stages = 0;
   double eps_scaling_factor = 10.0;
+  // Also return H(G) of the final plan in CoupledOtResult::H. Off, the last outer step, whose H
+  // only enters the objective, evaluates <H(G), G> at the plan's non-zeros (gw_objective_sparse:
+  // no GEMM) when the plan is sparse, and res.H is empty. The plan and the history are the same
+  // either way (GW of the last step to rounding).
+  bool final_h = false;
 
   // The paper's Algorithm 1 as the reference reads it (these defaults).
   static CoupledOtOptions paper() { return {}; }
@@ -82,10 +87,11 @@ struct CoupledOuterDiag {
   // step of the new plan, the objective and residuals (eps-scaling stages, when on, are in
   // `seconds` only). plan_nnz: non-zeros of G^{k+1}; h_nnz: the entries its H step used (those
   // at or above gw_h_support_floor on the sparse path, all N M on the dense one);
-  // h_sparse: its H step took the sparse path (gw.h).
+  // h_sparse: its H step took the sparse path (gw.h); h_objective_only: the step formed no H,
+  // only <H(G), G> (the last step without final_h, sparse plan; t_h is then that evaluation).
   double t_kernel = 0, t_inner = 0, t_plan = 0, t_h = 0, t_diag = 0;
   long plan_nnz = 0, h_nnz = 0;
-  bool h_sparse = false;
+  bool h_sparse = false, h_objective_only = false;
 };
 
 enum class CoupledStatus { Ok, EmptyInput, NonFinite };
@@ -96,7 +102,7 @@ struct CoupledOtResult {
   Mat<T> plan;      // (N, M) G
   Mat<T> log_plan;  // (N, M) log G (-inf on empty rows / columns)
   Vec<T> log_u, log_v;
-  Mat<T> H;         // (N, M) H(G) of the final plan
+  Mat<T> H;         // (N, M) H(G) of the final plan with options.final_h, else empty (0 x 0)
   Vec<T> mu, nu;    // the marginals used (after normalisation)
   std::vector<CoupledOuterDiag> history;
   CoupledStatus status = CoupledStatus::Ok;

@@ -76,14 +76,18 @@ void sparse_plan_sums(const SparsePlan<T>& S, Vec<T>& r, Vec<T>& c) {
   }
 }
 
+namespace {
+
+// ws.tmp = (G Cq)^T (M, N) from S: CSR of G by rows (a counting sort of the column-ordered
+// entries, each row stays in column order), then per row i one thread's sequence of axpys
+// ws.tmp(:, i) = sum_j G_ij Cq(j, :)^T, so the result does not depend on the thread count.
 template <typename T>
-void gw_h_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, const Vec<T>& r, const Vec<T>& c,
-                 GwWorkspace<T>& ws, Mat<T>& H) {
+void sparse_g_cq_transposed(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, GwWorkspace<T>& ws,
+                            const char* who) {
   const long N = S.rows, M = S.cols;
   COTREG_CHECK(Cp.rows() == N && Cq.rows() == M && ws.CqT.rows() == M && long(S.col_ptr.size()) == M + 1,
-               "gw_h_sparse: plan is " << N << "x" << M << " but Cp is " << Cp.rows() << "x" << Cp.cols()
-                                       << " and Cq " << Cq.rows() << "x" << Cq.cols());
-  // CSR of G by rows (counting sort of the column-ordered entries: each row stays in column order).
+               who << ": plan is " << N << "x" << M << " but Cp is " << Cp.rows() << "x" << Cp.cols()
+                   << " and Cq " << Cq.rows() << "x" << Cq.cols());
   const long nnz = S.nnz();
   ws.row_ptr.assign(N + 1, 0);
   for (long t = 0; t < nnz; ++t) ++ws.row_ptr[S.row[t] + 1];
@@ -97,8 +101,6 @@ void gw_h_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, con
       ws.col_idx[p] = int(j);
       ws.val[p] = S.val[t];
     }
-  // tmp = (G Cq)^T (M, N): each column is one thread's sequence of axpys, so the result does not
-  // depend on the thread count.
   resize_huge(ws.tmp, M, N);
 #ifdef COTREG_HAVE_OPENMP
 #pragma omp parallel for schedule(static) if (double(nnz) * double(M) >= double(1 << 16))
@@ -108,10 +110,48 @@ void gw_h_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, con
     t.setZero();
     for (long k = ws.row_ptr[i]; k < ws.row_ptr[i + 1]; ++k) t.noalias() += ws.val[k] * ws.CqT.col(ws.col_idx[k]);
   }
+}
+
+}  // namespace
+
+template <typename T>
+void gw_h_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, const Vec<T>& r, const Vec<T>& c,
+                 GwWorkspace<T>& ws, Mat<T>& H) {
+  sparse_g_cq_transposed(Cp, Cq, S, ws, "gw_h_sparse");
   gw_h_marginal_terms(r, c, ws, H);
   gemm<T>(false, true, T(-2), ws.CpT.size() ? ws.CpT : Cp, ws.tmp, T(1), H);  // H += -2 Cp^T G Cq
-  ws.last_nnz = nnz;
+  ws.last_nnz = S.nnz();
   ws.last_sparse = true;
+}
+
+template <typename T>
+double gw_objective_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, const Vec<T>& r,
+                           const Vec<T>& c, GwWorkspace<T>& ws, Mat<T>& X) {
+  const long N = S.rows, M = S.cols;
+  COTREG_CHECK(r.size() == N && c.size() == M && ws.Cp2.rows() == N && ws.Cq2.rows() == M,
+               "gw_objective_sparse: marginals or workspace do not match the " << N << "x" << M << " plan");
+  sparse_g_cq_transposed(Cp, Cq, S, ws, "gw_objective_sparse");
+  transpose_into(ws.tmp, X);  // X = G Cq (N, M): its columns are what the dots read
+  const Vec<T> a = ws.Cp2.transpose() * r, b = ws.Cq2.transpose() * c;
+  // H_kl = (a_k + b_l) - 2 Cp(:, k)^T X(:, l) at each entry of S, formed as gw_h_sparse forms it:
+  // the cancellation (a + b is ~2000 times H on the paper's problems) stays per entry, as in H,
+  // instead of between two global sums (which lost three more digits, docs/ot.md section 2).
+  std::vector<double> col_sum(M, 0.0);
+  auto column = [&](long l) {
+    double s = 0;
+    for (long t = S.col_ptr[l]; t < S.col_ptr[l + 1]; ++t) {
+      const long k = S.row[t];
+      const T h = (a[k] + b[l]) + T(-2) * Cp.col(k).dot(X.col(l));
+      s += double(S.val[t]) * double(h);
+    }
+    col_sum[l] = s;
+  };
+  for_each_index(M, S.nnz() * N, column);
+  double gw = 0;
+  for (long l = 0; l < M; ++l) gw += col_sum[l];
+  ws.last_nnz = S.nnz();
+  ws.last_sparse = true;
+  return gw;
 }
 
 template <typename T>
@@ -199,6 +239,8 @@ void gw_h_backward(const Mat<T>& Cp, const Mat<T>& Cq, const Mat<T>& G, const Ma
   template void sparse_plan_sums<T>(const SparsePlan<T>&, Vec<T>&, Vec<T>&);                       \
   template void gw_h_sparse<T>(const Mat<T>&, const Mat<T>&, const SparsePlan<T>&, const Vec<T>&,  \
                                const Vec<T>&, GwWorkspace<T>&, Mat<T>&);                           \
+  template double gw_objective_sparse<T>(const Mat<T>&, const Mat<T>&, const SparsePlan<T>&, const Vec<T>&, \
+                                         const Vec<T>&, GwWorkspace<T>&, Mat<T>&);                 \
   template void gw_h<T>(const Mat<T>&, const Mat<T>&, const Mat<T>&, GwWorkspace<T>&, Mat<T>&);    \
   template void gw_h_dense<T>(const Mat<T>&, const Mat<T>&, const Mat<T>&, const Vec<T>&, const Vec<T>&, \
                               GwWorkspace<T>&, Mat<T>&);                                           \

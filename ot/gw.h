@@ -80,6 +80,16 @@ template <typename T>
 void gw_h_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, const Vec<T>& r, const Vec<T>& c,
                  GwWorkspace<T>& ws, Mat<T>& H);
 
+// <H(G), G> = sum_kl H(G)_kl G_kl over the plan's non-zeros S without forming H (the solver's
+// last outer step, where H is needed for the objective only): H only at S's entries,
+//   H_kl = a_k + b_l - 2 Cp(:, k)^T X(:, l),   a = (Cp o Cp)^T r,  b = (Cq o Cq)^T c,  X = G Cq (N, M)
+// X by 2 nnz M flops as in gw_h_sparse, then one dot of length N per entry of S (2 nnz N flops):
+// no 2 N^2 M GEMM. r, c: the plan's marginals (sparse_plan_sums). X: (N, M) scratch (receives
+// G Cq). Summed in double, per column and then in column order (thread-count independent).
+template <typename T>
+double gw_objective_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<T>& S, const Vec<T>& r,
+                           const Vec<T>& c, GwWorkspace<T>& ws, Mat<T>& X);
+
 // H: (N, M). Cp: (N, N), Cq: (M, M), G: (N, M); ws prepared for Cp, Cq. Takes the sparse path
 // (sparse_plan_from, gw_h_sparse) when at most kGwSparseFraction of G is at or above
 // gw_h_support_floor.

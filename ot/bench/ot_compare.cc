@@ -62,10 +62,10 @@ double row_argmax_agreement(const Mat<double>& a, const Mat<double>& b) {
 
 int main(int argc, char** argv) try {
   COTREG_CHECK(argc >= 2, "usage: ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps E] [--sinkhorn-iters K] "
-                          "[--sinkhorn-repeats R] [--study 0|1] [--float 0|1]");
+                          "[--sinkhorn-repeats R] [--study 0|1] [--float 0|1] [--final-h 0|1]");
   const std::string dir = argv[1];
   std::vector<int> threads = {1, 2};
-  int repeats = 3, sk_iters = 1000, study = 0, sk_repeats = -1, run_float = 1;
+  int repeats = 3, sk_iters = 1000, study = 0, sk_repeats = -1, run_float = 1, final_h = 0;
   double sk_eps = 0.01;
   for (int a = 2; a + 1 < argc; a += 2) {
     const std::string k = argv[a], v = argv[a + 1];
@@ -85,6 +85,8 @@ int main(int argc, char** argv) try {
       sk_repeats = std::stoi(v);
     } else if (k == "--float") {
       run_float = std::stoi(v);
+    } else if (k == "--final-h") {  // 1: the last step also forms H (res.H), as before session 15
+      final_h = std::stoi(v);
     } else if (k == "--sinkhorn-iters") {
       sk_iters = std::stoi(v);
     } else {
@@ -106,6 +108,7 @@ int main(int argc, char** argv) try {
   const Vec<double> mu = npy_vector(dir + "/mu.npy"), nu = npy_vector(dir + "/nu.npy");
   CoupledOtOptions opt = coupled_options_from_reference(params);
   opt.marginals = Marginals::Raw;  // the bundle's mu, nu are already the marginals used
+  opt.final_h = final_h != 0;
   using clock = std::chrono::steady_clock;
 
   nlohmann::json out;
@@ -113,6 +116,7 @@ int main(int argc, char** argv) try {
   out["N"] = Cpq.rows();
   out["M"] = Cpq.cols();
   out["outer_count"] = opt.resolved_outer_count();
+  out["final_h"] = opt.final_h;
   out["malloc_tuned"] = malloc_tuned;
   out["gemm_backend"] = gemm_backend() == GemmBackend::Eigen ? "eigen" : "openblas";
   CoupledOtResult<double> base;  // our double plan (identical for every thread count, tested)
@@ -145,6 +149,7 @@ int main(int argc, char** argv) try {
     row["coupled_per_outer_s"] = median(times) / opt.resolved_outer_count();
     row["plan_max_abs_diff_rel"] = (r.plan - G_ref).cwiseAbs().maxCoeff() / G_ref.maxCoeff();
     row["E_final"] = r.history.back().E;
+    row["solver_s"] = r.seconds;  // the last repeat, timed inside coupled_ot (steps + set-up + checks)
     row["workspace_MB"] = double(r.workspace_bytes) / 1e6;
     row["sinkhorn_eps"] = sk_eps;
     row["sinkhorn_iters"] = sk_iters;

@@ -4,12 +4,14 @@
 
 #include <cstdio>
 #include <fstream>
+#include "tests/temp_dir.h"
 
 namespace cotreg::ag {
 namespace {
 
 std::string write_tmp(const std::string& name, const std::string& text) {
-  std::string path = ::testing::TempDir() + name;
+  static const test::TempDir dir("autograd_reference");  // removed at exit
+  const std::string path = dir.file(name);
   std::ofstream(path) << text;
   return path;
 }

@@ -9,6 +9,7 @@
 #include "autograd/ops/reduce.h"
 #include "nn/checkpoint.h"
 #include "tests/kpconv/test_util.h"
+#include "tests/temp_dir.h"
 
 namespace cotreg {
 namespace {
@@ -166,7 +167,8 @@ TEST(Backbone, CheckpointRestoresKernelPointsAndWeights) {
   c.seed = 99;
   Backbone b = backbone_make(c);
   ASSERT_NE(a.model.encoder[1].conv.kernel_points.to_vector(), b.encoder[1].conv.kernel_points.to_vector());
-  const std::string path = ::testing::TempDir() + "/kpconv_backbone.ckpt";
+  const test::TempDir dir("kpconv_backbone");
+  const std::string path = dir.file("kpconv_backbone.ckpt");
   nn::checkpoint_save(path, nn::checkpoint_capture(backbone_named_params(a.model, true), nullptr, 0, 0, "", ""));
   nn::NamedParams pb = backbone_named_params(b, true);
   nn::checkpoint_restore(nn::checkpoint_load(path), pb, nullptr);

@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "nn/layers.h"
+#include "tests/temp_dir.h"
 
 namespace cotreg::nn {
 namespace {
@@ -20,8 +21,6 @@ struct Model {
     return p;
   }
 };
-
-std::string tmp_path(const std::string& name) { return ::testing::TempDir() + name; }
 
 std::string error_of(const std::function<void()>& f) {
   try {
@@ -45,9 +44,10 @@ TEST(Checkpoint, RoundTripRestoresParamsOptimizerRngAndCounters) {
   Model a;
   Optimizer opt_a = adam_create(a.params(), AdamOptions{});
   Checkpoint c = trained_checkpoint(a, opt_a);
-  const std::string path = tmp_path("ckpt_roundtrip.bin");
+  const test::TempDir dir("ckpt_roundtrip");
+  const std::string path = dir.file("ckpt_roundtrip.bin");
   checkpoint_save(path, c);
-  for (const auto& e : std::filesystem::directory_iterator(::testing::TempDir()))
+  for (const auto& e : std::filesystem::directory_iterator(dir.path))
     EXPECT_EQ(e.path().string().find("ckpt_roundtrip.bin.tmp"), std::string::npos) << "temp file left behind";
 
   Model b;  // same architecture, different values (seed 1 too, so perturb)
@@ -91,7 +91,8 @@ TEST(Checkpoint, MismatchedModelNamesEveryMissingExtraAndMisShapedTensor) {
 
 TEST(Checkpoint, CorruptedVersionChecksumAndTruncationAreDetected) {
   Model a;
-  const std::string path = tmp_path("ckpt_bad.bin");
+  const test::TempDir dir("ckpt_bad");
+  const std::string path = dir.file("ckpt_bad.bin");
   checkpoint_save(path, checkpoint_capture(a.params(), nullptr, 1, 1, "cfg", ""));
   std::string bytes;
   {
@@ -99,8 +100,8 @@ TEST(Checkpoint, CorruptedVersionChecksumAndTruncationAreDetected) {
     bytes.assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
   }
   auto write = [&](const std::string& name, const std::string& b) {
-    std::ofstream(tmp_path(name), std::ios::binary) << b;
-    return tmp_path(name);
+    std::ofstream(dir.file(name), std::ios::binary) << b;
+    return dir.file(name);
   };
   std::string v2 = bytes;
   v2[8] = 2;
@@ -112,7 +113,7 @@ TEST(Checkpoint, CorruptedVersionChecksumAndTruncationAreDetected) {
             std::string::npos);
   EXPECT_NE(error_of([&] { checkpoint_load(write("magic.bin", "hello world, not a checkpoint at all")); }).find("bad magic"),
             std::string::npos);
-  EXPECT_NE(error_of([&] { checkpoint_load(tmp_path("does_not_exist.bin")); }).find("cannot open"), std::string::npos);
+  EXPECT_NE(error_of([&] { checkpoint_load(dir.file("does_not_exist.bin")); }).find("cannot open"), std::string::npos);
   EXPECT_NO_THROW(checkpoint_load(path));
 }
 

@@ -113,5 +113,21 @@ TEST(CoupledParityFloor, TheFixturesReachTheSupportFloorPath) {
   EXPECT_GE(floor_steps, 20) << "of " << steps << " outer steps";
 }
 
+TEST(CoupledParityFloor, MostFixturesEndWithTheObjectiveOnlyStep) {
+  // PlanMatchesNumpyReference checks every step's E against the reference, the last one
+  // included; that covers gw_objective_sparse only where the last plan is sparse. Count them.
+  int objective_only = 0;
+  for (const char* name : kCases) {
+    const std::string dir = fixture_dir(name);
+    const CoupledOtOptions opt = coupled_options_from_reference(testing::read_json(dir + "/params.json"));
+    const auto res = coupled_ot<double>(npy_matrix(dir + "/Cpq.npy"), npy_matrix(dir + "/Cp.npy"),
+                                        npy_matrix(dir + "/Cq.npy"), npy_vector(dir + "/o_p.npy"),
+                                        npy_vector(dir + "/o_q.npy"), opt);
+    for (size_t t = 0; t + 1 < res.history.size(); ++t) EXPECT_FALSE(res.history[t].h_objective_only) << name;
+    objective_only += res.history.back().h_objective_only;
+  }
+  EXPECT_GE(objective_only, 8) << "of " << std::size(kCases) << " fixtures";
+}
+
 }  // namespace
 }  // namespace cotreg::ot

@@ -3,6 +3,7 @@
 #include "common/check.h"
 #include "ot/costs.h"
 #include "ot/extract.h"
+#include "ot/gw.h"
 
 #include <gtest/gtest.h>
 
@@ -124,9 +125,51 @@ TEST(CoupledOt, OneAndTwoThreadsGiveIdenticalPlans) {
   omp_set_num_threads(saved);
   EXPECT_EQ((r1.log_plan - r2.log_plan).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_EQ((r3.log_plan - r4.log_plan).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_TRUE(r1.history.back().h_objective_only);  // the last step's <H, G> is threaded too
+  EXPECT_EQ(r1.history.back().E, r2.history.back().E);
+  EXPECT_EQ(r3.history.back().E, r4.history.back().E);
 #else
   SUCCEED() << "built without OpenMP: one thread only";
 #endif
+}
+
+TEST(CoupledOt, FinalHOnlyAddsHAndLeavesPlanAndHistoryUnchanged) {
+  // Without final_h the last step evaluates <H, G> on the plan's non-zeros and forms no H; with
+  // it, res.H is H of the final plan. Everything else must agree: the plan bit for bit, the
+  // history exactly except the last step's GW terms (to rounding).
+  const long N = 60, M = 50;
+  const Mat<double> f = gaussian(N, 8, 15), g = gaussian(M, 8, 16);
+  const Mat<double> X = gaussian(N, 3, 17), Y = gaussian(M, 3, 18);
+  const Mat<double> Cpq = cost_feature<double>(f, g), Cp = cost_structure<double>(X, f, 0.1),
+                    Cq = cost_structure<double>(Y, g, 0.1);
+  const Vec<double> mu = Vec<double>::Constant(N, 0.5), nu = Vec<double>::Constant(M, 0.6);
+  CoupledOtOptions o;
+  o.n_outer = 5;
+  const auto a = coupled_ot<double>(Cpq, Cp, Cq, mu, nu, o);
+  o.final_h = true;
+  const auto b = coupled_ot<double>(Cpq, Cp, Cq, mu, nu, o);
+  ASSERT_EQ(a.history.size(), b.history.size());
+  const auto &la = a.history.back(), &lb = b.history.back();
+  ASSERT_TRUE(la.h_objective_only) << "the last plan must be sparse here (" << la.plan_nnz << " non-zeros)";
+  EXPECT_FALSE(lb.h_objective_only);
+  EXPECT_TRUE(lb.h_sparse);
+  EXPECT_EQ(la.h_nnz, lb.h_nnz);
+  EXPECT_EQ(a.H.size(), 0);
+  ASSERT_EQ(b.H.rows(), N);
+  ASSERT_EQ(b.H.cols(), M);
+  const Mat<double> H = gw_h<double>(Cp, Cq, b.plan);
+  EXPECT_LE((b.H - H).cwiseAbs().maxCoeff(), 1e-12 * H.cwiseAbs().maxCoeff());
+  EXPECT_EQ((a.log_plan - b.log_plan).cwiseAbs().maxCoeff(), 0.0);
+  for (size_t t = 0; t + 1 < a.history.size(); ++t) {
+    EXPECT_EQ(a.history[t].E, b.history[t].E) << t;
+    EXPECT_EQ(a.history[t].GW, b.history[t].GW) << t;
+  }
+  EXPECT_GT(la.GW, 0.0);
+  EXPECT_NEAR(la.GW, lb.GW, 1e-12 * lb.GW);
+  EXPECT_NEAR(la.GW, (H.array() * b.plan.array()).sum(), 1e-12 * lb.GW);
+  EXPECT_NEAR(la.E, lb.E, 1e-12 * std::abs(lb.E));
+  EXPECT_EQ(la.W, lb.W);
+  EXPECT_EQ(la.mass, lb.mass);
 }
 
 TEST(CoupledOt, ZeroOverlapEntryGivesEmptyRowAtPaperEps) {

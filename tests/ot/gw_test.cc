@@ -1,5 +1,7 @@
 #include "ot/gw.h"
 
+#include "common/check.h"
+
 #include <gtest/gtest.h>
 
 #include <random>
@@ -57,6 +59,59 @@ TEST(GwH, SparsePlanPathMatchesBruteForce) {
     const Mat<double> Hb = gw_h_bruteforce(Cp, Cq, G);
     EXPECT_LE((H - Hb).cwiseAbs().maxCoeff(), 1e-12 * Hb.cwiseAbs().maxCoeff()) << rep;
   }
+}
+
+TEST(GwObjective, SparseFormEqualsHTimesGSummedAndTheQuadrupleSum) {
+  // <H(G), G> without H: against sum_kl H_kl G_kl by the brute-force H, on sparse plans with
+  // empty rows and columns, symmetric and asymmetric Cp, Cq, in double and float.
+  std::mt19937 rng(11);
+  for (int rep = 0; rep < 3; ++rep) {
+    Mat<double> Cp = rnd(16, 16, rng), Cq = rnd(24, 24, rng);
+    if (rep == 0) Cp = (Cp + Cp.transpose()).eval();
+    if (rep == 1) Cq = (Cq + Cq.transpose()).eval();
+    Mat<double> G = Mat<double>::Zero(16, 24);
+    for (int k = 0; k < 30; ++k) G(int(rng() % 14), int(rng() % 22)) = 0.1 + double(rng() % 100) / 50;
+    SparsePlan<double> S;
+    ASSERT_TRUE(sparse_plan_from(G, S));
+    Vec<double> r, c;
+    sparse_plan_sums(S, r, c);
+    GwWorkspace<double> ws;
+    ws.prepare(Cp, Cq);
+    Mat<double> X;
+    const double gw = gw_objective_sparse(Cp, Cq, S, r, c, ws, X);
+    const double ref = (gw_h_bruteforce(Cp, Cq, G).array() * G.array()).sum();
+    EXPECT_NEAR(gw, ref, 1e-13 * ref) << rep;
+    EXPECT_LE((X - G * Cq).cwiseAbs().maxCoeff(), 1e-13 * (G * Cq).cwiseAbs().maxCoeff());  // X = G Cq
+    EXPECT_TRUE(ws.last_sparse);
+    EXPECT_EQ(ws.last_nnz, S.nnz());
+
+    SparsePlan<float> Sf;
+    ASSERT_TRUE(sparse_plan_from(Mat<float>(G.cast<float>()), Sf));
+    Vec<float> rf, cf;
+    sparse_plan_sums(Sf, rf, cf);
+    GwWorkspace<float> wf;
+    wf.prepare(Cp.cast<float>(), Cq.cast<float>());
+    Mat<float> Xf;
+    EXPECT_NEAR(gw_objective_sparse<float>(Cp.cast<float>(), Cq.cast<float>(), Sf, rf, cf, wf, Xf), ref, 1e-5 * ref);
+  }
+}
+
+TEST(GwObjective, EmptyPlanGivesZeroAndWrongShapesThrow) {
+  std::mt19937 rng(2);
+  const Mat<double> Cp = rnd(5, 5, rng), Cq = rnd(7, 7, rng);
+  SparsePlan<double> S;
+  ASSERT_TRUE(sparse_plan_from(Mat<double>(Mat<double>::Zero(5, 7)), S));
+  Vec<double> r, c;
+  sparse_plan_sums(S, r, c);
+  GwWorkspace<double> ws;
+  ws.prepare(Cp, Cq);
+  Mat<double> X;
+  EXPECT_EQ(gw_objective_sparse(Cp, Cq, S, r, c, ws, X), 0.0);
+  const Vec<double> r_bad = Vec<double>::Zero(4);
+  EXPECT_THROW(gw_objective_sparse(Cp, Cq, S, r_bad, c, ws, X), Error);
+  GwWorkspace<double> other;
+  other.prepare(Cq, Cp);  // prepared for swapped sizes
+  EXPECT_THROW(gw_objective_sparse(Cp, Cq, S, r, c, other, X), Error);
 }
 
 TEST(GwH, SupportFloorIsTheLargestEntryTimesTwoToTheMinusDigitsPlus8OverNM) {

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "../test_util.h"
+#include "tests/temp_dir.h"
 #include "common/check.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/file_util.h"
@@ -85,9 +86,9 @@ std::string make_list_without_gt(const std::string& root) {
 }
 
 TEST(EvalTable, InferenceIsBitIdenticalWithAndWithoutGroundTruthFiles) {
-  const std::string base = test::temp_path("eval_gt");
-  const Dataset with = dataset_open(make_folder_with_gt(base + "/with"));
-  const Dataset without = dataset_open(make_list_without_gt(base + "/without"));
+  const test::TempDir base("eval_gt");
+  const Dataset with = dataset_open(make_folder_with_gt(base.file("with")));
+  const Dataset without = dataset_open(make_list_without_gt(base.file("without")));
   ASSERT_EQ(with.pairs.size(), 1u);
   ASSERT_TRUE(with.pairs[0].has_gt);
   ASSERT_FALSE(without.pairs[0].has_gt);
@@ -128,7 +129,8 @@ TEST(EvalTable, InferenceIsBitIdenticalWithAndWithoutGroundTruthFiles) {
 }
 
 TEST(EvalTable, CellsTakeTheMostConfidentCorrespondences) {
-  const Dataset ds = dataset_open(make_folder_with_gt(test::temp_path("eval_topn")));
+  const test::TempDir dir("eval_topn");
+  const Dataset ds = dataset_open(make_folder_with_gt(dir.path));
   const PairEntry& e = ds.pairs[0];
   EvalTableOptions o = small_options();
   o.estimators = {Estimator::kSvd};
@@ -162,7 +164,8 @@ TEST(EvalTable, CellsTakeTheMostConfidentCorrespondences) {
 }
 
 TEST(EvalTable, InferenceIsIdenticalForOneAndTwoThreads) {
-  const Dataset ds = dataset_open(make_folder_with_gt(test::temp_path("eval_threads")));
+  const test::TempDir dir("eval_threads");
+  const Dataset ds = dataset_open(make_folder_with_gt(dir.path));
   const PairEntry& e = ds.pairs[0];
   const PointCloud src = cloud_read(e.source), tgt = cloud_read(e.target);
   auto run_with = [&](int threads) {
@@ -189,7 +192,8 @@ TEST(EvalTable, InferenceIsIdenticalForOneAndTwoThreads) {
 }
 
 TEST(EvalTable, ResumesWithoutRedoingFinishedPairs) {
-  const std::string root = make_folder_with_gt(test::temp_path("eval_resume"));
+  const test::TempDir dir("eval_resume");
+  const std::string root = make_folder_with_gt(dir.path);
   // Two pairs: (0, 6) and the same pair again under another index.
   const std::string pairs = io_read_file(root + "/pairs.txt");
   const std::string last(io_split_lines(pairs).back());
@@ -356,7 +360,8 @@ TEST(EvalTable, OptionsAreValidated) {
 // group), the FPFH row has none, the record's JSON keeps it, and the resume identity carries the
 // search, which is absent when it is off so older runs still resume.
 TEST(EvalTable, RotationSearchRecordsTheChosenHypothesisAndEntersTheResumeIdentity) {
-  const std::string list = make_list_without_gt(::testing::TempDir() + "/eval_table_rotation");
+  const test::TempDir dir("eval_table_rotation");
+  const std::string list = make_list_without_gt(dir.path);
   const Dataset ds = dataset_open(list);
   const PointCloud src = cloud_read(ds.pairs[0].source), tgt = cloud_read(ds.pairs[0].target);
   EvalTableOptions o = small_options();

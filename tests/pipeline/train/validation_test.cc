@@ -8,20 +8,18 @@
 #include "pipeline/io/file_util.h"
 #include "pipeline/train/trainer.h"
 #include "tests/pipeline/model/tiny_config.h"
+#include "tests/temp_dir.h"
 
 namespace cotreg {
 namespace {
-
-namespace fs = std::filesystem;
 
 // An untrained 15 cm model: small enough for a test.
 CotregModel tiny_model() { return cotreg_model_make(test::tiny_cotreg_config()); }
 
 std::string write_pair_list(const std::string& name, const std::string& T16) {
-  const fs::path dir = fs::temp_directory_path() / ("cotreg_validation_test_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
+  static const test::TempDir dir("validation");  // shared by this file's tests, removed at exit
   const std::string cloud = std::string(COTREG_DATA_DIR) + "/single_scans_unposed/sunrgbd_000017_view.ply";
-  const std::string path = (dir / name).string();
+  const std::string path = dir.file(name);
   io_write_file_atomic(path, cloud + " " + cloud + (T16.empty() ? "" : " " + T16) + "\n");
   return path;
 }
