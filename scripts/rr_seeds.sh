@@ -6,7 +6,8 @@
 # Usage: scripts/rr_seeds.sh [MODEL] [DATA] [N] [OUT]
 #   defaults: models/cotreg-cpu-small-v1t.bin ../shared/data/3dmatch 5 rr_seeds
 # env: EXTRA (more eval flags for both rows, e.g. "--confidence 1"), MODEL_EXTRA (flags for the
-# learned row only, e.g. "--rotation-search o24"), THREADS (1), COTREG_BIN.
+# learned row only, e.g. "--rotation-search o24": the FPFH row refuses learned-path flags),
+# THREADS (1), COTREG_BIN.
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 MODEL=${1:-$ROOT/models/cotreg-cpu-small-v1t.bin}

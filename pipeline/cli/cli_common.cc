@@ -22,46 +22,46 @@ void RegisterCli::add_to(CLI::App* app) {
   app->add_option("--features", features, "descriptor: fpfh (classical) or cotreg (needs --model)")
       ->check(CLI::IsMember({"fpfh", "cotreg"}))->capture_default_str();
   app->add_option("--model", model_path, "trained COTReg model file (implies --features cotreg)");
-  app->add_option("--ot-override", ot_override,
+  learned_only.push_back(app->add_option("--ot-override", ot_override,
                   "learned path: JSON that changes the model's OT solvers at inference, e.g. "
                   "'{\"coarse_ot\": {\"eps\": 0.01, \"n_inner\": 1000, \"inner_tol\": 1e-6}}' (keys of coarse_ot / fine_ot: "
-                  "eps, tau, n_inner, n_outer, xi1, xi2, inner_tol; docs/cli.md)");
-  app->add_option("--samples", num_samples, "learned path: keep the n most confident correspondences (0 = all)")->capture_default_str();
-  app->add_option("--corr-distance", corr_distance, "learned path: RANSAC inlier distance in metres")->capture_default_str();
-  app->add_option("--matcher", matcher, "learned path: cot (coupled OT, the paper), mnn (mutual nearest neighbours on the same features) cot-pm (coupled OT with xi2 = 0: pointwise matching only), cot-mnn (coarse OT, fine mutual NN) or mnn-cot (coarse mutual NN, fine OT)")
-      ->check(CLI::IsMember({"cot", "mnn", "cot-pm", "cot-mnn", "mnn-cot"}))->capture_default_str();
-  app->add_option("--fine-extraction", fine_extraction,
+                  "eps, tau, n_inner, n_outer, xi1, xi2, inner_tol; docs/cli.md)"));
+  learned_only.push_back(app->add_option("--samples", num_samples, "learned path: keep the n most confident correspondences (0 = all)")->capture_default_str());
+  learned_only.push_back(app->add_option("--corr-distance", corr_distance, "learned path: RANSAC inlier distance in metres")->capture_default_str());
+  learned_only.push_back(app->add_option("--matcher", matcher, "learned path: cot (coupled OT, the paper), mnn (mutual nearest neighbours on the same features) cot-pm (coupled OT with xi2 = 0: pointwise matching only), cot-mnn (coarse OT, fine mutual NN) or mnn-cot (coarse mutual NN, fine OT)")
+      ->check(CLI::IsMember({"cot", "mnn", "cot-pm", "cot-mnn", "mnn-cot"}))->capture_default_str());
+  learned_only.push_back(app->add_option("--fine-extraction", fine_extraction,
                   "learned path: correspondences from each fine OT plan: union (row argmax U column argmax, CoFiNet) or "
                   "mutual (entries that are both)")
-      ->check(CLI::IsMember({"union", "mutual"}))->capture_default_str();
-  app->add_option("--max-coarse", max_coarse,
+      ->check(CLI::IsMember({"union", "mutual"}))->capture_default_str());
+  learned_only.push_back(app->add_option("--max-coarse", max_coarse,
                   "learned path: keep the K most confident coarse (superpoint) matches before the fine level (0 = all; "
-                  "GeoTransformer keeps 256)")->capture_default_str();
-  app->add_option("--fine-confidence", fine_confidence,
+                  "GeoTransformer keeps 256)")->capture_default_str());
+  learned_only.push_back(app->add_option("--fine-confidence", fine_confidence,
                   "learned path: confidence of a fine correspondence (times the coarse score): patch-max (G_kl / max G of "
                   "its patch pair) or dual (G_kl^2 / (row sum x column sum), ranks across patch pairs)")
-      ->check(CLI::IsMember({"patch-max", "dual"}))->capture_default_str();
-  app->add_option("--rotation-search", rotation_search,
+      ->check(CLI::IsMember({"patch-max", "dual"}))->capture_default_str());
+  learned_only.push_back(app->add_option("--rotation-search", rotation_search,
                   "learned path: test-time rotation search: run the network on the source turned by every rotation of "
                   "this set and keep the hypothesis with the most RANSAC inliers: none, t12, o24 or i60 (rotation groups, "
                   "covering radius 90 / 63 / 44 deg) or plane (the source's dominant plane normal onto each of the "
                   "target's three, both signs, spun in --rotation-spin steps: 73 at 30 deg); the cost is that many "
                   "forward passes. Default: the model file's stored setting (`cotreg retune --rotation-search`; none "
                   "if it stores none); none is the paper's one-pass protocol")
-      ->check(CLI::IsMember({"none", "t12", "o24", "i60", "plane"}));
-  app->add_option("--rotation-spin", rotation_spin, "learned path, --rotation-search plane: spin step in degrees (divides 360)")
-      ->capture_default_str();
-  app->add_option("--rotation-selection", rotation_selection,
+      ->check(CLI::IsMember({"none", "t12", "o24", "i60", "plane"})));
+  learned_only.push_back(app->add_option("--rotation-spin", rotation_spin, "learned path, --rotation-search plane: spin step in degrees (divides 360)")
+      ->capture_default_str());
+  learned_only.push_back(app->add_option("--rotation-selection", rotation_selection,
                   "learned path, with --rotation-search: the most confident correspondences of each hypothesis the "
-                  "selection RANSAC sees (0 = all)")->capture_default_str();
+                  "selection RANSAC sees (0 = all)")->capture_default_str());
   app->add_option("--estimator", estimator, "pose estimator on the matches")->check(CLI::IsMember({"ransac", "svd", "lgr"}))->capture_default_str();
-  app->add_option("--lgr-radius", lgr_radius,
+  learned_only.push_back(app->add_option("--lgr-radius", lgr_radius,
                   "learned path, --estimator lgr: inlier radius (m) that scores the per-patch hypotheses and refines the best")
-      ->capture_default_str();
-  app->add_option("--lgr-local", lgr_local,
+      ->capture_default_str());
+  learned_only.push_back(app->add_option("--lgr-local", lgr_local,
                   "learned path, --estimator lgr: a patch pair's hypotheses: fit (one weighted fit of its matches, "
                   "GeoTransformer) or triplets (every triplet of its 8 most confident matches)")
-      ->check(CLI::IsMember({"fit", "triplets"}))->capture_default_str();
+      ->check(CLI::IsMember({"fit", "triplets"}))->capture_default_str());
   app->add_option("--refine", refine, "refinement after the estimator")->check(CLI::IsMember({"none", "icp"}))->capture_default_str();
   app->add_option("--max-iterations", opts.ransac.max_iterations, "RANSAC iterations")->capture_default_str();
   app->add_option("--confidence", opts.ransac.confidence, "RANSAC confidence (1 = never stop early)")->capture_default_str();
@@ -83,6 +83,10 @@ void RegisterCli::finalize() {
   r.max_correspondence_distance = opts.ransac_distance_factor * opts.voxel;
   r.validate();
   if (!model_path.empty()) features = "cotreg";
+  if (features != "cotreg")
+    for (const CLI::Option* o : learned_only)
+      COTREG_CHECK(o->count() == 0, o->get_name() << " is a learned-path option: it needs --model FILE "
+                                                   "(the FPFH path has no use for it)");
   if (features != "cotreg" && rotation_search.empty()) rotation_search = "none";
   COTREG_CHECK(opts.estimator != Estimator::kLgr || features == "cotreg",
                "--estimator lgr needs the learned path (--model FILE): FPFH matches have no patch groups");
@@ -136,7 +140,11 @@ PairReport register_and_report(const PairEntry& e, const Eigen::Matrix<double, 6
   r.has_gt = e.has_gt;
   const PointCloud src = cloud_read(e.source);
   const PointCloud tgt = cloud_read(e.target);
-  r.reg = estimate(src, tgt);
+  try {
+    r.reg = estimate(src, tgt);
+  } catch (const Error& err) {  // name the pair: "the source cloud has 0 points" alone says not which
+    throw Error(e.source + " -> " + e.target + ": " + err.what());
+  }
   r.ok = r.reg.ok;
   r.status = r.reg.status;
   r.T = r.reg.T;

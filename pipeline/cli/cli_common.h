@@ -53,6 +53,9 @@ struct RegisterCli {
   double rotation_spin = 30;                  // --rotation-spin: spin step (deg) of --rotation-search plane
   std::shared_ptr<const CotregModel> model;  // loaded by finalize()
   LearnedRegisterOptions learned;
+  // The learned-path options add_to() declared: finalize() refuses them, when given, on the
+  // FPFH path (no --model), which would otherwise ignore them without a word.
+  std::vector<const CLI::Option*> learned_only;
   void add_to(CLI::App* app);
   void finalize();  // maps the strings into opts and validates, loads the model; throws cotreg::Error
 };

@@ -2,6 +2,7 @@
 #include <iostream>
 
 #include "pipeline/cli/cli_common.h"
+#include "pipeline/io/file_util.h"
 #include "pipeline/io/transform_text.h"
 
 namespace cotreg {
@@ -22,6 +23,9 @@ Subcommand cli_add_register(CLI::App& root) {
   app->add_flag("--json", args->json, "print a JSON summary as the last line");
   args->reg.add_to(app);
   return {app, [args]() {
+            // Outputs are checked before the work (a registration can take minutes), inputs by their readers.
+            if (!args->out.empty()) io_check_output_path(args->out, "--out");
+            if (!args->save_corr.empty()) io_check_output_path(args->save_corr, "--save-corr");
             args->reg.finalize();
             const RegisterCli& reg = args->reg;
             if (reg.model)

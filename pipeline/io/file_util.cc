@@ -50,6 +50,16 @@ bool io_is_file(const std::string& path) {
   return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
 }
 
+void io_check_output_path(const std::string& path, const char* what) {
+  if (path.empty()) throw Error(std::string(what) + ": empty path");
+  if (io_is_dir(path)) throw Error(std::string(what) + " " + path + ": is a directory");
+  const std::size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+  if (!io_is_dir(dir)) throw Error(std::string(what) + " " + path + ": folder " + dir + " does not exist");
+  if (::access(dir.c_str(), W_OK) != 0)
+    throw Error(std::string(what) + " " + path + ": folder " + dir + " is not writable (" + std::strerror(errno) + ")");
+}
+
 bool io_is_dir(const std::string& path) {
   struct stat st;
   return ::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode);

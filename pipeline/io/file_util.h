@@ -15,6 +15,11 @@ std::string io_read_file(const std::string& path);
 // Throws cotreg::Error naming the file on failure (the temporary is removed).
 void io_write_file_atomic(const std::string& path, std::string_view bytes);
 
+// Throws cotreg::Error ("<what> <path>: ...") unless `path` can be written by
+// io_write_file_atomic: its folder exists and is writable and `path` is not a directory. For a
+// command to check its outputs before the work, not after.
+void io_check_output_path(const std::string& path, const char* what);
+
 // True if `path` is an existing regular file / directory.
 bool io_is_file(const std::string& path);
 bool io_is_dir(const std::string& path);

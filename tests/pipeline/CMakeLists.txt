@@ -11,6 +11,7 @@ cotreg_add_tests(pipeline_tests
     io/datasets_test.cc
     io/fuzz_corpus_test.cc
     io/plot_test.cc
+    io/file_util_test.cc
     geometry/transform_test.cc
     geometry/subsample_test.cc
     geometry/neighbors_test.cc

@@ -3,3 +3,7 @@ add_test(NAME Cli.RegisterRunsTheModelFilesStoredRotationSearch
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/stored_rotation_search_test.sh $<TARGET_FILE:cotreg> ${CMAKE_SOURCE_DIR}
                  ${COTREG_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/stored_rotation_search)
 set_tests_properties(Cli.RegisterRunsTheModelFilesStoredRotationSearch PROPERTIES TIMEOUT 300)
+add_test(NAME Cli.BadInputFailsWithAnErrorNamingTheFile
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_test.sh $<TARGET_FILE:cotreg> ${CMAKE_SOURCE_DIR}
+                 ${COTREG_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/bad_input)
+set_tests_properties(Cli.BadInputFailsWithAnErrorNamingTheFile PROPERTIES TIMEOUT 120)

@@ -1,0 +1,37 @@
+#!/bin/bash
+# CLI test: bad input to `cotreg register` ends with a non-zero exit and an error that names the
+# file and the problem (NaN in a cloud, an empty cloud, a missing file, a truncated model), and a
+# learned-path flag without --model is refused instead of silently ignored. Nothing here runs
+# the network; a few seconds.
+# Usage: bad_input_test.sh COTREG_BIN SOURCE_DIR DATA_DIR WORK_DIR
+set -euo pipefail
+BIN=$1 SRC=$2 DATA=$3 WORK=$4
+TGT=$DATA/3dmatch/fragments/7-scenes-redkitchen/cloud_bin_0.ds025.ply
+rm -rf "$WORK" && mkdir -p "$WORK"
+fail() { echo "FAIL: $*" >&2; exit 1; }
+export OMP_WAIT_POLICY=PASSIVE
+
+header='ply\nformat ascii 1.0\nelement vertex %d\nproperty float x\nproperty float y\nproperty float z\nend_header\n'
+printf "${header}0 0 0\nnan 1 2\n1 1 1\n" 3 > "$WORK/nan.ply"
+printf "$header" 0 > "$WORK/empty.ply"
+head -c 1000 "$SRC/models/cotreg-cpu-small-v1t.bin" > "$WORK/truncated.bin"
+
+# expect_error WHAT PATTERN... -- ARGS: register must fail, its stderr must match every PATTERN
+expect_error() {
+  local what=$1; shift
+  local patterns=()
+  while [ "$1" != "--" ]; do patterns+=("$1"); shift; done
+  shift
+  if "$BIN" register "$@" > "$WORK/out.txt" 2> "$WORK/err.txt"; then fail "$what: exit 0"; fi
+  for p in "${patterns[@]}"; do
+    grep -qF -- "$p" "$WORK/err.txt" || fail "$what: error lacks '$p': $(cat "$WORK/err.txt")"
+  done
+}
+expect_error "NaN in the source" "$WORK/nan.ply" "NaN" -- "$WORK/nan.ply" "$TGT"
+expect_error "empty source" "$WORK/empty.ply" "0 points" -- "$WORK/empty.ply" "$TGT"
+expect_error "missing source" "$WORK/missing.ply" "cannot open" -- "$WORK/missing.ply" "$TGT"
+expect_error "truncated model" "$WORK/truncated.bin" "truncated" -- "$TGT" "$TGT" --model "$WORK/truncated.bin"
+expect_error "--samples without --model" "--samples" "needs --model" -- "$TGT" "$TGT" --samples 100
+expect_error "--rotation-search without --model" "--rotation-search" "needs --model" -- "$TGT" "$TGT" --rotation-search plane
+expect_error "--out into a missing folder" "$WORK/no/such/dir" -- "$TGT" "$TGT" --voxel 0.1 --out "$WORK/no/such/dir/T.txt"
+rm -rf "$WORK"

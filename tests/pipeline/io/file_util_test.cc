@@ -1,0 +1,42 @@
+#include "pipeline/io/file_util.h"
+
+#include <gtest/gtest.h>
+#include <sys/stat.h>
+
+#include <filesystem>
+
+#include "common/check.h"
+#include "tests/temp_dir.h"
+
+namespace cotreg {
+namespace {
+
+std::string error_of(const std::string& path) {
+  try {
+    io_check_output_path(path, "--out");
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(FileUtil, OutputPathCheckAcceptsWritableFoldersAndNamesWhatIsWrong) {
+  const test::TempDir dir("file_util_out");
+  EXPECT_EQ(error_of(dir.file("T.txt")), "");
+  io_write_file_atomic(dir.file("T.txt"), "x");
+  EXPECT_EQ(error_of(dir.file("T.txt")), "");  // an existing file is replaced atomically
+  EXPECT_NE(error_of(dir.file("no/such/T.txt")).find("folder " + dir.file("no/such") + " does not exist"),
+            std::string::npos);
+  EXPECT_NE(error_of(dir.path).find(dir.path + ": is a directory"), std::string::npos);
+  EXPECT_NE(error_of("").find("empty path"), std::string::npos);
+  EXPECT_EQ(error_of("relative_name_in_cwd.txt"), "");  // "." is the folder
+  if (::geteuid() != 0) {  // root writes anywhere: the permission case only means something for users
+    std::filesystem::create_directories(dir.file("ro"));
+    ::chmod(dir.file("ro").c_str(), 0555);
+    EXPECT_NE(error_of(dir.file("ro/T.txt")).find("is not writable"), std::string::npos);
+    ::chmod(dir.file("ro").c_str(), 0755);
+  }
+}
+
+}  // namespace
+}  // namespace cotreg
