@@ -158,7 +158,7 @@ int main(int argc, char** argv) try {
     for (const auto& h : r.history)  // the last repeat's steps: where the time goes
       row["steps"].push_back({{"k", h.k}, {"s", h.seconds}, {"kernel", h.t_kernel}, {"inner", h.t_inner},
                               {"plan", h.t_plan}, {"h", h.t_h}, {"diag", h.t_diag}, {"nnz", h.plan_nnz}, {"h_nnz", h.h_nnz},
-                              {"sparse", h.h_sparse}});
+                              {"sparse", h.h_sparse}, {"objective_only", h.h_objective_only}});
     out["runs"].push_back(row);
     base = std::move(r);
   }
