@@ -128,6 +128,29 @@ void BM_Gemm(benchmark::State& state) {
   state.counters["threads"] = threads();
 }
 
+// group_norm forward + backward with affine weights. range(0) = N points, range(1) = C channels,
+// range(2) = groups (C: instance norm). The KPConv blocks' norm at 5 cm on a 3DMatch fragment is
+// about (8000, 128, 32); the attention's instance norm about (600, 256, 256).
+void BM_GroupNorm_FwdBwd(benchmark::State& state) {
+  const int64_t n = state.range(0), c = state.range(1), groups = state.range(2);
+  Tensor x = Tensor::randn({n, c}, 2), w = Tensor::randn({c}, 3), b = Tensor::randn({c}, 4), g = Tensor::randn({n, c}, 5);
+  x.set_requires_grad();
+  w.set_requires_grad();
+  b.set_requires_grad();
+  for (auto _ : state) {
+    x.zero_grad();
+    w.zero_grad();
+    b.zero_grad();
+    Tape t;
+    Tensor y = ag::group_norm(t, x, groups, w, b);
+    ag::backward(t, y, g);
+  }
+  state.counters["threads"] = threads();
+}
+
+BENCHMARK(BM_GroupNorm_FwdBwd)
+    ->Args({8000, 128, 32})->Args({8000, 64, 32})->Args({2000, 256, 32})->Args({600, 256, 256})->Args({8000, 128, 128})
+    ->Unit(benchmark::kMicrosecond)->MinTime(0.5);
 BENCHMARK(BM_MLP_FwdBwd)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK(BM_MLP_Fwd)->Unit(benchmark::kMillisecond)->MinTime(0.5);
 BENCHMARK(BM_MHA_FwdBwd)->ArgsProduct({{512, 1024}, {0, 1}})->Unit(benchmark::kMillisecond)->MinTime(1.0);
