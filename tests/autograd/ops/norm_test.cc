@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "tests/autograd/test_util.h"
+#include "tests/omp_threads.h"
 
 namespace cotreg::ag {
 namespace {
@@ -53,6 +54,108 @@ TEST(Norm, BackwardMatchesFiniteDiff) {
                    {TensorD::randn({2, 7, 6}, 4)});
   expect_gradcheck([](Tape& t, const In& in) { return group_norm(t, in[0], 3, in[1], in[2]); },
                    {TensorD::randn({2, 5, 6}, 5), w.clone(), b.clone()});
+}
+
+// The group-by-group loops group_norm runs for wider groups (and ran for instance norm before
+// session 15's row sweeps), as the reference: out, and with upstream gradient g the gradients of
+// x, w, b.
+struct GroupNormRef {
+  std::vector<float> y, dx, dw, db;
+};
+GroupNormRef group_norm_naive(const std::vector<float>& x, const std::vector<float>& w, const std::vector<float>& b,
+                              const std::vector<float>& g, int64_t B, int64_t N, int64_t C, int64_t groups, float eps) {
+  const int64_t cg = C / groups, cnt = N * cg;
+  GroupNormRef r{std::vector<float>(x.size()), std::vector<float>(x.size(), 0.f), std::vector<float>(C, 0.f),
+                 std::vector<float>(C, 0.f)};
+  std::vector<float> mean(B * groups), rstd(B * groups);
+  for (int64_t bi = 0; bi < B; ++bi)
+    for (int64_t gi = 0; gi < groups; ++gi) {
+      const float* base = x.data() + bi * N * C + gi * cg;
+      float m = 0, v = 0;
+      for (int64_t n = 0; n < N; ++n)
+        for (int64_t j = 0; j < cg; ++j) m += base[n * C + j];
+      m /= cnt;
+      for (int64_t n = 0; n < N; ++n)
+        for (int64_t j = 0; j < cg; ++j) v += (base[n * C + j] - m) * (base[n * C + j] - m);
+      const float s = 1.f / std::sqrt(v / cnt + eps);
+      mean[bi * groups + gi] = m;
+      rstd[bi * groups + gi] = s;
+      float* ob = r.y.data() + bi * N * C + gi * cg;
+      for (int64_t n = 0; n < N; ++n)
+        for (int64_t j = 0; j < cg; ++j) {
+          const float xh = (base[n * C + j] - m) * s;
+          ob[n * C + j] = xh * w[gi * cg + j] + b[gi * cg + j];
+        }
+      const int64_t off = bi * N * C + gi * cg;
+      float mg = 0, mgx = 0;
+      for (int64_t n = 0; n < N; ++n)
+        for (int64_t j = 0; j < cg; ++j) {
+          const int64_t e = off + n * C + j;
+          const float dxh = g[e] * w[gi * cg + j];
+          mg += dxh;
+          mgx += dxh * (x[e] - m) * s;
+        }
+      mg /= cnt;
+      mgx /= cnt;
+      for (int64_t n = 0; n < N; ++n)
+        for (int64_t j = 0; j < cg; ++j) {
+          const int64_t e = off + n * C + j;
+          const float dxh = g[e] * w[gi * cg + j];
+          r.dx[e] += s * (dxh - mg - (x[e] - m) * s * mgx);
+        }
+    }
+  for (int64_t bi = 0; bi < B; ++bi)
+    for (int64_t n = 0; n < N; ++n)
+      for (int64_t c = 0; c < C; ++c) {
+        const int64_t e = (bi * N + n) * C + c, gi = c / cg;
+        r.dw[c] += g[e] * (x[e] - mean[bi * groups + gi]) * rstd[bi * groups + gi];
+        r.db[c] += g[e];
+      }
+  return r;
+}
+
+TEST(Norm, GroupNormRowSweepsEqualTheGroupByGroupLoopsBitForBit) {
+  // Instance norm in 16-channel chunks (64 and 128 channels; 20 channels: a chunk of 16 and a
+  // partial one of 4) and the group-by-group loops of wider groups (2 to 32 channels each), above
+  // the threading threshold too (N C > 65536), 1 and 2 threads, with and without weights.
+  struct Case {
+    int64_t B, N, C, groups;
+  };
+  const Case cases[] = {{1, 37, 128, 32}, {2, 29, 64, 64}, {1, 40, 32, 2},   {1, 33, 64, 2},     {2, 31, 20, 5},
+                        {2, 31, 20, 20}, {1, 45, 64, 32},  {1, 41, 256, 32}, {1, 700, 128, 32}, {1, 600, 128, 128}};
+  for (const Case& k : cases)
+    for (int threads : {1, 2}) {
+      const test::OmpThreads omp(threads);
+      const Shape shape = k.B == 1 ? Shape{k.N, k.C} : Shape{k.B, k.N, k.C};
+      TensorT<float> x = TensorT<float>::randn(shape, 7, 2.f), w = TensorT<float>::randn({k.C}, 8),
+                     b = TensorT<float>::randn({k.C}, 9), g = TensorT<float>::randn(shape, 10);
+      x.set_requires_grad();
+      w.set_requires_grad();
+      b.set_requires_grad();
+      Tape t;
+      TensorT<float> y = group_norm(t, x, k.groups, w, b, 1e-5f);
+      backward(t, y, g);
+      const GroupNormRef ref = group_norm_naive(x.to_vector(), w.to_vector(), b.to_vector(), g.to_vector(), k.B,
+                                                k.N, k.C, k.groups, 1e-5f);
+      const std::string what = "B " + std::to_string(k.B) + " N " + std::to_string(k.N) + " C " +
+                               std::to_string(k.C) + " groups " + std::to_string(k.groups) + ", " +
+                               std::to_string(threads) + " threads";
+      EXPECT_EQ(y.to_vector(), ref.y) << what;
+      EXPECT_EQ(x.grad().to_vector(), ref.dx) << what;
+      EXPECT_EQ(w.grad().to_vector(), ref.dw) << what;
+      EXPECT_EQ(b.grad().to_vector(), ref.db) << what;
+      // Without the affine transform (the KPConv blocks' instance norm): the reference with w = 1, b = 0.
+      TensorT<float> x2 = x.detach();
+      x2.set_requires_grad();
+      Tape t2;
+      TensorT<float> y2 = group_norm(t2, x2, k.groups, TensorT<float>{}, TensorT<float>{}, 1e-5f);
+      backward(t2, y2, g);
+      const GroupNormRef plain = group_norm_naive(x.to_vector(), std::vector<float>(k.C, 1.f),
+                                                  std::vector<float>(k.C, 0.f), g.to_vector(), k.B, k.N, k.C,
+                                                  k.groups, 1e-5f);
+      EXPECT_EQ(y2.to_vector(), plain.y) << what << ", no affine";
+      EXPECT_EQ(x2.grad().to_vector(), plain.dx) << what << ", no affine";
+    }
 }
 
 }  // namespace
