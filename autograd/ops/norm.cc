@@ -83,97 +83,67 @@ TensorT<T> layer_norm(Tape& tape, const TensorT<T>& x, const TensorT<T>& w, cons
 }
 
 namespace {
-// Instance norm (one channel per group: the KPConv blocks' norm, CoFiNet's) in chunks of 16
-// channels (one 64-byte line of floats): a chunk is swept row by row over the N points. Each
-// channel's sums still run over the points in order, exactly as the channel-by-channel loop adds
-// them (Norm.GroupNormRowSweepsEqualTheGroupByGroupLoopsBitForBit), so results and thread-count
-// independence are unchanged; but each sweep reads whole cache lines instead of one channel of
-// every row per pass, and the 16 sums are independent lanes (one vector register) instead of one
-// chain of dependent adds. CG = 1: that form; CG = 0: a partial chunk (C not a multiple of 16),
-// any cg. Wider groups keep the group-by-group loops: their unrolled chunk form contracts
-// a * b + c into FMAs differently (1-ulp changes; docs/benchmarks.md, "group_norm").
+// Instance norm (one channel per group: the KPConv blocks' norm, CoFiNet's, and the attention's)
+// in chunks of kNormChunk = 16 channels (one 64-byte line of floats): a chunk is swept row by row
+// over the N points. Each channel's sums still run over the points in order, exactly as the
+// channel-by-channel loop adds them (Norm.GroupNormRowSweepsEqualTheGroupByGroupLoopsBitForBit),
+// so results and thread-count independence are unchanged; but each sweep reads whole cache lines
+// instead of one channel of every row per pass, and the 16 sums are independent lanes (one vector
+// register) instead of one chain of dependent adds. W = 16: a full chunk, the width a constant;
+// W = 0: the last chunk when C is not a multiple of 16 (width w_rt). Wider groups keep the
+// group-by-group loops: their unrolled chunk form contracts a * b + c into FMAs differently
+// (1-ulp changes; docs/benchmarks.md, "group_norm").
 constexpr int64_t kNormChunk = 16;
-inline int64_t norm_chunk_groups(int64_t cg) { return std::max<int64_t>(1, kNormChunk / cg); }
 
-// Forward of one chunk: base = x at (batch, point 0, the chunk's first channel), ob likewise in
-// the output; writes the groups' mean and 1 / std to mean[0 .. ng), rstd[0 .. ng).
-template <int CG, typename T>
-void group_norm_chunk(const T* base, T* ob, int64_t N, int64_t C, int64_t cg_rt, int64_t ng_rt, T eps,
-                      const T* pw, const T* pb, T* mean, T* rstd) {
-  const int64_t cg = CG ? CG : cg_rt, ng = CG ? kNormChunk / CG : ng_rt, cnt = N * cg;
+// Forward of one chunk: x, y at (batch, point 0, the chunk's first channel); pw, pb: the chunk's
+// weights or null; writes each channel's mean and 1 / std.
+template <int W, typename T>
+void instance_norm_chunk(const T* x, T* y, int64_t N, int64_t C, int64_t w_rt, T eps, const T* pw, const T* pb,
+                         T* mean, T* rstd) {
+  const int64_t w = W ? W : w_rt;
   T m[kNormChunk] = {}, v[kNormChunk] = {}, sd[kNormChunk];
-  for (int64_t n = 0; n < N; ++n) {
-    const T* r = base + n * C;
-    for (int64_t gl = 0; gl < ng; ++gl)
-      for (int64_t j = 0; j < cg; ++j) m[gl] += r[gl * cg + j];
+  for (int64_t n = 0; n < N; ++n)
+    for (int64_t c = 0; c < w; ++c) m[c] += x[n * C + c];
+  for (int64_t c = 0; c < w; ++c) m[c] /= N;
+  for (int64_t n = 0; n < N; ++n)
+    for (int64_t c = 0; c < w; ++c) v[c] += (x[n * C + c] - m[c]) * (x[n * C + c] - m[c]);
+  for (int64_t c = 0; c < w; ++c) {
+    sd[c] = T(1) / std::sqrt(v[c] / N + eps);
+    mean[c] = m[c];
+    rstd[c] = sd[c];
   }
-  for (int64_t gl = 0; gl < ng; ++gl) m[gl] /= cnt;
-  for (int64_t n = 0; n < N; ++n) {
-    const T* r = base + n * C;
-    for (int64_t gl = 0; gl < ng; ++gl)
-      for (int64_t j = 0; j < cg; ++j) v[gl] += (r[gl * cg + j] - m[gl]) * (r[gl * cg + j] - m[gl]);
-  }
-  for (int64_t gl = 0; gl < ng; ++gl) {
-    sd[gl] = T(1) / std::sqrt(v[gl] / cnt + eps);
-    mean[gl] = m[gl];
-    rstd[gl] = sd[gl];
-  }
-  for (int64_t n = 0; n < N; ++n) {
-    const T* r = base + n * C;
-    T* o = ob + n * C;
-    for (int64_t gl = 0; gl < ng; ++gl)
-      for (int64_t j = 0; j < cg; ++j) {
-        const int64_t c = gl * cg + j;
-        const T xh = (r[c] - m[gl]) * sd[gl];
-        o[c] = pw ? xh * pw[c] + pb[c] : xh;
-      }
-  }
+  for (int64_t n = 0; n < N; ++n)
+    for (int64_t c = 0; c < w; ++c) {
+      const T xh = (x[n * C + c] - m[c]) * sd[c];
+      y[n * C + c] = pw ? xh * pw[c] + pb[c] : xh;
+    }
 }
 
-// Backward of one chunk (dx only): pointers at the chunk's first channel as above; pw: the
-// chunk's weights or null; mean, rstd: the chunk's groups.
-template <int CG, typename T>
-void group_norm_chunk_backward(const T* px, const T* g, T* dx, int64_t N, int64_t C, int64_t cg_rt, int64_t ng_rt,
-                               const T* pw, const T* mean, const T* rstd) {
-  const int64_t cg = CG ? CG : cg_rt, ng = CG ? kNormChunk / CG : ng_rt, cnt = N * cg;
+// Backward of one chunk (dx only), pointers as above.
+template <int W, typename T>
+void instance_norm_chunk_backward(const T* x, const T* g, T* dx, int64_t N, int64_t C, int64_t w_rt, const T* pw,
+                                  const T* mean, const T* rstd) {
+  const int64_t w = W ? W : w_rt;
   T m[kNormChunk], sd[kNormChunk], mg[kNormChunk] = {}, mgx[kNormChunk] = {};
-  for (int64_t gl = 0; gl < ng; ++gl) {
-    m[gl] = mean[gl];
-    sd[gl] = rstd[gl];
+  for (int64_t c = 0; c < w; ++c) {
+    m[c] = mean[c];
+    sd[c] = rstd[c];
   }
   for (int64_t n = 0; n < N; ++n)
-    for (int64_t gl = 0; gl < ng; ++gl)
-      for (int64_t j = 0; j < cg; ++j) {
-        const int64_t c = gl * cg + j, e = n * C + c;
-        const T dxh = g[e] * (pw ? pw[c] : T(1));
-        mg[gl] += dxh;
-        mgx[gl] += dxh * (px[e] - m[gl]) * sd[gl];
-      }
-  for (int64_t gl = 0; gl < ng; ++gl) {
-    mg[gl] /= cnt;
-    mgx[gl] /= cnt;
+    for (int64_t c = 0; c < w; ++c) {
+      const T dxh = g[n * C + c] * (pw ? pw[c] : T(1));
+      mg[c] += dxh;
+      mgx[c] += dxh * (x[n * C + c] - m[c]) * sd[c];
+    }
+  for (int64_t c = 0; c < w; ++c) {
+    mg[c] /= N;
+    mgx[c] /= N;
   }
   for (int64_t n = 0; n < N; ++n)
-    for (int64_t gl = 0; gl < ng; ++gl)
-      for (int64_t j = 0; j < cg; ++j) {
-        const int64_t c = gl * cg + j, e = n * C + c;
-        const T dxh = g[e] * (pw ? pw[c] : T(1));
-        dx[e] += sd[gl] * (dxh - mg[gl] - (px[e] - m[gl]) * sd[gl] * mgx[gl]);
-      }
-}
-
-// The chunk kernels with the width as a constant where a full chunk allows it (CG = cg), else CG = 0.
-template <typename T>
-void group_norm_chunk_any(int64_t cg, int64_t ng, const T* base, T* ob, int64_t N, int64_t C, T eps, const T* pw,
-                          const T* pb, T* mean, T* rstd) {
-  if (ng * cg == kNormChunk && cg == 1) return group_norm_chunk<1>(base, ob, N, C, cg, ng, eps, pw, pb, mean, rstd);
-  group_norm_chunk<0>(base, ob, N, C, cg, ng, eps, pw, pb, mean, rstd);
-}
-template <typename T>
-void group_norm_chunk_backward_any(int64_t cg, int64_t ng, const T* px, const T* g, T* dx, int64_t N, int64_t C,
-                                   const T* pw, const T* mean, const T* rstd) {
-  if (ng * cg == kNormChunk && cg == 1) return group_norm_chunk_backward<1>(px, g, dx, N, C, cg, ng, pw, mean, rstd);
-  group_norm_chunk_backward<0>(px, g, dx, N, C, cg, ng, pw, mean, rstd);
+    for (int64_t c = 0; c < w; ++c) {
+      const T dxh = g[n * C + c] * (pw ? pw[c] : T(1));
+      dx[n * C + c] += sd[c] * (dxh - mg[c] - (x[n * C + c] - m[c]) * sd[c] * mgx[c]);
+    }
 }
 }  // namespace
 
@@ -195,16 +165,17 @@ TensorT<T> group_norm(Tape& tape, const TensorT<T>& x, int64_t groups, const Ten
   const T* px = x.data();
   T* po = out.data();
   if (cg == 1) {  // instance norm: chunks of 16 channels swept row by row
-    const int64_t per = norm_chunk_groups(cg), chunks = (groups + per - 1) / per;
+    const int64_t chunks = (C + kNormChunk - 1) / kNormChunk;
     const T* pw = affine ? w.data() : nullptr;
     const T* pb = affine ? b.data() : nullptr;
 #pragma omp parallel for collapse(2) if (x.numel() > 65536) schedule(static)
     for (int64_t bi = 0; bi < B; ++bi)
       for (int64_t ch = 0; ch < chunks; ++ch) {
-        const int64_t g0 = ch * per, ng = std::min(per, groups - g0), off = bi * N * C + g0;
-        group_norm_chunk_any<T>(cg, ng, px + off, po + off, N, C, eps, affine ? pw + g0 : nullptr,
-                                affine ? pb + g0 : nullptr, mean->data() + bi * groups + g0,
-                                rstd->data() + bi * groups + g0);
+        const int64_t c0 = ch * kNormChunk, wc = std::min(kNormChunk, C - c0), off = bi * N * C + c0;
+        const T *cw = affine ? pw + c0 : nullptr, *cb = affine ? pb + c0 : nullptr;
+        T *cm = mean->data() + bi * C + c0, *cs = rstd->data() + bi * C + c0;
+        if (wc == kNormChunk) instance_norm_chunk<kNormChunk>(px + off, po + off, N, C, wc, eps, cw, cb, cm, cs);
+        else instance_norm_chunk<0>(px + off, po + off, N, C, wc, eps, cw, cb, cm, cs);
       }
   } else {  // wider groups: group by group
     // element (bi, n, c) of group (bi, gi): px[(bi * N + n) * C + gi * cg + j]
@@ -237,13 +208,15 @@ TensorT<T> group_norm(Tape& tape, const TensorT<T>& x, int64_t groups, const Ten
     if (x.requires_grad() && cg == 1) {  // instance norm, as the forward
       T* dx = x.grad_data();
       const T* pw = affine ? w.data() : nullptr;
-      const int64_t per = norm_chunk_groups(cg), chunks = (groups + per - 1) / per;
+      const int64_t chunks = (C + kNormChunk - 1) / kNormChunk;
 #pragma omp parallel for collapse(2) if (x.numel() > 65536) schedule(static)
       for (int64_t bi = 0; bi < B; ++bi)
         for (int64_t ch = 0; ch < chunks; ++ch) {
-          const int64_t g0 = ch * per, ng = std::min(per, groups - g0), off = bi * N * C + g0;
-          group_norm_chunk_backward_any<T>(cg, ng, px + off, g + off, dx + off, N, C, affine ? pw + g0 : nullptr,
-                                           mean->data() + bi * groups + g0, rstd->data() + bi * groups + g0);
+          const int64_t c0 = ch * kNormChunk, wc = std::min(kNormChunk, C - c0), off = bi * N * C + c0;
+          const T* cw = affine ? pw + c0 : nullptr;
+          const T *cm = mean->data() + bi * C + c0, *cs = rstd->data() + bi * C + c0;
+          if (wc == kNormChunk) instance_norm_chunk_backward<kNormChunk>(px + off, g + off, dx + off, N, C, wc, cw, cm, cs);
+          else instance_norm_chunk_backward<0>(px + off, g + off, dx + off, N, C, wc, cw, cm, cs);
         }
     } else if (x.requires_grad()) {
       T* dx = x.grad_data();
