@@ -86,8 +86,9 @@ namespace {
 // Instance norm (one channel per group: the KPConv blocks' norm, CoFiNet's, and the attention's)
 // in chunks of kNormChunk = 16 channels (one 64-byte line of floats): a chunk is swept row by row
 // over the N points. Each channel's sums still run over the points in order, exactly as the
-// channel-by-channel loop adds them (Norm.GroupNormRowSweepsEqualTheGroupByGroupLoopsBitForBit),
-// so results and thread-count independence are unchanged; but each sweep reads whole cache lines
+// channel-by-channel loop adds them, so results (bit for bit in the Release build, docs/
+// benchmarks.md "group_norm") and thread-count independence are unchanged
+// (Norm.GroupNormRowSweepsMatchTheGroupByGroupLoopsAndIgnoreThreads); but each sweep reads whole cache lines
 // instead of one channel of every row per pass, and the 16 sums are independent lanes (one vector
 // register) instead of one chain of dependent adds. W = 16: a full chunk, the width a constant;
 // W = 0: the last chunk when C is not a multiple of 16 (width w_rt). Wider groups keep the

@@ -114,48 +114,68 @@ GroupNormRef group_norm_naive(const std::vector<float>& x, const std::vector<flo
   return r;
 }
 
-TEST(Norm, GroupNormRowSweepsEqualTheGroupByGroupLoopsBitForBit) {
+// Largest |a - b| / (1 + |b|) over two equally long vectors.
+double max_rel_diff(const std::vector<float>& a, const std::vector<float>& b) {
+  double worst = 0;
+  for (size_t i = 0; i < a.size(); ++i)
+    worst = std::max(worst, std::abs(double(a[i]) - double(b[i])) / (1.0 + std::abs(double(b[i]))));
+  return worst;
+}
+
+TEST(Norm, GroupNormRowSweepsMatchTheGroupByGroupLoopsAndIgnoreThreads) {
   // Instance norm in 16-channel chunks (64 and 128 channels; 20 channels: a chunk of 16 and a
   // partial one of 4) and the group-by-group loops of wider groups (2 to 32 channels each), above
-  // the threading threshold too (N C > 65536), 1 and 2 threads, with and without weights.
+  // the threading threshold too (N C > 65536), with and without weights. The sums run in the
+  // reference's order, so in the Release build (-O3) the results are equal bit for bit (and so are
+  // the shipped model's outputs, docs/benchmarks.md "group_norm"); across translation units GCC may
+  // still contract a * b + c into FMAs differently (it does at -O2 under the sanitizers), so against
+  // the reference the test allows 2e-6 relative, a few float ulps. 1 and 2 threads: bit for bit.
   struct Case {
     int64_t B, N, C, groups;
   };
   const Case cases[] = {{1, 37, 128, 32}, {2, 29, 64, 64}, {1, 40, 32, 2},   {1, 33, 64, 2},     {2, 31, 20, 5},
                         {2, 31, 20, 20}, {1, 45, 64, 32},  {1, 41, 256, 32}, {1, 700, 128, 32}, {1, 600, 128, 128}};
-  for (const Case& k : cases)
-    for (int threads : {1, 2}) {
-      const test::OmpThreads omp(threads);
-      const Shape shape = k.B == 1 ? Shape{k.N, k.C} : Shape{k.B, k.N, k.C};
-      TensorT<float> x = TensorT<float>::randn(shape, 7, 2.f), w = TensorT<float>::randn({k.C}, 8),
-                     b = TensorT<float>::randn({k.C}, 9), g = TensorT<float>::randn(shape, 10);
-      x.set_requires_grad();
-      w.set_requires_grad();
-      b.set_requires_grad();
-      Tape t;
-      TensorT<float> y = group_norm(t, x, k.groups, w, b, 1e-5f);
-      backward(t, y, g);
-      const GroupNormRef ref = group_norm_naive(x.to_vector(), w.to_vector(), b.to_vector(), g.to_vector(), k.B,
-                                                k.N, k.C, k.groups, 1e-5f);
-      const std::string what = "B " + std::to_string(k.B) + " N " + std::to_string(k.N) + " C " +
-                               std::to_string(k.C) + " groups " + std::to_string(k.groups) + ", " +
-                               std::to_string(threads) + " threads";
-      EXPECT_EQ(y.to_vector(), ref.y) << what;
-      EXPECT_EQ(x.grad().to_vector(), ref.dx) << what;
-      EXPECT_EQ(w.grad().to_vector(), ref.dw) << what;
-      EXPECT_EQ(b.grad().to_vector(), ref.db) << what;
-      // Without the affine transform (the KPConv blocks' instance norm): the reference with w = 1, b = 0.
-      TensorT<float> x2 = x.detach();
-      x2.set_requires_grad();
-      Tape t2;
-      TensorT<float> y2 = group_norm(t2, x2, k.groups, TensorT<float>{}, TensorT<float>{}, 1e-5f);
-      backward(t2, y2, g);
-      const GroupNormRef plain = group_norm_naive(x.to_vector(), std::vector<float>(k.C, 1.f),
-                                                  std::vector<float>(k.C, 0.f), g.to_vector(), k.B, k.N, k.C,
-                                                  k.groups, 1e-5f);
-      EXPECT_EQ(y2.to_vector(), plain.y) << what << ", no affine";
-      EXPECT_EQ(x2.grad().to_vector(), plain.dx) << what << ", no affine";
+  for (const Case& k : cases) {
+    const Shape shape = k.B == 1 ? Shape{k.N, k.C} : Shape{k.B, k.N, k.C};
+    const TensorT<float> x0 = TensorT<float>::randn(shape, 7, 2.f), w0 = TensorT<float>::randn({k.C}, 8),
+                         b0 = TensorT<float>::randn({k.C}, 9), g = TensorT<float>::randn(shape, 10);
+    const std::string what = "B " + std::to_string(k.B) + " N " + std::to_string(k.N) + " C " + std::to_string(k.C) +
+                             " groups " + std::to_string(k.groups);
+    for (bool affine : {true, false}) {
+      std::vector<float> runs[2][4];  // per thread count: y, dx, dw, db
+      for (int threads : {1, 2}) {
+        const test::OmpThreads omp(threads);
+        TensorT<float> x = x0.detach(), w = affine ? w0.clone() : TensorT<float>{}, b = affine ? b0.clone() : TensorT<float>{};
+        x.set_requires_grad();
+        if (affine) {
+          w.set_requires_grad();
+          b.set_requires_grad();
+        }
+        Tape t;
+        TensorT<float> y = group_norm(t, x, k.groups, w, b, 1e-5f);
+        backward(t, y, g);
+        auto& r = runs[threads - 1];
+        r[0] = y.to_vector();
+        r[1] = x.grad().to_vector();
+        if (affine) {
+          r[2] = w.grad().to_vector();
+          r[3] = b.grad().to_vector();
+        }
+      }
+      const GroupNormRef ref =
+          group_norm_naive(x0.to_vector(), affine ? w0.to_vector() : std::vector<float>(k.C, 1.f),
+                           affine ? b0.to_vector() : std::vector<float>(k.C, 0.f), g.to_vector(), k.B, k.N, k.C,
+                           k.groups, 1e-5f);
+      const std::string tag = what + (affine ? "" : ", no affine");
+      EXPECT_LE(max_rel_diff(runs[0][0], ref.y), 2e-6) << tag;
+      EXPECT_LE(max_rel_diff(runs[0][1], ref.dx), 2e-6) << tag;
+      if (affine) {
+        EXPECT_LE(max_rel_diff(runs[0][2], ref.dw), 2e-6) << tag;
+        EXPECT_LE(max_rel_diff(runs[0][3], ref.db), 2e-6) << tag;
+      }
+      for (int q = 0; q < 4; ++q) EXPECT_EQ(runs[0][q], runs[1][q]) << tag << ", output " << q << ": 1 vs 2 threads";
     }
+  }
 }
 
 }  // namespace
