@@ -21,9 +21,17 @@ namespace {
 
 // H = [(Cp o Cp)^T r]_k + [(Cq o Cq)^T c]_l, the GEMM term is then accumulated into it (no
 // separate zeroing and addition passes over H).
+// a = (Cp o Cp)^T r (N), b = (Cq o Cq)^T c (M): H's marginal terms, H_kl = a_k + b_l - 2 (...)_kl.
+template <typename T>
+void gw_marginal_vectors(const Vec<T>& r, const Vec<T>& c, const GwWorkspace<T>& ws, Vec<T>& a, Vec<T>& b) {
+  a.noalias() = ws.Cp2.transpose() * r;
+  b.noalias() = ws.Cq2.transpose() * c;
+}
+
 template <typename T>
 void gw_h_marginal_terms(const Vec<T>& r, const Vec<T>& c, const GwWorkspace<T>& ws, Mat<T>& H) {
-  const Vec<T> a = ws.Cp2.transpose() * r, b = ws.Cq2.transpose() * c;
+  Vec<T> a, b;
+  gw_marginal_vectors(r, c, ws, a, b);
   resize_huge(H, a.size(), b.size());
   for (long j = 0; j < b.size(); ++j) H.col(j) = (a.array() + b[j]).matrix();
 }
@@ -132,7 +140,8 @@ double gw_objective_sparse(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan<
                "gw_objective_sparse: marginals or workspace do not match the " << N << "x" << M << " plan");
   sparse_g_cq_transposed(Cp, Cq, S, ws, "gw_objective_sparse");
   transpose_into(ws.tmp, X);  // X = G Cq (N, M): its columns are what the dots read
-  const Vec<T> a = ws.Cp2.transpose() * r, b = ws.Cq2.transpose() * c;
+  Vec<T> a, b;
+  gw_marginal_vectors(r, c, ws, a, b);
   // H_kl = (a_k + b_l) - 2 Cp(:, k)^T X(:, l) at each entry of S, formed as gw_h_sparse forms it:
   // the cancellation (a + b is ~2000 times H on the paper's problems) stays per entry, as in H,
   // instead of between two global sums (which lost three more digits, docs/ot.md section 2).

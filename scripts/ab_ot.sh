@@ -8,8 +8,9 @@
 # build of an earlier commit:
 #   git worktree add /tmp/base REV && cmake -S /tmp/base -B /tmp/base/build -DCMAKE_BUILD_TYPE=Release \
 #     -DCOTREG_DATA_DIR=$PWD/../shared/data && cmake --build /tmp/base/build --target ot_compare -j2
-# Prints per round the median per-outer time of REPEATS solves for each and new / base, then
-# the median ratio. Extra ot_compare flags for the new build only: NEW_FLAGS="--final-h 1".
+# Prints per round the median per-outer time of REPEATS solves for each, new / base and the time
+# of the last solve's H steps (the GEMMs: the machine's GEMM rate of the moment), then the median
+# ratio. Extra ot_compare flags for the new build only: NEW_FLAGS="--final-h 1".
 set -euo pipefail
 [ $# -ge 3 ] || { sed -n 2,12p "$0" >&2; exit 2; }
 base=$1/ot_compare new=$2/ot_compare bundle=$3 rounds=${4:-8} repeats=${5:-5}
@@ -31,9 +32,10 @@ for r in range(1, rounds + 1):
     b = json.load(open(f"{tmp}/base_{r}.json"))["runs"][0]
     n = json.load(open(f"{tmp}/new_{r}.json"))["runs"][0]
     ratios.append(n["coupled_per_outer_s"] / b["coupled_per_outer_s"])
+    h = [sum(s["h"] for s in x["steps"]) for x in (b, n)]  # the H steps of the last solve
     print(f"round {r}: base {b['coupled_per_outer_s']:.5f} s/outer, new {n['coupled_per_outer_s']:.5f} s/outer, "
-          f"new/base {ratios[-1]:.3f}; plan vs ref {b['plan_max_abs_diff_rel']:.1e} / {n['plan_max_abs_diff_rel']:.1e}, "
-          f"E {b['E_final']:.15g} / {n['E_final']:.15g}")
+          f"new/base {ratios[-1]:.3f}; H steps {h[0]:.3f} / {h[1]:.3f} s; plan vs ref "
+          f"{b['plan_max_abs_diff_rel']:.1e} / {n['plan_max_abs_diff_rel']:.1e}, E {b['E_final']:.15g} / {n['E_final']:.15g}")
 s = sorted(ratios)
 print(f"median new/base {s[len(s) // 2]:.3f} (min {s[0]:.3f}, max {s[-1]:.3f}) over {rounds} rounds")
 PY
