@@ -30,17 +30,19 @@ BackboneConfig BackboneConfig::cpu_half_5cm() {
   return c;
 }
 
-Backbone backbone_make(const BackboneConfig& config) {
+Backbone backbone_make(const BackboneConfig& config, KernelInit init) {
   config.validate();
   Backbone m;
   m.config = config;
-  m.unit_kernel = kpconv_kernel_disposition(config.kernel).points;
+  if (init == KernelInit::kDraw) m.unit_kernel = kpconv_kernel_disposition(config.kernel).points;
+  const KernelPoints unit =
+      init == KernelInit::kDraw ? m.unit_kernel : KernelPoints::Zero(config.kernel.num_points, 3);
   const int S = config.pyramid.num_stages;
   const int64_t F = config.first_feats;
   uint64_t seed = config.seed * 1000003ull + 17;
   auto next_seed = [&seed]() { return seed += 101; };
   auto block = [&](BlockKind kind, int stage, int64_t in, int64_t out) {
-    m.encoder.push_back(encoder_block_make(kind, stage, in, out, m.unit_kernel, config.pyramid,
+    m.encoder.push_back(encoder_block_make(kind, stage, in, out, unit, config.pyramid,
                                            config.kpconv_normalize, config.norm,
                                            config.linear_bias, next_seed()));
   };

@@ -39,13 +39,20 @@ struct BackboneConfig {
 
 struct Backbone {
   BackboneConfig config;
-  KernelPoints unit_kernel;            // the disposition the layer kernels were drawn from
+  KernelPoints unit_kernel;            // the disposition the layer kernels were drawn from (empty: kForRestore)
   std::vector<EncoderBlock> encoder;   // 2 S blocks
   Unary bottleneck;                    // Linear + bias, no norm / activation
   std::vector<Unary> decoder;          // S - 1 blocks, decoder[i] at stage S - 2 - i
 };
 
-Backbone backbone_make(const BackboneConfig& config);
+// How backbone_make fills the layers' kernel points. kDraw (a new model): run the seeded
+// disposition optimisation (kernel_points.h, ~0.25 s for K = 15) and draw each layer's
+// realisation from it. kForRestore: leave unit_kernel empty and draw the layers from a zero
+// disposition, for a model whose kernel-point buffers a checkpoint overwrites next (model
+// files always hold them; checkpoint_restore refuses a file that lacks any).
+enum class KernelInit { kDraw, kForRestore };
+
+Backbone backbone_make(const BackboneConfig& config, KernelInit init = KernelInit::kDraw);
 
 // Trainable tensors and fixed buffers (kernel points), with stable names for checkpoints.
 std::vector<std::pair<std::string, ag::Tensor>> backbone_parameters(const Backbone& model);

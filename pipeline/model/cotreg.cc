@@ -77,14 +77,14 @@ CotregConfig CotregConfig::cpu_small() {
 
 // ---------------------------------------------------------------- model
 
-CotregModel cotreg_model_make(const CotregConfig& config) {
+CotregModel cotreg_model_make(const CotregConfig& config, KernelInit init) {
   config.validate();
   CotregModel m;
   m.config = config;
   BackboneConfig b = derived_backbone(config);
   b.seed = nn::seed_mix(config.seed, 10);
   m.config.backbone = b;
-  m.backbone = backbone_make(b);
+  m.backbone = backbone_make(b, init);
   m.pe = positional_encoding_init<float>(b.bottleneck, config.pe_k, nn::seed_mix(config.seed, 11));
   m.attention = overlap_attention_init<float>(b.bottleneck, config.heads, config.attention, nn::seed_mix(config.seed, 12));
   return m;

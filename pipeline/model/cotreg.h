@@ -69,7 +69,9 @@ struct CotregModel {
   OverlapAttentionT<float> attention;
 };
 
-CotregModel cotreg_model_make(const CotregConfig& config);
+// A new model (random weights, kernel points drawn). KernelInit::kForRestore skips the kernel
+// disposition for a model that a checkpoint fills next (cotreg_model_load; backbone.h).
+CotregModel cotreg_model_make(const CotregConfig& config, KernelInit init = KernelInit::kDraw);
 // Trainable parameters (stable names for checkpoints and optimisers).
 nn::NamedParams cotreg_model_parameters(const CotregModel& model);
 // Fixed buffers saved with the model (KPConv kernel points: loaded, never regenerated).

@@ -44,7 +44,9 @@ CotregModel cotreg_model_from_checkpoint(const nn::Checkpoint& ckpt, const std::
     throw Error(what + ": the stored model config is not valid JSON (" + e.what() + ")");
   }
   if (j.contains("model")) j = j.at("model");  // a training checkpoint stores the whole train config
-  CotregModel model = cotreg_model_make(cotreg_config_from_json(j, what));
+  // Every parameter and kernel-point buffer comes from the checkpoint (restore refuses a partial
+  // one), so the kernel disposition of a new model would be wasted work.
+  CotregModel model = cotreg_model_make(cotreg_config_from_json(j, what), KernelInit::kForRestore);
   nn::NamedParams state = cotreg_model_state(model);
   try {
     nn::checkpoint_restore(ckpt, state, nullptr);

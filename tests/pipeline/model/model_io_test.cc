@@ -40,6 +40,36 @@ TEST(ModelIo, RetuneStoresTheOtOverrideAndKeepsTheWeights) {
   std::remove(in.c_str());
 }
 
+// Loading skips the kernel disposition (KernelInit::kForRestore) and still holds every saved
+// tensor bit for bit: the kernel points come from the file, not from a new draw.
+TEST(ModelIo, LoadRestoresEveryTensorWithoutDrawingKernelPoints) {
+  const std::string path = test::temp_path("load_state.bin");
+  const CotregModel model = cotreg_model_make(test::tiny_cotreg_config());
+  ASSERT_GT(model.backbone.unit_kernel.rows(), 0);
+  cotreg_model_save(path, model);
+  const CotregModel loaded = cotreg_model_load(path);
+  std::remove(path.c_str());
+  EXPECT_EQ(loaded.backbone.unit_kernel.rows(), 0);
+  const nn::NamedParams sa = cotreg_model_state(model), sb = cotreg_model_state(loaded);
+  ASSERT_EQ(sa.size(), sb.size());
+  int buffers = 0;
+  for (size_t k = 0; k < sa.size(); ++k) {
+    EXPECT_EQ(sa.names[k], sb.names[k]);
+    ASSERT_EQ(sa.tensors[k].numel(), sb.tensors[k].numel());
+    EXPECT_EQ(0, std::memcmp(sa.tensors[k].data(), sb.tensors[k].data(), sizeof(float) * sa.tensors[k].numel())) << sa.names[k];
+    buffers += sa.names[k].rfind("buffer.", 0) == 0;
+  }
+  EXPECT_GT(buffers, 0);  // the kernel points are among the compared tensors
+  // A model made for restoring differs from the saved one until the checkpoint fills it.
+  const CotregModel blank = cotreg_model_make(test::tiny_cotreg_config(), KernelInit::kForRestore);
+  const nn::NamedParams sc = cotreg_model_state(blank);
+  bool differs = false;
+  for (size_t k = 0; k < sa.size(); ++k)
+    if (sa.names[k].rfind("buffer.", 0) == 0)
+      differs |= std::memcmp(sa.tensors[k].data(), sc.tensors[k].data(), sizeof(float) * sa.tensors[k].numel()) != 0;
+  EXPECT_TRUE(differs);
+}
+
 // The CLI's default rotation search travels in the model file: absent from a plain model's config
 // (so older files load and save unchanged), stored by retune, kept by a later OT-only retune, and
 // an unknown name is refused without writing the output.
