@@ -3,6 +3,12 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
+#include <vector>
+
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 
 #include "common/check.h"
 
@@ -20,6 +26,64 @@ inline T influence(const T* dx, const T* xk, T inv_sigma, T sigma2, T* r, T* d) 
   if (!(d2 < sigma2)) return T(0);
   *d = std::sqrt(d2);
   return T(1) - *d * inv_sigma;
+}
+
+// The kernel points of one geometry, laid out for for_each_influence: (K, 3) as given, and in
+// float with AVX-512 also as x, y, z columns of 16 lanes (padded with +inf, which never pass).
+template <typename T>
+struct KernelScan {
+  const T* kp = nullptr;  // (K, 3)
+  int64_t K = 0;
+  T inv_sigma = 0, sigma2 = 0;
+  std::vector<float> x, y, z;  // ceil(K / 16) * 16 lanes; empty: scalar scan
+  float bound = 0;             // sigma2 (1 + 1e-5): above any rounding of the 16-lane d2
+
+  explicit KernelScan(const KpconvGeometry<T>& g)
+      : kp(g.kernel_points), K(g.K), inv_sigma(T(1) / g.sigma), sigma2(g.sigma * g.sigma) {
+#if defined(__AVX512F__)
+    if constexpr (std::is_same_v<T, float>) {
+      const int64_t L = (K + 15) / 16 * 16;
+      x.assign(L, INFINITY), y.assign(L, INFINITY), z.assign(L, INFINITY);
+      for (int64_t k = 0; k < K; ++k) x[k] = kp[3 * k], y[k] = kp[3 * k + 1], z[k] = kp[3 * k + 2];
+      bound = sigma2 * 1.00001f;
+    }
+#endif
+  }
+};
+
+// Calls fn(k, w, r, d) for every kernel point k with influence w > 0 on the neighbour offset dx,
+// in increasing k, with w, r and d from influence(): the same calls, bit for bit, as the scalar
+// loop over k. In float with AVX-512, squared distances to 16 kernel points at a time pick the
+// candidates (on the benchmark shapes ~1 of 15 has w > 0) and influence() decides on them
+// alone. The two squared distances are rounded sums of the same three squares, so they differ by
+// a few ulp (relative 4u = 2.4e-7); a kernel point that passes d2 < sigma^2 in influence()
+// always passes d2 < sigma^2 (1 + 1e-5) here. NaN offsets pass neither test.
+template <typename T, typename Fn>
+inline void for_each_influence(const KernelScan<T>& ks, const T* dx, Fn&& fn) {
+#if defined(__AVX512F__)
+  if constexpr (std::is_same_v<T, float>) {
+    const __m512 px = _mm512_set1_ps(dx[0]), py = _mm512_set1_ps(dx[1]), pz = _mm512_set1_ps(dx[2]);
+    const __m512 bound = _mm512_set1_ps(ks.bound);
+    for (int64_t b = 0; b < ks.K; b += 16) {
+      const __m512 rx = _mm512_sub_ps(px, _mm512_loadu_ps(ks.x.data() + b));
+      const __m512 ry = _mm512_sub_ps(py, _mm512_loadu_ps(ks.y.data() + b));
+      const __m512 rz = _mm512_sub_ps(pz, _mm512_loadu_ps(ks.z.data() + b));
+      const __m512 d2 = _mm512_fmadd_ps(rz, rz, _mm512_fmadd_ps(ry, ry, _mm512_mul_ps(rx, rx)));
+      for (unsigned m = _mm512_cmp_ps_mask(d2, bound, _CMP_LT_OQ); m; m &= m - 1) {
+        const int64_t k = b + __builtin_ctz(m);
+        T r[3], d;
+        const T w = influence(dx, ks.kp + k * 3, ks.inv_sigma, ks.sigma2, r, &d);
+        if (w > T(0)) fn(k, w, r, d);
+      }
+    }
+    return;
+  }
+#endif
+  for (int64_t k = 0; k < ks.K; ++k) {
+    T r[3], d;
+    const T w = influence(dx, ks.kp + k * 3, ks.inv_sigma, ks.sigma2, r, &d);
+    if (w > T(0)) fn(k, w, r, d);
+  }
 }
 
 template <typename T>
@@ -75,8 +139,8 @@ T neighbour_scale(const KpconvGeometry<T>& g, int64_t q, const T* feats, int64_t
 template <typename T>
 void weighted_features_rows(T* wf, const KpconvGeometry<T>& g, const T* feats, int64_t Cin,
                             int64_t q0, int64_t q1) {
-  const int64_t K = g.K, H = g.H, KC = K * Cin;
-  const T inv_sigma = T(1) / g.sigma, sigma2 = g.sigma * g.sigma;
+  const int64_t H = g.H, KC = g.K * Cin;
+  const KernelScan<T> ks(g);
   std::fill(wf, wf + (q1 - q0) * KC, T(0));
   for (int64_t q = q0; q < q1; ++q) {
     T* wfq = wf + (q - q0) * KC;
@@ -87,11 +151,7 @@ void weighted_features_rows(T* wf, const KpconvGeometry<T>& g, const T* feats, i
       const T* sj = g.supports + j * 3;
       const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
       const T* fj = feats + j * Cin;
-      for (int64_t k = 0; k < K; ++k) {
-        T r[3], d;
-        const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
-        if (w > T(0)) axpy(wfq + k * Cin, w, fj, Cin);
-      }
+      for_each_influence(ks, dx, [&](int64_t k, T w, const T*, T) { axpy(wfq + k * Cin, w, fj, Cin); });
     }
   }
 }
@@ -101,8 +161,8 @@ void weighted_features_rows(T* wf, const KpconvGeometry<T>& g, const T* feats, i
 template <typename T>
 void transposed_rows(T* a, const KpconvGeometry<T>& g, const KpconvIncidence& inc, const T* ds,
                      int64_t Cout, int64_t j0, int64_t j1) {
-  const int64_t K = g.K, KO = K * Cout;
-  const T inv_sigma = T(1) / g.sigma, sigma2 = g.sigma * g.sigma;
+  const int64_t KO = g.K * Cout;
+  const KernelScan<T> ks(g);
   std::fill(a, a + (j1 - j0) * KO, T(0));
   for (int64_t j = j0; j < j1; ++j) {
     T* aj = a + (j - j0) * KO;
@@ -111,11 +171,7 @@ void transposed_rows(T* a, const KpconvGeometry<T>& g, const KpconvIncidence& in
       const int64_t q = inc.slots[s] / g.H;
       const T* pq = g.queries + q * 3;
       const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
-      for (int64_t k = 0; k < K; ++k) {
-        T r[3], d;
-        const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
-        if (w > T(0)) axpy(aj + k * Cout, w, ds + q * Cout, Cout);
-      }
+      for_each_influence(ks, dx, [&](int64_t k, T w, const T*, T) { axpy(aj + k * Cout, w, ds + q * Cout, Cout); });
     }
   }
 }
@@ -176,7 +232,8 @@ void kpconv_backward(T* dfeats, T* dweights, T* dqueries, T* dsupports, const T*
   // ds = scale . dout: (N, Cout), the gradient of the unnormalised product wf @ W.
   RowMat<T> ds = Eigen::Map<const RowMat<T>>(dout, N, Cout);
   ds.array().colwise() *= Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>(scale, N);
-  const T inv_sigma = T(1) / g.sigma, sigma2 = g.sigma * g.sigma;
+  const KernelScan<T> ks(g);  // the kernel points for the position gradients' scans
+  const T inv_sigma = ks.inv_sigma;
 
   if (dweights) {
     // dW = wf^T ds, wf recomputed block by block (never stored). The N rows are split into a
@@ -244,13 +301,11 @@ void kpconv_backward(T* dfeats, T* dweights, T* dqueries, T* dsupports, const T*
           const int64_t q = incidence->slots[s] / H;
           const T* pq = g.queries + q * 3;
           const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
-          for (int64_t k = 0; k < K; ++k) {
-            T r[3], d;
-            const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
-            if (!(w > T(0)) || !(d > T(0))) continue;
+          for_each_influence(ks, dx, [&](int64_t k, T, const T* r, T d) {
+            if (!(d > T(0))) return;
             const T coef = -dot(pj + k * Cout, ds.data() + q * Cout, Cout) * inv_sigma / d;
             dsj[0] += coef * r[0], dsj[1] += coef * r[1], dsj[2] += coef * r[2];
-          }
+          });
         }
         for (int c = 0; c < 3; ++c) dsupports[j * 3 + c] += dsj[c];
       }
@@ -270,13 +325,11 @@ void kpconv_backward(T* dfeats, T* dweights, T* dqueries, T* dsupports, const T*
           if (j >= M) continue;
           const T* sj = g.supports + j * 3;
           const T dx[3] = {sj[0] - pq[0], sj[1] - pq[1], sj[2] - pq[2]};
-          for (int64_t k = 0; k < K; ++k) {
-            T r[3], d;
-            const T w = influence(dx, g.kernel_points + k * 3, inv_sigma, sigma2, r, &d);
-            if (!(w > T(0)) || !(d > T(0))) continue;
+          for_each_influence(ks, dx, [&](int64_t k, T, const T* r, T d) {
+            if (!(d > T(0))) return;
             const T coef = dot(dwfq + k * Cin, feats + j * Cin, Cin) * inv_sigma / d;  // dx/dq = -1
             dq[0] += coef * r[0], dq[1] += coef * r[1], dq[2] += coef * r[2];
-          }
+          });
         }
         for (int c = 0; c < 3; ++c) dqueries[q * 3 + c] += dq[c];
       }

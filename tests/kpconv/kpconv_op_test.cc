@@ -24,7 +24,7 @@ struct Problem {
   int64_t Cin, Cout;
 
   Problem(int64_t M, int64_t Cin_, int64_t Cout_, bool strided, bool normalize, uint32_t seed,
-          int64_t limit = 38)
+          int64_t limit = 38, int K = 15)
       : Cin(Cin_), Cout(Cout_) {
     const double voxel = 1.0 / std::sqrt(double(M));  // ~one support per voxel^2 on a unit patch
     supports = test::surface_cloud<T>(M, 1.0, seed);
@@ -39,15 +39,16 @@ struct Problem {
     nb = test::brute_radius_neighbors(queries, supports, radius, limit, &H);
     KernelDispositionOptions ko;
     ko.num_candidates = 2;
+    ko.num_points = K;
     const KernelPoints kpd = kpconv_layer_kernel_points(kpconv_kernel_disposition(ko).points, radius, seed);
     for (int k = 0; k < kpd.rows(); ++k)
       for (int c = 0; c < 3; ++c) kp.push_back(T(kpd(k, c)));
     // Features mostly positive so the neighbour count of the normalisation varies.
     feats = test::random_values<T>(M * Cin, seed + 1, -0.5, 1.0);
-    weights = test::random_values<T>(15 * Cin * Cout, seed + 2);
+    weights = test::random_values<T>(K * Cin * Cout, seed + 2);
     g.queries = queries.data(), g.supports = supports.data(), g.neighbors = nb.data();
     g.kernel_points = kp.data();
-    g.N = int64_t(queries.size() / 3), g.M = M, g.H = H, g.K = 15;
+    g.N = int64_t(queries.size() / 3), g.M = M, g.H = H, g.K = K;
     g.sigma = T(2.0 * voxel);
     g.normalize = normalize;
   }
@@ -117,6 +118,30 @@ TEST(KpconvOp, BackwardMatchesNaive) {
     EXPECT_LT(max_rel_diff(a.dweights, b.dweights), 1e-12);
     EXPECT_LT(max_rel_diff(a.dqueries, b.dqueries), 1e-12);
     EXPECT_LT(max_rel_diff(a.dsupports, b.dsupports), 1e-12);
+  }
+}
+
+// The float kernels scan the kernel points 16 at a time (AVX-512 builds): K = 15 fills one group
+// of lanes but for the padding, K = 20 takes two. Forward and all four gradients against the
+// double-precision naive loops; the tolerances are float rounding over ~38 neighbours.
+TEST(KpconvOp, FloatKernelsMatchNaiveForOneAndTwoGroupsOfKernelPoints) {
+  for (int K : {15, 20}) {
+    for (bool strided : {false, true}) {
+      Problem<float> pf(400, 7, 5, strided, true, 13, 38, K);
+      Problem<double> pd(400, 7, 5, strided, true, 13, 38, K);
+      ASSERT_EQ(pf.g.K, K);
+      std::vector<double> ref(pd.g.N * pd.Cout);
+      kpconv_forward_naive(ref.data(), pd.g, pd.feats.data(), pd.weights.data(), pd.Cin, pd.Cout);
+      EXPECT_LT(max_rel_diff(pf.forward(), ref), 2e-6) << K << strided;
+      const auto dout_d = test::random_values<double>(pd.g.N * pd.Cout, 9);
+      const std::vector<float> dout_f(dout_d.begin(), dout_d.end());
+      const auto a = fast_grads(pf, dout_f);
+      const auto b = naive_grads(pd, dout_d);
+      EXPECT_LT(max_rel_diff(a.dfeats, b.dfeats), 2e-6) << K << strided;
+      EXPECT_LT(max_rel_diff(a.dweights, b.dweights), 2e-6) << K << strided;
+      EXPECT_LT(max_rel_diff(a.dqueries, b.dqueries), 1e-5) << K << strided;
+      EXPECT_LT(max_rel_diff(a.dsupports, b.dsupports), 1e-5) << K << strided;
+    }
   }
 }
 
