@@ -1,5 +1,6 @@
 #include "kpconv/max_pool.h"
 
+#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -22,19 +23,30 @@ ag::TensorT<T> kpconv_max_pool(ag::Tape& tape, const ag::TensorT<T>& feats, cons
   auto arg = std::make_shared<std::vector<int32_t>>(grad ? N * C : 0);
   const T* x = feats.data();
   T* y = out.data();
+  // Per output row, the neighbours in table order, each a whole row of C channels (contiguous,
+  // vectorised): a later neighbour replaces the best only if strictly greater, so ties and NaN
+  // keep the earlier one, channel by channel, as a per-channel scan over h would.
+  std::vector<T> zeros(C, T(0));  // the shadow row
+  auto row = [&](int32_t j) { return j < M ? x + int64_t(j) * C : zeros.data(); };
 #pragma omp parallel for schedule(static)
   for (int64_t q = 0; q < N; ++q) {
-    for (int64_t c = 0; c < C; ++c) {
-      const int32_t j0 = nb[q * H];
-      T best = j0 < M ? x[j0 * C + c] : T(0);
-      int32_t best_j = j0;
-      for (int64_t h = 1; h < H; ++h) {
-        const int32_t j = nb[q * H + h];
-        const T v = j < M ? x[j * C + c] : T(0);
-        if (v > best) best = v, best_j = j;
+    T* yq = y + q * C;
+    const int32_t j0 = nb[q * H];
+    std::copy(row(j0), row(j0) + C, yq);
+    int32_t* aq = grad ? arg->data() + q * C : nullptr;
+    if (aq) std::fill(aq, aq + C, j0);
+    for (int64_t h = 1; h < H; ++h) {
+      const int32_t j = nb[q * H + h];
+      const T* v = row(j);
+      if (aq) {
+        for (int64_t c = 0; c < C; ++c) {
+          const bool gt = v[c] > yq[c];
+          yq[c] = gt ? v[c] : yq[c];
+          aq[c] = gt ? j : aq[c];
+        }
+      } else {
+        for (int64_t c = 0; c < C; ++c) yq[c] = v[c] > yq[c] ? v[c] : yq[c];
       }
-      y[q * C + c] = best;
-      if (grad) (*arg)[q * C + c] = best_j;
     }
   }
   tape.record("kpconv_max_pool", {feats}, out, [feats, out, arg, N, M, C]() mutable {
