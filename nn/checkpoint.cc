@@ -6,6 +6,7 @@
 #include <cereal/types/string.hpp>
 #include <cereal/types/vector.hpp>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -158,10 +159,28 @@ void checkpoint_save(const std::string& path, const Checkpoint& c) {
   }
 }
 
+namespace {
+// A read-only stream over bytes already in memory (the payload is decoded in place, not copied
+// into a string stream).
+struct MemoryBuf : std::streambuf {
+  MemoryBuf(const char* b, const char* e) {
+    char* p = const_cast<char*>(b);  // get area only: never written through
+    setg(p, p, const_cast<char*>(e));
+  }
+};
+}  // namespace
+
 Checkpoint checkpoint_load(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
+  std::error_code ec;
+  COTREG_CHECK(!std::filesystem::is_directory(path, ec), "checkpoint_load: '" << path << "' is a directory, not a checkpoint file");
+  std::ifstream f(path, std::ios::binary | std::ios::ate);
   COTREG_CHECK(f.good(), "checkpoint_load: cannot open '" << path << "'");
-  const std::string data((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  const std::streamoff bytes = f.tellg();
+  COTREG_CHECK(bytes >= 0, "checkpoint_load: cannot size '" << path << "'");
+  std::string data(static_cast<size_t>(bytes), '\0');
+  f.seekg(0);
+  f.read(data.data(), bytes);
+  COTREG_CHECK(f.gcount() == bytes, "checkpoint_load: '" << path << "' read " << f.gcount() << " of " << bytes << " bytes");
   constexpr size_t kHeader = 8 + 4 + 8 + 8;
   COTREG_CHECK(data.size() >= kHeader && std::equal(kMagic, kMagic + 8, data.begin()),
                "checkpoint_load: '" << path << "' is not a cotreg checkpoint (bad magic or too short)");
@@ -176,7 +195,8 @@ Checkpoint checkpoint_load(const std::string& path) {
                                                          << ", computed " << actual << "): the file is corrupted");
   Checkpoint c;
   try {
-    std::istringstream is(data.substr(kHeader), std::ios::binary);
+    MemoryBuf buf(data.data() + kHeader, data.data() + data.size());
+    std::istream is(&buf);
     cereal::PortableBinaryInputArchive ar(is);
     ar(c);
   } catch (const std::exception& e) {
