@@ -6,6 +6,6 @@ add_library(cotreg_nn
   optim.cc
   checkpoint.cc
 )
-target_link_libraries(cotreg_nn PUBLIC cotreg_autograd cereal::cereal)
+target_link_libraries(cotreg_nn PUBLIC cotreg_autograd cotreg_io cereal::cereal)
 
 cotreg_add_bench(nn_bench SOURCES bench/nn_bench.cc LIBS cotreg_nn cotreg_blas)

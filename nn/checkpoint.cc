@@ -6,10 +6,11 @@
 #include <cereal/types/string.hpp>
 #include <cereal/types/vector.hpp>
 #include <cstdio>
-#include <filesystem>
 #include <fstream>
 #include <map>
 #include <sstream>
+
+#include "pipeline/io/file_util.h"
 
 namespace cotreg::nn {
 
@@ -171,16 +172,12 @@ struct MemoryBuf : std::streambuf {
 }  // namespace
 
 Checkpoint checkpoint_load(const std::string& path) {
-  std::error_code ec;
-  COTREG_CHECK(!std::filesystem::is_directory(path, ec), "checkpoint_load: '" << path << "' is a directory, not a checkpoint file");
-  std::ifstream f(path, std::ios::binary | std::ios::ate);
-  COTREG_CHECK(f.good(), "checkpoint_load: cannot open '" << path << "'");
-  const std::streamoff bytes = f.tellg();
-  COTREG_CHECK(bytes >= 0, "checkpoint_load: cannot size '" << path << "'");
-  std::string data(static_cast<size_t>(bytes), '\0');
-  f.seekg(0);
-  f.read(data.data(), bytes);
-  COTREG_CHECK(f.gcount() == bytes, "checkpoint_load: '" << path << "' read " << f.gcount() << " of " << bytes << " bytes");
+  std::string data;
+  try {
+    data = io_read_file(path);  // one read; names the path (missing, a directory, unreadable)
+  } catch (const Error& e) {
+    throw Error(std::string("checkpoint_load: ") + e.what());
+  }
   constexpr size_t kHeader = 8 + 4 + 8 + 8;
   COTREG_CHECK(data.size() >= kHeader && std::equal(kMagic, kMagic + 8, data.begin()),
                "checkpoint_load: '" << path << "' is not a cotreg checkpoint (bad magic or too short)");

@@ -16,6 +16,7 @@
 namespace cotreg {
 
 std::string io_read_file(const std::string& path) {
+  if (io_is_dir(path)) throw Error(path + ": is a directory, not a file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(path + ": cannot open (" + std::strerror(errno) + ")");
   in.seekg(0, std::ios::end);

@@ -115,7 +115,7 @@ TEST(Checkpoint, CorruptedVersionChecksumAndTruncationAreDetected) {
             std::string::npos);
   EXPECT_NE(error_of([&] { checkpoint_load(dir.file("does_not_exist.bin")); }).find("cannot open"), std::string::npos);
   const std::string folder = dir.path;  // a directory: named in the error, not a library message
-  EXPECT_NE(error_of([&] { checkpoint_load(folder); }).find("'" + folder + "' is a directory"), std::string::npos);
+  EXPECT_NE(error_of([&] { checkpoint_load(folder); }).find(folder + ": is a directory"), std::string::npos);
   EXPECT_NO_THROW(checkpoint_load(path));
 }
 

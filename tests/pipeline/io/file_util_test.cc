@@ -38,5 +38,27 @@ TEST(FileUtil, OutputPathCheckAcceptsWritableFoldersAndNamesWhatIsWrong) {
   }
 }
 
+// io_read_file returns the bytes or names the path and the problem: missing, a directory (was a
+// bare std::length_error from sizing a string by a directory's "size"), an empty file reads as "".
+TEST(FileUtil, ReadFileReturnsTheBytesOrNamesThePath) {
+  const test::TempDir dir("file_util_read");
+  io_write_file_atomic(dir.file("a.bin"), std::string("ab\0c", 4));
+  EXPECT_EQ(io_read_file(dir.file("a.bin")), std::string("ab\0c", 4));
+  io_write_file_atomic(dir.file("empty.bin"), "");
+  EXPECT_EQ(io_read_file(dir.file("empty.bin")), "");
+  auto error = [](const std::string& path) {
+    try {
+      io_read_file(path);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(error(dir.file("missing.bin")).find(dir.file("missing.bin") + ": cannot open"), std::string::npos);
+  EXPECT_NE(error(dir.path).find(dir.path + ": is a directory"), std::string::npos);
+  std::filesystem::create_directories(dir.file("cloud.ply"));  // a folder with a cloud's name
+  EXPECT_NE(error(dir.file("cloud.ply")).find(dir.file("cloud.ply") + ": is a directory"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace cotreg
