@@ -8,9 +8,8 @@
 // not: ours accumulate into existing buffers, which zero_grad() clears each iteration.
 #include <benchmark/benchmark.h>
 
-#include <malloc.h>
-
 #include "autograd/gemm.h"
+#include "common/malloc_tuning.h"
 #include "autograd/ops.h"
 #include "nn/attention.h"
 #include "nn/layers.h"
@@ -170,8 +169,7 @@ BENCHMARK(BM_Gemm)
 int main(int argc, char** argv) {
   // Same glibc malloc settings as torch_blocks_bench.py gives its children (keep large buffers
   // in the heap instead of a fresh mmap + page faults per temporary).
-  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
-  mallopt(M_TRIM_THRESHOLD, 512 * 1024 * 1024);
+  cotreg::tune_malloc_for_tensors();
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

@@ -13,6 +13,7 @@
 //   ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps 0.01] [--sinkhorn-iters 1000]
 //              [--sinkhorn-repeats R (default: --repeats)] [--study 1] [--float 0|1]
 #include "common/check.h"
+#include "common/malloc_tuning.h"
 #include "ot/coupled.h"
 #include "ot/reference_params.h"
 #include "ot/gemm.h"
@@ -23,10 +24,6 @@
 
 #ifdef COTREG_HAVE_OPENMP
 #include <omp.h>
-#endif
-
-#ifdef __GLIBC__
-#include <malloc.h>
 #endif
 
 #include <algorithm>
@@ -96,10 +93,7 @@ int main(int argc, char** argv) try {
   // The peer's malloc tuning (pot_coupled_ot.py tune_malloc, applied to the numpy reference in
   // the same script): freed (N, M) buffers stay in the heap, so repeated solves do not fault
   // their pages in again. The first solve of a process still does (huge pages, types.h).
-  bool malloc_tuned = false;
-#ifdef __GLIBC__
-  malloc_tuned = mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024) == 1 && mallopt(M_TRIM_THRESHOLD, 512 * 1024 * 1024) == 1;
-#endif
+  const bool malloc_tuned = tune_malloc_for_tensors();
   std::ifstream pin(dir + "/params.json");
   COTREG_CHECK(pin, "ot_compare: cannot open " << dir << "/params.json");
   const auto params = nlohmann::json::parse(pin);

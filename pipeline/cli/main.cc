@@ -3,6 +3,7 @@
 #include <vector>
 
 #include "common/check.h"
+#include "common/malloc_tuning.h"
 #include "pipeline/cli/cli_common.h"
 
 namespace cotreg {
@@ -18,6 +19,7 @@ Subcommand cli_add_retune(CLI::App& root);
 
 int main(int argc, char** argv) {
   using namespace cotreg;
+  tune_malloc_for_tensors();  // reuse the pages of freed tensors (common/malloc_tuning.h)
   CLI::App root{"cotreg: point-cloud registration (classical FPFH + RANSAC, and the learned COTReg model)"};
   root.require_subcommand(1);
   std::vector<Subcommand> subs = {cli_add_register(root), cli_add_eval(root), cli_add_demo(root), cli_add_convert(root),
