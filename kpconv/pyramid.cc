@@ -38,33 +38,29 @@ void NeighborCalibrationOptions::validate() const {
 
 namespace {
 
-using PointsMap = Eigen::Map<const PointsF>;
 
-// Radius neighbours of every query cloud c among support cloud c (same number of clouds),
-// stacked into one table: global support indices, width = min(limit, longest row) (limit 0: the
-// longest row), padding = total number of supports.
-NeighborTable stacked_radius_table(const std::vector<PointsMap>& queries,
-                                   const std::vector<PointsMap>& supports, double radius, int limit) {
-  std::vector<RadiusNeighbors> rows(queries.size());
+// One table from the clouds' radius rows (rows[c]: queries of cloud c among supports of cloud c,
+// cloud-local indices): global support indices, width = the longest row over the clouds (the
+// rows are already capped at the stage's limit), padding = the total number of supports.
+NeighborTable stacked_table(const std::vector<const RadiusNeighbors*>& rows, const std::vector<int64_t>& supports) {
   int64_t nq = 0, ns = 0;
   int width = 0;
-  for (size_t c = 0; c < queries.size(); ++c) {
-    const KdTree tree(supports[c]);
-    rows[c] = radius_search(tree, queries[c], float(radius * radius), limit);
-    width = std::max(width, rows[c].max_count());
-    nq += queries[c].rows();
-    ns += supports[c].rows();
+  for (size_t c = 0; c < rows.size(); ++c) {
+    width = std::max(width, rows[c]->max_count());
+    nq += int64_t(rows[c]->offsets.size()) - 1;
+    ns += supports[c];
   }
   auto index = std::make_shared<NeighborIndex>(nq, width);
   index->setConstant(int32_t(ns));
   int64_t q0 = 0, s0 = 0;
-  for (size_t c = 0; c < queries.size(); ++c) {
-    const RadiusNeighbors& nb = rows[c];
-    for (int64_t q = 0; q < queries[c].rows(); ++q)
+  for (size_t c = 0; c < rows.size(); ++c) {
+    const RadiusNeighbors& nb = *rows[c];
+    const int64_t n = int64_t(nb.offsets.size()) - 1;
+    for (int64_t q = 0; q < n; ++q)
       for (int64_t e = nb.offsets[q], h = 0; e < nb.offsets[q + 1]; ++e, ++h)
         (*index)(q0 + q, h) = int32_t(s0 + nb.indices[e]);
-    q0 += queries[c].rows();
-    s0 += supports[c].rows();
+    q0 += n;
+    s0 += supports[c];
   }
   return NeighborTable{index, ns};
 }
@@ -83,17 +79,71 @@ ag::Tensor stack_points(const std::vector<PointsF>& clouds, std::vector<int64_t>
   return t;
 }
 
-std::vector<PointsMap> cloud_views(const ag::Tensor& points, const std::vector<int64_t>& lengths) {
-  std::vector<PointsMap> v;
-  int64_t r = 0;
-  for (int64_t len : lengths) {
-    v.emplace_back(points.data() + r * 3, len, 3);
-    r += len;
-  }
-  return v;
-}
 
 }  // namespace
+
+PyramidCloud kpconv_pyramid_cloud(const PointsF& cloud, const PyramidOptions& options) {
+  options.validate();
+  COTREG_CHECK(cloud.rows() > 0, "pyramid: the cloud is empty");
+  COTREG_CHECK(cloud.allFinite(), "pyramid: the cloud has NaN/Inf coordinates");
+  const int S = options.num_stages;
+  PyramidCloud pc;
+  pc.points.reserve(S);  // the trees below point into these buffers
+  pc.points.push_back(cloud);
+  auto tree = std::make_unique<KdTree>(pc.points[0]);
+  for (int s = 0; s < S; ++s) {
+    const PointsF& here = pc.points[s];
+    const float r2 = float(options.radius(s) * options.radius(s));
+    pc.neighbors.push_back(radius_search(*tree, here, r2, options.neighbor_limits[s]));
+    if (s + 1 == S) break;
+    VoxelOptions vo;
+    vo.voxel_size = options.voxel(s + 1);
+    vo.mode = VoxelMode::kBarycentre;
+    PointCloud in;
+    in.points = here;
+    pc.points.push_back(voxel_subsample(in, vo).cloud.points);
+    const PointsF& next = pc.points[s + 1];
+    pc.pools.push_back(radius_search(*tree, next, r2, options.neighbor_limits[s]));  // among stage s
+    tree = std::make_unique<KdTree>(next);  // stage s + 1: the upsampling now, its convs next
+    const float up2 = float(2 * options.radius(s) * (2 * options.radius(s)));
+    pc.upsamples.push_back(radius_search(*tree, here, up2, 1));
+  }
+  return pc;
+}
+
+Pyramid kpconv_pyramid_stack(const std::vector<const PyramidCloud*>& clouds, const PyramidOptions& options) {
+  options.validate();
+  COTREG_CHECK(!clouds.empty(), "pyramid: no clouds");
+  const int S = options.num_stages;
+  for (size_t c = 0; c < clouds.size(); ++c)
+    COTREG_CHECK(int(clouds[c]->points.size()) == S && int(clouds[c]->neighbors.size()) == S,
+                 "pyramid: cloud " << c << " has " << clouds[c]->points.size() << " stages, the options " << S);
+  Pyramid pyr;
+  pyr.stages.resize(S);
+  for (int s = 0; s < S; ++s) {
+    PyramidStage& st = pyr.stages[s];
+    st.voxel = options.voxel(s), st.radius = options.radius(s), st.sigma = options.sigma(s);
+    std::vector<PointsF> level;
+    std::vector<const RadiusNeighbors*> conv, pool, up;
+    std::vector<int64_t> here, next;
+    for (const PyramidCloud* pc : clouds) {
+      level.push_back(pc->points[s]);
+      here.push_back(pc->points[s].rows());
+      conv.push_back(&pc->neighbors[s]);
+      if (s + 1 < S) {
+        next.push_back(pc->points[s + 1].rows());
+        pool.push_back(&pc->pools[s]);
+        up.push_back(&pc->upsamples[s]);
+      }
+    }
+    st.points = stack_points(level, &st.lengths);
+    st.neighbors = stacked_table(conv, here);
+    if (s + 1 == S) break;
+    st.pools = stacked_table(pool, here);    // stage-(s+1) rows among stage-s supports
+    st.upsamples = stacked_table(up, next);  // stage-s rows among stage-(s+1) supports
+  }
+  return pyr;
+}
 
 Pyramid kpconv_pyramid_build(const std::vector<PointsF>& clouds, const PyramidOptions& options) {
   options.validate();
@@ -102,31 +152,12 @@ Pyramid kpconv_pyramid_build(const std::vector<PointsF>& clouds, const PyramidOp
     COTREG_CHECK(clouds[c].rows() > 0, "pyramid: cloud " << c << " is empty");
     COTREG_CHECK(clouds[c].allFinite(), "pyramid: cloud " << c << " has NaN/Inf coordinates");
   }
-  Pyramid pyr;
-  pyr.stages.resize(options.num_stages);
-  std::vector<PointsF> level = clouds;
-  for (int s = 0; s < options.num_stages; ++s) {
-    PyramidStage& st = pyr.stages[s];
-    st.voxel = options.voxel(s), st.radius = options.radius(s), st.sigma = options.sigma(s);
-    st.points = stack_points(level, &st.lengths);
-    const auto views = cloud_views(st.points, st.lengths);
-    st.neighbors = stacked_radius_table(views, views, st.radius, options.neighbor_limits[s]);
-    if (s + 1 == options.num_stages) break;
-    VoxelOptions vo;
-    vo.voxel_size = options.voxel(s + 1);
-    vo.mode = VoxelMode::kBarycentre;
-    for (size_t c = 0; c < level.size(); ++c) {
-      PointCloud pc;
-      pc.points = views[c];
-      level[c] = voxel_subsample(pc, vo).cloud.points;
-    }
-    std::vector<int64_t> next_lengths;
-    const ag::Tensor next = stack_points(level, &next_lengths);
-    const auto next_views = cloud_views(next, next_lengths);
-    st.pools = stacked_radius_table(next_views, views, st.radius, options.neighbor_limits[s]);
-    st.upsamples = stacked_radius_table(views, next_views, 2 * st.radius, 1);
-  }
-  return pyr;
+  std::vector<PyramidCloud> parts;
+  parts.reserve(clouds.size());
+  for (const PointsF& c : clouds) parts.push_back(kpconv_pyramid_cloud(c, options));
+  std::vector<const PyramidCloud*> ptrs;
+  for (const PyramidCloud& p : parts) ptrs.push_back(&p);
+  return kpconv_pyramid_stack(ptrs, options);
 }
 
 NeighborCalibrationResult kpconv_calibrate_neighbor_limits(

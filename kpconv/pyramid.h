@@ -19,6 +19,7 @@
 
 #include "autograd/tensor.h"
 #include "kpconv/neighbor_table.h"
+#include "pipeline/geometry/neighbors.h"
 #include "pipeline/geometry/point_cloud.h"
 
 namespace cotreg {
@@ -57,7 +58,21 @@ struct Pyramid {
 
 // clouds: the clouds of one batch (a pair: {source, target}), each (n_c, 3), finite, non-empty.
 // Throws cotreg::Error naming the cloud on empty or non-finite input.
+// = kpconv_pyramid_stack of kpconv_pyramid_cloud of each cloud.
 Pyramid kpconv_pyramid_build(const std::vector<PointsF>& clouds, const PyramidOptions& options);
+
+// One cloud's part of a pyramid, with cloud-local indices: searches never cross clouds, so a
+// batch's pyramid is its clouds' parts stacked, and a cloud that takes part in many batches
+// (the target of a rotation search) is subsampled and searched once.
+struct PyramidCloud {
+  std::vector<PointsF> points;              // (S): the cloud at each stage
+  std::vector<RadiusNeighbors> neighbors;   // (S): stage-s points among stage-s points
+  std::vector<RadiusNeighbors> pools;       // (S - 1): stage-(s+1) points among stage-s points
+  std::vector<RadiusNeighbors> upsamples;   // (S - 1): stage-s points among stage-(s+1), 1 per row
+};
+PyramidCloud kpconv_pyramid_cloud(const PointsF& cloud, const PyramidOptions& options);
+// The batch pyramid of the parts, in order (bit for bit kpconv_pyramid_build of their clouds).
+Pyramid kpconv_pyramid_stack(const std::vector<const PyramidCloud*>& clouds, const PyramidOptions& options);
 
 // ---------------------------------------------------------------- neighbour-limit calibration
 // As the peers' calibrate_neighbors (Predator datasets/dataloader.py, CoFiNet preprocessing.py):

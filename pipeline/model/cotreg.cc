@@ -119,12 +119,20 @@ void check_cloud(const PointsF& c, const std::string& what, const char* side) {
 }  // namespace
 
 CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF& src, const PointsF& tgt,
-                             const std::string& what) {
+                             const std::string& what, const PyramidCloud* tgt_part) {
   check_cloud(src, what, "source");
   check_cloud(tgt, what, "target");
   const CotregConfig& c = model.config;
   CotregForward f;
-  f.pyramid = kpconv_pyramid_build({src, tgt}, c.backbone.pyramid);
+  if (tgt_part) {
+    COTREG_CHECK(!tgt_part->points.empty() && tgt_part->points[0].rows() == tgt.rows() &&
+                     std::equal(tgt.data(), tgt.data() + tgt.size(), tgt_part->points[0].data()),
+                 what << ": the target's pyramid part was built from another cloud");
+    const PyramidCloud src_part = kpconv_pyramid_cloud(src, c.backbone.pyramid);
+    f.pyramid = kpconv_pyramid_stack({&src_part, tgt_part}, c.backbone.pyramid);
+  } else {
+    f.pyramid = kpconv_pyramid_build({src, tgt}, c.backbone.pyramid);
+  }
   const PyramidStage& s0 = f.pyramid.stages.front();
   const PyramidStage& sl = f.pyramid.stages.back();
   f.n_src = s0.lengths[0];

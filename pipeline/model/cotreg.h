@@ -90,8 +90,11 @@ struct CotregForward {
   ag::Tensor point_logits;  // (n_src + n_tgt, 1) per-point overlap logits
 };
 // Throws cotreg::Error naming `what` on empty / non-finite clouds.
+// tgt_part: when not null, the target's pyramid part, kpconv_pyramid_cloud(tgt, the model's
+// pyramid options), reused instead of rebuilt (a rotation search turns only the source); the
+// forward is then bit for bit the one without it. Throws if it was built from another cloud.
 CotregForward cotreg_forward(ag::Tape& tape, const CotregModel& model, const PointsF& src, const PointsF& tgt,
-                             const std::string& what = "pair");
+                             const std::string& what = "pair", const PyramidCloud* tgt_part = nullptr);
 
 struct CotregLossParts {
   double coarse_circle = 0, coarse_bce = 0, fine_circle = 0, fine_bce = 0, total = 0;

@@ -212,6 +212,8 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
     pm.poses.assign(search ? rotations.size() : 0, Eigen::Matrix4d::Identity());
   }
 
+  // The target is the same in every pass: its subsampling and neighbour searches once.
+  const PyramidCloud tgt_part = kpconv_pyramid_cloud(target, model.config.backbone.pyramid);
   const Eigen::RowVector3d centroid =
       source.rows() > 0 ? Eigen::RowVector3d(source.cast<double>().colwise().mean()) : Eigen::RowVector3d::Zero();
   for (size_t k = 0; k < rotations.size(); ++k) {
@@ -222,7 +224,7 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
     const double t0 = now_s();
     ag::Tape tape;
     ag::NoGradGuard no_grad(tape);
-    const CotregForward f = cotreg_forward(tape, model, identity ? source : turned, target, what);
+    const CotregForward f = cotreg_forward(tape, model, identity ? source : turned, target, what, &tgt_part);
     out.forward_s += now_s() - t0;
 
     for (size_t mi = 0; mi < matchers.size(); ++mi) {

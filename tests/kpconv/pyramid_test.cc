@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <Eigen/Geometry>
+
 #include "common/check.h"
 #include "pipeline/geometry/neighbors.h"
 #include "pipeline/io/cloud_io.h"
@@ -146,6 +148,38 @@ TEST(Pyramid, DeterministicAndThreadCountIndependent) {
       EXPECT_EQ(*a.stages[s].upsamples.index, *b.stages[s].upsamples.index);
     }
   }
+}
+
+// A cloud's part built once and stacked with different partners (a rotation search's target
+// with turned sources) gives each batch the pyramid a fresh build gives: points, lengths, every
+// table and its shadow; and the part's stage counts must match the options.
+TEST(Pyramid, AReusedCloudPartStacksToTheBatchPyramid) {
+  const auto clouds = test_pair();
+  const PyramidOptions o = small_options();
+  const PyramidCloud tgt = kpconv_pyramid_cloud(clouds[1], o);
+  for (double angle : {0.0, 0.7, 2.1}) {
+    const Eigen::Matrix3f R = Eigen::AngleAxisf(float(angle), Eigen::Vector3f(0.3f, -0.5f, 0.8f).normalized()).toRotationMatrix();
+    const PointsF src = (clouds[0] * R.transpose()).eval();
+    const PyramidCloud part = kpconv_pyramid_cloud(src, o);
+    const Pyramid a = kpconv_pyramid_stack({&part, &tgt}, o), b = kpconv_pyramid_build({src, clouds[1]}, o);
+    ASSERT_EQ(a.stages.size(), b.stages.size());
+    for (size_t s = 0; s < a.stages.size(); ++s) {
+      const PyramidStage &x = a.stages[s], &y = b.stages[s];
+      EXPECT_EQ(x.points.to_vector(), y.points.to_vector()) << s;
+      EXPECT_EQ(x.lengths, y.lengths) << s;
+      EXPECT_EQ(*x.neighbors.index, *y.neighbors.index) << s;
+      EXPECT_EQ(x.neighbors.num_supports, y.neighbors.num_supports) << s;
+      if (s + 1 < a.stages.size()) {
+        EXPECT_EQ(*x.pools.index, *y.pools.index) << s;
+        EXPECT_EQ(*x.upsamples.index, *y.upsamples.index) << s;
+        EXPECT_EQ(x.upsamples.num_supports, y.upsamples.num_supports) << s;
+      }
+    }
+  }
+  PyramidOptions three = o;
+  three.num_stages = 3;
+  three.neighbor_limits = {38, 36, 36};
+  EXPECT_THROW(kpconv_pyramid_stack({&tgt}, three), Error);
 }
 
 TEST(Pyramid, RejectsEmptyNonFiniteAndBadOptions) {

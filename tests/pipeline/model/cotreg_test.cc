@@ -66,6 +66,23 @@ TEST(Cotreg, ForwardShapesAndLossParts) {
   EXPECT_NEAR(loss.data()[0], parts.total, 1e-6);
 }
 
+// The target's pyramid part given to the forward (as the rotation search does) changes nothing:
+// descriptors and overlap logits bit for bit; a part of another cloud is refused.
+TEST(Cotreg, ForwardWithTheTargetsPyramidPartIsTheSame) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  const CropPair& p = real_pair();
+  ag::Tape t1, t2;
+  const CotregForward a = cotreg_forward(t1, model, p.source.points, p.target.points);
+  const PyramidCloud part = kpconv_pyramid_cloud(p.target.points, model.config.backbone.pyramid);
+  const CotregForward b = cotreg_forward(t2, model, p.source.points, p.target.points, "pair", &part);
+  EXPECT_EQ(a.point_feats.to_vector(), b.point_feats.to_vector());
+  EXPECT_EQ(a.point_logits.to_vector(), b.point_logits.to_vector());
+  EXPECT_EQ(a.node_logits_src.to_vector(), b.node_logits_src.to_vector());
+  const PyramidCloud other = kpconv_pyramid_cloud(p.source.points, model.config.backbone.pyramid);
+  ag::Tape t3;
+  EXPECT_THROW(cotreg_forward(t3, model, p.source.points, p.target.points, "pair", &other), Error);
+}
+
 // A few Adam steps on one pair must lower its loss, and every gradient must be finite.
 TEST(Cotreg, AdamStepsOnOnePairLowerTheLoss) {
   const CotregModel model = cotreg_model_make(tiny_config());
