@@ -38,7 +38,6 @@ void NeighborCalibrationOptions::validate() const {
 
 namespace {
 
-
 // One table from the clouds' radius rows (rows[c]: queries of cloud c among supports of cloud c,
 // cloud-local indices): global support indices, width = the longest row over the clouds (the
 // rows are already capped at the stage's limit), padding = the total number of supports.
@@ -65,20 +64,19 @@ NeighborTable stacked_table(const std::vector<const RadiusNeighbors*>& rows, con
   return NeighborTable{index, ns};
 }
 
-ag::Tensor stack_points(const std::vector<PointsF>& clouds, std::vector<int64_t>* lengths) {
+ag::Tensor stack_points(const std::vector<const PointsF*>& clouds, std::vector<int64_t>* lengths) {
   int64_t n = 0;
-  for (const auto& c : clouds) n += c.rows();
+  for (const PointsF* c : clouds) n += c->rows();
   ag::Tensor t = ag::Tensor::empty({n, 3});
   lengths->clear();
   int64_t r = 0;
-  for (const auto& c : clouds) {
-    std::copy(c.data(), c.data() + c.size(), t.data() + r * 3);
-    r += c.rows();
-    lengths->push_back(c.rows());
+  for (const PointsF* c : clouds) {
+    std::copy(c->data(), c->data() + c->size(), t.data() + r * 3);
+    r += c->rows();
+    lengths->push_back(c->rows());
   }
   return t;
 }
-
 
 }  // namespace
 
@@ -123,11 +121,11 @@ Pyramid kpconv_pyramid_stack(const std::vector<const PyramidCloud*>& clouds, con
   for (int s = 0; s < S; ++s) {
     PyramidStage& st = pyr.stages[s];
     st.voxel = options.voxel(s), st.radius = options.radius(s), st.sigma = options.sigma(s);
-    std::vector<PointsF> level;
+    std::vector<const PointsF*> level;
     std::vector<const RadiusNeighbors*> conv, pool, up;
     std::vector<int64_t> here, next;
     for (const PyramidCloud* pc : clouds) {
-      level.push_back(pc->points[s]);
+      level.push_back(&pc->points[s]);
       here.push_back(pc->points[s].rows());
       conv.push_back(&pc->neighbors[s]);
       if (s + 1 < S) {
