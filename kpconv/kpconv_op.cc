@@ -134,13 +134,11 @@ T neighbour_scale(const KpconvGeometry<T>& g, int64_t q, const T* feats, int64_t
   return T(1) / T(std::max<int64_t>(1, count));
 }
 
-
 // Rows [q0, q1) of wf = sum_j w_qjk f_j into wf (q1 - q0, K*Cin); shadow entries are skipped.
 template <typename T>
-void weighted_features_rows(T* wf, const KpconvGeometry<T>& g, const T* feats, int64_t Cin,
-                            int64_t q0, int64_t q1) {
+void weighted_features_rows(T* wf, const KpconvGeometry<T>& g, const KernelScan<T>& ks, const T* feats,
+                            int64_t Cin, int64_t q0, int64_t q1) {
   const int64_t H = g.H, KC = g.K * Cin;
-  const KernelScan<T> ks(g);
   std::fill(wf, wf + (q1 - q0) * KC, T(0));
   for (int64_t q = q0; q < q1; ++q) {
     T* wfq = wf + (q - q0) * KC;
@@ -159,10 +157,9 @@ void weighted_features_rows(T* wf, const KpconvGeometry<T>& g, const T* feats, i
 // Rows [j0, j1) of the transposed convolution a_jk = sum_{(q, h) : nb(q, h) = j} w_qjk ds_q
 // into a (j1 - j0, K*Cout), summed over each support's incidences in (q, h) order.
 template <typename T>
-void transposed_rows(T* a, const KpconvGeometry<T>& g, const KpconvIncidence& inc, const T* ds,
-                     int64_t Cout, int64_t j0, int64_t j1) {
+void transposed_rows(T* a, const KpconvGeometry<T>& g, const KernelScan<T>& ks, const KpconvIncidence& inc,
+                     const T* ds, int64_t Cout, int64_t j0, int64_t j1) {
   const int64_t KO = g.K * Cout;
-  const KernelScan<T> ks(g);
   std::fill(a, a + (j1 - j0) * KO, T(0));
   for (int64_t j = j0; j < j1; ++j) {
     T* aj = a + (j - j0) * KO;
@@ -212,8 +209,9 @@ void kpconv_forward(T* out, T* scale, const KpconvGeometry<T>& g, const T* feats
                     int64_t Cin, int64_t Cout) {
   const int64_t KC = g.K * Cin;
   Eigen::Map<const RowMat<T>> W(weights, KC, Cout);
+  const KernelScan<T> ks(g);
   for_each_block<T>(g.N, block_rows(KC), KC, [&](T* wf, int64_t q0, int64_t nr) {
-    weighted_features_rows(wf, g, feats, Cin, q0, q0 + nr);
+    weighted_features_rows(wf, g, ks, feats, Cin, q0, q0 + nr);
     Eigen::Map<RowMat<T>> O(out + q0 * Cout, nr, Cout);
     O.noalias() = Eigen::Map<const RowMat<T>>(wf, nr, KC) * W;
     for (int64_t q = q0; q < q0 + nr; ++q) {
@@ -232,7 +230,7 @@ void kpconv_backward(T* dfeats, T* dweights, T* dqueries, T* dsupports, const T*
   // ds = scale . dout: (N, Cout), the gradient of the unnormalised product wf @ W.
   RowMat<T> ds = Eigen::Map<const RowMat<T>>(dout, N, Cout);
   ds.array().colwise() *= Eigen::Map<const Eigen::Array<T, Eigen::Dynamic, 1>>(scale, N);
-  const KernelScan<T> ks(g);  // the kernel points for the position gradients' scans
+  const KernelScan<T> ks(g);  // the kernel points, laid out once for every block below
   const T inv_sigma = ks.inv_sigma;
 
   if (dweights) {
@@ -250,7 +248,7 @@ void kpconv_backward(T* dfeats, T* dweights, T* dqueries, T* dsupports, const T*
         Eigen::Map<RowMat<T>> P(partial.data() + c * KC * Cout, KC, Cout);
         for (int64_t b = c * blocks / chunks; b < (c + 1) * blocks / chunks; ++b) {
           const int64_t q0 = b * B, nr = std::min(B, N - q0);
-          weighted_features_rows(wf.data(), g, feats, Cin, q0, q0 + nr);
+          weighted_features_rows(wf.data(), g, ks, feats, Cin, q0, q0 + nr);
           P.noalias() += Eigen::Map<const RowMat<T>>(wf.data(), nr, KC).transpose() *
                          ds.middleRows(q0, nr);
         }
@@ -280,7 +278,7 @@ void kpconv_backward(T* dfeats, T* dweights, T* dqueries, T* dsupports, const T*
   if (dfeats) {
     // Transposed convolution per block of supports, then dfeats_block += a_block @ Wt.
     for_each_block<T>(M, block_rows(KO), KO, [&](T* a, int64_t j0, int64_t nr) {
-      transposed_rows(a, g, *incidence, ds.data(), Cout, j0, j0 + nr);
+      transposed_rows(a, g, ks, *incidence, ds.data(), Cout, j0, j0 + nr);
       Eigen::Map<RowMat<T>>(dfeats + j0 * Cin, nr, Cin).noalias() +=
           Eigen::Map<const RowMat<T>>(a, nr, KO) * Wt;
     });
