@@ -27,6 +27,7 @@
 #endif
 
 #include <algorithm>
+#include <cstdlib>
 #include <chrono>
 #include <fstream>
 #include <iostream>
@@ -93,7 +94,9 @@ int main(int argc, char** argv) try {
   // The peer's malloc tuning (pot_coupled_ot.py tune_malloc, applied to the numpy reference in
   // the same script): freed (N, M) buffers stay in the heap, so repeated solves do not fault
   // their pages in again. The first solve of a process still does (huge pages, types.h).
+  // malloc_tuned: set here; malloc_env: MALLOC_* variables were given, and glibc applied them instead.
   const bool malloc_tuned = tune_malloc_for_tensors();
+  const bool malloc_env = std::getenv("MALLOC_MMAP_THRESHOLD_") || std::getenv("MALLOC_TRIM_THRESHOLD_");
   std::ifstream pin(dir + "/params.json");
   COTREG_CHECK(pin, "ot_compare: cannot open " << dir << "/params.json");
   const auto params = nlohmann::json::parse(pin);
@@ -112,6 +115,7 @@ int main(int argc, char** argv) try {
   out["outer_count"] = opt.resolved_outer_count();
   out["final_h"] = opt.final_h;
   out["malloc_tuned"] = malloc_tuned;
+  out["malloc_env"] = malloc_env;
   out["gemm_backend"] = gemm_backend() == GemmBackend::Eigen ? "eigen" : "openblas";
   CoupledOtResult<double> base;  // our double plan (identical for every thread count, tested)
   for (int t : threads) {
