@@ -5,6 +5,7 @@ add_library(cotreg_nn
   attention.cc
   optim.cc
   checkpoint.cc
+  average.cc
 )
 target_link_libraries(cotreg_nn PUBLIC cotreg_autograd cotreg_io cereal::cereal)
 

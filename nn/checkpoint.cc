@@ -56,6 +56,15 @@ void match(const std::map<std::string, const TensorRecord*>& have, const std::ve
   for (const auto& [name, rec] : have)
     if (!wanted.count(name)) problems.push_back(std::string("unexpected ") + what + " tensor '" + name + "' " + ag::shape_str(rec->shape));
 }
+
+// Throws one error "<what> does not match the model (N problems):" listing them, if any.
+void throw_if_problems(const std::vector<std::string>& problems, const char* what) {
+  if (problems.empty()) return;
+  std::ostringstream os;
+  os << what << " does not match the model (" << problems.size() << " problems):";
+  for (const auto& p : problems) os << "\n  " << p;
+  COTREG_CHECK(false, os.str());
+}
 }  // namespace
 
 uint64_t fnv1a64(const char* data, size_t n) {
@@ -115,12 +124,7 @@ void checkpoint_restore(const Checkpoint& c, NamedParams& params, Optimizer* opt
       match(have_opt, want_opt, "optimizer", problems);
     }
   }
-  if (!problems.empty()) {
-    std::ostringstream os;
-    os << "checkpoint does not match the model (" << problems.size() << " problems):";
-    for (const auto& p : problems) os << "\n  " << p;
-    COTREG_CHECK(false, os.str());
-  }
+  throw_if_problems(problems, "checkpoint");
   for (size_t k = 0; k < params.size(); ++k) {
     const TensorRecord* r = have.at(params.names[k]);
     std::copy(r->values.begin(), r->values.end(), params.tensors[k].data());
@@ -134,15 +138,42 @@ void checkpoint_restore(const Checkpoint& c, NamedParams& params, Optimizer* opt
   }
 }
 
+void checkpoint_capture_average(Checkpoint& c, const ParamAverage& a) {
+  c.average_decay = a.decay;
+  c.average_updates = a.updates;
+  c.averages.clear();
+  for (size_t k = 0; k < a.params.size(); ++k) {
+    const ag::Tensor& t = a.params.tensors[k];
+    c.averages.push_back(record_of("avg." + a.params.names[k], t.shape, a.values[k].data(),
+                                   static_cast<int64_t>(a.values[k].size())));
+  }
+}
+
+void checkpoint_restore_average(const Checkpoint& c, ParamAverage& a) {
+  COTREG_CHECK(!c.averages.empty(), "checkpoint has no parameter average (the run that wrote it kept none)");
+  COTREG_CHECK(c.average_decay == a.decay, "checkpoint's parameter average has decay " << c.average_decay
+                                                                                       << ", this run's is " << a.decay);
+  std::vector<std::pair<std::string, ag::Shape>> want;
+  for (size_t k = 0; k < a.params.size(); ++k) want.emplace_back("avg." + a.params.names[k], a.params.tensors[k].shape);
+  const auto have = index_records(c.averages, "average");
+  std::vector<std::string> problems;
+  match(have, want, "average", problems);
+  throw_if_problems(problems, "checkpoint's parameter average");
+  for (size_t k = 0; k < a.params.size(); ++k) a.values[k] = have.at("avg." + a.params.names[k])->values;
+  a.updates = c.average_updates;
+}
+
 void checkpoint_save(const std::string& path, const Checkpoint& c) {
+  const bool with_average = !c.averages.empty();
   std::ostringstream payload_os(std::ios::binary);
   {
     cereal::PortableBinaryOutputArchive ar(payload_os);
     ar(c);
+    if (with_average) ar(c.average_decay, c.average_updates, c.averages);
   }
   const std::string payload = payload_os.str();
   std::string header(kMagic, kMagic + 8);
-  put_le(header, kCheckpointVersion, 4);
+  put_le(header, with_average ? kCheckpointVersionAverage : kCheckpointVersion, 4);
   put_le(header, fnv1a64(payload.data(), payload.size()), 8);
   put_le(header, payload.size(), 8);
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
@@ -182,8 +213,9 @@ Checkpoint checkpoint_load(const std::string& path) {
   COTREG_CHECK(data.size() >= kHeader && std::equal(kMagic, kMagic + 8, data.begin()),
                "checkpoint_load: '" << path << "' is not a cotreg checkpoint (bad magic or too short)");
   const uint32_t version = static_cast<uint32_t>(get_le(data, 8, 4));
-  COTREG_CHECK(version == kCheckpointVersion, "checkpoint_load: '" << path << "' has format version " << version
-                                                                   << ", this build reads version " << kCheckpointVersion);
+  COTREG_CHECK(version == kCheckpointVersion || version == kCheckpointVersionAverage,
+               "checkpoint_load: '" << path << "' has format version " << version << ", this build reads versions "
+                                    << kCheckpointVersion << " and " << kCheckpointVersionAverage);
   const uint64_t checksum = get_le(data, 12, 8), size = get_le(data, 20, 8);
   COTREG_CHECK(data.size() - kHeader == size, "checkpoint_load: '" << path << "' is truncated or has trailing bytes (payload "
                                                                    << data.size() - kHeader << " bytes, header says " << size << ")");
@@ -196,6 +228,10 @@ Checkpoint checkpoint_load(const std::string& path) {
     std::istream is(&buf);
     cereal::PortableBinaryInputArchive ar(is);
     ar(c);
+    if (version == kCheckpointVersionAverage) {
+      ar(c.average_decay, c.average_updates, c.averages);
+      COTREG_CHECK(!c.averages.empty(), "a version-2 file holds a parameter average, this one is empty");
+    }
   } catch (const std::exception& e) {
     COTREG_CHECK(false, "checkpoint_load: '" << path << "' payload cannot be decoded: " << e.what());
   }

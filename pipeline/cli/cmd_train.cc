@@ -42,11 +42,14 @@ Subcommand cli_add_train(CLI::App& root) {
             double mean = 0;
             for (const auto& l : r.log) mean += l.loss.total / static_cast<double>(r.log.size());
             std::cout << "trained " << r.steps << " steps (" << r.log.size() << " in this run, " << r.seconds
-                      << " s); model: " << r.model_file << "; checkpoint: " << r.checkpoint << "\n";
+                      << " s); model: " << r.model_file
+                      << (r.model_last_file.empty() ? "" : " (averaged weights; last iterate: " + r.model_last_file + ")")
+                      << "; checkpoint: " << r.checkpoint << "\n";
             if (args->json) {
               nlohmann::json j = {{"steps", r.steps}, {"steps_this_run", r.log.size()}, {"seconds", r.seconds},
                                   {"mean_loss_this_run", r.log.empty() ? 0.0 : mean}, {"model", r.model_file},
                                   {"checkpoint", r.checkpoint}};
+              if (!r.model_last_file.empty()) j["model_last"] = r.model_last_file;
               std::cout << j.dump() << "\n";
             }
             return kExitOk;

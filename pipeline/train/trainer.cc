@@ -15,6 +15,7 @@
 #include "autograd/ops.h"
 #include "common/check.h"
 #include "common/rng.h"
+#include "nn/average.h"
 #include "nn/checkpoint.h"
 #include "nn/optim.h"
 #include "pipeline/geometry/subsample.h"
@@ -51,6 +52,8 @@ void TrainConfig::validate() const {
                "train config: augment_rotation_deg must be in [0, 180]");
   COTREG_CHECK(augment_noise >= 0, "train config: augment_noise must be >= 0");
   COTREG_CHECK(checkpoint_every >= 0, "train config: checkpoint_every must be >= 0");
+  COTREG_CHECK(average_decay == 0 || (average_decay > 0 && average_decay < 1),
+               "train config: average_decay must be 0 (off) or in (0, 1), got " << average_decay);
   validation.validate();
   for (const auto& [key, factor] : scales) {
     const auto named = [&](const std::vector<std::string>& v) { return std::find(v.begin(), v.end(), key) != v.end(); };
@@ -73,7 +76,7 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
   static const std::vector<std::string> keys = {
       "model", "data_dir", "datasets", "pair_lists", "scans", "crops_per_scan", "crop", "epochs",
       "max_pairs_per_epoch", "lr", "lr_decay", "accumulate", "clip_norm", "weight_decay", "max_points",
-      "augment_rotation_deg", "augment_crops", "augment_noise", "checkpoint_every", "seed", "validation", "scales", "scan_crops"};
+      "augment_rotation_deg", "augment_crops", "augment_noise", "checkpoint_every", "seed", "validation", "scales", "scan_crops", "average_decay"};
   json_check_keys(j, keys, what, "");
   TrainConfig c;
   if (j.contains("model")) c.model = cotreg_config_from_json(j.at("model"), what + " (model)");
@@ -123,6 +126,7 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
   json_read(j, "augment_crops", c.augment_crops, what);
   json_read(j, "augment_noise", c.augment_noise, what);
   json_read(j, "checkpoint_every", c.checkpoint_every, what);
+  json_read(j, "average_decay", c.average_decay, what);
   json_read(j, "seed", c.seed, what);
   if (j.contains("validation")) {
     const json& v = j.at("validation");
@@ -175,6 +179,7 @@ json train_config_to_json(const TrainConfig& c) {
   if (!c.scales.empty()) j["scales"] = c.scales;  // only when set: older run configs stay byte-identical
   if (!c.scan_crops.empty()) j["scan_crops"] = c.scan_crops;  // likewise
   if (c.augment_crops) j["augment_crops"] = true;  // only when on: older run configs stay byte-identical
+  if (c.average_decay > 0) j["average_decay"] = c.average_decay;  // likewise
   if (c.validation.enabled())  // only when on: configs written before validation existed still resume
     j["validation"] = {{"dataset", c.validation.dataset},
                        {"every_epochs", c.validation.every_epochs},
@@ -517,6 +522,9 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   ao.lr = c.lr;
   ao.weight_decay = c.weight_decay;
   nn::Optimizer opt = nn::adam_create(params, ao);
+  const bool averaging = c.average_decay > 0;
+  nn::ParamAverage average;
+  if (averaging) average = nn::param_average_create(params, c.average_decay);
 
   int64_t start = 0;
   if (opts.resume) {
@@ -525,6 +533,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
       throw Error(ckpt_path + ": written with a different training config; refusing to resume (see " +
                   (fs::path(opts.out_dir) / "config.json").string() + ")");
     nn::checkpoint_restore(ck, state, &opt);
+    if (averaging) nn::checkpoint_restore_average(ck, average);
     start = ck.step;
   }
   io_write_file_atomic((fs::path(opts.out_dir) / "config.json").string(), config_text + "\n");
@@ -535,7 +544,9 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
 
   auto save = [&](int64_t step_done) {
     const int64_t epoch = step_done / steps_per_epoch;
-    nn::checkpoint_save(ckpt_path, nn::checkpoint_capture(state, &opt, step_done, epoch, config_text, ""));
+    nn::Checkpoint ck = nn::checkpoint_capture(state, &opt, step_done, epoch, config_text, "");
+    if (averaging) nn::checkpoint_capture_average(ck, average);
+    nn::checkpoint_save(ckpt_path, ck);
     std::string text = std::string(kCsvHeader) + "\n";
     for (const auto& l : csv) text += l + "\n";
     io_write_file_atomic(csv_path, text);
@@ -585,6 +596,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
       throw Error("train: non-finite gradient at step " + std::to_string(s) + " on " + log.pair);
     nn::optimizer_step(opt, lr);
     nn::optimizer_zero_grad(opt);
+    if (averaging) nn::param_average_update(average);
     log.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     csv.push_back(csv_line(log));
     res.log.push_back(log);
@@ -598,7 +610,9 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
       TrainValidationLog v;
       v.step = done;
       v.epoch = epochs_done;
+      if (averaging) nn::param_average_swap(average);  // score the averaged weights (model.bin's)
       v.result = train_validate(model, vopts);
+      if (averaging) nn::param_average_swap(average);
       val_csv.push_back(validation_line(v));
       val_all.push_back(v);
       std::string text = std::string(kValidationHeader) + "\n";
@@ -625,6 +639,11 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
     }
   }
   if (start >= stop) save(start);
+  if (averaging) {
+    res.model_last_file = (fs::path(opts.out_dir) / "model_last.bin").string();
+    cotreg_model_save(res.model_last_file, model);
+    nn::param_average_swap(average);  // training is over: the model now holds the averages
+  }
   cotreg_model_save(model_path, model);
   res.steps = std::max(start, stop);
   res.epochs_done = res.steps / steps_per_epoch;

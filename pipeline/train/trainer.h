@@ -61,6 +61,12 @@ struct TrainConfig {
   bool augment_crops = false;
   double augment_noise = 0.0;   // Gaussian noise sigma (m) added to both clouds, 0 = off
   int checkpoint_every = 0;     // also checkpoint every N optimiser steps (0: each epoch only)
+  // Parameter averaging (nn/average.h): > 0 keeps an exponential moving average of the weights
+  // with this decay (e.g. 0.999: about the last 1000 steps), updated after every optimiser step
+  // and stored in the checkpoint. It does not change the training steps; model.bin then holds
+  // the averaged weights, model_last.bin the last iterate, and validation scores the average.
+  // 0 = off (written to the config only when on, so older runs still resume).
+  double average_decay = 0;
   uint64_t seed = 0;
   // Held-out validation after every `validation.every_epochs` epochs (validation.h); the dataset
   // is resolved against data_dir. It does not affect training, so a checkpoint may be resumed
@@ -129,6 +135,7 @@ struct TrainResult {
   std::vector<TrainStepLog> log;  // the steps run in this call
   std::vector<TrainValidationLog> validation;  // the validations run in this call
   std::string checkpoint, model_file;
+  std::string model_last_file;  // with average_decay > 0: the last iterate (model_file holds the average)
   double seconds = 0;
 };
 

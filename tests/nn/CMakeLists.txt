@@ -5,4 +5,5 @@ cotreg_add_tests(nn_tests
     attention_test.cc
     optim_test.cc
     checkpoint_test.cc
+    average_test.cc
   LIBS cotreg_nn)

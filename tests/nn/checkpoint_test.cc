@@ -103,9 +103,12 @@ TEST(Checkpoint, CorruptedVersionChecksumAndTruncationAreDetected) {
     std::ofstream(dir.file(name), std::ios::binary) << b;
     return dir.file(name);
   };
-  std::string v2 = bytes;
+  std::string v3 = bytes;
+  v3[8] = 3;
+  EXPECT_NE(error_of([&] { checkpoint_load(write("v3.bin", v3)); }).find("format version 3"), std::string::npos);
+  std::string v2 = bytes;  // says it holds a parameter average, but the payload ends before one
   v2[8] = 2;
-  EXPECT_NE(error_of([&] { checkpoint_load(write("v2.bin", v2)); }).find("format version 2"), std::string::npos);
+  EXPECT_NE(error_of([&] { checkpoint_load(write("v2.bin", v2)); }).find("cannot be decoded"), std::string::npos);
   std::string flipped = bytes;
   flipped[bytes.size() - 5] ^= 0x40;
   EXPECT_NE(error_of([&] { checkpoint_load(write("flip.bin", flipped)); }).find("checksum mismatch"), std::string::npos);
@@ -117,6 +120,52 @@ TEST(Checkpoint, CorruptedVersionChecksumAndTruncationAreDetected) {
   const std::string folder = dir.path;  // a directory: named in the error, not a library message
   EXPECT_NE(error_of([&] { checkpoint_load(folder); }).find(folder + ": is a directory"), std::string::npos);
   EXPECT_NO_THROW(checkpoint_load(path));
+}
+
+// A checkpoint with a parameter average is version 2 and restores it bit for bit; one without
+// stays version 1, byte for byte what this format wrote before averages existed.
+TEST(Checkpoint, ParameterAverageRoundTripsAndFilesWithoutOneStayVersion1) {
+  Model a;
+  Optimizer opt = adam_create(a.params(), AdamOptions{});
+  ParamAverage avg = param_average_create(a.params(), 0.9);
+  Checkpoint c = trained_checkpoint(a, opt);
+  param_average_update(avg);
+  const test::TempDir dir("ckpt_avg");
+  const std::string plain = dir.file("plain.bin"), with = dir.file("with.bin");
+  checkpoint_save(plain, c);
+  checkpoint_capture_average(c, avg);
+  checkpoint_save(with, c);
+  const auto version = [](const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    f.seekg(8);
+    return f.get();
+  };
+  EXPECT_EQ(version(plain), 1);
+  EXPECT_EQ(version(with), 2);
+  EXPECT_TRUE(checkpoint_load(plain).averages.empty());
+
+  Model b;
+  ParamAverage back = param_average_create(b.params(), 0.9);
+  const Checkpoint l = checkpoint_load(with);
+  checkpoint_restore_average(l, back);
+  EXPECT_EQ(back.values, avg.values);
+  EXPECT_EQ(back.updates, 1);
+  NamedParams pb = b.params();
+  Optimizer opt_b = adam_create(pb, AdamOptions{});
+  checkpoint_restore(l, pb, &opt_b);  // the version-1 fields decode as before
+  EXPECT_EQ(opt_b.m, opt.m);
+
+  ParamAverage other_decay = param_average_create(b.params(), 0.99);
+  EXPECT_NE(error_of([&] { checkpoint_restore_average(l, other_decay); }).find("decay 0.9"), std::string::npos);
+  EXPECT_NE(error_of([&] { checkpoint_restore_average(checkpoint_load(plain), back); }).find("no parameter average"),
+            std::string::npos);
+  NamedParams wrong;
+  wrong.add("mlp.0.weight", Tensor::zeros({4, 3}).set_requires_grad());
+  ParamAverage partial = param_average_create(wrong, 0.9);
+  const std::vector<std::vector<float>> before = partial.values;
+  const std::string msg = error_of([&] { checkpoint_restore_average(l, partial); });
+  EXPECT_NE(msg.find("unexpected average tensor 'avg.mlp.1.bias'"), std::string::npos) << msg;
+  EXPECT_EQ(partial.values, before);  // nothing restored on error
 }
 
 }  // namespace

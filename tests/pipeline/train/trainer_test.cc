@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
@@ -44,6 +45,16 @@ std::string temp_dir(const std::string& name) {
   const fs::path p = fs::temp_directory_path() / ("cotreg_trainer_test_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(p);
   return p.string();
+}
+
+// A killed run: `kill_at` steps into o.out_dir, then --resume to `total`; o comes back as resumed.
+TrainResult train_killed_and_resumed(const TrainConfig& c, TrainRunOptions& o, int64_t kill_at, int64_t total) {
+  o.resume = false;
+  o.max_steps = kill_at;
+  train_run(c, o);
+  o.resume = true;
+  o.max_steps = total;
+  return train_run(c, o);
 }
 
 TEST(Trainer, ConfigJsonRoundTripAndErrors) {
@@ -214,11 +225,7 @@ TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
 
   TrainRunOptions part = full;
   part.out_dir = temp_dir("part");
-  part.max_steps = 2;
-  train_run(c, part);
-  part.resume = true;
-  part.max_steps = 4;
-  const TrainResult rr = train_run(c, part);
+  const TrainResult rr = train_killed_and_resumed(c, part, 2, 4);
   ASSERT_EQ(rr.log.size(), 2u);
   for (int k = 0; k < 2; ++k) EXPECT_EQ(rr.log[k].loss.total, rf.log[k + 2].loss.total) << "step " << k + 2;
 
@@ -250,6 +257,53 @@ TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
   EXPECT_THROW(train_run(other, part), Error);
   fs::remove_all(full.out_dir);
   fs::remove_all(part.out_dir);
+}
+
+// Parameter averaging is a shadow of the run: the steps (losses, last iterate) are those of a run
+// without it, model.bin holds the checkpoint's averages, and a killed run resumes to the same
+// average bit for bit.
+TEST(Trainer, AveragingLeavesTheStepsUnchangedSavesTheAverageAndResumes) {
+  const TrainConfig plain = tiny_train_config();
+  TrainConfig avg = plain;
+  avg.average_decay = 0.5;
+  EXPECT_FALSE(train_config_to_json(plain).contains("average_decay"));  // older run configs stay byte-identical
+  EXPECT_EQ(train_config_from_json(train_config_to_json(avg), "avg.json").average_decay, 0.5);
+  nlohmann::json bad = train_config_to_json(avg);
+  bad["average_decay"] = 1.0;
+  EXPECT_THROW(train_config_from_json(bad, "one.json"), Error);
+
+  TrainRunOptions o;
+  o.out_dir = temp_dir("avg_plain");
+  o.max_steps = 4;
+  o.progress = false;
+  const TrainResult a = train_run(plain, o);
+  EXPECT_TRUE(a.model_last_file.empty());
+  TrainRunOptions oa = o;
+  oa.out_dir = temp_dir("avg_full");
+  const TrainResult b = train_run(avg, oa);
+  ASSERT_EQ(b.log.size(), a.log.size());
+  for (size_t k = 0; k < a.log.size(); ++k) EXPECT_EQ(a.log[k].loss.total, b.log[k].loss.total) << "step " << k;
+  ASSERT_FALSE(b.model_last_file.empty());
+  EXPECT_EQ(io_read_file(b.model_last_file), io_read_file(a.model_file)) << "the last iterate is the plain run's model";
+  const nn::Checkpoint ck = nn::checkpoint_load(b.checkpoint), model = nn::checkpoint_load(b.model_file);
+  EXPECT_EQ(ck.average_updates, 4);
+  ASSERT_FALSE(ck.averages.empty());
+  for (const nn::TensorRecord& r : ck.averages) {
+    const std::string name = r.name.substr(4);  // "avg."
+    const auto it = std::find_if(model.params.begin(), model.params.end(), [&](const nn::TensorRecord& m) { return m.name == name; });
+    ASSERT_NE(it, model.params.end()) << name;
+    EXPECT_EQ(it->values, r.values) << name;
+  }
+  EXPECT_NE(io_read_file(b.model_file), io_read_file(a.model_file));
+
+  TrainRunOptions op = oa;
+  op.out_dir = temp_dir("avg_part");
+  const TrainResult c = train_killed_and_resumed(avg, op, 2, 4);
+  ASSERT_EQ(c.log.size(), 2u);
+  EXPECT_EQ(io_read_file(c.model_file), io_read_file(b.model_file));
+  EXPECT_EQ(io_read_file(c.model_last_file), io_read_file(b.model_last_file));
+  EXPECT_THROW(train_run(plain, op), Error);  // the plain config is another run
+  for (const auto& d : {o.out_dir, oa.out_dir, op.out_dir}) fs::remove_all(d);
 }
 
 // Validation after each epoch reads no training randomness: the losses and weights are those of a
