@@ -50,6 +50,11 @@ CotregModel cotreg_model_from_checkpoint(const nn::Checkpoint& ckpt, const std::
   nn::NamedParams state = cotreg_model_state(model);
   try {
     nn::checkpoint_restore(ckpt, state, nullptr);
+    if (!ckpt.averages.empty()) {  // a run with average_decay: its model is the average (as model.bin)
+      nn::ParamAverage avg = nn::param_average_create(cotreg_model_parameters(model), ckpt.average_decay);
+      nn::checkpoint_restore_average(ckpt, avg);
+      nn::param_average_swap(avg);
+    }
   } catch (const Error& e) {
     throw Error(what + ": " + e.what());
   }

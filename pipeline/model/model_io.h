@@ -27,7 +27,8 @@ CotregModel cotreg_model_load(const std::string& path);
 // and is an error, as are the override's own errors and an unknown rotation search.
 void cotreg_model_retune(const std::string& in_path, const nlohmann::json& ot_override, const std::string& out_path,
                          const std::string& rotation_search = "");
-// Rebuilds the model a checkpoint describes and restores its tensors.
+// Rebuilds the model a checkpoint describes and restores its tensors; a training checkpoint
+// with a parameter average (average_decay) gives the averaged weights, as its run's model.bin.
 CotregModel cotreg_model_from_checkpoint(const nn::Checkpoint& ckpt, const std::string& what);
 
 }  // namespace cotreg

@@ -295,6 +295,11 @@ TEST(Trainer, AveragingLeavesTheStepsUnchangedSavesTheAverageAndResumes) {
     EXPECT_EQ(it->values, r.values) << name;
   }
   EXPECT_NE(io_read_file(b.model_file), io_read_file(a.model_file));
+  // --model CHECKPOINT of an averaging run is its average too.
+  const CotregModel from_ckpt = cotreg_model_load(b.checkpoint), from_model = cotreg_model_load(b.model_file);
+  const nn::NamedParams pc = cotreg_model_parameters(from_ckpt), pm = cotreg_model_parameters(from_model);
+  ASSERT_EQ(pc.size(), pm.size());
+  for (size_t k = 0; k < pc.size(); ++k) EXPECT_EQ(pc.tensors[k].to_vector(), pm.tensors[k].to_vector()) << pc.names[k];
 
   TrainRunOptions op = oa;
   op.out_dir = temp_dir("avg_part");
