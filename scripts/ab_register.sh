@@ -3,7 +3,7 @@
 # round so that the machine's drift hits both alike. One thread. Checks that both builds write
 # the same correspondences (--save-corr, byte for byte) and the same pose.
 #
-#   scripts/ab_register.sh BASE_BUILD NEW_BUILD [ROUNDS=2] [MODEL=models/cotreg-cpu-wide-v1ts.bin]
+#   scripts/ab_register.sh BASE_BUILD NEW_BUILD [ROUNDS=2] [MODEL=models/cotreg-cpu-wide-v2ts.bin]
 #
 # env: DATA (default ../shared/data), EXTRA (more register flags for both, e.g.
 # "--rotation-search none" for one pass; the default is the model's stored search).
@@ -13,7 +13,7 @@
 #     -DCOTREG_DATA_DIR=$PWD/../shared/data && cmake --build /tmp/base/build --target cotreg -j2
 set -euo pipefail
 [ $# -ge 2 ] || { sed -n 2,13p "$0" >&2; exit 2; }
-base=$1/cotreg new=$2/cotreg rounds=${3:-2} model=${4:-models/cotreg-cpu-wide-v1ts.bin}
+base=$1/cotreg new=$2/cotreg rounds=${3:-2} model=${4:-models/cotreg-cpu-wide-v2ts.bin}
 for b in "$base" "$new"; do [ -x "$b" ] || { echo "ab_register.sh: no executable $b" >&2; exit 1; }; done
 frag="${DATA:-../shared/data}/3dmatch/fragments/7-scenes-redkitchen"
 src="$frag/cloud_bin_6.ds025.ply" tgt="$frag/cloud_bin_0.ds025.ply"
