@@ -163,7 +163,7 @@ void outer_diagnostics(Each&& each, const Mat<T>& Cpq, const Mat<T>& logG, const
   d.col_l1 = double((c - nu).cwiseAbs().sum());
 }
 
-// g = exp_flush(x) on one column of n entries (types.h); returns its non-zeros. With AVX-512 in
+// g = exp_flush_libm(x) on one column of n entries (types.h); returns its non-zeros. With AVX-512 in
 // double the underflow test runs on 8 entries at a time and exp only where it does not underflow
 // (late in a solve about one entry per column); NaN stays NaN (and counts).
 template <typename T>
@@ -171,7 +171,7 @@ long exp_flush_column(const T* x, T* g, long n) {
   long r = 0, nnz = 0;
 #if defined(__AVX512F__)
   if constexpr (std::is_same_v<T, double>) {
-    const double lo = -708.3;  // as exp_flush
+    const double lo = ExpFlushOp<double>::lo();  // as exp_flush_libm
     const __m512d vlo = _mm512_set1_pd(lo);
     for (; r + 8 <= n; r += 8) {
       unsigned k = _mm512_cmp_pd_mask(_mm512_loadu_pd(x + r), vlo, _CMP_NLT_UQ);  // !(x < lo)
@@ -186,12 +186,12 @@ long exp_flush_column(const T* x, T* g, long n) {
   }
 #endif
   Eigen::Map<Vec<T>> gm(g, n);
-  gm = exp_flush(Eigen::Map<const Vec<T>>(x, n));
+  gm = exp_flush_libm(Eigen::Map<const Vec<T>>(x, n));
   return (gm.array() != T(0)).count();
 }
 
 // The new plan in one pass over the columns: log G = (log_u (+) log_v) + log_K (the reference's
-// op order) and G = exp_flush(log G); nnz receives G's non-zeros. When at most kGwSparseFraction
+// op order) and G = exp_flush_libm(log G); nnz receives G's non-zeros. When at most kGwSparseFraction
 // of G is at or above gw_h_support_floor, S receives those entries (column order) and true is
 // returned: the H step and the objective then work on them only.
 template <typename T>

@@ -137,7 +137,7 @@ CoupledOtGrads<T> coupled_ot_backward(const Mat<T>& Cpq, const Mat<T>& Cp, const
 
   // G^k and log_K of outer step `it` from its input log G^k (step 0: G^0 = mu nu^T exactly).
   auto step_inputs = [&](int it, const Mat<T>& logG_in, Mat<T>& G_in, Mat<T>& log_K) {
-    G_in = it == 0 ? Mat<T>(mu * nu.transpose()) : Mat<T>(exp_flush(logG_in));
+    G_in = it == 0 ? Mat<T>(mu * nu.transpose()) : Mat<T>(exp_flush_libm(logG_in));  // as new_plan
     Mat<T> H;
     if (it == 0) gw_h_rank1(Cp, Cq, mu, nu, ws, H); else gw_h(Cp, Cq, G_in, ws, H);  // as the forward
     const T hx = T(opt.h_factor * opt.xi2_at(opt.k_start + it));

@@ -266,11 +266,24 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
   }
 }
 
+template <typename T>
+bool screened_lse_dense(ScreenedLse<T>& s, const Vec<T>& a) {
+  COTREG_CHECK(s.A != nullptr, "screened_lse_dense: call screened_lse_reset first");
+  const long R = s.rows ? s.A->cols() : s.A->rows();
+  COTREG_CHECK(a.size() == R, "screened_lse_dense: vector has " << a.size() << " entries, the reduced side " << R);
+  if (!s.built) {
+    if (s.rows) build_rows(s, a); else build(s, a);
+  }
+  return s.dense;
+}
+
 template void screened_lse_reset<float>(ScreenedLse<float>&, const Mat<float>&);
 template void screened_lse_reset<double>(ScreenedLse<double>&, const Mat<double>&);
 template void screened_lse_reset_rows<float>(ScreenedLse<float>&, const Mat<float>&);
 template void screened_lse_reset_rows<double>(ScreenedLse<double>&, const Mat<double>&);
 template void screened_lse<float>(ScreenedLse<float>&, const Vec<float>&, Vec<float>&);
 template void screened_lse<double>(ScreenedLse<double>&, const Vec<double>&, Vec<double>&);
+template bool screened_lse_dense<float>(ScreenedLse<float>&, const Vec<float>&);
+template bool screened_lse_dense<double>(ScreenedLse<double>&, const Vec<double>&);
 
 }  // namespace cotreg::ot

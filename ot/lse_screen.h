@@ -77,4 +77,10 @@ void screened_lse_reset_rows(ScreenedLse<T>& s, const Mat<T>& A);
 template <typename T>
 void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out);
 
+// Whether the lists for a are too full (dense mode), without any LSE: builds them if needed,
+// as the next screened_lse call would, but neither absorbs the kernel nor sums (sinkhorn.cc
+// decides with it between its fused dense sweep and the screened half-steps).
+template <typename T>
+bool screened_lse_dense(ScreenedLse<T>& s, const Vec<T>& a);
+
 }  // namespace cotreg::ot

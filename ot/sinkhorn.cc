@@ -4,6 +4,7 @@
 #include "ot/lse.h"
 #include "ot/lse_screen.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace cotreg::ot {
@@ -35,23 +36,24 @@ namespace {
 // One kernel with both potentials absorbed (Schmitzer 2019), rows contiguous:
 //   Kr(j, i) = exp(log_K_ij + alpha_i + beta_j),  u~ = exp(log_u - alpha),  v~ = exp(log_v - beta)
 //   LSE_j(log_K_ij + log_v_j) = log (Kr^T v~)_i - alpha_i,  LSE_i(log_K_ij + log_u_i) = log (Kr u~)_j - beta_j
-// and one sweep over the rows per iteration. Rows go in blocks of kBlock (one cache line of
-// row indices): the block's kBlock dot products with v~ are one GEMV (Kr_block^T v~), the new
-// u_i and weights u~_i follow in one vector log and exp, and the same rows, still in cache, are
+// and one sweep over the rows per iteration. Rows go in blocks of fused_block_rows(M) (that
+// fill about L1): the block's dot products with v~ are one GEMV (Kr_block^T v~), the new
+// u_i and weights u~_i follow in one vector log and exp, and the same rows, still in L1, are
 // added into the column sums by a second GEMV (acc += Kr_block u~_block). The kernel is read
 // once per u+v iteration instead of twice, and no scalar log / exp runs per row. Rows are cut
-// into kChunks fixed chunks (a function of N only), each with its own column accumulator,
-// summed in chunk order: the result does not depend on the thread count. Re-absorbs when a
-// potential drifts by more than kAbsorbDrift from the absorbed one (u~, v~ stay within e^+-30);
+// into fixed chunks (a function of N and M only: one below kFusedParallelMin, else kChunks),
+// each with its own column accumulator, summed in chunk order: the result does not depend on
+// the thread count. Re-absorbs when a potential drifts by more than kAbsorbDrift from the
+// absorbed one (u~, v~ stay within e^+-30);
 // returns false (the caller falls back to the screened path) if a row or column sum underflows
 // to 0 or is not finite.
 template <typename T>
 struct FusedDense {
   static constexpr long kChunks = 16;
-  static constexpr long kBlock = 64 / sizeof(T);  // rows per GEMV block: 8 (double), 16 (float)
+  static constexpr long kMaxBlock = 32;  // rows per GEMV block, at most
   Mat<T> Kr;           // (M, N)
   Vec<T> alpha, beta;  // (N), (M): the absorbed potentials (-inf rows / columns: empty)
-  Mat<T> acc;          // (M, kChunks): per-chunk column sums
+  Mat<T> acc;          // (M, chunks): per-chunk column sums
   Vec<T> vt, colsum;   // (M), (M): v~ and the summed column sums (scratch)
   bool absorbed = false;
   long absorptions = 0;  // diagnostics
@@ -63,6 +65,18 @@ struct FusedDense {
 // 512, 206 vs 147 at 1024. Below 1024 the kernel fits in cache and the sweep is tens of
 // microseconds, so the fork/join and the merge of 16 accumulators dominate.
 constexpr long kFusedParallelMin = 1L << 19;
+
+// Rows per block of the fused sweep: as many as fill 32 KB (L1 here), a multiple of 8 from 8 to
+// kMaxBlock, so that the second GEMV finds the block's rows still in L1 (a function of M only,
+// so not of the thread count). `scripts/ab_ot_bench.sh` on BM_SinkhornIterate_Eps01, double
+// (docs/benchmarks.md, ot/, "Session 19"): 16 rows against 8 took 0.92x / 0.90x / 1.46x the time
+// at M = 128 / 256 / 512, and 32 rows against 16 0.90x / 1.27x / 1.12x: a block that fits L1 wins.
+template <typename T>
+long fused_block_rows(long M) {
+  constexpr long kL1Bytes = 32 * 1024;
+  const long rows = kL1Bytes / (std::max<long>(M, 1) * long(sizeof(T)));
+  return std::clamp<long>(rows & ~7L, 8, FusedDense<T>::kMaxBlock);  // a multiple of 8: whole packets
+}
 
 template <typename T>
 Vec<T> finite_or_zero(const Vec<T>& x) {
@@ -94,17 +108,18 @@ void fused_absorb(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_u, c
 template <typename T>
 bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a, const Vec<T>& log_b, T rho,
                      const Vec<T>& log_u, const Vec<T>& log_v, Vec<T>& new_u, Vec<T>& new_v) {
-  using Block = Eigen::Array<T, FusedDense<T>::kBlock, 1>;
-  constexpr long B = FusedDense<T>::kBlock;
-  const long N = log_Kt.cols(), M = log_Kt.rows();
+  using Block = Eigen::Array<T, FusedDense<T>::kMaxBlock, 1>;
+  const long N = log_Kt.cols(), M = log_Kt.rows(), B = fused_block_rows<T>(M);
   if (!f.absorbed || max_change(log_u, f.alpha) > T(kAbsorbDrift) || max_change(log_v, f.beta) > T(kAbsorbDrift))
     fused_absorb(f, log_Kt, log_u, log_v);
   f.vt = (log_v - f.beta).array().exp().matrix();
   for (long j = 0; j < M; ++j)
     if (log_v[j] == neg_inf<T>()) f.vt[j] = 0;  // an empty column (-inf - -inf would be NaN)
   new_u.resize(N);
-  f.acc.setZero(M, FusedDense<T>::kChunks);
-  const long nc = std::min<long>(FusedDense<T>::kChunks, N);
+  // Chunks are a function of the size only, never of the thread count: one below the threading
+  // threshold (no column accumulators to clear and merge), else kChunks.
+  const long nc = N * M < kFusedParallelMin ? 1 : std::min<long>(FusedDense<T>::kChunks, N);
+  f.acc.setZero(M, nc);
   bool ok = true, drifted = false;
   auto chunk = [&](long c) {
     const long i0 = N * c / nc, i1 = N * (c + 1) / nc;
@@ -118,12 +133,12 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
       la.head(nb) = log_a.segment(ib, nb).array();
       al.head(nb) = f.alpha.segment(ib, nb).array();
       if (nb < B) {
-        s.tail(B - nb).setOnes();
-        la.tail(B - nb).setZero();
-        al.tail(B - nb).setZero();
+        s.segment(nb, B - nb).setOnes();
+        la.segment(nb, B - nb).setZero();
+        al.segment(nb, B - nb).setZero();
       }
-      nu = rho * (la - (s.log() - al));  // half_step()
-      w = (nu - al).exp();               // u~ of the new u
+      nu.head(B) = rho * (la.head(B) - (s.head(B).log() - al.head(B)));  // half_step()
+      w.head(B) = (nu.head(B) - al.head(B)).exp();                         // u~ of the new u
       for (long k = 0; k < nb; ++k) {
         const long i = ib + k;
         if (la[k] == neg_inf<T>() || al[k] == neg_inf<T>()) {  // an empty row
@@ -163,7 +178,7 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
   if (!ok) return false;
   if (drifted) {  // the new u left the absorbed range: absorb it, then the v half-step alone
     fused_absorb(f, log_Kt, new_u, log_v);
-    f.acc.setZero(M, FusedDense<T>::kChunks);
+    f.acc.setZero(M, nc);
     auto chunk2 = [&](long c) {
       const long i0 = N * c / nc, i1 = N * (c + 1) / nc;
       for (long i = i0; i < i1; ++i)
@@ -209,8 +224,7 @@ int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log
       screened_lse_reset(su, log_Kt);
       screened_lse_reset(sv, log_K);
       screened = true;
-      screened_lse(su, log_v, lse_u);
-      use_fused = su.dense;
+      use_fused = screened_lse_dense(su, log_v);
     }
     bool done = false;
     if (use_fused) {
@@ -232,10 +246,10 @@ int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log
       screened_lse(sv, new_u, lse_v);
       half_step(log_b, lse_v, rho, new_v);
     }
-    change = std::max(max_change(new_u, log_u), max_change(new_v, log_v));
+    ++it;
+    if (tol > 0 || it == max_iter) change = std::max(max_change(new_u, log_u), max_change(new_v, log_v));
     log_u.swap(new_u);
     log_v.swap(new_v);
-    ++it;
     if (tol > 0 && change < tol) break;
   }
   if (last_change) *last_change = change;

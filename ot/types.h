@@ -38,14 +38,43 @@ constexpr T lse_floor() {
   return std::is_same_v<T, float> ? T(-87) : T(-700);
 }
 
-// exp(x) with 0 below the normal range (x < -708 in double, -87 in float, and -inf). Eigen's
+// exp(x) with 0 below lo: Eigen's vectorised exp (pexp) with the entries below lo masked to 0.
+// Eigen 3.4 evaluates select() one coefficient at a time, through std::exp, which made the
+// old `(x < lo).select(0, x.exp())` 5-6x slower than pexp (docs/benchmarks.md, ot/, "Session
+// 19"). The scalar call runs the packet formula on a packet of one, so an entry gets the same
+// value whichever of Eigen's loops (packet body, scalar head or tail) reaches it.
+template <typename T>
+struct ExpFlushOp {
+  using Packet = typename Eigen::internal::packet_traits<T>::type;
+  static constexpr T lo() { return std::is_same_v<T, float> ? T(-87.3) : T(-708.3); }
+  EIGEN_STRONG_INLINE T operator()(const T& x) const {
+    return Eigen::internal::pfirst(packetOp(Eigen::internal::pset1<Packet>(x)));
+  }
+  EIGEN_STRONG_INLINE Packet packetOp(const Packet& x) const {
+    using namespace Eigen::internal;
+    return pandnot(pexp(x), pcmp_lt(x, pset1<Packet>(lo())));  // exp(x) & ~(x < lo); NaN stays NaN
+  }
+};
+
+// exp(x) with 0 below the normal range (x < -708.3 in double, -87.3 in float, and -inf). Eigen's
 // vectorised exp saturates there at the smallest normal (~2e-308) instead of underflowing;
 // plans must have exact zeros on empty rows. Subnormal results are flushed to 0.
 template <typename Derived>
 auto exp_flush(const Eigen::MatrixBase<Derived>& x) {
   using T = typename Derived::Scalar;
-  const T lo = std::is_same_v<T, float> ? T(-87.3) : T(-708.3);
-  return (x.array() < lo).select(T(0), x.array().exp()).matrix();
+  return x.array().unaryExpr(ExpFlushOp<T>()).matrix();
+}
+
+// The same with std::exp on every entry (one coefficient at a time): the coupled solver's plans
+// G^k (ot/coupled.cc, new_plan) and their replay in the backward (ot/coupled_grad.cc) use it.
+// G^k feeds H(G^k) / eps into the next outer step, which amplifies ulp differences of exp;
+// with glibc's exp the plans stay within 1e-11 of the numpy reference's log Gamma (pexp: 1.4e-11
+// on one fixture, tests/ot/coupled_parity_test.cc). At eps = 0.001 those plans are sparse and
+// new_plan takes exp only of the entries that do not underflow, so the scalar exp costs little.
+template <typename Derived>
+auto exp_flush_libm(const Eigen::MatrixBase<Derived>& x) {
+  using T = typename Derived::Scalar;
+  return x.array().unaryExpr([](T v) { return v < ExpFlushOp<T>::lo() ? T(0) : T(std::exp(v)); }).matrix();
 }
 
 // Asks the kernel for transparent huge pages on [p, p + bytes) (Linux, THP in madvise mode; a
@@ -106,3 +135,10 @@ bool all_finite(const Eigen::MatrixBase<T>& x) {
 }
 
 }  // namespace cotreg::ot
+
+namespace Eigen::internal {
+template <typename T>
+struct functor_traits<cotreg::ot::ExpFlushOp<T>> {  // vectorised wherever pexp is
+  enum { Cost = 20 * NumTraits<T>::MulCost, PacketAccess = packet_traits<T>::HasExp };
+};
+}  // namespace Eigen::internal

@@ -12,4 +12,5 @@ cotreg_add_tests(ot_tests
     npy_test.cc
     lse_screen_test.cc
     gemm_test.cc
+    types_test.cc
   LIBS cotreg_ot cotreg_io nlohmann_json::nlohmann_json)

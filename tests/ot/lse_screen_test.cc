@@ -1,5 +1,6 @@
 #include "ot/lse_screen.h"
 
+#include "common/check.h"
 #include "ot/lse.h"
 
 #include <gtest/gtest.h>
@@ -60,6 +61,31 @@ TEST(ScreenedLse, RowsModeGivesTheBitsOfColumnsModeOnTheTranspose) {
     EXPECT_EQ(rows.dense, eps > 0.01);
     EXPECT_GT(rows.rebuilds + rows.absorptions, 2);  // the walk did move the lists / the kernel
   }
+}
+
+TEST(ScreenedLse, DenseQueryBuildsTheListsOnlyAndTheNextCallSumsAsUsual) {
+  // screened_lse_dense tells the two modes apart without absorbing or summing; the call after it
+  // gives the bits of a fresh ScreenedLse's first call (the lists it built are the same).
+  for (const double eps : {0.001, 0.5}) {
+    const Mat<double> A = log_kernel(eps, 9);
+    const Vec<double> a = walk(A.rows(), 1, 5.0, 13).front();
+    ScreenedLse<double> q, fresh;
+    screened_lse_reset(q, A);
+    screened_lse_reset(fresh, A);
+    EXPECT_EQ(screened_lse_dense(q, a), eps > 0.01) << "eps " << eps;
+    EXPECT_EQ(q.absorptions, 0);
+    EXPECT_EQ(q.calls, 0);
+    Vec<double> oq, of;
+    screened_lse(q, a, oq);
+    screened_lse(fresh, a, of);
+    ASSERT_EQ(oq.size(), of.size());
+    for (long c = 0; c < oq.size(); ++c) EXPECT_EQ(oq[c], of[c]) << "eps " << eps << " column " << c;
+    EXPECT_EQ(q.rebuilds, fresh.rebuilds);
+  }
+  const Mat<double> A = log_kernel(0.5, 9);  // screened_lse_reset keeps a pointer to it
+  ScreenedLse<double> s;
+  screened_lse_reset(s, A);
+  EXPECT_THROW(screened_lse_dense(s, Vec<double>(Vec<double>::Zero(3))), Error);  // wrong length
 }
 
 }  // namespace

@@ -160,8 +160,9 @@ TEST(Sinkhorn, EmptySetGivesEmptyPlan) {
 }
 
 TEST(Sinkhorn, FusedDensePathIsThreadIndependentAndAtTheFixedPoint) {
-  // 240 x 200 = 48 000 entries (threaded) at eps 0.05: dense kernel, the fused one-pass sweep.
-  const long N = 240, M = 200;
+  // 760 x 700 = 532 000 entries (above kFusedParallelMin = 2^19: 16 row chunks, threaded) at
+  // eps 0.05: dense kernel, the fused one-pass sweep.
+  const long N = 760, M = 700;
   const Mat<double> C = random_matrix(N, M, 7);
   const Vec<double> a = random_weights(N, 8), b = random_weights(M, 9);
   SinkhornOptions o;
@@ -187,38 +188,75 @@ TEST(Sinkhorn, FusedDensePathIsThreadIndependentAndAtTheFixedPoint) {
 TEST(Sinkhorn, FusedDenseIteratesMatchTheNaiveLogDomainIterates) {
   // The fused sweep (blocks of rows, absorbed kernel, vector log / exp) against the plain
   // log-domain half-steps (dense lse_rows / lse_cols), iterate for iterate, before convergence.
-  // 250 x 190: row chunks of 15-16 rows, so full and short blocks; a zero entry in each
+  // 250 x 190: one chunk (below 2^19 entries), blocks of 16 rows (fused_block_rows(190)), the last
+  // of 10; a zero entry in each
   // marginal gives an empty row and column. With costs shifted by 0.5 at eps 0.01 the first u
   // half-step moves the potentials by ~50, beyond the absorption range (30): the drifted second
   // pass (re-absorb, then the v half-step alone) runs as well.
+  // 730 x 719 (above 2^19 entries): 16 chunks of 45-46 rows (5 blocks of 8, one short) merged in
+  // order, at 7 iterations only. M = 190 and 719 leave 6 and 7 entries after the last line of 8.
+  for (const auto& [N, M] : {std::pair{250L, 190L}, std::pair{730L, 719L}}) {
+    const Mat<double> C = random_matrix(N, M, 21);
+    Vec<double> a = random_weights(N, 22), b = random_weights(M, 23);
+    a[17] = 0;
+    b[40] = 0;
+    const double tau = 5;
+    for (const auto& [eps, shift] : {std::pair{0.05, 0.0}, std::pair{0.01, 0.0}, std::pair{0.01, 0.5}}) {
+      const double rho = tau / (tau + eps);
+      const Vec<double> log_a = a.array().log().matrix(), log_b = b.array().log().matrix();
+      const Mat<double> log_K = ((-(C.array() + shift).matrix() / eps).colwise() + log_a).rowwise() + log_b.transpose();
+      for (int iters : {1, 7, 40}) {
+        if (N > 250 && iters != 7) continue;
+        Vec<double> fu, fv;
+        double change = 0;
+        ASSERT_EQ(sinkhorn_iterate<double>(log_K, log_a, log_b, rho, iters, 0.0, fu, fv, &change), iters);
+        Vec<double> nu = Vec<double>::Zero(N), nv = Vec<double>::Zero(M), lse;
+        for (int it = 0; it < iters; ++it) {
+          lse_rows(log_K, nv, lse);
+          half_step(log_a, lse, rho, nu);
+          lse_cols(log_K, nu, lse);
+          half_step(log_b, lse, rho, nv);
+        }
+        EXPECT_EQ(fu[17], neg_inf<double>());
+        EXPECT_EQ(fv[40], neg_inf<double>());
+        // Potentials of size up to ~100 at eps 0.01: 1e-9 absolute is ~1e-11 relative.
+        EXPECT_LT(max_change(fu, nu), 1e-9) << "eps " << eps << ", shift " << shift << ", " << iters << " iterations";
+        EXPECT_LT(max_change(fv, nv), 1e-9) << "eps " << eps << ", shift " << shift << ", " << iters << " iterations";
+        EXPECT_GT(nu.cwiseAbs().redux([](double x, double y) { return std::isinf(x) ? y : std::isinf(y) ? x : std::max(x, y); }), 1.0);
+      }
+    }
+  }
+}
+
+TEST(Sinkhorn, FusedDenseIteratesInFloatMatchTheDoubleIterates) {
+  // The float sweep (blocks of 32 rows, 16 lanes) on the same problem cast to float, against
+  // the double naive half-steps: 250 x 190, a last block of 26 rows, 14 entries after the last
+  // full line of 16.
+  // Measured: within 1.3e-6 (eps 0.05) and 7.9e-7 (0.01) of the double potentials after 7
+  // iterations; float rounds each kernel term to ~6e-8 relative. The bound is 2e-5; one row
+  // left out of the column sums moves the v potentials by ~1/250 = 4e-3.
   const long N = 250, M = 190;
-  const Mat<double> C = random_matrix(N, M, 21);
-  Vec<double> a = random_weights(N, 22), b = random_weights(M, 23);
-  a[17] = 0;
-  b[40] = 0;
+  const Mat<double> C = random_matrix(N, M, 31);
+  const Vec<double> a = random_weights(N, 32), b = random_weights(M, 33);
   const double tau = 5;
-  for (const auto& [eps, shift] : {std::pair{0.05, 0.0}, std::pair{0.01, 0.0}, std::pair{0.01, 0.5}}) {
+  for (const double eps : {0.05, 0.01}) {
     const double rho = tau / (tau + eps);
     const Vec<double> log_a = a.array().log().matrix(), log_b = b.array().log().matrix();
-    const Mat<double> log_K = ((-(C.array() + shift).matrix() / eps).colwise() + log_a).rowwise() + log_b.transpose();
-    for (int iters : {1, 7, 40}) {
-      Vec<double> fu, fv;
-      double change = 0;
-      ASSERT_EQ(sinkhorn_iterate<double>(log_K, log_a, log_b, rho, iters, 0.0, fu, fv, &change), iters);
-      Vec<double> nu = Vec<double>::Zero(N), nv = Vec<double>::Zero(M), lse;
-      for (int it = 0; it < iters; ++it) {
-        lse_rows(log_K, nv, lse);
-        half_step(log_a, lse, rho, nu);
-        lse_cols(log_K, nu, lse);
-        half_step(log_b, lse, rho, nv);
-      }
-      EXPECT_EQ(fu[17], neg_inf<double>());
-      EXPECT_EQ(fv[40], neg_inf<double>());
-      // Potentials of size up to ~100 at eps 0.01: 1e-9 absolute is ~1e-11 relative.
-      EXPECT_LT(max_change(fu, nu), 1e-9) << "eps " << eps << ", shift " << shift << ", " << iters << " iterations";
-      EXPECT_LT(max_change(fv, nv), 1e-9) << "eps " << eps << ", shift " << shift << ", " << iters << " iterations";
-      EXPECT_GT(nu.cwiseAbs().redux([](double x, double y) { return std::isinf(x) ? y : std::isinf(y) ? x : std::max(x, y); }), 1.0);
+    const Mat<double> log_K = ((-C / eps).colwise() + log_a).rowwise() + log_b.transpose();
+    Vec<float> fu, fv;
+    float change = 0;
+    ASSERT_EQ(sinkhorn_iterate<float>(log_K.cast<float>(), log_a.cast<float>(), log_b.cast<float>(), float(rho), 7,
+                                      0.f, fu, fv, &change), 7);
+    Vec<double> nu = Vec<double>::Zero(N), nv = Vec<double>::Zero(M), lse;
+    for (int it = 0; it < 7; ++it) {
+      lse_rows(log_K, nv, lse);
+      half_step(log_a, lse, rho, nu);
+      lse_cols(log_K, nu, lse);
+      half_step(log_b, lse, rho, nv);
     }
+    EXPECT_LT(max_change(fu.cast<double>().eval(), nu), 2e-5) << "eps " << eps;
+    EXPECT_LT(max_change(fv.cast<double>().eval(), nv), 2e-5) << "eps " << eps;
+    EXPECT_GT(nu.cwiseAbs().maxCoeff(), 0.5);
   }
 }
 
