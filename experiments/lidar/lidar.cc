@@ -90,12 +90,12 @@ std::vector<LidarPair> pairs_here(const std::string& data, nlohmann::json* check
 PointCloud read_lidar(const std::string& path, bool drop_origin) {
   PointCloud c = cloud_read(path);
   if (!drop_origin) return c;
-  PointCloud kept;
-  kept.points.resize(c.points.rows(), 3);
+  decltype(c.points) nonzero(c.points.rows(), 3);
   Eigen::Index n = 0;
   for (Eigen::Index i = 0; i < c.points.rows(); ++i)
-    if (c.points.row(i).squaredNorm() > 0) kept.points.row(n++) = c.points.row(i);
-  kept.points.conservativeResize(n, 3);
+    if (c.points.row(i).squaredNorm() > 0) nonzero.row(n++) = c.points.row(i);
+  PointCloud kept;
+  kept.points = nonzero.topRows(n);  // a copy: conservativeResize tripped GCC 12's -Wuse-after-free in Eigen
   return kept;
 }
 
