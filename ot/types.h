@@ -40,8 +40,8 @@ constexpr T lse_floor() {
 
 // exp(x) with 0 below lo: Eigen's vectorised exp (pexp) with the entries below lo masked to 0.
 // Eigen 3.4 evaluates select() one coefficient at a time, through std::exp, which made the
-// old `(x < lo).select(0, x.exp())` 5-6x slower than pexp (docs/benchmarks.md, ot/, "Session
-// 19"). The scalar call runs the packet formula on a packet of one, so an entry gets the same
+// old `(x < lo).select(0, x.exp())` 5x slower than pexp (`build/ot_bench --benchmark_filter=BM_ExpFlush`:
+// 97 us against 480 us for exp_flush_libm on 65 536 doubles; docs/benchmarks.md, ot/, "Session 19"). The scalar call runs the packet formula on a packet of one, so an entry gets the same
 // value whichever of Eigen's loops (packet body, scalar head or tail) reaches it.
 template <typename T>
 struct ExpFlushOp {
@@ -68,8 +68,8 @@ auto exp_flush(const Eigen::MatrixBase<Derived>& x) {
 // The same with std::exp on every entry (one coefficient at a time): the coupled solver's plans
 // G^k (ot/coupled.cc, new_plan) and their replay in the backward (ot/coupled_grad.cc) use it.
 // G^k feeds H(G^k) / eps into the next outer step, which amplifies ulp differences of exp;
-// with glibc's exp the plans stay within 1e-11 of the numpy reference's log Gamma (pexp: 1.4e-11
-// on one fixture, tests/ot/coupled_parity_test.cc). At eps = 0.001 those plans are sparse and
+// with glibc's exp the plans stay within 1e-11 of the numpy reference's log Gamma (with exp_flush
+// in new_plan instead, CoupledParity.PlanMatchesNumpyReference/2 fails at 1.4e-11). At eps = 0.001 those plans are sparse and
 // new_plan takes exp only of the entries that do not underflow, so the scalar exp costs little.
 template <typename Derived>
 auto exp_flush_libm(const Eigen::MatrixBase<Derived>& x) {

@@ -8,6 +8,8 @@
 //   BM_SinkhornIterate_Eps01/N/t   the inner loop alone (the fused dense sweep), time per iteration
 //   BM_KernelRead/N                one GEMV over an (N, N) double kernel: the sweep's floor
 //   BM_HalfStep_{U,V}/N/threads    one dense LSE half-step (entries per second)
+//   BM_ExpFlush{,Libm}/n           exp_flush (pexp, masked) and exp_flush_libm (glibc exp per entry)
+//                                  on n doubles in [-750, 5] (entries per second)
 #include "ot/costs.h"
 #include "ot/coupled.h"
 #include "ot/gemm.h"
@@ -196,6 +198,25 @@ void sizes(benchmark::internal::Benchmark* b) {
     for (long t : {1, 2}) b->Args({n, t});
 }
 
+// exp_flush against exp_flush_libm (ot/types.h) on the same n entries, 5 % of them below the
+// flush threshold, as a kernel absorption would see them.
+template <bool kLibm>
+void exp_flush_bench(benchmark::State& st) {
+  const long n = st.range(0);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> U(-750, 5);
+  Vec<double> x(n), y(n);
+  for (long i = 0; i < n; ++i) x[i] = U(rng);
+  for (auto _ : st) {
+    if constexpr (kLibm) y = exp_flush_libm(x); else y = exp_flush(x);
+    benchmark::DoNotOptimize(y.data());
+    benchmark::ClobberMemory();
+  }
+  st.SetItemsProcessed(int64_t(st.iterations()) * n);
+}
+void BM_ExpFlush(benchmark::State& st) { exp_flush_bench<false>(st); }
+void BM_ExpFlushLibm(benchmark::State& st) { exp_flush_bench<true>(st); }
+
 BENCHMARK(BM_CoupledOt_Paper)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_CoupledOt_Float)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GwH)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -207,6 +228,8 @@ BENCHMARK(BM_KernelRead)->ArgsProduct({{128, 256, 512, 1024, 2048}})->Unit(bench
 BENCHMARK(BM_Sinkhorn_Eps001)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_HalfStep_U)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_HalfStep_V)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_ExpFlush)->Arg(65536)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_ExpFlushLibm)->Arg(65536)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace cotreg::ot
