@@ -168,9 +168,9 @@ void outer_diagnostics(Each&& each, const Mat<T>& Cpq, const Mat<T>& logG, const
 // (late in a solve about one entry per column); NaN stays NaN (and counts).
 template <typename T>
 long exp_flush_column(const T* x, T* g, long n) {
-  long r = 0, nnz = 0;
 #if defined(__AVX512F__)
   if constexpr (std::is_same_v<T, double>) {
+    long r = 0, nnz = 0;
     const double lo = ExpFlushOp<double>::lo();  // as exp_flush_libm
     const __m512d vlo = _mm512_set1_pd(lo);
     for (; r + 8 <= n; r += 8) {

@@ -35,9 +35,9 @@ namespace cotreg::ot {
 
 constexpr double kScreenDrop = 50.0;   // terms below m_c - 50 are left out
 constexpr double kScreenSlack = 80.0;  // drift of a allowed before the lists are rebuilt
-constexpr double kAbsorbDrift = 30.0;   // the fused dense Sinkhorn (sinkhorn.cc): drift before re-absorbing
 
-// Dense mode of the screened LSE: drift of a allowed before re-absorbing (see above).
+// Dense mode of the screened LSE and the fused dense Sinkhorn (sinkhorn.cc): drift of a potential
+// allowed before re-absorbing (see above).
 template <typename T>
 constexpr double absorb_drift() {
   return std::is_same_v<T, float> ? 30.0 : 200.0;

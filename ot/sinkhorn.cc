@@ -43,9 +43,13 @@ namespace {
 // once per u+v iteration instead of twice, and no scalar log / exp runs per row. Rows are cut
 // into fixed chunks (a function of N and M only: one below kFusedParallelMin, else kChunks),
 // each with its own column accumulator, summed in chunk order: the result does not depend on
-// the thread count. Re-absorbs when a potential drifts by more than kAbsorbDrift from the
-// absorbed one (u~, v~ stay within e^+-30);
-// returns false (the caller falls back to the screened path) if a row or column sum underflows
+// the thread count. Re-absorbs when a potential drifts by more than D = absorb_drift<T>() from
+// the absorbed one (200 in double, 30 in float), so u~, v~ stay within e^+-D. Kr is the plan at
+// the absorption; once a half-step has run its rows and columns carry about their marginals, and
+// a drift of D scales a row's largest term by at least e^-D (e^-200 a_i / M in double: far above
+// the underflow at e^-708, the argument of the screened dense mode in lse_screen.h). Session 20:
+// D = 30 in double as well had cost 4 absorptions of 64K exps per 1000-iteration call at N = 256.
+// Returns false (the caller falls back to the screened path) if a row or column sum underflows
 // to 0 or is not finite.
 template <typename T>
 struct FusedDense {
@@ -56,6 +60,7 @@ struct FusedDense {
   Mat<T> acc;          // (M, chunks): per-chunk column sums
   Vec<T> vt, colsum;   // (M), (M): v~ and the summed column sums (scratch)
   bool absorbed = false;
+  bool regular = false;  // no empty row or column (marginals and potentials finite): vector checks
   long absorptions = 0;  // diagnostics
 };
 
@@ -78,28 +83,31 @@ long fused_block_rows(long M) {
   return std::clamp<long>(rows & ~7L, 8, FusedDense<T>::kMaxBlock);  // a multiple of 8: whole packets
 }
 
-template <typename T>
-Vec<T> finite_or_zero(const Vec<T>& x) {
-  return (x.array() == neg_inf<T>()).select(T(0), x.array()).matrix();
+// Every entry of d finite with |d| <= bound, in two vectorised reductions (no per-entry branch):
+// d - d is 0 for a finite entry and NaN for an infinite or NaN one, and NaN carries through the sum.
+template <typename Derived>
+bool is_finite_within(const Eigen::ArrayBase<Derived>& d, typename Derived::Scalar bound) {
+  using T = typename Derived::Scalar;
+  return (d - d).sum() == T(0) && d.abs().maxCoeff() <= bound;
 }
 
+// Kr = exp(log_K + alpha + beta) with the potentials of now. An empty row (log_u = -inf) is
+// zero; an empty column (log_v = -inf) gives -inf in the sum and exp_flush maps it to 0.
 template <typename T>
-void fused_absorb(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_u, const Vec<T>& log_v) {
+void fused_absorb(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a, const Vec<T>& log_b,
+                  const Vec<T>& log_u, const Vec<T>& log_v) {
   const long M = log_Kt.rows(), N = log_Kt.cols();  // log_Kt: (M, N) = log_K^T, rows of log_K contiguous
   f.alpha = log_u;
   f.beta = log_v;
-  const Vec<T> a = finite_or_zero(log_u), b = finite_or_zero(log_v);
   resize_huge(f.Kr, M, N);
   auto row = [&](long i) {
-    if (log_u[i] == neg_inf<T>()) {
+    if (log_u[i] == neg_inf<T>())
       f.Kr.col(i).setZero();
-      return;
-    }
-    f.Kr.col(i) = exp_flush((log_Kt.col(i).array() + a[i] + b.array()).matrix());
-    for (long j = 0; j < M; ++j)
-      if (log_v[j] == neg_inf<T>()) f.Kr(j, i) = 0;
+    else
+      f.Kr.col(i) = exp_flush((log_Kt.col(i).array() + log_u[i] + log_v.array()).matrix());
   };
   for_each_index(N, N * M, row);
+  f.regular = log_a.allFinite() && log_b.allFinite() && log_u.allFinite() && log_v.allFinite();
   f.absorbed = true;
   ++f.absorptions;
 }
@@ -110,11 +118,14 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
                      const Vec<T>& log_u, const Vec<T>& log_v, Vec<T>& new_u, Vec<T>& new_v) {
   using Block = Eigen::Array<T, FusedDense<T>::kMaxBlock, 1>;
   const long N = log_Kt.cols(), M = log_Kt.rows(), B = fused_block_rows<T>(M);
-  if (!f.absorbed || max_change(log_u, f.alpha) > T(kAbsorbDrift) || max_change(log_v, f.beta) > T(kAbsorbDrift))
-    fused_absorb(f, log_Kt, log_u, log_v);
-  f.vt = (log_v - f.beta).array().exp().matrix();
-  for (long j = 0; j < M; ++j)
-    if (log_v[j] == neg_inf<T>()) f.vt[j] = 0;  // an empty column (-inf - -inf would be NaN)
+  const T drift = T(absorb_drift<T>());
+  // log_u is the previous call's new u, which the sweep below kept within drift of alpha (or
+  // absorbed); only v can have left the range.
+  if (!f.absorbed || max_change(log_v, f.beta) > drift) fused_absorb(f, log_Kt, log_a, log_b, log_u, log_v);
+  f.vt = exp_flush(log_v - f.beta);
+  if (!f.regular)
+    for (long j = 0; j < M; ++j)
+      if (log_v[j] == neg_inf<T>()) f.vt[j] = 0;  // an empty column (-inf - -inf would be NaN)
   new_u.resize(N);
   // Chunks are a function of the size only, never of the thread count: one below the threading
   // threshold (no column accumulators to clear and merge), else kChunks.
@@ -137,8 +148,16 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
         la.segment(nb, B - nb).setZero();
         al.segment(nb, B - nb).setZero();
       }
-      nu.head(B) = rho * (la.head(B) - (s.head(B).log() - al.head(B)));  // half_step()
-      w.head(B) = (nu.head(B) - al.head(B)).exp();                         // u~ of the new u
+      nu.head(B) = rho * (la.head(B) - (log_fast(s.head(B)) - al.head(B)));  // half_step()
+      w.head(B) = exp_flush(nu.head(B) - al.head(B));                     // u~ of the new u
+      // No empty row, and every nu finite and within drift of alpha (a sum that is 0, inf or NaN
+      // makes its nu inf or NaN, and then d - d is NaN): the per-row checks below would keep
+      // every nu and w as they are. Two vectorised reductions for the whole block.
+      if (f.regular && is_finite_within(nu.head(B) - al.head(B), drift)) {
+        new_u.segment(ib, nb) = nu.head(nb).matrix();
+        if (!chunk_drift) acc.noalias() += f.Kr.middleCols(ib, nb) * w.head(nb).matrix();
+        continue;
+      }
       for (long k = 0; k < nb; ++k) {
         const long i = ib + k;
         if (la[k] == neg_inf<T>() || al[k] == neg_inf<T>()) {  // an empty row
@@ -153,7 +172,7 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
           continue;
         }
         new_u[i] = nu[k];
-        if (std::abs(nu[k] - al[k]) > T(kAbsorbDrift)) chunk_drift = true;  // u~ out of range: second pass below
+        if (std::abs(nu[k] - al[k]) > drift) chunk_drift = true;  // u~ out of range: second pass below
       }
       if (!chunk_drift) acc.noalias() += f.Kr.middleCols(ib, nb) * w.head(nb).matrix();
     }
@@ -177,7 +196,7 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
   }
   if (!ok) return false;
   if (drifted) {  // the new u left the absorbed range: absorb it, then the v half-step alone
-    fused_absorb(f, log_Kt, new_u, log_v);
+    fused_absorb(f, log_Kt, log_a, log_b, new_u, log_v);
     f.acc.setZero(M, nc);
     auto chunk2 = [&](long c) {
       const long i0 = N * c / nc, i1 = N * (c + 1) / nc;
@@ -189,7 +208,8 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
   // The column sums, chunk by chunk in index order (the same order for any thread count).
   f.colsum = f.acc.col(0);
   for (long c = 1; c < nc; ++c) f.colsum += f.acc.col(c);
-  new_v = (rho * (log_b.array() - (f.colsum.array().log() - f.beta.array()))).matrix();
+  new_v = (rho * (log_b.array() - (log_fast(f.colsum.array()) - f.beta.array()))).matrix();
+  if (f.regular) return is_finite_within(new_v.array(), std::numeric_limits<T>::max());  // a sum 0, inf or NaN
   for (long j = 0; j < M; ++j) {
     if (log_b[j] == neg_inf<T>()) {
       new_v[j] = neg_inf<T>();

@@ -13,6 +13,9 @@
 #ifdef __linux__
 #include <sys/mman.h>
 #endif
+#ifdef EIGEN_VECTORIZE_AVX512
+#include <immintrin.h>
+#endif
 
 namespace cotreg::ot {
 
@@ -38,11 +41,106 @@ constexpr T lse_floor() {
   return std::is_same_v<T, float> ? T(-87) : T(-700);
 }
 
-// exp(x) with 0 below lo: Eigen's vectorised exp (pexp) with the entries below lo masked to 0.
+#ifdef EIGEN_VECTORIZE_AVX512
+// exp of 8 doubles without a division (Eigen 3.4's pexp divides two polynomials and builds 2^k
+// from integers through a permute): exp(x) = 2^k e^r with k = round(x / ln 2) and
+// r = x - k ln 2 in two parts (Cody-Waite), |r| <= ln 2 / 2; e^r by its Taylor series to r^13
+// (the tail is below 5e-18 relative); 2^k by scalef, which overflows to inf and underflows
+// through the subnormals to 0. x is clamped to [-746, 710] first (e^x is 0 or inf beyond), NaN
+// passes through the clamp. Within 1 ulp of glibc's exp (tests/ot/types_test.cc). As exp_flush,
+// 65 536 doubles take 31 us against 97 us with Eigen's pexp (`build/ot_bench --benchmark_filter=BM_ExpFlush`
+// here and on a build of fe313bb; docs/benchmarks.md, ot/, "Session 20").
+inline __m512d exp_avx512(__m512d x) {
+  x = _mm512_min_pd(_mm512_set1_pd(710.0), _mm512_max_pd(_mm512_set1_pd(-746.0), x));  // NaN: the 2nd operand
+  const __m512d k = _mm512_roundscale_pd(_mm512_mul_pd(x, _mm512_set1_pd(1.4426950408889634)),
+                                         _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  __m512d r = _mm512_fnmadd_pd(k, _mm512_set1_pd(6.93147180369123816490e-01), x);  // ln 2, high part
+  r = _mm512_fnmadd_pd(k, _mm512_set1_pd(1.90821492927058770002e-10), r);           // and the rest
+  // e^r = 1 + r (1 + r Q(r)), Q = sum_{i=0..11} r^i / (i + 2)! by Estrin's scheme: 5 levels of
+  // FMAs instead of Horner's 13 (the sweep is latency-bound), the last two as Horner's for the
+  // rounding (Estrin all the way rounds 1 + r first: 2 ulp).
+  const auto c = [](double v) { return _mm512_set1_pd(v); };
+  const __m512d r2 = _mm512_mul_pd(r, r), r4 = _mm512_mul_pd(r2, r2), r8 = _mm512_mul_pd(r4, r4);
+  const __m512d q0 = _mm512_fmadd_pd(r, c(1.0 / 6), c(0.5)), q1 = _mm512_fmadd_pd(r, c(1.0 / 120), c(1.0 / 24)),
+                q2 = _mm512_fmadd_pd(r, c(1.0 / 5040), c(1.0 / 720)),
+                q3 = _mm512_fmadd_pd(r, c(1.0 / 362880), c(1.0 / 40320)),
+                q4 = _mm512_fmadd_pd(r, c(1.0 / 39916800), c(1.0 / 3628800)),
+                q5 = _mm512_fmadd_pd(r, c(1.0 / 6227020800), c(1.0 / 479001600));  // 1/(2j+2)! + r/(2j+3)!
+  const __m512d s0 = _mm512_fmadd_pd(r2, q1, q0), s1 = _mm512_fmadd_pd(r2, q3, q2), s2 = _mm512_fmadd_pd(r2, q5, q4);
+  const __m512d Q = _mm512_fmadd_pd(r8, s2, _mm512_fmadd_pd(r4, s1, s0));
+  const __m512d p = _mm512_fmadd_pd(r, _mm512_fmadd_pd(r, Q, c(1.0)), c(1.0));
+  return _mm512_scalef_pd(p, k);
+}
+
+// log of 8 doubles, fdlibm's reduction with one division and no integer work: x = m 2^e with
+// m in [0.75, 1.5) (getmant / getexp, exact, subnormals included), f = m - 1, s = f / (2 + f),
+// log(1 + f) = 2 atanh(s) = f - s f + s R, R = 2 s^2 / 3 + 2 s^4 / 5 + ... (to s^22; |s| < 0.2, the
+// tail is below 1e-18; Estrin's scheme), summed as fdlibm does: log x = e ln2_hi - ((f^2/2 - (s (f^2/2 + R) + e ln2_lo)) - f).
+// 0 -> -inf (getexp), inf -> inf, x < 0 and NaN -> NaN (getmant's NaN sign mode). Within 1 ulp of
+// glibc's log (tests/ot/types_test.cc); 2x the speed of Eigen's plog here (65 536 doubles: 41 us
+// against 81 us, `build/ot_bench --benchmark_filter='BM_Log(Fast|Eigen)'`).
+inline __m512d log_avx512(__m512d x) {
+  __m512d m = _mm512_getmant_pd(x, _MM_MANT_NORM_1_2, _MM_MANT_SIGN_nan);  // [1, 2)
+  __m512d e = _mm512_getexp_pd(x);                                           // floor(log2 x)
+  const __mmask8 hi = _mm512_cmp_pd_mask(m, _mm512_set1_pd(1.5), _CMP_GE_OQ);
+  m = _mm512_mask_mul_pd(m, hi, m, _mm512_set1_pd(0.5));  // [0.75, 1.5)
+  e = _mm512_mask_add_pd(e, hi, e, _mm512_set1_pd(1.0));
+  const __m512d f = _mm512_sub_pd(m, _mm512_set1_pd(1.0));  // exact
+  const __m512d s = _mm512_div_pd(f, _mm512_add_pd(f, _mm512_set1_pd(2.0)));
+  const __m512d z = _mm512_mul_pd(s, s);
+  // R = z p(z), p = sum_{k=1..11} 2 z^(k-1) / (2k+1), by Estrin's scheme (latency, as in exp_avx512).
+  const auto c = [](int k) { return _mm512_set1_pd(2.0 / (2 * k + 1)); };
+  const __m512d z2 = _mm512_mul_pd(z, z), z4 = _mm512_mul_pd(z2, z2), z8 = _mm512_mul_pd(z4, z4);
+  const __m512d q0 = _mm512_fmadd_pd(z, c(2), c(1)), q1 = _mm512_fmadd_pd(z, c(4), c(3)),
+                q2 = _mm512_fmadd_pd(z, c(6), c(5)), q3 = _mm512_fmadd_pd(z, c(8), c(7)),
+                q4 = _mm512_fmadd_pd(z, c(10), c(9));
+  const __m512d s0 = _mm512_fmadd_pd(z2, q1, q0), s1 = _mm512_fmadd_pd(z2, q3, q2), s2 = _mm512_fmadd_pd(z2, c(11), q4);
+  const __m512d R = _mm512_mul_pd(z, _mm512_fmadd_pd(z8, s2, _mm512_fmadd_pd(z4, s1, s0)));
+  const __m512d hfsq = _mm512_mul_pd(_mm512_set1_pd(0.5), _mm512_mul_pd(f, f));
+  const __m512d inner = _mm512_fmadd_pd(s, _mm512_add_pd(hfsq, R), _mm512_mul_pd(e, _mm512_set1_pd(1.90821492927058770002e-10)));
+  return _mm512_fmsub_pd(e, _mm512_set1_pd(6.93147180369123816490e-01), _mm512_sub_pd(_mm512_sub_pd(hfsq, inner), f));
+}
+#endif
+
+// log of a packet: log_avx512 for 8 doubles where the build has AVX-512, else Eigen's plog.
+template <typename Packet>
+EIGEN_STRONG_INLINE Packet plog_fast(const Packet& x) {
+  return Eigen::internal::plog(x);
+}
+#ifdef EIGEN_VECTORIZE_AVX512
+EIGEN_STRONG_INLINE __m512d plog_fast(const __m512d& x) { return log_avx512(x); }
+#endif
+
+// log(x) entry by entry with plog_fast; the scalar call runs the packet formula (as ExpFlushOp).
+template <typename T>
+struct LogFastOp {
+  using Packet = typename Eigen::internal::packet_traits<T>::type;
+  EIGEN_STRONG_INLINE T operator()(const T& x) const {
+    return Eigen::internal::pfirst(packetOp(Eigen::internal::pset1<Packet>(x)));
+  }
+  EIGEN_STRONG_INLINE Packet packetOp(const Packet& x) const { return plog_fast(x); }
+};
+template <typename Derived>
+auto log_fast(const Eigen::ArrayBase<Derived>& x) {
+  return x.unaryExpr(LogFastOp<typename Derived::Scalar>());
+}
+
+// exp of a packet: exp_avx512 for 8 doubles where the build has AVX-512, else Eigen's pexp.
+template <typename Packet>
+EIGEN_STRONG_INLINE Packet pexp_fast(const Packet& x) {
+  return Eigen::internal::pexp(x);
+}
+#ifdef EIGEN_VECTORIZE_AVX512
+EIGEN_STRONG_INLINE __m512d pexp_fast(const __m512d& x) { return exp_avx512(x); }
+#endif
+
+// exp(x) with 0 below lo: a vectorised exp (pexp_fast) with the entries below lo masked to 0.
 // Eigen 3.4 evaluates select() one coefficient at a time, through std::exp, which made the
 // old `(x < lo).select(0, x.exp())` 5x slower than pexp (`build/ot_bench --benchmark_filter=BM_ExpFlush`:
-// 97 us against 480 us for exp_flush_libm on 65 536 doubles; docs/benchmarks.md, ot/, "Session 19"). The scalar call runs the packet formula on a packet of one, so an entry gets the same
-// value whichever of Eigen's loops (packet body, scalar head or tail) reaches it.
+// 97 us with pexp, 31 us with exp_avx512, against 480 us for exp_flush_libm on 65 536 doubles;
+// docs/benchmarks.md, ot/, "Session 19" and "Session 20"). The scalar call runs the packet formula
+// on a packet of one, so an entry gets the same value whichever of Eigen's loops (packet body,
+// scalar head or tail) reaches it.
 template <typename T>
 struct ExpFlushOp {
   using Packet = typename Eigen::internal::packet_traits<T>::type;
@@ -52,17 +150,22 @@ struct ExpFlushOp {
   }
   EIGEN_STRONG_INLINE Packet packetOp(const Packet& x) const {
     using namespace Eigen::internal;
-    return pandnot(pexp(x), pcmp_lt(x, pset1<Packet>(lo())));  // exp(x) & ~(x < lo); NaN stays NaN
+    return pandnot(pexp_fast(x), pcmp_lt(x, pset1<Packet>(lo())));  // exp(x) & ~(x < lo); NaN stays NaN
   }
 };
 
 // exp(x) with 0 below the normal range (x < -708.3 in double, -87.3 in float, and -inf). Eigen's
-// vectorised exp saturates there at the smallest normal (~2e-308) instead of underflowing;
+// vectorised exp saturates there at the smallest normal (~2e-308) instead of underflowing (and
+// exp_avx512 goes through the subnormals);
 // plans must have exact zeros on empty rows. Subnormal results are flushed to 0.
 template <typename Derived>
 auto exp_flush(const Eigen::MatrixBase<Derived>& x) {
   using T = typename Derived::Scalar;
   return x.array().unaryExpr(ExpFlushOp<T>()).matrix();
+}
+template <typename Derived>
+auto exp_flush(const Eigen::ArrayBase<Derived>& x) {
+  return x.unaryExpr(ExpFlushOp<typename Derived::Scalar>());
 }
 
 // The same with std::exp on every entry (one coefficient at a time): the coupled solver's plans
@@ -140,5 +243,9 @@ namespace Eigen::internal {
 template <typename T>
 struct functor_traits<cotreg::ot::ExpFlushOp<T>> {  // vectorised wherever pexp is
   enum { Cost = 20 * NumTraits<T>::MulCost, PacketAccess = packet_traits<T>::HasExp };
+};
+template <typename T>
+struct functor_traits<cotreg::ot::LogFastOp<T>> {  // vectorised wherever plog is
+  enum { Cost = 20 * NumTraits<T>::MulCost, PacketAccess = packet_traits<T>::HasLog };
 };
 }  // namespace Eigen::internal

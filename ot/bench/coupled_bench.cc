@@ -5,11 +5,15 @@
 //   BM_GwH/N/threads               the H step (2 GEMMs), GFLOP/s of 2 N^2 M + 2 N M^2 flops
 //   BM_Gemm_{OpenBlas,Eigen}/N/t   the GEMM rate of the machine (N x N times N x N): the floor
 //   BM_Sinkhorn_Eps{01,001}/N/t    100 unbalanced Sinkhorn iterations on Cpq
+//   BM_SinkhornPot/N/t             the equal-work call against POT (scripts/bench_ot.sh): 1000
+//                                  iterations, plain entropy, cold
 //   BM_SinkhornIterate_Eps01/N/t   the inner loop alone (the fused dense sweep), time per iteration
 //   BM_KernelRead/N                one GEMV over an (N, N) double kernel: the sweep's floor
 //   BM_HalfStep_{U,V}/N/threads    one dense LSE half-step (entries per second)
-//   BM_ExpFlush{,Libm}/n           exp_flush (pexp, masked) and exp_flush_libm (glibc exp per entry)
-//                                  on n doubles in [-750, 5] (entries per second)
+//   BM_ExpFlush{,Libm}/n           exp_flush (exp_avx512 or pexp, masked) and exp_flush_libm (glibc
+//                                  exp per entry) on n doubles in [-750, 5] (entries per second)
+//   BM_Log{Fast,Eigen}/n           log_fast (log_avx512 or plog) and Eigen's log on n doubles
+#include "common/malloc_tuning.h"
 #include "ot/costs.h"
 #include "ot/coupled.h"
 #include "ot/gemm.h"
@@ -138,6 +142,23 @@ void sinkhorn_bench(benchmark::State& st, double eps) {
 }
 void BM_Sinkhorn_Eps01(benchmark::State& st) { sinkhorn_bench(st, 0.01); }
 
+// The call that scripts/bench_ot.sh times against POT's sinkhorn_unbalanced on equal work (as
+// ot_compare: plain entropy, eps 0.01, tau 5, 1000 u+v iterations, no stopping), cold: setup,
+// absorptions, the sweeps and the plan with its diagnostics.
+void BM_SinkhornPot(benchmark::State& st) {
+  const long n = st.range(0);
+  set_threads(int(st.range(1)));
+  const Inputs& in = inputs(n);
+  SinkhornOptions o;
+  o.eps = 0.01;
+  o.tau = 5;
+  o.tol = 0;
+  o.max_iter = 1000;
+  o.reference = Reference::Uniform;
+  for (auto _ : st) benchmark::DoNotOptimize(sinkhorn_log<double>(in.Cpq, in.mu, in.nu, o).plan.data());
+  st.counters["per_iter_s"] = benchmark::Counter(1000.0 * st.iterations(), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
 // The inner loop alone: sinkhorn_iterate, 1000 u+v iterations at eps 0.01 (the fused dense
 // sweep) on a prepared log kernel, warm-started from 1000 earlier iterations. per_iter_s includes
 // the per-call setup (transpose, list build, one absorption: about a tenth at N = 256).
@@ -217,12 +238,35 @@ void exp_flush_bench(benchmark::State& st) {
 void BM_ExpFlush(benchmark::State& st) { exp_flush_bench<false>(st); }
 void BM_ExpFlushLibm(benchmark::State& st) { exp_flush_bench<true>(st); }
 
+// log_fast (log_avx512 where the build has AVX-512) against Eigen's vectorised log, on n doubles
+// e^t with t uniform in [-700, 700].
+template <bool kEigen>
+void log_bench(benchmark::State& st) {
+  const long n = st.range(0);
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<double> U(-700, 700);
+  Eigen::ArrayXd x(n), y(n);
+  for (long i = 0; i < n; ++i) x[i] = std::exp(U(rng));
+  for (auto _ : st) {
+    if constexpr (kEigen)
+      y = x.log();
+    else
+      y = log_fast(x);
+    benchmark::DoNotOptimize(y.data());
+    benchmark::ClobberMemory();
+  }
+  st.SetItemsProcessed(int64_t(st.iterations()) * n);
+}
+void BM_LogFast(benchmark::State& st) { log_bench<false>(st); }
+void BM_LogEigen(benchmark::State& st) { log_bench<true>(st); }
+
 BENCHMARK(BM_CoupledOt_Paper)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_CoupledOt_Float)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GwH)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Gemm_OpenBlas)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Gemm_Eigen)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Sinkhorn_Eps01)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SinkhornPot)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_SinkhornIterate_Eps01)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_KernelRead)->ArgsProduct({{128, 256, 512, 1024, 2048}})->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_Sinkhorn_Eps001)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
@@ -230,8 +274,19 @@ BENCHMARK(BM_HalfStep_U)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTi
 BENCHMARK(BM_HalfStep_V)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_ExpFlush)->Arg(65536)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_ExpFlushLibm)->Arg(65536)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_LogFast)->Arg(65536)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_LogEigen)->Arg(65536)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace cotreg::ot
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  // ot_compare's (and the peers') glibc malloc settings: the solvers' (N, M) buffers come back
+  // from the heap on every call instead of a fresh mmap with its page faults (5-10 us per page
+  // here), which made a cold call's time jump between runs (common/malloc_tuning.h).
+  cotreg::tune_malloc_for_tensors();
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <random>
+#include <string>
 #ifdef COTREG_HAVE_OPENMP
 #include <omp.h>
 #endif
@@ -189,19 +190,23 @@ TEST(Sinkhorn, FusedDenseIteratesMatchTheNaiveLogDomainIterates) {
   // The fused sweep (blocks of rows, absorbed kernel, vector log / exp) against the plain
   // log-domain half-steps (dense lse_rows / lse_cols), iterate for iterate, before convergence.
   // 250 x 190: one chunk (below 2^19 entries), blocks of 16 rows (fused_block_rows(190)), the last
-  // of 10; a zero entry in each
-  // marginal gives an empty row and column. With costs shifted by 0.5 at eps 0.01 the first u
-  // half-step moves the potentials by ~50, beyond the absorption range (30): the drifted second
-  // pass (re-absorb, then the v half-step alone) runs as well.
+  // of 10. With a zero entry in each marginal (an empty row and column: the per-row checks),
+  // without (no empty row: the vector checks of whole blocks), and without but with one row 9
+  // further from every column (at eps 0.01 its kernel row underflows: the sweep must see the zero
+  // sum and hand over to the screened path). With costs shifted by 2.5 at eps
+  // 0.01 the first u half-step moves the potentials by ~250, beyond the absorption range (200 in
+  // double): the drifted second pass (re-absorb, then the v half-step alone) runs as well.
   // 730 x 719 (above 2^19 entries): 16 chunks of 45-46 rows (5 blocks of 8, one short) merged in
   // order, at 7 iterations only. M = 190 and 719 leave 6 and 7 entries after the last line of 8.
-  for (const auto& [N, M] : {std::pair{250L, 190L}, std::pair{730L, 719L}}) {
-    const Mat<double> C = random_matrix(N, M, 21);
+  for (const auto& [N, M] : {std::pair{250L, 190L}, std::pair{730L, 719L}})
+  for (const int kind : {0, 1, 2}) {
+    const bool empty = kind == 0;
+    Mat<double> C = random_matrix(N, M, 21);
     Vec<double> a = random_weights(N, 22), b = random_weights(M, 23);
-    a[17] = 0;
-    b[40] = 0;
+    if (empty) a[17] = b[40] = 0;
+    if (kind == 2) C.row(33).array() += 9;
     const double tau = 5;
-    for (const auto& [eps, shift] : {std::pair{0.05, 0.0}, std::pair{0.01, 0.0}, std::pair{0.01, 0.5}}) {
+    for (const auto& [eps, shift] : {std::pair{0.05, 0.0}, std::pair{0.01, 0.0}, std::pair{0.01, 2.5}}) {
       const double rho = tau / (tau + eps);
       const Vec<double> log_a = a.array().log().matrix(), log_b = b.array().log().matrix();
       const Mat<double> log_K = ((-(C.array() + shift).matrix() / eps).colwise() + log_a).rowwise() + log_b.transpose();
@@ -217,11 +222,13 @@ TEST(Sinkhorn, FusedDenseIteratesMatchTheNaiveLogDomainIterates) {
           lse_cols(log_K, nu, lse);
           half_step(log_b, lse, rho, nv);
         }
-        EXPECT_EQ(fu[17], neg_inf<double>());
-        EXPECT_EQ(fv[40], neg_inf<double>());
-        // Potentials of size up to ~100 at eps 0.01: 1e-9 absolute is ~1e-11 relative.
-        EXPECT_LT(max_change(fu, nu), 1e-9) << "eps " << eps << ", shift " << shift << ", " << iters << " iterations";
-        EXPECT_LT(max_change(fv, nv), 1e-9) << "eps " << eps << ", shift " << shift << ", " << iters << " iterations";
+        EXPECT_EQ(fu[17] == neg_inf<double>(), empty);
+        EXPECT_EQ(fv[40] == neg_inf<double>(), empty);
+        // Potentials of size up to ~1000 at eps 0.01: 1e-9 absolute is ~1e-12 relative.
+        const std::string what = "eps " + std::to_string(eps) + ", shift " + std::to_string(shift) + ", " +
+                                 std::to_string(iters) + " iterations, " + (empty ? "an empty row" : kind == 1 ? "no empty row" : "a far row");
+        EXPECT_LT(max_change(fu, nu), 1e-9) << what;
+        EXPECT_LT(max_change(fv, nv), 1e-9) << what;
         EXPECT_GT(nu.cwiseAbs().redux([](double x, double y) { return std::isinf(x) ? y : std::isinf(y) ? x : std::max(x, y); }), 1.0);
       }
     }
