@@ -1,19 +1,24 @@
 // C = alpha op(A) op(B) + beta C for the ot/ module's large products (the H step, Eq. 8's
-// square-loss decomposition, and its backward pass). Backend chosen by gemm_set_backend():
-// Eigen's own GEMM (OpenMP-threaded) or OpenBLAS when built with cotreg_blas. The default is
-// Eigen (measured faster here single-threaded, see docs/benchmarks.md and gemm.cc).
+// square-loss decomposition, and its backward pass). Backend chosen by gemm_set_backend(): our
+// packed AVX-512 kernel for double (Kernel; builds with AVX-512 only), Eigen's own GEMM, or
+// OpenBLAS when built with cotreg_blas. The default is Kernel where available, else Eigen
+// (measured here single-threaded, see docs/benchmarks.md and gemm.cc). Every backend but
+// OpenBLAS cuts C into fixed column blocks: results do not depend on the thread count.
 #pragma once
 
 #include "ot/types.h"
 
 namespace cotreg::ot {
 
-enum class GemmBackend { Eigen, OpenBlas };
+enum class GemmBackend { Eigen, OpenBlas, Kernel };
 
-// OpenBlas is only accepted when compiled with COTREG_HAVE_OPENBLAS (else throws cotreg::Error).
+// OpenBlas is only accepted when compiled with COTREG_HAVE_OPENBLAS, Kernel only with AVX-512
+// (gemm_have_kernel); else throws cotreg::Error. Kernel runs double products of at least 2^21
+// multiply-adds; float and smaller products go to Eigen.
 void gemm_set_backend(GemmBackend b);
 GemmBackend gemm_backend();
 bool gemm_have_openblas();
+bool gemm_have_kernel();
 // Thread count for the OpenBLAS backend (Eigen follows omp_set_num_threads).
 void gemm_set_threads(int n);
 

@@ -3,7 +3,8 @@
 //                                  N = M, d = 256 synthetic features; counters: per-outer time,
 //                                  solver working memory
 //   BM_GwH/N/threads               the H step (2 GEMMs), GFLOP/s of 2 N^2 M + 2 N M^2 flops
-//   BM_Gemm_{OpenBlas,Eigen}/N/t   the GEMM rate of the machine (N x N times N x N): the floor
+//   BM_FmaPeak                     the core's FMA rate in registers: the ceiling of any GEMM
+//   BM_Gemm_{OpenBlas,Eigen,Kernel}/N/t  the GEMM rate of the machine (N x N times N x N): the floor
 //   BM_Sinkhorn_Eps{01,001}/N/t    100 unbalanced Sinkhorn iterations on Cpq
 //   BM_SinkhornPot/N/t             the equal-work call against POT (scripts/bench_ot.sh): 1000
 //                                  iterations, plain entropy, cold
@@ -113,6 +114,7 @@ void BM_GwH(benchmark::State& st) {
 void gemm_bench(benchmark::State& st, GemmBackend b) {
   const long n = st.range(0);
   set_threads(int(st.range(1)));
+  const GemmBackend prev = gemm_backend();
   gemm_set_backend(b);
   const Inputs& in = inputs(n);
   Mat<double> C;
@@ -120,11 +122,35 @@ void gemm_bench(benchmark::State& st, GemmBackend b) {
     gemm<double>(false, false, 1.0, in.Cp, in.Cpq, 0.0, C);
     benchmark::DoNotOptimize(C.data());
   }
-  gemm_set_backend(GemmBackend::Eigen);
+  gemm_set_backend(prev);
   st.counters["GFLOPs"] = benchmark::Counter(2.0 * n * n * n * 1e-9 * st.iterations(), benchmark::Counter::kIsRate);
 }
 void BM_Gemm_OpenBlas(benchmark::State& st) { gemm_bench(st, GemmBackend::OpenBlas); }
 void BM_Gemm_Eigen(benchmark::State& st) { gemm_bench(st, GemmBackend::Eigen); }
+// The machine's double FMA rate on one core: 16 independent chains of vector FMAs in registers
+// (no memory traffic), the ceiling any GEMM here can approach. GFLOPs counts 2 per multiply-add.
+void BM_FmaPeak(benchmark::State& st) {
+  using P = Eigen::internal::packet_traits<double>::type;
+  constexpr long kLanes = long(sizeof(P) / sizeof(double)), kChains = 16, kReps = 1 << 16;
+  P acc[kChains];
+  for (long c = 0; c < kChains; ++c) acc[c] = Eigen::internal::pset1<P>(1.0 + 1e-9 * double(c));
+  const P m = Eigen::internal::pset1<P>(0.9999999), a = Eigen::internal::pset1<P>(1e-7);
+  for (auto _ : st) {
+    for (long r = 0; r < kReps; ++r)
+      for (long c = 0; c < kChains; ++c) acc[c] = Eigen::internal::pmadd(acc[c], m, a);
+    benchmark::DoNotOptimize(acc);
+  }
+  st.counters["GFLOPs"] = benchmark::Counter(2e-9 * double(kLanes * kChains * kReps) * double(st.iterations()),
+                                            benchmark::Counter::kIsRate);
+}
+
+void BM_Gemm_Kernel(benchmark::State& st) {
+  if (!gemm_have_kernel()) {
+    st.SkipWithError("the kernel needs AVX-512");
+    return;
+  }
+  gemm_bench(st, GemmBackend::Kernel);
+}
 
 // Unbalanced Sinkhorn on Cpq, 100 u+v iterations at eps 0.01 (dense lists: absorbed GEMV
 // kernel) and eps 0.001 (screened lists).
@@ -265,6 +291,8 @@ BENCHMARK(BM_CoupledOt_Float)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseR
 BENCHMARK(BM_GwH)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Gemm_OpenBlas)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Gemm_Eigen)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_FmaPeak)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Gemm_Kernel)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Sinkhorn_Eps01)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_SinkhornPot)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_SinkhornIterate_Eps01)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();

@@ -4,6 +4,12 @@
 
 #include <Eigen/Core>
 
+#include <tuple>
+#include <vector>
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
 namespace cotreg::ot {
 namespace {
 
@@ -12,11 +18,22 @@ Mat<double> random_mat(long r, long c, unsigned seed) {
   return Mat<double>::Random(r, c);
 }
 
+std::vector<GemmBackend> backends() {
+  std::vector<GemmBackend> b{GemmBackend::Eigen};
+  if (gemm_have_kernel()) b.push_back(GemmBackend::Kernel);
+  return b;
+}
+
 // Every transpose combination equals the plain Eigen product, for a one-block product and for
-// one cut into column blocks (n = 1024: blocks of 512).
+// one cut into column blocks (n = 1024: blocks of 512), with each backend. 157 x 203 x 517 (16.5M
+// multiply-adds, one block) leaves partial register tiles (157 = 6 x 24 + 13, 203 = 25 x 8 + 3),
+// a partial A block (157 = 144 + 13) and a partial k block (517 = 2 x 256 + 5) for the kernel;
+// 64 x 1024 x 300 runs it per column block.
 TEST(OtGemm, MatchesThePlainProductInEveryTransposeCase) {
-  for (long n : {40L, 1024L}) {
-    const long m = n == 40 ? 30 : 64, k = n == 40 ? 20 : 300;
+  const GemmBackend before = gemm_backend();
+  for (const GemmBackend backend : backends())
+  for (const auto& [m, n, k] : {std::tuple{30L, 40L, 20L}, std::tuple{64L, 1024L, 300L}, std::tuple{157L, 203L, 517L}}) {
+    gemm_set_backend(backend);
     for (int t = 0; t < 4; ++t) {
       const bool ta = t & 1, tb = t & 2;
       const Mat<double> A = ta ? random_mat(k, m, 1) : random_mat(m, k, 1);
@@ -25,9 +42,30 @@ TEST(OtGemm, MatchesThePlainProductInEveryTransposeCase) {
       const Mat<double> C0 = C;
       gemm<double>(ta, tb, 0.5, A, B, 2.0, C);
       const Mat<double> ref = 0.5 * (ta ? Mat<double>(A.transpose()) : A) * (tb ? Mat<double>(B.transpose()) : B) + 2.0 * C0;
-      EXPECT_LT((C - ref).cwiseAbs().maxCoeff(), 1e-12 * k) << "n " << n << " case " << t;
+      EXPECT_LT((C - ref).cwiseAbs().maxCoeff(), 1e-12 * k) << m << "x" << n << "x" << k << " case " << t << " backend " << int(backend);
     }
   }
+  gemm_set_backend(before);
+}
+
+// The kernel's blocking is a function of the sizes: 1 and 2 threads give the same bits (the
+// column blocks of 512 at n = 1024 run on different threads).
+TEST(OtGemm, KernelResultDoesNotDependOnTheThreadCount) {
+  if (!gemm_have_kernel()) GTEST_SKIP() << "the kernel needs AVX-512";
+  const GemmBackend before = gemm_backend();
+  gemm_set_backend(GemmBackend::Kernel);
+  const Mat<double> A = random_mat(300, 260, 6), B = random_mat(260, 1024, 7);
+  std::vector<Mat<double>> out;
+  for (int threads : {1, 2}) {
+#ifdef COTREG_HAVE_OPENMP
+    omp_set_num_threads(threads);
+#endif
+    Mat<double> C;
+    gemm<double>(false, false, 1.0, A, B, 0.0, C);
+    out.push_back(C);
+  }
+  EXPECT_EQ(out[0], out[1]);
+  gemm_set_backend(before);
 }
 
 // Eigen's thread count is process-global: gemm must hand back the caller's setting. It used to
