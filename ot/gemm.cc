@@ -7,6 +7,7 @@
 #endif
 
 #include <algorithm>
+#include <cmath>
 #include <atomic>
 #include <vector>
 
@@ -85,7 +86,7 @@ void micro(long kc, const double* A, const double* B, double* C, long ldc, doubl
   for (long j = 0; j < kNr; ++j)
     for (long q = 0; q < 3; ++q) _mm512_store_pd(&t[j][8 * q], c[j][q]);
   for (long j = 0; j < w; ++j)
-    for (long i = 0; i < h; ++i) C[j * ldc + i] += alpha * t[j][i];  // as the full tile: C + alpha acc
+    for (long i = 0; i < h; ++i) C[j * ldc + i] = std::fma(alpha, t[j][i], C[j * ldc + i]);  // as the full tile
 }
 
 void gemm_block(long m, long n, long k, double alpha, const double* a, long ais, long aps, const double* b, long bps,
@@ -172,7 +173,8 @@ void gemm(bool ta, bool tb, T alpha, const Mat<T>& A, const Mat<T>& B, T beta, M
   // Deterministic threading: C is cut into fixed column blocks (128 columns, or n / 2 rounded
   // down to a multiple of 128 when wider: each block repacks op(A), so fewer blocks are faster,
   // 3 % at n = 1024 against n / 4, and two blocks still split evenly over 2 threads), each
-  // computed by a single-threaded Eigen GEMM (Eigen does not thread inside an OpenMP region), the
+  // computed by one single-threaded GEMM, the kernel's or Eigen's (Eigen does not thread inside
+  // an OpenMP region), the
   // blocks spread over the threads. The blocking never depends on the thread count, so results
   // are bit-identical for 1 and 2 threads (Eigen's own threaded GEMM picks its blocking from the
   // thread count and is not). Products below 2^24 multiply-adds run as one block.

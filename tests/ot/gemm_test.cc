@@ -84,5 +84,19 @@ TEST(OtGemm, LeavesEigensThreadSettingAsItFoundIt) {
   Eigen::setNbThreads(before);
 }
 
+// A row in a partial register tile (the kernel's last 23 of 47 rows) gets the bits it gets in a
+// full one (48 rows): both add alpha acc to C in one fused multiply-add.
+TEST(OtGemm, KernelRowsInAPartialTileGetTheBitsOfAFullTile) {
+  if (!gemm_have_kernel()) GTEST_SKIP() << "the kernel needs AVX-512";
+  const GemmBackend before = gemm_backend();
+  gemm_set_backend(GemmBackend::Kernel);
+  const Mat<double> A = random_mat(48, 256, 8), B = random_mat(256, 261, 9), C0 = random_mat(48, 261, 10);
+  Mat<double> full = C0, part = C0.topRows(47);
+  gemm<double>(false, false, 0.7, A, B, 1.0, full);
+  gemm<double>(false, false, 0.7, Mat<double>(A.topRows(47)), B, 1.0, part);
+  EXPECT_EQ(part, full.topRows(47));
+  gemm_set_backend(before);
+}
+
 }  // namespace
 }  // namespace cotreg::ot
