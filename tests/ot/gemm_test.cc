@@ -1,5 +1,7 @@
 #include "ot/gemm.h"
 
+#include "common/check.h"
+
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
@@ -16,6 +18,17 @@ namespace {
 Mat<double> random_mat(long r, long c, unsigned seed) {
   std::srand(seed);
   return Mat<double>::Random(r, c);
+}
+
+// Selects the kernel and returns true; in a build without AVX-512 checks instead that asking for
+// it is refused with an error, and returns false.
+bool select_kernel() {
+  if (gemm_have_kernel()) {
+    gemm_set_backend(GemmBackend::Kernel);
+    return true;
+  }
+  EXPECT_THROW(gemm_set_backend(GemmBackend::Kernel), Error);
+  return false;
 }
 
 std::vector<GemmBackend> backends() {
@@ -51,9 +64,8 @@ TEST(OtGemm, MatchesThePlainProductInEveryTransposeCase) {
 // The kernel's blocking is a function of the sizes: 1 and 2 threads give the same bits (the
 // column blocks of 512 at n = 1024 run on different threads).
 TEST(OtGemm, KernelResultDoesNotDependOnTheThreadCount) {
-  if (!gemm_have_kernel()) GTEST_SKIP() << "the kernel needs AVX-512";
   const GemmBackend before = gemm_backend();
-  gemm_set_backend(GemmBackend::Kernel);
+  if (!select_kernel()) return;  // no AVX-512: the request was refused (checked)
   const Mat<double> A = random_mat(300, 260, 6), B = random_mat(260, 1024, 7);
   std::vector<Mat<double>> out;
   for (int threads : {1, 2}) {
@@ -87,9 +99,8 @@ TEST(OtGemm, LeavesEigensThreadSettingAsItFoundIt) {
 // A row in a partial register tile (the kernel's last 23 of 47 rows) gets the bits it gets in a
 // full one (48 rows): both add alpha acc to C in one fused multiply-add.
 TEST(OtGemm, KernelRowsInAPartialTileGetTheBitsOfAFullTile) {
-  if (!gemm_have_kernel()) GTEST_SKIP() << "the kernel needs AVX-512";
   const GemmBackend before = gemm_backend();
-  gemm_set_backend(GemmBackend::Kernel);
+  if (!select_kernel()) return;  // no AVX-512: the request was refused (checked)
   const Mat<double> A = random_mat(48, 256, 8), B = random_mat(256, 261, 9), C0 = random_mat(48, 261, 10);
   Mat<double> full = C0, part = C0.topRows(47);
   gemm<double>(false, false, 0.7, A, B, 1.0, full);
