@@ -6,6 +6,8 @@
 
 #include <Eigen/Core>
 
+#include <cmath>
+#include <cstdio>
 #include <tuple>
 #include <vector>
 #ifdef COTREG_HAVE_OPENMP
@@ -106,6 +108,31 @@ TEST(OtGemm, KernelRowsInAPartialTileGetTheBitsOfAFullTile) {
   gemm<double>(false, false, 0.7, A, B, 1.0, full);
   gemm<double>(false, false, 0.7, Mat<double>(A.topRows(47)), B, 1.0, part);
   EXPECT_EQ(part, full.topRows(47));
+  gemm_set_backend(before);
+}
+
+// Rounding: on a 512 x 512 x 512 product of positive entries (no cancellation, so relative error
+// means something) the kernel and Eigen against a long-double sum, on every 3rd row of every 7th
+// column. Measured: kernel 1.1e-15, Eigen 1.5e-15 relative (printed); the bound is 4e-15 (sqrt(512) ulp
+// would be 5e-15).
+TEST(OtGemm, KernelErrorIsAFewUlpOnAPositiveProduct) {
+  const GemmBackend before = gemm_backend();
+  if (!select_kernel()) return;  // no AVX-512: the request was refused (checked)
+  const long n = 512;
+  const Mat<double> A = random_mat(n, n, 11).cwiseAbs(), B = random_mat(n, n, 12).cwiseAbs();
+  Mat<double> K;
+  gemm<double>(false, false, 1.0, A, B, 0.0, K);
+  const Mat<double> E = A * B;
+  double err_k = 0, err_e = 0;
+  for (long j = 0; j < n; j += 7)
+    for (long i = 0; i < n; i += 3) {
+      long double s = 0;
+      for (long p = 0; p < n; ++p) s += static_cast<long double>(A(i, p)) * B(p, j);
+      err_k = std::max(err_k, double(std::abs(K(i, j) - s) / s));
+      err_e = std::max(err_e, double(std::abs(E(i, j) - s) / s));
+    }
+  std::printf("max relative error against long double: kernel %.2e, Eigen %.2e\n", err_k, err_e);
+  EXPECT_LT(err_k, 4e-15);
   gemm_set_backend(before);
 }
 
