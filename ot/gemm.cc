@@ -59,8 +59,11 @@ void pack(long len, long kc, const double* x, long si, long sp, double* out) {
   }
 }
 
-// C tile (h <= kMr rows, w <= kNr columns) += alpha A_sliver B_sliver.
-void micro(long kc, const double* A, const double* B, double* C, long ldc, double alpha, long h, long w) {
+// C tile (h <= kMr rows, w <= kNr columns) += alpha A_sliver B_sliver. micro and gemm_block are
+// kept out of line so that the register allocation of the tile does not depend on what the
+// caller inlines around it (inlined into gemm's block lambda the kernel ran at 0.80-0.86x its
+// rate, `scripts/ab_ot_bench.sh OLD NEW 'BM_Gemm_Kernel/(512|1024)/1/' 3 GFLOPs`).
+__attribute__((noinline)) void micro(long kc, const double* A, const double* B, double* C, long ldc, double alpha, long h, long w) {
   __m512d c[kNr][3];
   for (long j = 0; j < kNr; ++j) c[j][0] = c[j][1] = c[j][2] = _mm512_setzero_pd();
   for (long p = 0; p < kc; ++p, A += kMr, B += kNr) {
@@ -89,7 +92,7 @@ void micro(long kc, const double* A, const double* B, double* C, long ldc, doubl
     for (long i = 0; i < h; ++i) C[j * ldc + i] = std::fma(alpha, t[j][i], C[j * ldc + i]);  // as the full tile
 }
 
-void gemm_block(long m, long n, long k, double alpha, const double* a, long ais, long aps, const double* b, long bps,
+__attribute__((noinline)) void gemm_block(long m, long n, long k, double alpha, const double* a, long ais, long aps, const double* b, long bps,
                 long bjs, double* C, long ldc) {
   std::vector<double> Ap(size_t(kMc * kKc)), Bp(size_t(kKc * ((n + kNr - 1) / kNr * kNr)));
   for (long p0 = 0; p0 < k; p0 += kKc) {
@@ -174,37 +177,29 @@ void gemm(bool ta, bool tb, T alpha, const Mat<T>& A, const Mat<T>& B, T beta, M
   // down to a multiple of 128 when wider: each block repacks op(A), so fewer blocks are faster,
   // 3 % at n = 1024 against n / 4, and two blocks still split evenly over 2 threads), each
   // computed by one single-threaded GEMM, the kernel's or Eigen's (Eigen does not thread inside
-  // an OpenMP region), the
-  // blocks spread over the threads. The blocking never depends on the thread count, so results
+  // an OpenMP region), the blocks spread over the threads. The blocking never depends on the thread count, so results
   // are bit-identical for 1 and 2 threads (Eigen's own threaded GEMM picks its blocking from the
   // thread count and is not). Products below 2^24 multiply-adds run as one block.
   const long blk = std::max(128L, (n / 2) / 128 * 128);  // a function of n only (1024: 512, 2048: 1024)
   const bool one = double(m) * double(n) * double(k) < double(1 << 24) || n < 2 * blk;
   const long nblk = one ? 1 : (n + blk - 1) / blk;
 #ifdef __AVX512F__
-  if constexpr (std::is_same_v<T, double>) {
-    if (g_backend == GemmBackend::Kernel && double(m) * double(n) * double(k) >= kKernelMinWork) {
-      // op(A)(i, p) and op(B)(p, j) as strides into the column-major storage.
-      const long lda = A.rows(), ldb = B.rows();
-      const long ais = ta ? lda : 1, aps = ta ? 1 : lda, bps = tb ? ldb : 1, bjs = tb ? 1 : ldb;
-      auto kblock = [&](long b) {
-        const long j0 = one ? 0 : b * blk, w = one ? n : std::min(blk, n - j0);
-        kernel::gemm_block(m, w, k, alpha, A.data(), ais, aps, B.data() + j0 * bjs, bps, bjs, C.data() + j0 * m, m);
-      };
-      if (one) {
-        kblock(0);
-        return;
-      }
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static)
-#endif
-      for (long b = 0; b < nblk; ++b) kblock(b);
-      return;
-    }
-  }
+  // The kernel (double, large enough) or Eigen, on the same column blocks.
+  const bool use_kernel = std::is_same_v<T, double> && g_backend == GemmBackend::Kernel &&
+                          double(m) * double(n) * double(k) >= kKernelMinWork;
 #endif
   auto block = [&](long b) {
     const long j0 = one ? 0 : b * blk, w = one ? n : std::min(blk, n - j0);
+#ifdef __AVX512F__
+    if constexpr (std::is_same_v<T, double>) {
+      if (use_kernel) {  // op(A)(i, p) and op(B)(p, j) as strides into the column-major storage
+        const long lda = A.rows(), ldb = B.rows();
+        const long ais = ta ? lda : 1, aps = ta ? 1 : lda, bps = tb ? ldb : 1, bjs = tb ? 1 : ldb;
+        kernel::gemm_block(m, w, k, alpha, A.data(), ais, aps, B.data() + j0 * bjs, bps, bjs, C.data() + j0 * m, m);
+        return;
+      }
+    }
+#endif
     auto Cb = C.middleCols(j0, w);
     if (!ta && !tb) Cb.noalias() += alpha * A * B.middleCols(j0, w);
     else if (ta && !tb) Cb.noalias() += alpha * A.transpose() * B.middleCols(j0, w);

@@ -136,7 +136,7 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
     const long i0 = N * c / nc, i1 = N * (c + 1) / nc;
     auto acc = f.acc.col(c);
     bool chunk_ok = true, chunk_drift = false;
-    Block s, la, al, nu, w;
+    Block s, la, al, nu, d, w;
     for (long ib = i0; ib < i1; ib += B) {
       const long nb = std::min(B, i1 - ib);
       // s: (nb) = Kr_block^T v~, the rows' sums; a short block's tail is padded (log 1 = 0).
@@ -149,11 +149,12 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
         al.segment(nb, B - nb).setZero();
       }
       nu.head(B) = rho * (la.head(B) - (log_fast(s.head(B)) - al.head(B)));  // half_step()
-      w.head(B) = exp_flush(nu.head(B) - al.head(B));                     // u~ of the new u
+      d.head(B) = nu.head(B) - al.head(B);                                 // the drift from alpha
+      w.head(B) = exp_flush(d.head(B));                                     // u~ of the new u
       // No empty row, and every nu finite and within drift of alpha (a sum that is 0, inf or NaN
       // makes its nu inf or NaN, and then d - d is NaN): the per-row checks below would keep
       // every nu and w as they are. Two vectorised reductions for the whole block.
-      if (f.regular && is_finite_within(nu.head(B) - al.head(B), drift)) {
+      if (f.regular && is_finite_within(d.head(B), drift)) {
         new_u.segment(ib, nb) = nu.head(nb).matrix();
         if (!chunk_drift) acc.noalias() += f.Kr.middleCols(ib, nb) * w.head(nb).matrix();
         continue;
@@ -172,7 +173,7 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
           continue;
         }
         new_u[i] = nu[k];
-        if (std::abs(nu[k] - al[k]) > drift) chunk_drift = true;  // u~ out of range: second pass below
+        if (std::abs(d[k]) > drift) chunk_drift = true;  // u~ out of range: second pass below
       }
       if (!chunk_drift) acc.noalias() += f.Kr.middleCols(ib, nb) * w.head(nb).matrix();
     }
