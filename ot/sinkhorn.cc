@@ -71,16 +71,20 @@ struct FusedDense {
 // microseconds, so the fork/join and the merge of 16 accumulators dominate.
 constexpr long kFusedParallelMin = 1L << 19;
 
-// Rows per block of the fused sweep: as many as fill 32 KB (L1 here), a multiple of 8 from 8 to
+// Rows per block of the fused sweep: as many as fill 32 KB (L1 here), a multiple of 8 up to
 // kMaxBlock, so that the second GEMV finds the block's rows still in L1 (a function of M only,
-// so not of the thread count). `scripts/ab_ot_bench.sh` on BM_SinkhornIterate_Eps01, double
+// so not of the thread count). Where 8 rows do not fit but 4 do (512 < M <= 1024), 4 rows, with
+// the block's vector log / exp still over 8 lanes (the tail padded); beyond that 8 (4 rows of
+// M = 2048 do not fit either, and twice the blocks cost more: 1.04x the time in an A/B). `scripts/ab_ot_bench.sh` on BM_SinkhornIterate_Eps01, double
 // (docs/benchmarks.md, ot/, "Session 19"): 16 rows against 8 took 0.92x / 0.90x / 1.46x the time
 // at M = 128 / 256 / 512, and 32 rows against 16 0.90x / 1.27x / 1.12x: a block that fits L1 wins.
+// Session 21, 4 rows against 8 at M = 1024: 0.915x, 0.76x, 0.97x the time in three A/Bs.
 template <typename T>
 long fused_block_rows(long M) {
   constexpr long kL1Bytes = 32 * 1024;
   const long rows = kL1Bytes / (std::max<long>(M, 1) * long(sizeof(T)));
-  return std::clamp<long>(rows & ~7L, 8, FusedDense<T>::kMaxBlock);  // a multiple of 8: whole packets
+  if (rows < 8) return rows >= 4 ? 4 : 8;
+  return std::min<long>(rows & ~7L, FusedDense<T>::kMaxBlock);  // a multiple of 8: whole packets
 }
 
 // Every entry of d finite with |d| <= bound, in two vectorised reductions (no per-entry branch):
@@ -118,6 +122,7 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
                      const Vec<T>& log_u, const Vec<T>& log_v, Vec<T>& new_u, Vec<T>& new_v) {
   using Block = Eigen::Array<T, FusedDense<T>::kMaxBlock, 1>;
   const long N = log_Kt.cols(), M = log_Kt.rows(), B = fused_block_rows<T>(M);
+  const long L = std::max<long>(B, 8);  // lanes of the block's vector log / exp: whole packets
   const T drift = T(absorb_drift<T>());
   // log_u is the previous call's new u, which the sweep below kept within drift of alpha (or
   // absorbed); only v can have left the range.
@@ -143,18 +148,18 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
       s.head(nb).matrix().noalias() = f.Kr.middleCols(ib, nb).transpose() * f.vt;
       la.head(nb) = log_a.segment(ib, nb).array();
       al.head(nb) = f.alpha.segment(ib, nb).array();
-      if (nb < B) {
-        s.segment(nb, B - nb).setOnes();
-        la.segment(nb, B - nb).setZero();
-        al.segment(nb, B - nb).setZero();
+      if (nb < L) {
+        s.segment(nb, L - nb).setOnes();
+        la.segment(nb, L - nb).setZero();
+        al.segment(nb, L - nb).setZero();
       }
-      nu.head(B) = rho * (la.head(B) - (log_fast(s.head(B)) - al.head(B)));  // half_step()
-      d.head(B) = nu.head(B) - al.head(B);                                 // the drift from alpha
-      w.head(B) = exp_flush(d.head(B));                                     // u~ of the new u
+      nu.head(L) = rho * (la.head(L) - (log_fast(s.head(L)) - al.head(L)));  // half_step()
+      d.head(L) = nu.head(L) - al.head(L);                                 // the drift from alpha
+      w.head(L) = exp_flush(d.head(L));                                     // u~ of the new u
       // No empty row, and every nu finite and within drift of alpha (a sum that is 0, inf or NaN
       // makes its nu inf or NaN, and then d - d is NaN): the per-row checks below would keep
       // every nu and w as they are. Two vectorised reductions for the whole block.
-      if (f.regular && is_finite_within(d.head(B), drift)) {
+      if (f.regular && is_finite_within(d.head(L), drift)) {
         new_u.segment(ib, nb) = nu.head(nb).matrix();
         if (!chunk_drift) acc.noalias() += f.Kr.middleCols(ib, nb) * w.head(nb).matrix();
         continue;

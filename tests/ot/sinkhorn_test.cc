@@ -198,7 +198,9 @@ TEST(Sinkhorn, FusedDenseIteratesMatchTheNaiveLogDomainIterates) {
   // double): the drifted second pass (re-absorb, then the v half-step alone) runs as well.
   // 730 x 719 (above 2^19 entries): 16 chunks of 45-46 rows (5 blocks of 8, one short) merged in
   // order, at 7 iterations only. M = 190 and 719 leave 6 and 7 entries after the last line of 8.
-  for (const auto& [N, M] : {std::pair{250L, 190L}, std::pair{730L, 719L}})
+  // 530 x 1000: blocks of 4 rows (fused_block_rows(1000): 4 rows fill 32 KB), the vector log /
+  // exp padded to 8 lanes, 16 chunks of 33-34 rows (the last block of 1 or 2 rows).
+  for (const auto& [N, M] : {std::pair{250L, 190L}, std::pair{730L, 719L}, std::pair{530L, 1000L}})
   for (const int kind : {0, 1, 2}) {
     const bool empty = kind == 0;
     Mat<double> C = random_matrix(N, M, 21);
