@@ -217,52 +217,71 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
   }
   out.resize(C);
   const long work = s.ptr[C] + C;  // entries touched: thread only when it pays
-  auto columns = [&](long c0, long c1, std::vector<T>& buf) {
+  // Columns [c0, c1) in four passes, so that exp and log run in full packets over all the
+  // columns with several candidates instead of one glibc call per candidate (such a column holds
+  // 2-8 late in a solve, too few for packets of its own): (1) each column's terms minus its
+  // maximum, floored, appended to one buffer (a column with one candidate is that term, exactly,
+  // and needs no exp or log); (2) exp over the buffer; (3) each column's sum, in candidate order;
+  // (4) log over the sums. exp_flush and log_fast give an entry the same bits wherever it falls
+  // in a buffer, so a column's result does not depend on the range it was computed in (the
+  // thread count).
+  auto columns = [&](long c0, long c1, LseScratch<T>& sc) {
+    sc.x.resize(s.ptr[c1] - s.ptr[c0]);
+    sc.col.clear();
+    sc.m.clear();
+    long pos = 0;
     for (long c = c0; c < c1; ++c) {
       const long b = s.ptr[c], n = s.ptr[c + 1] - b;
-      if (n == 0) {
-        out[c] = neg_inf<T>();
+      if (n < 2) {  // none (-inf) or one candidate: LSE = the term
+        out[c] = n == 0 ? neg_inf<T>() : s.val[b] + a[s.idx[b]];
         continue;
       }
-      if (n == 1) {  // one candidate (the usual case late in a solve): LSE = the term, exactly
-        out[c] = s.val[b] + a[s.idx[b]];
-        continue;
-      }
-      buf.resize(n);
+      T* x = sc.x.data() + pos;
       T m = neg_inf<T>();
       for (long t = 0; t < n; ++t) {
-        buf[t] = s.val[b + t] + a[s.idx[b + t]];
-        m = std::max(m, buf[t]);
+        x[t] = s.val[b + t] + a[s.idx[b + t]];
+        m = std::max(m, x[t]);
       }
       if (m == neg_inf<T>()) {
-        out[c] = neg_inf<T>();
+        out[c] = m;
         continue;
       }
-      if (n <= 16) {  // the usual case at small eps: a few candidates, no vector setup
-        T sum = 0;
-        for (long t = 0; t < n; ++t) sum += std::exp(std::max(buf[t] - m, lse_floor<T>()));
-        out[c] = std::log(sum) + m;
-      } else {
-        Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> x(buf.data(), n);
-        out[c] = std::log(((x - m).max(lse_floor<T>())).exp().sum()) + m;
-      }
+      for (long t = 0; t < n; ++t) x[t] = std::max(x[t] - m, lse_floor<T>());
+      sc.col.push_back(c);
+      sc.m.push_back(m);
+      pos += n;
     }
+    const long K = long(sc.col.size());
+    if (K == 0) return;
+    Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> X(sc.x.data(), pos);
+    X = exp_flush(X);  // the floor keeps every term in exp's normal range
+    sc.sum.resize(K);
+    pos = 0;
+    for (long k = 0; k < K; ++k) {
+      const long n = s.ptr[sc.col[k] + 1] - s.ptr[sc.col[k]];
+      T sum = 0;
+      for (long t = 0; t < n; ++t) sum += sc.x[pos + t];
+      sc.sum[k] = sum;
+      pos += n;
+    }
+    Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> S(sc.sum.data(), K);
+    S = log_fast(S);
+    for (long k = 0; k < K; ++k) out[sc.col[k]] = sc.sum[k] + sc.m[k];
   };
   // Small work runs outside any OpenMP region: even a one-thread region costs futex calls
   // (about 3 us each on this machine), more than the whole half-step at N = 128.
   if (work < kLseParallelMin) {
-    columns(0, C, s.buf);
+    columns(0, C, s.scratch);
     return;
   }
 #ifdef COTREG_HAVE_OPENMP
 #pragma omp parallel
 #endif
   {
-    std::vector<T> buf;
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp for schedule(static)
-#endif
-    for (long c = 0; c < C; ++c) columns(c, c + 1, buf);
+    LseScratch<T> sc;
+    long c0, c1;
+    thread_row_block(C, c0, c1);
+    if (c1 > c0) columns(c0, c1, sc);
   }
 }
 

@@ -43,6 +43,14 @@ constexpr double absorb_drift() {
   return std::is_same_v<T, float> ? 30.0 : 200.0;
 }
 
+// Per-thread scratch of the list-mode sums (screened_lse).
+template <typename T>
+struct LseScratch {
+  std::vector<T> x;       // candidates of the range's columns with several: terms minus their maximum, then exps
+  std::vector<long> col;  // (K) those columns
+  std::vector<T> m, sum;  // (K) their maxima and sums (then logs)
+};
+
 template <typename T>
 struct ScreenedLse {
   const Mat<T>* A = nullptr;  // (R, C), not owned; must outlive the calls
@@ -57,7 +65,7 @@ struct ScreenedLse {
   Mat<T> At;                  // rows mode, dense: A^T, formed when the lists turn out dense
   Vec<T> alpha, l;            // dense mode: a and the LSE at the last absorption
   bool absorbed = false;
-  std::vector<T> buf;         // one-thread scratch
+  LseScratch<T> scratch;      // one-thread scratch
   long rebuilds = 0;          // diagnostics
   long absorptions = 0;
   long calls = 0;

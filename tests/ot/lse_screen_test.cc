@@ -5,6 +5,10 @@
 
 #include <gtest/gtest.h>
 
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
 #include <random>
 
 namespace cotreg::ot {
@@ -86,6 +90,61 @@ TEST(ScreenedLse, DenseQueryBuildsTheListsOnlyAndTheNextCallSumsAsUsual) {
   ScreenedLse<double> s;
   screened_lse_reset(s, A);
   EXPECT_THROW(screened_lse_dense(s, Vec<double>(Vec<double>::Zero(3))), Error);  // wrong length
+}
+
+TEST(ScreenedLse, FewCandidateColumnsMatchTheDenseLseForAnyThreadCount) {
+  // The list mode's usual case late in a solve: columns with a handful of candidates, whose exps
+  // and logs run batched over all such columns of a thread's range. 256 x 6000: column c has
+  // c % 9 entries in [-3, 0] and every other entry in [-2e4, -1e4] (about 6 of those within
+  // reach of the maximum where c % 9 = 0), column 1 is all -inf (no candidate) and row 5 is
+  // -inf (an empty row). Enough entries that the sums run threaded (kLseParallelMin); 1 and
+  // 2 threads must give the same bits, and both the dense LSE to ~1e-13.
+  const long R = 256, C = 6000;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> U(0, 1);
+  Mat<double> A(R, C);
+  for (long c = 0; c < C; ++c) {
+    for (long r = 0; r < R; ++r) A(r, c) = -1e4 * (1 + U(rng));
+    for (long t = 0; t < c % 9; ++t) A((c * 7 + t * 31) % R, c) = -3 * U(rng);
+  }
+  A.col(1).setConstant(neg_inf<double>());
+  A.row(5).setConstant(neg_inf<double>());
+  const std::vector<Vec<double>> as = walk(R, 4, 1.0, 17);  // drifts < kScreenSlack: no rebuild
+  std::vector<std::vector<Vec<double>>> outs;
+  for (const int threads : {1, 2}) {
+#ifdef COTREG_HAVE_OPENMP
+    omp_set_num_threads(threads);
+#endif
+    ScreenedLse<double> s;
+    screened_lse_reset(s, A);
+    outs.emplace_back();
+    for (const Vec<double>& a : as) {
+      outs.back().emplace_back();
+      screened_lse(s, a, outs.back().back());
+    }
+    ASSERT_FALSE(s.dense);
+    EXPECT_EQ(s.rebuilds, 1);
+    EXPECT_GE(s.ptr[C] + C, kLseParallelMin);  // the threaded branch
+    long few = 0, one = 0;
+    for (long c = 0; c < C; ++c) {
+      const long n = s.ptr[c + 1] - s.ptr[c];
+      few += n >= 2 && n <= 8;
+      one += n == 1;
+    }
+    EXPECT_GT(few, 3000);
+    EXPECT_GT(one, 300);
+    EXPECT_EQ(s.ptr[2] - s.ptr[1], 0);
+  }
+  for (size_t k = 0; k < as.size(); ++k) {
+    Vec<double> exact;
+    lse_cols(A, as[k], exact);
+    EXPECT_EQ(outs[0][k], outs[1][k]) << "call " << k;
+    EXPECT_EQ(outs[0][k][1], neg_inf<double>());
+    for (long c = 0; c < C; ++c)
+      if (c != 1) {
+        ASSERT_NEAR(outs[0][k][c], exact[c], 1e-13 * std::max(1.0, std::abs(exact[c]))) << "call " << k << " column " << c;
+      }
+  }
 }
 
 }  // namespace
