@@ -208,11 +208,17 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
       out = s.l;  // exact at the absorption point
       return;
     }
-    // (R) within e^+-absorb_drift; 0 on rows that are -inf (empty)
-    const Vec<T> w = (a.array() == neg_inf<T>()).select(T(0), (a - s.alpha).array().exp()).matrix();
+    // w: (R) within e^+-absorb_drift; 0 on rows that are -inf (empty). The exps and then the logs
+    // of the column sums in packets (a select() would run glibc's exp entry by entry).
+    Vec<T>& w = s.w;
+    w = exp_flush(a - s.alpha);
+    for (long r = 0; r < R; ++r)
+      if (a[r] == neg_inf<T>()) w[r] = 0;  // -inf - -inf would be NaN
     out.resize(C);
-    auto column = [&](long c) { out[c] = s.l[c] == neg_inf<T>() ? neg_inf<T>() : s.l[c] + std::log(s.Kt.col(c).dot(w)); };
-    for_each_index(C, R * C, column);
+    for_each_index(C, R * C, [&](long c) { out[c] = s.Kt.col(c).dot(w); });
+    out.array() = s.l.array() + log_fast(out.array());
+    for (long c = 0; c < C; ++c)
+      if (s.l[c] == neg_inf<T>()) out[c] = neg_inf<T>();
     return;
   }
   out.resize(C);

@@ -64,6 +64,7 @@ struct ScreenedLse {
   Mat<T> Kt;                  // dense mode: (R, C) absorbed kernel ((C, R) of A^T in rows mode)
   Mat<T> At;                  // rows mode, dense: A^T, formed when the lists turn out dense
   Vec<T> alpha, l;            // dense mode: a and the LSE at the last absorption
+  Vec<T> w;                   // dense mode: (R) exp(a - alpha), scratch
   bool absorbed = false;
   LseScratch<T> scratch;      // one-thread scratch
   long rebuilds = 0;          // diagnostics
