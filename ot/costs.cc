@@ -2,6 +2,7 @@
 
 #include "common/check.h"
 #include "ot/gemm.h"
+#include "ot/lse.h"
 
 #include <cmath>
 
@@ -24,17 +25,14 @@ Mat<T> cost_euclidean(const Mat<T>& X, const Mat<T>& Y) {
   const Vec<T> xx = X.rowwise().squaredNorm(), yy = Y.rowwise().squaredNorm();
   Mat<T> D;
   gemm<T>(false, true, T(-2), X, Y, T(0), D);  // -2 X Y^T
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static)
-#endif
-  for (long j = 0; j < M; ++j) {
+  for_each_index(M, N * M, [&](long j) {
     for (long i = 0; i < N; ++i) {
       const T scale = xx[i] + yy[j];
       T d2 = D(i, j) + scale;
       if (d2 < T(1e-4) * scale) d2 = (X.row(i) - Y.row(j)).squaredNorm();  // cancellation guard
       D(i, j) = std::sqrt(std::max(d2, T(0)));
     }
-  }
+  });
   return D;
 }
 

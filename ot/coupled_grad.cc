@@ -34,14 +34,11 @@ template <typename T>
 void u_step_backward(const Mat<T>& K, const Vec<T>& v, const Vec<T>& lse, const Vec<T>& w, Mat<T>& gK, Vec<T>& gv) {
   const long N = K.rows(), M = K.cols();
   const Vec<T> ls = lse_safe(lse);
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static) if (N * M >= kLseParallelMin)
-#endif
-  for (long j = 0; j < M; ++j) {
+  for_each_index(M, N * M, [&](long j) {
     const Vec<T> P = exp_flush((K.col(j).array() + v[j] - ls.array()).matrix());
     gK.col(j) += (w.array() * P.array()).matrix();
     gv[j] += w.dot(P);
-  }
+  });
 }
 
 // Backward of a v half-step  log_v_j = rho (log_nu_j - LSE_i(K_ij + u_i)):
@@ -51,12 +48,7 @@ template <typename T>
 void v_step_backward(const Mat<T>& K, const Vec<T>& u, const Vec<T>& lse, const Vec<T>& w, Mat<T>& gK, Vec<T>& gu) {
   const long N = K.rows(), M = K.cols();
   const Vec<T> ls = lse_safe(lse);
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel if (N * M >= kLseParallelMin)
-#endif
-  {
-    long r0, r1;
-    thread_row_block(N, r0, r1);
+  for_each_row_block(N, N * M, [&](long r0, long r1) {
     const long n = r1 - r0;
     for (long j = 0; n > 0 && j < M; ++j) {
       if (w[j] == T(0)) continue;
@@ -64,7 +56,7 @@ void v_step_backward(const Mat<T>& K, const Vec<T>& u, const Vec<T>& lse, const 
       gK.col(j).segment(r0, n) += w[j] * P;
       gu.segment(r0, n) += w[j] * P;
     }
-  }
+  });
 }
 
 // Implicit backward of one inner solve at its fixed point (docs/ot.md, "Implicit"):

@@ -110,14 +110,12 @@ void sparse_g_cq_transposed(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan
       ws.val[p] = S.val[t];
     }
   resize_huge(ws.tmp, M, N);
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static) if (double(nnz) * double(M) >= double(1 << 16))
-#endif
-  for (long i = 0; i < N; ++i) {
+  const long work = long(std::min(double(nnz) * double(M), 1e18));
+  for_each_index(N, work, [&](long i) {
     auto t = ws.tmp.col(i);
     t.setZero();
     for (long k = ws.row_ptr[i]; k < ws.row_ptr[i + 1]; ++k) t.noalias() += ws.val[k] * ws.CqT.col(ws.col_idx[k]);
-  }
+  }, 1L << 16);
 }
 
 }  // namespace

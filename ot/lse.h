@@ -27,11 +27,13 @@ namespace cotreg::ot {
 // Work below this many entries runs on one thread (an OpenMP region costs a few microseconds).
 constexpr long kLseParallelMin = 1L << 15;
 
-// Whether work of this size should open an OpenMP region: at least min_work entries and more
-// than one thread available (a one-thread region still costs futex calls).
+// Whether work of this size should open an OpenMP region: at least min_work entries, more than
+// one thread available, and not already inside a parallel region (a one-thread region, as a
+// nested one is, still costs futex calls: the model's fine level solves its patch pairs inside
+// one, about 10 regions per coupled solve, each entered thousands of times).
 inline bool threaded(long work, long min_work = kLseParallelMin) {
 #ifdef COTREG_HAVE_OPENMP
-  return work >= min_work && omp_get_max_threads() > 1;
+  return work >= min_work && omp_get_max_threads() > 1 && !omp_in_parallel();
 #else
   (void)work;
   (void)min_work;
@@ -39,11 +41,11 @@ inline bool threaded(long work, long min_work = kLseParallelMin) {
 #endif
 }
 
-// fn(k) for k in [0, n): OpenMP-parallel when work >= kLseParallelMin, else with no OpenMP
-// region at all (a one-thread region still costs futex calls).
+// fn(k) for k in [0, n): OpenMP-parallel (static schedule) when threaded(work, min_work), else
+// with no OpenMP region at all. Each k is computed alike either way.
 template <typename Fn>
-void for_each_index(long n, long work, Fn&& fn) {
-  if (work < kLseParallelMin) {
+void for_each_index(long n, long work, Fn&& fn, long min_work = kLseParallelMin) {
+  if (!threaded(work, min_work)) {
     for (long k = 0; k < n; ++k) fn(k);
     return;
   }
@@ -66,18 +68,31 @@ inline void thread_row_block(long N, long& r0, long& r1) {
 #endif
 }
 
+// fn(r0, r1) on each thread's row block of N rows (thread_row_block) when threaded(work), else
+// fn(0, N) once with no OpenMP region (what a one-thread region would do).
+template <typename Fn>
+void for_each_row_block(long N, long work, Fn&& fn) {
+  if (!threaded(work)) {
+    fn(0L, N);
+    return;
+  }
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel
+#endif
+  {
+    long r0, r1;
+    thread_row_block(N, r0, r1);
+    fn(r0, r1);
+  }
+}
+
 // out: (N) = LSE_j(K_ij + add_j); K: (N, M); add: (M).
 template <typename T>
 void lse_rows(const Mat<T>& K, const Vec<T>& add, Vec<T>& out) {
   const long N = K.rows(), M = K.cols();
   out.resize(N);
   const T floor = lse_floor<T>();
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel if (N * M >= kLseParallelMin)
-#endif
-  {
-    long r0, r1;
-    thread_row_block(N, r0, r1);
+  for_each_row_block(N, N * M, [&](long r0, long r1) {
     const long n = r1 - r0;
     if (n > 0) {
       auto mx = out.segment(r0, n).array();  // holds the row max, then the result
@@ -89,7 +104,7 @@ void lse_rows(const Mat<T>& K, const Vec<T>& add, Vec<T>& out) {
         s += ((K.col(j).segment(r0, n).array() + add[j] - shift).max(floor)).exp();
       mx = (mx == neg_inf<T>()).select(neg_inf<T>(), s.log() + shift);
     }
-  }
+  });
 }
 
 // out: (M) = LSE_i(K_ij + add_i); K: (N, M); add: (N).
@@ -98,17 +113,14 @@ void lse_cols(const Mat<T>& K, const Vec<T>& add, Vec<T>& out) {
   const long N = K.rows(), M = K.cols();
   out.resize(M);
   const T floor = lse_floor<T>();
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static) if (N * M >= kLseParallelMin)
-#endif
-  for (long j = 0; j < M; ++j) {
+  for_each_index(M, N * M, [&](long j) {
     const T mx = (K.col(j).array() + add.array()).maxCoeff();
     if (mx == neg_inf<T>()) {
       out[j] = neg_inf<T>();
-      continue;
+      return;
     }
     out[j] = std::log(((K.col(j).array() + add.array() - mx).max(floor)).exp().sum()) + mx;
-  }
+  });
 }
 
 // The paper's u (or v) update in log-scaling form (Theorem 3, Appendix C; derivation in

@@ -66,14 +66,11 @@ void build(ScreenedLse<T>& s, const Vec<T>& a) {
   const T keep = T(kScreenDrop + 2 * kScreenSlack);
   std::vector<long> count(C + 1, 0);
   Vec<T> mx(C);
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static) if (R * C >= kLseParallelMin)
-#endif
-  for (long c = 0; c < C; ++c) {
+  for_each_index(C, R * C, [&](long c) {
     const T m = (A.col(c).array() + a.array()).maxCoeff();
     mx[c] = m;
     count[c + 1] = m == neg_inf<T>() ? 0 : ((A.col(c).array() + a.array() - m) >= -keep).count();
-  }
+  });
   for (long c = 0; c < C; ++c) count[c + 1] += count[c];
   s.ptr = count;
   s.dense = double(count[C]) > 0.25 * double(R) * double(C);
@@ -84,14 +81,11 @@ void build(ScreenedLse<T>& s, const Vec<T>& a) {
   if (s.dense) return;
   s.idx.resize(count[C]);
   s.val.resize(count[C]);
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static) if (R * C >= kLseParallelMin)
-#endif
-  for (long c = 0; c < C; ++c) {
-    if (mx[c] == neg_inf<T>()) continue;
+  for_each_index(C, R * C, [&](long c) {
+    if (mx[c] == neg_inf<T>()) return;
     collect_column(A.col(c).data(), a.data(), R, mx[c], -keep, s.ptr[c + 1] - s.ptr[c], s.idx.data() + s.ptr[c],
                    s.val.data() + s.ptr[c]);
-  }
+  });
 }
 
 // Dense mode: Kt = exp(A + alpha (+) -l) with alpha = a and l = the exact LSE for this a;
@@ -103,18 +97,15 @@ void absorb(ScreenedLse<T>& s, const Mat<T>& A, const Vec<T>& a) {
   s.alpha = a;  // raw (-inf kept, so the drift test ignores rows that stay empty)
   const Vec<T> af = (a.array() == neg_inf<T>()).select(T(0), a.array()).matrix();
   resize_huge(s.Kt, R, C);
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel for schedule(static) if (R * C >= kLseParallelMin)
-#endif
-  for (long c = 0; c < C; ++c) {
+  for_each_index(C, R * C, [&](long c) {
     if (s.l[c] == neg_inf<T>()) {
       s.Kt.col(c).setZero();
-      continue;
+      return;
     }
     s.Kt.col(c) = exp_flush((A.col(c).array() + af.array() - s.l[c]).matrix());
     for (long r = 0; r < R; ++r)
       if (a[r] == neg_inf<T>()) s.Kt(r, c) = 0;
-  }
+  });
   s.absorbed = true;
   ++s.absorptions;
 }
@@ -274,9 +265,10 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
     S = log_fast(S);
     for (long k = 0; k < K; ++k) out[sc.col[k]] = sc.sum[k] + sc.m[k];
   };
-  // Small work runs outside any OpenMP region: even a one-thread region costs futex calls
-  // (about 3 us each on this machine), more than the whole half-step at N = 128.
-  if (work < kLseParallelMin) {
+  // Small work (or a call inside a parallel region) runs outside any OpenMP region: even a
+  // one-thread region costs futex calls (about 3 us each on this machine), more than the whole
+  // half-step at N = 128.
+  if (!threaded(work)) {
     columns(0, C, s.scratch);
     return;
   }

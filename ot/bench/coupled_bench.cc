@@ -2,6 +2,7 @@
 //   BM_CoupledOt_Paper/N/threads   Algorithm 1 at the paper's defaults (21 x 100 half-steps),
 //                                  N = M, d = 256 synthetic features; counters: per-outer time,
 //                                  solver working memory
+//   BM_CoupledOt_Patch/K           the fine level: one K x K patch pair, d = 32, tau 0.05, 1 thread
 //   BM_GwH/N/threads               the H step (2 GEMMs), GFLOP/s of 2 N^2 M + 2 N M^2 flops
 //   BM_FmaPeak                     the core's FMA rate in registers: the ceiling of any GEMM
 //   BM_Gemm_{OpenBlas,Eigen,Kernel}/N/t  the GEMM rate of the machine (N x N times N x N): the floor
@@ -48,14 +49,13 @@ struct Inputs {
 
 // Synthetic COTReg inputs: d = 256 Gaussian features (target = noisy copy of a shuffled
 // subset), points on [0, 2]^3, overlap scores in [0.05, 1].
-const Inputs& inputs(long n) {
-  static std::map<long, Inputs> cache;
-  auto it = cache.find(n);
+const Inputs& inputs(long n, long d = 256) {
+  static std::map<std::pair<long, long>, Inputs> cache;
+  auto it = cache.find({n, d});
   if (it != cache.end()) return it->second;
   std::mt19937 rng(n);
   std::normal_distribution<double> Z(0, 1);
   std::uniform_real_distribution<double> U(0, 1);
-  const long d = 256;
   Mat<double> f(n, d), g(n, d), p(n, 3), q(n, 3);
   for (long t = 0; t < f.size(); ++t) f.data()[t] = Z(rng);
   for (long i = 0; i < n; ++i) g.row(i) = f.row((i * 7919) % n) + 0.5 * Mat<double>::NullaryExpr(1, d, [&] { return Z(rng); });
@@ -66,7 +66,7 @@ const Inputs& inputs(long n) {
   in.Cq = cost_structure<double>(q, g, 0.1);
   in.mu = Vec<double>::NullaryExpr(n, [&] { return 0.05 + 0.95 * U(rng); });
   in.nu = Vec<double>::NullaryExpr(n, [&] { return 0.05 + 0.95 * U(rng); });
-  return cache.emplace(n, std::move(in)).first->second;
+  return cache.emplace(std::pair{n, d}, std::move(in)).first->second;
 }
 
 void BM_CoupledOt_Paper(benchmark::State& st) {
@@ -82,6 +82,20 @@ void BM_CoupledOt_Paper(benchmark::State& st) {
   st.counters["per_outer_s"] = benchmark::Counter(double(st.iterations()) * o.resolved_outer_count(),
                                                   benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
   st.counters["workspace_MB"] = double(r.workspace_bytes) / 1e6;
+}
+
+// The fine level's problem: one patch pair (K = 32 or 64 points, d = 32 descriptors) at the
+// paper's defaults with the shipped models' tau 0.05 (docs/models/README.md), one thread (the
+// model solves the patch pairs in parallel, one per thread). A plane-search register solves
+// ~10^4 of these.
+void BM_CoupledOt_Patch(benchmark::State& st) {
+  const long n = st.range(0);
+  set_threads(1);
+  const Inputs& in = inputs(n, 32);
+  CoupledOtOptions o = CoupledOtOptions::paper();
+  o.tau = 0.05;
+  for (auto _ : st) benchmark::DoNotOptimize(coupled_ot<double>(in.Cpq, in.Cp, in.Cq, in.mu, in.nu, o).plan.data());
+  st.counters["per_call_s"] = benchmark::Counter(double(st.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
 void BM_CoupledOt_Float(benchmark::State& st) {
@@ -287,6 +301,7 @@ void BM_LogFast(benchmark::State& st) { log_bench<false>(st); }
 void BM_LogEigen(benchmark::State& st) { log_bench<true>(st); }
 
 BENCHMARK(BM_CoupledOt_Paper)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_CoupledOt_Patch)->Arg(32)->Arg(64)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_CoupledOt_Float)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_GwH)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Gemm_OpenBlas)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
