@@ -131,15 +131,18 @@ void half_step(const Vec<T>& log_m, const Vec<T>& lse, T rho, Vec<T>& out) {
   out = (log_m.array() == neg_inf<T>()).select(neg_inf<T>(), rho * (log_m - lse).array());
 }
 
-// max |a - b| over entries that are not -inf in both (empty rows do not count).
+// max |a - b| over entries that are not -inf in both (empty rows do not count), NaN ignored.
 template <typename T>
 T max_change(const Vec<T>& a, const Vec<T>& b) {
+  // Branch-free with a simd max reduction, so that it vectorises (it runs after every half-step;
+  // GCC does not vectorise a plain floating max loop). A NaN difference is ignored, as
+  // std::max(m, NaN) keeps m (maxpd with the operands in that order): -inf on both sides
+  // (-inf - -inf), +inf on both, or a NaN entry. One -inf against a finite value gives inf.
   T m = 0;
-  for (long i = 0; i < a.size(); ++i) {
-    if (a[i] == neg_inf<T>() && b[i] == neg_inf<T>()) continue;
-    const T d = std::abs(a[i] - b[i]);
-    m = std::isnan(d) ? m : std::max(m, d);
-  }
+  const T* pa = a.data();
+  const T* pb = b.data();
+#pragma omp simd reduction(max : m)
+  for (long i = 0; i < a.size(); ++i) m = std::max(m, std::abs(pa[i] - pb[i]));
   return m;
 }
 

@@ -110,8 +110,10 @@ void absorb(ScreenedLse<T>& s, const Mat<T>& A, const Vec<T>& a) {
   ++s.absorptions;
 }
 
-// Rows mode works on kRowChunks fixed blocks of rows (a function of R only, so the same for any
-// thread count); each block walks the columns, loads contiguous.
+// Rows mode works on kRowChunks fixed blocks of rows (a function of R and C only, so the same for
+// any thread count); each block walks the columns, loads contiguous. Below the threading
+// threshold one block: 16 blocks of 2 rows each made a 32 x 32 rebuild (the fine level's patch
+// pairs) 1024 tiny vector operations. The lists do not depend on the blocks.
 constexpr long kRowChunks = 16;
 
 // Rows mode of build: per row r, the columns within drop + 2 slack of max_c (A_rc + a_c), in
@@ -119,7 +121,8 @@ constexpr long kRowChunks = 16;
 template <typename T>
 void build_rows(ScreenedLse<T>& s, const Vec<T>& a) {
   const Mat<T>& A = *s.A;
-  const long R = A.rows(), C = A.cols(), nq = std::min(kRowChunks, std::max(R, 1L));
+  const long R = A.rows(), C = A.cols();
+  const long nq = R * C < kLseParallelMin ? 1 : std::min(kRowChunks, std::max(R, 1L));
   const T keep = T(kScreenDrop + 2 * kScreenSlack);
   Vec<T> mx(R);
   s.ptr.assign(R + 1, 0);

@@ -10,6 +10,7 @@ cotreg_add_tests(ot_tests
     coupled_grad_test.cc
     op_test.cc
     npy_test.cc
+    lse_test.cc
     lse_screen_test.cc
     gemm_test.cc
     types_test.cc
