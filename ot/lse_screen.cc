@@ -226,47 +226,57 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
   // in a buffer, so a column's result does not depend on the range it was computed in (the
   // thread count).
   auto columns = [&](long c0, long c1, LseScratch<T>& sc) {
-    sc.x.resize(s.ptr[c1] - s.ptr[c0]);
-    sc.col.clear();
-    sc.m.clear();
-    long pos = 0;
+    // Raw pointers: through the vectors and Eigen objects GCC reloaded every base pointer for
+    // every column (the stores to out might alias them), which was most of a one-candidate column.
+    const long* ptr = s.ptr.data();
+    const int* idx = s.idx.data();
+    const T* val = s.val.data();
+    const T* pa = a.data();
+    T* po = out.data();
+    sc.x.resize(ptr[c1] - ptr[c0]);
+    sc.col.resize(c1 - c0);
+    sc.m.resize(c1 - c0);
+    T* xs = sc.x.data();
+    long* cols = sc.col.data();
+    T* ms = sc.m.data();
+    long pos = 0, K = 0;
     for (long c = c0; c < c1; ++c) {
-      const long b = s.ptr[c], n = s.ptr[c + 1] - b;
+      const long b = ptr[c], n = ptr[c + 1] - b;
       if (n < 2) {  // none (-inf) or one candidate: LSE = the term
-        out[c] = n == 0 ? neg_inf<T>() : s.val[b] + a[s.idx[b]];
+        po[c] = n == 0 ? neg_inf<T>() : val[b] + pa[idx[b]];
         continue;
       }
-      T* x = sc.x.data() + pos;
+      T* x = xs + pos;
       T m = neg_inf<T>();
       for (long t = 0; t < n; ++t) {
-        x[t] = s.val[b + t] + a[s.idx[b + t]];
+        x[t] = val[b + t] + pa[idx[b + t]];
         m = std::max(m, x[t]);
       }
       if (m == neg_inf<T>()) {
-        out[c] = m;
+        po[c] = m;
         continue;
       }
       for (long t = 0; t < n; ++t) x[t] = std::max(x[t] - m, lse_floor<T>());
-      sc.col.push_back(c);
-      sc.m.push_back(m);
+      cols[K] = c;
+      ms[K++] = m;
       pos += n;
     }
-    const long K = long(sc.col.size());
     if (K == 0) return;
-    Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> X(sc.x.data(), pos);
+    Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> X(xs, pos);
     X = exp_flush(X);  // the floor keeps every term in exp's normal range
     sc.sum.resize(K);
+    T* sums = sc.sum.data();
     pos = 0;
     for (long k = 0; k < K; ++k) {
-      const long n = s.ptr[sc.col[k] + 1] - s.ptr[sc.col[k]];
+      const long n = ptr[cols[k] + 1] - ptr[cols[k]];
       T sum = 0;
-      for (long t = 0; t < n; ++t) sum += sc.x[pos + t];
-      sc.sum[k] = sum;
+      for (long t = 0; t < n; ++t) sum += xs[pos + t];
+      sums[k] = sum;
       pos += n;
     }
-    Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> S(sc.sum.data(), K);
+    Eigen::Map<Eigen::Array<T, Eigen::Dynamic, 1>> S(sums, K);
     S = log_fast(S);
-    for (long k = 0; k < K; ++k) out[sc.col[k]] = sc.sum[k] + sc.m[k];
+    for (long k = 0; k < K; ++k) po[cols[k]] = sums[k] + ms[k];
   };
   // Small work (or a call inside a parallel region) runs outside any OpenMP region: even a
   // one-thread region costs futex calls (about 3 us each on this machine), more than the whole
