@@ -141,7 +141,9 @@ T max_change(const Vec<T>& a, const Vec<T>& b) {
   T m = 0;
   const T* pa = a.data();
   const T* pb = b.data();
+#ifdef COTREG_HAVE_OPENMP
 #pragma omp simd reduction(max : m)
+#endif
   for (long i = 0; i < a.size(); ++i) m = std::max(m, std::abs(pa[i] - pb[i]));
   return m;
 }

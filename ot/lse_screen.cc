@@ -285,15 +285,10 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
     columns(0, C, s.scratch);
     return;
   }
-#ifdef COTREG_HAVE_OPENMP
-#pragma omp parallel
-#endif
-  {
+  for_each_row_block(C, work, [&](long c0, long c1) {  // a block of columns per thread
     LseScratch<T> sc;
-    long c0, c1;
-    thread_row_block(C, c0, c1);
     if (c1 > c0) columns(c0, c1, sc);
-  }
+  });
 }
 
 template <typename T>

@@ -73,17 +73,18 @@ constexpr long kFusedParallelMin = 1L << 19;
 
 // Rows per block of the fused sweep: as many as fill 32 KB (L1 here), a multiple of 8 up to
 // kMaxBlock, so that the second GEMV finds the block's rows still in L1 (a function of M only,
-// so not of the thread count). Where 8 rows do not fit but 4 do (512 < M <= 1024), 4 rows, with
-// the block's vector log / exp still over 8 lanes (the tail padded); beyond that 8 (4 rows of
-// M = 2048 do not fit either, and twice the blocks cost more: 1.04x the time in an A/B). `scripts/ab_ot_bench.sh` on BM_SinkhornIterate_Eps01, double
-// (docs/benchmarks.md, ot/, "Session 19"): 16 rows against 8 took 0.92x / 0.90x / 1.46x the time
-// at M = 128 / 256 / 512, and 32 rows against 16 0.90x / 1.27x / 1.12x: a block that fits L1 wins.
-// Session 21, 4 rows against 8 at M = 1024: 0.915x, 0.76x, 0.97x the time in three A/Bs.
+// so not of the thread count). Where 8 rows do not fit but 4 do (double, 512 < M <= 1024): 4 rows,
+// the block's vector log / exp still over 8 lanes (the tail padded). Beyond that 8: 4 rows of
+// M = 2048 do not fit either, and twice the blocks cost more.
+// `scripts/ab_ot_bench.sh` on BM_SinkhornIterate_Eps01, double (docs/benchmarks.md, ot/): session 19,
+// 16 rows against 8 took 0.92x / 0.90x / 1.46x the time at M = 128 / 256 / 512, and 32 rows
+// against 16 0.90x / 1.27x / 1.12x; session 21, 4 rows against 8 at M = 1024 0.915x / 0.76x /
+// 0.97x in three A/Bs, at M = 2048 1.04x (2 rows: 1.35x).
 template <typename T>
 long fused_block_rows(long M) {
   constexpr long kL1Bytes = 32 * 1024;
   const long rows = kL1Bytes / (std::max<long>(M, 1) * long(sizeof(T)));
-  if (rows < 8) return rows >= 4 ? 4 : 8;
+  if (rows < 8) return rows >= 4 && std::is_same_v<T, double> ? 4 : 8;  // measured in double only
   return std::min<long>(rows & ~7L, FusedDense<T>::kMaxBlock);  // a multiple of 8: whole packets
 }
 
