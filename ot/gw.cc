@@ -110,8 +110,7 @@ void sparse_g_cq_transposed(const Mat<T>& Cp, const Mat<T>& Cq, const SparsePlan
       ws.val[p] = S.val[t];
     }
   resize_huge(ws.tmp, M, N);
-  const long work = long(std::min(double(nnz) * double(M), 1e18));
-  for_each_index(N, work, [&](long i) {
+  for_each_index(N, nnz * M, [&](long i) {
     auto t = ws.tmp.col(i);
     t.setZero();
     for (long k = ws.row_ptr[i]; k < ws.row_ptr[i + 1]; ++k) t.noalias() += ws.val[k] * ws.CqT.col(ws.col_idx[k]);
