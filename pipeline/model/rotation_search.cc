@@ -4,10 +4,15 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <exception>
 
 #include "autograd/tape.h"
 #include "common/check.h"
 #include "pipeline/geometry/normals.h"
+
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
 
 namespace cotreg {
 
@@ -216,7 +221,23 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
   const PyramidCloud tgt_part = kpconv_pyramid_cloud(target, model.config.backbone.pyramid);
   const Eigen::RowVector3d centroid =
       source.rows() > 0 ? Eigen::RowVector3d(source.cast<double>().colwise().mean()) : Eigen::RowVector3d::Zero();
-  for (size_t k = 0; k < rotations.size(); ++k) {
+
+  // One hypothesis: the network on the turned source, each matcher, each selection RANSAC.
+  // Every stage gives the same bits for any thread count, so the hypotheses run one per thread
+  // (a forward and a fine level scale ~1.4x on 2 threads, whole hypotheses ~2x) and the result
+  // is the serial search's, bit for bit: the winner is the most inliers, ties to the earlier
+  // hypothesis, whatever order the hypotheses finish in. Only each matcher's best so far is kept.
+  struct Outcome {
+    int k = -1;  // hypothesis (-1: none yet)
+    int score = 0;
+    CotregMatches matches;
+    PointsF src_nodes, tgt_nodes;
+  };
+  const size_t H = rotations.size();
+  std::vector<Outcome> best(matchers.size());
+  std::vector<double> forward_s(H, 0), match_s(H * matchers.size(), 0), select_s(H * matchers.size(), 0);
+  std::vector<std::exception_ptr> errors(H);
+  const auto run = [&](size_t k) {
     const Eigen::Matrix3d& R = rotations[k];
     const bool identity = k == 0;  // the plain path, bit for bit
     PointsF turned;
@@ -225,17 +246,17 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
     ag::Tape tape;
     ag::NoGradGuard no_grad(tape);
     const CotregForward f = cotreg_forward(tape, model, identity ? source : turned, target, what, &tgt_part);
-    out.forward_s += now_s() - t0;
-
+    forward_s[k] = now_s() - t0;
     for (size_t mi = 0; mi < matchers.size(); ++mi) {
-      SearchedMatches& best = out.per_matcher[mi];
       const double t1 = now_s();
-      CotregMatches m = cotreg_match(model, f, matchers[mi]);
-      best.match_s += now_s() - t1;
+      Outcome o;
+      o.k = static_cast<int>(k);
+      o.matches = cotreg_match(model, f, matchers[mi]);
+      match_s[k * matchers.size() + mi] = now_s() - t1;
+      CotregMatches& m = o.matches;
       // Back to the input frame: the same stage-0 points by index, nodes turned back.
       if (!identity)
         for (Eigen::Index r = 0; r < m.src.rows(); ++r) m.src.row(r) = source.row(m.src_index[r]);
-      int score = 0;
       if (search) {
         const double t2 = now_s();
         const Eigen::Index n = opts.selection_samples > 0
@@ -243,20 +264,59 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
                                    : m.src.rows();
         if (m.coarse_status == ot::CoupledStatus::Ok && n >= opts.ransac.ransac_n) {
           const RansacResult r = ransac_register(m.src.topRows(n), m.tgt.topRows(n), opts.ransac);
-          score = r.status == RansacStatus::kOk ? r.inliers : 0;
-          if (r.status == RansacStatus::kOk) best.poses[k] = r.T;
+          o.score = r.status == RansacStatus::kOk ? r.inliers : 0;
+          if (r.status == RansacStatus::kOk) out.per_matcher[mi].poses[k] = r.T;
         }
-        best.inliers[k] = score;
-        best.select_s += now_s() - t2;
+        out.per_matcher[mi].inliers[k] = o.score;
+        select_s[k * matchers.size() + mi] = now_s() - t2;
       }
-      const bool better = k == 0 || score > best.inliers[best.hypothesis];  // ties: the earlier
-      if (!better) continue;
-      best.hypothesis = static_cast<int>(k);
-      best.rotation = R;
-      best.src_nodes = identity ? f.src_nodes : turn(f.src_nodes, R.transpose(), centroid);
-      best.tgt_nodes = f.tgt_nodes;
-      best.matches = std::move(m);
+      const auto beats = [](const Outcome& a, const Outcome& b) {
+        return b.k < 0 || a.score > b.score || (a.score == b.score && a.k < b.k);
+      };
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp critical(cotreg_rotation_search_best)
+#endif
+      if (beats(o, best[mi])) {
+        o.src_nodes = identity ? f.src_nodes : turn(f.src_nodes, R.transpose(), centroid);
+        o.tgt_nodes = f.tgt_nodes;
+        best[mi] = std::move(o);
+      }
     }
+  };
+  const double wall0 = now_s();
+#ifdef COTREG_HAVE_OPENMP
+  const bool parallel = search && omp_get_max_threads() > 1 && !omp_in_parallel();
+#pragma omp parallel for schedule(dynamic, 1) if (parallel)
+#endif
+  for (long k = 0; k < static_cast<long>(H); ++k) {
+    try {
+      run(static_cast<size_t>(k));
+    } catch (...) {
+      errors[static_cast<size_t>(k)] = std::current_exception();
+    }
+  }
+  for (const auto& e : errors)
+    if (e) std::rethrow_exception(e);  // the first hypothesis's error, as the serial loop
+  const double wall = now_s() - wall0;
+
+  // The phase times are summed over hypotheses; with hypotheses in parallel that sum exceeds
+  // the wall time, so each phase gets its share of the wall time (serially the two agree).
+  double busy = 0;
+  for (double t : forward_s) busy += t;
+  for (size_t i = 0; i < match_s.size(); ++i) busy += match_s[i] + select_s[i];
+  const double scale = busy > wall && busy > 0 ? wall / busy : 1.0;
+  for (double t : forward_s) out.forward_s += scale * t;
+  for (size_t mi = 0; mi < matchers.size(); ++mi) {
+    SearchedMatches& sm = out.per_matcher[mi];
+    for (size_t k = 0; k < H; ++k) {
+      sm.match_s += scale * match_s[k * matchers.size() + mi];
+      sm.select_s += scale * select_s[k * matchers.size() + mi];
+    }
+    sm.hypothesis = best[mi].k;
+    sm.rotation = rotations[static_cast<size_t>(best[mi].k)];
+    sm.matches = std::move(best[mi].matches);
+    sm.src_nodes = std::move(best[mi].src_nodes);
+    sm.tgt_nodes = std::move(best[mi].tgt_nodes);
   }
   return out;
 }

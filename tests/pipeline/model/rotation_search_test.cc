@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <random>
 
 #include "common/check.h"
@@ -12,6 +13,7 @@
 #include "pipeline/io/datasets.h"
 #include "pipeline/model/model_io.h"
 #include "pipeline/model/register_learned.h"
+#include "tests/omp_threads.h"
 #include "tests/pipeline/model/tiny_config.h"
 
 namespace cotreg {
@@ -150,6 +152,48 @@ TEST(RotationSearch, GroupNoneEqualsThePlainForwardAndMatch) {
   EXPECT_EQ(m.score, plain.score);
   EXPECT_EQ(m.src_index, plain.src_index);
   EXPECT_TRUE(r.per_matcher[0].src_nodes == f.src_nodes);
+}
+
+// The hypotheses run one per thread; every stage is thread-count independent, so two threads
+// give the serial search's outcome bit for bit: the same scores and poses for every
+// hypothesis, the same choice, matches and superpoints, for each matcher.
+TEST(RotationSearch, HypothesesOnTwoThreadsGiveTheSerialSearchBitForBit) {
+  const CotregModel model = cotreg_model_make(test::tiny_cotreg_config());
+  const std::string dir = std::string(COTREG_DATA_DIR) + "/3dmatch/fragments/7-scenes-redkitchen/";
+  const PointsF src = register_learned_voxelise(model, cloud_read(dir + "cloud_bin_6.ds025.ply")).points;
+  const PointsF tgt = register_learned_voxelise(model, cloud_read(dir + "cloud_bin_0.ds025.ply")).points;
+  CotregMatchOptions mnn;
+  mnn.matcher = Matcher::kMutualNn;
+  RotationSearchOptions so;
+  so.group = RotationGroup::kTetrahedral;
+  so.ransac.max_iterations = 2000;
+  const auto search = [&](int threads) {
+    test::OmpThreads scope(threads);
+    return cotreg_match_rotation_search(model, src, tgt, {CotregMatchOptions{}, mnn}, so);
+  };
+  const RotationSearchResult one = search(1), two = search(2);
+  ASSERT_EQ(one.per_matcher.size(), 2u);
+  ASSERT_EQ(two.per_matcher.size(), 2u);
+  for (size_t mi = 0; mi < 2; ++mi) {
+    const SearchedMatches &a = one.per_matcher[mi], &b = two.per_matcher[mi];
+    ASSERT_EQ(a.inliers.size(), 12u);
+    EXPECT_GT(*std::max_element(a.inliers.begin(), a.inliers.end()),
+              *std::min_element(a.inliers.begin(), a.inliers.end()))
+        << "matcher " << mi << ": every hypothesis scored the same, the choice is not exercised";
+    EXPECT_EQ(a.inliers, b.inliers) << "matcher " << mi;
+    for (size_t k = 0; k < a.poses.size(); ++k) EXPECT_TRUE(a.poses[k] == b.poses[k]) << "matcher " << mi << ", hypothesis " << k;
+    EXPECT_EQ(a.hypothesis, b.hypothesis) << "matcher " << mi;
+    // The most inliers, ties to the earlier hypothesis (max_element's first maximum).
+    EXPECT_EQ(a.hypothesis, std::max_element(a.inliers.begin(), a.inliers.end()) - a.inliers.begin());
+    EXPECT_TRUE(a.rotation == b.rotation);
+    EXPECT_TRUE(a.matches.src == b.matches.src && a.matches.tgt == b.matches.tgt) << "matcher " << mi;
+    EXPECT_EQ(a.matches.score, b.matches.score) << "matcher " << mi;
+    EXPECT_EQ(a.matches.src_index, b.matches.src_index) << "matcher " << mi;
+    EXPECT_EQ(a.matches.tgt_index, b.matches.tgt_index) << "matcher " << mi;
+    EXPECT_TRUE(a.src_nodes == b.src_nodes && a.tgt_nodes == b.tgt_nodes) << "matcher " << mi;
+    EXPECT_GT(a.match_s, 0);
+    EXPECT_GT(b.match_s, 0);
+  }
 }
 
 // The shipped model handles 3DMatch pair 6 -> 0 (18 deg apart). Turned by a further 90 deg about
