@@ -180,6 +180,9 @@ std::vector<Eigen::Matrix3d> rotation_hypotheses(RotationGroup g, PointsCRef sou
                                                  double normal_radius, double spin_deg) {
   if (g != RotationGroup::kPlane) return rotation_group(g);
   check_spin(spin_deg);
+  // No plane frame below 3 points: the identity alone, so the search is the plain path and
+  // reports what it reports on such a cloud (an empty cloud's error, a degenerate one's status).
+  if (source.rows() < 3 || target.rows() < 3) return {Eigen::Matrix3d::Identity()};
   const Eigen::Vector3d ds = plane_frame(source, normal_radius).axes.col(0);
   const Eigen::Matrix3d Mt = plane_frame(target, normal_radius).axes;
   const int spins = static_cast<int>(std::lround(360.0 / spin_deg));

@@ -53,7 +53,8 @@ PlaneFrame plane_frame(PointsCRef points, double normal_radius, double tol_deg =
 // the identity, then for each of the target's axes a in (d1, -d1, d2, -d2, d3, -d3) and each spin
 // angle 0, spin_deg, ... < 360 about a, the rotation Spin(a) Align(source d1 -> a): 1 + 6 x
 // 360 / spin_deg rotations (73 at 30 deg). Any rotation whose source d1 lands on a target axis is
-// then within spin_deg / 2 of a hypothesis (plus the frames' own error, a few degrees).
+// then within spin_deg / 2 of a hypothesis (plus the frames' own error, a few degrees). A cloud
+// of fewer than 3 points has no frame: kPlane is then the identity alone (the plain path).
 std::vector<Eigen::Matrix3d> rotation_hypotheses(RotationGroup g, PointsCRef source, PointsCRef target,
                                                  double normal_radius, double spin_deg = 30.0);
 

@@ -114,6 +114,35 @@ TEST(RotationHypotheses, PlaneSetHoldsARotationNearTheTrueOne) {
   EXPECT_EQ(rotation_hypotheses(RotationGroup::kOctahedral, source, source, 0.2).size(), 24u);
 }
 
+// A cloud of fewer than 3 points has no plane frame: the plane set is the identity alone, so the
+// search is the plain path and fails as it does: an empty source with the plain path's error,
+// a one-point source with an honest status (no pose), never plane_frame's precondition.
+TEST(RotationHypotheses, PlaneSetOfACloudBelowThreePointsIsTheIdentityAlone) {
+  const PointsF corner = room_corner(Eigen::Matrix3d::Identity(), 2);
+  for (Eigen::Index n : {0, 1, 2}) {
+    const PointsF tiny = corner.topRows(n);
+    for (const auto& H : {rotation_hypotheses(RotationGroup::kPlane, tiny, corner, 0.2),
+                          rotation_hypotheses(RotationGroup::kPlane, corner, tiny, 0.2)}) {
+      ASSERT_EQ(H.size(), 1u) << n << " points";
+      EXPECT_TRUE(H[0] == Eigen::Matrix3d::Identity());
+    }
+  }
+  EXPECT_EQ(rotation_hypotheses(RotationGroup::kPlane, corner.topRows(3), corner, 0.2).size(), 73u);
+
+  const CotregModel model = cotreg_model_make(test::tiny_cotreg_config());
+  RotationSearchOptions so;
+  so.group = RotationGroup::kPlane;
+  try {
+    cotreg_match_rotation_search(model, PointsF(0, 3), corner, {CotregMatchOptions{}}, so, "pair");
+    ADD_FAILURE() << "an empty source should throw";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("pair: the source cloud is empty"), std::string::npos) << e.what();
+  }
+  const RotationSearchResult r = cotreg_match_rotation_search(model, corner.topRows(1), corner, {CotregMatchOptions{}}, so);
+  EXPECT_EQ(r.per_matcher.at(0).hypothesis, 0);
+  EXPECT_TRUE(r.per_matcher.at(0).inliers.empty());
+}
+
 // On the real validation pairs (18-167 deg apart) the plane set, built from the clouds alone on
 // the cpu-small model's 5 cm grid, holds a hypothesis within 16 deg of the true rotation (the
 // spin step's 15 plus the frames' error; measured 3-14 deg): the
