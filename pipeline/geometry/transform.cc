@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace cotreg {
 
@@ -23,13 +24,15 @@ Transform transform_from_rt(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) 
   return T;
 }
 
-bool transform_is_rigid(const Transform& T, double tol) {
-  if (!T.allFinite()) return false;
+double transform_rigid_deviation(const Transform& T) {
+  if (!T.allFinite()) return std::numeric_limits<double>::infinity();
   const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
-  if ((R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff() > tol) return false;
-  if (std::fabs(R.determinant() - 1.0) > tol) return false;
-  return (T.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() <= tol;
+  return std::max({(R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(),
+                   std::fabs(R.determinant() - 1.0),
+                   (T.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff()});
 }
+
+bool transform_is_rigid(const Transform& T, double tol) { return transform_rigid_deviation(T) <= tol; }
 
 double rotation_error_deg(const Eigen::Matrix3d& Ra, const Eigen::Matrix3d& Rb) {
   const double c = std::clamp(((Ra.transpose() * Rb).trace() - 1.0) / 2.0, -1.0, 1.0);

@@ -14,7 +14,10 @@ Transform transform_compose(const Transform& a, const Transform& b);
 // [R^T, -R^T t] (exact for rigid T; no general matrix inverse).
 Transform transform_inverse(const Transform& T);
 Transform transform_from_rt(const Eigen::Matrix3d& R, const Eigen::Vector3d& t);
-// True if R is orthonormal with det +1 (to tol) and the last row is [0 0 0 1].
+// How far T is from rigid: the largest of |R^T R - I| (entrywise), |det R - 1| and the last
+// row's distance from [0 0 0 1]; +inf if T has a non-finite entry.
+double transform_rigid_deviation(const Transform& T);
+// True if transform_rigid_deviation(T) <= tol.
 bool transform_is_rigid(const Transform& T, double tol = 1e-6);
 
 // Geodesic rotation error in degrees: acos(clamp((trace(R_a^T R_b) - 1) / 2)).

@@ -13,6 +13,7 @@ Eigen::Matrix4d parse_T(const std::vector<std::string_view>& tok, std::size_t fi
                         const std::string& name, std::size_t line) {
   Eigen::Matrix4d T;
   for (int k = 0; k < 16; ++k) T(k / 4, k % 4) = io_expect_double(tok[first + k], name, line, "transform");
+  transform_expect_rigid(T, name + ":" + std::to_string(line));
   return T;
 }
 

@@ -4,6 +4,7 @@
 
 #include "common/check.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/transform_text.h"
 
 namespace cotreg {
 namespace {
@@ -48,6 +49,7 @@ void parse_blocks(std::string_view text, const std::string& name, const char* wh
 std::vector<LogRecord> gt_log_parse(std::string_view text, const std::string& name) {
   std::vector<LogRecord> out;
   parse_blocks<4>(text, name, "gt.log", [&](const int* ids, const Eigen::Matrix4d& m) {
+    transform_expect_rigid(m, name + ": record (" + std::to_string(ids[0]) + ", " + std::to_string(ids[1]) + ")");
     out.push_back({ids[0], ids[1], ids[2], m});
   });
   return out;

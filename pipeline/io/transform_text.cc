@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "common/check.h"
+#include "pipeline/geometry/transform.h"
 #include "pipeline/io/file_util.h"
 
 namespace cotreg {
@@ -40,7 +41,16 @@ Eigen::Matrix4d transform_text_parse(std::string_view text, const std::string& n
   }
   if ((T.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-6)
     throw Error(name + ": the last row of the transform is not [0 0 0 1]");
+  transform_expect_rigid(T, name);
   return T;
+}
+
+void transform_expect_rigid(const Eigen::Matrix4d& T, const std::string& where) {
+  const double d = transform_rigid_deviation(T);
+  if (d <= kGtRigidTolerance) return;
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "deviation %.3g in R^T R = I, det R = 1 or the last row; allowed %g", d, kGtRigidTolerance);
+  throw Error(where + ": the transform is not rigid (" + buf + ")");
 }
 
 Eigen::Matrix4d transform_text_read(const std::string& path) { return transform_text_parse(io_read_file(path), path); }

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <cmath>
 
 #include "tests/pipeline/test_util.h"
 
@@ -21,6 +22,24 @@ TEST(Transform, InverseComposesToIdentity) {
   Transform bad = T;
   bad(0, 0) *= 1.1;
   EXPECT_FALSE(transform_is_rigid(bad));
+}
+
+TEST(Transform, RigidDeviationMeasuresOrthonormalityDeterminantAndLastRow) {
+  const Transform T = make_T(37, {1, 2, 3}, {0.5, -1, 2});
+  EXPECT_LT(transform_rigid_deviation(T), 1e-14);
+  Transform scaled = T;
+  scaled.topLeftCorner<3, 3>() *= 2;  // R^T R = 4 I, det 8
+  EXPECT_NEAR(transform_rigid_deviation(scaled), 7.0, 1e-12);
+  Transform mirror = T;
+  mirror.col(0).head<3>() *= -1;  // orthonormal, det -1
+  EXPECT_NEAR(transform_rigid_deviation(mirror), 2.0, 1e-12);
+  Transform row = T;
+  row(3, 1) = 0.25;
+  EXPECT_NEAR(transform_rigid_deviation(row), 0.25, 1e-15);
+  Transform nan = T;
+  nan(1, 3) = std::nan("");
+  EXPECT_TRUE(std::isinf(transform_rigid_deviation(nan)));
+  EXPECT_FALSE(transform_is_rigid(nan));
 }
 
 TEST(Transform, ComposeAppliesRightFirst) {

@@ -64,6 +64,19 @@ TEST(Pairs, MalformedLinesRaiseErrors) {
   EXPECT_THROW(pairs_parse_generic("a b 1 2\n", "p.txt"), Error);
   EXPECT_THROW(pairs_parse_3dmatch("scene 0 x 3DMatch 0 0 NA 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n", "p.txt"), Error);
   EXPECT_THROW(pairs_resolve_cloud("/nonexistent", "x"), Error);
+  // A non-rigid ground truth, in every pair format, names the file and line.
+  const std::string scaled = " 2 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n";
+  for (const auto& parse : {+[](const std::string& t) { return pair_list_parse(t, "l.txt", ""); },
+                            +[](const std::string& t) { return pairs_parse_generic(t, "l.txt"); }}) {
+    try {
+      parse("# header\na b" + scaled);
+      ADD_FAILURE() << "a scaled transform should be refused";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("l.txt:2: the transform is not rigid"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(pairs_parse_3dmatch("scene 0 6 3DMatch 0 0 NA" + scaled, "p.txt"), Error);
+  EXPECT_EQ(pairs_parse_3dmatch("scene 0 6 3DMatch 0 0 NA 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n", "p.txt").size(), 1u);
 }
 
 }  // namespace

@@ -47,6 +47,12 @@ TEST(ThreeDMatch, MalformedRecordsRaiseErrors) {
   EXPECT_THROW(gt_log_parse("0 1 60\n1 0 0 0\n0 1 0 0\n", "g.log"), Error);          // truncated
   EXPECT_THROW(gt_log_parse("0 1\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "g.log"), Error);  // bad header
   EXPECT_THROW(gt_log_parse("0 1 60\n1 0 0 0\n0 1 nan 0\n0 0 1 0\n0 0 0 1\n", "g.log"), Error);
+  try {
+    gt_log_parse("0 1 60\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n0 2 60\n1 0 0 0\n0 1 0 0\n0 0 3 0\n0 0 0 1\n", "s.log");
+    ADD_FAILURE() << "a scaled record should be refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("s.log: record (0, 2): the transform is not rigid"), std::string::npos) << e.what();
+  }
   EXPECT_THROW(gt_info_parse("0 1 60\n1 0 0 0 0 0\n", "g.info"), Error);
   EXPECT_THROW(gt_overlap_parse("0,1\n", "o.log"), Error);
   try {

@@ -27,5 +27,23 @@ TEST(TransformText, RejectsMissingOrNonRigidLastRow) {
   EXPECT_THROW(transform_text_parse("1 0 0 0\n0 nan 0 0\n0 0 1 0\n0 0 0 1\n", "x.txt"), Error);
 }
 
+// A ground truth that is not rigid (scaled, sheared, garbled) is refused with the file and the
+// deviation; the rounding of real files (3DMatch gt.log: up to 7e-4) is accepted.
+TEST(TransformText, RejectsANonRigidTransformAndAcceptsRoundedOnes) {
+  try {
+    transform_text_parse("2 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "scaled.txt");
+    ADD_FAILURE() << "a scaled transform should be refused";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("scaled.txt: the transform is not rigid (deviation 3 "), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(transform_text_parse("1 0.05 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "shear.txt"), Error);
+  EXPECT_THROW(transform_text_parse("-1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "mirror.txt"), Error);
+  // 0.9987 (three-digit rounding of cos 3 deg): deviation ~1e-4, well inside the tolerance.
+  const Eigen::Matrix4d r = transform_text_parse("0.9986 -0.0523 0 0\n0.0523 0.9986 0 0\n0 0 1 0\n0 0 0 1\n", "rounded.txt");
+  EXPECT_DOUBLE_EQ(r(0, 0), 0.9986);
+  EXPECT_NO_THROW(transform_expect_rigid(Eigen::Matrix4d::Identity(), "I"));
+  EXPECT_THROW(transform_expect_rigid(2 * Eigen::Matrix4d::Identity(), "2I"), Error);
+}
+
 }  // namespace
 }  // namespace cotreg
