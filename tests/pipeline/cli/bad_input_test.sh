@@ -1,6 +1,7 @@
 #!/bin/bash
 # CLI test: bad input to `cotreg register` ends with a non-zero exit and an error that names the
-# file and the problem (NaN in a cloud, an empty cloud, a missing file, a truncated model), and a
+# file and the problem (NaN in a cloud, an empty cloud (also through the stored plane search), a
+# missing file, a truncated model, a non-rigid ground truth), and a
 # learned-path flag without --model is refused instead of silently ignored. Nothing here runs
 # the network; a few seconds.
 # Usage: bad_input_test.sh COTREG_BIN SOURCE_DIR DATA_DIR WORK_DIR
@@ -15,6 +16,7 @@ header='ply\nformat ascii 1.0\nelement vertex %d\nproperty float x\nproperty flo
 printf "${header}0 0 0\nnan 1 2\n1 1 1\n" 3 > "$WORK/nan.ply"
 printf "$header" 0 > "$WORK/empty.ply"
 head -c 1000 "$SRC/models/cotreg-cpu-small-v1t.bin" > "$WORK/truncated.bin"
+printf '2 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n' > "$WORK/scaled_gt.txt"
 
 # expect_error WHAT PATTERN... -- ARGS: register must fail, its stderr must match every PATTERN
 expect_error() {
@@ -33,5 +35,8 @@ expect_error "missing source" "$WORK/missing.ply" "cannot open" -- "$WORK/missin
 expect_error "truncated model" "$WORK/truncated.bin" "truncated" -- "$TGT" "$TGT" --model "$WORK/truncated.bin"
 expect_error "--samples without --model" "--samples" "needs --model" -- "$TGT" "$TGT" --samples 100
 expect_error "--rotation-search without --model" "--rotation-search" "needs --model" -- "$TGT" "$TGT" --rotation-search plane
+expect_error "empty source, the shipped model's plane search" "the source cloud is empty" -- "$WORK/empty.ply" "$TGT" \
+    --model "$SRC/models/cotreg-cpu-wide-v2ts.bin"
+expect_error "non-rigid ground truth" "$WORK/scaled_gt.txt" "not rigid" -- "$TGT" "$TGT" --voxel 0.1 --gt "$WORK/scaled_gt.txt"
 expect_error "--out into a missing folder" "$WORK/no/such/dir" -- "$TGT" "$TGT" --voxel 0.1 --out "$WORK/no/such/dir/T.txt"
 rm -rf "$WORK"
