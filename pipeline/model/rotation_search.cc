@@ -240,6 +240,9 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
   std::vector<Outcome> best(matchers.size());
   std::vector<double> forward_s(H, 0), match_s(H * matchers.size(), 0), select_s(H * matchers.size(), 0);
   std::vector<std::exception_ptr> errors(H);
+  const auto beats = [](const Outcome& a, const Outcome& b) {
+    return b.k < 0 || a.score > b.score || (a.score == b.score && a.k < b.k);
+  };
   const auto run = [&](size_t k) {
     const Eigen::Matrix3d& R = rotations[k];
     const bool identity = k == 0;  // the plain path, bit for bit
@@ -273,9 +276,6 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
         out.per_matcher[mi].inliers[k] = o.score;
         select_s[k * matchers.size() + mi] = now_s() - t2;
       }
-      const auto beats = [](const Outcome& a, const Outcome& b) {
-        return b.k < 0 || a.score > b.score || (a.score == b.score && a.k < b.k);
-      };
 #ifdef COTREG_HAVE_OPENMP
 #pragma omp critical(cotreg_rotation_search_best)
 #endif

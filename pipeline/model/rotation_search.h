@@ -76,10 +76,12 @@ struct RotationSearchOptions {
 struct SearchedMatches {
   CotregMatches matches;      // the chosen hypothesis; src points in the input source's frame
   PointsF src_nodes, tgt_nodes;  // that hypothesis's superpoints (source in the input frame)
-  int hypothesis = 0;         // index into rotation_group(group)
+  int hypothesis = 0;         // index into rotation_hypotheses(group, ...)
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  // R_k of the chosen hypothesis
   std::vector<int> inliers;   // selection score of every hypothesis (empty for kNone)
   std::vector<Eigen::Matrix4d> poses;  // every hypothesis's selection RANSAC pose (identity if none)
+  // Phase times over all hypotheses. Hypotheses run one per thread, so each phase's summed
+  // time is scaled to its share of the search's wall time (unscaled on one thread).
   double match_s = 0;         // this matcher over all hypotheses
   double select_s = 0;        // the selection RANSACs
 };
@@ -89,7 +91,10 @@ struct RotationSearchResult {
 };
 
 // source, target: the model's input clouds (register_learned_voxelise). Throws cotreg::Error
-// (naming `what`) on bad clouds, as cotreg_forward does.
+// (naming `what`) on bad clouds, as cotreg_forward does. With more than one hypothesis and more
+// than one OpenMP thread (outside a parallel region), the hypotheses run one per thread; the
+// result is the serial search's bit for bit (every stage is thread-count independent; the
+// winner is the most inliers, ties to the earlier hypothesis).
 RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, const PointsF& source,
                                                   const PointsF& target,
                                                   const std::vector<CotregMatchOptions>& matchers,
