@@ -43,7 +43,7 @@ TensorT<T> softmax_like(Tape& tape, const TensorT<T>& x, int axis, Kind kind, co
   const T* px = x.data();
   TensorT<T> out = TensorT<T>::empty(x.shape);
   T* po = out.data();
-  const int64_t n = x.numel();
+  [[maybe_unused]] const int64_t n = x.numel();  // only the OpenMP if() clause reads it
   if (s.inner == 1) {
     // Contiguous rows: one vectorised exp pass per row (Eigen's SIMD exp).
 #pragma omp parallel for if (n > 65536) schedule(static)

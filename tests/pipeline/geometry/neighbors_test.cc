@@ -4,11 +4,9 @@
 
 #include <algorithm>
 #include <random>
-#ifdef COTREG_HAVE_OPENMP
-#include <omp.h>
-#endif
 
 #include "common/check.h"
+#include "tests/omp_threads.h"
 #include "tests/pipeline/test_util.h"
 
 namespace cotreg {
@@ -139,14 +137,8 @@ TEST(Neighbors, SmallAndEmptySupports) {
 TEST(Neighbors, IdenticalForOneAndTwoThreads) {
   const PointsF supports = test::random_points(5000, 9);
   const KdTree tree(supports);
-#ifdef COTREG_HAVE_OPENMP
-  omp_set_num_threads(1);
-#endif
-  const RadiusNeighbors a = radius_search(tree, supports, 0.01f);
-#ifdef COTREG_HAVE_OPENMP
-  omp_set_num_threads(2);
-#endif
-  const RadiusNeighbors b = radius_search(tree, supports, 0.01f);
+  const RadiusNeighbors a = [&] { test::OmpThreads one(1); return radius_search(tree, supports, 0.01f); }();
+  const RadiusNeighbors b = [&] { test::OmpThreads two(2); return radius_search(tree, supports, 0.01f); }();
   EXPECT_EQ(a.indices, b.indices);
   EXPECT_EQ(a.offsets, b.offsets);
 }

@@ -4,13 +4,11 @@
 
 #include <Eigen/Geometry>
 #include <random>
-#ifdef COTREG_HAVE_OPENMP
-#include <omp.h>
-#endif
 
 #include "common/check.h"
 #include "pipeline/geometry/transform.h"
 #include "pipeline/metrics/metrics.h"
+#include "tests/omp_threads.h"
 #include "tests/pipeline/test_util.h"
 
 namespace cotreg {
@@ -74,9 +72,7 @@ TEST(Ransac, IdenticalForThreadCountsAndBlockSizes) {
   RansacResult ref;
   bool first = true;
   for (int threads : {1, 2}) {
-#ifdef COTREG_HAVE_OPENMP
-    omp_set_num_threads(threads);
-#endif
+    test::OmpThreads scope(threads);
     for (int block : {1, 97, 4096}) {
       o.block_size = block;
       const RansacResult r = ransac_register(s.src, s.tgt, o);
@@ -175,9 +171,7 @@ TEST(Ransac, Open3dFitnessScoreIdenticalForThreadCounts) {
   o.score = RansacScore::kOpen3dFitness;
   std::vector<RansacResult> rs;
   for (int threads : {1, 2}) {
-#ifdef COTREG_HAVE_OPENMP
-    omp_set_num_threads(threads);
-#endif
+    test::OmpThreads scope(threads);
     rs.push_back(ransac_register(s.src, s.tgt, RansacClouds{c.source, c.target}, o));
   }
   EXPECT_EQ(rs[0].T, rs[1].T);

@@ -7,10 +7,8 @@
 #include "pipeline/io/ply.h"
 #include "pipeline/io/threedmatch.h"
 #include "pipeline/metrics/metrics.h"
+#include "tests/omp_threads.h"
 #include "tests/pipeline/test_util.h"
-#ifdef COTREG_HAVE_OPENMP
-#include <omp.h>
-#endif
 
 namespace cotreg {
 namespace {
@@ -23,14 +21,8 @@ TEST(RegisterPair, RegistersReal3DMatchPairAndIsThreadIndependent) {
   const PointCloud src = ply_read(e.source), tgt = ply_read(e.target);
   RegisterOptions o;
   o.refine_icp = true;
-#ifdef COTREG_HAVE_OPENMP
-  omp_set_num_threads(1);
-#endif
-  const RegisterResult a = register_pair(src, tgt, o);
-#ifdef COTREG_HAVE_OPENMP
-  omp_set_num_threads(2);
-#endif
-  const RegisterResult b = register_pair(src, tgt, o);
+  const RegisterResult a = [&] { test::OmpThreads one(1); return register_pair(src, tgt, o); }();
+  const RegisterResult b = [&] { test::OmpThreads two(2); return register_pair(src, tgt, o); }();
   ASSERT_TRUE(a.ok) << a.status;
   EXPECT_EQ(a.T, b.T);
   EXPECT_EQ(a.ransac.iterations, b.ransac.iterations);
