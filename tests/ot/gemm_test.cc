@@ -1,6 +1,7 @@
 #include "ot/gemm.h"
 
 #include "common/check.h"
+#include "tests/omp_threads.h"
 
 #include <gtest/gtest.h>
 
@@ -10,9 +11,6 @@
 #include <cstdio>
 #include <tuple>
 #include <vector>
-#ifdef COTREG_HAVE_OPENMP
-#include <omp.h>
-#endif
 
 namespace cotreg::ot {
 namespace {
@@ -71,9 +69,7 @@ TEST(OtGemm, KernelResultDoesNotDependOnTheThreadCount) {
   const Mat<double> A = random_mat(300, 260, 6), B = random_mat(260, 1024, 7);
   std::vector<Mat<double>> out;
   for (int threads : {1, 2}) {
-#ifdef COTREG_HAVE_OPENMP
-    omp_set_num_threads(threads);
-#endif
+    test::OmpThreads scope(threads);
     Mat<double> C;
     gemm<double>(false, false, 1.0, A, B, 0.0, C);
     out.push_back(C);

@@ -2,12 +2,9 @@
 
 #include "common/check.h"
 #include "ot/lse.h"
+#include "tests/omp_threads.h"
 
 #include <gtest/gtest.h>
-
-#ifdef COTREG_HAVE_OPENMP
-#include <omp.h>
-#endif
 
 #include <random>
 
@@ -112,9 +109,7 @@ TEST(ScreenedLse, FewCandidateColumnsMatchTheDenseLseForAnyThreadCount) {
   const std::vector<Vec<double>> as = walk(R, 4, 1.0, 17);  // drifts < kScreenSlack: no rebuild
   std::vector<std::vector<Vec<double>>> outs;
   for (const int threads : {1, 2}) {
-#ifdef COTREG_HAVE_OPENMP
-    omp_set_num_threads(threads);
-#endif
+    test::OmpThreads scope(threads);
     ScreenedLse<double> s;
     screened_lse_reset(s, A);
     outs.emplace_back();

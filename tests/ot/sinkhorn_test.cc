@@ -2,14 +2,12 @@
 
 #include "common/check.h"
 #include "ot/lse.h"
+#include "tests/omp_threads.h"
 
 #include <gtest/gtest.h>
 
 #include <random>
 #include <string>
-#ifdef COTREG_HAVE_OPENMP
-#include <omp.h>
-#endif
 
 namespace cotreg::ot {
 namespace {
@@ -173,9 +171,7 @@ TEST(Sinkhorn, FusedDensePathIsThreadIndependentAndAtTheFixedPoint) {
   o.max_iter = 100000;
   std::vector<SinkhornResult<double>> rs;
   for (int threads : {1, 2}) {
-#ifdef COTREG_HAVE_OPENMP
-    omp_set_num_threads(threads);
-#endif
+    test::OmpThreads scope(threads);
     rs.push_back(sinkhorn_log<double>(C, a, b, o));
   }
   EXPECT_EQ(rs[0].iterations, rs[1].iterations);
