@@ -82,6 +82,9 @@ TEST(OtGemm, KernelResultDoesNotDependOnTheThreadCount) {
 // reset it to "follow OpenMP", which switched Eigen's own threaded GEMM on for every later
 // product in the process (training after a validation then depended on the thread count).
 TEST(OtGemm, LeavesEigensThreadSettingAsItFoundIt) {
+#ifndef EIGEN_HAS_OPENMP
+  GTEST_SKIP() << "Eigen built without OpenMP has no thread setting (nbThreads() is always 1)";
+#endif
   const int before = Eigen::nbThreads();
   Eigen::setNbThreads(3);
   const Mat<double> A = random_mat(30, 20, 4), B = random_mat(20, 40, 5);
