@@ -227,7 +227,7 @@ TEST(KpconvOp, IdenticalResultsForOneAndTwoThreads) {
   EXPECT_EQ(g1.dsupports, g2.dsupports);
   EXPECT_EQ(g1.dqueries, g2.dqueries);
 #else
-  FAIL() << "built without OpenMP: thread-count determinism cannot be exercised";
+  GTEST_SKIP() << "built without OpenMP: thread-count determinism cannot be exercised";
 #endif
 }
 

@@ -129,7 +129,7 @@ TEST(CoupledOt, OneAndTwoThreadsGiveIdenticalPlans) {
   EXPECT_EQ(r1.history.back().E, r2.history.back().E);
   EXPECT_EQ(r3.history.back().E, r4.history.back().E);
 #else
-  SUCCEED() << "built without OpenMP: one thread only";
+  GTEST_SKIP() << "built without OpenMP: thread-count determinism cannot be exercised";
 #endif
 }
 
