@@ -276,9 +276,7 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
         out.per_matcher[mi].inliers[k] = o.score;
         select_s[k * matchers.size() + mi] = now_s() - t2;
       }
-#ifdef COTREG_HAVE_OPENMP
 #pragma omp critical(cotreg_rotation_search_best)
-#endif
       if (beats(o, best[mi])) {
         o.src_nodes = identity ? f.src_nodes : turn(f.src_nodes, R.transpose(), centroid);
         o.tgt_nodes = f.tgt_nodes;
