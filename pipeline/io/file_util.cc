@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -97,6 +98,23 @@ std::vector<std::string_view> io_split_tokens(std::string_view line, bool commas
   return toks;
 }
 
+std::string io_excerpt(std::string_view tok, std::size_t max) {
+  static const char kHex[] = "0123456789abcdef";
+  std::string out;
+  for (std::size_t i = 0; i < std::min(tok.size(), max); ++i) {
+    const unsigned char c = static_cast<unsigned char>(tok[i]);
+    if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+    } else {
+      out += "\\x";
+      out += kHex[c >> 4];
+      out += kHex[c & 15];
+    }
+  }
+  if (tok.size() > max) out += "...";
+  return out;
+}
+
 bool io_parse_double(std::string_view tok, double* out) {
   if (tok.empty() || tok.size() > 64) return false;
   char buf[72];
@@ -125,7 +143,7 @@ double io_expect_double(std::string_view tok, const std::string& file, std::size
   double v = 0;
   if (!io_parse_double(tok, &v))
     throw Error(file + ":" + std::to_string(line) + ": " + what + ": bad or non-finite number '" +
-                std::string(tok.substr(0, 40)) + "'");
+                io_excerpt(tok, 40) + "'");
   return v;
 }
 
@@ -134,7 +152,7 @@ long long io_expect_int(std::string_view tok, const std::string& file, std::size
   long long v = 0;
   if (!io_parse_int64(tok, &v))
     throw Error(file + ":" + std::to_string(line) + ": " + what + ": bad integer '" +
-                std::string(tok.substr(0, 40)) + "'");
+                io_excerpt(tok, 40) + "'");
   return v;
 }
 

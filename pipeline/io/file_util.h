@@ -30,6 +30,10 @@ std::vector<std::string_view> io_split_lines(std::string_view text);
 // Splits a line on whitespace (and optionally on commas).
 std::vector<std::string_view> io_split_tokens(std::string_view line, bool commas = false);
 
+// A token of a file quoted in an error message: its first `max` bytes with every byte that is
+// not printable ASCII as \xNN (a corrupted header holds binary), and "..." if it was longer.
+std::string io_excerpt(std::string_view tok, std::size_t max);
+
 // Parses a finite double / an integer from the whole token; false if it is not one.
 bool io_parse_double(std::string_view tok, double* out);
 bool io_parse_int64(std::string_view tok, long long* out);

@@ -65,7 +65,7 @@ NpyArray npy_parse(std::string_view bytes, const std::string& name, bool allow_n
   else if (a.dtype == "<f8") t = ScalarType::kFloat64;
   else if (a.dtype == "<i4") t = ScalarType::kInt32;
   else if (a.dtype == "<i8") t = ScalarType::kInt64;
-  else throw Error(name + ": unsupported npy dtype '" + a.dtype.substr(0, 20) + "' (need <f4, <f8, <i4 or <i8)");
+  else throw Error(name + ": unsupported npy dtype '" + io_excerpt(a.dtype, 20) + "' (need <f4, <f8, <i4 or <i8)");
   // fortran_order
   const std::string_view fo = dict_value(header, "fortran_order", name);
   if (fo.substr(0, 4) == "True") throw Error(name + ": Fortran-order npy arrays are not supported");
@@ -78,7 +78,7 @@ NpyArray npy_parse(std::string_view bytes, const std::string& name, bool allow_n
   for (auto tok : io_split_tokens(s.substr(1, send - 1), true)) {
     long long v = 0;
     if (tok.back() == 'L') tok.remove_suffix(1);
-    if (!io_parse_int64(tok, &v) || v < 0) throw Error(name + ": bad npy shape entry '" + std::string(tok.substr(0, 20)) + "'");
+    if (!io_parse_int64(tok, &v) || v < 0) throw Error(name + ": bad npy shape entry '" + io_excerpt(tok, 20) + "'");
     a.shape.push_back(v);
   }
   const std::size_t esize = scalar_size(t);

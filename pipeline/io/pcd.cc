@@ -75,7 +75,7 @@ PointCloud pcd_parse(std::string_view bytes, const std::string& name) {
       for (std::size_t k = 0; k < fields.size(); ++k) {
         if (key == "TYPE") {
           if (tok[k + 1].size() != 1 || std::string_view("FIU").find(tok[k + 1][0]) == std::string_view::npos)
-            throw Error(where + ": bad TYPE '" + std::string(tok[k + 1].substr(0, 10)) + "'");
+            throw Error(where + ": bad TYPE '" + io_excerpt(tok[k + 1], 10) + "'");
           fields[k].type = tok[k + 1][0];
           have_types = true;
         } else {
@@ -95,7 +95,7 @@ PointCloud pcd_parse(std::string_view bytes, const std::string& name) {
       data_kind = std::string(tok[1]);
       break;
     } else {
-      throw Error(where + ": unknown header keyword '" + std::string(key.substr(0, 40)) + "'");
+      throw Error(where + ": unknown header keyword '" + io_excerpt(key, 40) + "'");
     }
   }
   if (data_kind.empty()) throw Error(name + ": truncated header (no DATA line)");
@@ -124,7 +124,7 @@ PointCloud pcd_parse(std::string_view bytes, const std::string& name) {
     } else {
       ok = false;
     }
-    if (!ok) throw Error(name + ": field '" + f.name + "' has unsupported SIZE " + std::to_string(f.size) + " for TYPE " + f.type);
+    if (!ok) throw Error(name + ": field '" + io_excerpt(f.name, 40) + "' has unsupported SIZE " + std::to_string(f.size) + " for TYPE " + io_excerpt(std::string(1, f.type), 1));
   }
   // Locate x y z (and normals) as (field, byte offset within a point record).
   int fx = -1, fy = -1, fz = -1, fnx = -1, fny = -1, fnz = -1;
@@ -176,8 +176,8 @@ PointCloud pcd_parse(std::string_view bytes, const std::string& name) {
         double v = 0;
         if (!io_parse_double(t, &v)) {
           if (t.find_first_of("nNiI") != std::string_view::npos)
-            throw Error(name + ": point " + std::to_string(i) + " has a NaN/Inf value '" + std::string(t.substr(0, 20)) + "'");
-          throw Error(name + ": point " + std::to_string(i) + ": bad number '" + std::string(t.substr(0, 20)) + "'");
+            throw Error(name + ": point " + std::to_string(i) + " has a NaN/Inf value '" + io_excerpt(t, 20) + "'");
+          throw Error(name + ": point " + std::to_string(i) + ": bad number '" + io_excerpt(t, 20) + "'");
         }
         store(i, w, v);
       }
@@ -208,7 +208,7 @@ PointCloud pcd_parse(std::string_view bytes, const std::string& name) {
     raw = decompressed;
     soa = true;
   } else {
-    throw Error(name + ": unknown DATA kind '" + data_kind.substr(0, 40) + "'");
+    throw Error(name + ": unknown DATA kind '" + io_excerpt(data_kind, 40) + "'");
   }
   cloud.points.resize(points, 3);
   if (want_normals) cloud.normals.resize(points, 3);

@@ -59,8 +59,8 @@ struct PlyBody {
       double v = 0;
       if (io_parse_double(tok, &v)) return v;
       // io_parse_double rejects NaN/Inf; report them as such.
-      if (tok.find_first_of("nNiI") != std::string_view::npos) fail("NaN/Inf value '" + std::string(tok.substr(0, 20)) + "' in ascii body");
-      fail("bad number '" + std::string(tok.substr(0, 20)) + "' in ascii body");
+      if (tok.find_first_of("nNiI") != std::string_view::npos) fail("NaN/Inf value '" + io_excerpt(tok, 20) + "' in ascii body");
+      fail("bad number '" + io_excerpt(tok, 20) + "' in ascii body");
     }
     const int n = scalar_size(t);
     if (bytes.size() - pos < static_cast<std::size_t>(n)) fail("truncated binary body");
@@ -103,7 +103,7 @@ PointCloud ply_parse(std::string_view bytes, const std::string& name) {
       if (tok[1] == "ascii") format = PlyFormat::kAscii;
       else if (tok[1] == "binary_little_endian") format = PlyFormat::kBinaryLE;
       else if (tok[1] == "binary_big_endian") format = PlyFormat::kBinaryBE;
-      else throw Error(where + ": unknown format '" + std::string(tok[1].substr(0, 40)) + "'");
+      else throw Error(where + ": unknown format '" + io_excerpt(tok[1], 40) + "'");
       have_format = true;
     } else if (tok[0] == "element") {
       long long count = 0;
@@ -122,14 +122,14 @@ PointCloud ply_parse(std::string_view bytes, const std::string& name) {
         p.name = std::string(tok[4]);
       } else if (tok.size() == 3) {
         if (!ply_scalar_type(tok[1], &p.type))
-          throw Error(where + ": unknown property type '" + std::string(tok[1].substr(0, 40)) + "'");
+          throw Error(where + ": unknown property type '" + io_excerpt(tok[1], 40) + "'");
         p.name = std::string(tok[2]);
       } else {
         throw Error(where + ": malformed property line");
       }
       elements.back().props.push_back(p);
     } else {
-      throw Error(where + ": unknown header keyword '" + std::string(tok[0].substr(0, 40)) + "'");
+      throw Error(where + ": unknown header keyword '" + io_excerpt(tok[0], 40) + "'");
     }
   }
   if (!have_end) throw Error(name + ": truncated header (no end_header)");
@@ -146,7 +146,7 @@ PointCloud ply_parse(std::string_view bytes, const std::string& name) {
     int* slot = p.name == "x" ? &ix : p.name == "y" ? &iy : p.name == "z" ? &iz
               : p.name == "nx" ? &inx : p.name == "ny" ? &iny : p.name == "nz" ? &inz : nullptr;
     if (slot) {
-      if (p.is_list) throw Error(name + ": vertex property '" + p.name + "' is a list");
+      if (p.is_list) throw Error(name + ": vertex property '" + io_excerpt(p.name, 40) + "' is a list");
       *slot = static_cast<int>(k);
     }
   }
@@ -163,7 +163,7 @@ PointCloud ply_parse(std::string_view bytes, const std::string& name) {
     const std::size_t nprop = std::max<std::size_t>(el.props.size(), 1);
     if (el.props.empty()) return;
     if (static_cast<unsigned long long>(el.count) > remaining / (min_bytes * nprop))
-      throw Error(name + ": element '" + el.name + "' claims " + std::to_string(el.count) +
+      throw Error(name + ": element '" + io_excerpt(el.name, 40) + "' claims " + std::to_string(el.count) +
                   " items, more than the file holds (truncated?)");
   };
 
@@ -182,7 +182,7 @@ PointCloud ply_parse(std::string_view bytes, const std::string& name) {
         const PlyProperty& p = el.props[k];
         if (p.is_list) {
           const double cnt = body.next(p.count_type);
-          if (cnt < 0 || cnt > 1e7) body.fail("bad list length in element '" + el.name + "'");
+          if (cnt < 0 || cnt > 1e7) body.fail("bad list length in element '" + io_excerpt(el.name, 40) + "'");
           for (long long c = 0; c < static_cast<long long>(cnt); ++c) body.next(p.type);
           continue;
         }

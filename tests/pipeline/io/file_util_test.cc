@@ -20,6 +20,14 @@ std::string error_of(const std::string& path) {
   return "";
 }
 
+TEST(FileUtil, ExcerptEscapesNonPrintableBytesAndMarksACut) {
+  EXPECT_EQ(io_excerpt("vertex", 40), "vertex");
+  EXPECT_EQ(io_excerpt(std::string("a\0b\n\x7f\xff", 6), 40), "a\\x00b\\x0a\\x7f\\xff");
+  EXPECT_EQ(io_excerpt("0123456789", 4), "0123...");
+  EXPECT_EQ(io_excerpt("0123", 4), "0123");
+  EXPECT_EQ(io_excerpt("", 4), "");
+}
+
 TEST(FileUtil, OutputPathCheckAcceptsWritableFoldersAndNamesWhatIsWrong) {
   const test::TempDir dir("file_util_out");
   EXPECT_EQ(error_of(dir.file("T.txt")), "");

@@ -108,6 +108,9 @@ TEST(Ply, MalformedInputsRaiseNamedErrors) {
   const float vals[6] = {1, 2, 3, 4, std::numeric_limits<float>::infinity(), 6};
   inf.append(reinterpret_cast<const char*>(vals), sizeof vals);
   expect_error_containing(inf, "NaN/Inf");
+  // A corrupted header quotes the bytes it read, escaped: no raw binary reaches the terminal.
+  expect_error_containing("ply\nformat ascii 1.0\n\x8f\xc2\x1e property float x\nend_header\n",
+                          "unknown header keyword '\\x8f\\xc2\\x1e'");
 }
 
 TEST(Ply, MissingFileNamesThePath) {
