@@ -26,6 +26,17 @@ namespace detail {
 }
 }  // namespace detail
 
+// Returns f(); a cotreg::Error thrown by it is rethrown as "<context>: <its message>" (e.g. which
+// of two clouds a shared routine failed on).
+template <typename F>
+decltype(auto) with_context(const std::string& context, F&& f) {
+  try {
+    return f();
+  } catch (const Error& e) {
+    throw Error(context + ": " + e.what());
+  }
+}
+
 }  // namespace cotreg
 
 // Usage: COTREG_CHECK(x.rows() == y.rows(), "cdist: row mismatch " << x.rows() << " vs " << y.rows());

@@ -1,7 +1,9 @@
 #include "pipeline/geometry/subsample.h"
 
 #include <array>
+#include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <unordered_map>
 
 #include "common/check.h"
@@ -35,13 +37,22 @@ VoxelResult voxel_subsample(const PointCloud& cloud, const VoxelOptions& opts) {
   double lo[3] = {0, 0, 0};
   if (opts.anchor == VoxelAnchor::kOpen3d && n > 0)
     for (int c = 0; c < 3; ++c) lo[c] = static_cast<double>(cloud.points.col(c).minCoeff()) - opts.voxel_size * 0.5;
+  // Every voxel index must fit int64 (|q| <= 4e18): checked once on the bounding box, before any work.
+  for (int c = 0; n > 0 && c < 3; ++c) {
+    const double a = cloud.points.col(c).minCoeff(), b = cloud.points.col(c).maxCoeff();
+    const double q = std::max(std::fabs(std::floor((a - lo[c]) / opts.voxel_size)),
+                              std::fabs(std::floor((b - lo[c]) / opts.voxel_size)));
+    if (q > 4.0e18) {
+      std::ostringstream os;
+      os << "voxel_subsample: the cloud's " << "xyz"[c] << " coordinates span [" << a << ", " << b
+         << "], more than 4e18 voxels of " << opts.voxel_size << " from the grid's origin (wrong units or corrupt values?)";
+      throw Error(os.str());
+    }
+  }
   for (Eigen::Index i = 0; i < n; ++i) {
     std::array<int64_t, 3> key;
-    for (int c = 0; c < 3; ++c) {
-      const double q = std::floor((static_cast<double>(cloud.points(i, c)) - lo[c]) / opts.voxel_size);
-      if (std::fabs(q) > 4.0e18) throw Error("voxel_subsample: voxel index overflow (voxel_size too small for the cloud extent)");
-      key[c] = static_cast<int64_t>(q);
-    }
+    for (int c = 0; c < 3; ++c)
+      key[c] = static_cast<int64_t>(std::floor((static_cast<double>(cloud.points(i, c)) - lo[c]) / opts.voxel_size));
     auto [it, inserted] = key_to_voxel.emplace(key, static_cast<int32_t>(res.first_index.size()));
     if (inserted) {
       COTREG_CHECK(res.first_index.size() < static_cast<std::size_t>(INT32_MAX), "voxel_subsample: too many voxels");

@@ -62,8 +62,8 @@ RegisterResult register_learned(const CotregModel& model, const PointCloud& sour
   opts.validate();
   const double t0 = now_s();
   RegisterResult res;
-  res.src.down = register_learned_voxelise(model, source);
-  res.tgt.down = register_learned_voxelise(model, target);
+  res.src.down = with_context("the source cloud", [&] { return register_learned_voxelise(model, source); });
+  res.tgt.down = with_context("the target cloud", [&] { return register_learned_voxelise(model, target); });
   res.src.t_downsample = res.tgt.t_downsample = 0.5 * (now_s() - t0);
 
   const double t1 = now_s();

@@ -93,8 +93,8 @@ RegisterResult register_pair(const PointCloud& source, const PointCloud& target,
 
   RegisterResult res;
   const double t_start = now_s();
-  res.src = register_prepare(source, opts);
-  res.tgt = register_prepare(target, opts);
+  res.src = with_context("the source cloud", [&] { return register_prepare(source, opts); });
+  res.tgt = with_context("the target cloud", [&] { return register_prepare(target, opts); });
   double t0 = now_s();
   res.matches = features_match(res.src.features, res.tgt.features, opts.match);
   res.t_match = now_s() - t0;

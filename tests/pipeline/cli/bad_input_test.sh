@@ -1,7 +1,7 @@
 #!/bin/bash
 # CLI test: bad input to `cotreg register` ends with a non-zero exit and an error that names the
 # file and the problem (NaN in a cloud, an empty cloud (also through the stored plane search), a
-# missing file, a truncated model, a non-rigid ground truth), and a
+# missing file, a truncated model, a non-rigid ground truth, a coordinate beyond the voxel grid), and a
 # learned-path flag without --model is refused instead of silently ignored. Nothing here runs
 # the network; a few seconds.
 # Usage: bad_input_test.sh COTREG_BIN SOURCE_DIR DATA_DIR WORK_DIR
@@ -15,6 +15,7 @@ export OMP_WAIT_POLICY=PASSIVE
 header='ply\nformat ascii 1.0\nelement vertex %d\nproperty float x\nproperty float y\nproperty float z\nend_header\n'
 printf "${header}0 0 0\nnan 1 2\n1 1 1\n" 3 > "$WORK/nan.ply"
 printf "$header" 0 > "$WORK/empty.ply"
+printf "${header}0 0 0\n1 1 1\n3e35 1 2\n0 1 0\n" 4 > "$WORK/far.ply"
 head -c 1000 "$SRC/models/cotreg-cpu-small-v1t.bin" > "$WORK/truncated.bin"
 printf '2 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n' > "$WORK/scaled_gt.txt"
 
@@ -37,6 +38,10 @@ expect_error "--samples without --model" "--samples" "needs --model" -- "$TGT" "
 expect_error "--rotation-search without --model" "--rotation-search" "needs --model" -- "$TGT" "$TGT" --rotation-search plane
 expect_error "empty source, the shipped model's plane search" "the source cloud is empty" -- "$WORK/empty.ply" "$TGT" \
     --model "$SRC/models/cotreg-cpu-wide-v2ts.bin"
+expect_error "a coordinate beyond the voxel grid (FPFH)" "the target cloud: voxel_subsample" "x coordinates span" -- \
+    "$TGT" "$WORK/far.ply" --voxel 0.05
+expect_error "a coordinate beyond the voxel grid (model)" "the source cloud: voxel_subsample" "x coordinates span" -- \
+    "$WORK/far.ply" "$TGT" --model "$SRC/models/cotreg-cpu-small-v1t.bin"
 expect_error "non-rigid ground truth" "$WORK/scaled_gt.txt" "not rigid" -- "$TGT" "$TGT" --voxel 0.1 --gt "$WORK/scaled_gt.txt"
 expect_error "--out into a missing folder" "$WORK/no/such/dir" -- "$TGT" "$TGT" --voxel 0.1 --out "$WORK/no/such/dir/T.txt"
 rm -rf "$WORK"

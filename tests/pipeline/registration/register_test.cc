@@ -53,5 +53,22 @@ TEST(RegisterPair, RejectsTinyClouds) {
   EXPECT_THROW(register_pair(two, two, RegisterOptions{}), Error);
 }
 
+TEST(RegisterPair, AnErrorInOneCloudsPreparationNamesThatCloud) {
+  PointCloud ok, far;
+  ok.points = test::random_points(50, 3);
+  far.points = ok.points;
+  far.points(7, 0) = 3e35f;  // beyond the voxel grid at 2.5 cm
+  for (const bool source_bad : {true, false}) {
+    try {
+      register_pair(source_bad ? far : ok, source_bad ? ok : far, RegisterOptions{});
+      ADD_FAILURE() << "no error";
+    } catch (const Error& e) {
+      const std::string msg = e.what();
+      EXPECT_EQ(msg.rfind(source_bad ? "the source cloud: voxel_subsample" : "the target cloud: voxel_subsample", 0), 0u)
+          << msg;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace cotreg
