@@ -12,7 +12,10 @@ void json_fail(const std::string& what, const std::string& msg) { throw Error(wh
 
 void json_check_keys(const json& j, const std::vector<std::string>& allowed, const std::string& what,
                      const std::string& where) {
-  if (!j.is_object()) json_fail(what, (where.empty() ? std::string("the config") : where) + " must be a JSON object");
+  // where: "" (the top level) or "crop." (a nested object)
+  if (!j.is_object())
+    json_fail(what, (where.empty() ? std::string("the config") : "'" + where.substr(0, where.size() - 1) + "'") +
+                        " must be a JSON object (got " + j.dump().substr(0, 40) + ")");
   for (auto it = j.begin(); it != j.end(); ++it)
     if (std::find(allowed.begin(), allowed.end(), it.key()) == allowed.end())
       json_fail(what, "unknown key '" + where + it.key() + "'");

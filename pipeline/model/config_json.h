@@ -10,7 +10,10 @@
 // (rotation_search is written only when it is not "none").
 #pragma once
 
+#include <cstdint>
+#include <limits>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -24,14 +27,45 @@ namespace cotreg {
 // Every key of object `j` must be in `allowed`; `where` prefixes names in messages ("crop.").
 void json_check_keys(const nlohmann::json& j, const std::vector<std::string>& allowed, const std::string& what,
                      const std::string& where);
-// out = j[key] when present; a value of the wrong type is an error naming the key.
+namespace json_detail {
+template <typename T>
+constexpr bool kIsInteger = std::is_integral_v<T> && !std::is_same_v<T, bool>;
+template <typename T>
+struct IntegerList : std::false_type {};
+template <typename T, typename A>
+struct IntegerList<std::vector<T, A>> : std::bool_constant<kIsInteger<T>> {};
+
+// Refuses (naming the key) a value that is not a JSON integer within I's range.
+template <typename I>
+void expect_integer(const nlohmann::json& v, const std::string& name, const std::string& what) {
+  if (!v.is_number_integer()) json_fail(what, "key '" + name + "' must be an integer (got " + v.dump() + ")");
+  const bool fits = v.is_number_unsigned()
+                        ? v.get<uint64_t>() <= static_cast<uint64_t>(std::numeric_limits<I>::max())
+                        : std::is_signed_v<I> && v.get<int64_t>() >= static_cast<int64_t>(std::numeric_limits<I>::min());
+  if (!fits)
+    json_fail(what, "key '" + name + "' is out of range: " + v.dump() + " not in [" + std::to_string(std::numeric_limits<I>::min()) +
+                        ", " + std::to_string(std::numeric_limits<I>::max()) + "]");
+}
+}  // namespace json_detail
+
+// out = j[key] when present; a value of the wrong type is an error naming the key. An integer
+// field (or list of them) takes only JSON integers within its type's range: nlohmann's get<int>
+// would truncate 0.5 to 0 and convert 1e300 with undefined behaviour.
 template <typename V>
 void json_read(const nlohmann::json& j, const char* key, V& out, const std::string& what, const std::string& where = "") {
   if (!j.contains(key)) return;
+  const nlohmann::json& v = j.at(key);
+  if constexpr (json_detail::kIsInteger<V>) {
+    json_detail::expect_integer<V>(v, where + key, what);
+  } else if constexpr (json_detail::IntegerList<V>::value) {
+    if (v.is_array())
+      for (size_t i = 0; i < v.size(); ++i)
+        json_detail::expect_integer<typename V::value_type>(v[i], where + key + "[" + std::to_string(i) + "]", what);
+  }
   try {
-    out = j.at(key).get<V>();
+    out = v.get<V>();
   } catch (const nlohmann::json::exception&) {
-    json_fail(what, "key '" + where + key + "' has the wrong type (" + j.at(key).dump() + ")");
+    json_fail(what, "key '" + where + key + "' has the wrong type (" + v.dump() + ")");
   }
 }
 

@@ -50,7 +50,7 @@ void TrainConfig::validate() const {
   COTREG_CHECK(max_points >= 0, "train config: max_points must be >= 0, got " << max_points);
   COTREG_CHECK(augment_rotation_deg >= 0 && augment_rotation_deg <= 180,
                "train config: augment_rotation_deg must be in [0, 180]");
-  COTREG_CHECK(augment_noise >= 0, "train config: augment_noise must be >= 0");
+  COTREG_CHECK(augment_noise >= 0 && std::isfinite(augment_noise), "train config: augment_noise must be >= 0, got " << augment_noise);
   COTREG_CHECK(checkpoint_every >= 0, "train config: checkpoint_every must be >= 0");
   COTREG_CHECK(average_decay == 0 || (average_decay > 0 && average_decay < 1),
                "train config: average_decay must be 0 (off) or in (0, 1), got " << average_decay);
@@ -103,13 +103,13 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
     const json& k = j.at("crop");
     json_check_keys(k, {"overlap_min", "overlap_max", "split", "noise_sigma", "max_rotation_deg", "max_translation"},
                     what, "crop.");
-    json_read(k, "overlap_min", c.crop.overlap_min, what);
-    json_read(k, "overlap_max", c.crop.overlap_max, what);
-    json_read(k, "noise_sigma", c.crop.noise_sigma, what);
-    json_read(k, "max_rotation_deg", c.crop.max_rotation_deg, what);
-    json_read(k, "max_translation", c.crop.max_translation, what);
+    json_read(k, "overlap_min", c.crop.overlap_min, what, "crop.");
+    json_read(k, "overlap_max", c.crop.overlap_max, what, "crop.");
+    json_read(k, "noise_sigma", c.crop.noise_sigma, what, "crop.");
+    json_read(k, "max_rotation_deg", c.crop.max_rotation_deg, what, "crop.");
+    json_read(k, "max_translation", c.crop.max_translation, what, "crop.");
     std::string split = "any";
-    json_read(k, "split", split, what);
+    json_read(k, "split", split, what, "crop.");
     if (split == "any") c.crop.split = CropSplit::kAnyDirection;
     else if (split == "horizontal") c.crop.split = CropSplit::kHorizontal;
     else json_fail(what, "crop.split must be \"any\" or \"horizontal\", got \"" + split + "\"");
@@ -131,12 +131,12 @@ TrainConfig train_config_from_json(const json& j, const std::string& what) {
   if (j.contains("validation")) {
     const json& v = j.at("validation");
     json_check_keys(v, {"dataset", "every_epochs", "max_pairs", "samples", "estimator"}, what, "validation.");
-    json_read(v, "dataset", c.validation.dataset, what);
-    json_read(v, "every_epochs", c.validation.every_epochs, what);
-    json_read(v, "max_pairs", c.validation.max_pairs, what);
-    json_read(v, "samples", c.validation.reg.num_samples, what);
+    json_read(v, "dataset", c.validation.dataset, what, "validation.");
+    json_read(v, "every_epochs", c.validation.every_epochs, what, "validation.");
+    json_read(v, "max_pairs", c.validation.max_pairs, what, "validation.");
+    json_read(v, "samples", c.validation.reg.num_samples, what, "validation.");
     std::string est = "ransac";
-    json_read(v, "estimator", est, what);
+    json_read(v, "estimator", est, what, "validation.");
     if (!estimator_parse(est, &c.validation.reg.estimator))
       json_fail(what, "validation.estimator must be \"ransac\" or \"svd\", got \"" + est + "\"");
   }

@@ -31,6 +31,31 @@ TEST(ConfigJson, RejectsAnUnknownRotationSearchNamingTheFile) {
   }
 }
 
+TEST(ConfigJson, IntegerFieldsTakeOnlyIntegersInTheirRange) {
+  const auto fails = [](const std::string& body, const char* needle) {
+    try {
+      cotreg_config_from_json(nlohmann::json::parse(R"({"preset": "cpu-small", )" + body + "}"), "m.json");
+      ADD_FAILURE() << "accepted " << body;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  fails(R"("patch_k": 31.5)", "key 'patch_k' must be an integer (got 31.5)");  // was truncated to 31
+  fails(R"("patch_k": 1e300)", "key 'patch_k' must be an integer");            // was undefined behaviour
+  fails(R"("patch_k": 4294967296)", "key 'patch_k' is out of range");           // does not fit int
+  fails(R"("seed": -1)", "key 'seed' is out of range: -1 not in [0, ");         // seed is unsigned
+  fails(R"("neighbor_limits": [38, 36.5, 36, 38])", "key 'neighbor_limits[1]' must be an integer");
+  fails(R"("coarse_ot": {"n_inner": 2.5})", "key 'coarse_ot.n_inner' must be an integer");
+  fails(R"("n_outer_typo": 1)", "unknown key");
+  fails(R"("coarse_ot": 3)", "'coarse_ot' must be a JSON object (got 3)");
+  // Integers and integer-valued doubles where a double is wanted still read.
+  const CotregConfig c = cotreg_config_from_json(
+      nlohmann::json::parse(R"({"preset": "cpu-small", "patch_k": 24, "seed": 18446744073709551615, "lambda": 1})"), "m.json");
+  EXPECT_EQ(c.patch_k, 24);
+  EXPECT_EQ(c.seed, 18446744073709551615ull);
+  EXPECT_EQ(c.lambda, 1.0);
+}
+
 TEST(ConfigJson, OtOverrideChangesOnlyTheSolvers) {
   CotregConfig c = CotregConfig::cpu_small();
   const nlohmann::json before = cotreg_config_to_json(c);

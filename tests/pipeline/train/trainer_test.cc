@@ -80,6 +80,27 @@ TEST(Trainer, ConfigJsonRoundTripAndErrors) {
   bad = j;
   bad["model"]["preset"] = "huge";
   EXPECT_THROW(train_config_from_json(bad, "preset.json"), Error);
+  // Nested keys are named with their object; integers are not truncated.
+  const auto message = [](const nlohmann::json& k) {
+    try {
+      train_config_from_json(k, "k.json");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  bad = j;
+  bad["crop"] = {{"overlap_min", "x"}};
+  EXPECT_NE(message(bad).find("key 'crop.overlap_min' has the wrong type"), std::string::npos) << message(bad);
+  bad = j;
+  bad["crop"] = 3;
+  EXPECT_NE(message(bad).find("'crop' must be a JSON object"), std::string::npos) << message(bad);
+  bad = j;
+  bad["epochs"] = 0.5;
+  EXPECT_NE(message(bad).find("key 'epochs' must be an integer (got 0.5)"), std::string::npos) << message(bad);
+  bad = j;
+  bad["validation"] = {{"every_epochs", -1e300}};
+  EXPECT_NE(message(bad).find("key 'validation.every_epochs' must be an integer"), std::string::npos) << message(bad);
 }
 
 TEST(Trainer, SamplesAreDeterministicPerEpoch) {
