@@ -15,6 +15,8 @@
 #      from OUT directories of earlier runs),
 #      REF_THREADS (unset): pin the peer run (numpy reference, POT, GW) to this many BLAS threads
 #      (OPENBLAS_NUM_THREADS, OMP_NUM_THREADS); unset leaves OpenBLAS at its default, all cores,
+#      WAIT_POLICY (PASSIVE): OMP_WAIT_POLICY for our side; "default" unsets it (libgomp spins
+#      a while before sleeping: on an idle machine the parallel regions then cost far less),
 #      POT_REPEATS (5): POT's sinkhorn_unbalanced is timed again on the bundle's Cpq, mu, nu,
 #      POT_REPEATS calls each with OpenBLAS on 1 and on 2 threads (median), against our
 #      sinkhorn_log with the same iterations, POT_REPEATS calls per thread count (median).
@@ -62,8 +64,9 @@ PY
 fi
 cmake --build "$BUILD" --target ot_compare -j2 >/dev/null 2>&1 || { echo "build of ot_compare failed" >&2; exit 1; }
 # Idle OpenMP threads sleep instead of spinning: on a shared 2-core machine spinning workers
-# starve the other thread (the peers README sets the same for torch).
-export OMP_WAIT_POLICY=PASSIVE
+# starve the other thread (the peers README sets the same for torch). WAIT_POLICY=default leaves
+# libgomp's own policy (spin a while, then sleep) for a machine nothing else runs on.
+if [ "${WAIT_POLICY:-PASSIVE}" = default ]; then unset OMP_WAIT_POLICY; else export OMP_WAIT_POLICY=${WAIT_POLICY:-PASSIVE}; fi
 mkdir -p "$OUT"
 for n in $SIZES; do
   [ "${TABLE_ONLY:-0}" = 1 ] && break
