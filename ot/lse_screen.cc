@@ -246,17 +246,17 @@ void screened_lse(ScreenedLse<T>& s, const Vec<T>& a, Vec<T>& out) {
         po[c] = n == 0 ? neg_inf<T>() : val[b] + pa[idx[b]];
         continue;
       }
-      T* x = xs + pos;
+      // The terms are formed twice (for the maximum, then for the buffer) rather than stored and
+      // re-read: the buffer's vector loads of just-stored scalars missed store forwarding, a
+      // quarter of this function's time at 2-8 candidates per column (perf annotate).
       T m = neg_inf<T>();
-      for (long t = 0; t < n; ++t) {
-        x[t] = val[b + t] + pa[idx[b + t]];
-        m = std::max(m, x[t]);
-      }
+      for (long t = 0; t < n; ++t) m = std::max(m, val[b + t] + pa[idx[b + t]]);
       if (m == neg_inf<T>()) {
         po[c] = m;
         continue;
       }
-      for (long t = 0; t < n; ++t) x[t] = std::max(x[t] - m, lse_floor<T>());
+      T* x = xs + pos;
+      for (long t = 0; t < n; ++t) x[t] = std::max((val[b + t] + pa[idx[b + t]]) - m, lse_floor<T>());
       cols[K] = c;
       ms[K++] = m;
       pos += n;
