@@ -131,8 +131,8 @@ EvalMethodInference fpfh_method(const PointCloud& source, const PointCloud& targ
   EvalMethodInference m;
   m.record.method = kEvalMethodFpfh;
   const double t0 = now_s();
-  const PreparedCloud ps = register_prepare(source, opts.fpfh_options);
-  const PreparedCloud pt = register_prepare(target, opts.fpfh_options);
+  const PreparedCloud ps = with_context("the source cloud", [&] { return register_prepare(source, opts.fpfh_options); });
+  const PreparedCloud pt = with_context("the target cloud", [&] { return register_prepare(target, opts.fpfh_options); });
   const MatchResult mr = features_match(ps.features, pt.features, opts.fpfh_options.match);
   // Best first: smallest feature distance, ties by source index (features_match order).
   std::vector<size_t> order(mr.corr.size());
@@ -161,8 +161,8 @@ EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& s
   inf.n_tgt_points = target.size();
   if (model && !opts.matchers.empty()) {
     const double t0 = now_s();
-    const PointCloud s = register_learned_voxelise(*model, source),
-                     t = register_learned_voxelise(*model, target);
+    const PointCloud s = with_context("the source cloud", [&] { return register_learned_voxelise(*model, source); }),
+                     t = with_context("the target cloud", [&] { return register_learned_voxelise(*model, target); });
     std::vector<CotregMatchOptions> mos;
     for (Matcher m : opts.matchers) {
       CotregMatchOptions mo;

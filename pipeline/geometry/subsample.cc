@@ -1,7 +1,7 @@
 #include "pipeline/geometry/subsample.h"
 
-#include <array>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <sstream>
 #include <unordered_map>
