@@ -128,10 +128,10 @@ CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF
     COTREG_CHECK(!tgt_part->points.empty() && tgt_part->points[0].rows() == tgt.rows() &&
                      std::equal(tgt.data(), tgt.data() + tgt.size(), tgt_part->points[0].data()),
                  what << ": the target's pyramid part was built from another cloud");
-    const PyramidCloud src_part = kpconv_pyramid_cloud(src, c.backbone.pyramid);
+    const PyramidCloud src_part = with_context(what + ": the source", [&] { return kpconv_pyramid_cloud(src, c.backbone.pyramid); });
     f.pyramid = kpconv_pyramid_stack({&src_part, tgt_part}, c.backbone.pyramid);
   } else {
-    f.pyramid = kpconv_pyramid_build({src, tgt}, c.backbone.pyramid);
+    f.pyramid = with_context(what, [&] { return kpconv_pyramid_build({src, tgt}, c.backbone.pyramid); });
   }
   const PyramidStage& s0 = f.pyramid.stages.front();
   const PyramidStage& sl = f.pyramid.stages.back();

@@ -118,8 +118,8 @@ CropPair crop_pair_make(const PointCloud& scan, const CropPairOptions& o, uint64
 
   // 2. Independent resampling, then the overlap actually achieved (common frame, no noise).
   if (o.voxel > 0) {
-    src = resample(src, o.voxel, rng);
-    tgt = resample(tgt, o.voxel, rng);
+    src = with_context(what, [&] { return resample(src, o.voxel, rng); });
+    tgt = with_context(what, [&] { return resample(tgt, o.voxel, rng); });
   }
   if (src.size() < o.min_points || tgt.size() < o.min_points) {
     throw Error(what + ": crop pair too small (" + std::to_string(src.size()) + " and " +

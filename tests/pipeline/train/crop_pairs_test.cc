@@ -100,6 +100,15 @@ TEST(CropPairs, RejectsBadScansAndOptions) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("nan.ply"), std::string::npos) << e.what();
   }
+  PointCloud far = random_cloud(100, 4);
+  far.points.row(7).setConstant(1e33f);  // finite, beyond any voxel grid: the resampling names the scan
+  o.voxel = 0.025;
+  try {
+    crop_pair_make(far, o, 0, "far.ply");
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("far.ply: voxel_subsample", 0), 0u) << e.what();
+  }
   o.voxel = 5.0;  // every crop collapses to a handful of voxels
   EXPECT_THROW(crop_pair_make(random_cloud(1000, 5), o, 0), Error);
   CropPairOptions b;
