@@ -124,7 +124,7 @@ PointCloud pcd_parse(std::string_view bytes, const std::string& name) {
     } else {
       ok = false;
     }
-    if (!ok) throw Error(name + ": field '" + io_excerpt(f.name, 40) + "' has unsupported SIZE " + std::to_string(f.size) + " for TYPE " + io_excerpt(std::string(1, f.type), 1));
+    if (!ok) throw Error(name + ": field '" + io_excerpt(f.name, 40) + "' has unsupported SIZE " + std::to_string(f.size) + " for TYPE " + f.type);
   }
   // Locate x y z (and normals) as (field, byte offset within a point record).
   int fx = -1, fy = -1, fz = -1, fnx = -1, fny = -1, fnz = -1;

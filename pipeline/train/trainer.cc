@@ -361,8 +361,11 @@ TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64
     if (c.augment_crops && c.augment_rotation_deg > 0) rotate_source();  // the crop has its own noise
     return s;
   }
-  s.source = cap_points(voxelise(cached_cloud(item.source, item.scale), voxel), c.max_points, rng);
-  s.target = cap_points(voxelise(cached_cloud(item.target, item.scale), voxel), c.max_points, rng);
+  // The reader names its file itself; a cloud it accepts can still lie beyond the voxel grid.
+  const PointCloud& src = cached_cloud(item.source, item.scale);
+  const PointCloud& tgt = cached_cloud(item.target, item.scale);
+  s.source = cap_points(with_context(item.source, [&] { return voxelise(src, voxel); }), c.max_points, rng);
+  s.target = cap_points(with_context(item.target, [&] { return voxelise(tgt, voxel); }), c.max_points, rng);
   s.T = item.T;  // p_t = R p_s + t, so s p_t = R (s p_s) + s t
   for (int r = 0; r < 3; ++r) s.T(r, 3) *= item.scale;
   if (c.augment_rotation_deg > 0) rotate_source();

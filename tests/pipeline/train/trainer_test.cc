@@ -9,8 +9,10 @@
 #include "common/check.h"
 #include "nn/checkpoint.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/ply.h"
 #include "pipeline/model/model_io.h"
 #include "tests/omp_threads.h"
+#include "tests/temp_dir.h"
 
 namespace cotreg {
 namespace {
@@ -101,6 +103,25 @@ TEST(Trainer, ConfigJsonRoundTripAndErrors) {
   bad = j;
   bad["validation"] = {{"every_epochs", -1e300}};
   EXPECT_NE(message(bad).find("key 'validation.every_epochs' must be an integer"), std::string::npos) << message(bad);
+}
+
+TEST(Trainer, APosedCloudBeyondTheVoxelGridIsNamed) {
+  const test::TempDir dir("trainer_far");
+  PointCloud ok, far;
+  ok.points = PointsF::Random(50, 3);
+  far.points = ok.points;
+  far.points(4, 1) = 1e33f;  // readable (finite), but no voxel grid holds it
+  ply_write(dir.file("ok.ply"), ok);
+  ply_write(dir.file("far.ply"), far);
+  TrainItem item;
+  item.source = dir.file("ok.ply");
+  item.target = dir.file("far.ply");
+  try {
+    train_sample_make(tiny_train_config(), item, 0);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()).rfind(dir.file("far.ply") + ": voxel_subsample", 0), 0u) << e.what();
+  }
 }
 
 TEST(Trainer, SamplesAreDeterministicPerEpoch) {
