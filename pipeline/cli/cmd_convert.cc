@@ -16,7 +16,7 @@ Subcommand cli_add_convert(CLI::App& root) {
   app->add_option("out", args->out, "output pair-list file")->required();
   return {app, [args]() {
             const Dataset ds = dataset_open(args->dataset);
-            pair_list_write(args->out, ds.pairs);
+            pair_list_write(args->out, pair_list_rebase(ds.pairs, args->out));  // readable from anywhere
             std::cout << "wrote " << ds.pairs.size() << " pairs (" << ds.layout << ") to " << args->out << "\n";
             return kExitOk;
           }};

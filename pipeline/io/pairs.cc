@@ -1,6 +1,7 @@
 #include "pipeline/io/pairs.h"
 
 #include <cstdio>
+#include <filesystem>
 
 #include "common/check.h"
 #include "pipeline/io/file_util.h"
@@ -103,6 +104,22 @@ void pair_list_write(const std::string& path, const std::vector<PairEntry>& pair
     out += "\n";
   }
   io_write_file_atomic(path, out);
+}
+
+std::vector<PairEntry> pair_list_rebase(std::vector<PairEntry> pairs, const std::string& list_path) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::absolute(fs::path(list_path)).parent_path().lexically_normal();
+  const auto rebase = [&](std::string& p) {
+    if (p.empty() || fs::path(p).is_absolute()) return;
+    const fs::path abs = fs::absolute(fs::path(p)).lexically_normal();
+    const fs::path rel = abs.lexically_relative(dir);
+    p = (rel.empty() ? abs : rel).generic_string();
+  };
+  for (PairEntry& e : pairs) {
+    rebase(e.source);
+    rebase(e.target);
+  }
+  return pairs;
 }
 
 std::string pairs_resolve_cloud(const std::string& dir, const std::string& name) {

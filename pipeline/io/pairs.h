@@ -36,7 +36,13 @@ std::vector<PairEntry> pairs_parse_generic(std::string_view text, const std::str
 std::vector<PairEntry> pair_list_parse(std::string_view text, const std::string& name,
                                        const std::string& base_dir);
 std::vector<PairEntry> pair_list_read(const std::string& path);
+// Writes the paths as given: a relative path is read back relative to the list's folder.
 void pair_list_write(const std::string& path, const std::vector<PairEntry>& pairs);
+// The entries with relative paths (relative to the working directory, as a dataset opened by a
+// relative path gives them) made relative to the folder of a list at `list_path`, so that
+// pair_list_read of that list finds the same files from any working directory; absolute paths
+// stay. What `cotreg convert` writes.
+std::vector<PairEntry> pair_list_rebase(std::vector<PairEntry> pairs, const std::string& list_path);
 
 // Finds the cloud file a pairs.txt name refers to inside `dir`: tries NAME, NAME.ply,
 // clouds/NAME.ply, clouds/frame-%06d.ply (numeric names) and NAME.bin. Throws if none exists.

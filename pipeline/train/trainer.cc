@@ -216,6 +216,18 @@ double scale_of(const TrainConfig& c, const std::string& entry) {
   return it == c.scales.end() ? 1.0 : it->second;
 }
 
+// The 3DMatch validation fragments (../shared/data/3dmatch/fragments, whose pairs are
+// 3dmatch/pairs.txt) are never trained on, as a posed pair or as a scan to crop. The test is on
+// the canonical path, so "a/../3dmatch/fragments", a doubled slash or a symlinked folder or file
+// are caught as well as the plain path. (A copy elsewhere is not: the guard is against mistakes.)
+void refuse_validation_fragment(const std::string& path) {
+  std::error_code ec;
+  const fs::path canonical = fs::weakly_canonical(path, ec);
+  const std::string p = (ec ? fs::path(path).lexically_normal() : canonical).generic_string();
+  if (p.find("/3dmatch/fragments/") != std::string::npos || p.rfind("3dmatch/fragments/", 0) == 0)
+    throw Error(path + ": a 3DMatch validation fragment; it must not be trained on");
+}
+
 void add_pairs(std::vector<TrainItem>& items, const std::vector<PairEntry>& pairs, const std::string& what,
                const std::string& origin, double scale) {
   for (const PairEntry& e : pairs) {
@@ -257,11 +269,13 @@ std::vector<TrainItem> train_items(const TrainConfig& c) {
     }
   }
   for (const TrainItem& it : items) {
-    if (it.generated) continue;
+    if (it.generated) {  // a crop of a validation fragment is validation data too
+      refuse_validation_fragment(it.scan);
+      continue;
+    }
     for (const std::string& p : {it.source, it.target}) {
       if (!io_is_file(p)) throw Error(p + ": cloud not found");
-      if (p.find("3dmatch/fragments") != std::string::npos)
-        throw Error(p + ": a 3DMatch validation fragment; it must not be trained on");
+      refuse_validation_fragment(p);
     }
   }
   return items;
@@ -545,7 +559,9 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   std::vector<std::string> val_csv = csv_keep(val_path, start + 1);
   std::vector<TrainValidationLog> val_all = validation_rows(val_csv);
 
+  int64_t saved_step = opts.resume ? start : -1;  // the step checkpoint.bin now holds (-1: none of this run)
   auto save = [&](int64_t step_done) {
+    saved_step = step_done;
     const int64_t epoch = step_done / steps_per_epoch;
     nn::Checkpoint ck = nn::checkpoint_capture(state, &opt, step_done, epoch, config_text, "");
     if (averaging) nn::checkpoint_capture_average(ck, average);
@@ -573,30 +589,38 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
     log.epoch = epoch;
     log.lr = lr;
     const int64_t within = s % steps_per_epoch;
-    for (int a = 0; a < c.accumulate; ++a) {
-      const TrainItem& item = items[order[(within * c.accumulate + a) % per_epoch]];
-      const TrainSample sample = train_sample_make(c, item, epoch);
-      ag::Tape tape;
-      const CotregForward f = cotreg_forward(tape, model, sample.source, sample.target, sample.name);
-      CotregLossParts parts;
-      ag::Tensor loss = cotreg_loss(tape, model, f, sample.T,
-                                    rng_stream_seed(c.seed ^ 0x1055ULL, static_cast<uint64_t>(s * c.accumulate + a)), &parts);
-      if (!std::isfinite(parts.total))
-        throw Error("train: non-finite loss at step " + std::to_string(s) + " on " + sample.name +
-                    "; the last good checkpoint is " + ckpt_path);
-      ag::backward(tape, loss);
-      const double w = 1.0 / c.accumulate;
-      log.loss.total += w * parts.total;
-      log.loss.coarse_circle += w * parts.coarse_circle;
-      log.loss.coarse_bce += w * parts.coarse_bce;
-      log.loss.fine_circle += w * parts.fine_circle;
-      log.loss.fine_bce += w * parts.fine_bce;
-      log.pair += (a ? "+" : "") + sample.name;
-    }
-    if (c.accumulate > 1) nn::scale_grads(params, 1.0f / static_cast<float>(c.accumulate));
-    log.grad_norm = c.clip_norm > 0 ? nn::clip_grad_norm(params, c.clip_norm) : grad_norm_of(params);
-    if (!std::isfinite(log.grad_norm))
-      throw Error("train: non-finite gradient at step " + std::to_string(s) + " on " + log.pair);
+    // Any error of the step (a diverging run usually fails first in a loss's own finiteness
+    // check) names the step and what checkpoint.bin holds; errors of one item name its pair.
+    const std::string step_context =
+        "train: step " + std::to_string(s) +
+        (saved_step < 0 ? std::string(" (no checkpoint written by this run yet)")
+                        : " (" + ckpt_path + " holds step " + std::to_string(saved_step) + ")");
+    with_context(step_context, [&] {
+      for (int a = 0; a < c.accumulate; ++a) {
+        const TrainItem& item = items[order[(within * c.accumulate + a) % per_epoch]];
+        const TrainSample sample = train_sample_make(c, item, epoch);  // names the scan / pair itself
+        ag::Tape tape;
+        const CotregForward f = cotreg_forward(tape, model, sample.source, sample.target, sample.name);
+        CotregLossParts parts;
+        ag::Tensor loss = with_context(sample.name, [&] {
+          ag::Tensor l = cotreg_loss(tape, model, f, sample.T,
+                                     rng_stream_seed(c.seed ^ 0x1055ULL, static_cast<uint64_t>(s * c.accumulate + a)), &parts);
+          if (!std::isfinite(parts.total)) throw Error("non-finite loss " + std::to_string(parts.total));
+          return l;
+        });
+        ag::backward(tape, loss);
+        const double w = 1.0 / c.accumulate;
+        log.loss.total += w * parts.total;
+        log.loss.coarse_circle += w * parts.coarse_circle;
+        log.loss.coarse_bce += w * parts.coarse_bce;
+        log.loss.fine_circle += w * parts.fine_circle;
+        log.loss.fine_bce += w * parts.fine_bce;
+        log.pair += (a ? "+" : "") + sample.name;
+      }
+      if (c.accumulate > 1) nn::scale_grads(params, 1.0f / static_cast<float>(c.accumulate));
+      log.grad_norm = c.clip_norm > 0 ? nn::clip_grad_norm(params, c.clip_norm) : grad_norm_of(params);
+      if (!std::isfinite(log.grad_norm)) throw Error(log.pair + ": non-finite gradient norm");
+    });
     nn::optimizer_step(opt, lr);
     nn::optimizer_zero_grad(opt);
     if (averaging) nn::param_average_update(average);

@@ -128,13 +128,18 @@ TEST(CoupledGrad, CheckpointingGivesTheSameGradient) {
   EXPECT_EQ((c.dnu - d.dnu).cwiseAbs().maxCoeff(), 0.0);
 }
 
+// Both shapes: the implicit backward solves its (N + M) system through the smaller side's
+// Schur complement, the (M, M) one when M <= N and the (N, N) one when N < M.
 TEST(CoupledGrad, ImplicitMatchesFiniteDifferencesOfConvergedSolver) {
-  const Problem p = make_problem(8, 6, 4);
-  CoupledOtOptions o = small_options();
-  o.n_inner = 1000000;
-  o.inner_tol = 1e-14;  // inner loops converged: the forward is the fixed-point map
-  EXPECT_LT(gradcheck(p, o, grads(p, o, GradMode::Implicit), 1e-6), 1e-8);
-  EXPECT_LT(gradcheck(p, o, grads(p, o, GradMode::Unrolled), 1e-6), 1e-5);  // unrolled agrees there too
+  for (const auto& [N, M] : {std::pair<long, long>{8, 6}, {5, 8}}) {
+    SCOPED_TRACE(std::to_string(N) + " x " + std::to_string(M));
+    const Problem p = make_problem(N, M, 4);
+    CoupledOtOptions o = small_options();
+    o.n_inner = 1000000;
+    o.inner_tol = 1e-14;  // inner loops converged: the forward is the fixed-point map
+    EXPECT_LT(gradcheck(p, o, grads(p, o, GradMode::Implicit), 1e-6), 1e-8);
+    EXPECT_LT(gradcheck(p, o, grads(p, o, GradMode::Unrolled), 1e-6), 1e-5);  // unrolled agrees there too
+  }
 }
 
 TEST(CoupledGrad, UnrolledConvergesToImplicitAsInnerIterationsGrow) {

@@ -230,3 +230,23 @@ TEST(CoupledOt, EmptySetGivesEmptyPlanWithStatus) {
 
 }  // namespace
 }  // namespace cotreg::ot
+
+namespace cotreg::ot {
+namespace {
+
+// Finite costs whose C / eps leaves the double range cannot give a plan: the solver returns with
+// the NonFinite status and its message instead of an Ok plan of NaNs (or an exception).
+TEST(CoupledOt, CostsBeyondTheRangeOfCOverEpsGiveTheNonFiniteStatus) {
+  const long N = 4, M = 3;
+  Mat<double> Cpq = Mat<double>::Constant(N, M, 0.5);
+  Cpq(1, 2) = -1e306;  // / eps 1e-3: -1e309 overflows to -inf
+  const Mat<double> Cp = Mat<double>::Zero(N, N), Cq = Mat<double>::Zero(M, M);
+  const auto r = coupled_ot<double>(Cpq, Cp, Cq, Vec<double>::Constant(N, 0.5), Vec<double>::Constant(M, 0.5),
+                                    CoupledOtOptions{});
+  EXPECT_EQ(r.status, CoupledStatus::NonFinite);
+  EXPECT_STREQ(to_string(r.status), "non-finite plan");
+  EXPECT_NE(r.message.find("NaN or Inf"), std::string::npos) << r.message;
+}
+
+}  // namespace
+}  // namespace cotreg::ot

@@ -7,3 +7,7 @@ add_test(NAME Cli.BadInputFailsWithAnErrorNamingTheFile
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_test.sh $<TARGET_FILE:cotreg> ${CMAKE_SOURCE_DIR}
                  ${COTREG_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/bad_input)
 set_tests_properties(Cli.BadInputFailsWithAnErrorNamingTheFile PROPERTIES TIMEOUT 120)
+add_test(NAME Cli.EverySubcommandRunsAndReadsTheFilesTheOthersWrite
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/workflow_test.sh $<TARGET_FILE:cotreg> ${CMAKE_SOURCE_DIR}
+                 ${COTREG_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/workflow)
+set_tests_properties(Cli.EverySubcommandRunsAndReadsTheFilesTheOthersWrite PROPERTIES TIMEOUT 300)

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include "common/check.h"
 #include "tests/pipeline/test_util.h"
 
@@ -57,6 +59,37 @@ TEST(Pairs, PairListRoundTripResolvesRelativePaths) {
   EXPECT_TRUE(out[0].has_gt);
   EXPECT_DOUBLE_EQ(out[0].T(1, 3), -0.5);
   EXPECT_FALSE(out[1].has_gt);
+}
+
+// A dataset opened by a relative path gives paths relative to the working directory; the list
+// `cotreg convert` writes elsewhere must still find those files (it wrote them as given, and
+// the reader took them relative to the list's folder: every pair "cannot open").
+TEST(Pairs, ARebasedListFindsTheSameFilesFromItsOwnFolder) {
+  namespace fs = std::filesystem;
+  const fs::path cwd = fs::current_path();
+  const fs::path data = fs::path(test::data_dir()).lexically_normal();
+  fs::current_path(data.parent_path());  // the dataset by a relative path, as on the command line
+  const std::vector<PairEntry> pairs = pairs_convert_dataset(data.filename().string() + "/3dmatch");
+  fs::current_path(cwd);
+  ASSERT_FALSE(fs::path(pairs[0].source).is_absolute()) << pairs[0].source;
+  const fs::path dir = test::temp_path("rebased_lists");
+  fs::create_directories(dir / "sub");
+  const std::string list = (dir / "sub" / "pairs.txt").string();
+  fs::current_path(data.parent_path());
+  pair_list_write(list, pair_list_rebase(pairs, list));
+  fs::current_path(cwd);
+  const std::vector<PairEntry> back = pair_list_read(list);  // read from another working directory
+  ASSERT_EQ(back.size(), pairs.size());
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    EXPECT_TRUE(fs::equivalent(back[k].source, data.parent_path() / pairs[k].source)) << back[k].source;
+    EXPECT_TRUE(fs::equivalent(back[k].target, data.parent_path() / pairs[k].target)) << back[k].target;
+    EXPECT_TRUE(back[k].T.isApprox(pairs[k].T, 1e-12));
+  }
+  std::vector<PairEntry> abs(1);
+  abs[0].source = "/abs/a.ply";
+  abs[0].target = "/abs/b.ply";
+  EXPECT_EQ(pair_list_rebase(abs, list)[0].source, "/abs/a.ply");  // absolute paths stay
+  fs::remove_all(dir);
 }
 
 TEST(Pairs, MalformedLinesRaiseErrors) {

@@ -241,6 +241,81 @@ TEST(Trainer, ScanCropsSetsThatScansCropCount) {
 }
 
 // Every config in configs/ parses, validates and resolves to existing training data.
+// The 3DMatch validation fragments are refused however they are named: as a pair of a pair list,
+// through a doubled slash or a symlinked folder, and as a scan to crop (which the name check
+// before this test did not look at).
+TEST(Trainer, NeverTrainsOnAValidationFragment) {
+  const std::string data = COTREG_DATA_DIR;
+  const std::string scan = data + "/single_scans_unposed/sunrgbd_000017_view.ply";
+  const std::string frag = "7-scenes-redkitchen/cloud_bin_0.ds025.ply";
+  const std::string dir = temp_dir("fragments");
+  fs::create_directories(dir);
+  fs::create_directory_symlink(data + "/3dmatch/fragments", dir + "/linked");
+  const std::string I = " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n";
+  const auto items_of_list = [&](const std::string& source) {
+    const std::string list = dir + "/pairs.txt";
+    io_write_file_atomic(list, source + " " + scan + I);
+    TrainConfig c = tiny_train_config();
+    c.scans.clear();
+    c.pair_lists = {list};
+    return train_items(c);
+  };
+  const auto refused = [](const auto& f, const std::string& what) {
+    try {
+      f();
+      ADD_FAILURE() << what << ": accepted";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("validation fragment; it must not be trained on"), std::string::npos)
+          << what << ": " << e.what();
+    }
+  };
+  ASSERT_EQ(items_of_list(scan).size(), 1u);  // a pair list of real clouds trains
+  refused([&] { items_of_list(data + "/3dmatch/fragments/" + frag); }, "plain path");
+  refused([&] { items_of_list(data + "/3dmatch//fragments/" + frag); }, "doubled slash");
+  refused([&] { items_of_list(dir + "/linked/" + frag); }, "symlinked folder");
+  refused(
+      [&] {
+        TrainConfig c = tiny_train_config();
+        c.scans.push_back(data + "/3dmatch/fragments/" + frag);
+        train_items(c);
+      },
+      "a scan to crop");
+  fs::remove_all(dir);
+}
+
+// A run that diverges stops with an error naming the step, the pair and the step the checkpoint
+// holds, and that checkpoint (written before the bad step) still loads. Before, the first loss
+// check to see a NaN threw alone ("circle_loss: non-finite distance at (0, 0)").
+TEST(Trainer, ADivergingRunStopsAtTheFirstNonFiniteStepAndKeepsItsLastCheckpoint) {
+  TrainConfig c = tiny_train_config();
+  c.lr = 1e30;  // valid, and the first Adam step sends the weights to ~1e30
+  c.clip_norm = 0;
+  c.checkpoint_every = 1;
+  TrainRunOptions o;
+  o.out_dir = temp_dir("diverge");
+  o.max_steps = 4;
+  o.progress = false;
+  std::string msg;
+  try {
+    train_run(c, o);
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  ASSERT_FALSE(msg.empty()) << "a run at lr 1e30 finished";
+  // e.g. "train: step 1 (OUT/checkpoint.bin holds step 1): sunrgbd_000017_view.ply#crop0:
+  // circle_loss: non-finite distance at (0, 0) [...]"
+  EXPECT_EQ(msg.rfind("train: step ", 0), 0u) << msg;
+  EXPECT_NE(msg.find("#crop"), std::string::npos) << msg;
+  const nn::Checkpoint ck = nn::checkpoint_load(o.out_dir + "/checkpoint.bin");
+  EXPECT_GE(ck.step, 1);
+  EXPECT_LT(ck.step, 4);
+  EXPECT_NE(msg.find("train: step " + std::to_string(ck.step) + " (" + o.out_dir + "/checkpoint.bin holds step " +
+                     std::to_string(ck.step) + "): "),
+            std::string::npos)
+      << msg;
+  fs::remove_all(o.out_dir);
+}
+
 TEST(Trainer, EveryShippedConfigParsesAndFindsItsData) {
   int n = 0;
   for (const auto& e : fs::directory_iterator(fs::path(COTREG_SOURCE_DIR) / "configs")) {
@@ -383,6 +458,23 @@ TEST(Trainer, ValidationEachEpochLeavesTrainingUnchanged) {
   const std::string vcsv = io_read_file(ov.out_dir + "/validation.csv");
   EXPECT_EQ(std::count(vcsv.begin(), vcsv.end(), '\n'), 3);
 
+  // Killed after the first validation and resumed: the row before the checkpoint is kept (read
+  // back for the plot), the later one recomputed, and validation.csv equals the uninterrupted
+  // run's but for the seconds column.
+  TrainRunOptions ok = o;
+  ok.out_dir = temp_dir("killed_val");
+  const TrainResult k = train_killed_and_resumed(with, ok, 2, 4);
+  ASSERT_EQ(k.validation.size(), 1u);
+  EXPECT_EQ(k.validation[0].step, 4);
+  const auto without_seconds = [](const std::string& csv) {
+    std::string out;
+    for (std::string_view line : io_split_lines(csv)) out += std::string(line.substr(0, line.rfind(','))) + "\n";
+    return out;
+  };
+  EXPECT_EQ(without_seconds(io_read_file(ok.out_dir + "/validation.csv")), without_seconds(vcsv));
+  // The plot is drawn from every row, the kept one parsed back from the CSV: the same picture.
+  EXPECT_EQ(io_read_file(ok.out_dir + "/validation.png"), io_read_file(ov.out_dir + "/validation.png"));
+
   TrainRunOptions oc = o;
   oc.out_dir = temp_dir("resume_val");
   oc.max_steps = 2;
@@ -393,7 +485,7 @@ TEST(Trainer, ValidationEachEpochLeavesTrainingUnchanged) {
   ASSERT_EQ(c.log.size(), 2u);
   EXPECT_EQ(c.log[1].loss.total, a.log[3].loss.total);
   EXPECT_EQ(c.validation.size(), 1u);
-  for (const auto& d : {o.out_dir, ov.out_dir, oc.out_dir}) fs::remove_all(d);
+  for (const auto& d : {o.out_dir, ov.out_dir, ok.out_dir, oc.out_dir}) fs::remove_all(d);
   fs::remove(list);
 }
 

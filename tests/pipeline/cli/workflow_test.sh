@@ -1,0 +1,99 @@
+#!/bin/bash
+# CLI test: every subcommand end to end through the `cotreg` executable on real data, and the
+# files one writes read by the next: register (FPFH, --gt, --out, --save-corr, --refine icp)
+# -> ransac on the saved correspondences; convert -> eval of the pair list = eval of the dataset;
+# crops -> eval of the crop list; train (a tiny config, 2 steps) -> register --model with the
+# result -> retune; demo with a one-pass model. The library under each is tested in the gtest
+# binaries; this checks the wiring (flags, outputs, exit codes). ~20 s on 2 cores.
+# Usage: workflow_test.sh COTREG_BIN SOURCE_DIR DATA_DIR WORK_DIR
+set -euo pipefail
+BIN=$1 SRC=$2 DATA=$3 WORK=$4
+FRAG=$DATA/3dmatch/fragments/7-scenes-redkitchen
+rm -rf "$WORK" && mkdir -p "$WORK"
+fail() { echo "FAIL: $*" >&2; exit 1; }
+export OMP_WAIT_POLICY=PASSIVE
+# last_json FILE KEY...: a value of the JSON summary (the last line of FILE) by its path of keys
+last_json() {
+  local f=$1; shift
+  tail -n 1 "$f" | /usr/bin/python3 -c 'import json, sys
+v = json.loads(sys.stdin.read())
+for k in sys.argv[1:]: v = v[int(k)] if isinstance(v, list) else v[k]
+print(json.dumps(v))' "$@"
+}
+# The ground truth of 6 -> 0 from pairs.txt (its 16 values after the 7 leading columns).
+awk '$2 == 0 && $3 == 6 { for (i = 8; i <= 23; i++) printf "%s%s", $i, (i % 4 == 3 ? "\n" : " ") }' \
+    "$DATA/3dmatch/pairs.txt" > "$WORK/gt.txt"
+[ "$(wc -l < "$WORK/gt.txt")" = 4 ] || fail "could not read the ground truth of 6 -> 0: $(cat "$WORK/gt.txt")"
+
+# register: FPFH + RANSAC + ICP with the ground truth; the pose file, the correspondences.
+"$BIN" register "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" --gt "$WORK/gt.txt" --refine icp \
+    --out "$WORK/T.txt" --save-corr "$WORK/corr.npy" --threads 2 --json > "$WORK/register.txt" \
+    || fail "register exited $?: $(tail -3 "$WORK/register.txt")"
+[ "$(last_json "$WORK/register.txt" ok)" = true ] || fail "register: not ok: $(tail -1 "$WORK/register.txt")"
+[ "$(last_json "$WORK/register.txt" metrics success_rmse20)" = true ] || fail "register: 6 -> 0 not registered"
+grep -q "vs ground truth: RRE" "$WORK/register.txt" || fail "register: no ground-truth line in the report"
+grep -q "^ICP: " "$WORK/register.txt" || fail "register: no ICP line in the report"
+[ "$(wc -l < "$WORK/T.txt")" = 4 ] || fail "register --out: not a 4 x 4: $(cat "$WORK/T.txt")"
+n=$(last_json "$WORK/register.txt" matches n)
+
+# ransac on the saved correspondences (the peer format): as many rows, a pose near the truth.
+"$BIN" ransac "$WORK/corr.npy" --gt "$WORK/gt.txt" --json > "$WORK/ransac.txt" || fail "ransac exited $?"
+[ "$(last_json "$WORK/ransac.txt" K)" = "$n" ] || fail "ransac read $(last_json "$WORK/ransac.txt" K) rows, register saved $n"
+/usr/bin/python3 -c 'import json, sys; j = json.loads(open(sys.argv[1]).read().splitlines()[-1]); sys.exit(not (j["rre_deg"] < 5 and j["rte_m"] < 0.2))' \
+    "$WORK/ransac.txt" || fail "ransac: far from the truth: $(tail -1 "$WORK/ransac.txt")"
+
+# convert the dataset to a pair list; eval of the list gives the dataset's poses (first 2 pairs).
+"$BIN" convert "$DATA/3dmatch" "$WORK/pairs.txt" > "$WORK/convert.txt" || fail "convert exited $?"
+[ "$(grep -vc '^#' "$WORK/pairs.txt")" = 5 ] || fail "convert: expected 5 pairs: $(cat "$WORK/pairs.txt")"
+"$BIN" eval "$DATA/3dmatch" --limit 2 --threads 2 --json --out "$WORK/eval_ds" > "$WORK/eval_ds.txt" || fail "eval (dataset) exited $?"
+"$BIN" eval "$WORK/pairs.txt" --limit 2 --threads 2 --json --out "$WORK/eval_list" > "$WORK/eval_list.txt" || fail "eval (list) exited $?"
+for f in results.json results.md; do
+  [ -s "$WORK/eval_ds/$f" ] || fail "eval: no $f"
+done
+/usr/bin/python3 - "$WORK/eval_ds/results.json" "$WORK/eval_list/results.json" <<'PY' || fail "eval: the pair list's poses differ from the dataset's"
+import json, sys
+a, b = (json.load(open(p))["pairs"] for p in sys.argv[1:])
+assert len(a) == len(b) == 2, (len(a), len(b))
+for x, y in zip(a, b):
+    assert x["T"] == y["T"], (x["T"], y["T"])
+    assert x["metrics"]["rmse_m"] == y["metrics"]["rmse_m"]
+    assert "success_rr" in x["metrics"] and "success_rr" not in y["metrics"]  # gt.info only in the dataset
+PY
+
+# crops of a real scan -> a pair list with ground truth that eval reads.
+"$BIN" crops "$DATA/single_scans_unposed/sunrgbd_000017_view.ply" --out "$WORK/crops" --per-scan 2 --seed 3 \
+    > "$WORK/crops.txt" || fail "crops exited $?"
+[ "$(grep -vc '^#' "$WORK/crops/pairs.txt")" = 2 ] || fail "crops: expected 2 pairs: $(cat "$WORK/crops/pairs.txt")"
+[ -s "$WORK/crops/crops.json" ] || fail "crops: no manifest"
+rc=0; "$BIN" eval "$WORK/crops/pairs.txt" --json --out "$WORK/eval_crops" > "$WORK/eval_crops.txt" || rc=$?
+[ "$rc" = 0 ] || fail "eval of the crop list exited $rc"
+[ "$(last_json "$WORK/eval_crops.txt" pairs)" = 2 ] || fail "eval of the crop list: $(tail -1 "$WORK/eval_crops.txt")"
+
+# train a tiny model two steps, register with it, retune it.
+cat > "$WORK/tiny.json" <<EOF
+{"model": {"preset": "cpu-small", "first_feats": 16, "bottleneck": 32, "num_stages": 3, "neighbor_limits": [24, 24, 24],
+           "first_voxel": 0.15, "overlap_radius": 0.2, "pos_radius": 0.2, "neg_radius": 0.6, "patch_k": 16,
+           "train_coarse_samples": 8},
+ "data_dir": "$DATA", "scans": ["single_scans_unposed/sunrgbd_000017_view.ply"], "crops_per_scan": 2,
+ "max_points": 1500, "lr": 1e-3}
+EOF
+"$BIN" train --config "$WORK/tiny.json" --out "$WORK/train" --max-steps 2 --threads 2 --quiet --json > "$WORK/train.txt" \
+    || fail "train exited $?: $(tail -3 "$WORK/train.txt")"
+for f in model.bin checkpoint.bin train_log.csv config.json train_curves.png; do
+  [ -s "$WORK/train/$f" ] || fail "train: no $f"
+done
+[ "$(last_json "$WORK/train.txt" steps)" = 2 ] || fail "train: $(tail -1 "$WORK/train.txt")"
+rc=0; "$BIN" register "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" --model "$WORK/train/model.bin" \
+    --json > "$WORK/register_model.txt" || rc=$?
+[ "$rc" = 0 ] || [ "$rc" = 3 ] || fail "register --model (2-step model) exited $rc"  # 3: no pose, fair for 2 steps
+grep -q '"status"' "$WORK/register_model.txt" || fail "register --model: no JSON summary"
+"$BIN" retune "$WORK/train/model.bin" --ot-override '{"fine_ot": {"tau": 0.05}}' --out "$WORK/retuned.bin" \
+    > /dev/null || fail "retune exited $?"
+cmp -s "$WORK/train/model.bin" "$WORK/retuned.bin" && fail "retune: the file is unchanged"
+
+# demo with a one-pass model: both rows, the learned one registered as the FPFH one.
+"$BIN" demo --data "$DATA" --model "$SRC/models/cotreg-cpu-small-v1t.bin" --threads 2 --json > "$WORK/demo.txt" \
+    || fail "demo exited $?: $(tail -3 "$WORK/demo.txt")"
+grep -q "== FPFH" "$WORK/demo.txt" || fail "demo: no FPFH row"
+grep -q "== COTReg" "$WORK/demo.txt" || fail "demo: no COTReg row: $(cat "$WORK/demo.txt")"
+echo "ok: register, ransac, convert, eval, crops, train, retune, demo"
