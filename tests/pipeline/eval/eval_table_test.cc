@@ -238,6 +238,53 @@ TEST(EvalTable, ResumesWithoutRedoingFinishedPairs) {
   EXPECT_EQ(computed, 2);
 }
 
+// A pair whose cloud cannot be read is recorded with its error and the others go on; the error
+// record is kept by a resume (not recomputed); a pair with ground truth but no gt.info is scored
+// by the RMSE rule; a broken line inside pairs.jsonl (not the torn last one) is refused by name.
+TEST(EvalTable, AFailingPairIsRecordedTheOthersGoOnAndAResumeKeepsIt) {
+  const test::TempDir dir("eval_error");
+  const std::string list = make_list_without_gt(dir.path);
+  const std::string T = " 9.5587095700e-01 -1.5354692800e-01 2.5032178900e-01 4.3146530400e-01 1.7460698200e-01"
+                        " 9.8251640700e-01 -6.4087785400e-02 9.4134617600e-03 -2.3611899400e-01 1.0497365400e-01"
+                        " 9.6600421200e-01 2.9711347500e-01 0 0 0 1";  // pairs.txt's 6 -> 0
+  io_write_file_atomic(list, "missing.ply cloud_bin_0.ply" + T + "\ncloud_bin_6.ply cloud_bin_0.ply" + T + "\n");
+  const Dataset ds = dataset_open(list);
+  EvalTableOptions o = small_options();
+  o.matchers = {};
+  o.fpfh_options.voxel = 0.05;
+  EvalRunOptions run;
+  run.jsonl = dir.file("pairs.jsonl");
+  int computed = 0;
+  run.progress = [&](int done, int total, const std::string&) { computed += done < total; };
+  const auto first = eval_table_run(ds, nullptr, o, {{"test", 3}}, run);
+  ASSERT_EQ(first.size(), 2u);
+  EXPECT_NE(first[0].error.find("missing.ply"), std::string::npos) << first[0].error;
+  EXPECT_TRUE(first[0].methods.empty());
+  ASSERT_TRUE(first[1].error.empty()) << first[1].error;
+  ASSERT_EQ(first[1].methods.size(), 1u);  // fpfh
+  const EvalEstimate& est = first[1].methods[0].cells[0].estimates[0];
+  EXPECT_FALSE(first[1].has_info);
+  EXPECT_EQ(est.success, est.rmse_m < o.rmse_threshold);
+  EXPECT_TRUE(est.success) << "FPFH + RANSAC registers 6 -> 0 (RMSE " << est.rmse_m << " m)";
+
+  computed = 0;
+  const auto again = eval_table_run(ds, nullptr, o, {{"test", 3}}, run);
+  EXPECT_EQ(computed, 0);  // the error record counts as finished
+  ASSERT_EQ(again.size(), 2u);
+  EXPECT_EQ(again[0].error, first[0].error);
+
+  const std::string text = io_read_file(run.jsonl);
+  const auto lines = io_split_lines(text);
+  ASSERT_EQ(lines.size(), 3u);
+  io_write_file_atomic(run.jsonl, std::string(lines[0]) + "\n{broken\n" + std::string(lines[2]) + "\n");
+  try {
+    eval_table_run(ds, nullptr, o, {{"test", 3}}, run);
+    ADD_FAILURE() << "a broken record was accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("pairs.jsonl:2: not JSON"), std::string::npos) << e.what();
+  }
+}
+
 TEST(EvalTable, RecordsRoundTripThroughJson) {
   EvalPairRecord r;
   r.index = 3;

@@ -6,6 +6,7 @@
 
 #include "common/check.h"
 #include "tests/pipeline/test_util.h"
+#include "tests/temp_dir.h"
 
 namespace cotreg {
 namespace {
@@ -68,16 +69,15 @@ TEST(Pairs, ARebasedListFindsTheSameFilesFromItsOwnFolder) {
   namespace fs = std::filesystem;
   const fs::path cwd = fs::current_path();
   const fs::path data = fs::path(test::data_dir()).lexically_normal();
-  fs::current_path(data.parent_path());  // the dataset by a relative path, as on the command line
-  const std::vector<PairEntry> pairs = pairs_convert_dataset(data.filename().string() + "/3dmatch");
-  fs::current_path(cwd);
-  ASSERT_FALSE(fs::path(pairs[0].source).is_absolute()) << pairs[0].source;
-  const fs::path dir = test::temp_path("rebased_lists");
-  fs::create_directories(dir / "sub");
-  const std::string list = (dir / "sub" / "pairs.txt").string();
+  const test::TempDir dir("rebased_lists");
+  fs::create_directories(dir.file("sub"));
+  const std::string list = dir.file("sub/pairs.txt");
+  // From the data's parent folder, the dataset by a relative path, as on a command line.
   fs::current_path(data.parent_path());
+  const std::vector<PairEntry> pairs = pairs_convert_dataset(data.filename().string() + "/3dmatch");
   pair_list_write(list, pair_list_rebase(pairs, list));
   fs::current_path(cwd);
+  ASSERT_FALSE(fs::path(pairs[0].source).is_absolute()) << pairs[0].source;
   const std::vector<PairEntry> back = pair_list_read(list);  // read from another working directory
   ASSERT_EQ(back.size(), pairs.size());
   for (size_t k = 0; k < pairs.size(); ++k) {
@@ -89,7 +89,6 @@ TEST(Pairs, ARebasedListFindsTheSameFilesFromItsOwnFolder) {
   abs[0].source = "/abs/a.ply";
   abs[0].target = "/abs/b.ply";
   EXPECT_EQ(pair_list_rebase(abs, list)[0].source, "/abs/a.ply");  // absolute paths stay
-  fs::remove_all(dir);
 }
 
 TEST(Pairs, MalformedLinesRaiseErrors) {

@@ -248,8 +248,8 @@ TEST(Trainer, NeverTrainsOnAValidationFragment) {
   const std::string data = COTREG_DATA_DIR;
   const std::string scan = data + "/single_scans_unposed/sunrgbd_000017_view.ply";
   const std::string frag = "7-scenes-redkitchen/cloud_bin_0.ds025.ply";
-  const std::string dir = temp_dir("fragments");
-  fs::create_directories(dir);
+  const test::TempDir tmp("fragments");
+  const std::string dir = tmp.path;
   fs::create_directory_symlink(data + "/3dmatch/fragments", dir + "/linked");
   const std::string I = " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n";
   const auto items_of_list = [&](const std::string& source) {
@@ -280,7 +280,6 @@ TEST(Trainer, NeverTrainsOnAValidationFragment) {
         train_items(c);
       },
       "a scan to crop");
-  fs::remove_all(dir);
 }
 
 // A run that diverges stops with an error naming the step, the pair and the step the checkpoint

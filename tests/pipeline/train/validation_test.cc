@@ -6,6 +6,7 @@
 
 #include "common/check.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/model/model_io.h"
 #include "pipeline/train/trainer.h"
 #include "tests/pipeline/model/tiny_config.h"
 #include "tests/temp_dir.h"
@@ -50,6 +51,30 @@ TEST(TrainValidate, ScoresTheModelAgainstThePairsGroundTruth) {
   EXPECT_EQ(bad.success_rmse, 0);
   // The model's output itself does not depend on the ground truth.
   EXPECT_EQ(bad.pairs[0].correspondences, good.pairs[0].correspondences);
+}
+
+// Validation on the 3DMatch folder itself, as every training config sets it: the folder has
+// gt.info, so the official recall is filled (over all 5 pairs, one scene) and agrees pair by pair
+// with each pair's own success; the FMR is the share of pairs with IR > 5 %. The shipped v1t in
+// one pass (RANSAC seed 0) registers 6 -> 0, the first pair (docs/models/README.md).
+TEST(TrainValidate, OnTheThreeDMatchFolderGivesTheOfficialRecall) {
+  const CotregModel model = cotreg_model_load(std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1t.bin");
+  ValidationOptions o;
+  o.dataset = std::string(COTREG_DATA_DIR) + "/3dmatch";
+  const ValidationResult r = train_validate(model, o);
+  ASSERT_EQ(r.evaluated, 5);
+  EXPECT_EQ(r.errors, 0);
+  EXPECT_EQ(r.rr_counted, 5);
+  int succeeded = 0, fmr_pass = 0;
+  for (const ValidationPair& p : r.pairs) {
+    EXPECT_TRUE(p.has_info) << p.name;
+    succeeded += p.success_rr;
+    fmr_pass += p.inlier_ratio > 0.05;
+  }
+  EXPECT_EQ(r.rr_succeeded, succeeded);
+  EXPECT_DOUBLE_EQ(r.rr_official, succeeded / 5.0);
+  EXPECT_DOUBLE_EQ(r.fmr, fmr_pass / 5.0);
+  EXPECT_TRUE(r.pairs[0].success_rr) << r.pairs[0].name << ": RRE " << r.pairs[0].rre_deg << " deg";
 }
 
 TEST(TrainValidate, RejectsPairsWithoutGroundTruthAndBadOptions) {
