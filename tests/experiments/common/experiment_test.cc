@@ -8,7 +8,9 @@
 #include <fstream>
 
 #include "common/check.h"
+#include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/cloud_io.h"
 
 namespace cotreg {
 namespace {
@@ -116,6 +118,70 @@ TEST(Experiment, AppendRejectsADuplicateKey) {
   EXPECT_EQ(experiment_item(e, "k")["v"], 1);
   EXPECT_THROW(experiment_append(e, "k", {{"v", 2}}), Error);
   EXPECT_THROW(experiment_item(e, "nope"), Error);
+}
+
+// The recall rows of the paper's tables: successes / pairs per (group, method), errors averaged
+// over the successes only (NaN without one, null in JSON), time over all pairs, an "all pairs"
+// group on request, rows sorted by (group, method).
+TEST(Experiment, RecallAveragesErrorsOverTheSuccessesOnly) {
+  const auto item = [](const std::string& g, const std::string& m, bool ok, double rre, double rte, double t) {
+    return nlohmann::json{{"seq", g}, {"method", m}, {"success", ok}, {"rre_deg", rre}, {"rte_m", rte}, {"t_total_s", t}};
+  };
+  const std::vector<nlohmann::json> items = {item("00", "A", true, 1.0, 0.1, 1.0), item("00", "A", false, 90, 5, 3.0),
+                                             item("00", "A", true, 3.0, 0.3, 2.0), item("08", "A", false, 45, 2, 1.0),
+                                             item("00", "B", false, 10, 1, 0.5)};
+  const std::vector<RecallRow> rows = experiment_recall(items, "seq", true);
+  ASSERT_EQ(rows.size(), 5u);  // (00, A), (00, B), (08, A), (all pairs, A), (all pairs, B)
+  const RecallRow& a00 = rows[0];
+  EXPECT_EQ(a00.group, "00");
+  EXPECT_EQ(a00.method, "A");
+  EXPECT_EQ(a00.pairs, 3);
+  EXPECT_EQ(a00.successes, 2);
+  EXPECT_NEAR(a00.rr_percent, 200.0 / 3, 1e-12);
+  EXPECT_DOUBLE_EQ(a00.mean_rre_deg, 2.0);  // (1 + 3) / 2: the failure's 90 deg is not averaged
+  EXPECT_DOUBLE_EQ(a00.mean_rte_m, 0.2);
+  EXPECT_DOUBLE_EQ(a00.mean_time_s, 2.0);   // over all three pairs
+  EXPECT_EQ(rows[1].method, "B");
+  EXPECT_TRUE(std::isnan(rows[1].mean_rre_deg));
+  EXPECT_EQ(rows[2].group, "08");
+  EXPECT_EQ(rows[3].group, "all pairs");
+  EXPECT_EQ(rows[3].pairs, 4);
+  EXPECT_EQ(rows[3].successes, 2);
+  const nlohmann::json j = experiment_recall_json(rows);
+  EXPECT_TRUE(j[1]["mean_rre_deg_successes"].is_null());
+  EXPECT_DOUBLE_EQ(j[0]["mean_rre_deg_successes"].get<double>(), 2.0);
+}
+
+// A method's scale (LiDAR fed to an indoor model at its density) is undone in what is reported:
+// FPFH + RANSAC on the real pair 6 -> 0 with the clouds and the voxel doubled gives the pose of
+// the unscaled run (a factor of 2 is exact in floating point, so up to rounding of t / 2), and
+// experiment_register_pairs appends one item per (method, pair), loading the pair once, and
+// does nothing on a second call.
+TEST(Experiment, RegistersPairsAndUndoesAMethodsScale) {
+  TempDir d;
+  fs::create_directories(d.path);
+  Experiment e;
+  e.name = "reg";
+  e.dir = d.path;
+  const std::string frag = std::string(COTREG_DATA_DIR) + "/3dmatch/fragments/7-scenes-redkitchen/";
+  const PointCloud src = cloud_read(frag + "cloud_bin_6.ds025.ply"), tgt = cloud_read(frag + "cloud_bin_0.ds025.ply");
+  const Dataset ds = dataset_open(std::string(COTREG_DATA_DIR) + "/3dmatch");
+  int loads = 0;
+  ExperimentPair pair{"6-0", [&](PointCloud* s, PointCloud* t) { *s = src, *t = tgt, ++loads; }, ds.pairs.at(0).T,
+                      {{"benchmark", "3DMatch"}}};
+  Method plain = method_fpfh("plain", 0.05, 0), doubled = method_fpfh("doubled", 0.10, 0);
+  doubled.scale = 2.0;
+  const auto ok = [](double rre, double rte) { return rre < 15 && rte < 0.3; };
+  experiment_register_pairs(e, {pair}, {plain, doubled}, ok);
+  EXPECT_EQ(loads, 1);
+  const nlohmann::json a = experiment_item(e, "plain|6-0"), b = experiment_item(e, "doubled|6-0");
+  EXPECT_TRUE(a["success"].get<bool>()) << a.dump();
+  EXPECT_EQ(b["benchmark"], "3DMatch");
+  for (int k = 0; k < 16; ++k) EXPECT_NEAR(a["T"][k].get<double>(), b["T"][k].get<double>(), 1e-9) << k;
+  EXPECT_NEAR(a["rte_m"].get<double>(), b["rte_m"].get<double>(), 1e-9);
+  experiment_register_pairs(e, {pair}, {plain, doubled}, ok);
+  EXPECT_EQ(loads, 1);  // both items done: nothing read or registered again
+  EXPECT_EQ(e.items.size(), 2u);
 }
 
 TEST(Experiment, FormattingHelpers) {
