@@ -49,6 +49,15 @@ int run_toy(const std::string& out, int* computed, const std::string& setting, s
   return experiment_main(static_cast<int>(argv.size()), argv.data(), def);
 }
 
+// An Experiment writing into d, without the CLI: for the helpers' own tests.
+Experiment experiment_in(const TempDir& d, const std::string& name) {
+  fs::create_directories(d.path);
+  Experiment e;
+  e.name = name;
+  e.dir = d.path;
+  return e;
+}
+
 TEST(Experiment, WritesResultsRunFactsAndItems) {
   TempDir d;
   int computed = 0;
@@ -109,10 +118,7 @@ TEST(Experiment, BadFlagsAndMissingDataFail) {
 
 TEST(Experiment, AppendRejectsADuplicateKey) {
   TempDir d;
-  fs::create_directories(d.path);
-  Experiment e;
-  e.name = "dup";
-  e.dir = d.path;
+  Experiment e = experiment_in(d, "dup");
   experiment_append(e, "k", {{"v", 1}});
   EXPECT_TRUE(experiment_done(e, "k"));
   EXPECT_EQ(experiment_item(e, "k")["v"], 1);
@@ -159,10 +165,7 @@ TEST(Experiment, RecallAveragesErrorsOverTheSuccessesOnly) {
 // does nothing on a second call.
 TEST(Experiment, RegistersPairsAndUndoesAMethodsScale) {
   TempDir d;
-  fs::create_directories(d.path);
-  Experiment e;
-  e.name = "reg";
-  e.dir = d.path;
+  Experiment e = experiment_in(d, "reg");
   const std::string frag = std::string(COTREG_DATA_DIR) + "/3dmatch/fragments/7-scenes-redkitchen/";
   const PointCloud src = cloud_read(frag + "cloud_bin_6.ds025.ply"), tgt = cloud_read(frag + "cloud_bin_0.ds025.ply");
   const Dataset ds = dataset_open(std::string(COTREG_DATA_DIR) + "/3dmatch");
