@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "common/check.h"
 #include "tests/pipeline/test_util.h"
 
@@ -30,6 +32,36 @@ TEST(Datasets, OpensOfficialSceneLayoutAndSharedPairs) {
   ASSERT_EQ(hdl.pairs.size(), 1u);
   EXPECT_TRUE(hdl.pairs[0].has_gt);
   EXPECT_THROW(dataset_open("/nonexistent/folder"), Error);
+}
+
+// One scene folder of the official layout opened directly (`cotreg eval .../3DMatch/SCENE/`): the
+// folder's name is the scene, its gt.info records are keyed by it; the pairs are those the
+// benchmark folder gives for that scene. A folder that is no dataset is refused by name.
+TEST(Datasets, OpensOneOfficialSceneFolderAndRefusesAFolderThatIsNoDataset) {
+  const std::string bench = test::data_dir() + "/3dmatch/benchmarks/3DMatch";
+  const std::string scene = "7-scenes-redkitchen";
+  const Dataset one = dataset_open(bench + "/" + scene + "/");  // a trailing slash, as shells complete it
+  const Dataset all = dataset_open(bench);
+  EXPECT_EQ(one.layout, "3dmatch-official");
+  size_t n = 0;
+  for (const PairEntry& e : all.pairs) n += e.scene == scene;
+  ASSERT_GT(n, 0u);
+  ASSERT_EQ(one.pairs.size(), n);
+  for (const PairEntry& e : one.pairs) {
+    EXPECT_EQ(e.scene, scene);
+    const auto same = std::find_if(all.pairs.begin(), all.pairs.end(), [&](const PairEntry& a) {
+      return a.scene == scene && a.target_id == e.target_id && a.source_id == e.source_id;
+    });
+    ASSERT_NE(same, all.pairs.end()) << e.target_id << " " << e.source_id;
+    EXPECT_TRUE(same->T == e.T);
+  }
+  EXPECT_EQ(one.info.count({scene, one.pairs[0].target_id, one.pairs[0].source_id}), 1u);
+  try {
+    dataset_open(test::data_dir() + "/single_scans_unposed");
+    ADD_FAILURE() << "a folder of scans opened as a dataset";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("single_scans_unposed: not a dataset"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace
