@@ -71,6 +71,23 @@ TEST(Backbone, CoFiNetWidths) {
   EXPECT_LT(backbone_parameter_count(h), backbone_parameter_count(m) / 3);
 }
 
+// Every listed parameter gets a non-zero gradient; returns how many there are.
+size_t expect_gradients_reach_every_parameter(const SmallSetup& s, const BackboneOutput& out, ag::Tape& tape) {
+  ag::Tensor G = ag::Tensor::randn(out.point_feats.shape, 3);
+  ag::Tensor loss = ag::sum_all(tape, ag::mul(tape, out.point_feats, G));
+  ag::backward(tape, loss);
+  const auto params = backbone_parameters(s.model);
+  for (const auto& [name, t] : params) {
+    EXPECT_TRUE(t.has_grad()) << name;
+    if (!t.has_grad()) continue;
+    const auto g = t.grad().to_vector();
+    double norm = 0;
+    for (float v : g) norm += double(v) * v;
+    EXPECT_GT(norm, 0) << name;
+  }
+  return params.size();
+}
+
 TEST(Backbone, ForwardShapesAndGradientsReachEveryParameter) {
   SmallSetup s;
   ag::Tape tape;
@@ -82,16 +99,7 @@ TEST(Backbone, ForwardShapesAndGradientsReachEveryParameter) {
   ASSERT_EQ(out.stage_feats.size(), 4u);
   for (int k = 0; k < 4; ++k)
     EXPECT_EQ(out.stage_feats[k].shape, (ag::Shape{st[k].points.dim(0), int64_t(32) << k}));
-  ag::Tensor G = ag::Tensor::randn(out.point_feats.shape, 3);
-  ag::Tensor loss = ag::sum_all(tape, ag::mul(tape, out.point_feats, G));
-  ag::backward(tape, loss);
-  for (const auto& [name, t] : backbone_parameters(s.model)) {
-    ASSERT_TRUE(t.has_grad()) << name;
-    const auto g = t.grad().to_vector();
-    double norm = 0;
-    for (float v : g) norm += double(v) * v;
-    EXPECT_GT(norm, 0) << name;
-  }
+  expect_gradients_reach_every_parameter(s, out, tape);
   for (const auto& [name, t] : backbone_buffers(s.model)) EXPECT_FALSE(t.requires_grad()) << name;
 }
 
@@ -147,12 +155,21 @@ TEST(Backbone, IdenticalForOneAndTwoThreads) {
 #endif
 }
 
+// GroupNorm's affine weights are parameters like any other: listed (so trained, checkpointed and
+// saved) and reached by the gradient; the instance-norm backbone has none of them.
 TEST(Backbone, GroupNormOptionRunsAndValidatesGroups) {
   SmallSetup s(NormKind::kGroup);
   ag::Tape tape;
   const BackboneOutput out = backbone_forward(tape, s.model, s.pyr, s.ones);
   EXPECT_EQ(out.point_feats.dim(1), 8);
   EXPECT_TRUE(s.model.encoder[0].conv_norm.weight.defined());
+  const size_t n_group = expect_gradients_reach_every_parameter(s, out, tape);
+  size_t norms = 0;
+  for (const auto& [name, t] : backbone_parameters(s.model))
+    norms += name.find("norm.weight") != std::string::npos || name.find("norm.bias") != std::string::npos;
+  EXPECT_GT(norms, 0u);
+  SmallSetup plain;
+  EXPECT_EQ(backbone_parameters(plain.model).size() + norms, n_group);
   BackboneConfig c = fast(BackboneConfig{});
   c.norm.kind = NormKind::kGroup;
   c.norm.groups = 48;  // 128 / 4 = 32 is not divisible by 48
