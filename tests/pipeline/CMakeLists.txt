@@ -16,6 +16,7 @@ cotreg_add_tests(pipeline_tests
     geometry/subsample_test.cc
     geometry/neighbors_test.cc
     geometry/normals_test.cc
+    geometry/point_cloud_test.cc
     registration/fpfh_test.cc
     registration/kabsch_test.cc
     registration/matching_test.cc
