@@ -65,6 +65,13 @@ void throw_if_problems(const std::vector<std::string>& problems, const char* wha
   for (const auto& p : problems) os << "\n  " << p;
   COTREG_CHECK(false, os.str());
 }
+
+std::string optimizer_kind_name(int32_t kind) {
+  if (kind == static_cast<int32_t>(OptimizerKind::kAdam)) return "Adam";
+  if (kind == static_cast<int32_t>(OptimizerKind::kSgd)) return "SGD";
+  return "unknown optimizer (" + std::to_string(kind) + ")";
+}
+
 }  // namespace
 
 uint64_t fnv1a64(const char* data, size_t n) {
@@ -112,8 +119,8 @@ void checkpoint_restore(const Checkpoint& c, NamedParams& params, Optimizer* opt
   if (opt) {
     if (!c.has_optimizer) problems.push_back("the checkpoint has no optimizer state");
     else if (c.optimizer_kind != static_cast<int32_t>(opt->kind))
-      problems.push_back("optimizer kind " + std::to_string(c.optimizer_kind) + " in the checkpoint differs from the model's " +
-                         std::to_string(static_cast<int>(opt->kind)));
+      problems.push_back("the checkpoint holds " + optimizer_kind_name(c.optimizer_kind) + " state, the run uses " +
+                         optimizer_kind_name(static_cast<int32_t>(opt->kind)));
     else {
       std::vector<std::pair<std::string, ag::Shape>> want_opt;
       for (size_t k = 0; k < opt->params.size(); ++k) {

@@ -87,6 +87,11 @@ TEST(Checkpoint, MismatchedModelNamesEveryMissingExtraAndMisShapedTensor) {
   Optimizer opt = sgd_create(a.params(), SgdOptions{});
   NamedParams pa = a.params();
   EXPECT_NE(error_of([&] { checkpoint_restore(c, pa, &opt); }).find("no optimizer state"), std::string::npos);
+  // Adam state into a run with SGD: refused, both named.
+  Optimizer adam = adam_create(a.params(), AdamOptions{});
+  const Checkpoint with_adam = checkpoint_capture(a.params(), &adam, 0, 0, "", "");
+  EXPECT_NE(error_of([&] { checkpoint_restore(with_adam, pa, &opt); }).find("the checkpoint holds Adam state, the run uses SGD"),
+            std::string::npos);
 }
 
 TEST(Checkpoint, CorruptedVersionChecksumAndTruncationAreDetected) {
