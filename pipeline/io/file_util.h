@@ -24,7 +24,8 @@ void io_check_output_path(const std::string& path, const char* what);
 bool io_is_file(const std::string& path);
 bool io_is_dir(const std::string& path);
 
-// Splits text into lines (handles \n and \r\n).
+// Splits text into lines (handles \n and \r\n). The views point into `text`: keep the string
+// alive while they are used (`io_split_lines(io_read_file(p))` dangles after the statement).
 std::vector<std::string_view> io_split_lines(std::string_view text);
 
 // Splits a line on whitespace (and optionally on commas).
