@@ -2,6 +2,7 @@
 # CLI test: every subcommand end to end through the `cotreg` executable on real data, and the
 # files one writes read by the next: register (FPFH, --gt, --out, --save-corr, --refine icp)
 # -> ransac on the saved correspondences; convert -> eval of the pair list = eval of the dataset;
+# eval --table and its resume;
 # crops -> eval of the crop list; train (a tiny config, 2 steps) -> register --model with the
 # result -> retune; demo with a one-pass model. The library under each is tested in the gtest
 # binaries; this checks the wiring (flags, outputs, exit codes). ~20 s on 2 cores.
@@ -60,6 +61,23 @@ for x, y in zip(a, b):
     assert "success_rr" in x["metrics"] and "success_rr" not in y["metrics"]  # gt.info only in the dataset
 PY
 
+# eval --table with a one-pass model and FPFH on the first pair; a rerun resumes (same table).
+"$BIN" eval "$DATA/3dmatch" --table --limit 1 --model "$SRC/models/cotreg-cpu-small-v1t.bin" --matchers cot \
+    --threads 2 --out "$WORK/table" > "$WORK/table.txt" || fail "eval --table exited $?: $(tail -3 "$WORK/table.txt")"
+for f in table.md table.json pairs.jsonl; do
+  [ -s "$WORK/table/$f" ] || fail "eval --table: no $f"
+done
+grep -q "COTReg .* (ours, COT)" "$WORK/table/table.md" || fail "eval --table: no COT row"
+grep -q "FPFH" "$WORK/table/table.md" || fail "eval --table: no FPFH row"
+cp "$WORK/table/table.json" "$WORK/table_first.json"
+"$BIN" eval "$DATA/3dmatch" --table --limit 1 --model "$SRC/models/cotreg-cpu-small-v1t.bin" --matchers cot \
+    --threads 2 --out "$WORK/table" > "$WORK/table2.txt" || fail "eval --table (resumed) exited $?"
+/usr/bin/python3 - "$WORK/table_first.json" "$WORK/table/table.json" <<'PY' || fail "eval --table: the resumed table differs"
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:])
+assert a == b  # every figure, times included, re-read from pairs.jsonl
+PY
+
 # crops of a real scan -> a pair list with ground truth that eval reads.
 "$BIN" crops "$DATA/single_scans_unposed/sunrgbd_000017_view.ply" --out "$WORK/crops" --per-scan 2 --seed 3 \
     > "$WORK/crops.txt" || fail "crops exited $?"
@@ -96,4 +114,4 @@ cmp -s "$WORK/train/model.bin" "$WORK/retuned.bin" && fail "retune: the file is 
     || fail "demo exited $?: $(tail -3 "$WORK/demo.txt")"
 grep -q "== FPFH" "$WORK/demo.txt" || fail "demo: no FPFH row"
 grep -q "== COTReg" "$WORK/demo.txt" || fail "demo: no COTReg row: $(cat "$WORK/demo.txt")"
-echo "ok: register, ransac, convert, eval, crops, train, retune, demo"
+echo "ok: register, ransac, convert, eval, eval --table, crops, train, retune, demo"
