@@ -11,10 +11,12 @@ ROOT=$(cd "$(dirname "$0")/.." && pwd)
 BUILD=$(realpath -m "${1:-$ROOT/build-cov}")
 OUT=${2:-$BUILD/coverage.txt}
 if [ -z "${SKIP_BUILD:-}" ]; then
-  cmake -S "$ROOT" -B "$BUILD" -DCMAKE_CXX_FLAGS=--coverage -DCOTREG_BUILD_BENCH=OFF > "$BUILD.cmake.log"
+  cmake -S "$ROOT" -B "$BUILD" -DCMAKE_CXX_FLAGS=--coverage -DCOTREG_BUILD_BENCH=OFF -DCOTREG_CLI_TEST_TIMEOUT=3600 \
+      > "$BUILD.cmake.log"
   cmake --build "$BUILD" -j "${JOBS:-2}" > "$BUILD.build.log"
   find "$BUILD" -name '*.gcda' -delete
-  (cd "$BUILD" && OMP_WAIT_POLICY=PASSIVE ctest -j "${JOBS:-2}" > "$BUILD.ctest.log") || {
+  # --timeout: the instrumented build is slow (the matching ~200x); the CLI tests get 3600 s above.
+  (cd "$BUILD" && OMP_WAIT_POLICY=PASSIVE ctest -j "${JOBS:-2}" --timeout 3600 > "$BUILD.ctest.log") || {
     tail -20 "$BUILD.ctest.log"; echo "coverage.sh: the suite failed" >&2; exit 1; }
 fi
 /usr/bin/python3 - "$ROOT" "$BUILD" > "$OUT" <<'PY'

@@ -1,8 +1,10 @@
 # CLI tests: scripts that run the `cotreg` executable on real data.
+# Their time limit; an instrumented build (scripts/coverage.sh) runs the matching ~200x slower.
+set(COTREG_CLI_TEST_TIMEOUT 300 CACHE STRING "Time limit (s) of the CLI tests")
 add_test(NAME Cli.RegisterRunsTheModelFilesStoredRotationSearch
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/stored_rotation_search_test.sh $<TARGET_FILE:cotreg> ${CMAKE_SOURCE_DIR}
                  ${COTREG_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/stored_rotation_search)
-set_tests_properties(Cli.RegisterRunsTheModelFilesStoredRotationSearch PROPERTIES TIMEOUT 300)
+set_tests_properties(Cli.RegisterRunsTheModelFilesStoredRotationSearch PROPERTIES TIMEOUT ${COTREG_CLI_TEST_TIMEOUT})
 add_test(NAME Cli.BadInputFailsWithAnErrorNamingTheFile
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_test.sh $<TARGET_FILE:cotreg> ${CMAKE_SOURCE_DIR}
                  ${COTREG_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/bad_input)
@@ -10,4 +12,4 @@ set_tests_properties(Cli.BadInputFailsWithAnErrorNamingTheFile PROPERTIES TIMEOU
 add_test(NAME Cli.EverySubcommandRunsAndReadsTheFilesTheOthersWrite
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/workflow_test.sh $<TARGET_FILE:cotreg> ${CMAKE_SOURCE_DIR}
                  ${COTREG_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/workflow)
-set_tests_properties(Cli.EverySubcommandRunsAndReadsTheFilesTheOthersWrite PROPERTIES TIMEOUT 300)
+set_tests_properties(Cli.EverySubcommandRunsAndReadsTheFilesTheOthersWrite PROPERTIES TIMEOUT ${COTREG_CLI_TEST_TIMEOUT})

@@ -13,6 +13,7 @@ FRAG=$DATA/3dmatch/fragments/7-scenes-redkitchen
 rm -rf "$WORK" && mkdir -p "$WORK"
 fail() { echo "FAIL: $*" >&2; exit 1; }
 export OMP_WAIT_POLICY=PASSIVE
+V="--voxel 0.05"  # FPFH at 5 cm: the wiring is the point, and 4x fewer points (a coverage build is ~200x slower)
 # last_json FILE KEY...: a value of the JSON summary (the last line of FILE) by its path of keys
 last_json() {
   local f=$1; shift
@@ -27,7 +28,7 @@ awk '$2 == 0 && $3 == 6 { for (i = 8; i <= 23; i++) printf "%s%s", $i, (i % 4 ==
 [ "$(wc -l < "$WORK/gt.txt")" = 4 ] || fail "could not read the ground truth of 6 -> 0: $(cat "$WORK/gt.txt")"
 
 # register: FPFH + RANSAC + ICP with the ground truth; the pose file, the correspondences.
-"$BIN" register "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" --gt "$WORK/gt.txt" --refine icp \
+"$BIN" register "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" --gt "$WORK/gt.txt" --refine icp $V \
     --out "$WORK/T.txt" --save-corr "$WORK/corr.npy" --threads 2 --json > "$WORK/register.txt" \
     || fail "register exited $?: $(tail -3 "$WORK/register.txt")"
 [ "$(last_json "$WORK/register.txt" ok)" = true ] || fail "register: not ok: $(tail -1 "$WORK/register.txt")"
@@ -46,8 +47,8 @@ n=$(last_json "$WORK/register.txt" matches n)
 # convert the dataset to a pair list; eval of the list gives the dataset's poses (first 2 pairs).
 "$BIN" convert "$DATA/3dmatch" "$WORK/pairs.txt" > "$WORK/convert.txt" || fail "convert exited $?"
 [ "$(grep -vc '^#' "$WORK/pairs.txt")" = 5 ] || fail "convert: expected 5 pairs: $(cat "$WORK/pairs.txt")"
-"$BIN" eval "$DATA/3dmatch" --limit 2 --threads 2 --json --out "$WORK/eval_ds" > "$WORK/eval_ds.txt" || fail "eval (dataset) exited $?"
-"$BIN" eval "$WORK/pairs.txt" --limit 2 --threads 2 --json --out "$WORK/eval_list" > "$WORK/eval_list.txt" || fail "eval (list) exited $?"
+"$BIN" eval "$DATA/3dmatch" --limit 2 $V --threads 2 --json --out "$WORK/eval_ds" > "$WORK/eval_ds.txt" || fail "eval (dataset) exited $?"
+"$BIN" eval "$WORK/pairs.txt" --limit 2 $V --threads 2 --json --out "$WORK/eval_list" > "$WORK/eval_list.txt" || fail "eval (list) exited $?"
 for f in results.json results.md; do
   [ -s "$WORK/eval_ds/$f" ] || fail "eval: no $f"
 done
@@ -62,7 +63,7 @@ for x, y in zip(a, b):
 PY
 
 # eval --table with a one-pass model and FPFH on the first pair; a rerun resumes (same table).
-"$BIN" eval "$DATA/3dmatch" --table --limit 1 --model "$SRC/models/cotreg-cpu-small-v1t.bin" --matchers cot \
+"$BIN" eval "$DATA/3dmatch" --table --limit 1 $V --model "$SRC/models/cotreg-cpu-small-v1t.bin" --matchers cot \
     --threads 2 --out "$WORK/table" > "$WORK/table.txt" || fail "eval --table exited $?: $(tail -3 "$WORK/table.txt")"
 for f in table.md table.json pairs.jsonl; do
   [ -s "$WORK/table/$f" ] || fail "eval --table: no $f"
@@ -70,7 +71,7 @@ done
 grep -q "COTReg .* (ours, COT)" "$WORK/table/table.md" || fail "eval --table: no COT row"
 grep -q "FPFH" "$WORK/table/table.md" || fail "eval --table: no FPFH row"
 cp "$WORK/table/table.json" "$WORK/table_first.json"
-"$BIN" eval "$DATA/3dmatch" --table --limit 1 --model "$SRC/models/cotreg-cpu-small-v1t.bin" --matchers cot \
+"$BIN" eval "$DATA/3dmatch" --table --limit 1 $V --model "$SRC/models/cotreg-cpu-small-v1t.bin" --matchers cot \
     --threads 2 --out "$WORK/table" > "$WORK/table2.txt" || fail "eval --table (resumed) exited $?"
 /usr/bin/python3 - "$WORK/table_first.json" "$WORK/table/table.json" <<'PY' || fail "eval --table: the resumed table differs"
 import json, sys
@@ -83,7 +84,7 @@ PY
     > "$WORK/crops.txt" || fail "crops exited $?"
 [ "$(grep -vc '^#' "$WORK/crops/pairs.txt")" = 2 ] || fail "crops: expected 2 pairs: $(cat "$WORK/crops/pairs.txt")"
 [ -s "$WORK/crops/crops.json" ] || fail "crops: no manifest"
-rc=0; "$BIN" eval "$WORK/crops/pairs.txt" --json --out "$WORK/eval_crops" > "$WORK/eval_crops.txt" || rc=$?
+rc=0; "$BIN" eval "$WORK/crops/pairs.txt" $V --json --out "$WORK/eval_crops" > "$WORK/eval_crops.txt" || rc=$?
 [ "$rc" = 0 ] || fail "eval of the crop list exited $rc"
 [ "$(last_json "$WORK/eval_crops.txt" pairs)" = 2 ] || fail "eval of the crop list: $(tail -1 "$WORK/eval_crops.txt")"
 
@@ -110,7 +111,7 @@ grep -q '"status"' "$WORK/register_model.txt" || fail "register --model: no JSON
 cmp -s "$WORK/train/model.bin" "$WORK/retuned.bin" && fail "retune: the file is unchanged"
 
 # demo with a one-pass model: both rows, the learned one registered as the FPFH one.
-"$BIN" demo --data "$DATA" --model "$SRC/models/cotreg-cpu-small-v1t.bin" --threads 2 --json > "$WORK/demo.txt" \
+"$BIN" demo --data "$DATA" --model "$SRC/models/cotreg-cpu-small-v1t.bin" $V --threads 2 --json > "$WORK/demo.txt" \
     || fail "demo exited $?: $(tail -3 "$WORK/demo.txt")"
 grep -q "== FPFH" "$WORK/demo.txt" || fail "demo: no FPFH row"
 grep -q "== COTReg" "$WORK/demo.txt" || fail "demo: no COTReg row: $(cat "$WORK/demo.txt")"
