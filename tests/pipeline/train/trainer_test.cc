@@ -124,6 +124,35 @@ TEST(Trainer, APosedCloudBeyondTheVoxelGridIsNamed) {
   }
 }
 
+// augment_noise on a posed pair (the shipped recipes use 2.5 mm): after voxelising, each cloud
+// gets its own Gaussian noise of that sigma, clamped at 3 sigma, and the ground truth is untouched.
+TEST(Trainer, PosedPairNoiseHasItsSigmaPerCloudAndLeavesTheGroundTruth) {
+  const test::TempDir dir("trainer_noise");
+  PointCloud cloud;
+  cloud.points = PointsF::Random(3000, 3) * 2.0f;
+  ply_write(dir.file("a.ply"), cloud);
+  TrainItem item;
+  item.source = item.target = dir.file("a.ply");
+  item.T(0, 3) = 0.5;
+  TrainConfig c = tiny_train_config();
+  c.augment_rotation_deg = 0;
+  c.max_points = 0;
+  const TrainSample plain = train_sample_make(c, item, 0);
+  c.augment_noise = 0.01;
+  const TrainSample noisy = train_sample_make(c, item, 0);
+  ASSERT_EQ(noisy.source.rows(), plain.source.rows());
+  ASSERT_GT(plain.source.rows(), 500);
+  EXPECT_TRUE(noisy.T == plain.T);
+  for (const auto& [a, b] : {std::pair{&plain.source, &noisy.source}, std::pair{&plain.target, &noisy.target}}) {
+    const Eigen::ArrayXXf d = (*b - *a).array();
+    EXPECT_LE(d.abs().maxCoeff(), 3 * 0.01 + 1e-6);
+    const double rms = std::sqrt(d.square().mean());
+    EXPECT_NEAR(rms, 0.01, 0.0005);  // a clamped normal's RMS is 0.986 sigma; 3 x 1000s of draws
+    EXPECT_NEAR(d.mean(), 0.0, 0.0005);
+  }
+  EXPECT_FALSE((noisy.source - plain.source).isApprox(noisy.target - plain.target));  // independent draws
+}
+
 TEST(Trainer, SamplesAreDeterministicPerEpoch) {
   const TrainConfig c = tiny_train_config();
   const std::vector<TrainItem> items = train_items(c);
