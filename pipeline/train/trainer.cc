@@ -257,6 +257,7 @@ std::vector<TrainItem> train_items(const TrainConfig& c) {
   for (const auto& s : c.scans) {
     const std::string path = resolve(c, s);
     if (!io_is_file(path)) throw Error(path + ": scan not found");
+    refuse_validation_fragment(path);  // a crop of a validation fragment is validation data too
     const auto n = c.scan_crops.find(s);
     for (int k = 0; k < (n == c.scan_crops.end() ? c.crops_per_scan : n->second); ++k) {
       TrainItem it;
@@ -269,10 +270,7 @@ std::vector<TrainItem> train_items(const TrainConfig& c) {
     }
   }
   for (const TrainItem& it : items) {
-    if (it.generated) {  // a crop of a validation fragment is validation data too
-      refuse_validation_fragment(it.scan);
-      continue;
-    }
+    if (it.generated) continue;  // its scan was checked above, once
     for (const std::string& p : {it.source, it.target}) {
       if (!io_is_file(p)) throw Error(p + ": cloud not found");
       refuse_validation_fragment(p);

@@ -5,7 +5,7 @@
 # eval --table and its resume;
 # crops -> eval of the crop list; train (a tiny config, 2 steps) -> register --model with the
 # result -> retune; demo with a one-pass model. The library under each is tested in the gtest
-# binaries; this checks the wiring (flags, outputs, exit codes). ~20 s on 2 cores.
+# binaries; this checks the wiring (flags, outputs, exit codes). ~2 s on 2 cores (FPFH at 5 cm).
 # Usage: workflow_test.sh COTREG_BIN SOURCE_DIR DATA_DIR WORK_DIR
 set -euo pipefail
 BIN=$1 SRC=$2 DATA=$3 WORK=$4
