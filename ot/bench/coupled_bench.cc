@@ -11,6 +11,9 @@
 //                                  iterations, plain entropy, cold
 //   BM_SinkhornIterate_Eps01/N/t   the inner loop alone (the fused dense sweep), time per iteration
 //   BM_KernelRead/N                one GEMV over an (N, N) double kernel: the sweep's floor
+//   BM_SweepProducts_{Double,FloatStored}/N  the fused sweep's two products per 8-row block with
+//                                  the kernel stored in double (Eigen, as the solver) or in float
+//                                  with double sums (AVX-512): would float storage lower the floor?
 //   BM_HalfStep_{U,V}/N/threads    one dense LSE half-step (entries per second)
 //   BM_ExpFlush{,Libm}/n           exp_flush (exp_avx512 or pexp, masked) and exp_flush_libm (glibc
 //                                  exp per entry) on n doubles in [-750, 5] (entries per second)
@@ -29,6 +32,9 @@
 #include <omp.h>
 #endif
 
+#ifdef __AVX512F__
+#include <immintrin.h>
+#endif
 #include <map>
 #include <random>
 
@@ -238,6 +244,60 @@ void BM_KernelRead(benchmark::State& st) {
 }
 void BM_Sinkhorn_Eps001(benchmark::State& st) { sinkhorn_bench(st, 0.001); }
 
+// The fused sweep's memory-bound core without its exps and logs (fused_iteration, ot/sinkhorn.cc):
+// per block of 8 kernel rows, s = Kr_b^T v~ and then acc += Kr_b w from the same rows, still in
+// L1 (w depends on s, so the second product is a second pass). Double: the solver's own Eigen
+// calls. FloatStored: the kernel rounded to float (half the bytes) and summed in double, each
+// entry converted on load in both passes (AVX-512; skipped without it). A measurement of the
+// idea, not a solver path: docs/benchmarks.md, ot/, "Session 25".
+template <bool kFloat>
+void sweep_products_bench(benchmark::State& st) {
+  const long n = st.range(0), B = 8;
+  set_threads(1);
+  const Mat<double> Kd = Mat<double>::Random(n, n).cwiseAbs();  // (M, N) = Kr: rows of K are its columns
+  const Mat<float> Kf = Kd.cast<float>();
+  const Vec<double> v = Vec<double>::Random(n).cwiseAbs(), w = Vec<double>::Random(n).cwiseAbs();
+  Vec<double> s(n), acc(n);
+#ifndef __AVX512F__
+  if constexpr (kFloat) {
+    st.SkipWithError("needs AVX-512");
+    return;
+  }
+#endif
+  for (auto _ : st) {
+    acc.setZero();
+    for (long ib = 0; ib < n; ib += B) {
+      if constexpr (!kFloat) {
+        s.segment(ib, B).noalias() = Kd.middleCols(ib, B).transpose() * v;
+        acc.noalias() += Kd.middleCols(ib, B) * w.segment(ib, B);
+      } else {
+#ifdef __AVX512F__
+        const float* K = Kf.data() + ib * n;  // column ib + k at K + k n
+        __m512d sk[8];
+        for (long k = 0; k < B; ++k) sk[k] = _mm512_setzero_pd();
+        for (long j = 0; j + 8 <= n; j += 8) {
+          const __m512d vj = _mm512_loadu_pd(v.data() + j);
+          for (long k = 0; k < B; ++k) sk[k] = _mm512_fmadd_pd(_mm512_cvtps_pd(_mm256_loadu_ps(K + k * n + j)), vj, sk[k]);
+        }
+        for (long k = 0; k < B; ++k) s[ib + k] = _mm512_reduce_add_pd(sk[k]);
+        for (long j = 0; j + 8 <= n; j += 8) {
+          __m512d a = _mm512_loadu_pd(acc.data() + j);
+          for (long k = 0; k < B; ++k)
+            a = _mm512_fmadd_pd(_mm512_cvtps_pd(_mm256_loadu_ps(K + k * n + j)), _mm512_set1_pd(w[ib + k]), a);
+          _mm512_storeu_pd(acc.data() + j, a);
+        }
+#endif
+      }
+    }
+    benchmark::DoNotOptimize(s.data());
+    benchmark::DoNotOptimize(acc.data());
+    benchmark::ClobberMemory();
+  }
+  st.counters["per_sweep_s"] = benchmark::Counter(double(st.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+void BM_SweepProducts_Double(benchmark::State& st) { sweep_products_bench<false>(st); }
+void BM_SweepProducts_FloatStored(benchmark::State& st) { sweep_products_bench<true>(st); }
+
 void half_step_bench(benchmark::State& st, bool u) {
   const long n = st.range(0);
   set_threads(int(st.range(1)));
@@ -312,6 +372,8 @@ BENCHMARK(BM_Sinkhorn_Eps01)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRe
 BENCHMARK(BM_SinkhornPot)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_SinkhornIterate_Eps01)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_KernelRead)->ArgsProduct({{128, 256, 512, 1024, 2048}})->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_SweepProducts_Double)->ArgsProduct({{256, 512, 1024}})->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_SweepProducts_FloatStored)->ArgsProduct({{256, 512, 1024}})->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_Sinkhorn_Eps001)->Apply(sizes)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_HalfStep_U)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_HalfStep_V)->Apply(sizes)->Unit(benchmark::kMicrosecond)->UseRealTime();
