@@ -404,6 +404,44 @@ TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
   fs::remove_all(part.out_dir);
 }
 
+// A training step gives the same bits on one and two threads: every parallel loop of the step
+// (KPConv, norms, GEMMs, distances, reductions, attention) owns its outputs or merges in a fixed
+// order. The widths and points are raised above the ops' threading thresholds (65 536 entries),
+// so their parallel paths run: stage 0 holds about 2 x 2000 points x 32 channels.
+TEST(Trainer, OneAndTwoThreadsTrainTheSameWeightsBitForBit) {
+  TrainConfig c = tiny_train_config();
+  c.model.backbone.first_feats = 32;
+  c.model.backbone.bottleneck = 64;
+  c.model.backbone.pyramid.first_voxel = 0.08;
+  c.crop.voxel = 0.08;
+  c.max_points = 2500;
+  const auto run_with = [&](int threads, const std::string& name) {
+    const test::OmpThreads scope(threads);
+    TrainRunOptions o;
+    o.out_dir = temp_dir(name);
+    o.max_steps = 2;
+    o.progress = false;
+    return train_run(c, o);
+  };
+  const TrainResult one = run_with(1, "threads1"), two = run_with(2, "threads2");
+  ASSERT_EQ(one.log.size(), 2u);
+  ASSERT_EQ(two.log.size(), 2u);
+  for (size_t k = 0; k < one.log.size(); ++k) {
+    EXPECT_EQ(one.log[k].pair, two.log[k].pair);
+    EXPECT_EQ(one.log[k].loss.total, two.log[k].loss.total) << "step " << k;
+    EXPECT_EQ(one.log[k].grad_norm, two.log[k].grad_norm) << "step " << k;
+  }
+  const nn::Checkpoint a = nn::checkpoint_load(one.checkpoint), b = nn::checkpoint_load(two.checkpoint);
+  ASSERT_EQ(a.params.size(), b.params.size());
+  for (size_t k = 0; k < a.params.size(); ++k) EXPECT_EQ(a.params[k].values, b.params[k].values) << a.params[k].name;
+  ASSERT_EQ(a.optimizer_state.size(), b.optimizer_state.size());
+  for (size_t k = 0; k < a.optimizer_state.size(); ++k)
+    EXPECT_EQ(a.optimizer_state[k].values, b.optimizer_state[k].values) << a.optimizer_state[k].name;
+  EXPECT_EQ(io_read_file(one.model_file), io_read_file(two.model_file));
+  fs::remove_all(fs::path(one.checkpoint).parent_path());
+  fs::remove_all(fs::path(two.checkpoint).parent_path());
+}
+
 // Parameter averaging is a shadow of the run: the steps (losses, last iterate) are those of a run
 // without it, model.bin holds the checkpoint's averages, and a killed run resumes to the same
 // average bit for bit.
