@@ -516,6 +516,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   const std::string model_path = (fs::path(opts.out_dir) / "model.bin").string();
   const std::string csv_path = (fs::path(opts.out_dir) / "train_log.csv").string();
   const std::string val_path = (fs::path(opts.out_dir) / "validation.csv").string();
+  const std::string val_png = (fs::path(opts.out_dir) / "validation.png").string();
   const std::string curves_path = (fs::path(opts.out_dir) / "train_curves.png").string();
   ValidationOptions vopts = c.validation;
   if (vopts.enabled() && !fs::path(vopts.dataset).is_absolute())
@@ -551,26 +552,80 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
     if (averaging) nn::checkpoint_restore_average(ck, average);
     start = ck.step;
   }
-  io_write_file_atomic((fs::path(opts.out_dir) / "config.json").string(), config_text + "\n");
+  const auto wrote = [&](const std::string& path) {
+    if (opts.after_write) opts.after_write(path);
+  };
+  const std::string config_path = (fs::path(opts.out_dir) / "config.json").string();
+  io_write_file_atomic(config_path, config_text + "\n");
+  wrote(config_path);
   std::vector<std::string> csv = csv_keep(csv_path, start);
   // Validation rows after step `start` are recomputed by this run.
   std::vector<std::string> val_csv = csv_keep(val_path, start + 1);
   std::vector<TrainValidationLog> val_all = validation_rows(val_csv);
 
+  // The log goes first, the checkpoint last: a run killed between the two writes leaves log rows
+  // beyond the checkpoint, which the resumed run drops and recomputes (csv_keep). The other order
+  // would leave a checkpoint ahead of its log, and the rows in between would never be written.
   int64_t saved_step = opts.resume ? start : -1;  // the step checkpoint.bin now holds (-1: none of this run)
   auto save = [&](int64_t step_done) {
-    saved_step = step_done;
+    std::string text = std::string(kCsvHeader) + "\n";
+    for (const auto& l : csv) text += l + "\n";
+    io_write_file_atomic(csv_path, text);
+    wrote(csv_path);
+    if (!csv.empty()) {
+      train_log_plot(csv_path, curves_path);  // the loss curves so far
+      wrote(curves_path);
+    }
     const int64_t epoch = step_done / steps_per_epoch;
     nn::Checkpoint ck = nn::checkpoint_capture(state, &opt, step_done, epoch, config_text, "");
     if (averaging) nn::checkpoint_capture_average(ck, average);
     nn::checkpoint_save(ckpt_path, ck);
-    std::string text = std::string(kCsvHeader) + "\n";
-    for (const auto& l : csv) text += l + "\n";
-    io_write_file_atomic(csv_path, text);
-    if (!csv.empty()) train_log_plot(csv_path, curves_path);  // the loss curves so far
+    saved_step = step_done;
+    wrote(ckpt_path);
   };
-
+  // Validation after `done` steps (the weights of now, averaged if averaging): a row of
+  // validation.csv and the plot of every row.
   TrainResult res;
+  const auto validate = [&](int64_t done) {
+    if (opts.progress) std::fprintf(stderr, "\n");
+    TrainValidationLog v;
+    v.step = done;
+    v.epoch = done / steps_per_epoch;
+    if (averaging) nn::param_average_swap(average);  // score the averaged weights (model.bin's)
+    v.result = train_validate(model, vopts);
+    if (averaging) nn::param_average_swap(average);
+    val_csv.push_back(validation_line(v));
+    val_all.push_back(v);
+    std::string text = std::string(kValidationHeader) + "\n";
+    for (const auto& l : val_csv) text += l + "\n";
+    io_write_file_atomic(val_path, text);
+    wrote(val_path);
+    if (opts.progress) {
+      std::fprintf(stderr, "[validation after step %lld] %d pairs: IR %.3f FMR %.3f, %d with RMSE < 0.2 m", static_cast<long long>(done),
+                   v.result.evaluated, v.result.mean_ir, v.result.fmr, v.result.success_rmse);
+      if (v.result.rr_official >= 0)
+        std::fprintf(stderr, ", RR %.3f (%d/%d)", v.result.rr_official, v.result.rr_succeeded, v.result.rr_counted);
+      std::fprintf(stderr, " (%.1f s)\n", v.result.seconds);
+    }
+    validation_plot(val_all, val_png);
+    wrote(val_png);
+    res.validation.push_back(std::move(v));
+  };
+  const auto validation_point = [&](int64_t done) {
+    return vopts.enabled() && done > 0 &&
+           ((done % steps_per_epoch == 0 && (done / steps_per_epoch) % vopts.every_epochs == 0) || done == stop);
+  };
+  // A run killed after its checkpoint but before that step's validation row: validate now, with
+  // the checkpoint's weights, as the uninterrupted run did (validation reads no training randomness).
+  // A run killed between validation.csv and its plot: the plot of the kept rows, drawn again.
+  if (opts.resume && validation_point(start) &&
+      std::none_of(val_all.begin(), val_all.end(), [&](const TrainValidationLog& v) { return v.step == start; })) {
+    validate(start);
+  } else if (opts.resume && vopts.enabled() && !val_all.empty()) {
+    validation_plot(val_all, val_png);
+    wrote(val_png);
+  }
+
   const auto t_start = std::chrono::steady_clock::now();
   std::vector<int64_t> order;
   int64_t order_epoch = -1;
@@ -629,30 +684,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
     const int64_t done = s + 1;
     const bool epoch_end = done % steps_per_epoch == 0;
     if (epoch_end || done == stop || (c.checkpoint_every > 0 && done % c.checkpoint_every == 0)) save(done);
-    const int64_t epochs_done = done / steps_per_epoch;
-    if (vopts.enabled() && ((epoch_end && epochs_done % vopts.every_epochs == 0) || done == stop)) {
-      if (opts.progress) std::fprintf(stderr, "\n");
-      TrainValidationLog v;
-      v.step = done;
-      v.epoch = epochs_done;
-      if (averaging) nn::param_average_swap(average);  // score the averaged weights (model.bin's)
-      v.result = train_validate(model, vopts);
-      if (averaging) nn::param_average_swap(average);
-      val_csv.push_back(validation_line(v));
-      val_all.push_back(v);
-      std::string text = std::string(kValidationHeader) + "\n";
-      for (const auto& l : val_csv) text += l + "\n";
-      io_write_file_atomic(val_path, text);
-      if (opts.progress) {
-        std::fprintf(stderr, "[validation after step %lld] %d pairs: IR %.3f FMR %.3f, %d with RMSE < 0.2 m", static_cast<long long>(done),
-                     v.result.evaluated, v.result.mean_ir, v.result.fmr, v.result.success_rmse);
-        if (v.result.rr_official >= 0)
-          std::fprintf(stderr, ", RR %.3f (%d/%d)", v.result.rr_official, v.result.rr_succeeded, v.result.rr_counted);
-        std::fprintf(stderr, " (%.1f s)\n", v.result.seconds);
-      }
-      validation_plot(val_all, (fs::path(opts.out_dir) / "validation.png").string());
-      res.validation.push_back(std::move(v));
-    }
+    if (validation_point(done)) validate(done);
     if (opts.progress) {
       const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
       const double per = elapsed / static_cast<double>(done - start);
@@ -667,9 +699,11 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   if (averaging) {
     res.model_last_file = (fs::path(opts.out_dir) / "model_last.bin").string();
     cotreg_model_save(res.model_last_file, model);
+    wrote(res.model_last_file);
     nn::param_average_swap(average);  // training is over: the model now holds the averages
   }
   cotreg_model_save(model_path, model);
+  wrote(model_path);
   res.steps = std::max(start, stop);
   res.epochs_done = res.steps / steps_per_epoch;
   res.checkpoint = ckpt_path;

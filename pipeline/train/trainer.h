@@ -16,6 +16,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -113,6 +114,9 @@ struct TrainRunOptions {
   bool resume = false;     // continue from out_dir/checkpoint.bin
   int64_t max_steps = -1;  // stop after this many optimiser steps in total (-1: all epochs)
   bool progress = true;    // progress line with loss parts and ETA on stderr
+  // Called with each file's path right after the run wrote it (atomically). Tests throw from it
+  // to stop a run between two writes, as a kill would (Trainer.AKillBetweenAnyTwoFileWrites...).
+  std::function<void(const std::string& path)> after_write;
 };
 
 struct TrainStepLog {

@@ -550,8 +550,79 @@ TEST(Trainer, ValidationEachEpochLeavesTrainingUnchanged) {
   const TrainResult c = train_run(with, oc);
   ASSERT_EQ(c.log.size(), 2u);
   EXPECT_EQ(c.log[1].loss.total, a.log[3].loss.total);
-  EXPECT_EQ(c.validation.size(), 1u);
+  // The checkpoint's step 2 ends an epoch, and its validation row is missing: validated on resume
+  // from the checkpoint's weights, so validation.csv holds what the validated run's holds.
+  ASSERT_EQ(c.validation.size(), 2u);
+  EXPECT_EQ(c.validation[0].step, 2);
+  EXPECT_EQ(without_seconds(io_read_file(oc.out_dir + "/validation.csv")), without_seconds(vcsv));
   for (const auto& d : {o.out_dir, ov.out_dir, ok.out_dir, oc.out_dir}) fs::remove_all(d);
+  fs::remove(list);
+}
+
+
+// A run killed between any two of its file writes resumes to the files of the uninterrupted run:
+// the train log, validation.csv (but for their seconds columns), both plots, the checkpoint and
+// model.bin. Each kill is the after_write hook throwing right after the k-th write, for every k.
+TEST(Trainer, AKillBetweenAnyTwoFileWritesResumesToTheUninterruptedRunsFiles) {
+  TrainConfig c = tiny_train_config();
+  c.checkpoint_every = 1;
+  const std::string cloud = std::string(COTREG_DATA_DIR) + "/single_scans_unposed/sunrgbd_000017_view.ply";
+  const std::string list = temp_dir("kill_list") + ".txt";
+  io_write_file_atomic(list, cloud + " " + cloud + " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n");
+  c.validation.dataset = list;
+  // The CSVs without their seconds column (train_log.csv: the 10th of 11, validation.csv: the last).
+  const auto without_column = [](const std::string& csv, size_t drop) {
+    std::string out;
+    for (std::string_view line : io_split_lines(csv)) {
+      size_t col = 0;
+      for (std::string_view field : io_split_tokens(line, true))
+        if (col++ != drop) out += std::string(field) + ",";
+      out += "\n";
+    }
+    return out;
+  };
+  const auto log_of = [&](const std::string& dir) { return without_column(io_read_file(dir + "/train_log.csv"), 9); };
+  const auto val_of = [&](const std::string& dir) { return without_column(io_read_file(dir + "/validation.csv"), 10); };
+  TrainRunOptions full;
+  full.out_dir = temp_dir("kill_full");
+  full.max_steps = 4;
+  full.progress = false;
+  std::vector<std::string> writes;
+  full.after_write = [&](const std::string& path) { writes.push_back(fs::path(path).filename().string()); };
+  train_run(c, full);
+  // config, then per step log + curves + checkpoint, validation csv + png after steps 2 and 4, model.
+  ASSERT_EQ(writes.size(), 1u + 4 * 3 + 2 * 2 + 1);
+  EXPECT_EQ(writes[1], "train_log.csv");
+  EXPECT_EQ(writes[3], "checkpoint.bin");
+  EXPECT_EQ(writes.back(), "model.bin");
+  const auto read = [](const std::string& dir, const std::string& name) { return io_read_file(dir + "/" + name); };
+
+  struct Killed {};
+  for (size_t k = 1; k < writes.size(); ++k) {
+    TrainRunOptions o = full;
+    o.out_dir = temp_dir("kill_" + std::to_string(k));
+    size_t n = 0;
+    o.after_write = [&](const std::string&) {
+      if (++n == k) throw Killed{};
+    };
+    EXPECT_THROW(train_run(c, o), Killed) << "write " << k;
+    o.after_write = nullptr;
+    o.resume = io_is_file(o.out_dir + "/checkpoint.bin");  // killed before the first: start afresh
+    train_run(c, o);
+    SCOPED_TRACE("killed after write " + std::to_string(k) + " (" + writes[k - 1] + ")");
+    EXPECT_EQ(log_of(o.out_dir), log_of(full.out_dir));
+    EXPECT_EQ(val_of(o.out_dir), val_of(full.out_dir));
+    EXPECT_EQ(read(o.out_dir, "validation.png"), read(full.out_dir, "validation.png"));
+    EXPECT_EQ(read(o.out_dir, "train_curves.png"), read(full.out_dir, "train_curves.png"));
+    EXPECT_EQ(read(o.out_dir, "model.bin"), read(full.out_dir, "model.bin"));
+    const nn::Checkpoint a = nn::checkpoint_load(o.out_dir + "/checkpoint.bin");
+    const nn::Checkpoint b = nn::checkpoint_load(full.out_dir + "/checkpoint.bin");
+    EXPECT_EQ(a.step, b.step);
+    ASSERT_EQ(a.params.size(), b.params.size());
+    for (size_t p = 0; p < a.params.size(); ++p) EXPECT_EQ(a.params[p].values, b.params[p].values) << a.params[p].name;
+    fs::remove_all(o.out_dir);
+  }
+  fs::remove_all(full.out_dir);
   fs::remove(list);
 }
 
