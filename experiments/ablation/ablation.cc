@@ -260,8 +260,11 @@ int main(int argc, char** argv) {
   };
   // The matched pair of train_pe.sh, when present, is used without flags (so `make experiments`
   // and run.sh produce the same rows); the note names its step counts from the training logs.
+  // Its runs go to results/ablation_retrained/: the pair is not in the repository, so a clone's
+  // run (the shipped model's rows only) must find results/ablation/ holding its own config.
   const std::string tmp = std::string(COTREG_SOURCE_DIR) + "/experiments/results/ablation/tmp/train_pe_";
   if (cotreg::io_is_file(tmp + "on/model.bin") && cotreg::io_is_file(tmp + "off/model.bin")) {
+    def.folder = "ablation_retrained";
     a.model_pe_on = tmp + "on/model.bin";
     a.model_pe_off = tmp + "off/model.bin";
     auto steps = [](const std::string& log) {

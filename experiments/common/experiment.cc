@@ -165,6 +165,8 @@ std::string experiment_default_model() {
   return found.empty() ? "" : found.back();
 }
 
+std::string experiment_model_name(const std::string& model_path) { return fs::path(model_path).stem().string(); }
+
 std::string experiment_command_line(const Experiment& e) {
   std::string s;
   for (const std::string& a : e.argv) s += (s.empty() ? "" : " ") + shell_quote(a);
@@ -256,7 +258,7 @@ int experiment_main(int argc, char** argv, const ExperimentDef& def) {
     if (e.args.threads > 0) omp_set_num_threads(e.args.threads);
 #endif
     if (e.args.out_dir.empty())  // full-scale runs get their own folder, so they never meet the small one
-      e.args.out_dir = (fs::path(COTREG_SOURCE_DIR) / "experiments" / "results" / (def.name + (e.args.full ? "_full" : ""))).string();
+      e.args.out_dir = (fs::path(COTREG_SOURCE_DIR) / "experiments" / "results" / ((def.folder.empty() ? def.name : def.folder) + (e.args.full ? "_full" : ""))).string();
     e.dir = e.args.out_dir;
     COTREG_CHECK(io_is_dir(e.args.data_dir), "--data: no such folder '" << e.args.data_dir << "'");
     e.config = def.config ? def.config() : nlohmann::json::object();

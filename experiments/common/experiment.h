@@ -51,7 +51,7 @@ namespace cotreg {
 struct ExperimentArgs {
   std::string data_dir;     // default COTREG_DATA_DIR
   std::string model_path;   // default experiment_default_model()
-  std::string out_dir;      // default <source>/experiments/results/<name> (<name>_full with --full)
+  std::string out_dir;      // default <source>/experiments/results/<name or folder> (+ "_full" with --full)
   bool full = false;        // full scale (every pair / setting); default small scale
   int limit = 0;            // at most N items (0 = the scale's default)
   uint64_t seed = 0;        // every random choice of the experiment derives from it
@@ -74,6 +74,7 @@ struct Experiment {
 
 struct ExperimentDef {
   std::string name;         // results/<name>, also the binary's description header
+  std::string folder;       // results/<folder> instead, when set (ablation: its retrained-pair runs)
   std::string description;
   std::function<void(CLI::App&)> add_options;  // the experiment's own flags (may be empty)
   std::function<nlohmann::json()> config;      // its settings after parsing (may be empty)
@@ -104,6 +105,7 @@ std::string experiment_git_commit();       // HEAD of the source tree ("unknown"
 bool experiment_git_dirty();               // uncommitted changes to tracked files
 nlohmann::json experiment_machine();       // nproc, cpu model, hostname, date (UTC)
 std::string experiment_default_model();    // newest <source>/models/cotreg-*.bin ("" if none)
+std::string experiment_model_name(const std::string& model_path);  // its file stem: "cotreg-cpu-wide-v2ts"
 std::string experiment_command_line(const Experiment& e);  // shell-quoted argv
 
 // ---- registration rows (a "method" = a table row: FPFH+RANSAC or the learned model)

@@ -118,7 +118,7 @@ int main(int argc, char** argv) {
 
     std::vector<Method> methods;
     methods.push_back(method_fpfh("FPFH + RANSAC (ours)", voxel, e.args.seed));
-    methods.push_back(method_learned("COTReg cpu-small (ours)", e.args.model_path, 5000, 0.05, 1.0, e.args.seed));
+    methods.push_back(method_learned("COTReg " + experiment_model_name(e.args.model_path) + " (ours)", e.args.model_path, 5000, 0.05, 1.0, e.args.seed));
     std::vector<ExperimentPair> todo;
     for (const CsPair& p : pairs) {
       ExperimentPair x;

@@ -169,7 +169,7 @@ int main(int argc, char** argv) {
     std::vector<Method> methods;
     methods.push_back(method_fpfh("FPFH + RANSAC (ours)", voxel, e.args.seed));
     if (!no_learned) {
-      Method m = method_learned("COTReg cpu-small, indoor 5 cm model (ours)", e.args.model_path, 0, 0.30, 1.0, e.args.seed);
+      Method m = method_learned("COTReg " + experiment_model_name(e.args.model_path) + ", indoor 5 cm model (ours)", e.args.model_path, 0, 0.30, 1.0, e.args.seed);
       m.scale = m.reg.model->config.backbone.pyramid.first_voxel / voxel;
       m.reg.learned.ransac.max_correspondence_distance = 0.30 * m.scale;  // 30 cm in the metric frame
       methods.push_back(std::move(m));
