@@ -127,7 +127,11 @@ std::string experiment_git_commit() {
 }
 
 bool experiment_git_dirty() {
-  return !run_capture(std::string("git -C '") + COTREG_SOURCE_DIR + "' status --porcelain --untracked-files=no 2>/dev/null").empty();
+  // experiments/results/ is excluded: a run's own outputs (and the earlier experiments of
+  // run_all.sh) are not a change to the code that produced them.
+  return !run_capture(std::string("git -C '") + COTREG_SOURCE_DIR +
+                      "' status --porcelain --untracked-files=no -- . ':(exclude)experiments/results' 2>/dev/null")
+              .empty();
 }
 
 nlohmann::json experiment_machine() {

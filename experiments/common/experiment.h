@@ -102,7 +102,7 @@ std::string experiment_path(const Experiment& e, const std::string& file);  // d
 
 // ---- facts and defaults
 std::string experiment_git_commit();       // HEAD of the source tree ("unknown" without git)
-bool experiment_git_dirty();               // uncommitted changes to tracked files
+bool experiment_git_dirty();               // uncommitted changes to tracked files outside experiments/results/
 nlohmann::json experiment_machine();       // nproc, cpu model, hostname, date (UTC)
 std::string experiment_default_model();    // newest <source>/models/cotreg-*.bin ("" if none)
 std::string experiment_model_name(const std::string& model_path);  // its file stem: "cotreg-cpu-wide-v2ts"
