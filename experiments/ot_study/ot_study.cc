@@ -1,6 +1,7 @@
 // ot_study: the OT-gradient study of issue 7 on real superpoint problems of a trained model.
 //
-//   (a) convergence of Algorithm 1 at the model's (= the paper's) N_O, N_I vs run to convergence:
+//   (a) convergence of Algorithm 1 at the paper's settings (--solver paper, the default; --solver model:
+//       the model file's own) vs run to convergence:
 //       inner fixed-point residual, marginal deviation, objective, outer movement, IR of the
 //       mutual-NN matches;
 //   (b) gradients through the layer: unrolled vs implicit vs envelope (ot/coupled_grad.h) as N_I
@@ -53,7 +54,18 @@ struct StudyArgs {
   uint64_t seed = 0;
   double tol = 1e-9;       // inner tolerance of "run to convergence" (log units)
   int inner_cap = 100000;  // its half-step cap
+  // The solver settings studied on the model's problems: "paper" (default) Algorithm 1 at the
+  // paper's eps 1e-3, tau 5, N_O 20, N_I 100; "model" the options the model file stores (v2ts:
+  // tau 0.05, chosen on held-out crops). The problems (costs, marginals) are the model's either way.
+  std::string solver = "paper";
 };
+
+// The paper's solver (ot::CoupledOtOptions::paper()) with the model's SM switch (xi2 = 0 when off).
+ot::CoupledOtOptions paper_solver(const CotregConfig& c) {
+  ot::CoupledOtOptions o = ot::CoupledOtOptions::paper();
+  if (!c.structural_matching) o.xi2 = 0.0;
+  return o;
+}
 
 // The sweeps; --full widens them.
 struct Sweeps {
@@ -336,7 +348,8 @@ json part_c(Experiment& rec, const CotregModel& model, const CotregForward& fwd,
             const StudyArgs& a, const Sweeps& sw) {
   json runs = json::array();
   for (int n : sw.sizes) {
-    const OtProblem p = ot_study_point_problem(model, fwd, n, a.seed + 17);
+    OtProblem p = ot_study_point_problem(model, fwd, n, a.seed + 17);
+    if (a.solver == "paper") p.options = paper_solver(model.config);
     const ot::CoupledOtOptions& opt = p.options;
     const int count = opt.resolved_outer_count();
     const int s_sqrt = std::max(1, static_cast<int>(std::lround(std::sqrt(double(count)))));
@@ -405,6 +418,7 @@ int run(Experiment& rec, const StudyArgs& a) {
     ag::NoGradGuard no_grad(tape);
     CotregForward f = cotreg_forward(tape, model, src.points, tgt.points, sp.name);
     sp.coarse = ot_study_coarse_problem(model, f);
+    if (a.solver == "paper") sp.coarse.options = paper_solver(model.config);
     sp.truth = ot_study_coarse_truth(model, f, e.T);
     problems.push_back({{"pair", sp.name}, {"benchmark", sp.benchmark}, {"N", sp.coarse.rows()}, {"M", sp.coarse.cols()},
                         {"points", {f.n_src, f.n_tgt}}, {"mu_mean", sp.coarse.mu.mean()}, {"nu_mean", sp.coarse.nu.mean()},
@@ -453,8 +467,13 @@ int main(int argc, char** argv) {
     app.add_option("--parts", a.parts, "which parts to run: any of a, b, c")->capture_default_str();
     app.add_option("--tol", a.tol, "inner tolerance of the converged runs")->capture_default_str();
     app.add_option("--inner-cap", a.inner_cap, "half-step cap of the converged runs")->capture_default_str();
+    app.add_option("--solver", a.solver, "solver settings studied: paper (eps 1e-3, tau 5, N_O 20, N_I 100) or model (the model file's)")
+        ->check(CLI::IsMember({"paper", "model"}))
+        ->capture_default_str();
   };
-  def.config = [&] { return nlohmann::json{{"parts", a.parts}, {"inner_tol", a.tol}, {"inner_cap", a.inner_cap}}; };
+  def.config = [&] {
+    return nlohmann::json{{"parts", a.parts}, {"inner_tol", a.tol}, {"inner_cap", a.inner_cap}, {"solver", a.solver}};
+  };
   def.run = [&](cotreg::Experiment& e) {
     a.data = e.args.data_dir;
     a.model = e.args.model_path;

@@ -174,7 +174,7 @@ std::string gradients_md(const json& r) {
 std::string cost_md(const json& r) {
   std::string md = "## (c) Time and peak memory of each gradient mode\n\n";
   md += "Point-level problems of the first pair: n stage-0 points per cloud (seeded subset) with the model's 32-d "
-        "descriptors and per-point overlap scores, the model's fine-level solver options. One thread. peak: growth of "
+        "descriptors and per-point overlap scores, the studied solver options (--solver: the paper's, or the model's fine level). One thread. peak: growth of "
         "the process's peak resident memory over forward + backward (VmHWM after a reset via /proc/self/clear_refs). "
         "trace: the log-plan checkpoints the forward keeps for the backward. s: checkpoint interval.\n\n"
         "| n | N x M | mode | forward (s) | backward (s) | total (s) | peak (MB) | trace (MB) |\n|---|---|---|---|---|---|---|---|\n";
