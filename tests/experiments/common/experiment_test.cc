@@ -3,9 +3,12 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+
+#include <nlohmann/json.hpp>
 
 #include "common/check.h"
 #include "pipeline/io/datasets.h"
@@ -192,6 +195,35 @@ TEST(Experiment, FormattingHelpers) {
   EXPECT_EQ(fmt(NAN, 2), "-");
   EXPECT_EQ(md_table({"a", "b"}, {{"1", "2"}}), "| a | b |\n|---|---|\n| 1 | 2 |\n");
   EXPECT_THROW(md_table({"a", "b"}, {{"1"}}), Error);
+}
+
+
+// `make experiments` resumes into the committed experiments/results/ folders, and a folder whose
+// run.json holds another config is refused. So the committed small-scale results must be runs
+// of the default model: shipping a new model means re-running them (`--fresh`), else every
+// experiment of `make experiments` stops with "a run with another config" (as after session 18,
+// found in session 25). Full-scale folders (`--full`, never run by `make experiments`) and the
+// ablation's retrained-pair folder are exempt.
+TEST(ExperimentResults, CommittedSmallScaleResultsAreRunsOfTheDefaultModel) {
+  const std::string model = fs::path(experiment_default_model()).filename().string();
+  ASSERT_FALSE(model.empty());
+  int checked = 0;
+  for (const auto& ent : fs::directory_iterator(fs::path(COTREG_SOURCE_DIR) / "experiments" / "results")) {
+    const fs::path run = ent.path() / "run.json";
+    if (!ent.is_directory() || !fs::exists(run)) continue;
+    const nlohmann::json j = nlohmann::json::parse(io_read_file(run.string()));
+    if (j.value("full", false)) continue;
+    ASSERT_TRUE(j.contains("config") && j["config"].contains("model")) << run;
+    // The ablation's runs with its retrained PE pair (experiments/ablation/train_pe.sh, models not
+    // in the repository) go to their own folder, which a clone's `make experiments` never opens.
+    if (!j["config"].value("model_pe_on", std::string()).empty()) continue;
+    std::string binary = "experiment_" + j.value("experiment", std::string("?"));
+    std::replace(binary.begin(), binary.end(), '-', '_');  // ot-study -> experiment_ot_study
+    EXPECT_EQ(fs::path(j["config"]["model"].get<std::string>()).filename().string(), model)
+        << run << ": re-run it with the default model (`build/" << binary << " --fresh --threads 1`)";
+    ++checked;
+  }
+  EXPECT_GE(checked, 6);  // samples, estimators, cross_source, lidar, ablation, ot-study
 }
 
 }  // namespace
