@@ -359,6 +359,20 @@ TEST(Trainer, EveryShippedConfigParsesAndFindsItsData) {
 }
 
 // Kill after 2 steps and resume: identical to 4 uninterrupted steps, bit for bit.
+// A CSV without one column (by index), to compare logs but for their seconds column
+// (train_log.csv: the 10th of 11, validation.csv: the 11th and last).
+std::string csv_without_column(const std::string& csv, size_t drop) {
+  std::string out;
+  for (std::string_view line : io_split_lines(csv)) {
+    size_t col = 0;
+    for (std::string_view field : io_split_tokens(line, true))
+      if (col++ != drop) out += std::string(field) + ",";
+    out += "\n";
+  }
+  return out;
+}
+constexpr size_t kTrainLogSeconds = 9, kValidationSeconds = 10;
+
 TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
   const TrainConfig c = tiny_train_config();
   TrainRunOptions full;
@@ -532,11 +546,7 @@ TEST(Trainer, ValidationEachEpochLeavesTrainingUnchanged) {
   const TrainResult k = train_killed_and_resumed(with, ok, 2, 4);
   ASSERT_EQ(k.validation.size(), 1u);
   EXPECT_EQ(k.validation[0].step, 4);
-  const auto without_seconds = [](const std::string& csv) {
-    std::string out;
-    for (std::string_view line : io_split_lines(csv)) out += std::string(line.substr(0, line.rfind(','))) + "\n";
-    return out;
-  };
+  const auto without_seconds = [](const std::string& csv) { return csv_without_column(csv, kValidationSeconds); };
   EXPECT_EQ(without_seconds(io_read_file(ok.out_dir + "/validation.csv")), without_seconds(vcsv));
   // The plot is drawn from every row, the kept one parsed back from the CSV: the same picture.
   EXPECT_EQ(io_read_file(ok.out_dir + "/validation.png"), io_read_file(ov.out_dir + "/validation.png"));
@@ -570,19 +580,12 @@ TEST(Trainer, AKillBetweenAnyTwoFileWritesResumesToTheUninterruptedRunsFiles) {
   const std::string list = temp_dir("kill_list") + ".txt";
   io_write_file_atomic(list, cloud + " " + cloud + " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n");
   c.validation.dataset = list;
-  // The CSVs without their seconds column (train_log.csv: the 10th of 11, validation.csv: the last).
-  const auto without_column = [](const std::string& csv, size_t drop) {
-    std::string out;
-    for (std::string_view line : io_split_lines(csv)) {
-      size_t col = 0;
-      for (std::string_view field : io_split_tokens(line, true))
-        if (col++ != drop) out += std::string(field) + ",";
-      out += "\n";
-    }
-    return out;
+  const auto log_of = [](const std::string& dir) {
+    return csv_without_column(io_read_file(dir + "/train_log.csv"), kTrainLogSeconds);
   };
-  const auto log_of = [&](const std::string& dir) { return without_column(io_read_file(dir + "/train_log.csv"), 9); };
-  const auto val_of = [&](const std::string& dir) { return without_column(io_read_file(dir + "/validation.csv"), 10); };
+  const auto val_of = [](const std::string& dir) {
+    return csv_without_column(io_read_file(dir + "/validation.csv"), kValidationSeconds);
+  };
   TrainRunOptions full;
   full.out_dir = temp_dir("kill_full");
   full.max_steps = 4;
