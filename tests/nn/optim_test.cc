@@ -64,6 +64,14 @@ TEST(Optim, SgdMomentumMatchesTorchRecurrence) {
   optimizer_step(opt);  // buf = 1, w = 0.9
   optimizer_step(opt);  // buf = 1.9, w = 0.71
   EXPECT_NEAR(p.tensors[0].data()[0], 0.71, 1e-6);
+  // Nesterov (torch): the step is g + momentum * buf, with buf updated first.
+  o.nesterov = true;
+  NamedParams q = one_param({1.0f}, {1.0f});
+  Optimizer nes = sgd_create(q, o);
+  optimizer_step(nes);  // buf = 1, step 1 + 0.9 = 1.9, w = 0.81
+  EXPECT_NEAR(q.tensors[0].data()[0], 0.81, 1e-6);
+  optimizer_step(nes);  // buf = 1.9, step 1 + 1.71 = 2.71, w = 0.539
+  EXPECT_NEAR(q.tensors[0].data()[0], 0.539, 1e-6);
 }
 
 TEST(Optim, ExponentialLrAndValidation) {

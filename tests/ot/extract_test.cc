@@ -47,6 +47,15 @@ TEST(Extract, TiesPickTheLowestIndexAndEmptyGivesNothing) {
   Mat<double> P = Mat<double>::Constant(2, 3, 0.5);
   EXPECT_EQ(extract_row_argmax(P)[1].j, 0);
   EXPECT_EQ(extract_col_argmax(P)[2].i, 0);
+  // Top-k ties go to the lower storage index (column-major): down column 0 first, then column 1.
+  const auto top = extract_top_k(P, 3);
+  ASSERT_EQ(top.size(), 3u);
+  EXPECT_EQ(top[0].i, 0);
+  EXPECT_EQ(top[0].j, 0);
+  EXPECT_EQ(top[1].i, 1);
+  EXPECT_EQ(top[1].j, 0);
+  EXPECT_EQ(top[2].i, 0);
+  EXPECT_EQ(top[2].j, 1);
   EXPECT_TRUE(extract_row_argmax(Mat<double>(0, 3)).empty());
   EXPECT_TRUE(extract_row_argmax(Mat<double>(3, 0)).empty());
   EXPECT_TRUE(extract_mutual(Mat<double>(3, 0)).empty());

@@ -38,10 +38,15 @@ TEST(Metrics, ThreeDMatchErrorHandComputed) {
   const double qx = std::sin(0.1);
   const double expect = (5000 * 0.01 + 2 * 1000 * 0.1 * qx + 300 * qx * qx) / 5000;
   EXPECT_NEAR(metrics_3dmatch_error2(T_est2, T_gt, info), expect, 1e-12);
-  // q and -q are the same rotation: w >= 0 is enforced, so a rotation of -0.2 rad (q_x < 0)
-  // gives the cross term with the opposite sign, not the same.
+  // A rotation of -0.2 rad (q_x < 0) gives the cross term with the opposite sign.
   const double expect_neg = (5000 * 0.01 - 2 * 1000 * 0.1 * qx + 300 * qx * qx) / 5000;
   EXPECT_NEAR(metrics_3dmatch_error2(T_gt * rot_x(-0.2, {0.1, 0, 0}), T_gt, info), expect_neg, 1e-12);
+  // q and -q are the same rotation; the official script (transforms3d's mat2quat) takes w >= 0.
+  // Beyond 120 deg (trace < 0) Eigen's matrix-to-quaternion can return w < 0: at -2.5 rad about
+  // x it gives x > 0, w < 0, and without the sign fix the cross term flips.
+  const double qx_big = std::sin(-1.25);  // w = cos(-1.25) > 0
+  const double expect_big = (5000 * 0.01 + 2 * 1000 * 0.1 * qx_big + 300 * qx_big * qx_big) / 5000;
+  EXPECT_NEAR(metrics_3dmatch_error2(T_gt * rot_x(-2.5, {0.1, 0, 0}), T_gt, info), expect_big, 1e-12);
   info(0, 0) = 0;
   EXPECT_THROW(metrics_3dmatch_error2(T_est, T_gt, info), Error);
 }
@@ -74,6 +79,34 @@ TEST(Metrics, RecallCountsFirstRecordAndSkipsConsecutive) {
   EXPECT_NEAR(fmr.scenes[0].recall, 2.0 / 3.0, 1e-12);  // 0.2, 0.06 > 0.05; 0.01 not
   EXPECT_NEAR(fmr.scenes[1].recall, 2.0 / 3.0, 1e-12);  // 0.05 is not > 0.05
   EXPECT_NEAR(fmr.mean_over_scenes, 2.0 / 3.0, 1e-12);
+}
+
+// The official recall is the mean of the per-scene recalls, not the share of all pairs: with
+// scenes of 1, 2 and 3 counted pairs the two differ.
+TEST(Metrics, RecallIsTheMeanOverScenesNotOverPairs) {
+  std::vector<ThreeDMatchPairOutcome> p = {
+      {"A", 0, 5, true, 0.01, 0.2},                                  // 1 of 1
+      {"B", 0, 5, true, 0.01, 0.2},  {"B", 1, 6, true, 0.5, 0.2},    // 1 of 2
+      {"C", 0, 5, true, 0.5, 0.2},   {"C", 1, 6, true, 0.5, 0.01}, {"C", 2, 7, true, 0.5, 0.01}};  // 0 of 3
+  const RecallSummary rr = metrics_3dmatch_recall(p);
+  EXPECT_EQ(rr.counted, 6);
+  EXPECT_EQ(rr.succeeded, 2);
+  EXPECT_NEAR(rr.mean_over_scenes, (1.0 + 0.5 + 0.0) / 3.0, 1e-12);  // pooled would be 2 / 6
+  const RecallSummary fmr = metrics_feature_matching_recall(p);
+  EXPECT_NEAR(fmr.mean_over_scenes, (1.0 + 1.0 + 1.0 / 3.0) / 3.0, 1e-12);  // pooled 4 / 6
+}
+
+// metrics_evaluate_pair's inlier ratio uses the 3DMatch tau_1 = 10 cm: a correspondence 7 cm
+// off under the ground truth is an inlier, one 12 cm off is not.
+TEST(Metrics, EvaluatePairCountsInliersWithinTenCentimetres) {
+  PointsF s(3, 3), t(3, 3);
+  s << 0, 0, 0,  1, 0, 0,  2, 0, 0;
+  t << 0, 0.07f, 0,  1, 0, 0.12f,  2, 0, 0;
+  const Eigen::Matrix4d I = Eigen::Matrix4d::Identity();
+  const PairMetrics m = metrics_evaluate_pair(s, I, I, s, t, nullptr);
+  EXPECT_NEAR(m.inlier_ratio, 2.0 / 3.0, 1e-12);
+  EXPECT_FALSE(m.has_info);
+  EXPECT_TRUE(m.success_rmse);
 }
 
 }  // namespace

@@ -33,6 +33,23 @@ TEST(CircleLoss, MatchesHandComputedValue) {
   EXPECT_EQ(info.cols_used, 0);
 }
 
+// The coarse loss is overlap-weighted (Eq. 20): a positive's weight carries its overlap ratio, so
+// two positives at the same distance with overlaps 1 and 0.25 enter the row's positive LSE as
+// gamma r_k (d - dp)(d - Op) with r_k = 1 and 0.25. One row, negative at j = 2; no column has both.
+TEST(CircleLoss, PositiveWeightsCarryTheOverlapRatio) {
+  Tape tape;
+  const double d1 = 0.8, d2 = 0.6, dn = 0.5;
+  const TensorD D = TensorD::from_vector({1, 3}, {d1, d2, dn});
+  CircleLossOptions o;
+  const TensorD loss = circle_loss(tape, D, std::vector<double>{1.0, 0.25, 0.0}, {0, 0, 1}, o);
+  const double g = o.log_scale;
+  const double lp1 = g * 1.0 * (d1 - o.pos_margin) * (d1 - o.pos_optimal);
+  const double lp2 = g * 0.25 * (d2 - o.pos_margin) * (d2 - o.pos_optimal);
+  const double ln = g * (o.neg_margin - dn) * (o.neg_optimal - dn);
+  const double expect = softplus_ref(std::log(std::exp(lp1) + std::exp(lp2)) + ln) / g / 2;
+  EXPECT_NEAR(loss.data()[0], expect, 1e-12);
+}
+
 // Perfect features (positives at distance 0, negatives at 2) sit at the loss's minimum: every
 // weight is 0, the gradient vanishes and the value is the constant log(1 + P·N)/γ per side.
 TEST(CircleLoss, PerfectFeaturesGiveTheMinimumAndZeroGradient) {

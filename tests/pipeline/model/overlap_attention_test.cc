@@ -23,6 +23,14 @@ TEST(PositionalGeometry, HandComputedDistancesAndAngles) {
   for (int i = 0; i < 4; ++i) EXPECT_NEAR(g.dist[i], 1.0, 1e-7);
   // Each point's two nearest others are its square neighbours, both at 90 degrees.
   for (int i = 0; i < 8; ++i) EXPECT_NEAR(g.angle[i], M_PI / 2, 1e-6);
+  // Eq. 15 measures from the centroid: the same square moved by (5, -3, 2) gives the same
+  // distances and angles (about the origin its angles would be a few degrees).
+  float moved[12];
+  for (int i = 0; i < 4; ++i)
+    for (int d = 0; d < 3; ++d) moved[3 * i + d] = pts[3 * i + d] + (d == 0 ? 5.0f : d == 1 ? -3.0f : 2.0f);
+  const PositionalGeometry gm = positional_geometry(moved, 4, 2);
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(gm.dist[i], 1.0, 1e-6);
+  for (int i = 0; i < 8; ++i) EXPECT_NEAR(gm.angle[i], M_PI / 2, 1e-6);
   const PositionalGeometry g1 = positional_geometry(pts, 1, 5);
   EXPECT_EQ(g1.k, 0);
   EXPECT_THROW(positional_geometry(pts, 0, 5), Error);
@@ -47,6 +55,22 @@ TEST(PositionalEncoding, GradcheckThroughBothMlps) {
           pe.angle_linear.bias.clone()}, opt);
   EXPECT_TRUE(r.ok) << r.report;
   EXPECT_GT(r.checked, 10);
+}
+
+// f_pos = relu(varphi(d)) + max_k relu(phi(angle_k)) (Eq. 15-16): width 1, varphi(d) = 2d,
+// phi(a) = a - 1 on the square, whose two angles per point are both pi / 2.
+TEST(PositionalEncoding, HandComputedWithAMaxOverNeighbours) {
+  const float pts[] = {1, 0, 0, 0, 1, 0, -1, 0, 0, 0, -1, 0};
+  const PositionalGeometry geom = positional_geometry(pts, 4, 2);
+  PositionalEncodingT<double> pe = positional_encoding_init<double>(1, 2, 1);
+  pe.dist_linear.weight = TensorD::from_vector({1, 1}, {2.0});
+  pe.dist_linear.bias = TensorD::from_vector({1}, {0.0});
+  pe.angle_linear.weight = TensorD::from_vector({1, 1}, {1.0});
+  pe.angle_linear.bias = TensorD::from_vector({1}, {-1.0});
+  Tape tape;
+  const TensorD out = positional_encoding_forward(tape, pe, geom);
+  ASSERT_EQ(out.numel(), 4);
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(out.data()[i], 2.0 + (M_PI / 2 - 1), 1e-6);  // a sum would add it twice
 }
 
 TEST(OverlapAttention, GradcheckSelfCrossSelf) {
@@ -83,6 +107,38 @@ TEST(OverlapAttention, EquivariantToPointOrder) {
   for (int r = 0; r < 6; ++r)
     for (int c = 0; c < 8; ++c) EXPECT_NEAR(fp2.data()[r * 8 + c], fp.data()[perm[r] * 8 + c], 1e-12);
   for (int k = 0; k < 40; ++k) EXPECT_NEAR(fq2.data()[k], fq.data()[k], 1e-12);
+}
+
+// Both clouds are updated from the previous layer's features of both (the target's cross
+// attention sees the source before this layer's update, as the source's sees the target), so the
+// module treats the two clouds alike: swapping them swaps the outputs.
+TEST(OverlapAttention, SwappingTheCloudsSwapsTheOutputs) {
+  const std::vector<AttentionKind> kinds = {AttentionKind::kSelf, AttentionKind::kCross, AttentionKind::kCross};
+  const OverlapAttentionT<double> m = overlap_attention_init<double>(8, 2, kinds, 5);
+  Tape tape;
+  TensorD fp = TensorD::randn({6, 8}, 1), fq = TensorD::randn({5, 8}, 2);
+  TensorD sp = fq.clone(), sq = fp.clone();
+  overlap_attention_forward(tape, m, fp, fq);
+  overlap_attention_forward(tape, m, sp, sq);
+  ASSERT_EQ(sp.numel(), fq.numel());
+  ASSERT_EQ(sq.numel(), fp.numel());
+  for (int64_t k = 0; k < fq.numel(); ++k) EXPECT_NEAR(sp.data()[k], fq.data()[k], 1e-12);
+  for (int64_t k = 0; k < fp.numel(); ++k) EXPECT_NEAR(sq.data()[k], fp.data()[k], 1e-12);
+}
+
+// Each layer is residual, F <- F + g([F, message]) (Sec. 3.4): with g's linear weights zeroed
+// its columns are constant, instance norm maps them to 0 and so does LeakyReLU, and every layer,
+// self or cross, passes its input through unchanged.
+TEST(OverlapAttention, LayersAreResidual) {
+  const std::vector<AttentionKind> kinds = {AttentionKind::kSelf, AttentionKind::kCross};
+  OverlapAttentionT<double> m = overlap_attention_init<double>(8, 2, kinds, 6);
+  for (auto& l : m.layers) l.g.linear.weight = TensorD::zeros(l.g.linear.weight.shape);
+  Tape tape;
+  const TensorD p0 = TensorD::randn({6, 8}, 1), q0 = TensorD::randn({5, 8}, 2);
+  TensorD fp = p0.clone(), fq = q0.clone();
+  overlap_attention_forward(tape, m, fp, fq);
+  for (int64_t k = 0; k < fp.numel(); ++k) EXPECT_NEAR(fp.data()[k], p0.data()[k], 1e-12);
+  for (int64_t k = 0; k < fq.numel(); ++k) EXPECT_NEAR(fq.data()[k], q0.data()[k], 1e-12);
 }
 
 TEST(OverlapAttention, RejectsWidthNotDivisibleByHeads) {

@@ -51,6 +51,53 @@ TEST(Icp, PointToPlaneConvergesFromSmallPerturbation) {
   }
 }
 
+// The update is found on the moved source, so it composes on the left (T <- dT T). Far from the
+// identity (90 deg, 2.7 m) a right-composed update would turn each translation step by R: the
+// Gauss-Newton steps on a box corner converge in a few iterations only when composed correctly.
+TEST(Icp, RefinesAnInitialPoseFarFromTheIdentity) {
+  const PointCloud tgt = box_corner(1500, 1);
+  const Eigen::Matrix4d T_gt = transform_from_rt(
+      Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix(), {1.5, -2.0, 0.5});
+  PointCloud src = box_corner(1500, 2);
+  src.points = transform_points(transform_inverse(T_gt), src.points);
+  const Eigen::Matrix4d dP = transform_from_rt(
+      Eigen::AngleAxisd(3.0 * M_PI / 180, Eigen::Vector3d(0, 1, 2).normalized()).toRotationMatrix(), {0.02, 0.01, -0.02});
+  IcpOptions o;
+  o.max_correspondence_distance = 0.2;
+  o.max_iterations = 15;
+  const IcpResult r = icp_refine(src, tgt, dP * T_gt, o);
+  EXPECT_EQ(r.status, IcpStatus::kConverged) << icp_status_name(r.status) << " after " << r.iterations;
+  EXPECT_LT(metrics_rre_deg(r.T, T_gt), 0.05);
+  EXPECT_LT(metrics_rte(r.T, T_gt), 1e-3);
+}
+
+// fitness and inlier_rmse as Open3D defines them, against a brute-force nearest neighbour: the
+// share of source points with a target point within the distance, and the RMSE over those only
+// (the 200 source points moved 1 m away are not in it).
+TEST(Icp, FitnessAndRmseCountOnlyCorrespondencesWithinTheDistance) {
+  const PointCloud tgt = box_corner(400, 8);
+  PointCloud src = box_corner(400, 9);
+  for (int i = 0; i < 200; ++i) src.points(i, 0) += 1.0f;
+  IcpOptions o;
+  o.max_correspondence_distance = 0.1;
+  const IcpResult r = icp_refine(src, tgt, Eigen::Matrix4d::Identity(), o);
+  const PointsF moved = transform_points(r.T, src.points);
+  int cnt = 0;
+  double sse = 0;
+  for (Eigen::Index i = 0; i < moved.rows(); ++i) {
+    const double d2 = (tgt.points.rowwise() - moved.row(i)).rowwise().squaredNorm().minCoeff();
+    if (d2 < o.max_correspondence_distance * o.max_correspondence_distance) {
+      ++cnt;
+      sse += d2;
+    }
+  }
+  ASSERT_GT(cnt, 0);
+  ASSERT_LT(cnt, moved.rows() - 100);  // most moved points found nothing
+  EXPECT_EQ(r.correspondences, cnt);
+  EXPECT_NEAR(r.fitness, double(cnt) / double(moved.rows()), 1e-12);
+  EXPECT_NEAR(r.inlier_rmse, std::sqrt(sse / cnt), 1e-6);
+}
+
 TEST(Icp, RobustLossResistsOutliers) {
   const PointCloud tgt = box_corner(1500, 3);
   PointCloud src = box_corner(1500, 4);

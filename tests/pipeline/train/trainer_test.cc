@@ -49,6 +49,15 @@ std::string temp_dir(const std::string& name) {
   return p.string();
 }
 
+// A fresh run of `steps` optimiser steps into temp_dir(name), no progress line.
+TrainResult train_steps(const TrainConfig& c, const std::string& name, int64_t steps) {
+  TrainRunOptions o;
+  o.out_dir = temp_dir(name);
+  o.max_steps = steps;
+  o.progress = false;
+  return train_run(c, o);
+}
+
 // A killed run: `kill_at` steps into o.out_dir, then --resume to `total`; o comes back as resumed.
 TrainResult train_killed_and_resumed(const TrainConfig& c, TrainRunOptions& o, int64_t kill_at, int64_t total) {
   o.resume = false;
@@ -431,11 +440,7 @@ TEST(Trainer, OneAndTwoThreadsTrainTheSameWeightsBitForBit) {
   c.max_points = 2500;
   const auto run_with = [&](int threads, const std::string& name) {
     const test::OmpThreads scope(threads);
-    TrainRunOptions o;
-    o.out_dir = temp_dir(name);
-    o.max_steps = 2;
-    o.progress = false;
-    return train_run(c, o);
+    return train_steps(c, name, 2);
   };
   const TrainResult one = run_with(1, "threads1"), two = run_with(2, "threads2");
   ASSERT_EQ(one.log.size(), 2u);
@@ -452,6 +457,55 @@ TEST(Trainer, OneAndTwoThreadsTrainTheSameWeightsBitForBit) {
   for (size_t k = 0; k < a.optimizer_state.size(); ++k)
     EXPECT_EQ(a.optimizer_state[k].values, b.optimizer_state[k].values) << a.optimizer_state[k].name;
   EXPECT_EQ(io_read_file(one.model_file), io_read_file(two.model_file));
+  fs::remove_all(fs::path(one.checkpoint).parent_path());
+  fs::remove_all(fs::path(two.checkpoint).parent_path());
+}
+
+// lr = lr0 * decay^epoch (paper: 0.99 per epoch): logged per step, and applied from the second
+// epoch on: a run with decay 0.5 and one with decay 1 take the same first epoch (2 items, 2
+// steps: equal losses, including step 2's, computed after epoch 0's updates) and then part.
+TEST(Trainer, LearningRateDecaysOncePerEpoch) {
+  TrainConfig c = tiny_train_config();
+  c.lr_decay = 0.5;
+  TrainConfig flat = c;
+  flat.lr_decay = 1.0;
+  const TrainResult d = train_steps(c, "lr_decay", 3), f = train_steps(flat, "lr_flat", 3);
+  ASSERT_EQ(d.log.size(), 3u);
+  ASSERT_EQ(f.log.size(), 3u);
+  for (int s = 0; s < 3; ++s) {
+    EXPECT_EQ(d.log[s].epoch, s / 2) << "step " << s;
+    EXPECT_NEAR(d.log[s].lr, c.lr * std::pow(0.5, s / 2), 1e-15) << "step " << s;
+    EXPECT_EQ(f.log[s].lr, c.lr) << "step " << s;
+    EXPECT_EQ(d.log[s].loss.total, f.log[s].loss.total) << "step " << s;
+  }
+  const nn::Checkpoint a = nn::checkpoint_load(d.checkpoint), b = nn::checkpoint_load(f.checkpoint);
+  ASSERT_EQ(a.params.size(), b.params.size());
+  bool differ = false;
+  for (size_t k = 0; k < a.params.size(); ++k) differ = differ || a.params[k].values != b.params[k].values;
+  EXPECT_TRUE(differ) << "the third step (epoch 1) must use the decayed rate";
+  fs::remove_all(fs::path(d.checkpoint).parent_path());
+  fs::remove_all(fs::path(f.checkpoint).parent_path());
+}
+
+// Gradient accumulation averages the micro-batches' gradients. One item and accumulate 2 make
+// both micro-batches the same sample; with every coarse positive taken (train_coarse_samples
+// above their count) the loss seed does not matter, so both gradients are g and the step's
+// gradient norm is |g|, that of accumulate 1 (a sum would log 2|g|). Not bit for bit: the second
+// backward adds its terms one by one onto the first's sums. (The weights are no check here: Adam's
+// first step hardly depends on the gradient's scale.)
+TEST(Trainer, AccumulationAveragesTheMicroBatchGradients) {
+  TrainConfig c = tiny_train_config();
+  c.scans.resize(1);
+  c.model.train_coarse_samples = 100000;
+  TrainConfig acc = c;
+  acc.accumulate = 2;
+  const TrainResult one = train_steps(c, "acc1", 1), two = train_steps(acc, "acc2", 1);
+  ASSERT_EQ(one.log.size(), 1u);
+  ASSERT_EQ(two.log.size(), 1u);
+  EXPECT_EQ(two.log[0].pair, one.log[0].pair + "+" + one.log[0].pair);
+  EXPECT_GT(one.log[0].grad_norm, 0.0);
+  EXPECT_EQ(two.log[0].loss.total, one.log[0].loss.total);
+  EXPECT_NEAR(two.log[0].grad_norm, one.log[0].grad_norm, 1e-5 * one.log[0].grad_norm);
   fs::remove_all(fs::path(one.checkpoint).parent_path());
   fs::remove_all(fs::path(two.checkpoint).parent_path());
 }

@@ -1,0 +1,62 @@
+#!/usr/bin/python3
+"""Mutation sweep: does some test fail when the code is wrong?
+
+Each mutation in MUTATIONS (default scripts/mutations.json) replaces one exact string (it must
+occur exactly once) in one source file, rebuilds one test target in BUILD (default build/),
+runs it (optionally with a gtest filter), and puts the file back, also on error or Ctrl-C.
+A mutation is "killed" when the build or a test fails, "SURVIVED" when every test passes: then
+no test checks that behaviour. Prints one line per mutation and exits 1 if any survived.
+
+    scripts/mutation_sweep.py [--build build] [--only SUBSTRING] [MUTATIONS.json]
+
+Run it on a clean tree of a configured build (it edits sources in place); it rebuilds the
+touched targets with the original sources at the end. docs/testing.md has the last run.
+"""
+import argparse, json, os, subprocess, sys, time
+
+root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ap = argparse.ArgumentParser(description=__doc__.split("\n")[1])
+ap.add_argument("mutations", nargs="?", default=os.path.join(root, "scripts", "mutations.json"))
+ap.add_argument("--build", default=os.path.join(root, "build"))
+ap.add_argument("--only", default="", help="run the mutations whose name contains this")
+ap.add_argument("--jobs", default="2")
+a = ap.parse_args()
+muts = [m for m in json.load(open(a.mutations)) if a.only in m["name"]]
+survived, targets = [], set()
+for m in muts:
+    path = os.path.join(root, m["file"])
+    src = open(path).read()
+    n = src.count(m["old"])
+    if n != 1:
+        print(f"{m['name']}: STALE ({n} matches of its text in {m['file']}; update scripts/mutations.json)", flush=True)
+        survived.append(m["name"])
+        continue
+    targets.add(m["target"])
+    t0 = time.time()
+    try:
+        with open(path, "w") as f:
+            f.write(src.replace(m["old"], m["new"]))
+        b = subprocess.run(["make", "-C", a.build, m["target"], "-j" + a.jobs], capture_output=True, text=True)
+        if b.returncode != 0:
+            verdict = "killed (build fails)"
+        else:
+            cmd = [os.path.join(a.build, m["target"]), "--gtest_brief=1"]
+            if m.get("filter"):
+                cmd.append("--gtest_filter=" + m["filter"])
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+            failed = list(dict.fromkeys(l.split("]", 1)[1].split()[0].rstrip(",")
+                                        for l in r.stdout.splitlines() if l.startswith("[  FAILED  ]")))
+            if r.returncode != 0:
+                names = ", ".join(failed[:3]) + (f" and {len(failed) - 3} more" if len(failed) > 3 else "")
+                verdict = "killed by " + (names if failed else f"exit {r.returncode}")
+            else:
+                verdict = "SURVIVED"
+                survived.append(m["name"])
+    finally:
+        with open(path, "w") as f:
+            f.write(src)
+    print(f"{m['name']}: {verdict} ({time.time() - t0:.0f} s)", flush=True)
+for t in sorted(targets):  # leave the build matching the sources
+    subprocess.run(["make", "-C", a.build, t, "-j" + a.jobs], capture_output=True)
+print(f"{len(muts) - len(survived)} of {len(muts)} killed" + (": survivors " + "; ".join(survived) if survived else ""))
+sys.exit(1 if survived else 0)
