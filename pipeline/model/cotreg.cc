@@ -463,14 +463,12 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
       add(ot::extract_col_argmax(r.log_plan));
     }
   }
-  // Merge in coarse order; a point pair found twice keeps its best confidence (and the patch
-  // pair that gave it; the earlier one on a tie).
+  // Merge, one entry per point pair. Patches partition the points and coarse matches are
+  // mutual, so a point pair belongs to one patch pair only; it is found twice only as both its
+  // row's and its column's argmax of that plan, with the same confidence.
   std::map<std::pair<int32_t, int32_t>, FineHit> best;
   for (const auto& list : hits)
-    for (const FineHit& h : list) {
-      auto [it, inserted] = best.emplace(std::make_pair(h.s, h.t), h);
-      if (!inserted && h.score > it->second.score) it->second = h;
-    }
+    for (const FineHit& h : list) best.emplace(std::make_pair(h.s, h.t), h);
   std::vector<FineHit> merged;
   merged.reserve(best.size());
   for (const auto& [k, h] : best) merged.push_back(h);

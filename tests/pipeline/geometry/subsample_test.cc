@@ -69,6 +69,19 @@ TEST(VoxelSubsample, NormalsAveragedAndRenormalised) {
   EXPECT_NEAR(r.cloud.normals.row(0).norm(), 1.0, 1e-6);
 }
 
+// Opposed normals in one voxel sum to zero: the voxel takes its first point's normal, not NaN.
+TEST(VoxelSubsample, OpposedNormalsFallBackToTheFirstPointsNormal) {
+  PointCloud c;
+  c.points.resize(2, 3);
+  c.points << 0, 0, 0, 0.01, 0, 0;
+  c.normals.resize(2, 3);
+  c.normals << 0, 0, 1, 0, 0, -1;
+  const VoxelResult r = voxel_subsample(c, {1.0, VoxelMode::kBarycentre});
+  ASSERT_EQ(r.cloud.size(), 1);
+  EXPECT_TRUE(r.cloud.normals.allFinite());
+  EXPECT_EQ(r.cloud.normals.row(0), Eigen::RowVector3f(0, 0, 1));
+}
+
 TEST(VoxelSubsample, RejectsBadInput) {
   PointCloud c;
   c.points = test::random_points(4, 1);

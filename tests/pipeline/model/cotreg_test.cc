@@ -286,6 +286,38 @@ TEST(Cotreg, HybridMatchersTakeEachLevelFromItsParent) {
   EXPECT_STREQ(matcher_name(Matcher::kCoarseMnnFineOt), "mnn-cot");
 }
 
+// The default fine extraction is the union of each patch plan's row and column argmaxes (Sec.
+// 3.7), so every point of both truncated patches of a matched patch pair is in at least one of
+// its correspondences: rows cover the source patch, columns the target patch. (Patches partition
+// the points and coarse matches are mutual, so a point pair belongs to one patch pair only.)
+TEST(Cotreg, UnionFineExtractionCoversBothTruncatedPatches) {
+  const TinyInference ti;
+  const CotregModel& model = ti.model;
+  const CotregForward& f = ti.f;
+  const CotregMatches m = cotreg_match(model, f);
+  ASSERT_GT(m.score.size(), 0u);
+  const Patches ps = patches_partition(f.src_points, f.src_nodes), pt = patches_partition(f.tgt_points, f.tgt_nodes);
+  std::vector<float> prob(static_cast<size_t>(f.n_src + f.n_tgt));
+  for (size_t k = 0; k < prob.size(); ++k) prob[k] = 1.0f / (1.0f + std::exp(-f.point_logits.data()[k]));
+  std::map<int32_t, std::set<int32_t>> src_of, tgt_of;  // coarse match -> its correspondences' points
+  for (size_t k = 0; k < m.score.size(); ++k) {
+    src_of[m.patch[k]].insert(m.src_index[k]);
+    tgt_of[m.patch[k]].insert(m.tgt_index[k]);
+  }
+  int checked = 0, wider = 0;
+  for (const auto& [c, srcs] : src_of) {
+    const CoarseMatch& cm = m.coarse[c];
+    const std::vector<int32_t> P = patch_truncate(ps.members[cm.i], prob.data(), model.config.patch_k);
+    const std::vector<int32_t> Q = patch_truncate(pt.members[cm.j], prob.data() + f.n_src, model.config.patch_k);
+    EXPECT_EQ(srcs, std::set<int32_t>(P.begin(), P.end())) << "coarse match " << c;
+    EXPECT_EQ(tgt_of[c], std::set<int32_t>(Q.begin(), Q.end())) << "coarse match " << c;
+    ++checked;
+    wider += P.size() != Q.size();
+  }
+  EXPECT_GT(checked, 1);
+  EXPECT_GT(wider, 0) << "every patch pair had equal sizes: rows alone could cover both";
+}
+
 // Mutual extraction keeps exactly the union's entries that are both their row's and their
 // column's argmax: a subset of the default, with the same scores.
 TEST(Cotreg, MutualFineExtractionIsTheMutualSubsetOfTheUnion) {

@@ -183,6 +183,26 @@ TEST(RotationSearch, GroupNoneEqualsThePlainForwardAndMatch) {
   EXPECT_TRUE(r.per_matcher[0].src_nodes == f.src_nodes);
 }
 
+// Ties go to the earlier hypothesis, so with every score equal the identity (hypothesis 0, the
+// plain path) wins: a selection of 2 correspondences is below RANSAC's 3, every hypothesis
+// scores 0.
+TEST(RotationSearch, TiedHypothesesGoToTheEarlierOneSoTheIdentityWinsAnAllZeroSearch) {
+  const CotregModel model = cotreg_model_make(test::tiny_cotreg_config());
+  const PointCloud cloud = register_learned_voxelise(
+      model, cloud_read(std::string(COTREG_DATA_DIR) + "/3dmatch/fragments/7-scenes-redkitchen/cloud_bin_6.ds025.ply"));
+  const PointsF src = cloud.points.topRows(cloud.points.rows() / 2), tgt = cloud.points.bottomRows(cloud.points.rows() / 2);
+  RotationSearchOptions so;
+  so.group = RotationGroup::kTetrahedral;
+  so.selection_samples = 2;
+  const RotationSearchResult r = cotreg_match_rotation_search(model, src, tgt, {CotregMatchOptions{}}, so);
+  ASSERT_EQ(r.per_matcher.size(), 1u);
+  const SearchedMatches& sm = r.per_matcher[0];
+  ASSERT_EQ(sm.inliers.size(), 12u);
+  for (int v : sm.inliers) EXPECT_EQ(v, 0);
+  EXPECT_EQ(sm.hypothesis, 0);
+  EXPECT_TRUE(sm.rotation == Eigen::Matrix3d::Identity());
+}
+
 // The hypotheses run one per thread; every stage is thread-count independent, so two threads
 // give the serial search's outcome bit for bit: the same scores and poses for every
 // hypothesis, the same choice, matches and superpoints, for each matcher.
