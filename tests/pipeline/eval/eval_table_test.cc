@@ -330,6 +330,27 @@ TEST(EvalTable, RecordsRoundTripThroughJson) {
   EXPECT_THROW(eval_record_from_json(nlohmann::json{{"index", 1}}), Error);
 }
 
+// The official 3DMatch recall counts a pair only with a gt.info record and non-consecutive
+// fragments (source id - target id > 1); every other pair still gets its record.
+TEST(EvalTable, OnlyNonConsecutivePairsWithAnInfoRecordAreOfficial) {
+  const EvalPairInference inf;  // no methods: the flags do not depend on them
+  const PointCloud source;
+  const Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Identity();
+  PairEntry e;
+  e.has_gt = true;
+  e.target_id = 6;
+  e.source_id = 8;
+  EXPECT_TRUE(eval_table_score(e, 0, &info, source, inf, small_options()).official);
+  e.source_id = 7;  // consecutive
+  const EvalPairRecord consecutive = eval_table_score(e, 0, &info, source, inf, small_options());
+  EXPECT_TRUE(consecutive.has_info);
+  EXPECT_FALSE(consecutive.official);
+  e.source_id = 8;
+  EXPECT_FALSE(eval_table_score(e, 0, nullptr, source, inf, small_options()).official);  // no info record
+  e.has_gt = false;
+  EXPECT_FALSE(eval_table_score(e, 0, &info, source, inf, small_options()).official);
+}
+
 // 100 coarse matches, best first: 40 correct ones (the target superpoint is the source one moved
 // by T, 5 cm off) spread over the first 80, the others 1 m off. Precision = 40 / 100 over all of
 // them and (the correct ones among the first 64) / 64 over the top.

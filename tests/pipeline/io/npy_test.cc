@@ -61,16 +61,32 @@ TEST(Npy, WriteReadRoundTrip) {
   EXPECT_EQ(npy_serialize({2, 3}, v.data(), "<f8").size() % 64, (6 * 8) % 64);
 }
 
+// Each malformed file fails for its own reason (the message says which): the data is valid
+// except in the NaN case, so no case passes by failing on something else.
+void expect_npy_error(const std::string& bytes, const std::string& says) {
+  try {
+    npy_parse(bytes, "x.npy");
+    ADD_FAILURE() << "no error; expected one saying '" << says << "'";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(says), std::string::npos) << e.what();
+    EXPECT_EQ(std::string(e.what()).rfind("x.npy", 0), 0u) << e.what();
+  }
+}
+
 TEST(Npy, MalformedInputsRaiseErrors) {
-  const float f[3] = {1, 2, std::numeric_limits<float>::quiet_NaN()};
-  const std::string data(reinterpret_cast<const char*>(f), 12);
-  EXPECT_THROW(npy_parse("\x93NUMPX", "x.npy"), Error);
-  EXPECT_THROW(npy_parse(make_npy(1, "{'descr': '>f4', 'fortran_order': False, 'shape': (1, 3), }", data), "x.npy"), Error);
-  EXPECT_THROW(npy_parse(make_npy(1, "{'descr': '<f4', 'fortran_order': True, 'shape': (1, 3), }", data), "x.npy"), Error);
-  EXPECT_THROW(npy_parse(make_npy(1, "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 3), }", data), "x.npy"), Error);  // truncated
-  EXPECT_THROW(npy_parse(make_npy(1, "{'descr': '<f4', 'fortran_order': False, 'shape': (1, 3), }", data), "x.npy"), Error);  // NaN
-  EXPECT_THROW(npy_parse(make_npy(1, "{'descr': '<f4', 'fortran_order': False, 'shape': (99999999999, 99999999999), }", data), "x.npy"), Error);
-  EXPECT_THROW(npy_parse(make_npy(4, "{}", ""), "x.npy"), Error);
+  const float f[3] = {1, 2, 3}, nan[3] = {1, 2, std::numeric_limits<float>::quiet_NaN()};
+  const std::string data(reinterpret_cast<const char*>(f), 12), bad(reinterpret_cast<const char*>(nan), 12);
+  const auto npy = [](const std::string& fields, const std::string& body) { return make_npy(1, "{" + fields + "}", body); };
+  expect_npy_error("\x93NUMPX", "bad magic");
+  expect_npy_error(npy("'descr': '>f4', 'fortran_order': False, 'shape': (1, 3), ", data), "unsupported npy dtype '>f4'");
+  expect_npy_error(npy("'descr': '<f4', 'fortran_order': True, 'shape': (1, 3), ", data), "Fortran-order npy arrays are not supported");
+  expect_npy_error(npy("'descr': '<f4', 'fortran_order': Maybe, 'shape': (1, 3), ", data), "malformed npy fortran_order");
+  expect_npy_error(npy("'descr': '<f4', 'fortran_order': False, 'shape': (2, 3), ", data), "npy data truncated");
+  expect_npy_error(npy("'descr': '<f4', 'fortran_order': False, 'shape': (1, 3), ", bad), "npy element 2 is NaN/Inf");
+  expect_npy_error(npy("'descr': '<f4', 'fortran_order': False, 'shape': (99999999999, 99999999999), ", data), "npy data truncated");
+  expect_npy_error(make_npy(4, "{}", ""), "unsupported npy format version 4");
+  // The same header with the valid data parses.
+  EXPECT_NO_THROW(npy_parse(npy("'descr': '<f4', 'fortran_order': False, 'shape': (1, 3), ", data), "x.npy"));
 }
 
 }  // namespace

@@ -15,6 +15,10 @@ TEST(TransformText, ReadsFourRowsSixteenNumbersAndLogRecords) {
   EXPECT_DOUBLE_EQ(b(1, 3), -2.0);
   const Eigen::Matrix4d c = transform_text_parse("0 6 60\n1 0 0 3\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "c.log");  // 3DMatch record
   EXPECT_DOUBLE_EQ(c(0, 3), 3.0);
+  // More than four 4-number lines: the last four are the matrix (a header row of 4 numbers above).
+  const Eigen::Matrix4d d = transform_text_parse("9 9 9 9\n1 0 0 4\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "d.txt");
+  EXPECT_DOUBLE_EQ(d(0, 3), 4.0);
+  EXPECT_DOUBLE_EQ(d(0, 0), 1.0);
   const std::string p = test::temp_path("T.txt");
   transform_text_write(p, c);
   EXPECT_EQ(transform_text_read(p), c);
