@@ -63,6 +63,10 @@ TEST(Layers, GBlockIsLinearInstanceNormLeakyRelu) {
   TensorD y = gblock_forward(t, g, x);
   TensorD ref = ag::leaky_relu(t, ag::instance_norm(t, ag::linear(t, x, g.linear.weight, g.linear.bias), TensorD{}, TensorD{}), 0.2);
   for (int64_t i = 0; i < y.numel(); ++i) EXPECT_DOUBLE_EQ(y.data()[i], ref.data()[i]);
+  // The default slope is CoFiNet's 0.1 (docs/decisions.md, "g^l"; the paper gives none): the
+  // overlap attention's g-blocks are built with it.
+  EXPECT_DOUBLE_EQ(gblock_init<double>(3, 4, 5).slope, 0.1);
+  EXPECT_DOUBLE_EQ(mlp_init<double>({3, 4}, 5).slope, 0.1);
   GBlockT<double> ga = gblock_init<double>(3, 4, 5, true, 0.2);
   ag::testing::expect_gradcheck(
       [ga](Tape& t, const In& in) mutable {
