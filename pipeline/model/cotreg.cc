@@ -192,27 +192,16 @@ Tensor cotreg_loss(Tape& tape, const CotregModel& model, const CotregForward& f,
   const Patches ps = patches_partition(f.src_points, f.src_nodes);
   const Patches pt = patches_partition(f.tgt_points, f.tgt_nodes);
   const PatchOverlap po = patch_overlap(f.src_points, ps, f.tgt_points, pt, T, c.pos_radius);
-  const int64_t ns = f.ns_src, ms = f.ns_tgt;
-  // Symmetric patch overlap o_ij = (r^j_i + r^i_j) / 2 (docs/decisions.md, "Losses").
-  const Eigen::MatrixXf o = 0.5f * (po.ratio_pq + po.ratio_qp.transpose());
+  const int64_t ms = f.ns_tgt;
 
   // L_C: coarse overlap-weighted circle loss on the superpoint features.
-  std::vector<float> pos_w(ns * ms, 0.0f);
-  std::vector<uint8_t> neg(ns * ms, 0);
+  const CircleLabels coarse = coarse_circle_labels(po.ratio_pq, po.ratio_qp, c.coarse_pos_overlap);
   std::vector<std::pair<int, int>> positives;
-  for (int64_t i = 0; i < ns; ++i) {
-    for (int64_t j = 0; j < ms; ++j) {
-      const float r = o(i, j);
-      if (r >= c.coarse_pos_overlap) {
-        pos_w[i * ms + j] = r;
-        positives.emplace_back(static_cast<int>(i), static_cast<int>(j));
-      } else if (r == 0.0f) {
-        neg[i * ms + j] = 1;
-      }
-    }
-  }
+  for (size_t k = 0; k < coarse.pos_weight.size(); ++k)
+    if (coarse.pos_weight[k] > 0) positives.emplace_back(static_cast<int>(k / ms), static_cast<int>(k % ms));
+  const int n_positives = static_cast<int>(positives.size());
   const Tensor D = ag::cdist(tape, ag::l2_normalize(tape, f.node_feats_src), ag::l2_normalize(tape, f.node_feats_tgt));
-  const Tensor l_c = circle_loss(tape, D, pos_w, neg, c.coarse_circle);
+  const Tensor l_c = circle_loss(tape, D, coarse.pos_weight, coarse.neg, c.coarse_circle);
 
   // L_CO: BCE of the superpoint overlap scores against patch visibility (Eq. 22).
   const OverlapLabels pl = overlap_labels(f.src_points, f.tgt_points, T, c.overlap_radius);
@@ -230,9 +219,8 @@ Tensor cotreg_loss(Tape& tape, const CotregModel& model, const CotregForward& f,
 
   const std::vector<float> prob = sigmoid_of(f.point_logits);  // detached, for truncation
   const PointsF moved = transform_points(T, f.src_points);
-  const float rp2 = static_cast<float>(c.pos_radius * c.pos_radius);
-  const float rn2 = static_cast<float>(c.neg_radius * c.neg_radius);
   Tensor l_f_sum;
+  std::vector<double> fine_each;
   int fine_pairs = 0;
   std::vector<int32_t> bce_rows;
   std::vector<float> bce_labels;
@@ -240,15 +228,7 @@ Tensor cotreg_loss(Tape& tape, const CotregModel& model, const CotregForward& f,
     const std::vector<int32_t> P = patch_truncate(ps.members[i], prob.data(), c.patch_k);
     const std::vector<int32_t> Q = patch_truncate(pt.members[j], prob.data() + f.n_src, c.patch_k);
     if (P.empty() || Q.empty()) continue;
-    std::vector<float> pw(P.size() * Q.size(), 0.0f);
-    std::vector<uint8_t> ng(P.size() * Q.size(), 0);
-    for (size_t a = 0; a < P.size(); ++a) {
-      for (size_t b = 0; b < Q.size(); ++b) {
-        const float d2 = (moved.row(P[a]) - f.tgt_points.row(Q[b])).squaredNorm();
-        if (d2 < rp2) pw[a * Q.size() + b] = 1.0f;
-        else if (d2 > rn2) ng[a * Q.size() + b] = 1;
-      }
-    }
+    const CircleLabels fine = fine_circle_labels(moved, P, f.tgt_points, Q, c.pos_radius, c.neg_radius);
     for (int32_t a : P) {
       bce_rows.push_back(a);
       bce_labels.push_back(pl.source[a]);
@@ -260,9 +240,10 @@ Tensor cotreg_loss(Tape& tape, const CotregModel& model, const CotregForward& f,
     const Tensor fi = ag::index_select(tape, f.point_feats, index_of(P, 0));
     const Tensor fj = ag::index_select(tape, f.point_feats, index_of(Q, f.n_src));
     CircleLossResult info;
-    const Tensor lp = circle_loss(tape, ag::cdist(tape, fi, fj), pw, ng, c.fine_circle, &info);
+    const Tensor lp = circle_loss(tape, ag::cdist(tape, fi, fj), fine.pos_weight, fine.neg, c.fine_circle, &info);
     if (info.rows_used + info.cols_used == 0) continue;
     l_f_sum = fine_pairs == 0 ? lp : ag::add(tape, l_f_sum, lp);
+    fine_each.push_back(value_of(lp));
     ++fine_pairs;
   }
   Tensor total = ag::add(tape, l_c, l_co);
@@ -284,8 +265,10 @@ Tensor cotreg_loss(Tape& tape, const CotregModel& model, const CotregForward& f,
     parts->fine_circle = lf;
     parts->fine_bce = lfo;
     parts->total = value_of(total);
-    parts->coarse_positive_pairs = static_cast<int>(n_take);
+    parts->coarse_positive_pairs = n_positives;
+    parts->coarse_sampled_pairs = static_cast<int>(n_take);
     parts->fine_pairs = fine_pairs;
+    parts->fine_circle_each = std::move(fine_each);
   }
   return total;
 }

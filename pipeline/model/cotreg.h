@@ -99,7 +99,9 @@ CotregForward cotreg_forward(ag::Tape& tape, const CotregModel& model, const Poi
 struct CotregLossParts {
   double coarse_circle = 0, coarse_bce = 0, fine_circle = 0, fine_bce = 0, total = 0;
   int coarse_positive_pairs = 0;  // superpoint pairs with overlap >= coarse_pos_overlap
+  int coarse_sampled_pairs = 0;   // of those, the ones the fine loss samples (<= train_coarse_samples)
   int fine_pairs = 0;             // sampled patch pairs that contributed to the fine loss
+  std::vector<double> fine_circle_each;  // (fine_pairs) each one's fine circle loss; fine_circle is their mean
 };
 // L = L_C + L_CO + L_F + L_FO against the ground truth T (p_tgt = T p_src). `seed` drives the
 // sampling of the coarse correspondences. Returns a scalar on the tape.

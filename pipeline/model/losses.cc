@@ -124,6 +124,43 @@ TensorT<T> circle_loss(Tape& tape, const TensorT<T>& dist, const std::vector<T>&
   return circle_loss_weighted(tape, dist, wp, wn, is_pos, is_neg, o, info);
 }
 
+CircleLabels coarse_circle_labels(const Eigen::MatrixXf& ratio_pq, const Eigen::MatrixXf& ratio_qp, double pos_overlap) {
+  COTREG_CHECK(ratio_qp.rows() == ratio_pq.cols() && ratio_qp.cols() == ratio_pq.rows(),
+               "coarse_circle_labels: ratio_pq is " << ratio_pq.rows() << "x" << ratio_pq.cols() << ", ratio_qp "
+                                                    << ratio_qp.rows() << "x" << ratio_qp.cols());
+  COTREG_CHECK(pos_overlap > 0 && pos_overlap <= 1, "coarse_circle_labels: pos_overlap must be in (0, 1], got " << pos_overlap);
+  const Eigen::Index ns = ratio_pq.rows(), ms = ratio_pq.cols();
+  const Eigen::MatrixXf o = 0.5f * (ratio_pq + ratio_qp.transpose());
+  CircleLabels l;
+  l.pos_weight.assign(static_cast<size_t>(ns * ms), 0.0f);
+  l.neg.assign(static_cast<size_t>(ns * ms), 0);
+  for (Eigen::Index i = 0; i < ns; ++i)
+    for (Eigen::Index j = 0; j < ms; ++j) {
+      const float r = o(i, j);
+      if (r >= pos_overlap) l.pos_weight[i * ms + j] = r;
+      else if (r == 0.0f) l.neg[i * ms + j] = 1;
+    }
+  return l;
+}
+
+CircleLabels fine_circle_labels(PointsCRef moved, const std::vector<int32_t>& P, PointsCRef tgt,
+                                const std::vector<int32_t>& Q, double pos_radius, double neg_radius) {
+  COTREG_CHECK(pos_radius > 0 && pos_radius <= neg_radius,
+               "fine_circle_labels: need 0 < pos_radius <= neg_radius, got " << pos_radius << ", " << neg_radius);
+  const float rp2 = static_cast<float>(pos_radius * pos_radius);
+  const float rn2 = static_cast<float>(neg_radius * neg_radius);
+  CircleLabels l;
+  l.pos_weight.assign(P.size() * Q.size(), 0.0f);
+  l.neg.assign(P.size() * Q.size(), 0);
+  for (size_t a = 0; a < P.size(); ++a)
+    for (size_t b = 0; b < Q.size(); ++b) {
+      const float d2 = (moved.row(P[a]) - tgt.row(Q[b])).squaredNorm();
+      if (d2 < rp2) l.pos_weight[a * Q.size() + b] = 1.0f;
+      else if (d2 > rn2) l.neg[a * Q.size() + b] = 1;
+    }
+  return l;
+}
+
 template <typename T>
 TensorT<T> bce_with_logits(Tape& tape, const TensorT<T>& logits, const std::vector<T>& labels) {
   ag::check_contiguous(logits, "bce_with_logits");

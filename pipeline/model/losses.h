@@ -11,11 +11,13 @@
 // "overlap-weighted" circle loss), 1 for the fine loss.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <vector>
 
 #include "autograd/tape.h"
 #include "autograd/tensor.h"
+#include "pipeline/geometry/point_cloud.h"
 
 namespace cotreg {
 
@@ -54,6 +56,25 @@ ag::TensorT<T> circle_loss_weighted(ag::Tape& tape, const ag::TensorT<T>& dist, 
 
 // Mean binary cross-entropy from logits x and labels y in [0, 1] (soft labels allowed):
 // mean_i softplus(x_i) - y_i x_i  (= -[y log σ(x) + (1 - y) log(1 - σ(x))], stable for any x).
+// The labels of one circle loss over an (N, M) grid, row-major, in circle_loss's convention:
+// pos_weight > 0 marks a positive and is its weight, neg = 1 a negative, neither = ignored.
+struct CircleLabels {
+  std::vector<float> pos_weight;
+  std::vector<uint8_t> neg;
+};
+
+// Coarse labels (Sec. 3.5; docs/decisions.md, "Losses") from the patch overlap ratios
+// ratio_pq: (Ns, Ms) and ratio_qp: (Ms, Ns): with the symmetric overlap o = (ratio_pq + ratio_qp^T)
+// / 2, superpoint pair (i, j) is a positive of weight o_ij when o_ij >= pos_overlap (the paper's
+// 10 %), a negative when o_ij == 0, and ignored in between.
+CircleLabels coarse_circle_labels(const Eigen::MatrixXf& ratio_pq, const Eigen::MatrixXf& ratio_qp, double pos_overlap);
+
+// Fine labels of one patch pair: moved: the source points under the ground truth, tgt: the target
+// points, P / Q: the two patches' point indices. (a, b) is a positive (weight 1) when
+// |moved_P[a] - tgt_Q[b]| < pos_radius (r_p), a negative when > neg_radius (r_n), else ignored.
+CircleLabels fine_circle_labels(PointsCRef moved, const std::vector<int32_t>& P, PointsCRef tgt,
+                                const std::vector<int32_t>& Q, double pos_radius, double neg_radius);
+
 template <typename T>
 ag::TensorT<T> bce_with_logits(ag::Tape& tape, const ag::TensorT<T>& logits, const std::vector<T>& labels);
 

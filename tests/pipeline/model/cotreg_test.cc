@@ -59,8 +59,16 @@ TEST(Cotreg, ForwardShapesAndLossParts) {
   CotregLossParts parts;
   const ag::Tensor loss = cotreg_loss(tape, model, f, p.T_gt, 0, &parts);
   EXPECT_TRUE(std::isfinite(parts.total));
-  EXPECT_GT(parts.coarse_positive_pairs, 0);
-  EXPECT_GT(parts.fine_pairs, 0);
+  // The fine loss samples train_coarse_samples of the positives (more here) and averages the
+  // patch pairs' circle losses.
+  EXPECT_GT(parts.coarse_positive_pairs, model.config.train_coarse_samples);
+  EXPECT_EQ(parts.coarse_sampled_pairs, model.config.train_coarse_samples);
+  EXPECT_GT(parts.fine_pairs, 1);
+  EXPECT_LE(parts.fine_pairs, parts.coarse_sampled_pairs);
+  ASSERT_EQ(parts.fine_circle_each.size(), static_cast<size_t>(parts.fine_pairs));
+  double mean = 0;
+  for (double v : parts.fine_circle_each) mean += v / parts.fine_pairs;
+  EXPECT_NEAR(parts.fine_circle, mean, 1e-6 * std::max(1.0, mean));
   EXPECT_GT(parts.coarse_circle, 0);
   EXPECT_NEAR(parts.total, parts.coarse_circle + parts.coarse_bce + parts.fine_circle + parts.fine_bce, 1e-4);
   EXPECT_NEAR(loss.data()[0], parts.total, 1e-6);

@@ -117,6 +117,36 @@ TEST(CircleLoss, RejectsBadShapesAndValues) {
   EXPECT_THROW(o.validate(), Error);
 }
 
+// o = (ratio_pq + ratio_qp^T) / 2 = [[0.2, 0.035], [0, 0.04]] at the paper's 10 %: (0, 0) is a
+// positive of weight 0.2, (1, 0) the only negative (no overlap either way), the rest ignored
+// (some overlap, below 10 %).
+TEST(CircleLabels, CoarsePositivesAreSymmetricOverlapAtLeastTenPercentNegativesNone) {
+  Eigen::MatrixXf pq(2, 2), qp(2, 2);
+  pq << 0.3f, 0.05f, 0.0f, 0.08f;
+  qp << 0.1f, 0.0f, 0.02f, 0.0f;
+  const CircleLabels l = coarse_circle_labels(pq, qp, 0.1);
+  ASSERT_EQ(l.pos_weight.size(), 4u);
+  EXPECT_NEAR(l.pos_weight[0], 0.2f, 1e-7);
+  EXPECT_EQ(l.pos_weight[1], 0.0f);
+  EXPECT_EQ(l.pos_weight[2], 0.0f);
+  EXPECT_EQ(l.pos_weight[3], 0.0f);
+  EXPECT_EQ(l.neg, (std::vector<uint8_t>{0, 0, 1, 0}));
+  EXPECT_THROW(coarse_circle_labels(pq, Eigen::MatrixXf(3, 2), 0.1), Error);
+  EXPECT_THROW(coarse_circle_labels(pq, qp, 0.0), Error);
+}
+
+// Target points 2, 5 and 20 cm from the moved source point at 3DMatch's r_p = 3.75 cm, r_n = 10
+// cm: a positive, an ignored pair (the safe band) and a negative; P and Q index the clouds.
+TEST(CircleLabels, FinePositivesWithinRpNegativesBeyondRn) {
+  PointsF moved(2, 3), tgt(4, 3);
+  moved << 9, 9, 9, 1, 0, 0;
+  tgt << 7, 7, 7, 1.02f, 0, 0, 1, 0.05f, 0, 1, 0, 0.2f;
+  const CircleLabels l = fine_circle_labels(moved, {1}, tgt, {1, 2, 3}, 0.0375, 0.10);
+  EXPECT_EQ(l.pos_weight, (std::vector<float>{1, 0, 0}));
+  EXPECT_EQ(l.neg, (std::vector<uint8_t>{0, 0, 1}));
+  EXPECT_THROW(fine_circle_labels(moved, {1}, tgt, {1}, 0.2, 0.1), Error);
+}
+
 TEST(BceWithLogits, MatchesDefinitionIncludingSoftLabels) {
   Tape tape;
   const std::vector<double> x = {-30.0, -1.0, 0.0, 2.5, 40.0};
