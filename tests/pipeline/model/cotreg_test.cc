@@ -138,6 +138,13 @@ struct TinyInference {
   }
 };
 
+// TinyInference's default matches with both clouds' patches.
+struct TinyMatches : TinyInference {
+  CotregMatches m = cotreg_match(model, f);
+  Patches ps = patches_partition(f.src_points, f.src_nodes);
+  Patches pt = patches_partition(f.tgt_points, f.tgt_nodes);
+};
+
 TEST(Cotreg, MatchingIsDeterministicAndConfident) {
   const TinyInference ti;
   const CotregModel& model = ti.model;
@@ -162,13 +169,11 @@ TEST(Cotreg, MatchingIsDeterministicAndConfident) {
 // CotregMatches::patch (the LGR groups): each correspondence names a coarse match whose two
 // patches hold its source and target points, and whose confidence bounds its own.
 TEST(Cotreg, EachCorrespondenceNamesThePatchPairThatFoundIt) {
-  const TinyInference ti;
-  const CotregModel& model = ti.model;
-  const CotregForward& f = ti.f;
-  const CotregMatches m = cotreg_match(model, f);
+  const TinyMatches tm;
+  const CotregMatches& m = tm.m;
+  const Patches &ps = tm.ps, &pt = tm.pt;
   ASSERT_GT(m.score.size(), 0u);
   ASSERT_EQ(m.patch.size(), m.score.size());
-  const Patches ps = patches_partition(f.src_points, f.src_nodes), pt = patches_partition(f.tgt_points, f.tgt_nodes);
   std::set<int32_t> used;
   for (size_t k = 0; k < m.score.size(); ++k) {
     ASSERT_GE(m.patch[k], 0);
@@ -299,12 +304,11 @@ TEST(Cotreg, HybridMatchersTakeEachLevelFromItsParent) {
 // its correspondences: rows cover the source patch, columns the target patch. (Patches partition
 // the points and coarse matches are mutual, so a point pair belongs to one patch pair only.)
 TEST(Cotreg, UnionFineExtractionCoversBothTruncatedPatches) {
-  const TinyInference ti;
-  const CotregModel& model = ti.model;
-  const CotregForward& f = ti.f;
-  const CotregMatches m = cotreg_match(model, f);
+  const TinyMatches tm;
+  const CotregForward& f = tm.f;
+  const CotregMatches& m = tm.m;
+  const Patches &ps = tm.ps, &pt = tm.pt;
   ASSERT_GT(m.score.size(), 0u);
-  const Patches ps = patches_partition(f.src_points, f.src_nodes), pt = patches_partition(f.tgt_points, f.tgt_nodes);
   std::vector<float> prob(static_cast<size_t>(f.n_src + f.n_tgt));
   for (size_t k = 0; k < prob.size(); ++k) prob[k] = 1.0f / (1.0f + std::exp(-f.point_logits.data()[k]));
   std::map<int32_t, std::set<int32_t>> src_of, tgt_of;  // coarse match -> its correspondences' points
@@ -315,8 +319,8 @@ TEST(Cotreg, UnionFineExtractionCoversBothTruncatedPatches) {
   int checked = 0, wider = 0;
   for (const auto& [c, srcs] : src_of) {
     const CoarseMatch& cm = m.coarse[c];
-    const std::vector<int32_t> P = patch_truncate(ps.members[cm.i], prob.data(), model.config.patch_k);
-    const std::vector<int32_t> Q = patch_truncate(pt.members[cm.j], prob.data() + f.n_src, model.config.patch_k);
+    const std::vector<int32_t> P = patch_truncate(ps.members[cm.i], prob.data(), tm.model.config.patch_k);
+    const std::vector<int32_t> Q = patch_truncate(pt.members[cm.j], prob.data() + f.n_src, tm.model.config.patch_k);
     EXPECT_EQ(srcs, std::set<int32_t>(P.begin(), P.end())) << "coarse match " << c;
     EXPECT_EQ(tgt_of[c], std::set<int32_t>(Q.begin(), Q.end())) << "coarse match " << c;
     ++checked;
