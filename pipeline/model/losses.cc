@@ -147,6 +147,10 @@ CircleLabels fine_circle_labels(PointsCRef moved, const std::vector<int32_t>& P,
                                 const std::vector<int32_t>& Q, double pos_radius, double neg_radius) {
   COTREG_CHECK(pos_radius > 0 && pos_radius <= neg_radius,
                "fine_circle_labels: need 0 < pos_radius <= neg_radius, got " << pos_radius << ", " << neg_radius);
+  for (int32_t a : P)
+    COTREG_CHECK(a >= 0 && a < moved.rows(), "fine_circle_labels: source index " << a << " outside [0, " << moved.rows() << ")");
+  for (int32_t b : Q)
+    COTREG_CHECK(b >= 0 && b < tgt.rows(), "fine_circle_labels: target index " << b << " outside [0, " << tgt.rows() << ")");
   const float rp2 = static_cast<float>(pos_radius * pos_radius);
   const float rn2 = static_cast<float>(neg_radius * neg_radius);
   CircleLabels l;

@@ -72,6 +72,7 @@ CircleLabels coarse_circle_labels(const Eigen::MatrixXf& ratio_pq, const Eigen::
 // Fine labels of one patch pair: moved: the source points under the ground truth, tgt: the target
 // points, P / Q: the two patches' point indices. (a, b) is a positive (weight 1) when
 // |moved_P[a] - tgt_Q[b]| < pos_radius (r_p), a negative when > neg_radius (r_n), else ignored.
+// Throws cotreg::Error for an index outside its cloud or pos_radius > neg_radius.
 CircleLabels fine_circle_labels(PointsCRef moved, const std::vector<int32_t>& P, PointsCRef tgt,
                                 const std::vector<int32_t>& Q, double pos_radius, double neg_radius);
 

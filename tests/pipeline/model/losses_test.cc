@@ -145,6 +145,8 @@ TEST(CircleLabels, FinePositivesWithinRpNegativesBeyondRn) {
   EXPECT_EQ(l.pos_weight, (std::vector<float>{1, 0, 0}));
   EXPECT_EQ(l.neg, (std::vector<uint8_t>{0, 0, 1}));
   EXPECT_THROW(fine_circle_labels(moved, {1}, tgt, {1}, 0.2, 0.1), Error);
+  EXPECT_THROW(fine_circle_labels(moved, {2}, tgt, {1}, 0.0375, 0.1), Error);  // no source point 2
+  EXPECT_THROW(fine_circle_labels(moved, {1}, tgt, {-1}, 0.0375, 0.1), Error);
 }
 
 TEST(BceWithLogits, MatchesDefinitionIncludingSoftLabels) {
