@@ -197,7 +197,6 @@ TEST(Experiment, FormattingHelpers) {
   EXPECT_THROW(md_table({"a", "b"}, {{"1"}}), Error);
 }
 
-
 // `make experiments` resumes into the committed experiments/results/ folders, and a folder whose
 // run.json holds another config is refused. So the committed small-scale results must be runs
 // of the default model: shipping a new model means re-running them (`--fresh`), else every
