@@ -79,9 +79,7 @@ void RegisterCli::finalize() {
   if (threads > 0) omp_set_num_threads(threads);
 #endif
   opts.validate();
-  RansacOptions r = opts.ransac;
-  r.max_correspondence_distance = opts.ransac_distance_factor * opts.voxel;
-  r.validate();
+  ransac_options_of(opts).validate();
   if (!model_path.empty()) features = "cotreg";
   if (features != "cotreg")
     for (const CLI::Option* o : learned_only)

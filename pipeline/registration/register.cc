@@ -55,6 +55,13 @@ PointCloud register_downsample(const PointCloud& cloud, const RegisterOptions& o
   return down;
 }
 
+RansacOptions ransac_options_of(const RegisterOptions& opts) {
+  RansacOptions o = opts.ransac;
+  o.max_correspondence_distance = opts.ransac_distance_factor * opts.voxel;
+  o.score = opts.ransac_score;
+  return o;
+}
+
 IcpOptions icp_options_of(const RegisterOptions& opts) {
   IcpOptions o = opts.icp;
   o.max_correspondence_distance = opts.icp_distance_factor * opts.voxel;
@@ -80,9 +87,7 @@ PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& o
 
 RegisterResult register_pair(const PointCloud& source, const PointCloud& target, const RegisterOptions& opts) {
   opts.validate();
-  RansacOptions ropts = opts.ransac;
-  ropts.max_correspondence_distance = opts.ransac_distance_factor * opts.voxel;
-  ropts.score = opts.ransac_score;
+  const RansacOptions ropts = ransac_options_of(opts);
   ropts.validate();
   icp_options_of(opts).validate();
   if (opts.estimator == Estimator::kLgr)

@@ -64,6 +64,8 @@ struct RegisterResult {
 };
 
 PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& opts);
+// opts.ransac with its distance from the factor (ransac_distance_factor x voxel) and ransac_score.
+RansacOptions ransac_options_of(const RegisterOptions& opts);
 // opts.icp with its distance from the factor: icp_distance_factor x voxel.
 IcpOptions icp_options_of(const RegisterOptions& opts);
 // The refinement step of both paths: ICP from res->T on the prepared clouds (tgt_down with

@@ -28,7 +28,6 @@ ValidationResult train_validate(const CotregModel& model, const ValidationOption
   ValidationResult res;
   std::vector<ThreeDMatchPairOutcome> outcomes;
   double ir_sum = 0;
-  int ir_pass = 0;
   for (size_t i = 0; i < n; ++i) {
     const PairEntry& e = ds.pairs[i];
     COTREG_CHECK(e.has_gt, opts.dataset << ": validation pair " << e.source << " -> " << e.target << " has no ground truth");
@@ -52,20 +51,16 @@ ValidationResult train_validate(const CotregModel& model, const ValidationOption
       vp.correspondences = static_cast<int>(r.matches.corr.src.size());
       ++res.evaluated;
       ir_sum += vp.inlier_ratio;
-      ir_pass += vp.inlier_ratio > 0.05;
       res.success_rmse += vp.success_rmse;
-      if (!e.scene.empty())
-        outcomes.push_back({e.scene, e.target_id, e.source_id, m.has_info, r.ok ? m.error2 : 1e30, m.inlier_ratio});
+      // A pair list's pairs have no scene: one scene "", so the FMR is the share of pairs.
+      outcomes.push_back({e.scene, e.target_id, e.source_id, m.has_info, r.ok ? m.error2 : 1e30, m.inlier_ratio});
     } catch (const std::exception& ex) {
       vp.error = ex.what();
       ++res.errors;
     }
     res.pairs.push_back(vp);
   }
-  if (res.evaluated > 0) {
-    res.mean_ir = ir_sum / res.evaluated;
-    res.fmr = static_cast<double>(ir_pass) / res.evaluated;
-  }
+  if (res.evaluated > 0) res.mean_ir = ir_sum / res.evaluated;
   if (!outcomes.empty()) {
     res.fmr = metrics_feature_matching_recall(outcomes).mean_over_scenes;
     const RecallSummary rr = metrics_3dmatch_recall(outcomes);

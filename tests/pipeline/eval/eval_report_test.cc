@@ -99,7 +99,7 @@ TEST(EvalReport, OfficialRecallCountsOnlyNonConsecutivePairsWithInfoAndFailedPos
 
 TEST(EvalReport, WithoutInfoTheRecallIsTheRmseRule) {
   const CellSpec ok = {0.5, {true, true}, {true, true}, {0, 0}};
-  const CellSpec bad = {0.5, {true, true}, {false, false}, {0, 0}};
+  const CellSpec bad = {0.07, {true, true}, {false, false}, {0, 0}};  // a pose, but not a success
   std::vector<EvalPairRecord> recs = {record(0, "all", "", -1, -1, false, {ok, ok}),
                                       record(1, "all", "", -1, -1, false, {bad, ok}),
                                       record(2, "all", "", -1, -1, false, {bad, bad})};
@@ -115,6 +115,12 @@ TEST(EvalReport, WithoutInfoTheRecallIsTheRmseRule) {
   EXPECT_NEAR(m.by_samples[0].estimates[0].rr, 1.0 / 3.0, 1e-12);
   EXPECT_NEAR(m.by_samples[1].estimates[0].rr, 2.0 / 3.0, 1e-12);
   EXPECT_EQ(m.by_samples[1].estimates[0].counted, 3);
+  // RRE / RTE over the successes only (pair 0's 2 deg / 1 cm; pairs 1 and 2 have poses too).
+  EXPECT_NEAR(m.by_samples[0].estimates[0].rre_deg, 2.0, 1e-12);
+  EXPECT_NEAR(m.by_samples[0].estimates[0].rte_m, 0.01, 1e-12);
+  // FMR counts IR above 5 % (0.07 passes), not the 10 % of the IR's own residual threshold.
+  EXPECT_NEAR(m.by_samples[0].inlier_ratio, (0.5 + 0.07 + 0.07) / 3, 1e-12);
+  EXPECT_NEAR(m.by_samples[0].fmr, 1.0, 1e-12);
 }
 
 // The coarse precision is averaged over the pairs that have one (-1 = not computed is skipped)
@@ -130,12 +136,14 @@ TEST(EvalReport, CoarsePrecisionIsTheMeanOverPairsThatHaveIt) {
   recs[1].methods[0].coarse_precision = 0.4;
   recs[1].methods[0].coarse_precision_top = 0.7;
   recs[1].methods[0].n_coarse = 30;
+  for (int k = 0; k < 3; ++k) recs[k].methods[0].n_corr = 100 * (1 << k);  // 100, 200, 400
   // recs[2]: not computed (-1) but still a pair of the method
   const auto groups = eval_table_summarise(recs, two_samples());
   const EvalMethodSummary& m = groups[0].methods[0];
   EXPECT_NEAR(m.coarse_precision, 0.3, 1e-12);
   EXPECT_NEAR(m.coarse_precision_top, 0.6, 1e-12);
   EXPECT_NEAR(m.n_coarse, 40.0 / 3.0, 1e-12);
+  EXPECT_NEAR(m.n_corr, 700.0 / 3.0, 1e-12);
   EvalTableMeta meta;
   const std::string md = eval_table_markdown(groups, meta, two_samples());
   EXPECT_NE(md.find("all 13, 30.0 / 60.0 %"), std::string::npos) << md;

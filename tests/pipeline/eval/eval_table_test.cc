@@ -146,6 +146,17 @@ TEST(EvalTable, CellsTakeTheMostConfidentCorrespondences) {
     if (m.record.method == kEvalMethodFpfh) {
       for (float w : m.weight) EXPECT_EQ(w, 1.0f);
       EXPECT_EQ(m.coarse_src.rows(), 0);
+      // FPFH has no confidence: best first is the smallest feature distance (ties: match order).
+      const PreparedCloud ps = register_prepare(cloud_read(e.source), o.fpfh_options);
+      const PreparedCloud pt = register_prepare(cloud_read(e.target), o.fpfh_options);
+      const Correspondences mc = features_match(ps.features, pt.features, o.fpfh_options.match).corr;
+      std::vector<size_t> order(mc.size());
+      for (size_t k = 0; k < order.size(); ++k) order[k] = k;
+      std::stable_sort(order.begin(), order.end(),
+                       [&](size_t a, size_t b) { return mc.feature_dist[a] < mc.feature_dist[b]; });
+      ASSERT_EQ(static_cast<size_t>(m.src.rows()), order.size());
+      for (size_t k = 0; k < order.size(); ++k)
+        ASSERT_EQ(m.src.row(k), ps.down.points.row(mc.src[order[k]])) << "row " << k;
     } else {
       EXPECT_EQ(m.coarse_src.rows(), m.record.n_coarse) << m.record.method;
       EXPECT_EQ(m.coarse_tgt.rows(), m.record.n_coarse) << m.record.method;
@@ -397,6 +408,54 @@ TEST(EvalTable, CoarsePrecisionCountsSuperpointsWithinTheRadiusUnderTheGroundTru
   j["methods"][0].erase("coarse_precision");
   j["methods"][0].erase("coarse_precision_top");
   EXPECT_EQ(eval_record_from_json(j).methods[0].coarse_precision, -1);
+}
+
+// eval_table_score on hand-made cells: each cell's IR is over its own top n (4 exact matches
+// first, then 6 one metre off: IR 1 over the top 4, 0.4 over all 10), and a pose 15 cm off
+// along y succeeds under the RMSE rule (0.15 < 0.2 m) but not under the official one when the
+// pair has an information matrix weighting y by 4 (e^2 = 4 x 0.15^2 = 0.09 >= 0.04).
+TEST(EvalTable, CellsScoreTheirTopNAndAnInfoRecordMeansTheOfficialRule) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 0, 1).normalized()).toRotationMatrix();
+  T.topRightCorner<3, 1>() = Eigen::Vector3d(0.2, 0.4, -0.3);
+  EvalMethodInference m;
+  m.record.method = "cotreg-cot";
+  m.src = test::random_points(10, 4);
+  m.tgt = transform_points(T, m.src);
+  for (int k = 4; k < 10; ++k) m.tgt(k, 2) += 1.0f;
+  Eigen::Matrix4d shift = Eigen::Matrix4d::Identity();
+  shift(1, 3) = 0.15;
+  for (const int n : {4, 10}) {
+    EvalCell c;
+    c.samples = c.n = n;
+    EvalEstimate est;
+    est.ok = true;
+    est.T = T * shift;
+    c.estimates.push_back(est);
+    m.record.cells.push_back(c);
+  }
+  EvalPairInference inf;
+  inf.methods.push_back(m);
+  PairEntry e;
+  e.has_gt = true;
+  e.T = T;
+  e.target_id = 0;
+  e.source_id = 5;
+  PointCloud source;
+  source.points = m.src;
+  const EvalPairRecord plain = eval_table_score(e, 0, nullptr, source, inf, small_options());
+  ASSERT_EQ(plain.methods[0].cells.size(), 2u);
+  EXPECT_NEAR(plain.methods[0].cells[0].inlier_ratio, 1.0, 1e-12);
+  EXPECT_NEAR(plain.methods[0].cells[1].inlier_ratio, 0.4, 1e-12);
+  const EvalEstimate& by_rmse = plain.methods[0].cells[0].estimates[0];
+  EXPECT_NEAR(by_rmse.rmse_m, 0.15, 1e-6);
+  EXPECT_TRUE(by_rmse.success);
+  Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Identity();
+  info(1, 1) = 4;
+  const EvalPairRecord official = eval_table_score(e, 0, &info, source, inf, small_options());
+  const EvalEstimate& by_info = official.methods[0].cells[0].estimates[0];
+  EXPECT_NEAR(by_info.error2, 0.09, 1e-9);
+  EXPECT_FALSE(by_info.success);
 }
 
 TEST(EvalTable, OptionsAreValidated) {

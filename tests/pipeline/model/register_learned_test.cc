@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <string>
 
 #include "pipeline/io/cloud_io.h"
@@ -62,6 +63,13 @@ TEST(RegisterLearned, LgrRegistersARealPairFromThePatchGroups) {
                                         std::vector<int32_t>(m.patch.begin(), m.patch.begin() + n), o.lgr);
   EXPECT_EQ(direct.best_group, r.lgr.best_group);
   EXPECT_EQ(direct.T, r.T);
+  // The result's correspondences are those n, best first, their distance 1 - confidence.
+  ASSERT_EQ(r.matches.corr.size(), static_cast<size_t>(n));
+  for (Eigen::Index k = 0; k < n; k += 97) {
+    EXPECT_EQ(r.matches.corr.src[k], m.src_index[k]);
+    EXPECT_EQ(r.matches.corr.tgt[k], m.tgt_index[k]);
+    EXPECT_FLOAT_EQ(r.matches.corr.feature_dist[k], 1.0f - m.score[k]);
+  }
 }
 
 // --refine icp on the learned path: the classical path's ICP on the input clouds at 2.5 cm, from
@@ -114,6 +122,29 @@ TEST(RegisterLearned, ShippedWideModelWithItsStoredSearchRegistersTheHardValidat
   EXPECT_TRUE(m.success_rr) << "e^2 " << m.error2 << ", RRE " << m.rre_deg << " deg, RTE " << m.rte_m << " m";
   EXPECT_LT(m.rre_deg, 15.0);
   EXPECT_LT(m.rte_m, 0.3);
+}
+
+// The weighted-SVD estimator (the paper's alternative to RANSAC) weighs each correspondence by
+// its confidence: 12 true matches and 4 gross outliers with confidence 0 give the pose exactly;
+// the same with equal weights does not.
+TEST(RegisterLearned, SvdEstimatorWeighsTheCorrespondencesByConfidence) {
+  const Eigen::Matrix4d T = transform_from_rt(Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix(),
+                                              {0.2, -0.1, 0.3});
+  PointsF s(16, 3);
+  for (int k = 0; k < 16; ++k) s.row(k) << 0.1f * k, std::sin(0.7f * k), std::cos(1.3f * k);
+  PointsF t = transform_points(T, s);
+  Eigen::VectorXd w = Eigen::VectorXd::Constant(16, 0.8);
+  for (int k = 12; k < 16; ++k) {
+    t.row(k) += Eigen::RowVector3f(1.5f, -2.0f, 0.5f * k);
+    w[k] = 0;
+  }
+  RegisterResult r;
+  register_estimate(s, t, w, {}, Estimator::kSvd, {}, &r);
+  ASSERT_TRUE(r.ok) << r.status;
+  EXPECT_LT((r.T - T).cwiseAbs().maxCoeff(), 1e-5);
+  register_estimate(s, t, Eigen::VectorXd::Ones(16), {}, Estimator::kSvd, {}, &r);
+  ASSERT_TRUE(r.ok) << r.status;
+  EXPECT_GT((r.T - T).cwiseAbs().maxCoeff(), 0.05);
 }
 
 TEST(RegisterLearned, LgrWithoutPatchGroupsIsNotOk) {

@@ -77,6 +77,106 @@ TEST(Lgr, RefinementOnTheInliersBeatsTheBestSinglePatch) {
   EXPECT_LT(e5, 0.02);
 }
 
+// Inliers and the squared residuals of T over all correspondences, as the acceptance rule
+// counts them (|T s - t| < r).
+struct Counted {
+  int inliers = 0;
+  double rmse = 0;
+  std::vector<double> mask;
+};
+Counted count_inliers(const Eigen::Matrix4d& T, const Problem& p, double r) {
+  Counted c;
+  const PointsF moved = transform_points(T, p.src);
+  double sq = 0;
+  for (Eigen::Index k = 0; k < p.src.rows(); ++k) {
+    const double d2 = (moved.row(k) - p.tgt.row(k)).cast<double>().squaredNorm();
+    c.mask.push_back(d2 < r * r ? 1.0 : 0.0);
+    if (d2 < r * r) {
+      ++c.inliers;
+      sq += d2;
+    }
+  }
+  c.rmse = c.inliers ? std::sqrt(sq / c.inliers) : 0;
+  return c;
+}
+
+TEST(Lgr, EqualInlierCountsGoToTheLowerRmseNotTheLowerGroupId) {
+  // Patch 11: 5 exact matches. Patch 2: 5 matches 3 cm off along x (its fit is T shifted 3 cm).
+  // 5 more exact matches in groups of one (no hypothesis). Both fits count all 15 (within
+  // 10 cm): patch 11's with 5 residuals of 3 cm, RMSE 3 cm / sqrt(3); patch 2's with 10, RMSE
+  // 3 cm x sqrt(2/3). So 11 wins, though an exact tie would go to the lower id 2.
+  Problem p = make_problem(4, 5, {0, 1, 2}, 0.0, 21);
+  for (int k = 0; k < 5; ++k) p.group[k] = 11;
+  for (int k = 5; k < 10; ++k) p.group[k] = 25 + k;
+  for (int k = 10; k < 15; ++k) p.tgt(k, 0) += 0.03f;
+  LgrOptions one;
+  one.refinement_steps = 1;
+  const LgrResult r = lgr_register(p.src, p.tgt, p.w, p.group, one);
+  EXPECT_EQ(r.hypotheses, 3);  // patches 2, 3 (outliers) and 11
+  EXPECT_EQ(r.best_group, 11);
+  EXPECT_EQ(r.inliers, 15);
+  EXPECT_NEAR(r.inlier_rmse, 0.03 / std::sqrt(3.0), 1e-6);
+  EXPECT_LT(pose_error(r.T, test_T()), 1e-5);
+}
+
+TEST(Lgr, ARefitThatWouldLoseInliersIsNotTaken) {
+  // Group 0: 6 exact matches (weight 1). Group 1: 3 matches 9 cm off along x with weight 100.
+  // Group 2: 6 matches 5 cm off along -x (weight 1). Group 0's fit has all 15 inliers (10 cm);
+  // the weighted refit on them follows the heavy group (about 8.5 cm along x), which puts group
+  // 2 at 13.5 cm: 9 inliers. So the refinement stops and keeps group 0's fit.
+  Problem p = make_problem(3, 6, {0, 1, 2}, 0.0, 22);
+  for (int k = 6; k < 9; ++k) {
+    p.tgt(k, 0) += 0.09f;
+    p.w[k] = 100;
+  }
+  for (int k = 9; k < 12; ++k) p.group[k] = 3;  // outside group 1: random targets, too few to fit
+  for (int k = 9; k < 12; ++k) p.tgt.row(k) = test::random_points(1, 100 + k, 2.0f);
+  for (int k = 12; k < 18; ++k) p.tgt(k, 0) -= 0.05f;
+  for (int k = 0; k < 18; ++k)
+    if (k < 6 || k >= 12) p.w[k] = 1;
+  p.w.segment(9, 3).setConstant(1e-3);
+  const Counted before = count_inliers(test_T(), p, 0.1);
+  ASSERT_EQ(before.inliers, 15);
+  Eigen::VectorXd wm = p.w.cwiseProduct(Eigen::Map<const Eigen::VectorXd>(before.mask.data(), 18));
+  const Eigen::Matrix4d refit = kabsch_solve(p.src, p.tgt, wm).T;
+  ASSERT_EQ(count_inliers(refit, p, 0.1).inliers, 9);  // what taking the refit would give
+  const LgrResult r = lgr_register(p.src, p.tgt, p.w, p.group);
+  ASSERT_EQ(r.status, LgrStatus::kOk);
+  EXPECT_EQ(r.best_group, 0);
+  EXPECT_EQ(r.hypothesis_inliers, 15);
+  EXPECT_EQ(r.inliers, 15);
+  EXPECT_LT(pose_error(r.T, test_T()), 1e-5);
+}
+
+TEST(Lgr, EachRefitWeightsByThePreviousFitsInliers) {
+  // Noisy true matches (4 cm per axis, near the 10 cm radius) among outliers: the inlier set
+  // changes from fit to fit. Each result for refinement_steps = s equals the recurrence
+  // T_s = weighted Kabsch on weights x inliers(T_{s-1}), T_1 the best group's fit, while the
+  // count does not drop.
+  const Problem p = make_problem(24, 6, {0, 1, 2, 3, 4, 5, 6, 7}, 0.04, 3);
+  LgrOptions o;
+  o.refinement_steps = 1;
+  const LgrResult r1 = lgr_register(p.src, p.tgt, p.w, p.group, o);
+  ASSERT_EQ(r1.status, LgrStatus::kOk);
+  Eigen::Matrix4d T = r1.T;
+  Counted cur = count_inliers(T, p, o.acceptance_radius);
+  int mask_changes = 0;
+  for (int steps = 2; steps <= 5; ++steps) {
+    const Eigen::VectorXd wm = p.w.cwiseProduct(Eigen::Map<const Eigen::VectorXd>(cur.mask.data(), cur.mask.size()));
+    const Eigen::Matrix4d next = kabsch_solve(p.src, p.tgt, wm).T;
+    const Counted c = count_inliers(next, p, o.acceptance_radius);
+    ASSERT_GE(c.inliers, cur.inliers) << "step " << steps << ": the recurrence would stop here";
+    mask_changes += c.mask != cur.mask;
+    T = next;
+    cur = c;
+    o.refinement_steps = steps;
+    const LgrResult r = lgr_register(p.src, p.tgt, p.w, p.group, o);
+    EXPECT_LT(pose_error(r.T, T), 1e-9) << "refinement_steps " << steps;
+    EXPECT_EQ(r.inliers, cur.inliers) << "refinement_steps " << steps;
+  }
+  EXPECT_GE(mask_changes, 2);  // else the masks would not tell the steps apart
+}
+
 TEST(Lgr, TripletsFindThePoseWhereEachPatchIsMostlyOutliers) {
   // 20 patches of 8; in patches 0-9 only the first 3 are true matches (62 % outliers inside
   // every patch): one weighted fit per patch is wrong, the triplets of a patch hold the true one.
@@ -111,6 +211,12 @@ TEST(Lgr, SmallGroupsGiveNoHypothesisAndFallBackToAllCorrespondences) {
   EXPECT_EQ(r.best_group, -1);
   EXPECT_LT(pose_error(r.T, test_T()), 1e-5);
   EXPECT_EQ(r.inliers, 20);
+  // Groups of exactly min_group (3) do give one hypothesis each.
+  const Problem q = make_problem(10, 3, {4}, 0.0, 19);
+  const LgrResult rq = lgr_register(q.src, q.tgt, q.w, q.group);
+  EXPECT_EQ(rq.status, LgrStatus::kOk);
+  EXPECT_EQ(rq.hypotheses, 10);
+  EXPECT_EQ(rq.best_group, 4);
 }
 
 TEST(Lgr, TooFewCorrespondencesFail) {

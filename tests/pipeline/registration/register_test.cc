@@ -47,6 +47,23 @@ TEST(Estimator, NamesRoundTripAndUnknownNamesAreRefused) {
   EXPECT_EQ(e, Estimator::kSvd);  // untouched on failure
 }
 
+TEST(RegisterPair, RansacAndIcpDistancesAreTheFactorsTimesTheVoxel) {
+  RegisterOptions o;
+  o.voxel = 0.05;
+  o.ransac_distance_factor = 2.0;
+  o.icp_distance_factor = 0.5;
+  o.ransac.max_correspondence_distance = 7;  // overwritten
+  o.ransac.score = RansacScore::kOpen3dFitness;
+  o.ransac_score = RansacScore::kCorrespondenceInliers;
+  o.ransac.max_iterations = 123;  // kept
+  const RansacOptions r = ransac_options_of(o);
+  EXPECT_DOUBLE_EQ(r.max_correspondence_distance, 0.1);
+  EXPECT_EQ(r.score, RansacScore::kCorrespondenceInliers);
+  EXPECT_EQ(r.max_iterations, 123);
+  EXPECT_DOUBLE_EQ(icp_options_of(o).max_correspondence_distance, 0.025);
+  EXPECT_EQ(ransac_options_of(RegisterOptions{}).score, RansacScore::kOpen3dFitness);  // Open3D's by default
+}
+
 TEST(RegisterPair, RejectsTinyClouds) {
   PointCloud two;
   two.points = test::random_points(2, 1);

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <string>
+#include <vector>
 
 #include "common/check.h"
 #include "pipeline/io/file_util.h"
@@ -17,13 +19,18 @@ namespace {
 // An untrained 15 cm model: small enough for a test.
 CotregModel tiny_model() { return cotreg_model_make(test::tiny_cotreg_config()); }
 
-std::string write_pair_list(const std::string& name, const std::string& T16) {
+// A pair list of one cloud against itself, one line per ground truth (16 numbers, or none).
+std::string write_pair_list(const std::string& name, const std::vector<std::string>& T16s) {
   static const test::TempDir dir("validation");  // shared by this file's tests, removed at exit
   const std::string cloud = std::string(COTREG_DATA_DIR) + "/single_scans_unposed/sunrgbd_000017_view.ply";
   const std::string path = dir.file(name);
-  io_write_file_atomic(path, cloud + " " + cloud + (T16.empty() ? "" : " " + T16) + "\n");
+  std::string text;
+  for (const std::string& T16 : T16s) text += cloud + " " + cloud + (T16.empty() ? "" : " " + T16) + "\n";
+  io_write_file_atomic(path, text);
   return path;
 }
+const char kIdentity[] = "1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1";
+const char kShifted[] = "1 0 0 5 0 1 0 0 0 0 1 0 0 0 0 1";  // 5 m along x
 
 // A cloud against itself: identical features on both sides, so the matches are (nearly) the
 // identity. Scored against the true (identity) ground truth they are inliers and the pose is a
@@ -32,7 +39,7 @@ std::string write_pair_list(const std::string& name, const std::string& T16) {
 TEST(TrainValidate, ScoresTheModelAgainstThePairsGroundTruth) {
   const CotregModel model = tiny_model();
   ValidationOptions o;
-  o.dataset = write_pair_list("identity.txt", "1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1");
+  o.dataset = write_pair_list("identity.txt", {kIdentity});
   const ValidationResult good = train_validate(model, o);
   ASSERT_EQ(good.evaluated, 1);
   EXPECT_EQ(good.errors, 0);
@@ -43,7 +50,7 @@ TEST(TrainValidate, ScoresTheModelAgainstThePairsGroundTruth) {
   EXPECT_LT(good.pairs[0].rre_deg, 1.0);
   EXPECT_EQ(good.rr_official, -1);  // no gt.info in a pair list
 
-  o.dataset = write_pair_list("shifted.txt", "1 0 0 5 0 1 0 0 0 0 1 0 0 0 0 1");
+  o.dataset = write_pair_list("shifted.txt", {kShifted});
   const ValidationResult bad = train_validate(model, o);
   ASSERT_EQ(bad.evaluated, 1);
   EXPECT_EQ(bad.mean_ir, 0.0);
@@ -51,6 +58,20 @@ TEST(TrainValidate, ScoresTheModelAgainstThePairsGroundTruth) {
   EXPECT_EQ(bad.success_rmse, 0);
   // The model's output itself does not depend on the ground truth.
   EXPECT_EQ(bad.pairs[0].correspondences, good.pairs[0].correspondences);
+
+  // Both pairs in one list: the IR is the mean over pairs, the FMR their share with IR > 5 %;
+  // max_pairs 1 keeps the first only.
+  o.dataset = write_pair_list("both.txt", {kIdentity, kShifted});
+  const ValidationResult both = train_validate(model, o);
+  ASSERT_EQ(both.evaluated, 2);
+  EXPECT_DOUBLE_EQ(both.mean_ir, 0.5 * good.mean_ir);
+  EXPECT_DOUBLE_EQ(both.fmr, 0.5);
+  EXPECT_EQ(both.success_rmse, 1);
+  o.max_pairs = 1;
+  const ValidationResult first = train_validate(model, o);
+  ASSERT_EQ(first.evaluated, 1);
+  EXPECT_EQ(first.pairs.size(), 1u);
+  EXPECT_DOUBLE_EQ(first.mean_ir, good.mean_ir);
 }
 
 // Validation on the 3DMatch folder itself, as every training config sets it: the folder has
@@ -80,7 +101,7 @@ TEST(TrainValidate, OnTheThreeDMatchFolderGivesTheOfficialRecall) {
 TEST(TrainValidate, RejectsPairsWithoutGroundTruthAndBadOptions) {
   const CotregModel model = tiny_model();
   ValidationOptions o;
-  o.dataset = write_pair_list("nogt.txt", "");
+  o.dataset = write_pair_list("nogt.txt", {""});
   try {
     train_validate(model, o);
     FAIL();
