@@ -231,6 +231,12 @@ void experiment_write_results(const Experiment& e, const std::string& markdown, 
 
 // ---------------------------------------------------------------- main
 
+std::string experiment_default_out_dir(const ExperimentDef& def, bool full) {
+  return (fs::path(COTREG_SOURCE_DIR) / "experiments" / "results" /
+          ((def.folder.empty() ? def.name : def.folder) + (full ? "_full" : "")))
+      .string();
+}
+
 int experiment_main(int argc, char** argv, const ExperimentDef& def) {
   COTREG_CHECK(!def.name.empty() && def.run, "experiment_main: name and run are required");
   Experiment e;
@@ -261,8 +267,7 @@ int experiment_main(int argc, char** argv, const ExperimentDef& def) {
 #ifdef COTREG_HAVE_OPENMP
     if (e.args.threads > 0) omp_set_num_threads(e.args.threads);
 #endif
-    if (e.args.out_dir.empty())  // full-scale runs get their own folder, so they never meet the small one
-      e.args.out_dir = (fs::path(COTREG_SOURCE_DIR) / "experiments" / "results" / ((def.folder.empty() ? def.name : def.folder) + (e.args.full ? "_full" : ""))).string();
+    if (e.args.out_dir.empty()) e.args.out_dir = experiment_default_out_dir(def, e.args.full);
     e.dir = e.args.out_dir;
     COTREG_CHECK(io_is_dir(e.args.data_dir), "--data: no such folder '" << e.args.data_dir << "'");
     e.config = def.config ? def.config() : nlohmann::json::object();

@@ -81,6 +81,10 @@ struct ExperimentDef {
   std::function<int(Experiment&)> run;         // the exit code
 };
 
+// experiments/results/<folder or name>, with "_full" for --full: full-scale runs get their own
+// folder, so they never resume into (or are refused by) the small-scale one.
+std::string experiment_default_out_dir(const ExperimentDef& def, bool full);
+
 // Parses the flags, opens the results folder (writes run.json, loads items.jsonl), runs.
 // cotreg::Error and other exceptions → message on stderr, exit code 1; bad flags → 2.
 int experiment_main(int argc, char** argv, const ExperimentDef& def);

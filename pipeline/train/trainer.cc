@@ -348,6 +348,17 @@ uint64_t item_seed(const TrainConfig& c, const TrainItem& item, int64_t epoch) {
 }
 }  // namespace
 
+std::vector<int64_t> train_epoch_order(const TrainConfig& c, int64_t n_items, int64_t epoch, int64_t per_epoch) {
+  COTREG_CHECK(n_items >= 0 && per_epoch >= 0 && per_epoch <= n_items,
+               "train_epoch_order: " << per_epoch << " of " << n_items << " items");
+  std::vector<int64_t> order(n_items);
+  std::iota(order.begin(), order.end(), 0);
+  Rng rng(rng_stream_seed(c.seed ^ 0x5eedULL, static_cast<uint64_t>(epoch)));
+  for (int64_t k = n_items - 1; k > 0; --k) std::swap(order[k], order[rng.below(static_cast<uint64_t>(k + 1))]);
+  order.resize(per_epoch);
+  return order;
+}
+
 TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64_t epoch) {
   const double voxel = c.model.backbone.pyramid.first_voxel;
   Rng rng(item_seed(c, item, epoch));
@@ -490,15 +501,6 @@ double grad_norm_of(const nn::NamedParams& p) {
   return std::sqrt(s);
 }
 
-std::vector<int64_t> epoch_order(const TrainConfig& c, int64_t n_items, int64_t epoch, int64_t per_epoch) {
-  std::vector<int64_t> order(n_items);
-  std::iota(order.begin(), order.end(), 0);
-  Rng rng(rng_stream_seed(c.seed ^ 0x5eedULL, static_cast<uint64_t>(epoch)));
-  for (int64_t k = n_items - 1; k > 0; --k) std::swap(order[k], order[rng.below(static_cast<uint64_t>(k + 1))]);
-  order.resize(per_epoch);
-  return order;
-}
-
 std::string fmt_seconds(double s) {
   char buf[64];
   if (s < 120) std::snprintf(buf, sizeof(buf), "%.0fs", s);
@@ -633,7 +635,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
     const auto t0 = std::chrono::steady_clock::now();
     const int64_t epoch = s / steps_per_epoch;
     if (epoch != order_epoch) {
-      order = epoch_order(c, n_items, epoch, per_epoch);
+      order = train_epoch_order(c, n_items, epoch, per_epoch);
       order_epoch = epoch;
     }
     const double lr = nn::exponential_lr(c.lr, c.lr_decay, epoch);

@@ -108,6 +108,10 @@ struct TrainSample {
 // Deterministic in (config, item, epoch). Reads clouds through a small cache.
 TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64_t epoch);
 
+// The items of an epoch, in the order it trains them: a Fisher-Yates shuffle of 0..n_items-1
+// seeded by (config seed, epoch), its first per_epoch entries (max_pairs_per_epoch).
+std::vector<int64_t> train_epoch_order(const TrainConfig& c, int64_t n_items, int64_t epoch, int64_t per_epoch);
+
 struct TrainRunOptions {
   std::string out_dir;     // receives checkpoint.bin, model.bin, train_log.csv, train_curves.png,
                            // config.json, validation.csv + validation.png (when validation is on)

@@ -21,14 +21,17 @@ namespace {
 namespace fs = std::filesystem;
 
 struct TempDir {
-  std::string path = "/tmp/cotreg_test_" + std::to_string(::getpid()) + "_experiment";
-  TempDir() { fs::remove_all(path); }
+  std::string path;
+  explicit TempDir(const std::string& suffix = "")
+      : path("/tmp/cotreg_test_" + std::to_string(::getpid()) + "_experiment" + suffix) {
+    fs::remove_all(path);
+  }
   ~TempDir() { fs::remove_all(path); }
 };
 
 // Runs a toy experiment over items a, b, c; `computed` counts the items it actually computes.
 int run_toy(const std::string& out, int* computed, const std::string& setting, std::vector<std::string> extra = {},
-            const std::string& data = COTREG_DATA_DIR) {
+            const std::string& data = COTREG_DATA_DIR, const std::string& seed = "7") {
   ExperimentDef def;
   def.name = "toy";
   def.config = [&] { return nlohmann::json{{"setting", setting}}; };
@@ -45,7 +48,7 @@ int run_toy(const std::string& out, int* computed, const std::string& setting, s
     experiment_write_results(e, md_table({"sum"}, {{std::to_string(sum)}}), {{"sum", sum}});
     return 0;
   };
-  std::vector<std::string> args = {"experiment_toy", "--out", out, "--data", data, "--seed", "7"};
+  std::vector<std::string> args = {"experiment_toy", "--out", out, "--data", data, "--seed", seed};
   args.insert(args.end(), extra.begin(), extra.end());
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
@@ -109,6 +112,28 @@ TEST(Experiment, RefusesToMixItemsOfAnotherConfigUnlessFresh) {
   EXPECT_EQ(computed, 0);
   EXPECT_EQ(run_toy(d.path, &computed, "y", {"--fresh"}), 0);
   EXPECT_EQ(computed, 3);
+  // The seed is part of the config: another seed is another run.
+  computed = 0;
+  EXPECT_EQ(run_toy(d.path, &computed, "y", {}, COTREG_DATA_DIR, "8"), kExitError);
+  EXPECT_EQ(computed, 0);
+}
+
+TEST(Experiment, FullScaleRunsHaveTheirOwnResultsFolder) {
+  ExperimentDef def;
+  def.name = "samples";
+  const std::string results = std::string(COTREG_SOURCE_DIR) + "/experiments/results/";
+  EXPECT_EQ(experiment_default_out_dir(def, false), results + "samples");
+  EXPECT_EQ(experiment_default_out_dir(def, true), results + "samples_full");
+  def.folder = "ablation_retrained";
+  EXPECT_EQ(experiment_default_out_dir(def, true), results + "ablation_retrained_full");
+}
+
+// The rows' RANSAC seed is the experiment's --seed, for FPFH and for the learned path.
+TEST(Experiment, MethodsTakeTheRansacSeed) {
+  EXPECT_EQ(method_fpfh("f", 0.05, 9).reg.opts.ransac.seed, 9u);
+  const Method m = method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1t.bin", 1000, 0.05, 1.0, 9);
+  EXPECT_EQ(m.reg.learned.ransac.seed, 9u);
+  EXPECT_EQ(m.reg.learned.num_samples, 1000);
 }
 
 TEST(Experiment, BadFlagsAndMissingDataFail) {
@@ -185,9 +210,19 @@ TEST(Experiment, RegistersPairsAndUndoesAMethodsScale) {
   EXPECT_EQ(b["benchmark"], "3DMatch");
   for (int k = 0; k < 16; ++k) EXPECT_NEAR(a["T"][k].get<double>(), b["T"][k].get<double>(), 1e-9) << k;
   EXPECT_NEAR(a["rte_m"].get<double>(), b["rte_m"].get<double>(), 1e-9);
+  // The correspondences are scaled back too: the same inlier ratio at 10 cm.
+  EXPECT_GT(a["inlier_ratio_10cm"].get<double>(), 0.05);
+  EXPECT_NEAR(a["inlier_ratio_10cm"].get<double>(), b["inlier_ratio_10cm"].get<double>(), 1e-9);
   experiment_register_pairs(e, {pair}, {plain, doubled}, ok);
   EXPECT_EQ(loads, 1);  // both items done: nothing read or registered again
   EXPECT_EQ(e.items.size(), 2u);
+  // "success" is the experiment's rule on the errors, not "a pose was found".
+  TempDir d2("_strict");
+  Experiment strict = experiment_in(d2, "strict");
+  experiment_register_pairs(strict, {pair}, {plain}, [](double, double) { return false; });
+  const nlohmann::json c = experiment_item(strict, "plain|6-0");
+  EXPECT_TRUE(c["ok"].get<bool>());
+  EXPECT_FALSE(c["success"].get<bool>());
 }
 
 TEST(Experiment, FormattingHelpers) {

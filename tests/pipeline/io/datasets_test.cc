@@ -23,7 +23,13 @@ TEST(Datasets, OpensOfficialSceneLayoutAndSharedPairs) {
   const Dataset off = dataset_open(test::data_dir() + "/3dmatch/benchmarks/3DMatch");
   EXPECT_EQ(off.layout, "3dmatch-official");
   EXPECT_EQ(off.pairs.size(), 1623u);  // peer-spec §6.1: 1623 3DMatch pairs over 8 scenes
-  EXPECT_NE(off.pairs[0].source.find("cloud_bin_"), std::string::npos);
+  for (const PairEntry& e : {off.pairs.front(), off.pairs.back()}) {  // gt.log's "i j n": target i, source j
+    EXPECT_EQ(e.source, test::data_dir() + "/3dmatch/benchmarks/3DMatch/" + e.scene + "/cloud_bin_" +
+                            std::to_string(e.source_id) + ".ply");
+    EXPECT_EQ(e.target, test::data_dir() + "/3dmatch/benchmarks/3DMatch/" + e.scene + "/cloud_bin_" +
+                            std::to_string(e.target_id) + ".ply");
+    EXPECT_NE(e.source_id, e.target_id);
+  }
   const Dataset bunny = dataset_open(test::data_dir() + "/bunny");
   EXPECT_EQ(bunny.layout, "shared-pairs");
   EXPECT_EQ(bunny.pairs.size(), 3u);

@@ -13,11 +13,27 @@ TEST(ConfigJson, RoundTripsEveryField) {
   c.fine_ot.n_inner = 37;
   c.patch_k = 24;
   c.rotation_search = "o24";
+  c.coarse_circle.log_scale = 17;
+  c.fine_circle.log_scale = 19;
   const CotregConfig d = cotreg_config_from_json(cotreg_config_to_json(c), "test");
   EXPECT_EQ(cotreg_config_to_json(d), cotreg_config_to_json(c));
   EXPECT_EQ(d.coarse_ot.eps, 0.02);
   EXPECT_EQ(d.fine_ot.n_inner, 37);
   EXPECT_EQ(d.rotation_search, "o24");
+  EXPECT_EQ(d.coarse_circle.log_scale, 17);
+  EXPECT_EQ(d.fine_circle.log_scale, 19);
+}
+
+// A config that changes num_stages without neighbor_limits repeats the preset's last limit.
+TEST(ConfigJson, MoreStagesWithoutNeighborLimitsRepeatTheLastLimit) {
+  const CotregConfig preset = CotregConfig::cpu_small();
+  const int stages = preset.backbone.pyramid.num_stages;
+  const CotregConfig c = cotreg_config_from_json(
+      nlohmann::json{{"preset", "cpu-small"}, {"num_stages", stages + 1}}, "stages.json");
+  ASSERT_EQ(c.backbone.pyramid.neighbor_limits.size(), static_cast<size_t>(stages + 1));
+  for (int k = 0; k < stages; ++k)
+    EXPECT_EQ(c.backbone.pyramid.neighbor_limits[k], preset.backbone.pyramid.neighbor_limits[k]);
+  EXPECT_EQ(c.backbone.pyramid.neighbor_limits[stages], preset.backbone.pyramid.neighbor_limits.back());
 }
 
 TEST(ConfigJson, RejectsAnUnknownRotationSearchNamingTheFile) {

@@ -92,6 +92,16 @@ TEST(CropSet, SameSeedGivesByteIdenticalFilesAndAnotherSeedDiffers) {
   EXPECT_EQ(io_read_file(a.pair_list), io_read_file(b.pair_list));
   EXPECT_EQ(io_read_file(dir + "/a/clouds/box_2_src.ply"), io_read_file(dir + "/b/clouds/box_2_src.ply"));
   EXPECT_NE(io_read_file(a.pair_list), io_read_file(c.pair_list));
+  // Each crop of a scan has its own draw, and so does each scan (by name): the same points
+  // under another file name give other crops.
+  for (size_t k = 1; k < a.pairs.size(); ++k) EXPECT_FALSE(a.pairs[k].entry.T == a.pairs[0].entry.T) << k;
+  const std::string twin = write_scan(dir, "twin.ply");
+  const CropSetResult d = crop_set_write({scan, twin}, small_options(), dir + "/d");
+  ASSERT_EQ(d.pairs.size(), 6u);
+  for (size_t k = 0; k < 3; ++k) {
+    EXPECT_TRUE(d.pairs[k].entry.T == a.pairs[k].entry.T) << k;  // box.ply's crops as before
+    EXPECT_FALSE(d.pairs[3 + k].entry.T == d.pairs[k].entry.T) << k;
+  }
   fs::remove_all(dir);
 }
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <map>
 
 #include "common/check.h"
 #include "nn/checkpoint.h"
@@ -172,6 +173,26 @@ TEST(Trainer, SamplesAreDeterministicPerEpoch) {
   EXPECT_TRUE(a.T == b.T);
   EXPECT_FALSE(a.T == e1.T);
   EXPECT_LE(a.source.rows(), 1500);
+}
+
+// Each epoch's order is a Fisher-Yates shuffle seeded by the epoch: over 600 epochs every one
+// of the 6 orders of 3 items comes up about 100 times (a shuffle that swaps only with earlier
+// slots, Sattolo's, would give the 2 cyclic ones only), an epoch repeats its own order, and
+// max_pairs_per_epoch takes its first entries.
+TEST(Trainer, EpochOrderIsAUniformShuffleSeededByTheEpoch) {
+  const TrainConfig c = tiny_train_config();
+  std::map<std::vector<int64_t>, int> seen;
+  for (int64_t epoch = 0; epoch < 600; ++epoch) ++seen[train_epoch_order(c, 3, epoch, 3)];
+  ASSERT_EQ(seen.size(), 6u);
+  for (const auto& [order, n] : seen) {
+    EXPECT_GT(n, 60) << order[0] << order[1] << order[2];
+    EXPECT_LT(n, 140) << order[0] << order[1] << order[2];
+  }
+  const std::vector<int64_t> full = train_epoch_order(c, 10, 4, 10);
+  EXPECT_EQ(train_epoch_order(c, 10, 4, 10), full);
+  EXPECT_NE(train_epoch_order(c, 10, 5, 10), full);
+  EXPECT_EQ(train_epoch_order(c, 10, 4, 3), std::vector<int64_t>(full.begin(), full.begin() + 3));
+  EXPECT_THROW(train_epoch_order(c, 3, 0, 4), Error);
 }
 
 // augment_crops rotates a crop pair's source after the crop is made: the target and the points'
