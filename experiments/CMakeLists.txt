@@ -8,13 +8,11 @@
 #   cotreg_add_experiment(<name> SOURCES main.cc ... [LIBS lib ...])
 # Its tests go to tests/experiments/<name>/CMakeLists.txt (also picked up automatically).
 
-# The registration/report helpers of the CLI (pipeline/cli/cli_common.cc) are compiled in, so
-# experiments call the same code `cotreg eval` runs instead of shelling out to it.
-add_library(cotreg_experiment
-  common/experiment.cc
-  ${CMAKE_SOURCE_DIR}/pipeline/cli/cli_common.cc)
-target_link_libraries(cotreg_experiment PUBLIC cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
-  CLI11::CLI11 nlohmann_json::nlohmann_json)
+# The registration/report helpers of the CLI (cotreg_cli, pipeline/cli/cli_common.cc) are linked
+# in, so experiments call the same code `cotreg eval` runs instead of shelling out to it.
+add_library(cotreg_experiment common/experiment.cc)
+target_link_libraries(cotreg_experiment PUBLIC cotreg_cli cotreg_model cotreg_registration cotreg_metrics cotreg_io
+  cotreg_flags CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_definitions(cotreg_experiment PRIVATE
   COTREG_SOURCE_DIR="${CMAKE_SOURCE_DIR}" COTREG_DATA_DIR="${COTREG_DATA_DIR}")
 

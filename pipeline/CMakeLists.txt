@@ -48,10 +48,15 @@ add_library(cotreg_eval eval/eval_table.cc eval/eval_report.cc eval/eval_experim
 target_link_libraries(cotreg_eval PUBLIC cotreg_model cotreg_metrics cotreg_registration cotreg_io nlohmann_json::nlohmann_json CLI11::CLI11)
 target_compile_definitions(cotreg_eval PRIVATE COTREG_SOURCE_DIR="${CMAKE_SOURCE_DIR}" COTREG_DATA_DIR="${COTREG_DATA_DIR}")  # models/, default data
 
+# ---- the CLI's shared options and per-pair reports (cli/cli_common.cc): the `cotreg`
+# executable's and the experiments' (experiments/common), and tested on its own.
+add_library(cotreg_cli cli/cli_common.cc)
+target_link_libraries(cotreg_cli PUBLIC cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
+  CLI11::CLI11 nlohmann_json::nlohmann_json)
+
 # ---- the `cotreg` executable (build/cotreg). Subcommands: cli/cmd_<name>.cc, listed in main.cc.
 add_executable(cotreg
   cli/main.cc
-  cli/cli_common.cc
   cli/cmd_register.cc
   cli/cmd_eval.cc
   cli/cmd_demo.cc
@@ -60,7 +65,7 @@ add_executable(cotreg
   cli/cmd_train.cc
   cli/cmd_crops.cc
   cli/cmd_retune.cc)
-target_link_libraries(cotreg PRIVATE cotreg_eval cotreg_trainer cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
+target_link_libraries(cotreg PRIVATE cotreg_cli cotreg_eval cotreg_trainer cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # ---- benchmarks (make bench)

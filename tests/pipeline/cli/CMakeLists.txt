@@ -1,3 +1,8 @@
+# cli_common.cc's option plumbing and reports: a gtest binary.
+cotreg_add_tests(cli_tests
+  SOURCES cli_common_test.cc
+  LIBS cotreg_cli)
+
 # CLI tests: scripts that run the `cotreg` executable on real data.
 # Their time limit; an instrumented build (scripts/coverage.sh) runs the matching ~200x slower.
 set(COTREG_CLI_TEST_TIMEOUT 300 CACHE STRING "Time limit (s) of the CLI tests")
