@@ -114,12 +114,9 @@ std::vector<std::pair<int, Eigen::Matrix4d>> csr_fragment_chain(const std::strin
   return out;
 }
 
-CsrChain csr_proxy_chain(const std::string& data, const std::vector<int>& check_frames) {
-  CsrChain c;
-  const std::string seq = data + "/rgbd_sequence";
-  const std::string poses_path = seq + "/poses.txt";
-  const std::string frag0 = data + "/3dmatch/fragments/7-scenes-redkitchen/cloud_bin_0.ply";
-  COTREG_CHECK(io_is_file(poses_path) && io_is_file(frag0), "cross-source: needs " << poses_path << " and " << frag0);
+void csr_poses_read(const std::string& poses_path, std::vector<int>* frames, std::vector<Eigen::Matrix4d>* poses) {
+  frames->clear();
+  poses->clear();
   std::size_t lineno = 0;
   const std::string poses_text = io_read_file(poses_path);  // the lines below view into it
   for (std::string_view line : io_split_lines(poses_text)) {
@@ -129,10 +126,19 @@ CsrChain csr_proxy_chain(const std::string& data, const std::vector<int>& check_
     COTREG_CHECK(tok.size() == 16, poses_path << ":" << lineno << ": a pose has 16 numbers, found " << tok.size());
     Eigen::Matrix4d P;
     for (int k = 0; k < 16; ++k) P(k / 4, k % 4) = io_expect_double(tok[k], poses_path, lineno, "pose");
-    c.poses.push_back(csr_orthonormalise(P));  // 7-Scenes rotations are orthonormal to 1e-4 only
-    c.frames.push_back(8 + static_cast<int>(c.poses.size()) - 1);  // line k is frame 8 + k (README)
+    poses->push_back(csr_orthonormalise(P));  // 7-Scenes rotations are orthonormal to 1e-4 only
+    frames->push_back(8 + static_cast<int>(poses->size()) - 1);  // line k is frame 8 + k (README)
   }
-  COTREG_CHECK(!c.poses.empty(), poses_path << ": no poses");
+  COTREG_CHECK(!poses->empty(), poses_path << ": no poses");
+}
+
+CsrChain csr_proxy_chain(const std::string& data, const std::vector<int>& check_frames) {
+  CsrChain c;
+  const std::string seq = data + "/rgbd_sequence";
+  const std::string poses_path = seq + "/poses.txt";
+  const std::string frag0 = data + "/3dmatch/fragments/7-scenes-redkitchen/cloud_bin_0.ply";
+  COTREG_CHECK(io_is_file(poses_path) && io_is_file(frag0), "cross-source: needs " << poses_path << " and " << frag0);
+  csr_poses_read(poses_path, &c.frames, &c.poses);
   auto frame_path = [&](int f) {
     char buf[48];
     std::snprintf(buf, sizeof buf, "/clouds/frame-%06d.ply", f);

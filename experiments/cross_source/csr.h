@@ -60,6 +60,10 @@ struct CsrChain {
   std::vector<int> frames;             // frame numbers, in poses.txt order
   std::vector<Eigen::Matrix4d> poses;  // P_i
 };
+// rgbd_sequence/poses.txt: one camera-to-world pose per line (16 numbers, row-major), line k
+// being frame 8 + k (the folder's README); each rotation made orthonormal (csr_orthonormalise).
+void csr_poses_read(const std::string& poses_path, std::vector<int>* frames, std::vector<Eigen::Matrix4d>* poses);
+
 // data: the ../shared/data folder. Reads rgbd_sequence/poses.txt, clouds/frame-NNNNNN.ply and
 // 3dmatch/fragments/7-scenes-redkitchen/cloud_bin_0.ply; checks `check_frames` frame numbers.
 CsrChain csr_proxy_chain(const std::string& data, const std::vector<int>& check_frames);

@@ -3,8 +3,11 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <map>
+#include <string>
+#include <vector>
 
 #include <Eigen/Geometry>
 
@@ -13,6 +16,7 @@
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/pairs.h"
 #include "pipeline/io/ply.h"
+#include "pipeline/io/threedmatch.h"
 #include "pipeline/io/transform_text.h"
 
 namespace cotreg {
@@ -87,6 +91,7 @@ TEST(Csr, OverlapCountsPointsWithinTheRadius) {
   T(0, 3) = 0.5;  // a + 0.5: 1.5 hits b[1]
   EXPECT_DOUBLE_EQ(csr_overlap(a, b, T, 0.05), 0.25);
   EXPECT_DOUBLE_EQ(csr_overlap(a, b, T, 0.6), 0.5);
+  EXPECT_DOUBLE_EQ(csr_overlap(a, b, T, 0.3), 0.25);  // 0.5 -> 0.01 is 0.49 m: beyond 0.3 (not sqrt(0.3))
 }
 
 TEST(Csr, OrthonormaliseMakesTheNearestRotation) {
@@ -97,6 +102,53 @@ TEST(Csr, OrthonormaliseMakesTheNearestRotation) {
   EXPECT_TRUE(transform_is_rigid(Q, 1e-12));
   EXPECT_NEAR((Q.block<3, 3>(0, 0) - P.block<3, 3>(0, 0) / 1.0002).norm(), 0.0, 1e-12);
   EXPECT_EQ(Q(0, 3), 1.5);
+  // A reflection (det -1) becomes the nearest proper rotation, not a reflection.
+  const Eigen::Matrix3d flip = Eigen::Vector3d(1, 1, -1).asDiagonal();
+  P.block<3, 3>(0, 0) = P.block<3, 3>(0, 0) * flip;
+  const Eigen::Matrix4d F = csr_orthonormalise(P);
+  EXPECT_TRUE(transform_is_rigid(F, 1e-12));
+  const Eigen::Matrix3d RF = F.block<3, 3>(0, 0);
+  EXPECT_NEAR(RF.determinant(), 1.0, 1e-12);
+}
+
+// poses.txt line k is frame 8 + k: each line equals that frame's original 7-Scenes pose file
+// (raw/frame-NNNNNN.pose.txt, read independently), up to the orthonormalisation (1e-4).
+TEST(Csr, PoseLinesAreFramesEightOnAndMatchTheRawPoseFiles) {
+  const std::string seq = std::string(COTREG_DATA_DIR) + "/rgbd_sequence";
+  std::vector<int> frames;
+  std::vector<Eigen::Matrix4d> poses;
+  csr_poses_read(seq + "/poses.txt", &frames, &poses);
+  ASSERT_EQ(frames.size(), 42u);
+  ASSERT_EQ(poses.size(), 42u);
+  EXPECT_EQ(frames.front(), 8);
+  EXPECT_EQ(frames.back(), 49);
+  for (const size_t k : {size_t{0}, size_t{12}, size_t{41}}) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/raw/frame-%06d.pose.txt", frames[k]);
+    const Eigen::Matrix4d raw = transform_text_read(seq + name);
+    EXPECT_LT((poses[k] - raw).cwiseAbs().maxCoeff(), 1e-3) << name;
+    EXPECT_TRUE(transform_is_rigid(poses[k], 1e-12)) << name;
+  }
+}
+
+// The chain also walks a record from its source to its target (M_i = T(j -> i) M_j): two
+// synthetic records 2 -> 0 and 2 -> 1 reach 2 from 0 backwards, then 1 from 2 forwards.
+TEST(Csr, FragmentChainWalksRecordsBothWays) {
+  const std::string root = "/tmp/cotreg_test_" + std::to_string(::getpid()) + "_csr_chain";
+  const Eigen::Matrix4d T20 = transform_from_rt(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix(), {1, 0, 0});
+  const Eigen::Matrix4d T21 = transform_from_rt(Eigen::AngleAxisd(-0.7, Eigen::Vector3d::UnitX()).toRotationMatrix(), {0, 2, 0.5});
+  for (const char* b : {"3DMatch", "3DLoMatch"}) {
+    const std::string dir = root + "/3dmatch/benchmarks/" + b + "/7-scenes-redkitchen";
+    std::filesystem::create_directories(dir);
+    gt_log_write(dir + "/gt.log", std::string(b) == "3DMatch" ? std::vector<LogRecord>{{0, 2, 3, T20}, {1, 2, 3, T21}}
+                                                              : std::vector<LogRecord>{});
+  }
+  const auto chain = csr_fragment_chain(root);
+  std::map<int, Eigen::Matrix4d> M(chain.begin(), chain.end());
+  ASSERT_EQ(M.size(), 3u);
+  EXPECT_LT((M[0] * transform_inverse(M[2]) - T20).cwiseAbs().maxCoeff(), 1e-7);
+  EXPECT_LT((M[1] * transform_inverse(M[2]) - T21).cwiseAbs().maxCoeff(), 1e-7);
+  std::filesystem::remove_all(root);
 }
 
 TEST(Csr, FragmentChainReproducesTheOfficialRecords) {
