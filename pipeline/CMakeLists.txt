@@ -51,7 +51,7 @@ target_compile_definitions(cotreg_eval PRIVATE COTREG_SOURCE_DIR="${CMAKE_SOURCE
 # ---- the CLI's shared options and per-pair reports (cli/cli_common.cc): the `cotreg`
 # executable's and the experiments' (experiments/common), and tested on its own.
 add_library(cotreg_cli cli/cli_common.cc)
-target_link_libraries(cotreg_cli PUBLIC cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
+target_link_libraries(cotreg_cli PUBLIC cotreg_eval cotreg_model cotreg_registration cotreg_metrics cotreg_io cotreg_flags
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # ---- the `cotreg` executable (build/cotreg). Subcommands: cli/cmd_<name>.cc, listed in main.cc.

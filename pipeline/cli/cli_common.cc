@@ -125,6 +125,36 @@ void RegisterCli::finalize() {
   }
 }
 
+EvalTableOptions eval_table_options_of(const RegisterCli& reg, const TableArgs& t) {
+  COTREG_CHECK(!reg.opts.refine_icp,
+               "--table: the paper's tables have no refinement; --refine icp is for eval without --table and register");
+  EvalTableOptions o;
+  o.samples = t.samples;
+  o.matchers.clear();
+  if (reg.model)
+    for (const auto& m : t.matchers) o.matchers.push_back(matcher_parse(m));
+  o.fpfh = !t.no_fpfh;
+  o.estimators.clear();
+  for (const auto& name : t.estimators) {
+    Estimator e;
+    COTREG_CHECK(estimator_parse(name, &e), "--estimators: unknown estimator '" << name << "'");
+    o.estimators.push_back(e);
+  }
+  o.ransac = reg.opts.ransac;
+  o.ransac.max_correspondence_distance = reg.corr_distance;
+  o.lgr = reg.learned.lgr;
+  o.fpfh_options = reg.opts;
+  o.coarse_radius = t.coarse_radius;
+  o.fine_extraction = fine_extraction_parse(reg.fine_extraction);
+  o.fine_confidence = fine_confidence_parse(reg.fine_confidence);
+  o.max_coarse = reg.max_coarse;
+  o.rotation_group = rotation_group_parse(reg.rotation_search);
+  o.rotation_selection_samples = reg.rotation_selection;
+  o.rotation_spin_deg = reg.rotation_spin;
+  o.validate();
+  return o;
+}
+
 namespace {
 // Reads the pair, runs `estimate` on the clouds (it sees no ground truth), then evaluates.
 PairReport register_and_report(const PairEntry& e, const Eigen::Matrix<double, 6, 6>* info,

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "pipeline/eval/eval_table.h"
 #include "pipeline/io/pairs.h"
 #include "pipeline/model/cotreg.h"
 #include "pipeline/model/register_learned.h"
@@ -59,6 +60,19 @@ struct RegisterCli {
   void add_to(CLI::App* app);
   void finalize();  // maps the strings into opts and validates, loads the model; throws cotreg::Error
 };
+
+// `cotreg eval --table`'s own flags (the rest are RegisterCli's).
+struct TableArgs {
+  bool table = false, fresh = false, no_fpfh = false;
+  std::vector<int> samples = {5000, 2500, 1000, 500, 250};
+  std::vector<std::string> matchers = {"cot", "mnn"};
+  std::vector<std::string> estimators = {"ransac", "svd"};
+  double coarse_radius = 0;
+};
+// The table's options from a finalized RegisterCli and the table flags: the learned rows' RANSAC
+// at --corr-distance, the FPFH rows' settings from --voxel, the learned-path switches; no
+// learned rows without a model. Validated; --refine icp is refused (the tables have none).
+EvalTableOptions eval_table_options_of(const RegisterCli& reg, const TableArgs& t);
 
 // One registered pair with its metrics (when the pair has ground truth).
 struct PairReport {

@@ -46,14 +46,6 @@ std::string markdown_table(const std::vector<PairReport>& reports, const nlohman
   return md;
 }
 
-struct TableArgs {
-  bool table = false, fresh = false, no_fpfh = false;
-  std::vector<int> samples = {5000, 2500, 1000, 500, 250};
-  std::vector<std::string> matchers = {"cot", "mnn"};
-  std::vector<std::string> estimators = {"ransac", "svd"};
-  double coarse_radius = 0;
-};
-
 std::string file_stem(const std::string& path) {
   std::string s = short_name(path);
   const auto dot = s.find_last_of('.');
@@ -68,32 +60,7 @@ std::string joined(const std::vector<std::string>& v) {
 
 // --table: every pair once through the model, reused for every #samples and estimator.
 int run_table(const std::string& dataset, const std::string& out, int limit, const RegisterCli& reg, const TableArgs& t) {
-  COTREG_CHECK(!reg.opts.refine_icp,
-               "--table: the paper's tables have no refinement; --refine icp is for eval without --table and register");
-  EvalTableOptions o;
-  o.samples = t.samples;
-  o.matchers.clear();
-  if (reg.model)
-    for (const auto& m : t.matchers) o.matchers.push_back(matcher_parse(m));
-  o.fpfh = !t.no_fpfh;
-  o.estimators.clear();
-  for (const auto& name : t.estimators) {
-    Estimator e;
-    COTREG_CHECK(estimator_parse(name, &e), "--estimators: unknown estimator '" << name << "'");
-    o.estimators.push_back(e);
-  }
-  o.ransac = reg.opts.ransac;
-  o.ransac.max_correspondence_distance = reg.corr_distance;
-  o.lgr = reg.learned.lgr;
-  o.fpfh_options = reg.opts;
-  o.coarse_radius = t.coarse_radius;
-  o.fine_extraction = fine_extraction_parse(reg.fine_extraction);
-  o.fine_confidence = fine_confidence_parse(reg.fine_confidence);
-  o.max_coarse = reg.max_coarse;
-  o.rotation_group = rotation_group_parse(reg.rotation_search);
-  o.rotation_selection_samples = reg.rotation_selection;
-  o.rotation_spin_deg = reg.rotation_spin;
-  o.validate();
+  const EvalTableOptions o = eval_table_options_of(reg, t);
   const Dataset ds = dataset_open(dataset);
   ::mkdir(out.c_str(), 0755);
   if (!io_is_dir(out)) throw Error(out + ": cannot create the output folder");

@@ -93,5 +93,49 @@ TEST(RegisterCli, FpfhPathScalesWithTheVoxelAndRefusesLearnedFlags) {
   EXPECT_THROW(parse({"--model", kModel, "--ot-override", "{not json"}), Error);
 }
 
+// `cotreg eval --table`: the table's options from the register flags and the table's own.
+TEST(EvalTableCli, TableOptionsComeFromTheRegisterFlagsAndTheTableFlags) {
+  const RegisterCli reg = parse({"--model", kModel, "--corr-distance", "0.07", "--voxel", "0.04", "--seed", "5",
+                                 "--max-iterations", "999", "--lgr-radius", "0.2", "--lgr-local", "triplets",
+                                 "--fine-extraction", "mutual", "--fine-confidence", "dual", "--max-coarse", "40",
+                                 "--rotation-search", "plane", "--rotation-spin", "60", "--rotation-selection", "300"});
+  TableArgs t;
+  t.samples = {1000, 250};
+  t.matchers = {"cot", "cot-pm"};
+  t.estimators = {"svd", "lgr"};
+  t.coarse_radius = 0.3;
+  t.no_fpfh = true;
+  const EvalTableOptions o = eval_table_options_of(reg, t);
+  EXPECT_EQ(o.samples, (std::vector<int>{1000, 250}));
+  EXPECT_EQ(o.matchers, (std::vector<Matcher>{Matcher::kCoupledOt, Matcher::kCoupledOtPointwise}));
+  EXPECT_EQ(o.estimators, (std::vector<Estimator>{Estimator::kSvd, Estimator::kLgr}));
+  EXPECT_FALSE(o.fpfh);
+  EXPECT_DOUBLE_EQ(o.coarse_radius, 0.3);
+  EXPECT_DOUBLE_EQ(o.ransac.max_correspondence_distance, 0.07);
+  EXPECT_EQ(o.ransac.seed, 5u);
+  EXPECT_EQ(o.ransac.max_iterations, 999);
+  EXPECT_DOUBLE_EQ(o.lgr.acceptance_radius, 0.2);
+  EXPECT_EQ(o.lgr.local, LgrLocal::kTriplets);
+  EXPECT_DOUBLE_EQ(o.fpfh_options.voxel, 0.04);
+  EXPECT_EQ(o.fine_extraction, FineExtraction::kMutual);
+  EXPECT_EQ(o.fine_confidence, FineConfidence::kDual);
+  EXPECT_EQ(o.max_coarse, 40);
+  EXPECT_EQ(o.rotation_group, RotationGroup::kPlane);
+  EXPECT_DOUBLE_EQ(o.rotation_spin_deg, 60);
+  EXPECT_EQ(o.rotation_selection_samples, 300);
+
+  // Without a model: FPFH rows only; the tables have no ICP; estimators are checked by name.
+  const RegisterCli fpfh = parse({"--voxel", "0.05"});
+  const EvalTableOptions f = eval_table_options_of(fpfh, TableArgs{});
+  EXPECT_TRUE(f.matchers.empty());
+  EXPECT_TRUE(f.fpfh);
+  EXPECT_DOUBLE_EQ(f.fpfh_options.voxel, 0.05);
+  EXPECT_EQ(f.samples, (std::vector<int>{5000, 2500, 1000, 500, 250}));
+  EXPECT_THROW(eval_table_options_of(parse({"--refine", "icp"}), TableArgs{}), Error);
+  TableArgs bad;
+  bad.estimators = {"icp"};
+  EXPECT_THROW(eval_table_options_of(fpfh, bad), Error);
+}
+
 }  // namespace
 }  // namespace cotreg
