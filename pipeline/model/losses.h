@@ -54,8 +54,6 @@ ag::TensorT<T> circle_loss_weighted(ag::Tape& tape, const ag::TensorT<T>& dist, 
                                     const std::vector<uint8_t>& is_neg, const CircleLossOptions& opts,
                                     CircleLossResult* info = nullptr);
 
-// Mean binary cross-entropy from logits x and labels y in [0, 1] (soft labels allowed):
-// mean_i softplus(x_i) - y_i x_i  (= -[y log σ(x) + (1 - y) log(1 - σ(x))], stable for any x).
 // The labels of one circle loss over an (N, M) grid, row-major, in circle_loss's convention:
 // pos_weight > 0 marks a positive and is its weight, neg = 1 a negative, neither = ignored.
 struct CircleLabels {
@@ -76,6 +74,8 @@ CircleLabels coarse_circle_labels(const Eigen::MatrixXf& ratio_pq, const Eigen::
 CircleLabels fine_circle_labels(PointsCRef moved, const std::vector<int32_t>& P, PointsCRef tgt,
                                 const std::vector<int32_t>& Q, double pos_radius, double neg_radius);
 
+// Mean binary cross-entropy from logits x and labels y in [0, 1] (soft labels allowed):
+// mean_i softplus(x_i) - y_i x_i  (= -[y log σ(x) + (1 - y) log(1 - σ(x))], stable for any x).
 template <typename T>
 ag::TensorT<T> bce_with_logits(ag::Tape& tape, const ag::TensorT<T>& logits, const std::vector<T>& labels);
 

@@ -1,7 +1,6 @@
 #include "experiments/common/experiment.h"
 
 #include <gtest/gtest.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -14,20 +13,14 @@
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/cloud_io.h"
+#include "tests/temp_dir.h"
 
 namespace cotreg {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct TempDir {
-  std::string path;
-  explicit TempDir(const std::string& suffix = "")
-      : path("/tmp/cotreg_test_" + std::to_string(::getpid()) + "_experiment" + suffix) {
-    fs::remove_all(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-};
+using test::TempDir;
 
 // Runs a toy experiment over items a, b, c; `computed` counts the items it actually computes.
 int run_toy(const std::string& out, int* computed, const std::string& setting, std::vector<std::string> extra = {},
@@ -65,7 +58,7 @@ Experiment experiment_in(const TempDir& d, const std::string& name) {
 }
 
 TEST(Experiment, WritesResultsRunFactsAndItems) {
-  TempDir d;
+  TempDir d("experiment");
   int computed = 0;
   ASSERT_EQ(run_toy(d.path, &computed, "x"), 0);
   EXPECT_EQ(computed, 3);
@@ -85,7 +78,7 @@ TEST(Experiment, WritesResultsRunFactsAndItems) {
 }
 
 TEST(Experiment, ResumesWithoutRedoingFinishedItems) {
-  TempDir d;
+  TempDir d("experiment");
   int computed = 0;
   ASSERT_EQ(run_toy(d.path, &computed, "x"), 0);
   // Simulate a run killed after item "a": keep its line plus a torn half line.
@@ -104,7 +97,7 @@ TEST(Experiment, ResumesWithoutRedoingFinishedItems) {
 }
 
 TEST(Experiment, RefusesToMixItemsOfAnotherConfigUnlessFresh) {
-  TempDir d;
+  TempDir d("experiment");
   int computed = 0;
   ASSERT_EQ(run_toy(d.path, &computed, "x"), 0);
   computed = 0;
@@ -137,7 +130,7 @@ TEST(Experiment, MethodsTakeTheRansacSeed) {
 }
 
 TEST(Experiment, BadFlagsAndMissingDataFail) {
-  TempDir d;
+  TempDir d("experiment");
   int computed = 0;
   EXPECT_EQ(run_toy(d.path, &computed, "x", {"--no-such-flag"}), kExitUsage);
   EXPECT_EQ(run_toy(d.path, &computed, "x", {}, "/nonexistent_cotreg_data"), kExitError);
@@ -145,7 +138,7 @@ TEST(Experiment, BadFlagsAndMissingDataFail) {
 }
 
 TEST(Experiment, AppendRejectsADuplicateKey) {
-  TempDir d;
+  TempDir d("experiment");
   Experiment e = experiment_in(d, "dup");
   experiment_append(e, "k", {{"v", 1}});
   EXPECT_TRUE(experiment_done(e, "k"));
@@ -192,7 +185,7 @@ TEST(Experiment, RecallAveragesErrorsOverTheSuccessesOnly) {
 // experiment_register_pairs appends one item per (method, pair), loading the pair once, and
 // does nothing on a second call.
 TEST(Experiment, RegistersPairsAndUndoesAMethodsScale) {
-  TempDir d;
+  TempDir d("experiment");
   Experiment e = experiment_in(d, "reg");
   const std::string frag = std::string(COTREG_DATA_DIR) + "/3dmatch/fragments/7-scenes-redkitchen/";
   const PointCloud src = cloud_read(frag + "cloud_bin_6.ds025.ply"), tgt = cloud_read(frag + "cloud_bin_0.ds025.ply");
@@ -217,7 +210,7 @@ TEST(Experiment, RegistersPairsAndUndoesAMethodsScale) {
   EXPECT_EQ(loads, 1);  // both items done: nothing read or registered again
   EXPECT_EQ(e.items.size(), 2u);
   // "success" is the experiment's rule on the errors, not "a pose was found".
-  TempDir d2("_strict");
+  TempDir d2("experiment_strict");
   Experiment strict = experiment_in(d2, "strict");
   experiment_register_pairs(strict, {pair}, {plain}, [](double, double) { return false; });
   const nlohmann::json c = experiment_item(strict, "plain|6-0");

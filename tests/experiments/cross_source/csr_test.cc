@@ -18,6 +18,7 @@
 #include "pipeline/io/ply.h"
 #include "pipeline/io/threedmatch.h"
 #include "pipeline/io/transform_text.h"
+#include "tests/temp_dir.h"
 
 namespace cotreg {
 namespace {
@@ -134,7 +135,8 @@ TEST(Csr, PoseLinesAreFramesEightOnAndMatchTheRawPoseFiles) {
 // The chain also walks a record from its source to its target (M_i = T(j -> i) M_j): two
 // synthetic records 2 -> 0 and 2 -> 1 reach 2 from 0 backwards, then 1 from 2 forwards.
 TEST(Csr, FragmentChainWalksRecordsBothWays) {
-  const std::string root = "/tmp/cotreg_test_" + std::to_string(::getpid()) + "_csr_chain";
+  const test::TempDir dir("csr_chain");
+  const std::string& root = dir.path;
   const Eigen::Matrix4d T20 = transform_from_rt(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()).toRotationMatrix(), {1, 0, 0});
   const Eigen::Matrix4d T21 = transform_from_rt(Eigen::AngleAxisd(-0.7, Eigen::Vector3d::UnitX()).toRotationMatrix(), {0, 2, 0.5});
   for (const char* b : {"3DMatch", "3DLoMatch"}) {
@@ -148,7 +150,6 @@ TEST(Csr, FragmentChainWalksRecordsBothWays) {
   ASSERT_EQ(M.size(), 3u);
   EXPECT_LT((M[0] * transform_inverse(M[2]) - T20).cwiseAbs().maxCoeff(), 1e-7);
   EXPECT_LT((M[1] * transform_inverse(M[2]) - T21).cwiseAbs().maxCoeff(), 1e-7);
-  std::filesystem::remove_all(root);
 }
 
 TEST(Csr, FragmentChainReproducesTheOfficialRecords) {
