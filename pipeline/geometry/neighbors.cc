@@ -1,6 +1,7 @@
 #include "pipeline/geometry/neighbors.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <nanoflann.hpp>
@@ -133,8 +134,8 @@ void KdTree::radius_query(const float* q, float radius2, int max_neighbors,
 int KdTree::knn_query(const float* q, int k, int32_t* indices, float* dist2) const {
   const int kk = static_cast<int>(std::min<Eigen::Index>(k, n_));
   if (kk <= 0) return 0;
-  // Ask for one more than needed when possible so that ties at the k-th distance are
-  // resolved by index like the brute-force twin.
+  // Ask for one more than needed when possible: if the (k+1)-th is farther than the k-th, the k
+  // nearest are unique and sorting them gives the brute-force twin's (dist2, index) order.
   const int ask = static_cast<int>(std::min<Eigen::Index>(kk + 1, n_));
   thread_local std::vector<uint32_t> idx;
   thread_local std::vector<float> d;
@@ -149,7 +150,13 @@ int KdTree::knn_query(const float* q, int k, int32_t* indices, float* dist2) con
   pairs.resize(found);
   for (int i = 0; i < found; ++i) pairs[i] = {idx[i], d[i]};
   std::sort(pairs.begin(), pairs.end(), by_dist_then_index);
-  const int out_n = std::min(kk, found);
+  if (found > kk && pairs[kk].second == pairs[kk - 1].second) {
+    // A tie across the k-th place: the search kept an arbitrary k + 1 of the points at that
+    // distance. Every point at or below it competes (dist2 < nextafter(d_k) is dist2 <= d_k);
+    // sorted by (dist2, index) the lowest indices win, as in the brute-force twin.
+    radius_query(q, std::nextafter(pairs[kk - 1].second, std::numeric_limits<float>::infinity()), 0, &pairs);
+  }
+  const int out_n = std::min(kk, static_cast<int>(pairs.size()));
   for (int i = 0; i < out_n; ++i) {
     indices[i] = static_cast<int32_t>(pairs[i].first);
     dist2[i] = pairs[i].second;

@@ -49,6 +49,20 @@ TEST(Gemm, AllTransposeCombinationsMatchNaive) {
   gemm_set_backend(GemmBackend::kEigen);
 }
 
+TEST(Gemm, EmptyInnerDimensionGivesBetaTimesC) {
+  // K = 0: op(A) op(B) is the zero matrix, so C = beta C (beta 0: zeros, whatever C held).
+  for (GemmBackend be : backends()) {
+    gemm_set_backend(be);
+    for (double beta : {0.0, 0.5}) {
+      std::vector<double> C(6, 3.0);
+      const double dummy = 1.0;
+      gemm<double>(false, false, 2, 3, 0, 1.0, &dummy, 1, &dummy, 3, beta, C.data(), 3);
+      for (double c : C) EXPECT_EQ(c, 3.0 * beta) << "beta " << beta;
+    }
+  }
+  gemm_set_backend(GemmBackend::kEigen);
+}
+
 TEST(Gemm, BlockedLargeProductsMatchNaiveForBothSplitDirections) {
   // M >= N splits rows, M < N splits columns; both with transposes.
   for (GemmBackend be : backends()) {

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "autograd/ops/elementwise.h"
 
 namespace cotreg::ag {
@@ -23,6 +25,57 @@ TEST(Gradcheck, DetectsAWrongBackward) {
   EXPECT_FALSE(r.ok);
   EXPECT_EQ(r.checked, 5);
   EXPECT_NE(r.report.find("flat index"), std::string::npos) << r.report;
+}
+
+// x^3 with a backward of the wrong sign (-3x^2): the same magnitude, so only a signed comparison sees it.
+TensorD negated_cube(Tape& tape, const TensorD& x) {
+  TensorD out = TensorD::empty(x.shape);
+  for (int64_t i = 0; i < x.numel(); ++i) out.data()[i] = x.data()[i] * x.data()[i] * x.data()[i];
+  tape.record("negated_cube", {x}, out, [x, out]() mutable {
+    for (int64_t i = 0; i < x.numel(); ++i) x.grad_data()[i] -= out.grad_data()[i] * 3 * x.data()[i] * x.data()[i];
+  });
+  return out;
+}
+
+TEST(Gradcheck, DetectsABackwardOfTheWrongSign) {
+  GradcheckResult r = gradcheck([](Tape& t, const std::vector<TensorD>& in) { return negated_cube(t, in[0]); },
+                                {TensorD::uniform({4}, 2, 0.5, 2.0)});
+  EXPECT_FALSE(r.ok) << r.report;
+}
+
+// x^2 whose backward writes NaN into one element: a NaN error must fail, not pass the comparison.
+TensorD nan_square(Tape& tape, const TensorD& x) {
+  TensorD out = TensorD::empty(x.shape);
+  for (int64_t i = 0; i < x.numel(); ++i) out.data()[i] = x.data()[i] * x.data()[i];
+  tape.record("nan_square", {x}, out, [x, out]() mutable {
+    for (int64_t i = 0; i < x.numel(); ++i) x.grad_data()[i] += out.grad_data()[i] * 2 * x.data()[i];
+    x.grad_data()[1] = std::nan("");
+  });
+  return out;
+}
+
+TEST(Gradcheck, DetectsANaNGradient) {
+  GradcheckResult r = gradcheck([](Tape& t, const std::vector<TensorD>& in) { return nan_square(t, in[0]); },
+                                {TensorD::uniform({3}, 3, 0.5, 2.0)});
+  EXPECT_FALSE(r.ok) << r.report;
+  EXPECT_NE(r.report.find("flat index 1"), std::string::npos) << r.report;
+}
+
+// y = x - mean(x) with no backward at all: under weights of one the true gradient of sum(y) is
+// zero too, so gradcheck must contract with unequal weights to see the missing backward.
+TensorD centre_without_backward(Tape& tape, const TensorD& x) {
+  TensorD out = TensorD::empty(x.shape);
+  double m = 0;
+  for (int64_t i = 0; i < x.numel(); ++i) m += x.data()[i] / double(x.numel());
+  for (int64_t i = 0; i < x.numel(); ++i) out.data()[i] = x.data()[i] - m;
+  tape.record("centre_without_backward", {x}, out, [] {});
+  return out;
+}
+
+TEST(Gradcheck, ContractsWithUnequalWeightsSoAZeroSumGradientIsChecked) {
+  GradcheckResult r = gradcheck([](Tape& t, const std::vector<TensorD>& in) { return centre_without_backward(t, in[0]); },
+                                {TensorD::randn({6}, 4)});
+  EXPECT_FALSE(r.ok) << r.report;
 }
 
 TEST(Gradcheck, PassesACorrectBackwardWithTinyError) {

@@ -55,6 +55,18 @@ TEST(Tensor, RandnIsSeededAndCastRoundTrips) {
   for (int i = 0; i < 10; ++i) EXPECT_EQ(static_cast<float>(d.data()[i]), a.data()[i]);
 }
 
+TEST(Tensor, RandnHasTheRequestedStandardDeviation) {
+  const TensorD x = TensorD::randn({20000}, 7, 0.1);
+  double s = 0, s2 = 0;
+  for (double v : x.to_vector()) {
+    s += v;
+    s2 += v * v;
+  }
+  const double mean = s / 20000, sd = std::sqrt(s2 / 20000 - mean * mean);
+  EXPECT_NEAR(mean, 0.0, 0.005);   // 5 standard errors
+  EXPECT_NEAR(sd, 0.1, 0.0025);    // ~5 standard errors of the sample sd (0.1 / sqrt(2 * 20000))
+}
+
 TEST(Tensor, NonContiguousIsRejectedByKernels) {
   Tensor t = Tensor::zeros({2, 3});
   t.strides = {1, 2};  // a transposed view

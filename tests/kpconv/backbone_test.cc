@@ -71,6 +71,57 @@ TEST(Backbone, CoFiNetWidths) {
   EXPECT_LT(backbone_parameter_count(h), backbone_parameter_count(m) / 3);
 }
 
+// Each block convolves at the radius and sigma of the stage it reads (a strided block reads
+// stage s and writes s + 1: stage s's, as CoFiNet's block_decider), the kernel shell at ~0.66 r.
+TEST(Backbone, EveryBlockUsesTheRadiusAndSigmaOfTheStageItReads) {
+  const Backbone m = backbone_make(fast(BackboneConfig::cofinet_3dmatch()));
+  int strided = 0;
+  for (size_t i = 0; i < m.encoder.size(); ++i) {
+    const EncoderBlock& b = m.encoder[i];
+    strided += b.kind == BlockKind::kResnetStrided;
+    EXPECT_DOUBLE_EQ(b.conv.options.sigma, m.config.pyramid.sigma(b.stage)) << i;
+    const auto kp = b.conv.kernel_points.to_vector();
+    double shell = 0;
+    for (size_t k = 1; k < kp.size() / 3; ++k)
+      shell += std::sqrt(kp[3 * k] * kp[3 * k] + kp[3 * k + 1] * kp[3 * k + 1] + kp[3 * k + 2] * kp[3 * k + 2]);
+    shell /= double(kp.size() / 3 - 1);
+    EXPECT_NEAR(shell, 0.66 * m.config.pyramid.radius(b.stage), 0.1 * m.config.pyramid.radius(b.stage)) << i;
+  }
+  EXPECT_EQ(strided, 3);
+}
+
+// The decoder's input is [upsampled coarse | skip]: zeroing the skip features, or the decoder
+// weights' last columns (the skip part), must give the same output.
+TEST(Backbone, DecoderConcatenatesTheUpsampledFeaturesBeforeTheSkip) {
+  SmallSetup s;
+  ag::Tape t1;
+  const BackboneEncoding enc = backbone_encode(t1, s.model, s.pyr, s.ones);
+  const int S = int(enc.stage_feats.size());
+  std::vector<ag::Tensor> zero_skips = enc.stage_feats;
+  for (int k = 0; k + 1 < S; ++k) zero_skips[k] = ag::Tensor::zeros(enc.stage_feats[k].shape);
+  Backbone cut = s.model;
+  for (size_t i = 0; i < cut.decoder.size(); ++i) {
+    ag::Tensor w = s.model.decoder[i].weight.clone();
+    const int64_t out = w.dim(0), in = w.dim(1), skip = enc.stage_feats[S - 2 - int(i)].dim(1);
+    ASSERT_LT(skip, in);
+    for (int64_t r = 0; r < out; ++r)
+      for (int64_t c = in - skip; c < in; ++c) w.data()[r * in + c] = 0;
+    cut.decoder[i].weight = w;
+  }
+  ag::Tape t2, t3, t4;
+  const std::vector<float> a = backbone_decode(t2, s.model, s.pyr, enc.coarse, zero_skips).to_vector();
+  const std::vector<float> b = backbone_decode(t3, cut, s.pyr, enc.coarse, enc.stage_feats).to_vector();
+  const std::vector<float> full = backbone_decode(t4, s.model, s.pyr, enc.coarse, enc.stage_feats).to_vector();
+  ASSERT_EQ(a.size(), b.size());
+  float diff = 0, skip_effect = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    diff = std::max(diff, std::abs(a[i] - b[i]));
+    skip_effect = std::max(skip_effect, std::abs(a[i] - full[i]));
+  }
+  EXPECT_LT(diff, 1e-5f);
+  EXPECT_GT(skip_effect, 1e-2f);  // the skip features do reach the output
+}
+
 // Every listed parameter gets a non-zero gradient; returns how many there are.
 size_t expect_gradients_reach_every_parameter(const SmallSetup& s, const BackboneOutput& out, ag::Tape& tape) {
   ag::Tensor G = ag::Tensor::randn(out.point_feats.shape, 3);
@@ -168,6 +219,16 @@ TEST(Backbone, GroupNormOptionRunsAndValidatesGroups) {
   for (const auto& [name, t] : backbone_parameters(s.model))
     norms += name.find("norm.weight") != std::string::npos || name.find("norm.bias") != std::string::npos;
   EXPECT_GT(norms, 0u);
+  // every norm's weight is listed with its bias
+  const auto group_params = backbone_parameters(s.model);
+  for (const auto& [name, t] : group_params) {
+    const size_t at = name.rfind("norm.weight");
+    if (at == std::string::npos) continue;
+    const std::string bias = name.substr(0, at) + "norm.bias";
+    size_t found = 0;
+    for (const auto& [other, u] : group_params) found += other == bias;
+    EXPECT_EQ(found, 1u) << bias;
+  }
   SmallSetup plain;
   EXPECT_EQ(backbone_parameters(plain.model).size() + norms, n_group);
   BackboneConfig c = fast(BackboneConfig{});

@@ -76,12 +76,12 @@ TEST(Pyramid, CoarserStagesAreBarycentreSubsamplesPerCloud) {
 
 // Conv and pool tables equal pipeline's brute-force search run inside each cloud (float
 // distances, ties by index), truncated to the limit, shadow-padded, with global indices.
-TEST(Pyramid, TablesMatchBruteForceWithinEachCloud) {
-  const Pyramid pyr = kpconv_pyramid_build(test_pair(), small_options());
+void expect_tables_match_brute_force(const PyramidOptions& options) {
+  const Pyramid pyr = kpconv_pyramid_build(test_pair(), options);
   for (int s = 0; s + 1 < 4; ++s) {
     const auto& st = pyr.stages[s];
     const auto& next = pyr.stages[s + 1];
-    const int limit = small_options().neighbor_limits[s];
+    const int limit = options.neighbor_limits[s];
     const float r2 = float(st.radius * st.radius);
     int64_t s0 = 0, n0 = 0;
     for (int c = 0; c < 2; ++c) {
@@ -103,6 +103,18 @@ TEST(Pyramid, TablesMatchBruteForceWithinEachCloud) {
       s0 += st.lengths[c], n0 += next.lengths[c];
     }
   }
+}
+
+TEST(Pyramid, TablesMatchBruteForceWithinEachCloud) { expect_tables_match_brute_force(small_options()); }
+
+// Limits below the ~20 neighbours of these clouds: every conv and pool row is cut to the limit,
+// keeping the nearest (by (dist2, index)).
+TEST(Pyramid, TablesAreCutToTheNeighbourLimitsKeepingTheNearest) {
+  PyramidOptions o = small_options();
+  o.neighbor_limits = {6, 7, 8, 9};
+  expect_tables_match_brute_force(o);
+  const Pyramid pyr = kpconv_pyramid_build(test_pair(), o);
+  for (int s = 0; s + 1 < 4; ++s) EXPECT_EQ(pyr.stages[s].neighbors.cols(), o.neighbor_limits[s]) << s;
 }
 
 TEST(Pyramid, UpsamplingPicksNearestCoarsePointOfTheSameCloud) {

@@ -30,6 +30,38 @@ TEST(Init, BoundsAndSeeding) {
   EXPECT_NE(seed_mix(1, 0), seed_mix(1, 1));
 }
 
+TEST(Init, LinearWeightsUseFanInAndXavierUsesItsGain) {
+  // linear_init: torch's nn.Linear, U(-1/sqrt(in), 1/sqrt(in)) for weight (out, in) = (4, 400):
+  // a fan-out bound would be 10 times wider.
+  const Linear l = linear_init<float>(400, 4, 3);
+  double wmax = 0;
+  for (float v : l.weight.to_vector()) wmax = std::max(wmax, std::abs(double(v)));
+  EXPECT_LE(wmax, 1.0 / std::sqrt(400.0));
+  EXPECT_GT(wmax, 0.9 / std::sqrt(400.0));
+  ag::Tensor x = xavier_uniform<float>({64, 100}, 100, 64, 1, 2.0);
+  double xmax = 0;
+  for (float v : x.to_vector()) xmax = std::max(xmax, std::abs(double(v)));
+  const double xb = 2.0 * std::sqrt(6.0 / 164);
+  EXPECT_LE(xmax, xb);
+  EXPECT_GT(xmax, 0.95 * xb);
+}
+
+TEST(Layers, MlpWithoutFinalActivationEndsInThePlainLinearLayer) {
+  MLPT<double> m = mlp_init<double>({3, 6, 4}, 5, 0.1, false);
+  const TensorD x = TensorD::randn({7, 3}, 6);
+  Tape t;
+  const TensorD y = mlp_forward(t, m, x);
+  const TensorD h = ag::leaky_relu(t, linear_forward(t, m.layers[0], x), 0.1);
+  const TensorD ref = linear_forward(t, m.layers[1], h);
+  ASSERT_EQ(y.shape, ref.shape);
+  bool negative = false;
+  for (int64_t i = 0; i < y.numel(); ++i) {
+    EXPECT_NEAR(y.data()[i], ref.data()[i], 1e-14) << i;
+    negative = negative || ref.data()[i] < -0.05;
+  }
+  EXPECT_TRUE(negative);  // an activation on the output would have scaled these
+}
+
 TEST(Layers, ParamsAreNamedAndRequireGrad) {
   MLP m = mlp_init<float>({4, 8, 3}, 1);
   NamedParams p;

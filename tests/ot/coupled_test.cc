@@ -4,6 +4,7 @@
 #include "ot/costs.h"
 #include "ot/extract.h"
 #include "ot/gw.h"
+#include "ot/lse.h"
 
 #include <gtest/gtest.h>
 
@@ -79,6 +80,90 @@ TEST(CoupledOt, ConvergedInnerLoopsReachTheFixedPoint) {
                                      cost_structure<double>(Y, g, 0.1), Vec<double>::Constant(N, 0.8),
                                      Vec<double>::Constant(M, 0.7), s);
   EXPECT_LE((rs.plan - r.plan).cwiseAbs().maxCoeff(), 1e-9 * r.plan.maxCoeff());
+}
+
+TEST(CoupledOt, EpsScalingRunsEachStageAtItsEpsFromTheRescaledPotentials) {
+  // One outer step (xi2 = 0: log_K = log G^0 - Cpq / eps at every eps) with 2 stages of 7
+  // half-steps each at eps 10^2 and 10 times the final eps, then 7 at eps; u = eps log_u is
+  // carried between stages. Unconverged on purpose: each stage's start shows in the plan.
+  const long N = 9, M = 7;
+  const Mat<double> f = gaussian(N, 8, 41), g = gaussian(M, 8, 42), X = gaussian(N, 3, 43), Y = gaussian(M, 3, 44);
+  const Mat<double> Cpq = cost_feature<double>(f, g);
+  const Vec<double> mu = Vec<double>::Constant(N, 0.8), nu = Vec<double>::Constant(M, 0.6);
+  CoupledOtOptions o;
+  o.eps = 0.02;
+  o.xi2 = 0;
+  o.outer_count = 1;
+  o.n_inner = 7;
+  o.eps_scaling_stages = 2;
+  o.eps_scaling_factor = 10;
+  const auto r = coupled_ot<double>(Cpq, cost_structure<double>(X, f, 0.1), cost_structure<double>(Y, g, 0.1), mu, nu, o);
+  ASSERT_EQ(r.status, CoupledStatus::Ok);
+
+  const Vec<double> log_mu = mu.array().log().matrix(), log_nu = nu.array().log().matrix();
+  const Mat<double> log_G0 = log_mu.replicate(1, M) + log_nu.transpose().replicate(N, 1);
+  Vec<double> u = Vec<double>::Zero(N), v = Vec<double>::Zero(M);
+  double prev = o.eps;
+  Mat<double> log_K;
+  for (double e : {2.0, 0.2, 0.02}) {  // eps 10^2 eps, 10 eps, eps
+    u *= prev / e;
+    v *= prev / e;
+    log_K = log_G0 - Cpq / e;
+    coupled_inner_loop<double>(log_K, log_mu, log_nu, o.tau / (o.tau + e), InnerUpdate::Alternating, o.n_inner, 0.0,
+                               u, v, nullptr, nullptr, nullptr);
+    prev = e;
+  }
+  const Mat<double> log_G1 = (log_K.colwise() + u).rowwise() + v.transpose();
+  EXPECT_LT((r.log_plan - log_G1).cwiseAbs().maxCoeff(), 1e-10 * log_G1.cwiseAbs().maxCoeff());
+  // and it is not the unscaled step's plan
+  CoupledOtOptions plain = o;
+  plain.eps_scaling_stages = 0;
+  const auto r0 = coupled_ot<double>(Cpq, cost_structure<double>(X, f, 0.1), cost_structure<double>(Y, g, 0.1), mu, nu, plain);
+  EXPECT_GT((r0.log_plan - r.log_plan).cwiseAbs().maxCoeff(), 1e-3);
+}
+
+TEST(CoupledOt, AlternatingToleranceWaitsForAVHalfStep) {
+  // u already at its fixed point for the given v, v far from its own: the first (u) half-step
+  // changes nothing, but the loop may stop only once a u and a v half-step have both run.
+  const long N = 6, M = 5;
+  const Mat<double> f = gaussian(N, 4, 51), g = gaussian(M, 4, 52);
+  const Mat<double> log_K = -cost_feature<double>(f, g) / 0.1;
+  const Vec<double> log_mu = Vec<double>::Constant(N, std::log(0.5)), log_nu = Vec<double>::Constant(M, std::log(0.4));
+  const double rho = 5.0 / 5.1;
+  Vec<double> v = Vec<double>::LinSpaced(M, -2, 2), u, lse;
+  lse_rows(log_K, v, lse);
+  half_step(log_mu, lse, rho, u);
+  const Vec<double> v0 = v;
+  double du = NAN, dv = NAN;
+  const int steps = coupled_inner_loop<double>(log_K, log_mu, log_nu, rho, InnerUpdate::Alternating, 100000, 1e-9, u, v,
+                                               &du, &dv, nullptr);
+  EXPECT_GE(steps, 2);
+  EXPECT_GT((v - v0).cwiseAbs().maxCoeff(), 0.1);
+  EXPECT_LT(std::max(du, dv), 1e-9);
+}
+
+TEST(CoupledOt, HistoryObjectivesAreTheirDefinitions) {
+  // E = xi1 W + xi2_k GW + tau (KL_row + KL_col) and E_xi2_end the same at the last step's
+  // xi2 (k = N_O with the inclusive count: xi2 itself), E_entropic = E + eps negent.
+  const long N = 10, M = 8;
+  const Mat<double> f = gaussian(N, 8, 53), g = gaussian(M, 8, 54), X = gaussian(N, 3, 55), Y = gaussian(M, 3, 56);
+  CoupledOtOptions o;
+  o.eps = 0.02;
+  o.n_outer = 4;
+  o.xi1 = 0.7;
+  o.xi2 = 1.3;
+  const auto r = coupled_ot<double>(cost_feature<double>(f, g), cost_structure<double>(X, f, 0.1),
+                                    cost_structure<double>(Y, g, 0.1), Vec<double>::Constant(N, 0.8),
+                                    Vec<double>::Constant(M, 0.6), o);
+  ASSERT_EQ(r.history.size(), 5u);
+  for (size_t t = 0; t < r.history.size(); ++t) {
+    const auto& h = r.history[t];
+    EXPECT_DOUBLE_EQ(h.xi2, o.xi2 * double(t) / o.n_outer);
+    const double kl = o.tau * (h.KL_row + h.KL_col);
+    EXPECT_NEAR(h.E, o.xi1 * h.W + h.xi2 * h.GW + kl, 1e-12 * std::abs(h.E)) << t;
+    EXPECT_NEAR(h.E_xi2_end, o.xi1 * h.W + o.xi2 * h.GW + kl, 1e-12 * std::abs(h.E_xi2_end)) << t;
+    EXPECT_NEAR(h.E_entropic, h.E + o.eps * h.negent, 1e-12 * std::abs(h.E_entropic)) << t;
+  }
 }
 
 TEST(CoupledOt, LargeTauGivesTheBalancedMarginals) {
@@ -204,6 +289,8 @@ TEST(CoupledOt, BadInputThrowsWithAClearMessage) {
   EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Cq, mu, Vec<double>::Zero(M), o), Error);
   EXPECT_THROW(coupled_ot<double>(Cpq, Cq, Cp, mu, nu, o), Error);       // Cp / Cq swapped
   EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Cq, nu, mu, o), Error);       // marginals swapped
+  EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Mat<double>::Identity(M, M + 1), mu, nu, o), Error);  // Cq not square
+  EXPECT_THROW(coupled_ot<double>(Cpq, Mat<double>::Identity(N + 1, N), Cq, mu, nu, o), Error);  // Cp not square
   try {
     coupled_ot<double>(Cpq, Cp, Cq, mu, Vec<double>::Zero(M), o);
   } catch (const Error& e) {

@@ -185,6 +185,20 @@ TEST(GwH, SparsePlanHoldsTheNonZerosAndTheirSums) {
   EXPECT_LE((H - Hb).cwiseAbs().maxCoeff(), 1e-12 * Hb.cwiseAbs().maxCoeff());
 }
 
+TEST(GwH, SparsePlanKeepsEntriesAtOrAboveTheFloor) {
+  // floor 1e-6: 1e-6 and 1.5e-6 are kept (at and just above), 0.5e-6 and 0 are not; negative
+  // entries by their magnitude.
+  Mat<double> G = Mat<double>::Zero(3, 2);
+  G << 1e-6, 0.5e-6, 1.5e-6, 0, -2e-6, 0.3;
+  SparsePlan<double> S;
+  ASSERT_TRUE(sparse_plan_from(G, S, 1e-6, 6));
+  EXPECT_EQ(S.nnz(), 4);
+  EXPECT_EQ(S.col_ptr, (std::vector<long>{0, 3, 4}));
+  EXPECT_EQ(S.row, (std::vector<int>{0, 1, 2, 2}));
+  EXPECT_EQ(S.val, (std::vector<double>{1e-6, 1.5e-6, -2e-6, 0.3}));
+  EXPECT_FALSE(sparse_plan_from(G, S, 1e-6, 3));  // more than max_nnz: not sparse
+}
+
 TEST(GwH, RankOneFormMatchesGeneral) {
   std::mt19937 rng(4);
   const Mat<double> Cp = rnd(9, 9, rng), Cq = rnd(7, 7, rng);

@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+
 namespace cotreg::ot {
 namespace {
 
@@ -86,6 +88,24 @@ TEST(CoupledOtOp, BadShapesThrow) {
   auto in = inputs(5, 4);
   EXPECT_THROW(coupled_ot_op(tape, in[0], in[2], in[1], in[3], in[4], op_options(GradMode::Unrolled)), Error);
   EXPECT_THROW(coupled_ot_op(tape, in[0], in[1], in[2], in[4], in[3], op_options(GradMode::Unrolled)), Error);
+  // the right number of entries in the wrong shape: Cp (5, 5) given as (1, 25)
+  const TensorD flat = TensorD::uniform({1, 25}, 6, 0.0, 1.0);
+  EXPECT_THROW(coupled_ot_op(tape, in[0], flat, in[2], in[3], in[4], op_options(GradMode::Unrolled)), Error);
+}
+
+TEST(CoupledOtOp, AFailedForwardSolveIsAnErrorNotAPlan) {
+  // A cost beyond the range of C / eps: the solver returns the non-finite status, the op throws.
+  Tape tape;
+  auto in = inputs(4, 3);
+  in[0].data()[5] = -1e306;
+  CoupledOtOpOptions o = op_options(GradMode::Unrolled);
+  o.solver.eps = 1e-3;
+  try {
+    coupled_ot_op(tape, in[0], in[1], in[2], in[3], in[4], o);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("non-finite"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

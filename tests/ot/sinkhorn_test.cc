@@ -150,6 +150,66 @@ TEST(Sinkhorn, BadInputThrows) {
   o.eps = 0.1;
   o.max_iter = 0;
   EXPECT_THROW(sinkhorn_log<double>(C, a, b, o), Error);
+  o.max_iter = 10;
+  o.tol = -1e-9;
+  EXPECT_THROW(sinkhorn_log<double>(C, a, b, o), Error);
+}
+
+TEST(Sinkhorn, ConvergedOnlyWhenTheLastIterationMovedLessThanTol) {
+  const Mat<double> C = random_matrix(12, 9, 31);
+  const Vec<double> a = random_weights(12, 32), b = random_weights(9, 33);
+  SinkhornOptions o;
+  o.eps = 0.05;
+  o.tau = 5;
+  o.tol = 1e-12;
+  o.max_iter = 3;  // far from 1e-12
+  const auto cut = sinkhorn_log<double>(C, a, b, o);
+  EXPECT_EQ(cut.iterations, 3);
+  EXPECT_GT(cut.last_change, 1e-6);
+  EXPECT_FALSE(cut.converged);
+  // The residuals: what the next u half-step and then the v half-step from the returned pair
+  // would change (each from the returned potentials, not a chained iteration).
+  const double rho = o.tau / (o.tau + o.eps);
+  const Vec<double> log_a = a.array().log().matrix(), log_b = b.array().log().matrix();
+  const Mat<double> log_K = ((-C / o.eps).colwise() + log_a).rowwise() + log_b.transpose();
+  Vec<double> lse, next;
+  lse_rows(log_K, cut.log_v, lse);
+  half_step(log_a, lse, rho, next);
+  EXPECT_NEAR(cut.residual_u, max_change(next, cut.log_u), 1e-12);
+  lse_cols(log_K, cut.log_u, lse);
+  half_step(log_b, lse, rho, next);
+  EXPECT_NEAR(cut.residual_v, max_change(next, cut.log_v), 1e-12);  // ~0: v was the last half-step
+  EXPECT_GT(cut.residual_u, 1e-6);
+  o.max_iter = 100000;
+  const auto full = sinkhorn_log<double>(C, a, b, o);
+  EXPECT_LT(full.iterations, o.max_iter);
+  EXPECT_LT(full.last_change, o.tol);
+  EXPECT_TRUE(full.converged);
+}
+
+TEST(Sinkhorn, LastChangeIsTheLargerOfTheTwoPotentialsChanges) {
+  // A warm start whose u is already the u half-step of its v: the iteration changes u by
+  // rounding only and v by a lot. The reported change must be v's (the plain half-steps here).
+  const long N = 10, M = 8;
+  const Mat<double> C = random_matrix(N, M, 34);
+  const Vec<double> a = random_weights(N, 35), b = random_weights(M, 36);
+  const double eps = 0.2, tau = 5, rho = tau / (tau + eps);
+  const Vec<double> log_a = a.array().log().matrix(), log_b = b.array().log().matrix();
+  const Mat<double> log_K = ((-C / eps).colwise() + log_a).rowwise() + log_b.transpose();
+  const Vec<double> v0 = Vec<double>::LinSpaced(M, -3, 3);
+  Vec<double> lse, u0, nv;
+  lse_rows(log_K, v0, lse);
+  half_step(log_a, lse, rho, u0);
+  lse_cols(log_K, u0, lse);
+  half_step(log_b, lse, rho, nv);
+  const double dv = max_change(nv, v0);
+  ASSERT_GT(dv, 0.5);  // the case this test is about
+  Vec<double> u = u0, v = v0;
+  double change = 0;
+  ASSERT_EQ(sinkhorn_iterate<double>(log_K, log_a, log_b, rho, 1, 0.0, u, v, &change), 1);
+  EXPECT_LT(max_change(u, u0), 1e-12);
+  EXPECT_LT(max_change(v, nv), 1e-12);
+  EXPECT_NEAR(change, dv, 1e-12);
 }
 
 TEST(Sinkhorn, EmptySetGivesEmptyPlan) {

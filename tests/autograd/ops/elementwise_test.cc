@@ -94,6 +94,10 @@ TEST(Elementwise, LeakyReluAndSoftplusValues) {
   TensorD sp = softplus(t, TensorD::from_vector({2}, {0.0, 50.0}));
   EXPECT_NEAR(sp.data()[0], std::log(2.0), 1e-15);
   EXPECT_EQ(sp.data()[1], 50.0);  // linear regime above the threshold
+  // beta 2: softplus(x) = log(1 + exp(2x)) / 2, linear (x, not beta x) once beta x > 20
+  TensorD sb = softplus(t, TensorD::from_vector({2}, {0.5, 15.0}), 2.0, 20.0);
+  EXPECT_NEAR(sb.data()[0], std::log1p(std::exp(1.0)) / 2, 1e-15);
+  EXPECT_EQ(sb.data()[1], 15.0);
 }
 
 }  // namespace

@@ -36,6 +36,9 @@ TEST(Index, BackwardMatchesFiniteDiffWithRepeatsAndPadding) {
   expect_gradcheck([nb](Tape& t, const In& in) { return index_select(t, in[0], nb, 4); }, {TensorD::randn({4, 3}, 1)});
   Index g = Index::from_vector({2, 2, 3}, {0, 2, 1, 1, 1, 0, 2, 2, 2, 0, 1, 0});
   expect_gradcheck([g](Tape& t, const In& in) { return gather(t, in[0], 1, g); }, {TensorD::randn({2, 3, 3}, 2)});
+  // gather with the same source position picked several times along the axis (column 0: 0, 0, 0)
+  Index gr = Index::from_vector({1, 3, 2}, {0, 1, 0, 1, 0, 0});
+  expect_gradcheck([gr](Tape& t, const In& in) { return gather(t, in[0], 1, gr); }, {TensorD::randn({1, 2, 2}, 4)});
   Index sc = Index::from_vector({5}, {1, 0, 1, 7, 2});
   expect_gradcheck([sc](Tape& t, const In& in) { return scatter_add(t, in[0], sc, 3, 7); }, {TensorD::randn({5, 2}, 3)});
 }

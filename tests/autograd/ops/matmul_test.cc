@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "autograd/ops/elementwise.h"
+
 #include "tests/autograd/test_util.h"
 
 namespace cotreg::ag {
@@ -56,6 +58,18 @@ TEST(Bmm, EachBatchIsAMatmul) {
     TensorD ci = matmul(t, ai, bi);
     for (int k = 0; k < 6; ++k) EXPECT_NEAR(c.data()[6 * i + k], ci.data()[k], 1e-12);
   }
+}
+
+TEST(Bmm, BatchSizeMismatchIsAClearError) {
+  Tape t;
+  EXPECT_THROW(bmm(t, TensorD::zeros({2, 3, 4}), TensorD::zeros({3, 4, 5})), Error);
+}
+
+TEST(Linear, WeightUsedTwiceGetsBothGradients) {
+  // One weight and bias in two products: the second backward must add to the first's dW.
+  expect_gradcheck(
+      [](Tape& t, const In& in) { return add(t, linear(t, in[0], in[2], in[3]), linear(t, in[1], in[2], in[3])); },
+      {TensorD::randn({4, 3}, 1), TensorD::randn({4, 3}, 2), TensorD::randn({5, 3}, 3), TensorD::randn({5}, 4)});
 }
 
 TEST(Linear, BackwardMatchesFiniteDiffWithAndWithoutBias) {

@@ -36,12 +36,15 @@ TEST(Reduce, BackwardMatchesFiniteDiffOverEachAxis) {
   expect_gradcheck([](Tape& t, const In& in) { return mean_all(t, in[0]); }, {TensorD::randn({3, 2}, 1)});
 }
 
-TEST(Reduce, MaxTieSendsGradientToFirstIndex) {
-  Tape t;
-  TensorD x = TensorD::from_vector({3}, {2, 2, 1}).set_requires_grad();
-  TensorD m = max(t, x, 0);
-  backward(t, m);
-  EXPECT_EQ(x.grad().to_vector(), std::vector<double>({1, 0, 0}));
+TEST(Reduce, MaxAndMinTiesSendGradientToFirstIndex) {
+  for (const bool is_max : {true, false}) {
+    Tape t;
+    TensorD x = TensorD::from_vector({3}, is_max ? std::vector<double>{2, 2, 1} : std::vector<double>{1, 3, 1})
+                    .set_requires_grad();
+    TensorD m = is_max ? max(t, x, 0) : min(t, x, 0);
+    backward(t, m);
+    EXPECT_EQ(x.grad().to_vector(), std::vector<double>({1, 0, 0})) << (is_max ? "max" : "min");
+  }
 }
 
 TEST(Reduce, BadAxisIsAClearError) {

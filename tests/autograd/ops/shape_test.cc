@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "autograd/ops/elementwise.h"
+
 #include "tests/autograd/test_util.h"
 
 namespace cotreg::ag {
@@ -44,6 +46,10 @@ TEST(Shape, ConcatAndSliceValues) {
 
 TEST(Shape, BackwardMatchesFiniteDiff) {
   expect_gradcheck([](Tape& t, const In& in) { return reshape(t, in[0], {4, 3}); }, {TensorD::randn({2, 6}, 1)});
+  // x reaches the output through two reshapes (and directly): the views' gradients add up
+  expect_gradcheck([](Tape& t, const In& in) {
+    return add(t, add(t, reshape(t, in[0], {4, 3}), scale(t, reshape(t, in[0], {4, 3}), 2.0)), reshape(t, in[0], {4, 3}));
+  }, {TensorD::randn({2, 6}, 8)});
   expect_gradcheck([](Tape& t, const In& in) { return permute(t, in[0], {2, 0, 1}); }, {TensorD::randn({2, 3, 4}, 2)});
   expect_gradcheck([](Tape& t, const In& in) { return transpose(t, in[0], -1, -2); }, {TensorD::randn({2, 3, 4, 2}, 3)});
   expect_gradcheck([](Tape& t, const In& in) { return concat(t, {in[0], in[1], in[0]}, 1); },

@@ -34,6 +34,15 @@ TEST(Softmax, FullyMaskedRowGivesZerosNotNaN) {
   EXPECT_EQ(logsumexp(t, x, 1).data()[0], ninf);
 }
 
+TEST(Softmax, FullyMaskedSliceAlongAnInnerAxisGivesZerosNotNaN) {
+  // softmax over axis 0 of a (2, 2): column 1 all -inf (the strided path, not the rows one)
+  Tape t;
+  const double ninf = -std::numeric_limits<double>::infinity();
+  TensorD x = TensorD::from_vector({2, 2}, {0.0, ninf, 0.0, ninf});
+  TensorD y = softmax(t, x, 0);
+  EXPECT_EQ(y.to_vector(), std::vector<double>({0.5, 0, 0.5, 0}));
+}
+
 TEST(Softmax, BackwardMatchesFiniteDiffOverEachAxis) {
   for (int axis : {0, 1, -1}) {
     TensorD x = TensorD::randn({3, 4, 5}, 20 + axis, 2.0);

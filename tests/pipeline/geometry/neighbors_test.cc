@@ -117,6 +117,21 @@ TEST(Neighbors, KnnMatchesBruteForce3DAndHighDim) {
   EXPECT_EQ(c.dist2, d.dist2);
 }
 
+TEST(Neighbors, KnnTiesAtTheKthDistanceGoToTheLowerIndex) {
+  // A 6 x 6 x 6 integer grid (exact float distances): a grid point's 6 face neighbours tie at
+  // distance 1, so k = 4 cuts through a tie; the tree must keep the lowest indices, as the
+  // brute force (sorted by (dist2, index)) does.
+  PointsF grid(216, 3);
+  for (int i = 0; i < 216; ++i) grid.row(i) << float(i % 6), float(i / 6 % 6), float(i / 36);
+  const KdTree tree(grid);
+  for (int k : {2, 4, 9}) {
+    const KnnResult a = knn_search(tree, grid, k);
+    const KnnResult b = knn_search_brute(grid.data(), grid.rows(), grid.data(), grid.rows(), 3, k);
+    EXPECT_EQ(a.indices, b.indices) << "k " << k;
+    EXPECT_EQ(a.dist2, b.dist2) << "k " << k;
+  }
+}
+
 TEST(Neighbors, SmallAndEmptySupports) {
   PointsF two(2, 3);
   two << 0, 0, 0, 1, 0, 0;

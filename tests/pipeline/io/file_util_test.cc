@@ -46,6 +46,49 @@ TEST(FileUtil, OutputPathCheckAcceptsWritableFoldersAndNamesWhatIsWrong) {
   }
 }
 
+// The new bytes go to a temporary that is renamed over the target: a second name (hard link) of
+// the old file keeps the old bytes, as any reader holding the old file does.
+TEST(FileUtil, AtomicWriteReplacesTheNameNotTheOldFilesBytes) {
+  const test::TempDir dir("file_util_atomic");
+  io_write_file_atomic(dir.file("T.txt"), "old");
+  std::filesystem::create_hard_link(dir.file("T.txt"), dir.file("other.txt"));
+  io_write_file_atomic(dir.file("T.txt"), "new bytes");
+  EXPECT_EQ(io_read_file(dir.file("T.txt")), "new bytes");
+  EXPECT_EQ(io_read_file(dir.file("other.txt")), "old");
+  std::size_t files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir.path)) files += e.is_regular_file();
+  EXPECT_EQ(files, 2u);  // no temporary left
+}
+
+// A rename that fails (the target is a folder) names the path and leaves no temporary behind.
+TEST(FileUtil, AFailedRenameIsAnErrorAndLeavesNoTemporary) {
+  const test::TempDir dir("file_util_rename");
+  std::filesystem::create_directories(dir.file("T.txt/inside"));
+  try {
+    io_write_file_atomic(dir.file("T.txt"), "x");
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(dir.file("T.txt") + ": cannot rename"), std::string::npos) << e.what();
+  }
+  for (const auto& e : std::filesystem::directory_iterator(dir.path))
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+}
+
+TEST(FileUtil, NumberParsersTakeWholeTokensOnly) {
+  double d = 0;
+  long long i = 0;
+  EXPECT_TRUE(io_parse_double("-1.5e-3", &d));
+  EXPECT_EQ(d, -1.5e-3);
+  EXPECT_FALSE(io_parse_double("1.5abc", &d));
+  EXPECT_FALSE(io_parse_double("1.5 ", &d));
+  EXPECT_FALSE(io_parse_double("", &d));
+  EXPECT_TRUE(io_parse_int64("-12", &i));
+  EXPECT_EQ(i, -12);
+  EXPECT_FALSE(io_parse_int64("12x", &i));
+  EXPECT_FALSE(io_parse_int64("1.0", &i));
+  EXPECT_FALSE(io_parse_int64("", &i));
+}
+
 // io_read_file returns the bytes or names the path and the problem: missing, a directory (was a
 // bare std::length_error from sizing a string by a directory's "size"), an empty file reads as "".
 TEST(FileUtil, ReadFileReturnsTheBytesOrNamesThePath) {

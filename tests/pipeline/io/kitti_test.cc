@@ -21,6 +21,9 @@ TEST(KittiBin, RejectsPartialRecordsAndNaN) {
   EXPECT_THROW(kitti_bin_parse(std::string(20, '\0'), "s.bin"), Error);
   const float rec[4] = {1, std::numeric_limits<float>::infinity(), 3, 0};
   EXPECT_THROW(kitti_bin_parse(std::string(reinterpret_cast<const char*>(rec), 16), "s.bin"), Error);
+  // the reflectance channel is checked too (a non-finite value marks a corrupt record)
+  const float refl[4] = {1, 2, 3, std::numeric_limits<float>::quiet_NaN()};
+  EXPECT_THROW(kitti_bin_parse(std::string(reinterpret_cast<const char*>(refl), 16), "s.bin"), Error);
 }
 
 }  // namespace

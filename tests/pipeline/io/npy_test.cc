@@ -73,6 +73,15 @@ void expect_npy_error(const std::string& bytes, const std::string& says) {
   }
 }
 
+// numpy writes a 1-d shape as "(8,)": "(8)" is not a tuple and numpy.load refuses it.
+TEST(Npy, OneDimensionalShapeIsWrittenAsATuple) {
+  const std::vector<double> v(8, 0.5);
+  const std::string bytes = npy_serialize({8}, v.data(), "<f8");
+  EXPECT_NE(bytes.find("'shape': (8,)"), std::string::npos) << bytes.substr(0, 80);
+  const std::vector<double> m(6, 1.0);
+  EXPECT_NE(npy_serialize({2, 3}, m.data(), "<f8").find("'shape': (2, 3)"), std::string::npos);
+}
+
 TEST(Npy, MalformedInputsRaiseErrors) {
   const float f[3] = {1, 2, 3}, nan[3] = {1, 2, std::numeric_limits<float>::quiet_NaN()};
   const std::string data(reinterpret_cast<const char*>(f), 12), bad(reinterpret_cast<const char*>(nan), 12);

@@ -91,6 +91,20 @@ TEST(Pairs, ARebasedListFindsTheSameFilesFromItsOwnFolder) {
   EXPECT_EQ(pair_list_rebase(abs, list)[0].source, "/abs/a.ply");  // absolute paths stay
 }
 
+// A list is whitespace-separated: a path with a space (or tab) could not be read back, so the
+// writer refuses it and writes nothing.
+TEST(Pairs, WriterRefusesPathsWithWhitespace) {
+  const test::TempDir dir("pairs_space");
+  PairEntry e;
+  e.source = "/data/my scan.ply";
+  e.target = "/data/b.ply";
+  EXPECT_THROW(pair_list_write(dir.file("l.txt"), {e}), Error);
+  e.source = "/data/a.ply";
+  e.target = "/data/b\t.ply";
+  EXPECT_THROW(pair_list_write(dir.file("l.txt"), {e}), Error);
+  EXPECT_FALSE(std::filesystem::exists(dir.file("l.txt")));
+}
+
 TEST(Pairs, MalformedLinesRaiseErrors) {
   EXPECT_THROW(pair_list_parse("a b 1 2 3\n", "l.txt", ""), Error);
   EXPECT_THROW(pairs_parse_generic("a b 1 2\n", "p.txt"), Error);

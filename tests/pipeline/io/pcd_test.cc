@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <limits>
 
 #include "common/check.h"
 
@@ -68,6 +69,77 @@ TEST(Pcd, BinaryCompressedLzfDecodes) {
   bad.append(reinterpret_cast<const char*>(&usize), 4);
   bad += badlzf;
   EXPECT_THROW(pcd_parse(bad, "c.pcd"), Error);
+}
+
+// A back reference longer than 8 bytes: length 7 + an extra byte (LZF's long form), here 7 + 3 + 2 = 12.
+TEST(Pcd, BinaryCompressedLongBackReferenceDecodes) {
+  const float x = -0.75f, y[4] = {1.f, 2.f, 3.f, 4.f}, z[4] = {5.f, 6.f, 7.f, 8.f};
+  std::string lzf;
+  lzf.push_back(3);  // literal of 4 bytes: the first x
+  lzf.append(reinterpret_cast<const char*>(&x), 4);
+  lzf.push_back(static_cast<char>(7 << 5));  // long back reference ...
+  lzf.push_back(3);                          // ... length 7 + 3 (+ 2 = 12 bytes: three more x)
+  lzf.push_back(3);                          // offset 3 + 1 = 4
+  lzf.push_back(31);                         // literal of 32 bytes: y then z
+  lzf.append(reinterpret_cast<const char*>(y), 16);
+  lzf.append(reinterpret_cast<const char*>(z), 16);
+  std::string s = "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 4\nHEIGHT 1\nPOINTS 4\nDATA binary_compressed\n";
+  const uint32_t csize = static_cast<uint32_t>(lzf.size()), usize = 48;
+  s.append(reinterpret_cast<const char*>(&csize), 4);
+  s.append(reinterpret_cast<const char*>(&usize), 4);
+  s += lzf;
+  const PointCloud c = pcd_parse(s, "long.pcd");
+  ASSERT_EQ(c.size(), 4);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_EQ(c.points(i, 0), x) << i;
+    EXPECT_EQ(c.points(i, 1), y[i]) << i;
+    EXPECT_EQ(c.points(i, 2), z[i]) << i;
+  }
+}
+
+// Fields with COUNT > 1 before x y z: the record (binary) and the columns (ascii) must skip all
+// of their values.
+TEST(Pcd, CountedFieldBeforeTheCoordinatesIsSkippedWhole) {
+  std::string b = "FIELDS hist x y z\nSIZE 2 4 4 4\nTYPE U F F F\nCOUNT 3 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n";
+  for (int i = 0; i < 2; ++i) {
+    const uint16_t h[3] = {7, 8, 9};
+    const float p[3] = {float(i) + 0.5f, -1.f, 2.f * float(i)};
+    b.append(reinterpret_cast<const char*>(h), 6);
+    b.append(reinterpret_cast<const char*>(p), 12);
+  }
+  const PointCloud cb = pcd_parse(b, "hist.pcd");
+  ASSERT_EQ(cb.size(), 2);
+  EXPECT_EQ(cb.points(1, 0), 1.5f);
+  EXPECT_EQ(cb.points(1, 1), -1.f);
+  EXPECT_EQ(cb.points(1, 2), 2.f);
+  const std::string a =
+      "FIELDS h x y z\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 2 1 1 1\nWIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA ascii\n9 9 1 2 3\n";
+  const PointCloud ca = pcd_parse(a, "h.pcd");
+  ASSERT_EQ(ca.size(), 1);
+  EXPECT_EQ(ca.points(0, 0), 1.f);
+  EXPECT_EQ(ca.points(0, 2), 3.f);
+}
+
+TEST(Pcd, HeaderAndBodyDisagreementsAreErrorsNamingTheFile) {
+  auto expect_error = [](const std::string& text, const char* what) {
+    try {
+      pcd_parse(text, "bad.pcd");
+      ADD_FAILURE() << what << ": no error";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("bad.pcd"), std::string::npos) << what << ": " << e.what();
+    }
+  };
+  // WIDTH x HEIGHT = 3 but POINTS 2 (and the body holds 2)
+  expect_error("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 3\nHEIGHT 1\nPOINTS 2\nDATA ascii\n1 2 3\n4 5 6\n", "WIDTH x HEIGHT");
+  // a point line with a fourth value
+  expect_error(std::string(kHeadXYZ) + "DATA ascii\n1 2 3\n4 5 6 7\n", "extra value");
+  // NaN and Inf in a binary body
+  for (const float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+    std::string s = std::string(kHeadXYZ) + "DATA binary\n";
+    const float p[6] = {1, 2, 3, 4, bad, 6};
+    s.append(reinterpret_cast<const char*>(p), 24);
+    expect_error(s, "non-finite binary value");
+  }
 }
 
 TEST(Pcd, MalformedInputsRaiseErrors) {

@@ -113,6 +113,18 @@ TEST(Ply, MalformedInputsRaiseNamedErrors) {
                           "unknown header keyword '\\x8f\\xc2\\x1e'");
 }
 
+// Files written on Windows end header lines with CRLF.
+TEST(Ply, HeaderWithCrlfLineEndsReads) {
+  std::string s = "ply\r\nformat binary_little_endian 1.0\r\nelement vertex 1\r\nproperty float x\r\n"
+                  "property float y\r\nproperty float z\r\nend_header\r\n";
+  const float p[3] = {1.5f, -2.f, 3.f};
+  s.append(reinterpret_cast<const char*>(p), 12);
+  const PointCloud c = ply_parse(s, "crlf.ply");
+  ASSERT_EQ(c.size(), 1);
+  EXPECT_EQ(c.points(0, 0), 1.5f);
+  EXPECT_EQ(c.points(0, 2), 3.f);
+}
+
 TEST(Ply, MissingFileNamesThePath) {
   try {
     ply_read("/nonexistent/x.ply");

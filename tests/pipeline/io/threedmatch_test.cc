@@ -53,6 +53,7 @@ TEST(ThreeDMatch, MalformedRecordsRaiseErrors) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("s.log: record (0, 2): the transform is not rigid"), std::string::npos) << e.what();
   }
+  EXPECT_THROW(gt_log_parse("0 1 60\n1 0 0 0 7\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "g.log"), Error);  // 5 numbers in a row
   EXPECT_THROW(gt_info_parse("0 1 60\n1 0 0 0 0 0\n", "g.info"), Error);
   EXPECT_THROW(gt_overlap_parse("0,1\n", "o.log"), Error);
   try {

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
+
 #include "common/check.h"
 #include "tests/pipeline/test_util.h"
 
@@ -23,6 +25,14 @@ TEST(TransformText, ReadsFourRowsSixteenNumbersAndLogRecords) {
   transform_text_write(p, c);
   EXPECT_EQ(transform_text_read(p), c);
   std::remove(p.c_str());
+}
+
+TEST(TransformText, FormatRoundTripsAGeneralPoseToTenDecimals) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() = Eigen::AngleAxisd(1.234567891234, Eigen::Vector3d(0.3, -0.5, 0.8).normalized()).toRotationMatrix();
+  T.topRightCorner<3, 1>() << 1.23456789012, -0.000123456789, 42.987654321;
+  const Eigen::Matrix4d back = transform_text_parse(transform_text_format(T), "t.txt");
+  EXPECT_LT((back - T).cwiseAbs().maxCoeff(), 1e-10);
 }
 
 TEST(TransformText, RejectsMissingOrNonRigidLastRow) {

@@ -94,6 +94,8 @@ TEST(TrainPlot, BadLogsAreRejectedNamingTheFile) {
   expect_error(std::string(kHeader) + "0,0,0.0005,abc,1,1,1,1,1,1,x\n", "number 'abc'");
   expect_error(std::string(kHeader) + "0,0,0.0005,nan,1,1,1,1,1,1,x\n", "non-finite number 'nan'");
   expect_error(std::string(kHeader) + "0,0,0.0005\n", ":2:");
+  // every loss column present, grad_norm and seconds missing: short by more than the optional pair
+  expect_error(std::string(kHeader) + "0,0,0.0005,1,1,1,1,1,1\n", ":2: 9 fields, header has 11");
   expect_error("", "empty");
   EXPECT_THROW(train_log_read(temp("missing.csv")), Error);
   TrainPlotOptions o;
