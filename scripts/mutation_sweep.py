@@ -36,14 +36,15 @@ for m in muts:
     try:
         with open(path, "w") as f:
             f.write(src.replace(m["old"], m["new"]))
-        b = subprocess.run(["make", "-C", a.build, m["target"], "-j" + a.jobs], capture_output=True, text=True)
+        b = subprocess.run(["make", "-C", a.build, m["target"], "-j" + a.jobs], capture_output=True, text=True,
+                           errors="replace")
         if b.returncode != 0:
             verdict = "killed (build fails)"
         else:
             cmd = [os.path.join(a.build, m["target"]), "--gtest_brief=1"]
             if m.get("filter"):
                 cmd.append("--gtest_filter=" + m["filter"])
-            r = subprocess.run(cmd, capture_output=True, text=True, timeout=1800)
+            r = subprocess.run(cmd, capture_output=True, text=True, errors="replace", timeout=1800)
             failed = list(dict.fromkeys(l.split("]", 1)[1].split()[0].rstrip(",")
                                         for l in r.stdout.splitlines() if l.startswith("[  FAILED  ]")))
             if r.returncode != 0:

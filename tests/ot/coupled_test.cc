@@ -289,8 +289,16 @@ TEST(CoupledOt, BadInputThrowsWithAClearMessage) {
   EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Cq, mu, Vec<double>::Zero(M), o), Error);
   EXPECT_THROW(coupled_ot<double>(Cpq, Cq, Cp, mu, nu, o), Error);       // Cp / Cq swapped
   EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Cq, nu, mu, o), Error);       // marginals swapped
-  EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Mat<double>::Identity(M, M + 1), mu, nu, o), Error);  // Cq not square
-  EXPECT_THROW(coupled_ot<double>(Cpq, Mat<double>::Identity(N + 1, N), Cq, mu, nu, o), Error);  // Cp not square
+  for (const bool p_side : {true, false}) {  // Cp or Cq not square: refused up front, naming it
+    const Mat<double> ap = p_side ? Mat<double>::Identity(N + 1, N) : Cp, aq = p_side ? Cq : Mat<double>::Identity(M, M + 1);
+    try {
+      coupled_ot<double>(Cpq, ap, aq, mu, nu, o);
+      ADD_FAILURE() << "no error";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(p_side ? "Cp is 6x5, expected 5x5" : "Cq is 4x5, expected 4x4"),
+                std::string::npos) << e.what();
+    }
+  }
   try {
     coupled_ot<double>(Cpq, Cp, Cq, mu, Vec<double>::Zero(M), o);
   } catch (const Error& e) {

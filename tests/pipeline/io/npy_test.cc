@@ -77,7 +77,7 @@ void expect_npy_error(const std::string& bytes, const std::string& says) {
 TEST(Npy, OneDimensionalShapeIsWrittenAsATuple) {
   const std::vector<double> v(8, 0.5);
   const std::string bytes = npy_serialize({8}, v.data(), "<f8");
-  EXPECT_NE(bytes.find("'shape': (8,)"), std::string::npos) << bytes.substr(0, 80);
+  EXPECT_NE(bytes.find("'shape': (8,)"), std::string::npos) << bytes.substr(10, 60);  // the header dict
   const std::vector<double> m(6, 1.0);
   EXPECT_NE(npy_serialize({2, 3}, m.data(), "<f8").find("'shape': (2, 3)"), std::string::npos);
 }
