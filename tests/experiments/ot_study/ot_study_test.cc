@@ -160,6 +160,15 @@ TEST(OtStudyGradient, TimesAndTraceAreReported) {
   EXPECT_EQ(g.grad.cost.size(), 100);
   EXPECT_EQ(g.grad.marginals.size(), 20);
   EXPECT_EQ(g.grad.structure.size(), 200);
+  // the loss <W, Gamma> (W = 1: the plan's mass), the inner half-steps of every outer step, the
+  // last step's larger fixed-point residual
+  const TracedForward f = ot_study_forward(p, p.options);
+  EXPECT_NEAR(g.loss, f.result.plan.sum(), 1e-12 * f.result.plan.sum());
+  int steps = 0;
+  for (const auto& h : f.result.history) steps += h.inner_steps;
+  EXPECT_EQ(g.inner_steps_total, steps);
+  EXPECT_EQ(steps, p.options.resolved_outer_count() * p.options.n_inner);
+  EXPECT_EQ(g.inner_residual, std::max(f.result.history.back().res_u, f.result.history.back().res_v));
 }
 
 TEST(OtStudyItems, ComputesOnceThenReusesTheFinishedItem) {
