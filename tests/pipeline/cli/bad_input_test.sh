@@ -36,8 +36,10 @@ expect_error "missing source" "$WORK/missing.ply" "cannot open" -- "$WORK/missin
 expect_error "truncated model" "$WORK/truncated.bin" "truncated" -- "$TGT" "$TGT" --model "$WORK/truncated.bin"
 expect_error "--samples without --model" "--samples" "needs --model" -- "$TGT" "$TGT" --samples 100
 expect_error "--rotation-search without --model" "--rotation-search" "needs --model" -- "$TGT" "$TGT" --rotation-search plane
-expect_error "empty source, the shipped model's plane search" "the source cloud is empty" -- "$WORK/empty.ply" "$TGT" \
+expect_error "empty source, the shipped model's plane search" "the source cloud has 0 points" -- "$WORK/empty.ply" "$TGT" \
     --model "$SRC/models/cotreg-cpu-wide-v2ts.bin"
+expect_error "empty target, one pass" "$WORK/empty.ply" "the target cloud has 0 points" -- "$TGT" "$WORK/empty.ply" \
+    --model "$SRC/models/cotreg-cpu-wide-v2ts.bin" --rotation-search none
 expect_error "a coordinate beyond the voxel grid (FPFH)" "the target cloud: voxel_subsample" "x coordinates span" -- \
     "$TGT" "$WORK/far.ply" --voxel 0.05
 expect_error "a coordinate beyond the voxel grid (model)" "the source cloud: voxel_subsample" "x coordinates span" -- \

@@ -147,6 +147,25 @@ TEST(RegisterLearned, SvdEstimatorWeighsTheCorrespondencesByConfidence) {
   EXPECT_GT((r.T - T).cwiseAbs().maxCoeff(), 0.05);
 }
 
+// An empty or near-empty cloud is refused up front, naming the side (as register_pair does),
+// not deep in the pyramid.
+TEST(RegisterLearned, CloudsOfFewerThanThreePointsAreRefusedNamingTheSide) {
+  const auto& p = shipped_model_on_pair_6_0();
+  PointCloud two;
+  two.points = p.source.points.topRows(2);
+  for (const bool src_side : {true, false}) {
+    try {
+      register_learned(p.model, src_side ? two : p.source, src_side ? p.target : PointCloud{}, LearnedRegisterOptions{});
+      ADD_FAILURE() << "no error";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(src_side ? "the source cloud has 2 points (need >= 3)"
+                                                    : "the target cloud has 0 points (need >= 3)"),
+                std::string::npos)
+          << e.what();
+    }
+  }
+}
+
 TEST(RegisterLearned, LgrWithoutPatchGroupsIsNotOk) {
   PointsF s(4, 3), t(4, 3);
   s << 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1;
