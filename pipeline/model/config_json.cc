@@ -1,6 +1,8 @@
 #include "pipeline/model/config_json.h"
 
 #include <algorithm>
+#include <string>
+#include <utility>
 
 #include "common/check.h"
 
@@ -46,16 +48,19 @@ json ot_json(const ot::CoupledOtOptions& o) {
 }  // namespace
 
 void cotreg_config_override_ot(CotregConfig& c, const json& j, const std::string& what) {
+  CotregConfig d = c;  // c changes only once the whole override is read and valid
   json_check_keys(j, {"coarse_ot", "fine_ot", "overlap_marginals"}, what, "");
-  json_read(j, "overlap_marginals", c.overlap_marginals, what);
-  if (j.contains("coarse_ot")) read_ot(j.at("coarse_ot"), c.coarse_ot, what, "coarse_ot.", true);
-  if (j.contains("fine_ot")) read_ot(j.at("fine_ot"), c.fine_ot, what, "fine_ot.", true);
-  try {
-    c.coarse_ot.validate();
-    c.fine_ot.validate();
-  } catch (const Error& e) {
-    json_fail(what, e.what());
+  json_read(j, "overlap_marginals", d.overlap_marginals, what);
+  if (j.contains("coarse_ot")) read_ot(j.at("coarse_ot"), d.coarse_ot, what, "coarse_ot.", true);
+  if (j.contains("fine_ot")) read_ot(j.at("fine_ot"), d.fine_ot, what, "fine_ot.", true);
+  for (const auto& [o, name] : {std::pair{&d.coarse_ot, "coarse_ot"}, std::pair{&d.fine_ot, "fine_ot"}}) {
+    try {
+      o->validate();
+    } catch (const Error& e) {
+      json_fail(what, std::string(name) + ": " + e.what());
+    }
   }
+  c = std::move(d);
 }
 
 CotregConfig cotreg_config_from_json(const json& j, const std::string& what) {

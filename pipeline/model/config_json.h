@@ -75,7 +75,8 @@ CotregConfig cotreg_config_from_json(const nlohmann::json& j, const std::string&
 // {"coarse_ot": {"eps": 0.01, "n_inner": 1000, "inner_tol": 1e-6}}: only "coarse_ot" and
 // "fine_ot" with the keys above plus "inner_tol", and "overlap_marginals" (false: uniform OT
 // marginals). The network's weights do not depend on any of them: training never runs the OT.
-// Throws cotreg::Error naming `what` on another key, a wrong type or an invalid value.
+// Throws cotreg::Error naming `what` on another key, a wrong type or an invalid value (and the
+// solver, coarse_ot or fine_ot); c is then unchanged.
 void cotreg_config_override_ot(CotregConfig& c, const nlohmann::json& j, const std::string& what);
 // Every overridable field, so from_json(to_json(c)) == c for configs built this way.
 nlohmann::json cotreg_config_to_json(const CotregConfig& c);

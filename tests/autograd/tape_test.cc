@@ -85,6 +85,13 @@ TEST(Tape, BackwardWithoutGraphFailsClearly) {
   EXPECT_THROW(backward(tape, leaf), Error);
 }
 
+TEST(Tape, SeedGradientOfAnotherShapeIsRefused) {
+  Tape tape;
+  TensorD x = TensorD::randn({2, 3}, 1).set_requires_grad();
+  TensorD y = exp(tape, x);
+  EXPECT_THROW(backward(tape, y, TensorD::full({3, 2}, 1.0)), Error);  // same size, transposed
+}
+
 TEST(Tape, SecondBackwardWithoutRetainFails) {
   Tape tape;
   TensorD x = TensorD::randn({3}, 1).set_requires_grad();

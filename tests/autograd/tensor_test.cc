@@ -67,6 +67,21 @@ TEST(Tensor, RandnHasTheRequestedStandardDeviation) {
   EXPECT_NEAR(sd, 0.1, 0.0025);    // ~5 standard errors of the sample sd (0.1 / sqrt(2 * 20000))
 }
 
+TEST(Tensor, UniformDrawsWithinItsBounds) {
+  const TensorD x = TensorD::uniform({20000}, 8, 0.5, 1.5);
+  double lo = 1e300, hi = -1e300, s = 0;
+  for (double v : x.to_vector()) {
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+    s += v;
+  }
+  EXPECT_GE(lo, 0.5);
+  EXPECT_LT(lo, 0.501);
+  EXPECT_LT(hi, 1.5);
+  EXPECT_GT(hi, 1.499);
+  EXPECT_NEAR(s / 20000, 1.0, 0.011);  // 5 standard errors (1 / sqrt(12 * 20000))
+}
+
 TEST(Tensor, NonContiguousIsRejectedByKernels) {
   Tensor t = Tensor::zeros({2, 3});
   t.strides = {1, 2};  // a transposed view
@@ -88,6 +103,12 @@ TEST(Tensor, CheckFiniteNamesTheTensor) {
   }
   set_check_finite(false);
   EXPECT_NO_THROW(check_finite(t, "myop"));
+  // -inf passes only where the op allows it (masked logits into softmax / logsumexp)
+  set_check_finite(true);
+  t.data()[1] = -std::numeric_limits<float>::infinity();
+  EXPECT_THROW(check_finite(t, "myop"), Error);
+  EXPECT_NO_THROW(check_finite(t, "softmax", /*allow_neg_inf=*/true));
+  set_check_finite(false);
 }
 
 }  // namespace

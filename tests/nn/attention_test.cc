@@ -121,12 +121,30 @@ TEST(Attention, ForwardAndGradientsIdenticalForOneAndTwoThreads) {
   for (size_t k = 0; k < one.size(); ++k) EXPECT_EQ(one[k], two[k]) << "tensor " << k;
 }
 
+// torch's MultiheadAttention: in_proj_weight (3E, E) ~ xavier_uniform with fans (E, 3E).
+TEST(Attention, InProjectionInitialisedAsTorchDoes) {
+  const MultiHeadAttention m = mha_init<float>(64, 4, 3);
+  double wmax = 0;
+  for (float v : m.in_proj_weight.to_vector()) wmax = std::max(wmax, std::abs(double(v)));
+  const double b = std::sqrt(6.0 / (64 + 3 * 64));
+  EXPECT_LE(wmax, b);
+  EXPECT_GT(wmax, 0.95 * b);
+}
+
 TEST(Attention, BadShapesAreClearErrors) {
   MultiHeadAttention m = mha_init<float>(8, 4, 1);
   Tape t;
   EXPECT_THROW(mha_forward(t, m, ag::Tensor::zeros({3, 8}), ag::Tensor::zeros({2, 6})), Error);
   ag::Mask bad = ag::Mask::from_vector({2, 2}, {0, 0, 0, 0});
   EXPECT_THROW(mha_forward(t, m, ag::Tensor::zeros({3, 8}), ag::Tensor::zeros({2, 8}), &bad), Error);
+  // a key-only (M) mask would broadcast over the queries: refused, naming the shape it needs
+  ag::Mask keys = ag::Mask::from_vector({2}, {0, 1});
+  try {
+    mha_forward(t, m, ag::Tensor::zeros({3, 8}), ag::Tensor::zeros({2, 8}), &keys);
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("must be (3, 2)"), std::string::npos) << e.what();
+  }
   EXPECT_THROW(mha_init<float>(10, 4, 1), Error);
 }
 

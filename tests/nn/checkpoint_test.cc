@@ -125,6 +125,22 @@ TEST(Checkpoint, CorruptedVersionChecksumAndTruncationAreDetected) {
   const std::string folder = dir.path;  // a directory: named in the error, not a library message
   EXPECT_NE(error_of([&] { checkpoint_load(folder); }).find(folder + ": is a directory"), std::string::npos);
   EXPECT_NO_THROW(checkpoint_load(path));
+  EXPECT_NE(error_of([&] { checkpoint_load(write("flip.bin", flipped)); }).find(dir.file("flip.bin")), std::string::npos);
+  EXPECT_NE(error_of([&] { checkpoint_load(write("long.bin", bytes + "xx")); }).find("trailing bytes"), std::string::npos);
+  EXPECT_THROW(rng_state_load("not a generator state"), Error);
+}
+
+// The save goes to a temporary renamed over the old file: another name of the old file (a
+// hard link, or a reader that has it open) keeps the old checkpoint whole.
+TEST(Checkpoint, SaveReplacesTheFileAtomically) {
+  Model a;
+  const test::TempDir dir("ckpt_atomic");
+  const std::string path = dir.file("c.bin");
+  checkpoint_save(path, checkpoint_capture(a.params(), nullptr, 1, 1, "first", ""));
+  std::filesystem::create_hard_link(path, dir.file("old.bin"));
+  checkpoint_save(path, checkpoint_capture(a.params(), nullptr, 2, 1, "second", ""));
+  EXPECT_EQ(checkpoint_load(path).step, 2);
+  EXPECT_EQ(checkpoint_load(dir.file("old.bin")).step, 1);
 }
 
 // A checkpoint with a parameter average is version 2 and restores it bit for bit; one without

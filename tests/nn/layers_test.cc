@@ -62,6 +62,20 @@ TEST(Layers, MlpWithoutFinalActivationEndsInThePlainLinearLayer) {
   EXPECT_TRUE(negative);  // an activation on the output would have scaled these
 }
 
+TEST(Init, LinearBiasUsesFanInAndAffineNormsStartAtTheIdentity) {
+  const Linear l = linear_init<float>(400, 200, 4);  // torch: bias ~ U(-1/sqrt(in), 1/sqrt(in))
+  double bmax = 0;
+  for (float v : l.bias.to_vector()) bmax = std::max(bmax, std::abs(double(v)));
+  EXPECT_LE(bmax, 1.0 / std::sqrt(400.0));
+  EXPECT_GT(bmax, 0.9 / std::sqrt(400.0));
+  const Norm n = norm_init<float>(NormKind::kGroup, 8, true, 2);
+  EXPECT_EQ(n.weight.to_vector(), std::vector<float>(8, 1.0f));
+  EXPECT_EQ(n.bias.to_vector(), std::vector<float>(8, 0.0f));
+  NamedParams p;
+  norm_params(n, "gn.", p);
+  EXPECT_EQ(p.names, std::vector<std::string>({"gn.weight", "gn.bias"}));
+}
+
 TEST(Layers, ParamsAreNamedAndRequireGrad) {
   MLP m = mlp_init<float>({4, 8, 3}, 1);
   NamedParams p;

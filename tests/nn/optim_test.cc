@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <tuple>
 
 #include "autograd/ops.h"
 #include "nn/layers.h"
@@ -41,18 +42,54 @@ TEST(Optim, AdamFirstStepsMatchHandComputation) {
 }
 
 TEST(Optim, AdamWeightDecayCoupledAndDecoupled) {
+  // w = 2, wd 0.5, lr 0.1. Coupled: g' = g + wd w, the first step lr sign(g') = 0.1. Decoupled
+  // (AdamW): lr sign(g) (0 for g = 0) plus lr wd w = 0.1. They differ once g is not 0.
+  for (const auto& [g, coupled_w, decoupled_w] : {std::tuple{0.0f, 1.9, 1.9}, std::tuple{0.3f, 1.9, 1.8}}) {
+    for (const bool decoupled : {false, true}) {
+      AdamOptions o;
+      o.lr = 0.1;
+      o.weight_decay = 0.5;
+      o.decoupled_weight_decay = decoupled;
+      NamedParams p = one_param({2.0f}, {g});
+      Optimizer opt = adam_create(p, o);
+      optimizer_step(opt);
+      EXPECT_NEAR(p.tensors[0].data()[0], decoupled ? decoupled_w : coupled_w, 1e-6) << "g " << g << " decoupled " << decoupled;
+    }
+  }
+  // SGD: lr (g + wd w) = 0.13
+  SgdOptions s;
+  s.lr = 0.1;
+  s.weight_decay = 0.5;
+  NamedParams r = one_param({2.0f}, {0.3f});
+  Optimizer sgd = sgd_create(r, s);
+  optimizer_step(sgd);
+  EXPECT_NEAR(r.tensors[0].data()[0], 2.0 - 0.13, 1e-6);
+}
+
+TEST(Optim, AdamEpsIsAddedOutsideTheSquareRoot) {
+  // A gradient of 1e-6 against eps 1e-8: lr g / (|g| + eps) = 0.099, where g / sqrt(g^2 + eps)
+  // would be 0.0099.
+  AdamOptions o;
+  o.lr = 0.1;
+  NamedParams p = one_param({1.0f}, {1e-6f});
+  Optimizer opt = adam_create(p, o);
+  optimizer_step(opt);
+  EXPECT_NEAR(p.tensors[0].data()[0], 1.0 - 0.1 * (1e-6 / (1e-6 + 1e-8)), 1e-6);
+}
+
+TEST(Optim, StepTakesTheScheduledLrAndSkipsParametersWithoutGradient) {
   AdamOptions o;
   o.lr = 0.1;
   o.weight_decay = 0.5;
-  NamedParams p = one_param({2.0f}, {0.0f});
-  Optimizer opt = adam_create(p, o);
-  optimizer_step(opt);  // coupled: g = 0 + 0.5 * 2 = 1 -> step of lr * sign = 0.1
-  EXPECT_NEAR(p.tensors[0].data()[0], 1.9, 1e-6);
   o.decoupled_weight_decay = true;
-  NamedParams q = one_param({2.0f}, {0.0f});
-  Optimizer opt2 = adam_create(q, o);
-  optimizer_step(opt2);  // decoupled: Adam part 0, decay lr * wd * w = 0.1
-  EXPECT_NEAR(q.tensors[0].data()[0], 1.9, 1e-6);
+  NamedParams p = one_param({1.0f}, {0.5f});
+  Tensor frozen = Tensor::from_vector({1}, {3.0f}).set_requires_grad();  // no gradient buffer
+  p.add("frozen", frozen);
+  ASSERT_FALSE(frozen.has_grad());
+  Optimizer opt = adam_create(p, o);
+  optimizer_step(opt, 0.01);  // the schedule's lr, not the options'
+  EXPECT_NEAR(p.tensors[0].data()[0], 1.0 - 0.01 - 0.01 * 0.5 * 1.0, 1e-6);
+  EXPECT_EQ(frozen.data()[0], 3.0f);  // not decayed either
 }
 
 TEST(Optim, SgdMomentumMatchesTorchRecurrence) {

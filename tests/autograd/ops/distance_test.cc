@@ -24,6 +24,22 @@ TEST(Cdist, MatchesNaiveDistances) {
     }
 }
 
+TEST(Cdist, NearlyCoincidentFloatPointsGiveSmallDistancesNotNaN) {
+  // |x|^2 + |y|^2 - 2 x.y for points ~100 from the origin and 1e-5 apart: the true value ~1e-10
+  // is far below float's rounding of the terms (~1e-3), which lands below 0 for about half of
+  // them: clamped to 0, not sqrt(< 0).
+  Tape t;
+  Tensor x = Tensor::randn({300, 3}, 5, 100.f);
+  Tensor y = x.clone();
+  for (int i = 0; i < 300; ++i) y.data()[3 * i] += 1e-5f * y.data()[3 * i];
+  const Tensor d = cdist(t, x, y);
+  for (int i = 0; i < 300; ++i) {
+    const float v = d.data()[i * 300 + i];
+    EXPECT_TRUE(std::isfinite(v)) << i;
+    EXPECT_LT(v, 0.1f) << i;
+  }
+}
+
 TEST(Cdist, BackwardMatchesFiniteDiff) {
   expect_gradcheck([](Tape& t, const In& in) { return cdist(t, in[0], in[1]); },
                    {TensorD::randn({5, 3}, 1), TensorD::randn({4, 3}, 2)});

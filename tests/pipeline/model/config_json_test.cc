@@ -15,6 +15,11 @@ TEST(ConfigJson, RoundTripsEveryField) {
   c.rotation_search = "o24";
   c.coarse_circle.log_scale = 17;
   c.fine_circle.log_scale = 19;
+  c.structural_matching = false;  // the ablation switches and the OT weights off their defaults
+  c.overlap_marginals = false;
+  c.positional_encoding = false;
+  c.coarse_ot.xi2 = 0.7;
+  c.fine_ot.xi1 = 0.9;
   const CotregConfig d = cotreg_config_from_json(cotreg_config_to_json(c), "test");
   EXPECT_EQ(cotreg_config_to_json(d), cotreg_config_to_json(c));
   EXPECT_EQ(d.coarse_ot.eps, 0.02);
@@ -22,6 +27,11 @@ TEST(ConfigJson, RoundTripsEveryField) {
   EXPECT_EQ(d.rotation_search, "o24");
   EXPECT_EQ(d.coarse_circle.log_scale, 17);
   EXPECT_EQ(d.fine_circle.log_scale, 19);
+  EXPECT_FALSE(d.structural_matching);
+  EXPECT_FALSE(d.overlap_marginals);
+  EXPECT_FALSE(d.positional_encoding);
+  EXPECT_EQ(d.coarse_ot.xi2, 0.7);
+  EXPECT_EQ(d.fine_ot.xi1, 0.9);
 }
 
 // A config that changes num_stages without neighbor_limits repeats the preset's last limit.
@@ -107,6 +117,9 @@ TEST(ConfigJson, OtOverrideRejectsArchitectureKeysAndBadValues) {
   fails(R"({"coarse_ot": {"epsilon": 0.1}})", "coarse_ot.epsilon");
   fails(R"({"coarse_ot": {"eps": "big"}})", "coarse_ot.eps");
   fails(R"({"coarse_ot": {"eps": -1}})", "--ot-override");
+  fails(R"({"fine_ot": {"tau": 0}})", "fine_ot: CoupledOtOptions: tau");
+  // a refused override leaves the config as it was (each case above started from the preset)
+  EXPECT_EQ(cotreg_config_to_json(c), cotreg_config_to_json(CotregConfig::cpu_small()));
   // inner_tol is for inference only: a model or training config may not carry it.
   EXPECT_THROW(cotreg_config_from_json(nlohmann::json::parse(R"({"preset": "cpu-small", "coarse_ot": {"inner_tol": 1e-6}})"), "cfg"),
                Error);

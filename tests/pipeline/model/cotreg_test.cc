@@ -12,6 +12,9 @@
 #include "common/check.h"
 #include "nn/optim.h"
 #include "pipeline/io/cloud_io.h"
+#include "ot/costs.h"
+#include "ot/coupled.h"
+#include "ot/extract.h"
 #include "pipeline/model/patches.h"
 #include "pipeline/train/crop_pairs.h"
 #include "tests/pipeline/model/tiny_config.h"
@@ -69,6 +72,8 @@ TEST(Cotreg, ForwardShapesAndLossParts) {
   double mean = 0;
   for (double v : parts.fine_circle_each) mean += v / parts.fine_pairs;
   EXPECT_NEAR(parts.fine_circle, mean, 1e-6 * std::max(1.0, mean));
+  // only patch pairs with a usable row or column count (a circle loss that has one is > 0)
+  for (double v : parts.fine_circle_each) EXPECT_GT(v, 0.0);
   EXPECT_GT(parts.coarse_circle, 0);
   EXPECT_NEAR(parts.total, parts.coarse_circle + parts.coarse_bce + parts.fine_circle + parts.fine_bce, 1e-4);
   EXPECT_NEAR(loss.data()[0], parts.total, 1e-6);
@@ -426,6 +431,124 @@ TEST(Cotreg, AblationSwitchesChangeTheCoarsePlan) {
   };
   EXPECT_FALSE(same(base, uniform));
   EXPECT_FALSE(same(base, pm_only));
+}
+
+// The fine level (Sec. 3.7) recomputed for the most confident coarse match: the coupled OT of
+// the two truncated patches' descriptors, with their points' overlap scores as the marginals (1
+// with OS off) and xi2 = 0 with SM off; the correspondences are the row and column argmaxes
+// (the mutual ones with kMutual), each with confidence exp(log G - max log G) x the coarse
+// score. And the coarse matches are mutual (Eq. 18): no superpoint is in two of them.
+TEST(Cotreg, FineLevelIsTheCoupledOtOfEachMatchedPatchPair) {
+  const CropPair& p = real_pair();
+  for (int variant = 0; variant < 4; ++variant) {
+    CotregConfig c = tiny_config();
+    if (variant == 1) c.overlap_marginals = false;
+    if (variant == 2) c.structural_matching = false;
+    CotregMatchOptions mo;
+    if (variant == 3) mo.fine_extraction = FineExtraction::kMutual;
+    const CotregModel model = cotreg_model_make(c);
+    ag::Tape tape;
+    ag::NoGradGuard ng(tape);
+    const CotregForward f = cotreg_forward(tape, model, p.source.points, p.target.points);
+    const CotregMatches m = cotreg_match(model, f, mo);
+    ASSERT_FALSE(m.coarse.empty());
+    std::set<int32_t> is, js;
+    for (const auto& cm : m.coarse) {
+      EXPECT_TRUE(is.insert(cm.i).second) << "source superpoint " << cm.i << " in two coarse matches";
+      EXPECT_TRUE(js.insert(cm.j).second) << "target superpoint " << cm.j << " in two coarse matches";
+    }
+    const CoarseMatch& cm = m.coarse[0];
+    const Patches ps = patches_partition(f.src_points, f.src_nodes), pt = patches_partition(f.tgt_points, f.tgt_nodes);
+    std::vector<float> prob(static_cast<size_t>(f.point_logits.numel()));
+    for (size_t k = 0; k < prob.size(); ++k) prob[k] = 1.f / (1.f + std::exp(-f.point_logits.data()[k]));
+    const std::vector<int32_t> P = patch_truncate(ps.members[cm.i], prob.data(), c.patch_k);
+    const std::vector<int32_t> Q = patch_truncate(pt.members[cm.j], prob.data() + f.n_src, c.patch_k);
+    ASSERT_FALSE(P.empty() || Q.empty());
+    ot::Mat<double> Fi(P.size(), 32), Fj(Q.size(), 32), Xi(P.size(), 3), Xj(Q.size(), 3);
+    ot::Vec<double> mu(P.size()), nu(Q.size());
+    for (size_t k = 0; k < P.size(); ++k) {
+      for (int d = 0; d < 32; ++d) Fi(k, d) = f.point_feats.data()[P[k] * 32 + d];
+      Xi.row(k) = f.src_points.row(P[k]).cast<double>();
+      mu[k] = c.overlap_marginals ? prob[P[k]] : 1.0;
+    }
+    for (size_t k = 0; k < Q.size(); ++k) {
+      for (int d = 0; d < 32; ++d) Fj(k, d) = f.point_feats.data()[(f.n_src + Q[k]) * 32 + d];
+      Xj.row(k) = f.tgt_points.row(Q[k]).cast<double>();
+      nu[k] = c.overlap_marginals ? prob[f.n_src + Q[k]] : 1.0;
+    }
+    ot::CoupledOtOptions o = c.fine_ot;
+    if (!c.structural_matching) o.xi2 = 0;
+    const auto r = ot::coupled_ot<double>(ot::cost_feature(Fi, Fj), ot::cost_structure(Xi, Fi, c.lambda),
+                                          ot::cost_structure(Xj, Fj, c.lambda), mu, nu, o);
+    ASSERT_EQ(r.status, ot::CoupledStatus::Ok);
+    const double mx = r.log_plan.maxCoeff();
+    std::map<std::pair<int32_t, int32_t>, float> want;
+    auto add = [&](const std::vector<ot::Match<double>>& list) {
+      for (const auto& e : list) want[{P[e.i], Q[e.j]}] = static_cast<float>(std::exp(e.score - mx) * cm.score);
+    };
+    if (mo.fine_extraction == FineExtraction::kMutual) {
+      add(ot::extract_mutual(r.log_plan));
+    } else {
+      add(ot::extract_row_argmax(r.log_plan));
+      add(ot::extract_col_argmax(r.log_plan));
+    }
+    std::map<std::pair<int32_t, int32_t>, float> got;
+    for (size_t k = 0; k < m.score.size(); ++k)
+      if (m.patch[k] == 0) got[{m.src_index[k], m.tgt_index[k]}] = m.score[k];
+    ASSERT_EQ(got.size(), want.size()) << "variant " << variant;
+    for (const auto& [pair, score] : want) {
+      ASSERT_TRUE(got.count(pair)) << "variant " << variant << ": (" << pair.first << ", " << pair.second << ") missing";
+      EXPECT_NEAR(got[pair], score, 1e-5f * score) << "variant " << variant;
+    }
+  }
+}
+
+// PE off (the ablation switch): the positional encoding's weights do not reach the superpoint
+// features; on, they do. Its weights are trainable parameters (saved with the model).
+TEST(Cotreg, PositionalEncodingSwitchDecidesWhetherItsWeightsMatter) {
+  const CropPair& p = real_pair();
+  for (const bool pe : {true, false}) {
+    CotregConfig c = tiny_config();
+    c.positional_encoding = pe;
+    CotregModel model = cotreg_model_make(c);
+    auto feats = [&] {
+      ag::Tape tape;
+      ag::NoGradGuard ng(tape);
+      return cotreg_forward(tape, model, p.source.points, p.target.points).node_feats_src.to_vector();
+    };
+    const std::vector<float> before = feats();
+    size_t pe_params = 0;
+    nn::NamedParams params = cotreg_model_parameters(model);  // shares the model's storage
+    for (size_t k = 0; k < params.names.size(); ++k) {
+      if (params.names[k].rfind("pe.", 0) != 0) continue;
+      ++pe_params;
+      for (int64_t t = 0; t < params.tensors[k].numel(); ++t) params.tensors[k].data()[t] += 0.5f;
+    }
+    EXPECT_GT(pe_params, 0u);
+    const std::vector<float> after = feats();
+    if (pe) {
+      EXPECT_NE(before, after);
+    } else {
+      EXPECT_EQ(before, after);
+    }
+  }
+}
+
+// The network treats the two clouds alike: swapping them swaps the per-point overlap logits
+// (the decoder reads each cloud's own coarse overlap) and the descriptors.
+TEST(Cotreg, SwappingTheCloudsSwapsThePointOutputs) {
+  const CotregModel model = cotreg_model_make(tiny_config());
+  const CropPair& p = real_pair();
+  ag::Tape tape;
+  ag::NoGradGuard ng(tape);
+  const CotregForward ab = cotreg_forward(tape, model, p.source.points, p.target.points);
+  const CotregForward ba = cotreg_forward(tape, model, p.target.points, p.source.points);
+  ASSERT_NE(ab.ns_src, ab.ns_tgt);  // else a mix-up of the two clouds' superpoints could go unseen
+  const int64_t na = ab.n_src, nb = ab.n_tgt;
+  double worst = 0;
+  for (int64_t i = 0; i < na; ++i) worst = std::max(worst, double(std::abs(ab.point_logits.data()[i] - ba.point_logits.data()[nb + i])));
+  for (int64_t i = 0; i < nb; ++i) worst = std::max(worst, double(std::abs(ab.point_logits.data()[na + i] - ba.point_logits.data()[i])));
+  EXPECT_LT(worst, 1e-4);
 }
 
 TEST(Cotreg, RejectsEmptyAndNonFiniteClouds) {

@@ -97,6 +97,21 @@ TEST(CircleLoss, GradcheckWithWeightsHeldFixed) {
   EXPECT_GT(r.checked, 0);
 }
 
+// A row with a positive but no negative (row 1) is not a usable row: the loss and rows_used
+// are row 0's alone, as with row 1 absent (the hand value of MatchesHandComputedValue).
+TEST(CircleLoss, RowsWithPositivesButNoNegativeAreLeftOut) {
+  Tape tape;
+  const double dp = 0.9, dn = 0.5;
+  const TensorD D = TensorD::from_vector({2, 2}, {dp, dn, 0.7, 0.3});
+  CircleLossOptions o;
+  CircleLossResult info;
+  const TensorD loss = circle_loss(tape, D, std::vector<double>{1.0, 0.0, 1.0, 0.0}, {0, 1, 0, 0}, o, &info);
+  const double g = o.log_scale;
+  EXPECT_NEAR(loss.data()[0], softplus_ref(g * (dp - 0.1) * (dp - 0.1) + g * (1.4 - dn) * (1.4 - dn)) / g / 2, 1e-12);
+  EXPECT_EQ(info.rows_used, 1);
+  EXPECT_EQ(info.cols_used, 0);
+}
+
 TEST(CircleLoss, NoUsableRowOrColumnGivesZero) {
   Tape tape;
   const TensorD D = TensorD::from_vector({2, 2}, {0.5, 0.5, 0.5, 0.5});
@@ -131,6 +146,10 @@ TEST(CircleLabels, CoarsePositivesAreSymmetricOverlapAtLeastTenPercentNegativesN
   EXPECT_EQ(l.pos_weight[2], 0.0f);
   EXPECT_EQ(l.pos_weight[3], 0.0f);
   EXPECT_EQ(l.neg, (std::vector<uint8_t>{0, 0, 1, 0}));
+  // exactly at the threshold is a positive ("at least"): 0.25 is exact in float
+  Eigen::MatrixXf at(1, 1);
+  at << 0.25f;
+  EXPECT_EQ(coarse_circle_labels(at, at, 0.25).pos_weight, (std::vector<float>{0.25f}));
   EXPECT_THROW(coarse_circle_labels(pq, Eigen::MatrixXf(3, 2), 0.1), Error);
   EXPECT_THROW(coarse_circle_labels(pq, qp, 0.0), Error);
 }

@@ -35,6 +35,7 @@ TEST(ModelIo, RetuneStoresTheOtOverrideAndKeepsTheWeights) {
   // inner_tol cannot live in a model file; a bad key is refused; neither writes the output.
   std::remove(out.c_str());
   EXPECT_THROW(cotreg_model_retune(in, nlohmann::json::parse(R"({"fine_ot": {"inner_tol": 1e-6}})"), out), Error);
+  EXPECT_THROW(cotreg_model_retune(in, nlohmann::json::parse(R"({"coarse_ot": {"inner_tol": 1e-6}})"), out), Error);
   EXPECT_THROW(cotreg_model_retune(in, nlohmann::json::parse(R"({"patch_k": 8})"), out), Error);
   EXPECT_THROW(cotreg_model_load(out), Error);
   std::remove(in.c_str());

@@ -2,7 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
+
+#include <Eigen/Geometry>
 
 #include "autograd/gradcheck.h"
 #include "autograd/ops.h"
@@ -34,6 +38,35 @@ TEST(PositionalGeometry, HandComputedDistancesAndAngles) {
   const PositionalGeometry g1 = positional_geometry(pts, 1, 5);
   EXPECT_EQ(g1.k, 0);
   EXPECT_THROW(positional_geometry(pts, 0, 5), Error);
+}
+
+// Against a brute-force reference on 12 random points, k = 3: the centroid distances and the
+// angles to each point's 3 nearest other points, in order (Eq. 15).
+TEST(PositionalGeometry, MatchesBruteForceNearestOthers) {
+  std::vector<float> pts(36);
+  uint32_t s = 12345;
+  for (float& v : pts) v = float((s = s * 1664525u + 1013904223u) >> 8) / float(1 << 24) - 0.5f;
+  const PositionalGeometry g = positional_geometry(pts.data(), 12, 3);
+  ASSERT_EQ(g.k, 3);
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (int i = 0; i < 12; ++i) c += Eigen::Vector3d(pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]) / 12.0;
+  for (int i = 0; i < 12; ++i) {
+    const Eigen::Vector3d a = Eigen::Vector3d(pts[3 * i], pts[3 * i + 1], pts[3 * i + 2]) - c;
+    EXPECT_NEAR(g.dist[i], a.norm(), 1e-6);
+    std::vector<std::pair<float, int>> by_dist;
+    for (int j = 0; j < 12; ++j) {
+      if (j == i) continue;
+      float d2 = 0;
+      for (int d = 0; d < 3; ++d) d2 += (pts[3 * i + d] - pts[3 * j + d]) * (pts[3 * i + d] - pts[3 * j + d]);
+      by_dist.push_back({d2, j});
+    }
+    std::sort(by_dist.begin(), by_dist.end());
+    for (int w = 0; w < 3; ++w) {
+      const int j = by_dist[w].second;
+      const Eigen::Vector3d b = Eigen::Vector3d(pts[3 * j], pts[3 * j + 1], pts[3 * j + 2]) - c;
+      EXPECT_NEAR(g.angle[i * 3 + w], std::atan2(a.cross(b).norm(), a.dot(b)), 1e-6) << i << " " << w;
+    }
+  }
 }
 
 TEST(PositionalEncoding, GradcheckThroughBothMlps) {
@@ -71,6 +104,10 @@ TEST(PositionalEncoding, HandComputedWithAMaxOverNeighbours) {
   const TensorD out = positional_encoding_forward(tape, pe, geom);
   ASSERT_EQ(out.numel(), 4);
   for (int i = 0; i < 4; ++i) EXPECT_NEAR(out.data()[i], 2.0 + (M_PI / 2 - 1), 1e-6);  // a sum would add it twice
+  // varphi(d) = -2d < 0: its ReLU gives 0 (the paper's Linear + ReLU), only the angle term is left
+  pe.dist_linear.weight = TensorD::from_vector({1, 1}, {-2.0});
+  const TensorD neg = positional_encoding_forward(tape, pe, geom);
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(neg.data()[i], M_PI / 2 - 1, 1e-6);
 }
 
 TEST(OverlapAttention, GradcheckSelfCrossSelf) {
@@ -139,6 +176,27 @@ TEST(OverlapAttention, LayersAreResidual) {
   overlap_attention_forward(tape, m, fp, fq);
   for (int64_t k = 0; k < fp.numel(); ++k) EXPECT_NEAR(fp.data()[k], p0.data()[k], 1e-12);
   for (int64_t k = 0; k < fq.numel(); ++k) EXPECT_NEAR(fq.data()[k], q0.data()[k], 1e-12);
+}
+
+// g reads [F | message]: with the weights of its second half (the message) zeroed, a cross layer
+// passes F + g([F | 0]), which does not depend on the other cloud at all.
+TEST(OverlapAttention, TheUpdateReadsTheFeaturesThenTheMessage) {
+  OverlapAttentionT<double> m = overlap_attention_init<double>(8, 2, {AttentionKind::kCross}, 7);
+  TensorD w = m.layers[0].g.linear.weight.clone();  // (8, 16)
+  for (int r = 0; r < 8; ++r)
+    for (int c = 8; c < 16; ++c) w.data()[r * 16 + c] = 0;
+  m.layers[0].g.linear.weight = w;
+  Tape tape;
+  const TensorD p0 = TensorD::randn({6, 8}, 1);
+  TensorD a = p0.clone(), qa = TensorD::randn({5, 8}, 2), b = p0.clone(), qb = TensorD::randn({7, 8}, 3);
+  overlap_attention_forward(tape, m, a, qa);
+  overlap_attention_forward(tape, m, b, qb);
+  double moved = 0;
+  for (int64_t k = 0; k < a.numel(); ++k) {
+    EXPECT_NEAR(a.data()[k], b.data()[k], 1e-12);
+    moved = std::max(moved, std::abs(a.data()[k] - p0.data()[k]));
+  }
+  EXPECT_GT(moved, 1e-3);  // the layer did update F
 }
 
 TEST(OverlapAttention, RejectsWidthNotDivisibleByHeads) {
