@@ -5,7 +5,8 @@ Each mutation in MUTATIONS (default scripts/mutations.json) replaces one exact s
 occur exactly once) in one source file, rebuilds one test target in BUILD (default build/),
 runs it (optionally with a gtest filter), and puts the file back, also on error or Ctrl-C.
 A mutation is "killed" when the build or a test fails, "SURVIVED" when every test passes: then
-no test checks that behaviour. Prints one line per mutation and exits 1 if any survived.
+no test checks that behaviour. Prints one line per mutation and exits 1 if any survived. First
+each (binary, filter) is run on the unmutated sources: if one fails, it stops with exit 2.
 
     scripts/mutation_sweep.py [--build build] [--only SUBSTRING] [MUTATIONS.json]
 
@@ -22,6 +23,22 @@ ap.add_argument("--only", default="", help="run the mutations whose name contain
 ap.add_argument("--jobs", default="2")
 a = ap.parse_args()
 muts = [m for m in json.load(open(a.mutations)) if a.only in m["name"]]
+
+
+def run_tests(m):
+    cmd = [os.path.join(a.build, m["target"]), "--gtest_brief=1"]
+    if m.get("filter"):
+        cmd.append("--gtest_filter=" + m["filter"])
+    return subprocess.run(cmd, capture_output=True, text=True, errors="replace", timeout=1800)
+
+
+# Baseline: each (binary, filter) must pass on the unmutated sources, else a failing test would
+# "kill" every mutation aimed at it.
+for t, f in dict.fromkeys((m["target"], m.get("filter", "")) for m in muts):
+    b = subprocess.run(["make", "-C", a.build, t, "-j" + a.jobs], capture_output=True, text=True, errors="replace")
+    if b.returncode != 0 or run_tests({"target": t, "filter": f}).returncode != 0:
+        print(f"BASELINE FAILS: {t} --gtest_filter={f or '*'} on the unmutated sources (fix that first)", flush=True)
+        sys.exit(2)
 survived, targets = [], set()
 for m in muts:
     path = os.path.join(root, m["file"])
@@ -41,10 +58,7 @@ for m in muts:
         if b.returncode != 0:
             verdict = "killed (build fails)"
         else:
-            cmd = [os.path.join(a.build, m["target"]), "--gtest_brief=1"]
-            if m.get("filter"):
-                cmd.append("--gtest_filter=" + m["filter"])
-            r = subprocess.run(cmd, capture_output=True, text=True, errors="replace", timeout=1800)
+            r = run_tests(m)
             failed = list(dict.fromkeys(l.split("]", 1)[1].split()[0].rstrip(",")
                                         for l in r.stdout.splitlines() if l.startswith("[  FAILED  ]")))
             if r.returncode != 0:

@@ -25,9 +25,9 @@ TEST(Cdist, MatchesNaiveDistances) {
 }
 
 TEST(Cdist, NearlyCoincidentFloatPointsGiveSmallDistancesNotNaN) {
-  // |x|^2 + |y|^2 - 2 x.y for points ~100 from the origin and 1e-5 apart: the true value ~1e-10
-  // is far below float's rounding of the terms (~1e-3), which lands below 0 for about half of
-  // them: clamped to 0, not sqrt(< 0).
+  // |x|^2 + |y|^2 - 2 x.y for points up to ~400 from the origin moved by 1e-5 of their x (under
+  // 4e-3): the true value (< 2e-5) is below float's rounding of the terms (|x|^2 up to ~1e5, ulp
+  // 0.008-0.016), which lands below 0 for about half of them: clamped to 0, not sqrt(< 0).
   Tape t;
   Tensor x = Tensor::randn({300, 3}, 5, 100.f);
   Tensor y = x.clone();
@@ -36,7 +36,7 @@ TEST(Cdist, NearlyCoincidentFloatPointsGiveSmallDistancesNotNaN) {
   for (int i = 0; i < 300; ++i) {
     const float v = d.data()[i * 300 + i];
     EXPECT_TRUE(std::isfinite(v)) << i;
-    EXPECT_LT(v, 0.1f) << i;
+    EXPECT_LT(v, 0.5f) << i;  // |x|^2 up to ~1e5 here: a few float ulps (0.016) of it, square-rooted
   }
 }
 
