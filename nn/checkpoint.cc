@@ -1,12 +1,8 @@
 #include "nn/checkpoint.h"
 
-#include <unistd.h>
-
 #include <cereal/archives/portable_binary.hpp>
 #include <cereal/types/string.hpp>
 #include <cereal/types/vector.hpp>
-#include <cstdio>
-#include <fstream>
 #include <map>
 #include <sstream>
 
@@ -179,23 +175,12 @@ void checkpoint_save(const std::string& path, const Checkpoint& c) {
     if (with_average) ar(c.average_decay, c.average_updates, c.averages);
   }
   const std::string payload = payload_os.str();
-  std::string header(kMagic, kMagic + 8);
-  put_le(header, with_average ? kCheckpointVersionAverage : kCheckpointVersion, 4);
-  put_le(header, fnv1a64(payload.data(), payload.size()), 8);
-  put_le(header, payload.size(), 8);
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    COTREG_CHECK(f.good(), "checkpoint_save: cannot open '" << tmp << "' for writing");
-    f.write(header.data(), header.size());
-    f.write(payload.data(), payload.size());
-    f.flush();
-    COTREG_CHECK(f.good(), "checkpoint_save: write to '" << tmp << "' failed");
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    COTREG_CHECK(false, "checkpoint_save: cannot rename '" << tmp << "' to '" << path << "'");
-  }
+  std::string bytes(kMagic, kMagic + 8);  // the header, then the payload
+  put_le(bytes, with_average ? kCheckpointVersionAverage : kCheckpointVersion, 4);
+  put_le(bytes, fnv1a64(payload.data(), payload.size()), 8);
+  put_le(bytes, payload.size(), 8);
+  bytes += payload;
+  io_write_file_atomic(path, bytes);  // temporary + rename, the temporary removed on failure
 }
 
 namespace {
