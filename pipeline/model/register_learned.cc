@@ -1,8 +1,6 @@
 #include "pipeline/model/register_learned.h"
 
 #include <chrono>
-#include <string>
-#include <utility>
 
 #include "common/check.h"
 #include "pipeline/geometry/subsample.h"
@@ -62,10 +60,7 @@ void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& we
 RegisterResult register_learned(const CotregModel& model, const PointCloud& source, const PointCloud& target,
                                 const LearnedRegisterOptions& opts, double* t_model, int* hypothesis) {
   opts.validate();
-  for (const auto& [cloud, name] : {std::pair{&source, "source"}, std::pair{&target, "target"}})
-    if (cloud->size() < 3)
-      throw Error(std::string("register_learned: the ") + name + " cloud has " + std::to_string(cloud->size()) +
-                  " points (need >= 3)");
+  register_check_cloud_sizes(source, target, "register_learned");
   const double t0 = now_s();
   RegisterResult res;
   res.src.down = with_context("the source cloud", [&] { return register_learned_voxelise(model, source); });

@@ -2,6 +2,8 @@
 
 #include <chrono>
 #include <cmath>
+#include <string>
+#include <utility>
 
 #include "common/check.h"
 #include "pipeline/registration/kabsch.h"
@@ -85,6 +87,12 @@ PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& o
   return out;
 }
 
+void register_check_cloud_sizes(const PointCloud& source, const PointCloud& target, const char* who) {
+  for (const auto& [cloud, side] : {std::pair{&source, "source"}, std::pair{&target, "target"}})
+    if (cloud->size() < 3)
+      throw Error(std::string(who) + ": the " + side + " cloud has " + std::to_string(cloud->size()) + " points (need >= 3)");
+}
+
 RegisterResult register_pair(const PointCloud& source, const PointCloud& target, const RegisterOptions& opts) {
   opts.validate();
   const RansacOptions ropts = ransac_options_of(opts);
@@ -93,8 +101,7 @@ RegisterResult register_pair(const PointCloud& source, const PointCloud& target,
   if (opts.estimator == Estimator::kLgr)
     throw Error("register_pair: estimator lgr needs correspondences grouped by patch pair (the learned path, --model); "
                 "FPFH matches have none: use ransac or svd");
-  if (source.size() < 3) throw Error("register_pair: the source cloud has " + std::to_string(source.size()) + " points (need >= 3)");
-  if (target.size() < 3) throw Error("register_pair: the target cloud has " + std::to_string(target.size()) + " points (need >= 3)");
+  register_check_cloud_sizes(source, target, "register_pair");
 
   RegisterResult res;
   const double t_start = now_s();

@@ -78,4 +78,8 @@ PointCloud register_downsample(const PointCloud& cloud, const RegisterOptions& o
                                double* t_normals = nullptr);
 RegisterResult register_pair(const PointCloud& source, const PointCloud& target, const RegisterOptions& opts);
 
+// Both clouds hold at least 3 points, else cotreg::Error "WHO: the source (target) cloud has n points
+// (need >= 3)": the check both register paths (register_pair, register_learned) make before any work.
+void register_check_cloud_sizes(const PointCloud& source, const PointCloud& target, const char* who);
+
 }  // namespace cotreg

@@ -30,20 +30,28 @@ TEST(Init, BoundsAndSeeding) {
   EXPECT_NE(seed_mix(1, 0), seed_mix(1, 1));
 }
 
-TEST(Init, LinearWeightsUseFanInAndXavierUsesItsGain) {
-  // linear_init: torch's nn.Linear, U(-1/sqrt(in), 1/sqrt(in)) for weight (out, in) = (4, 400):
-  // a fan-out bound would be 10 times wider.
-  const Linear l = linear_init<float>(400, 4, 3);
-  double wmax = 0;
-  for (float v : l.weight.to_vector()) wmax = std::max(wmax, std::abs(double(v)));
-  EXPECT_LE(wmax, 1.0 / std::sqrt(400.0));
-  EXPECT_GT(wmax, 0.9 / std::sqrt(400.0));
+TEST(Init, LinearUsesFanInXavierItsGainAndAffineNormsStartAtTheIdentity) {
+  // linear_init: torch's nn.Linear, weight (out, in) and bias ~ U(-1/sqrt(in), 1/sqrt(in)); with
+  // (in, out) = (400, 200) a fan-out bound would be 1.4 times wider.
+  const Linear l = linear_init<float>(400, 200, 3);
+  for (const ag::Tensor* t : {&l.weight, &l.bias}) {
+    double m = 0;
+    for (float v : t->to_vector()) m = std::max(m, std::abs(double(v)));
+    EXPECT_LE(m, 1.0 / std::sqrt(400.0));
+    EXPECT_GT(m, 0.9 / std::sqrt(400.0));
+  }
   ag::Tensor x = xavier_uniform<float>({64, 100}, 100, 64, 1, 2.0);
   double xmax = 0;
   for (float v : x.to_vector()) xmax = std::max(xmax, std::abs(double(v)));
   const double xb = 2.0 * std::sqrt(6.0 / 164);
   EXPECT_LE(xmax, xb);
   EXPECT_GT(xmax, 0.95 * xb);
+  const Norm n = norm_init<float>(NormKind::kGroup, 8, true, 2);
+  EXPECT_EQ(n.weight.to_vector(), std::vector<float>(8, 1.0f));
+  EXPECT_EQ(n.bias.to_vector(), std::vector<float>(8, 0.0f));
+  NamedParams p;
+  norm_params(n, "gn.", p);
+  EXPECT_EQ(p.names, std::vector<std::string>({"gn.weight", "gn.bias"}));
 }
 
 TEST(Layers, MlpWithoutFinalActivationEndsInThePlainLinearLayer) {
@@ -60,20 +68,6 @@ TEST(Layers, MlpWithoutFinalActivationEndsInThePlainLinearLayer) {
     negative = negative || ref.data()[i] < -0.05;
   }
   EXPECT_TRUE(negative);  // an activation on the output would have scaled these
-}
-
-TEST(Init, LinearBiasUsesFanInAndAffineNormsStartAtTheIdentity) {
-  const Linear l = linear_init<float>(400, 200, 4);  // torch: bias ~ U(-1/sqrt(in), 1/sqrt(in))
-  double bmax = 0;
-  for (float v : l.bias.to_vector()) bmax = std::max(bmax, std::abs(double(v)));
-  EXPECT_LE(bmax, 1.0 / std::sqrt(400.0));
-  EXPECT_GT(bmax, 0.9 / std::sqrt(400.0));
-  const Norm n = norm_init<float>(NormKind::kGroup, 8, true, 2);
-  EXPECT_EQ(n.weight.to_vector(), std::vector<float>(8, 1.0f));
-  EXPECT_EQ(n.bias.to_vector(), std::vector<float>(8, 0.0f));
-  NamedParams p;
-  norm_params(n, "gn.", p);
-  EXPECT_EQ(p.names, std::vector<std::string>({"gn.weight", "gn.bias"}));
 }
 
 TEST(Layers, ParamsAreNamedAndRequireGrad) {
