@@ -4,3 +4,5 @@ add_subdirectory(autograd)
 add_subdirectory(nn)
 add_subdirectory(kpconv)
 add_subdirectory(ot)
+add_subdirectory(scripts)
+
