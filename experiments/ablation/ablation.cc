@@ -23,6 +23,7 @@
 #endif
 
 #include "common/check.h"
+#include "experiments/ablation/ablation_table.h"
 #include "experiments/ot_study/items.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/datasets.h"
@@ -45,34 +46,6 @@ struct AblationArgs {
   int samples = 1000;
   int limit = 0;
 };
-
-// Table 5 of the paper: PE, OS, SM (PM is always on), then 3DMatch RR / FMR / IR and 3DLoMatch
-// RR / FMR / IR in percent.
-struct PaperRow {
-  bool pe, os, sm;
-  double m_rr, m_fmr, m_ir, lo_rr, lo_fmr, lo_ir;
-};
-constexpr PaperRow kPaperTable5[] = {
-    {true, true, true, 92.9, 98.5, 86.1, 79.7, 89.7, 55.1},   {true, true, false, 91.8, 98.0, 75.9, 74.6, 88.9, 46.4},
-    {false, true, true, 90.9, 97.8, 68.3, 67.2, 85.6, 35.4},  {false, true, false, 90.2, 97.6, 63.4, 66.1, 84.7, 33.5},
-    {false, false, true, 89.6, 97.6, 62.9, 65.0, 84.3, 32.1}, {false, false, false, 88.9, 97.5, 59.8, 64.8, 84.0, 30.8},
-};
-
-const PaperRow* paper_row(bool pe, bool os, bool sm) {
-  for (const PaperRow& r : kPaperTable5)
-    if (r.pe == pe && r.os == os && r.sm == sm) return &r;
-  return nullptr;
-}
-
-struct RowSpec {
-  std::string model_set;  // "shipped" or "retrained"
-  std::string model_path;
-  bool pe = true, os = true, sm = true;
-};
-
-std::string switches(const RowSpec& r) {
-  return std::string(r.pe ? "PE" : "-") + "/" + (r.os ? "OS" : "-") + "/PM/" + (r.sm ? "SM" : "-");
-}
 
 // "<folder>/<file>" of a model path: stable across absolute / relative spellings.
 std::string model_tag(const std::string& p) {
@@ -99,93 +72,6 @@ json evaluate_pair(const CotregModel& model, const PairEntry& e, const Dataset& 
           {"rmse_m", m.rmse_m}, {"success_rr", m.success_rr}, {"seconds", reg.t_total}};
 }
 
-// RR / FMR / mean IR (fractions) of the records of one benchmark.
-json summarise(const std::vector<json>& recs) {
-  std::vector<ThreeDMatchPairOutcome> o;
-  double ir = 0;
-  for (const json& r : recs) {
-    o.push_back({r["scene"], r["target_id"], r["source_id"], r["has_info"], r["error2"], r["inlier_ratio"]});
-    ir += r["inlier_ratio"].get<double>();
-  }
-  if (o.empty()) return {{"pairs", 0}};
-  const RecallSummary rr = metrics_3dmatch_recall(o), fmr = metrics_feature_matching_recall(o);
-  return {{"pairs", o.size()}, {"rr", rr.mean_over_scenes}, {"rr_counted", rr.counted}, {"rr_succeeded", rr.succeeded},
-          {"fmr", fmr.mean_over_scenes}, {"ir", ir / double(o.size())}};
-}
-
-std::string pct(const json& s, const char* k) {
-  if (!s.contains(k) || !s[k].is_number()) return "-";
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f", 100.0 * s[k].get<double>());
-  return b;
-}
-std::string paper_pct(const PaperRow* p, double PaperRow::*f) {
-  if (!p) return "n/a";
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f", p->*f);
-  return b;
-}
-
-std::string markdown(const json& result, const AblationArgs& a) {
-  std::string md =
-      "## Ablation (paper Table 5): PE / OS / PM / SM\n\n"
-      "Ours / paper, in percent, at #Samples = " + std::to_string(a.samples) + " (RANSAC 50k on the top-n correspondences "
-      "by confidence, as `cotreg eval --samples`). RR: official 3DMatch registration recall (e^2 < 0.04, pairs with "
-      "j - i > 1 and a gt.info record); FMR: pairs with IR > 5 %; IR: inlier ratio at 10 cm, mean over pairs. Per "
-      "benchmark column of `pairs.txt`; the denominators are tiny (see `pairs`), so one pair moves RR by 33-100 points.\n\n"
-      "OS and SM are evaluation-time switches on the same weights (OS off: uniform marginals in both OT layers; SM off: "
-      "xi2 = 0). PE needs its own weights: rows of the `retrained` set come from two matched short trainings (" +
-      (a.retrain_note.empty() ? std::string("see below") : a.retrain_note) + "); rows of the `shipped` set use `" +
-      result["model"].get<std::string>() + "`. Rows marked `extra` are not in the paper's table.\n\n"
-      "`experiments/ablation/run.sh` runs this with the retrained pair when present.\n\n"
-      "| model set | PE | OS | PM | SM | 3DMatch RR | FMR | IR | 3DLoMatch RR | FMR | IR | pairs (3DM / 3DLo) |\n"
-      "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-  for (const json& r : result["rows"]) {
-    const bool pe = r["pe"], os = r["os"], sm = r["sm"];
-    const PaperRow* p = paper_row(pe, os, sm);
-    auto ck = [](bool b) { return b ? std::string("x") : std::string(" "); };
-    md += "| " + r["model_set"].get<std::string>() + (p ? "" : " (extra)") + " | " + ck(pe) + " | " + ck(os) + " | x | " + ck(sm) + " | ";
-    if (r.contains("needs_retraining")) {
-      md += "needs retraining | | | | | | `" + r["needs_retraining"].get<std::string>() + "` |\n";
-      continue;
-    }
-    const json& m = r["3DMatch"];
-    const json& l = r["3DLoMatch"];
-    md += pct(m, "rr") + " / " + paper_pct(p, &PaperRow::m_rr) + " | " + pct(m, "fmr") + " / " + paper_pct(p, &PaperRow::m_fmr) +
-          " | " + pct(m, "ir") + " / " + paper_pct(p, &PaperRow::m_ir) + " | " + pct(l, "rr") + " / " +
-          paper_pct(p, &PaperRow::lo_rr) + " | " + pct(l, "fmr") + " / " + paper_pct(p, &PaperRow::lo_fmr) + " | " +
-          pct(l, "ir") + " / " + paper_pct(p, &PaperRow::lo_ir) + " | " + std::to_string(m.value("pairs", 0)) + " / " +
-          std::to_string(l.value("pairs", 0)) + " |\n";
-  }
-  return md;
-}
-
-// Grouped bars: mean IR per evaluated row, 3DMatch and 3DLoMatch, with the paper's beside.
-void plot_rows(const json& result, const std::string& path) {
-  PlotSpec s;
-  s.title = "Ablation (Table 5): inlier ratio per row, ours vs paper";
-  s.ylabel = "IR (%)";
-  s.y_min = 0;
-  s.y_max = 100;
-  PlotSeries m{"3DMatch (ours)", {}, {}, {}}, l{"3DLoMatch (ours)", {}, {}, {}}, pm{"3DMatch (paper)", {}, {}, {}},
-      pl{"3DLoMatch (paper)", {}, {}, {}};
-  for (const json& r : result["rows"]) {
-    if (r.contains("needs_retraining")) continue;
-    const PaperRow* p = paper_row(r["pe"], r["os"], r["sm"]);
-    s.categories.push_back(r["model_set"].get<std::string>().substr(0, 4) + " " +
-                           switches({"", "", r["pe"].get<bool>(), r["os"].get<bool>(), r["sm"].get<bool>()}));
-    m.y.push_back(100.0 * r["3DMatch"].value("ir", 0.0));
-    l.y.push_back(100.0 * r["3DLoMatch"].value("ir", 0.0));
-    pm.y.push_back(p ? p->m_ir : 0.0);
-    pl.y.push_back(p ? p->lo_ir : 0.0);
-  }
-  if (s.categories.empty()) return;
-  s.series = {m, l, pm, pl};
-  s.width = 1400;
-  s.legend = PlotLegend::kTopRight;
-  plot_write_png(s, path);
-}
-
 int run(Experiment& rec, const AblationArgs& a) {
   COTREG_CHECK(a.samples >= 0, "--samples must be >= 0");
   COTREG_CHECK(!a.model.empty(), "--model: no model file (and none in models/)");
@@ -195,16 +81,13 @@ int run(Experiment& rec, const AblationArgs& a) {
   if (a.limit > 0) n = std::min<size_t>(n, a.limit);
   COTREG_CHECK(n > 0, a.data << "/3dmatch: no pairs");
 
-  std::vector<RowSpec> specs;
-  for (const auto& [os, sm] : {std::pair{true, true}, {true, false}, {false, true}, {false, false}})
-    specs.push_back({"shipped", a.model, true, os, sm});
-  for (const PaperRow& p : kPaperTable5) specs.push_back({"retrained", p.pe ? a.model_pe_on : a.model_pe_off, p.pe, p.os, p.sm});
+  const std::vector<AblationRowSpec> specs = ablation_row_specs(a.model, a.model_pe_on, a.model_pe_off);
 
   json result = {{"model", a.model}, {"model_pe_on", a.model_pe_on}, {"model_pe_off", a.model_pe_off},
                  {"retrain_note", a.retrain_note}, {"samples", a.samples}, {"data", a.data}, {"rows", json::array()}};
-  for (const RowSpec& s : specs) {
+  for (const AblationRowSpec& s : specs) {
     json row = {{"model_set", s.model_set}, {"model_path", s.model_path}, {"pe", s.pe}, {"os", s.os}, {"sm", s.sm},
-                {"in_paper", paper_row(s.pe, s.os, s.sm) != nullptr}};
+                {"in_paper", ablation_paper_row(s.pe, s.os, s.sm) != nullptr}};
     if (s.model_path.empty()) {
       row["needs_retraining"] =
           "experiments/ablation/train_pe.sh && experiments/ablation/run.sh";
@@ -219,9 +102,9 @@ int run(Experiment& rec, const AblationArgs& a) {
     std::vector<json> m, lo;
     for (size_t i = 0; i < n; ++i) {
       const PairEntry& e = ds.pairs[i];
-      const std::string key = model_tag(s.model_path) + "|" + std::to_string(io_read_file(s.model_path).size()) + "|" + switches(s) +
+      const std::string key = model_tag(s.model_path) + "|" + std::to_string(io_read_file(s.model_path).size()) + "|" + ablation_switches(s.pe, s.os, s.sm) +
                               "|samples=" + std::to_string(a.samples) + "|" + short_name(e.source) + "->" + short_name(e.target);
-      std::fprintf(stderr, "[%s %s] pair %zu/%zu %s\n", s.model_set.c_str(), switches(s).c_str(), i + 1, n,
+      std::fprintf(stderr, "[%s %s] pair %zu/%zu %s\n", s.model_set.c_str(), ablation_switches(s.pe, s.os, s.sm).c_str(), i + 1, n,
                    (short_name(e.source) + " -> " + short_name(e.target)).c_str());
       json r = experiment_item_or(rec, key, [&] { return evaluate_pair(model, e, ds, a.samples); });
       r["scene"] = e.scene;
@@ -231,13 +114,14 @@ int run(Experiment& rec, const AblationArgs& a) {
       (e.benchmark == "3DLoMatch" ? lo : m).push_back(r);
       row["pairs"].push_back(r);
     }
-    row["3DMatch"] = summarise(m);
-    row["3DLoMatch"] = summarise(lo);
+    row["3DMatch"] = ablation_summarise(m);
+    row["3DLoMatch"] = ablation_summarise(lo);
     result["rows"].push_back(row);
   }
   result["run"] = {{"command", experiment_command_line(rec)}, {"commit", experiment_git_commit()}};
-  plot_rows(result, a.out + "/ablation_ir.png");
-  const std::string md = markdown(result, a) + "\n![IR per row](ablation_ir.png)\n";
+  const PlotSpec plot = ablation_ir_plot(result);
+  if (!plot.categories.empty()) plot_write_png(plot, a.out + "/ablation_ir.png");
+  const std::string md = ablation_markdown(result, a.samples, a.retrain_note) + "\n![IR per row](ablation_ir.png)\n";
   for (json& row : result["rows"]) row.erase("pairs");  // the items hold them
   experiment_write_results(rec, md, result);
   std::printf("wrote %s/results.md and results.json\n", a.out.c_str());
