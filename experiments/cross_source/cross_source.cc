@@ -9,38 +9,14 @@
 //      verified by overlap before use. Each frame gets a seeded random rotation (up to 180 deg,
 //      GT updated), as the 3DCSR loader's random-transform variant does, so the near-identity
 //      capture poses give nothing away.
-#include <cmath>
+#include <algorithm>
 #include <iostream>
 #include <map>
 
 #include "common/check.h"
-#include "common/rng.h"
 #include "experiments/common/experiment.h"
 #include "experiments/cross_source/csr.h"
-#include "pipeline/geometry/transform.h"
-#include "pipeline/io/cloud_io.h"
-#include "pipeline/io/file_util.h"
 #include "pipeline/io/plot.h"
-#include "pipeline/train/crop_pairs.h"
-
-namespace cotreg {
-namespace {
-
-struct CsPair {
-  std::string key, set, source, target;
-  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();  // source → target
-  Eigen::Matrix4d A = Eigen::Matrix4d::Identity();  // random motion applied to the source first
-  double overlap = 0;  // fraction of source points within 3.75 cm of the target under T
-};
-
-std::string frame_path(const std::string& data, int f) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "/rgbd_sequence/clouds/frame-%06d.ply", f);
-  return data + buf;
-}
-
-}  // namespace
-}  // namespace cotreg
 
 int main(int argc, char** argv) {
   using namespace cotreg;
@@ -68,10 +44,10 @@ int main(int argc, char** argv) {
     COTREG_CHECK(voxel > 0 && frame_stride >= 1 && rotate_deg >= 0 && rotate_deg <= 180 && th.rre_deg > 0 && th.rte > 0,
                  "cross_source: bad options");
     const std::string& data = e.args.data_dir;
-    std::vector<CsPair> pairs;
+    std::vector<CsrProxyPair> pairs;
     // (a) 3DCSR itself
     if (!csr_root.empty())
-      for (const CsrPair& p : csr_find_pairs(csr_root)) pairs.push_back({"3dcsr/" + p.name, "3DCSR " + p.category, p.entry.source, p.entry.target, p.entry.T});
+      for (const CsrPair& p : csr_find_pairs(csr_root)) pairs.push_back({"3dcsr/" + p.name, "3DCSR " + p.category, p.entry.source, p.entry.target, p.entry.T, Eigen::Matrix4d::Identity(), 0});
     // (b) the proxy: verify the chain first
     const int step = e.args.full ? 1 : frame_stride;
     std::vector<int> frames;
@@ -86,33 +62,14 @@ int main(int argc, char** argv) {
     for (const CsrFrameCheck& c : chain.checks)
       chain_json["frames"].push_back({{"frame", c.frame}, {"within_1cm", c.within_1cm}, {"within_2cm", c.within_2cm},
                                       {"median_mm", 1000 * c.median_m}, {"identity_within_1cm", c.identity_within_1cm}});
-    const auto frags = csr_fragment_chain(data);
+    std::vector<std::pair<std::string, double>> dropped_pairs;
+    CsrProxyOptions po;
+    po.rotate_deg = rotate_deg;
+    po.min_overlap = min_overlap;
+    po.seed = e.args.seed;
+    for (CsrProxyPair& p : csr_proxy_pairs(data, frames, chain, po, &dropped_pairs)) pairs.push_back(std::move(p));
     nlohmann::json dropped = nlohmann::json::array();
-    for (const auto& [k, M] : frags) {
-      const std::string frag = data + "/3dmatch/fragments/7-scenes-redkitchen/cloud_bin_" + std::to_string(k) + ".ds025.ply";
-      if (!io_is_file(frag)) continue;
-      const PointsF fpts = cloud_read(frag).points;
-      for (std::size_t q = 0; q < frames.size(); ++q) {
-        const int f = frames[q];
-        const std::size_t pi = std::find(chain.frames.begin(), chain.frames.end(), f) - chain.frames.begin();
-        CsPair p;
-        p.key = "frame-" + std::to_string(f) + "->cloud_bin_" + std::to_string(k);
-        p.source = frame_path(data, f);
-        p.target = frag;
-        const Eigen::Matrix4d T0 = M * chain.X * chain.poses[pi];
-        PointsF spts = cloud_read(p.source).points;
-        p.overlap = csr_overlap(spts, fpts, T0, 0.0375);
-        if (p.overlap < min_overlap) {
-          dropped.push_back({{"pair", p.key}, {"overlap", p.overlap}});
-          continue;
-        }
-        p.set = k == 0 ? "proxy: frame inside its fragment (0)" : p.overlap >= 0.3 ? "proxy: overlap >= 30%" : "proxy: overlap 10-30%";
-        Rng rng(rng_stream_seed(e.args.seed, static_cast<uint64_t>(k) * 1000 + f));
-        p.A = random_rigid_transform(rng, rotate_deg, 0.5);
-        p.T = T0 * transform_inverse(p.A);  // the moved source A s maps by T0 A^-1
-        pairs.push_back(p);
-      }
-    }
+    for (const auto& [key, overlap] : dropped_pairs) dropped.push_back({{"pair", key}, {"overlap", overlap}});
     if (e.args.limit > 0 && pairs.size() > static_cast<std::size_t>(e.args.limit)) pairs.resize(e.args.limit);
     COTREG_CHECK(!pairs.empty(), "cross_source: no pairs");
 
@@ -120,15 +77,11 @@ int main(int argc, char** argv) {
     methods.push_back(method_fpfh("FPFH + RANSAC (ours)", voxel, e.args.seed));
     methods.push_back(method_learned("COTReg " + experiment_model_name(e.args.model_path) + " (ours)", e.args.model_path, 5000, 0.05, 1.0, e.args.seed));
     std::vector<ExperimentPair> todo;
-    for (const CsPair& p : pairs) {
+    for (const CsrProxyPair& p : pairs) {
       ExperimentPair x;
       x.key = p.key;
       x.T = p.T;
-      x.load = [p](PointCloud* s, PointCloud* t) {
-        *s = cloud_read(p.source);
-        s->points = transform_points(p.A, s->points);
-        *t = cloud_read(p.target);
-      };
+      x.load = [p](PointCloud* s, PointCloud* t) { csr_proxy_pair_load(p, s, t); };
       x.info = {{"set", p.set}, {"overlap_3p75cm", p.overlap}};
       todo.push_back(std::move(x));
     }

@@ -11,6 +11,7 @@
 #include <Eigen/SVD>
 
 #include "common/check.h"
+#include "common/rng.h"
 #include "pipeline/geometry/neighbors.h"
 #include "pipeline/geometry/normals.h"
 #include "pipeline/geometry/subsample.h"
@@ -20,6 +21,7 @@
 #include "pipeline/io/threedmatch.h"
 #include "pipeline/io/transform_text.h"
 #include "pipeline/registration/icp.h"
+#include "pipeline/train/crop_pairs.h"
 
 namespace cotreg {
 
@@ -203,6 +205,56 @@ CsrChain csr_proxy_chain(const std::string& data, const std::vector<int>& check_
     c.checks.push_back(ch);
   }
   return c;
+}
+
+namespace {
+
+std::string frame_path(const std::string& data, int f) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "/rgbd_sequence/clouds/frame-%06d.ply", f);
+  return data + buf;
+}
+
+}  // namespace
+
+std::vector<CsrProxyPair> csr_proxy_pairs(const std::string& data, const std::vector<int>& frames, const CsrChain& chain,
+                                          const CsrProxyOptions& opts,
+                                          std::vector<std::pair<std::string, double>>* dropped) {
+  COTREG_CHECK(opts.rotate_deg >= 0 && opts.rotate_deg <= 180 && opts.translate_m >= 0 && opts.min_overlap >= 0 &&
+                   opts.min_overlap <= 1,
+               "csr_proxy_pairs: rotate_deg must be in [0, 180], translate_m >= 0, min_overlap in [0, 1]");
+  std::vector<CsrProxyPair> pairs;
+  for (const auto& [k, M] : csr_fragment_chain(data)) {
+    const std::string frag = data + "/3dmatch/fragments/7-scenes-redkitchen/cloud_bin_" + std::to_string(k) + ".ds025.ply";
+    if (!io_is_file(frag)) continue;
+    const PointsF fpts = cloud_read(frag).points;
+    for (const int f : frames) {
+      const std::size_t pi = std::find(chain.frames.begin(), chain.frames.end(), f) - chain.frames.begin();
+      COTREG_CHECK(pi < chain.frames.size(), "csr_proxy_pairs: frame " << f << " has no pose in the chain");
+      CsrProxyPair p;
+      p.key = "frame-" + std::to_string(f) + "->cloud_bin_" + std::to_string(k);
+      p.source = frame_path(data, f);
+      p.target = frag;
+      const Eigen::Matrix4d T0 = M * chain.X * chain.poses[pi];
+      p.overlap = csr_overlap(cloud_read(p.source).points, fpts, T0, 0.0375);
+      if (p.overlap < opts.min_overlap) {
+        if (dropped) dropped->push_back({p.key, p.overlap});
+        continue;
+      }
+      p.set = k == 0 ? "proxy: frame inside its fragment (0)" : p.overlap >= 0.3 ? "proxy: overlap >= 30%" : "proxy: overlap 10-30%";
+      Rng rng(rng_stream_seed(opts.seed, static_cast<uint64_t>(k) * 1000 + f));
+      p.A = random_rigid_transform(rng, opts.rotate_deg, opts.translate_m);
+      p.T = T0 * transform_inverse(p.A);  // the moved source A s maps by T0 A^-1
+      pairs.push_back(p);
+    }
+  }
+  return pairs;
+}
+
+void csr_proxy_pair_load(const CsrProxyPair& p, PointCloud* source, PointCloud* target) {
+  *source = cloud_read(p.source);
+  source->points = transform_points(p.A, source->points);
+  *target = cloud_read(p.target);
 }
 
 }  // namespace cotreg

@@ -14,7 +14,9 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "pipeline/geometry/point_cloud.h"
@@ -78,5 +80,32 @@ Eigen::Matrix4d csr_orthonormalise(const Eigen::Matrix4d& P);
 
 // Fraction of `source` points (mapped by T) with a `target` point within `radius`.
 double csr_overlap(const PointsF& source, const PointsF& target, const Eigen::Matrix4d& T, double radius);
+
+// One proxy pair: a raw frame (source, moved by A when loaded) against a fused fragment (target).
+struct CsrProxyPair {
+  std::string key;  // "frame-<f>->cloud_bin_<k>"
+  std::string set;  // "proxy: frame inside its fragment (0)", "proxy: overlap >= 30%" or "proxy: overlap 10-30%"
+  std::string source, target;
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();  // ground truth of the moved source: M_k X P_f A^-1
+  Eigen::Matrix4d A = Eigen::Matrix4d::Identity();  // the seeded random motion applied to the source first
+  double overlap = 0;  // fraction of source points within 3.75 cm of the target under the GT
+};
+
+struct CsrProxyOptions {
+  double rotate_deg = 180;    // A: rotation about a random axis by up to this many degrees, in [0, 180]
+  double translate_m = 0.5;   // A: translation uniform in [-t, t]^3
+  double min_overlap = 0.10;  // pairs below are dropped (listed in `dropped`)
+  uint64_t seed = 0;          // A of (fragment k, frame f) from stream k * 1000 + f
+};
+
+// Every (frame of `frames`, fragment of csr_fragment_chain whose .ds025.ply exists) with at least
+// min_overlap, in fragment-then-frame order; frames must be in chain.frames. `dropped` (may be
+// null) gets (key, overlap) of the pairs below min_overlap.
+std::vector<CsrProxyPair> csr_proxy_pairs(const std::string& data, const std::vector<int>& frames, const CsrChain& chain,
+                                          const CsrProxyOptions& opts,
+                                          std::vector<std::pair<std::string, double>>* dropped);
+
+// Both clouds of `p` as the registration sees them (A applied to the source).
+void csr_proxy_pair_load(const CsrProxyPair& p, PointCloud* source, PointCloud* target);
 
 }  // namespace cotreg

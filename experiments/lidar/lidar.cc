@@ -13,91 +13,16 @@
 #include <map>
 
 #include "common/check.h"
-#include "common/rng.h"
 #include "experiments/common/experiment.h"
 #include "experiments/lidar/kitti_odometry.h"
-#include "pipeline/geometry/transform.h"
-#include "pipeline/io/cloud_io.h"
-#include "pipeline/io/file_util.h"
+#include "experiments/lidar/lidar_pairs.h"
 #include "pipeline/io/plot.h"
-#include "pipeline/io/transform_text.h"
+#include "pipeline/metrics/metrics.h"
 
 namespace cotreg {
 namespace {
 
 constexpr double kRreMaxDeg = 5.0, kRteMaxM = 2.0;  // Table 3 protocol
-
-struct LidarPair {
-  std::string key;     // unique, stable across runs (resume)
-  std::string set;     // "kitti-benchmark", "real (official GT)", "real (reference GT)"
-  std::string source, target;
-  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
-  std::string gt;      // where T comes from
-  bool drop_origin = false;  // invalid returns stored at (0, 0, 0)
-  double yaw_deg = 0;        // the source is turned about z by this much (GT updated) ...
-  Eigen::Matrix4d T_orig = Eigen::Matrix4d::Identity();  // ... from this original GT
-};
-
-const char* kSetBench = "KITTI 08-10 benchmark";
-const char* kSetOfficial = "real pairs here, official GT";
-const char* kSetReference = "real pairs here, reference GT";
-const char* kSetYaw = "real pairs here, official GT, yaw-rotated";
-
-std::string frame_name(int f) {
-  char buf[16];
-  std::snprintf(buf, sizeof buf, "%06d", f);
-  return buf;
-}
-
-// The pairs of ../shared/data; `checks` records how our KITTI loader's T compares with the
-// folder's own pairs.txt (the same formula computed independently).
-std::vector<LidarPair> pairs_here(const std::string& data, nlohmann::json* checks) {
-  std::vector<LidarPair> out;
-  const std::string k00 = data + "/kitti_seq00_scancontext";
-  const std::string poses00 = data + "/kitti/poses/00.txt", calib = data + "/kitti/calib_Tr_velo_to_cam.txt";
-  if (io_is_file(k00 + "/pairs.txt") && io_is_file(poses00) && io_is_file(calib)) {
-    const auto P = kitti_poses_read(poses00);
-    const Eigen::Matrix4d Tr = kitti_calib_groups_tr(io_read_file(calib), calib, 0);
-    for (const PairEntry& e : pairs_convert_dataset(k00)) {
-      const int src = std::stoi(e.source.substr(e.source.find_last_of('/') + 1));
-      const int tgt = std::stoi(e.target.substr(e.target.find_last_of('/') + 1));
-      LidarPair p;
-      p.key = "kitti00/" + frame_name(src) + "->" + frame_name(tgt);
-      p.set = kSetOfficial;
-      p.source = e.source, p.target = e.target;
-      p.T = kitti_velo_relative(P.at(tgt), P.at(src), Tr);
-      p.gt = "official KITTI poses 00 + Tr (our loader)";
-      (*checks)[p.key] = {{"vs_pairs_txt_rre_deg", metrics_rre_deg(p.T, e.T)}, {"vs_pairs_txt_rte_m", metrics_rte(p.T, e.T)}};
-      out.push_back(p);
-    }
-  }
-  const std::string av2 = data + "/lidar_av2_pair";
-  if (io_is_file(av2 + "/pairs.txt"))
-    for (const PairEntry& e : pairs_convert_dataset(av2))
-      out.push_back({"av2/" + e.source.substr(e.source.find_last_of('/') + 1), kSetOfficial, e.source, e.target, e.T,
-                     "Argoverse 2 city_SE3_egovehicle poses", false});
-  const std::string hdl = data + "/lidar_hdl32_smallgicp";
-  if (io_is_file(hdl + "/T_target_source.txt"))
-    out.push_back({"hdl32/source->target", kSetReference, hdl + "/source.ply", hdl + "/target.ply",
-                   transform_text_read(hdl + "/T_target_source.txt"), "small_gicp reference alignment", true});
-  const std::string onet = data + "/kitti/overlapnet_scans";
-  if (io_is_file(onet + "/T_icp_000001_to_000000.txt"))
-    out.push_back({"overlapnet/000001->000000", kSetReference, onet + "/000001.bin", onet + "/000000.bin",
-                   transform_text_read(onet + "/T_icp_000001_to_000000.txt"), "ICP estimate (no official GT)", false});
-  return out;
-}
-
-PointCloud read_lidar(const std::string& path, bool drop_origin) {
-  PointCloud c = cloud_read(path);
-  if (!drop_origin) return c;
-  decltype(c.points) nonzero(c.points.rows(), 3);
-  Eigen::Index n = 0;
-  for (Eigen::Index i = 0; i < c.points.rows(); ++i)
-    if (c.points.row(i).squaredNorm() > 0) nonzero.row(n++) = c.points.row(i);
-  PointCloud kept;
-  kept.points = nonzero.topRows(n);  // a copy: conservativeResize tripped GCC 12's -Wuse-after-free in Eigen
-  return kept;
-}
 
 }  // namespace
 }  // namespace cotreg
@@ -137,7 +62,7 @@ int main(int argc, char** argv) {
       for (const KittiResolved& r : kitti_resolve(root, list, e.args.data_dir + "/kitti/calib_Tr_velo_to_cam.txt")) {
         const std::string s = r.entry.source, t = r.entry.target;
         LidarPair p{"kitti" + s.substr(s.find("sequences/") + 10, 2) + "/" + s.substr(s.size() - 10, 6) + "->" + t.substr(t.size() - 10, 6),
-                    kSetBench, s, t, r.entry.T, "pair list (ICP-refined)", false};
+                    kLidarSetBench, s, t, r.entry.T, "pair list (ICP-refined)", false};
         if (r.has_pose_T) checks[p.key] = {{"list_vs_poses_rre_deg", metrics_rre_deg(r.entry.T, r.pose_T)},
                                            {"list_vs_poses_rte_m", metrics_rte(r.entry.T, r.pose_T)}};
         pairs.push_back(p);
@@ -146,22 +71,12 @@ int main(int argc, char** argv) {
       std::cerr << "lidar: no KITTI odometry folder at " << root << " (sequences/ missing): running on the real pairs here only\n";
     }
     // (b) the real pairs here
-    const std::vector<LidarPair> here = pairs_here(e.args.data_dir, &checks);
+    const std::vector<LidarPair> here = lidar_pairs_here(e.args.data_dir, &checks);
     pairs.insert(pairs.end(), here.begin(), here.end());
     // The same official-GT pairs with the source turned by a seeded random yaw in [-180, 180) deg.
-    for (std::size_t k = 0; k < here.size(); ++k) {
-      if (here[k].set != std::string(kSetOfficial) || no_yaw) continue;
-      LidarPair p = here[k];
-      Rng rng(rng_stream_seed(e.args.seed, k));
-      p.yaw_deg = rng.uniform(-180.0, 180.0);
-      Eigen::Matrix4d A = Eigen::Matrix4d::Identity();
-      const double a = p.yaw_deg * M_PI / 180;
-      A(0, 0) = std::cos(a), A(0, 1) = -std::sin(a), A(1, 0) = std::sin(a), A(1, 1) = std::cos(a);
-      p.T_orig = p.T;
-      p.T = p.T * transform_inverse(A);
-      p.key = "yaw/" + p.key;
-      p.set = kSetYaw;
-      pairs.push_back(p);
+    if (!no_yaw) {
+      const std::vector<LidarPair> yaw = lidar_yaw_copies(here, e.args.seed);
+      pairs.insert(pairs.end(), yaw.begin(), yaw.end());
     }
     if (e.args.limit > 0 && pairs.size() > static_cast<std::size_t>(e.args.limit)) pairs.resize(e.args.limit);
     COTREG_CHECK(!pairs.empty(), "lidar: no LiDAR pairs found under " << e.args.data_dir);
@@ -179,11 +94,7 @@ int main(int argc, char** argv) {
       ExperimentPair x;
       x.key = p.key;
       x.T = p.T;
-      x.load = [p](PointCloud* s, PointCloud* t) {
-        *s = read_lidar(p.source, p.drop_origin);
-        *t = read_lidar(p.target, p.drop_origin);
-        if (p.yaw_deg != 0) s->points = transform_points(transform_inverse(p.T) * p.T_orig, s->points);
-      };
+      x.load = [p](PointCloud* s, PointCloud* t) { lidar_pair_load(p, s, t); };
       x.info = {{"set", p.set}, {"gt", p.gt}, {"gt_motion_m", p.T.block<3, 1>(0, 3).norm()},
                 {"gt_rotation_deg", metrics_rre_deg(p.T, Eigen::Matrix4d::Identity())}};
       todo.push_back(std::move(x));

@@ -13,6 +13,7 @@
 
 #include "common/check.h"
 #include "pipeline/geometry/transform.h"
+#include "pipeline/io/cloud_io.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/pairs.h"
 #include "pipeline/io/ply.h"
@@ -167,6 +168,113 @@ TEST(Csr, FragmentChainReproducesTheOfficialRecords) {
     const Eigen::Matrix4d T = M[p.target_id] * transform_inverse(M[p.source_id]);
     EXPECT_NEAR((T - p.T).norm(), 0.0, 2e-3) << p.target_id << " <- " << p.source_id;
   }
+}
+
+}  // namespace
+}  // namespace cotreg
+
+namespace cotreg {
+namespace {
+
+// The proxy pairs of two frames, built once (the chain's ICP takes a few seconds).
+struct ProxyFixture {
+  std::vector<int> frames = {8, 38};
+  CsrChain chain = csr_proxy_chain(COTREG_DATA_DIR, frames);
+};
+const ProxyFixture& proxy() {
+  static const ProxyFixture f;
+  return f;
+}
+
+// The fragments of the chain whose .ds025.ply is in the data (the proxy's targets).
+size_t fragments_here() {
+  size_t n = 0;
+  for (const auto& [k, M] : csr_fragment_chain(COTREG_DATA_DIR))
+    n += io_is_file(std::string(COTREG_DATA_DIR) + "/3dmatch/fragments/7-scenes-redkitchen/cloud_bin_" + std::to_string(k) + ".ds025.ply");
+  return n;
+}
+
+TEST(CsrProxy, PairsCarryAGroundTruthThatMapsTheMovedFrameOntoItsFragment) {
+  const ProxyFixture& f = proxy();
+  CsrProxyOptions o;
+  o.rotate_deg = 90;
+  std::vector<std::pair<std::string, double>> dropped;
+  const std::vector<CsrProxyPair> pairs = csr_proxy_pairs(COTREG_DATA_DIR, f.frames, f.chain, o, &dropped);
+  const size_t fragments = fragments_here();
+  ASSERT_GE(pairs.size(), 2u);
+  EXPECT_EQ(pairs.size() + dropped.size(), f.frames.size() * fragments);
+  for (const auto& [key, overlap] : dropped) EXPECT_LT(overlap, o.min_overlap) << key;
+  int inside = 0;
+  for (const CsrProxyPair& p : pairs) {
+    EXPECT_GE(p.overlap, o.min_overlap) << p.key;
+    const std::string suffix = "->cloud_bin_0";
+    const bool frag0 = p.key.size() > suffix.size() && p.key.compare(p.key.size() - suffix.size(), suffix.size(), suffix) == 0;
+    inside += frag0;
+    EXPECT_EQ(p.set, frag0 ? "proxy: frame inside its fragment (0)" : p.overlap >= 0.3 ? "proxy: overlap >= 30%" : "proxy: overlap 10-30%")
+        << p.key;
+    // A is a rotation of at most rotate_deg and a translation of at most 0.5 m per axis.
+    EXPECT_TRUE(transform_is_rigid(p.A));
+    EXPECT_LE(rotation_error_deg(p.A.topLeftCorner<3, 3>(), Eigen::Matrix3d::Identity()), o.rotate_deg + 1e-9) << p.key;
+    EXPECT_LE((p.A.topRightCorner<3, 1>().cwiseAbs().maxCoeff()), 0.5) << p.key;
+    EXPECT_GT(rotation_error_deg(p.A.topLeftCorner<3, 3>(), Eigen::Matrix3d::Identity()), 0.0) << p.key;
+    // The clouds as registered: T takes the moved frame onto the fragment with the recorded overlap
+    // (a GT that forgot A^-1 would leave the moved frame ~tens of degrees away: overlap ~0).
+    PointCloud s, t;
+    csr_proxy_pair_load(p, &s, &t);
+    EXPECT_EQ(t.points.rows(), cloud_read(p.target).points.rows());
+    EXPECT_NEAR(csr_overlap(s.points, t.points, p.T, 0.0375), p.overlap, 2e-3) << p.key;
+    EXPECT_LT(csr_overlap(s.points, t.points, p.T * p.A, 0.0375), 0.5 * p.overlap) << p.key;
+  }
+  EXPECT_EQ(inside, 2) << "each frame lies inside fragment 0";
+}
+
+TEST(CsrProxy, MotionsAreSeededPerFragmentAndFrameAndDropsFollowTheThreshold) {
+  const ProxyFixture& f = proxy();
+  CsrProxyOptions o;
+  const auto a = csr_proxy_pairs(COTREG_DATA_DIR, f.frames, f.chain, o, nullptr);
+  const auto b = csr_proxy_pairs(COTREG_DATA_DIR, f.frames, f.chain, o, nullptr);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(a[i].A.isApprox(b[i].A, 0)) << a[i].key;
+  // Each (fragment, frame) has its own motion: the two frames against fragment 0 differ.
+  const CsrProxyPair* f8 = nullptr;
+  const CsrProxyPair* f38 = nullptr;
+  for (const auto& p : a) {
+    if (p.key == "frame-8->cloud_bin_0") f8 = &p;
+    if (p.key == "frame-38->cloud_bin_0") f38 = &p;
+  }
+  ASSERT_TRUE(f8 && f38);
+  EXPECT_FALSE(f8->A.isApprox(f38->A, 1e-6));
+  // Stream k * 1000 + f: one frame alone gets the same motion as in the pair of frames.
+  const auto one = csr_proxy_pairs(COTREG_DATA_DIR, {38}, f.chain, o, nullptr);
+  ASSERT_FALSE(one.empty());
+  for (const auto& p : a)
+    if (p.key == one[0].key) {
+      EXPECT_TRUE(p.A.isApprox(one[0].A, 0));
+    }
+  o.seed = 1;
+  const auto c = csr_proxy_pairs(COTREG_DATA_DIR, f.frames, f.chain, o, nullptr);
+  ASSERT_EQ(c.size(), a.size());
+  EXPECT_FALSE(c[0].A.isApprox(a[0].A, 1e-6));
+  // No motion: the GT is the chain's M_k X P_f itself.
+  o.rotate_deg = 0;
+  o.translate_m = 0;
+  for (const auto& p : csr_proxy_pairs(COTREG_DATA_DIR, {8}, f.chain, o, nullptr)) {
+    EXPECT_TRUE(p.A.isApprox(Eigen::Matrix4d::Identity(), 1e-12)) << p.key;
+    if (p.key == "frame-8->cloud_bin_0") {
+      EXPECT_TRUE(p.T.isApprox(f.chain.X * f.chain.poses[0], 1e-12));
+    }
+  }
+  // Nothing reaches overlap 1: every pair is dropped and listed.
+  o.min_overlap = 1.0;
+  std::vector<std::pair<std::string, double>> dropped;
+  EXPECT_TRUE(csr_proxy_pairs(COTREG_DATA_DIR, f.frames, f.chain, o, &dropped).empty());
+  EXPECT_EQ(dropped.size(), f.frames.size() * fragments_here());
+  // Bad options and a frame the chain has no pose for are errors.
+  o.min_overlap = 0.1;
+  o.rotate_deg = 181;
+  EXPECT_THROW(csr_proxy_pairs(COTREG_DATA_DIR, f.frames, f.chain, o, nullptr), Error);
+  o.rotate_deg = 10;
+  EXPECT_THROW(csr_proxy_pairs(COTREG_DATA_DIR, {7}, f.chain, o, nullptr), Error);
 }
 
 }  // namespace
