@@ -313,6 +313,7 @@ Method method_learned(const std::string& name, const std::string& model_path, in
   m.reg.corr_distance = corr_distance;
   m.reg.opts.ransac.max_iterations = 50000;
   m.reg.opts.ransac.seed = seed;
+  m.reg.rotation_search = "none";  // empty would take the model file's stored search (73 passes for v2ts's plane)
   m.reg.finalize();
   return m;
 }

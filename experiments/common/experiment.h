@@ -122,7 +122,8 @@ struct Method {
 Method method_fpfh(const std::string& name, double voxel, uint64_t seed);
 // The learned model with RANSAC on its matches (`samples` top-n, 0 = all; inlier distance
 // `corr_distance` in the scaled frame). `scale` feeds the model clouds whose density matches
-// its training voxel (e.g. 0.05 / 0.30 for 30 cm LiDAR voxels on the 5 cm model).
+// its training voxel (e.g. 0.05 / 0.30 for 30 cm LiDAR voxels on the 5 cm model). One forward
+// pass per pair (the paper's protocol), whatever rotation search the model file stores.
 Method method_learned(const std::string& name, const std::string& model_path, int samples, double corr_distance,
                       double scale, uint64_t seed);
 

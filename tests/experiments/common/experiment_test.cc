@@ -13,6 +13,7 @@
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/cloud_io.h"
+#include "pipeline/model/rotation_search.h"
 #include "tests/temp_dir.h"
 
 namespace cotreg {
@@ -127,6 +128,16 @@ TEST(Experiment, MethodsTakeTheRansacSeed) {
   const Method m = method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1t.bin", 1000, 0.05, 1.0, 9);
   EXPECT_EQ(m.reg.learned.ransac.seed, 9u);
   EXPECT_EQ(m.reg.learned.num_samples, 1000);
+}
+
+// The experiments run the paper's one-pass protocol: a model file's stored rotation search (the
+// CLI's default) is not used.
+TEST(Experiment, LearnedMethodsRunOnePassWhateverTheModelFileStores) {
+  const Method m = method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-wide-v2ts.bin", 0, 0.05, 1.0, 0);
+  ASSERT_NE(m.reg.model, nullptr);
+  EXPECT_EQ(m.reg.model->config.rotation_search, "plane");
+  EXPECT_EQ(m.reg.learned.rotation_search.group, RotationGroup::kNone);
+  EXPECT_FALSE(m.reg.rotation_search_from_model);
 }
 
 TEST(Experiment, BadFlagsAndMissingDataFail) {
