@@ -302,7 +302,7 @@ Method method_fpfh(const std::string& name, double voxel, uint64_t seed) {
 }
 
 Method method_learned(const std::string& name, const std::string& model_path, int samples, double corr_distance,
-                      double scale, uint64_t seed) {
+                      double scale, uint64_t seed, const std::string& rotation_search) {
   COTREG_CHECK(!model_path.empty() && io_is_file(model_path), "--model: no model file '" << model_path << "'");
   COTREG_CHECK(scale > 0 && std::isfinite(scale), "learned method: scale must be > 0, got " << scale);
   Method m;
@@ -313,9 +313,22 @@ Method method_learned(const std::string& name, const std::string& model_path, in
   m.reg.corr_distance = corr_distance;
   m.reg.opts.ransac.max_iterations = 50000;
   m.reg.opts.ransac.seed = seed;
-  m.reg.rotation_search = "none";  // empty would take the model file's stored search (73 passes for v2ts's plane)
+  COTREG_CHECK(!rotation_search.empty(), "learned method: rotation_search must be named (none for one pass)");
+  m.reg.rotation_search = rotation_search;  // empty would take the model file's stored search (73 passes for v2ts's plane)
   m.reg.finalize();
   return m;
+}
+
+void experiment_add_rotation_search_option(CLI::App& app, std::string* name) {
+  app.add_option("--rotation-search", *name,
+                 "learned rows: test-time rotation search (none = one forward pass, the paper's protocol; t12, o24, i60, "
+                 "plane: as `cotreg register --rotation-search`, that many passes per pair)")
+      ->check(CLI::IsMember({"none", "t12", "o24", "i60", "plane"}))
+      ->capture_default_str();
+}
+
+std::string experiment_rotation_search_suffix(const std::string& name) {
+  return name == "none" ? std::string() : " + " + name + " rotation search";
 }
 
 PairReport experiment_register(const Method& m, const PointCloud& source, const PointCloud& target, const Eigen::Matrix4d& T_gt) {

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   std::string csr_root;
   double voxel = 0.025, rotate_deg = 180, min_overlap = 0.10;
   int frame_stride = 10;
+  std::string rotation_search = "none";
   CsrThresholds th;
   ExperimentDef def;
   def.name = "cross_source";
@@ -35,10 +36,13 @@ int main(int argc, char** argv) {
     app.add_option("--min-overlap", min_overlap, "proxy: drop pairs with less overlap (3.75 cm) under GT")->capture_default_str();
     app.add_option("--rre-max", th.rre_deg, "success: RRE below (deg)")->capture_default_str();
     app.add_option("--rte-max", th.rte, "success: RTE below (m)")->capture_default_str();
+    experiment_add_rotation_search_option(app, &rotation_search);
   };
   def.config = [&] {
-    return nlohmann::json{{"voxel", voxel}, {"csr_root", csr_root}, {"rotate_deg", rotate_deg}, {"frame_stride", frame_stride},
-                          {"min_overlap", min_overlap}, {"rre_max_deg", th.rre_deg}, {"rte_max", th.rte}};
+    nlohmann::json j = {{"voxel", voxel}, {"csr_root", csr_root}, {"rotate_deg", rotate_deg}, {"frame_stride", frame_stride},
+                        {"min_overlap", min_overlap}, {"rre_max_deg", th.rre_deg}, {"rte_max", th.rte}};
+    if (rotation_search != "none") j["rotation_search"] = rotation_search;  // absent: one pass
+    return j;
   };
   def.run = [&](Experiment& e) {
     COTREG_CHECK(voxel > 0 && frame_stride >= 1 && rotate_deg >= 0 && rotate_deg <= 180 && th.rre_deg > 0 && th.rte > 0,
@@ -75,7 +79,9 @@ int main(int argc, char** argv) {
 
     std::vector<Method> methods;
     methods.push_back(method_fpfh("FPFH + RANSAC (ours)", voxel, e.args.seed));
-    methods.push_back(method_learned("COTReg " + experiment_model_name(e.args.model_path) + " (ours)", e.args.model_path, 5000, 0.05, 1.0, e.args.seed));
+    methods.push_back(method_learned("COTReg " + experiment_model_name(e.args.model_path) +
+                                         experiment_rotation_search_suffix(rotation_search) + " (ours)",
+                                     e.args.model_path, 5000, 0.05, 1.0, e.args.seed, rotation_search));
     std::vector<ExperimentPair> todo;
     for (const CsrProxyPair& p : pairs) {
       ExperimentPair x;

@@ -33,6 +33,7 @@ int main(int argc, char** argv) {
   double voxel = 0.30;
   int bench_small = 20;
   bool no_learned = false, no_yaw = false;
+  std::string rotation_search = "none";
   ExperimentDef def;
   def.name = "lidar";
   def.description = "KITTI protocol (paper Table 3): RR (RRE < 5 deg, RTE < 2 m), mean RRE/RTE over successes";
@@ -43,10 +44,13 @@ int main(int argc, char** argv) {
     app.add_option("--bench-pairs", bench_small, "KITTI benchmark pairs at small scale (--full: all)")->capture_default_str();
     app.add_flag("--no-learned", no_learned, "FPFH rows only");
     app.add_flag("--no-yaw", no_yaw, "skip the yaw-rotated copies of the official-GT pairs");
+    experiment_add_rotation_search_option(app, &rotation_search);
   };
   def.config = [&] {
-    return nlohmann::json{{"voxel", voxel}, {"kitti_root", kitti_root}, {"pairs", pairs_file}, {"bench_pairs", bench_small},
-                          {"learned", !no_learned}, {"yaw_copies", !no_yaw}, {"rre_max_deg", kRreMaxDeg}, {"rte_max_m", kRteMaxM}};
+    nlohmann::json j = {{"voxel", voxel}, {"kitti_root", kitti_root}, {"pairs", pairs_file}, {"bench_pairs", bench_small},
+                        {"learned", !no_learned}, {"yaw_copies", !no_yaw}, {"rre_max_deg", kRreMaxDeg}, {"rte_max_m", kRteMaxM}};
+    if (rotation_search != "none") j["rotation_search"] = rotation_search;  // absent: one pass
+    return j;
   };
   def.run = [&](Experiment& e) {
     COTREG_CHECK(voxel > 0, "--voxel must be > 0");
@@ -84,7 +88,9 @@ int main(int argc, char** argv) {
     std::vector<Method> methods;
     methods.push_back(method_fpfh("FPFH + RANSAC (ours)", voxel, e.args.seed));
     if (!no_learned) {
-      Method m = method_learned("COTReg " + experiment_model_name(e.args.model_path) + ", indoor 5 cm model (ours)", e.args.model_path, 0, 0.30, 1.0, e.args.seed);
+      Method m = method_learned("COTReg " + experiment_model_name(e.args.model_path) + ", indoor 5 cm model" +
+                                    experiment_rotation_search_suffix(rotation_search) + " (ours)",
+                                e.args.model_path, 0, 0.30, 1.0, e.args.seed, rotation_search);
       m.scale = m.reg.model->config.backbone.pyramid.first_voxel / voxel;
       m.reg.learned.ransac.max_correspondence_distance = 0.30 * m.scale;  // 30 cm in the metric frame
       methods.push_back(std::move(m));

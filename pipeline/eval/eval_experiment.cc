@@ -167,8 +167,10 @@ int eval_experiment_report(const EvalExperimentRun& run, const std::string& titl
   std::string md = "# " + title + "\n\nRegenerate: `" + run.meta.command +
                    "` (run facts, commit and machine: `run.json`; per pair: `pairs.jsonl`).\n\n" +
                    figures + "\n";
-  md += "#" +
-        eval_table_markdown(run.groups, run.meta, run.opts, tables);  // its title one level down
+  // The tables' headings one level down, under the experiment's title.
+  const std::string tables_md = eval_table_markdown(run.groups, run.meta, run.opts, tables);
+  for (const std::string_view line : io_split_lines(tables_md))
+    md += (line.rfind('#', 0) == 0 ? "#" : "") + std::string(line) + "\n";
   io_write_file_atomic(run.args.out + "/results.md", md);
   std::cout << md << "\nwrote " << run.args.out << "/results.md\n";
   for (const auto& r : run.records)

@@ -138,6 +138,12 @@ TEST(Experiment, LearnedMethodsRunOnePassWhateverTheModelFileStores) {
   EXPECT_EQ(m.reg.model->config.rotation_search, "plane");
   EXPECT_EQ(m.reg.learned.rotation_search.group, RotationGroup::kNone);
   EXPECT_FALSE(m.reg.rotation_search_from_model);
+  EXPECT_EQ(experiment_rotation_search_suffix("none"), "");
+  // A search is run only when asked for, and the row's name says so.
+  const Method p = method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1.bin", 0, 0.05, 1.0, 0, "t12");
+  EXPECT_EQ(p.reg.learned.rotation_search.group, RotationGroup::kTetrahedral);
+  EXPECT_EQ(experiment_rotation_search_suffix("plane"), " + plane rotation search");
+  EXPECT_THROW(method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1.bin", 0, 0.05, 1.0, 0, ""), Error);
 }
 
 TEST(Experiment, BadFlagsAndMissingDataFail) {

@@ -1,0 +1,129 @@
+#include "pipeline/eval/eval_experiment.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "../test_util.h"
+#include "common/check.h"
+#include "pipeline/io/file_util.h"
+#include "tests/temp_dir.h"
+
+namespace cotreg {
+namespace {
+
+const std::string kScene = "7-scenes-redkitchen";
+
+// A data root holding 3dmatch/ with the real pair (0, 6) and its gt.info: what `make
+// experiments` passes, to be resolved to its 3dmatch/.
+std::string make_data_root(const std::string& root) {
+  const std::string d = root + "/3dmatch";
+  const std::string frag = test::data_dir() + "/3dmatch/fragments/" + kScene;
+  std::filesystem::create_directories(d + "/fragments/" + kScene);
+  std::filesystem::create_directories(d + "/gt_subset/" + kScene);
+  for (const char* id : {"0", "6"})
+    io_write_file_atomic(d + "/fragments/" + kScene + "/cloud_bin_" + id + ".ds025.ply",
+                         io_read_file(frag + "/cloud_bin_" + id + ".ds025.ply"));
+  io_write_file_atomic(d + "/gt_subset/" + kScene + "/gt.info",
+                       io_read_file(test::data_dir() + "/3dmatch/gt_subset/" + kScene + "/gt.info"));
+  std::string pairs = "# scene target_id source_id benchmark gt_overlap_log overlap_ds025 overlap_full T\n";
+  const std::string all = io_read_file(test::data_dir() + "/3dmatch/pairs.txt");
+  for (const auto line : io_split_lines(all))
+    if (line.rfind(kScene + " 0 6 ", 0) == 0) pairs += std::string(line) + "\n";
+  io_write_file_atomic(d + "/pairs.txt", pairs);
+  return root;
+}
+
+// The FPFH row only (no forward pass), RANSAC-2k on the top 1000: a few seconds.
+EvalExperimentArgs small_args(const test::TempDir& dir) {
+  EvalExperimentArgs a;
+  a.name = "probe";
+  a.data = make_data_root(dir.file("data"));
+  a.model = std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1.bin";
+  a.out = dir.file("out");
+  return a;
+}
+EvalTableOptions small_options() {
+  EvalTableOptions o;
+  o.matchers.clear();
+  o.samples = {1000};
+  o.estimators = {Estimator::kRansac};
+  o.ransac.max_iterations = 2000;
+  o.ransac.seed = 5;
+  return o;
+}
+
+size_t lines_of(const std::string& path) { return io_split_lines(io_read_file(path)).size(); }
+
+TEST(EvalExperiment, ResolvesTheDataRootWritesItsFilesAndResumes) {
+  const test::TempDir dir("eval_experiment");
+  const EvalExperimentArgs a = small_args(dir);
+  const EvalExperimentRun r = eval_experiment_run(a, small_options(), "probe --seed 5");
+  EXPECT_EQ(r.args.data, a.data + "/3dmatch");
+  ASSERT_EQ(r.records.size(), 1u);
+  EXPECT_TRUE(r.records[0].error.empty()) << r.records[0].error;
+  ASSERT_EQ(r.records[0].methods.size(), 1u);  // FPFH only
+  EXPECT_EQ(r.meta.model_name, "cotreg-cpu-small-v1");
+  EXPECT_EQ(r.meta.command, "probe --seed 5");
+  for (const char* f : {"run.json", "table.json", "table.md", "pairs.jsonl"}) EXPECT_TRUE(io_is_file(a.out + "/" + f)) << f;
+  const nlohmann::json run = nlohmann::json::parse(io_read_file(a.out + "/run.json"));
+  EXPECT_EQ(run["experiment"], "probe");
+  EXPECT_EQ(run["command"], "probe --seed 5");
+  EXPECT_EQ(run["pairs"].get<int>(), 1);
+  EXPECT_EQ(run["seed"].get<int>(), 5);
+  EXPECT_FALSE(run["full"].get<bool>());
+  EXPECT_TRUE(run["dirty"].is_boolean());
+  EXPECT_EQ(run["commit"].get<std::string>().size(), 40u);
+  EXPECT_EQ(run["config"], eval_table_config(r.args.data, a.model, r.opts));
+  const size_t jsonl = lines_of(a.out + "/pairs.jsonl");
+  EXPECT_GE(jsonl, 1u);
+
+  // Again without --fresh: the pair is read back, not recomputed (same pose, no new line).
+  const EvalExperimentRun again = eval_experiment_run(a, small_options(), "probe --seed 5");
+  ASSERT_EQ(again.records.size(), 1u);
+  EXPECT_EQ(lines_of(a.out + "/pairs.jsonl"), jsonl);
+  ASSERT_EQ(again.records[0].methods.size(), 1u);
+  EXPECT_EQ(again.records[0].methods[0].cells.size(), r.records[0].methods[0].cells.size());
+  EXPECT_EQ(nlohmann::json::parse(io_read_file(a.out + "/table.json")), eval_table_json(r.groups, r.meta, r.opts));
+}
+
+TEST(EvalExperiment, FullScaleRunsEveryRansacIteration) {
+  const test::TempDir dir("eval_experiment_full");
+  EvalExperimentArgs a = small_args(dir);
+  a.full = true;
+  a.limit = 1;
+  const EvalExperimentRun r = eval_experiment_run(a, small_options(), "probe --full");
+  EXPECT_EQ(r.opts.ransac.confidence, 1.0);
+  EXPECT_TRUE(nlohmann::json::parse(io_read_file(a.out + "/run.json"))["full"].get<bool>());
+}
+
+TEST(EvalExperiment, ReportWritesResultsMdAndFailsWhenAPairFailed) {
+  const test::TempDir dir("eval_experiment_report");
+  EvalExperimentRun r = eval_experiment_run(small_args(dir), small_options(), "probe");
+  EXPECT_EQ(eval_experiment_report(r, "Probe title", "![fig](fig.png)\n", kEvalTable1), 0);
+  const std::string md = io_read_file(r.args.out + "/results.md");
+  EXPECT_EQ(md.rfind("# Probe title\n\nRegenerate: `probe`", 0), 0u) << md.substr(0, 200);
+  EXPECT_NE(md.find("![fig](fig.png)"), std::string::npos);
+  EXPECT_NE(md.find("\n## COTReg evaluation tables"), std::string::npos);  // its title one level down
+  EXPECT_NE(md.find("### Table 1"), std::string::npos);
+  EXPECT_EQ(md.find("Table 2"), std::string::npos);
+  r.records[0].error = "cannot read the source";
+  EXPECT_EQ(eval_experiment_report(r, "Probe title", "", kEvalTable1), 1);
+}
+
+TEST(EvalExperiment, MainReturnsTheBodysCodeAndOneOnAnError) {
+  EXPECT_EQ(eval_experiment_main("probe", [] { return 7; }), 7);
+  EXPECT_EQ(eval_experiment_main("probe", []() -> int { throw Error("bad input"); }), 1);
+  const test::TempDir dir("eval_experiment_bad");
+  EvalExperimentArgs a = small_args(dir);
+  a.threads = -1;
+  EXPECT_THROW(eval_experiment_run(a, small_options(), "probe"), Error);
+  a.threads = 0;
+  a.name.clear();
+  EXPECT_THROW(eval_experiment_run(a, small_options(), "probe"), Error);
+}
+
+}  // namespace
+}  // namespace cotreg
