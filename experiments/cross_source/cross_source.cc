@@ -48,7 +48,7 @@ int main(int argc, char** argv) {
     COTREG_CHECK(voxel > 0 && frame_stride >= 1 && rotate_deg >= 0 && rotate_deg <= 180 && th.rre_deg > 0 && th.rte > 0,
                  "cross_source: bad options");
     const std::string& data = e.args.data_dir;
-    std::vector<CsrProxyPair> pairs;
+    std::vector<CsrRegistrationPair> pairs;
     // (a) 3DCSR itself
     if (!csr_root.empty())
       for (const CsrPair& p : csr_find_pairs(csr_root)) pairs.push_back({"3dcsr/" + p.name, "3DCSR " + p.category, p.entry.source, p.entry.target, p.entry.T, Eigen::Matrix4d::Identity(), 0});
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
     po.rotate_deg = rotate_deg;
     po.min_overlap = min_overlap;
     po.seed = e.args.seed;
-    for (CsrProxyPair& p : csr_proxy_pairs(data, frames, chain, po, &dropped_pairs)) pairs.push_back(std::move(p));
+    for (CsrRegistrationPair& p : csr_proxy_pairs(data, frames, chain, po, &dropped_pairs)) pairs.push_back(std::move(p));
     nlohmann::json dropped = nlohmann::json::array();
     for (const auto& [key, overlap] : dropped_pairs) dropped.push_back({{"pair", key}, {"overlap", overlap}});
     if (e.args.limit > 0 && pairs.size() > static_cast<std::size_t>(e.args.limit)) pairs.resize(e.args.limit);
@@ -83,11 +83,11 @@ int main(int argc, char** argv) {
                                          experiment_rotation_search_suffix(rotation_search) + " (ours)",
                                      e.args.model_path, 5000, 0.05, 1.0, e.args.seed, rotation_search));
     std::vector<ExperimentPair> todo;
-    for (const CsrProxyPair& p : pairs) {
+    for (const CsrRegistrationPair& p : pairs) {
       ExperimentPair x;
       x.key = p.key;
       x.T = p.T;
-      x.load = [p](PointCloud* s, PointCloud* t) { csr_proxy_pair_load(p, s, t); };
+      x.load = [p](PointCloud* s, PointCloud* t) { csr_registration_pair_load(p, s, t); };
       x.info = {{"set", p.set}, {"overlap_3p75cm", p.overlap}};
       todo.push_back(std::move(x));
     }

@@ -217,13 +217,13 @@ std::string frame_path(const std::string& data, int f) {
 
 }  // namespace
 
-std::vector<CsrProxyPair> csr_proxy_pairs(const std::string& data, const std::vector<int>& frames, const CsrChain& chain,
+std::vector<CsrRegistrationPair> csr_proxy_pairs(const std::string& data, const std::vector<int>& frames, const CsrChain& chain,
                                           const CsrProxyOptions& opts,
                                           std::vector<std::pair<std::string, double>>* dropped) {
   COTREG_CHECK(opts.rotate_deg >= 0 && opts.rotate_deg <= 180 && opts.translate_m >= 0 && opts.min_overlap >= 0 &&
                    opts.min_overlap <= 1,
                "csr_proxy_pairs: rotate_deg must be in [0, 180], translate_m >= 0, min_overlap in [0, 1]");
-  std::vector<CsrProxyPair> pairs;
+  std::vector<CsrRegistrationPair> pairs;
   for (const auto& [k, M] : csr_fragment_chain(data)) {
     const std::string frag = data + "/3dmatch/fragments/7-scenes-redkitchen/cloud_bin_" + std::to_string(k) + ".ds025.ply";
     if (!io_is_file(frag)) continue;
@@ -231,7 +231,7 @@ std::vector<CsrProxyPair> csr_proxy_pairs(const std::string& data, const std::ve
     for (const int f : frames) {
       const std::size_t pi = std::find(chain.frames.begin(), chain.frames.end(), f) - chain.frames.begin();
       COTREG_CHECK(pi < chain.frames.size(), "csr_proxy_pairs: frame " << f << " has no pose in the chain");
-      CsrProxyPair p;
+      CsrRegistrationPair p;
       p.key = "frame-" + std::to_string(f) + "->cloud_bin_" + std::to_string(k);
       p.source = frame_path(data, f);
       p.target = frag;
@@ -251,7 +251,7 @@ std::vector<CsrProxyPair> csr_proxy_pairs(const std::string& data, const std::ve
   return pairs;
 }
 
-void csr_proxy_pair_load(const CsrProxyPair& p, PointCloud* source, PointCloud* target) {
+void csr_registration_pair_load(const CsrRegistrationPair& p, PointCloud* source, PointCloud* target) {
   *source = cloud_read(p.source);
   source->points = transform_points(p.A, source->points);
   *target = cloud_read(p.target);

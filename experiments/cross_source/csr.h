@@ -81,10 +81,11 @@ Eigen::Matrix4d csr_orthonormalise(const Eigen::Matrix4d& P);
 // Fraction of `source` points (mapped by T) with a `target` point within `radius`.
 double csr_overlap(const PointsF& source, const PointsF& target, const Eigen::Matrix4d& T, double radius);
 
-// One proxy pair: a raw frame (source, moved by A when loaded) against a fused fragment (target).
-struct CsrProxyPair {
-  std::string key;  // "frame-<f>->cloud_bin_<k>"
-  std::string set;  // "proxy: frame inside its fragment (0)", "proxy: overlap >= 30%" or "proxy: overlap 10-30%"
+// A pair the experiment registers: a proxy pair (a raw frame as the source, moved by A when
+// loaded, against a fused fragment) or a 3DCSR pair (A identity, overlap 0: not measured).
+struct CsrRegistrationPair {
+  std::string key;  // proxy: "frame-<f>->cloud_bin_<k>"
+  std::string set;  // proxy: "proxy: frame inside its fragment (0)", "proxy: overlap >= 30%" or "proxy: overlap 10-30%"
   std::string source, target;
   Eigen::Matrix4d T = Eigen::Matrix4d::Identity();  // ground truth of the moved source: M_k X P_f A^-1
   Eigen::Matrix4d A = Eigen::Matrix4d::Identity();  // the seeded random motion applied to the source first
@@ -101,11 +102,11 @@ struct CsrProxyOptions {
 // Every (frame of `frames`, fragment of csr_fragment_chain whose .ds025.ply exists) with at least
 // min_overlap, in fragment-then-frame order; frames must be in chain.frames. `dropped` (may be
 // null) gets (key, overlap) of the pairs below min_overlap.
-std::vector<CsrProxyPair> csr_proxy_pairs(const std::string& data, const std::vector<int>& frames, const CsrChain& chain,
+std::vector<CsrRegistrationPair> csr_proxy_pairs(const std::string& data, const std::vector<int>& frames, const CsrChain& chain,
                                           const CsrProxyOptions& opts,
                                           std::vector<std::pair<std::string, double>>* dropped);
 
 // Both clouds of `p` as the registration sees them (A applied to the source).
-void csr_proxy_pair_load(const CsrProxyPair& p, PointCloud* source, PointCloud* target);
+void csr_registration_pair_load(const CsrRegistrationPair& p, PointCloud* source, PointCloud* target);
 
 }  // namespace cotreg

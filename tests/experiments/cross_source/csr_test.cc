@@ -199,13 +199,13 @@ TEST(CsrProxy, PairsCarryAGroundTruthThatMapsTheMovedFrameOntoItsFragment) {
   CsrProxyOptions o;
   o.rotate_deg = 90;
   std::vector<std::pair<std::string, double>> dropped;
-  const std::vector<CsrProxyPair> pairs = csr_proxy_pairs(COTREG_DATA_DIR, f.frames, f.chain, o, &dropped);
+  const std::vector<CsrRegistrationPair> pairs = csr_proxy_pairs(COTREG_DATA_DIR, f.frames, f.chain, o, &dropped);
   const size_t fragments = fragments_here();
   ASSERT_GE(pairs.size(), 2u);
   EXPECT_EQ(pairs.size() + dropped.size(), f.frames.size() * fragments);
   for (const auto& [key, overlap] : dropped) EXPECT_LT(overlap, o.min_overlap) << key;
   int inside = 0;
-  for (const CsrProxyPair& p : pairs) {
+  for (const CsrRegistrationPair& p : pairs) {
     EXPECT_GE(p.overlap, o.min_overlap) << p.key;
     const std::string suffix = "->cloud_bin_0";
     const bool frag0 = p.key.size() > suffix.size() && p.key.compare(p.key.size() - suffix.size(), suffix.size(), suffix) == 0;
@@ -220,7 +220,7 @@ TEST(CsrProxy, PairsCarryAGroundTruthThatMapsTheMovedFrameOntoItsFragment) {
     // The clouds as registered: T takes the moved frame onto the fragment with the recorded overlap
     // (a GT that forgot A^-1 would leave the moved frame ~tens of degrees away: overlap ~0).
     PointCloud s, t;
-    csr_proxy_pair_load(p, &s, &t);
+    csr_registration_pair_load(p, &s, &t);
     EXPECT_EQ(t.points.rows(), cloud_read(p.target).points.rows());
     EXPECT_NEAR(csr_overlap(s.points, t.points, p.T, 0.0375), p.overlap, 2e-3) << p.key;
     EXPECT_LT(csr_overlap(s.points, t.points, p.T * p.A, 0.0375), 0.5 * p.overlap) << p.key;
@@ -236,8 +236,8 @@ TEST(CsrProxy, MotionsAreSeededPerFragmentAndFrameAndDropsFollowTheThreshold) {
   ASSERT_EQ(a.size(), b.size());
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(a[i].A.isApprox(b[i].A, 0)) << a[i].key;
   // Each (fragment, frame) has its own motion: the two frames against fragment 0 differ.
-  const CsrProxyPair* f8 = nullptr;
-  const CsrProxyPair* f38 = nullptr;
+  const CsrRegistrationPair* f8 = nullptr;
+  const CsrRegistrationPair* f38 = nullptr;
   for (const auto& p : a) {
     if (p.key == "frame-8->cloud_bin_0") f8 = &p;
     if (p.key == "frame-38->cloud_bin_0") f38 = &p;
