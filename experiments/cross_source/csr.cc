@@ -217,9 +217,9 @@ std::string frame_path(const std::string& data, int f) {
 
 }  // namespace
 
-std::vector<CsrRegistrationPair> csr_proxy_pairs(const std::string& data, const std::vector<int>& frames, const CsrChain& chain,
-                                          const CsrProxyOptions& opts,
-                                          std::vector<std::pair<std::string, double>>* dropped) {
+std::vector<CsrRegistrationPair> csr_proxy_pairs(const std::string& data, const std::vector<int>& frames,
+                                                 const CsrChain& chain, const CsrProxyOptions& opts,
+                                                 std::vector<std::pair<std::string, double>>* dropped) {
   COTREG_CHECK(opts.rotate_deg >= 0 && opts.rotate_deg <= 180 && opts.translate_m >= 0 && opts.min_overlap >= 0 &&
                    opts.min_overlap <= 1,
                "csr_proxy_pairs: rotate_deg must be in [0, 180], translate_m >= 0, min_overlap in [0, 1]");

@@ -102,9 +102,9 @@ struct CsrProxyOptions {
 // Every (frame of `frames`, fragment of csr_fragment_chain whose .ds025.ply exists) with at least
 // min_overlap, in fragment-then-frame order; frames must be in chain.frames. `dropped` (may be
 // null) gets (key, overlap) of the pairs below min_overlap.
-std::vector<CsrRegistrationPair> csr_proxy_pairs(const std::string& data, const std::vector<int>& frames, const CsrChain& chain,
-                                          const CsrProxyOptions& opts,
-                                          std::vector<std::pair<std::string, double>>* dropped);
+std::vector<CsrRegistrationPair> csr_proxy_pairs(const std::string& data, const std::vector<int>& frames,
+                                                 const CsrChain& chain, const CsrProxyOptions& opts,
+                                                 std::vector<std::pair<std::string, double>>* dropped);
 
 // Both clouds of `p` as the registration sees them (A applied to the source).
 void csr_registration_pair_load(const CsrRegistrationPair& p, PointCloud* source, PointCloud* target);
