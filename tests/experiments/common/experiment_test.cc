@@ -265,6 +265,8 @@ TEST(ExperimentResults, CommittedSmallScaleResultsAreRunsOfTheDefaultModel) {
     std::replace(binary.begin(), binary.end(), '-', '_');  // ot-study -> experiment_ot_study
     EXPECT_EQ(fs::path(j["config"]["model"].get<std::string>()).filename().string(), model)
         << run << ": re-run it with the default model (`build/" << binary << " --fresh --threads 1`)";
+    // The paper's one-pass protocol: no rotation search in the config (present only when one ran).
+    EXPECT_FALSE(j["config"].contains("rotation_search")) << run << ": committed results are one-pass runs";
     ++checked;
   }
   EXPECT_GE(checked, 6);  // samples, estimators, cross_source, lidar, ablation, ot-study
