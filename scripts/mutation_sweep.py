@@ -2,8 +2,10 @@
 """Mutation sweep: does some test fail when the code is wrong?
 
 Each mutation in MUTATIONS (default scripts/mutations.json) replaces one exact string (it must
-occur exactly once) in one source file, rebuilds one test target in BUILD (default build/),
-runs it (optionally with a gtest filter), and puts the file back, also on error or Ctrl-C.
+occur exactly once) in one source file, rebuilds one target in BUILD (default build/), runs its
+tests, and puts the file back, also on error or Ctrl-C. The tests: the target's gtest binary
+(optionally with a gtest "filter"), or, for an entry with "ctest": REGEX, the ctest tests that
+match it (the CLI's script tests; "target" is then what they run, e.g. cotreg).
 A mutation is "killed" when the build or a test fails, "SURVIVED" when every test passes: then
 no test checks that behaviour. Prints one line per mutation and exits 1 if any survived. First
 each (binary, filter) is run on the unmutated sources: if one fails, it stops with exit 2.
@@ -26,18 +28,33 @@ muts = [m for m in json.load(open(a.mutations)) if a.only in m["name"]]
 
 
 def run_tests(m):
+    if m.get("ctest"):
+        r = subprocess.run(["ctest", "--test-dir", a.build, "-R", m["ctest"], "--output-on-failure"], capture_output=True,
+                           text=True, errors="replace", timeout=1800)
+        if "No tests were found" in r.stdout + r.stderr:  # a regex that matches nothing checks nothing
+            r.returncode = r.returncode or 3
+        return r
     cmd = [os.path.join(a.build, m["target"]), "--gtest_brief=1"]
     if m.get("filter"):
         cmd.append("--gtest_filter=" + m["filter"])
     return subprocess.run(cmd, capture_output=True, text=True, errors="replace", timeout=1800)
 
 
+def failed_tests(r):
+    """The names of the failed tests in a gtest binary's or ctest's output."""
+    names = [l.split("]", 1)[1].split()[0].rstrip(",") for l in r.stdout.splitlines() if l.startswith("[  FAILED  ]")]
+    names += [l.split(" - ", 1)[1].split()[0] for l in r.stdout.splitlines()
+              if " - " in l and l.strip().split(" ", 1)[0].isdigit() and l.rstrip().endswith(")")]
+    return list(dict.fromkeys(names))
+
+
 # Baseline: each (binary, filter) must pass on the unmutated sources, else a failing test would
 # "kill" every mutation aimed at it.
-for t, f in dict.fromkeys((m["target"], m.get("filter", "")) for m in muts):
+for t, f, c in dict.fromkeys((m["target"], m.get("filter", ""), m.get("ctest", "")) for m in muts):
     b = subprocess.run(["make", "-C", a.build, t, "-j" + a.jobs], capture_output=True, text=True, errors="replace")
-    if b.returncode != 0 or run_tests({"target": t, "filter": f}).returncode != 0:
-        print(f"BASELINE FAILS: {t} --gtest_filter={f or '*'} on the unmutated sources (fix that first)", flush=True)
+    if b.returncode != 0 or run_tests({"target": t, "filter": f, "ctest": c}).returncode != 0:
+        what = f"ctest -R {c}" if c else f"{t} --gtest_filter={f or '*'}"
+        print(f"BASELINE FAILS: {what} on the unmutated sources (fix that first)", flush=True)
         sys.exit(2)
 survived, targets = [], set()
 for m in muts:
@@ -59,8 +76,7 @@ for m in muts:
             verdict = "killed (build fails)"
         else:
             r = run_tests(m)
-            failed = list(dict.fromkeys(l.split("]", 1)[1].split()[0].rstrip(",")
-                                        for l in r.stdout.splitlines() if l.startswith("[  FAILED  ]")))
+            failed = failed_tests(r)
             if r.returncode != 0:
                 names = ", ".join(failed[:3]) + (f" and {len(failed) - 3} more" if len(failed) > 3 else "")
                 verdict = "killed by " + (names if failed else f"exit {r.returncode}")

@@ -1,6 +1,7 @@
 // scripts/mutations.json (the entries of scripts/mutation_sweep.py) against the sources: every
-// entry's text occurs exactly once in its file, and its target is a test binary. A refactor that
-// moves such a text fails here, in CI, instead of making the next 45-minute sweep report STALE.
+// entry's text occurs exactly once in its file, and its target is a test binary (or the entry
+// names ctest tests). A refactor that moves such a text fails here, in CI, instead of making the
+// next hour-long sweep report STALE.
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -31,7 +32,11 @@ TEST(Mutations, EveryEntryNamesTextFoundOnceInItsFileAndAUniqueName) {
       EXPECT_FALSE(old.empty()) << name;
       EXPECT_NE(old, e.at("new").get<std::string>()) << name;
       EXPECT_EQ(occurrences(io_read_file(root + "/" + file), old), 1u) << list << ": '" << name << "' in " << file;
-      EXPECT_NE(target.find("_tests"), std::string::npos) << name << ": target " << target;
+      // A gtest binary, or (entries with "ctest": a regex of ctest test names) what those tests run.
+      if (e.contains("ctest"))
+        EXPECT_FALSE(e.at("ctest").get<std::string>().empty()) << name;
+      else
+        EXPECT_NE(target.find("_tests"), std::string::npos) << name << ": target " << target;
     }
   }
 }

@@ -45,5 +45,7 @@ expect_error "a coordinate beyond the voxel grid (FPFH)" "the target cloud: voxe
 expect_error "a coordinate beyond the voxel grid (model)" "the source cloud: voxel_subsample" "x coordinates span" -- \
     "$WORK/far.ply" "$TGT" --model "$SRC/models/cotreg-cpu-small-v1t.bin"
 expect_error "non-rigid ground truth" "$WORK/scaled_gt.txt" "not rigid" -- "$TGT" "$TGT" --voxel 0.1 --gt "$WORK/scaled_gt.txt"
-expect_error "--out into a missing folder" "$WORK/no/such/dir" -- "$TGT" "$TGT" --voxel 0.1 --out "$WORK/no/such/dir/T.txt"
+# Checked before the work (a registration can take minutes): the message is the output check's.
+expect_error "--out into a missing folder" "--out $WORK/no/such/dir/T.txt: folder $WORK/no/such/dir does not exist" -- \
+    "$TGT" "$TGT" --voxel 0.1 --out "$WORK/no/such/dir/T.txt"
 rm -rf "$WORK"

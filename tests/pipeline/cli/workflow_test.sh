@@ -3,7 +3,7 @@
 # files one writes read by the next: register (FPFH, --gt, --out, --save-corr, --refine icp)
 # -> ransac on the saved correspondences; convert -> eval of the pair list = eval of the dataset;
 # eval --table and its resume;
-# crops -> eval of the crop list; train (a tiny config, 2 steps) -> register --model with the
+# crops -> eval of the crop list; train (a tiny config, 1 step, --resume to 2) -> register --model with the
 # result -> retune; demo with a one-pass model. The library under each is tested in the gtest
 # binaries; this checks the wiring (flags, outputs, exit codes). ~2 s on 2 cores (FPFH at 5 cm).
 # Usage: workflow_test.sh COTREG_BIN SOURCE_DIR DATA_DIR WORK_DIR
@@ -43,6 +43,30 @@ n=$(last_json "$WORK/register.txt" matches n)
 [ "$(last_json "$WORK/ransac.txt" K)" = "$n" ] || fail "ransac read $(last_json "$WORK/ransac.txt" K) rows, register saved $n"
 /usr/bin/python3 -c 'import json, sys; j = json.loads(open(sys.argv[1]).read().splitlines()[-1]); sys.exit(not (j["rre_deg"] < 5 and j["rte_m"] < 0.2))' \
     "$WORK/ransac.txt" || fail "ransac: far from the truth: $(tail -1 "$WORK/ransac.txt")"
+[ "$(last_json "$WORK/ransac.txt" refit_applied)" = true ] || fail "ransac: no refit by default"
+# ransac's flags reach RANSAC: no checker accepts every hypothesis; --no-refit keeps the hypothesis.
+"$BIN" ransac "$WORK/corr.npy" --checkers none --max-iterations 200 --json > "$WORK/ransac_none.txt" || fail "ransac --checkers none exited $?"
+[ "$(last_json "$WORK/ransac_none.txt" valid_hypotheses)" = 200 ] || fail "ransac --checkers none: $(tail -1 "$WORK/ransac_none.txt")"
+"$BIN" ransac "$WORK/corr.npy" --no-refit --json > "$WORK/ransac_norefit.txt" || fail "ransac --no-refit exited $?"
+[ "$(last_json "$WORK/ransac_norefit.txt" refit_applied)" = false ] || fail "ransac --no-refit: refit applied"
+# No pose is exit 3, with the summary still printed (ransac: no inlier at 1e-9 m; register: its one
+# hypothesis fails the checkers).
+rc=0; "$BIN" ransac "$WORK/corr.npy" --distance 1e-9 --max-iterations 50 --json > "$WORK/ransac_none_ok.txt" || rc=$?
+[ "$rc" = 3 ] || fail "ransac without a pose exited $rc, not 3"
+[ "$(last_json "$WORK/ransac_none_ok.txt" corr_inliers)" = 0 ] || fail "ransac without a pose: $(tail -1 "$WORK/ransac_none_ok.txt")"
+rc=0; "$BIN" register "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" $V --max-iterations 1 --json \
+    > "$WORK/register_nopose.txt" 2> /dev/null || rc=$?
+[ "$rc" = 3 ] || fail "register without a pose exited $rc, not 3"
+[ "$(last_json "$WORK/register_nopose.txt" ok)" = false ] || fail "register without a pose: $(tail -1 "$WORK/register_nopose.txt")"
+# A correspondence file that is not K x 6 is refused, naming it.
+/usr/bin/python3 - "$WORK/k5.npy" <<'PY'
+import struct, sys
+h = "{'descr': '<f4', 'fortran_order': False, 'shape': (3, 5), }"
+h += " " * (63 - (10 + len(h)) % 64) + "\n"
+open(sys.argv[1], "wb").write(b"\x93NUMPY\x01\x00" + struct.pack("<H", len(h)) + h.encode() + struct.pack("<15f", *range(15)))
+PY
+if "$BIN" ransac "$WORK/k5.npy" > /dev/null 2> "$WORK/k5.err"; then fail "ransac accepted a K x 5 array"; fi
+grep -q "k5.npy: expected a K x 6 array" "$WORK/k5.err" || fail "ransac K x 5: $(cat "$WORK/k5.err")"
 
 # convert the dataset to a pair list; eval of the list gives the dataset's poses (first 2 pairs).
 "$BIN" convert "$DATA/3dmatch" "$WORK/pairs.txt" > "$WORK/convert.txt" || fail "convert exited $?"
@@ -84,11 +108,19 @@ PY
     > "$WORK/crops.txt" || fail "crops exited $?"
 [ "$(grep -vc '^#' "$WORK/crops/pairs.txt")" = 2 ] || fail "crops: expected 2 pairs: $(cat "$WORK/crops/pairs.txt")"
 [ -s "$WORK/crops/crops.json" ] || fail "crops: no manifest"
+/usr/bin/python3 - "$WORK/crops/crops.json" <<'PY' || fail "crops: not the documented indoor defaults: $(head -12 "$WORK/crops/crops.json")"
+import json, sys
+c = json.load(open(sys.argv[1]))["crop"]
+assert (c["overlap_min"], c["overlap_max"], c["max_rotation_deg"], c["voxel"], c["split"]) == (0.2, 0.5, 30, 0.025, "any"), c
+PY
+"$BIN" crops "$DATA/single_scans_unposed/sunrgbd_000017_view.ply" --out "$WORK/crops_h" --per-scan 1 --seed 3 --split horizontal \
+    > /dev/null || fail "crops --split horizontal exited $?"
+grep -q '"split": "horizontal"' "$WORK/crops_h/crops.json" || fail "crops --split horizontal: $(grep split "$WORK/crops_h/crops.json")"
 rc=0; "$BIN" eval "$WORK/crops/pairs.txt" $V --json --out "$WORK/eval_crops" > "$WORK/eval_crops.txt" || rc=$?
 [ "$rc" = 0 ] || fail "eval of the crop list exited $rc"
 [ "$(last_json "$WORK/eval_crops.txt" pairs)" = 2 ] || fail "eval of the crop list: $(tail -1 "$WORK/eval_crops.txt")"
 
-# train a tiny model two steps, register with it, retune it.
+# train a tiny model one step and resume it to two, register with it, retune it.
 cat > "$WORK/tiny.json" <<EOF
 {"model": {"preset": "cpu-small", "first_feats": 16, "bottleneck": 32, "num_stages": 3, "neighbor_limits": [24, 24, 24],
            "first_voxel": 0.15, "overlap_radius": 0.2, "pos_radius": 0.2, "neg_radius": 0.6, "patch_k": 16,
@@ -96,12 +128,24 @@ cat > "$WORK/tiny.json" <<EOF
  "data_dir": "$DATA", "scans": ["single_scans_unposed/sunrgbd_000017_view.ply"], "crops_per_scan": 2,
  "max_points": 1500, "lr": 1e-3}
 EOF
-"$BIN" train --config "$WORK/tiny.json" --out "$WORK/train" --max-steps 2 --threads 2 --quiet --json > "$WORK/train.txt" \
+"$BIN" train --config "$WORK/tiny.json" --out "$WORK/train" --max-steps 1 --threads 2 --quiet --json > "$WORK/train.txt" \
     || fail "train exited $?: $(tail -3 "$WORK/train.txt")"
 for f in model.bin checkpoint.bin train_log.csv config.json train_curves.png; do
   [ -s "$WORK/train/$f" ] || fail "train: no $f"
 done
-[ "$(last_json "$WORK/train.txt" steps)" = 2 ] || fail "train: $(tail -1 "$WORK/train.txt")"
+[ "$(last_json "$WORK/train.txt" steps)" = 1 ] || fail "train: $(tail -1 "$WORK/train.txt")"
+# --resume continues the run: one more step, 2 in all (the tiny config's one epoch).
+"$BIN" train --config "$WORK/tiny.json" --out "$WORK/train" --resume --max-steps 2 --threads 2 --quiet --json \
+    > "$WORK/train_resume.txt" || fail "train --resume exited $?: $(tail -3 "$WORK/train_resume.txt")"
+[ "$(last_json "$WORK/train_resume.txt" steps)" = 2 ] || fail "train --resume: $(tail -1 "$WORK/train_resume.txt")"
+[ "$(last_json "$WORK/train_resume.txt" steps_this_run)" = 1 ] || fail "train --resume: $(tail -1 "$WORK/train_resume.txt")"
+# --data replaces the config's data_dir (a missing one is an error naming it); --threads < 0 is refused.
+if "$BIN" train --config "$WORK/tiny.json" --out "$WORK/train_nodata" --data "$WORK/nodata" --max-steps 1 --quiet \
+    > /dev/null 2> "$WORK/train_nodata.err"; then fail "train --data of a missing folder: exit 0"; fi
+grep -q "$WORK/nodata" "$WORK/train_nodata.err" || fail "train --data: the error does not name it: $(cat "$WORK/train_nodata.err")"
+if "$BIN" train --config "$WORK/tiny.json" --out "$WORK/train_t" --threads -1 --max-steps 1 --quiet \
+    > /dev/null 2> "$WORK/train_t.err"; then fail "train --threads -1: exit 0"; fi
+grep -q "threads must be >= 0" "$WORK/train_t.err" || fail "train --threads -1: $(cat "$WORK/train_t.err")"
 rc=0; "$BIN" register "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" --model "$WORK/train/model.bin" \
     --json > "$WORK/register_model.txt" || rc=$?
 [ "$rc" = 0 ] || [ "$rc" = 3 ] || fail "register --model (2-step model) exited $rc"  # 3: no pose, fair for 2 steps
@@ -115,4 +159,4 @@ cmp -s "$WORK/train/model.bin" "$WORK/retuned.bin" && fail "retune: the file is 
     || fail "demo exited $?: $(tail -3 "$WORK/demo.txt")"
 grep -q "== FPFH" "$WORK/demo.txt" || fail "demo: no FPFH row"
 grep -q "== COTReg" "$WORK/demo.txt" || fail "demo: no COTReg row: $(cat "$WORK/demo.txt")"
-echo "ok: register, ransac, convert, eval, eval --table, crops, train, retune, demo"
+echo "ok: register, ransac, convert, eval, eval --table, crops, train (and --resume), retune, demo"
