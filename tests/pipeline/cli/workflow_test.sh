@@ -5,7 +5,7 @@
 # eval --table and its resume;
 # crops -> eval of the crop list; train (a tiny config, 1 step, --resume to 2) -> register --model with the
 # result -> retune; demo with a one-pass model. The library under each is tested in the gtest
-# binaries; this checks the wiring (flags, outputs, exit codes). ~2 s on 2 cores (FPFH at 5 cm).
+# binaries; this checks the wiring (flags, outputs, exit codes, the summaries' counts). ~5 s on 2 cores (FPFH at 5 cm).
 # Usage: workflow_test.sh COTREG_BIN SOURCE_DIR DATA_DIR WORK_DIR
 set -euo pipefail
 BIN=$1 SRC=$2 DATA=$3 WORK=$4
@@ -71,11 +71,24 @@ grep -q "k5.npy: expected a K x 6 array" "$WORK/k5.err" || fail "ransac K x 5: $
 # convert the dataset to a pair list; eval of the list gives the dataset's poses (first 2 pairs).
 "$BIN" convert "$DATA/3dmatch" "$WORK/pairs.txt" > "$WORK/convert.txt" || fail "convert exited $?"
 [ "$(grep -vc '^#' "$WORK/pairs.txt")" = 5 ] || fail "convert: expected 5 pairs: $(cat "$WORK/pairs.txt")"
-"$BIN" eval "$DATA/3dmatch" --limit 2 $V --threads 2 --json --out "$WORK/eval_ds" > "$WORK/eval_ds.txt" || fail "eval (dataset) exited $?"
+# A dataset given by a relative path: the list's paths are rebased onto the list's folder, so it
+# reads from any working directory.
+mkdir -p "$WORK/lists"
+(cd "$DATA/.." && "$BIN" convert "$(basename "$DATA")/3dmatch" "$WORK/lists/rel_pairs.txt" > /dev/null) || fail "convert (relative) exited $?"
+"$BIN" eval "$WORK/lists/rel_pairs.txt" --limit 1 $V --threads 2 --json --out "$WORK/eval_rel" > "$WORK/eval_rel.txt" 2>&1 \
+    || fail "eval of a list converted from a relative path exited $?: $(tail -3 "$WORK/eval_rel.txt")"
+"$BIN" eval "$DATA/3dmatch" --limit 2 $V --threads 2 --json --out "$WORK/eval_ds" --save-corr-dir "$WORK/eval_corr" \
+    > "$WORK/eval_ds.txt" || fail "eval (dataset) exited $?"
+for k in 0 1; do
+  "$BIN" ransac "$WORK/eval_corr/pair_$k.npy" > /dev/null || fail "eval --save-corr-dir: pair_$k.npy missing or unreadable"
+done
 "$BIN" eval "$WORK/pairs.txt" --limit 2 $V --threads 2 --json --out "$WORK/eval_list" > "$WORK/eval_list.txt" || fail "eval (list) exited $?"
 for f in results.json results.md; do
   [ -s "$WORK/eval_ds/$f" ] || fail "eval: no $f"
 done
+# A 3DMatch dataset's summary has the official recall (gt.info) and FMR.
+/usr/bin/python3 -c 'import json, sys; s = json.loads(open(sys.argv[1]).read().splitlines()[-1]); sys.exit(not ("rr_official" in s and "fmr" in s and s["rr_counted"] >= 1))' \
+    "$WORK/eval_ds.txt" || fail "eval (dataset): no official recall in the summary: $(tail -1 "$WORK/eval_ds.txt")"
 /usr/bin/python3 - "$WORK/eval_ds/results.json" "$WORK/eval_list/results.json" <<'PY' || fail "eval: the pair list's poses differ from the dataset's"
 import json, sys
 a, b = (json.load(open(p))["pairs"] for p in sys.argv[1:])
@@ -102,6 +115,41 @@ import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:])
 assert a == b  # every figure, times included, re-read from pairs.jsonl
 PY
+# The OT solvers as run are part of the resume identity: another --ot-override is refused unless --fresh.
+OVR='{"coarse_ot": {"eps": 0.01}}'
+if "$BIN" eval "$DATA/3dmatch" --table --limit 1 $V --model "$SRC/models/cotreg-cpu-small-v1t.bin" --matchers cot \
+    --ot-override "$OVR" --threads 2 --out "$WORK/table" > /dev/null 2> "$WORK/table_ovr.err"; then
+  fail "eval --table resumed a run with other OT settings"
+fi
+grep -q "another configuration" "$WORK/table_ovr.err" || fail "eval --table, other OT settings: $(cat "$WORK/table_ovr.err")"
+"$BIN" eval "$DATA/3dmatch" --table --limit 1 $V --model "$SRC/models/cotreg-cpu-small-v1t.bin" --matchers cot \
+    --ot-override "$OVR" --fresh --threads 2 --out "$WORK/table" > /dev/null 2>&1 || fail "eval --table --fresh exited $?"
+grep -q '"eps":0.01' "$WORK/table/pairs.jsonl" || fail "eval --table --fresh: pairs.jsonl not rewritten with the new settings"
+# The summary counts what the pairs say: 0 -> 0 under a 1 m ground-truth shift registers to the
+# identity (KITTI success, RMSE 1 m: no RMSE success); 6 -> 0 with one RANSAC iteration gets no pose.
+# A pair whose cloud is missing is an error: recorded, the others go on, exit 1 (also with --table).
+T_SHIFT="1 0 0 1 0 1 0 0 0 0 1 0 0 0 0 1"
+printf '%s %s %s\n%s %s %s\n' "$FRAG/cloud_bin_0.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" "$T_SHIFT" \
+    "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" "$(tr '\n' ' ' < "$WORK/gt.txt")" > "$WORK/counts.txt"
+rc=0; "$BIN" eval "$WORK/counts.txt" $V --max-iterations 1 --json --out "$WORK/eval_counts" > "$WORK/eval_counts.txt" || rc=$?
+[ "$rc" = 0 ] || fail "eval of the counting list exited $rc"
+/usr/bin/python3 - "$WORK/eval_counts.txt" "$WORK/eval_counts/results.json" <<'PY' || fail "eval: the summary does not count the pairs: $(tail -1 "$WORK/eval_counts.txt")"
+import json, sys
+s = json.loads(open(sys.argv[1]).read().splitlines()[-1])
+pairs = json.load(open(sys.argv[2]))["pairs"]
+assert [p["ok"] for p in pairs] == [True, False], [p["ok"] for p in pairs]
+assert (s["registered"], s["success_kitti"], s["success_rmse20"], s["with_gt"]) == (1, 1, 0, 2), s
+PY
+grep -q "| 0 | cloud_bin_0.ds025.ply | cloud_bin_0.ds025.ply | ok | .* | no |" "$WORK/eval_counts/results.md" \
+    || fail "eval: results.md does not mark the 1 m pair as no RMSE success: $(cat "$WORK/eval_counts/results.md")"
+printf '%s %s\n%s %s\n' "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" "$WORK/missing.ply" "$FRAG/cloud_bin_0.ds025.ply" \
+    > "$WORK/with_missing.txt"
+rc=0; "$BIN" eval "$WORK/with_missing.txt" $V --json --out "$WORK/eval_missing" > "$WORK/eval_missing.txt" 2> /dev/null || rc=$?
+[ "$rc" = 1 ] || fail "eval with a missing cloud exited $rc, not 1"
+[ "$(last_json "$WORK/eval_missing.txt" errors)" = 1 ] || fail "eval with a missing cloud: $(tail -1 "$WORK/eval_missing.txt")"
+[ "$(last_json "$WORK/eval_missing.txt" registered)" = 1 ] || fail "eval with a missing cloud: the good pair did not run"
+rc=0; "$BIN" eval "$WORK/with_missing.txt" --table $V --out "$WORK/table_missing" > /dev/null 2>&1 || rc=$?
+[ "$rc" = 1 ] || fail "eval --table with a missing cloud exited $rc, not 1"
 
 # crops of a real scan -> a pair list with ground truth that eval reads.
 "$BIN" crops "$DATA/single_scans_unposed/sunrgbd_000017_view.ply" --out "$WORK/crops" --per-scan 2 --seed 3 \
@@ -159,4 +207,14 @@ cmp -s "$WORK/train/model.bin" "$WORK/retuned.bin" && fail "retune: the file is 
     || fail "demo exited $?: $(tail -3 "$WORK/demo.txt")"
 grep -q "== FPFH" "$WORK/demo.txt" || fail "demo: no FPFH row"
 grep -q "== COTReg" "$WORK/demo.txt" || fail "demo: no COTReg row: $(cat "$WORK/demo.txt")"
+[ "$(last_json "$WORK/demo.txt" cotreg ok)" = true ] || fail "demo: the JSON lacks the registered COTReg row: $(tail -1 "$WORK/demo.txt")"
+# No pose for the learned row (one RANSAC iteration) is exit 3; a --model that does not exist is an error.
+rc=0; "$BIN" demo --data "$DATA" --model "$SRC/models/cotreg-cpu-small-v1t.bin" $V --max-iterations 1 --threads 2 --json \
+    > "$WORK/demo_nopose.txt" 2>&1 || rc=$?
+[ "$rc" = 3 ] || fail "demo without a learned pose exited $rc, not 3"
+[ "$(last_json "$WORK/demo_nopose.txt" cotreg ok)" = false ] || fail "demo without a learned pose: $(tail -1 "$WORK/demo_nopose.txt")"
+if "$BIN" demo --data "$DATA" --model "$WORK/no_such_model.bin" $V > /dev/null 2> "$WORK/demo_missing.err"; then
+  fail "demo with a missing --model: exit 0 (fell back to FPFH?)"
+fi
+grep -q "no_such_model.bin: model file not found" "$WORK/demo_missing.err" || fail "demo, missing --model: $(cat "$WORK/demo_missing.err")"
 echo "ok: register, ransac, convert, eval, eval --table, crops, train (and --resume), retune, demo"
