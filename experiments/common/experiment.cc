@@ -302,12 +302,11 @@ Method method_fpfh(const std::string& name, double voxel, uint64_t seed) {
 }
 
 Method method_learned(const std::string& name, const std::string& model_path, int samples, double corr_distance,
-                      double scale, uint64_t seed, const std::string& rotation_search) {
+                      double data_voxel, uint64_t seed, const std::string& rotation_search) {
   COTREG_CHECK(!model_path.empty() && io_is_file(model_path), "--model: no model file '" << model_path << "'");
-  COTREG_CHECK(scale > 0 && std::isfinite(scale), "learned method: scale must be > 0, got " << scale);
+  COTREG_CHECK(data_voxel >= 0 && std::isfinite(data_voxel), "learned method: data_voxel must be >= 0, got " << data_voxel);
   Method m;
   m.name = name;
-  m.scale = scale;
   m.reg.model_path = model_path;
   m.reg.num_samples = samples;
   m.reg.corr_distance = corr_distance;
@@ -316,6 +315,12 @@ Method method_learned(const std::string& name, const std::string& model_path, in
   COTREG_CHECK(!rotation_search.empty(), "learned method: rotation_search must be named (none for one pass)");
   m.reg.rotation_search = rotation_search;  // empty would take the model file's stored search (73 passes for v2ts's plane)
   m.reg.finalize();
+  if (data_voxel > 0) {  // the scale needs the model, which finalize() loads: the distances follow it
+    m.scale = m.reg.model->config.backbone.pyramid.first_voxel / data_voxel;
+    m.reg.corr_distance = corr_distance * m.scale;
+    m.reg.learned.ransac.max_correspondence_distance = m.reg.corr_distance;
+    m.reg.learned.rotation_search.ransac = m.reg.learned.ransac;  // finalize()'s copy for the search
+  }
   return m;
 }
 

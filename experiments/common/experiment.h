@@ -121,13 +121,14 @@ struct Method {
 // FPFH + RANSAC-50k at `voxel` (Open3D semantics, radii relative to the voxel).
 Method method_fpfh(const std::string& name, double voxel, uint64_t seed);
 // The learned model with RANSAC on its matches (`samples` top-n, 0 = all; inlier distance
-// `corr_distance` in the scaled frame). `scale` feeds the model clouds whose density matches
-// its training voxel (e.g. 0.05 / 0.30 for 30 cm LiDAR voxels on the 5 cm model).
+// `corr_distance` in metres of the data). data_voxel > 0 feeds the model clouds scaled by
+// its first_voxel / data_voxel, so that its voxels see data_voxel of the data (e.g. 0.30 for 30 cm
+// LiDAR voxels on the 5 cm model; every RANSAC distance is scaled with them); 0 = the clouds as given.
 // rotation_search: "none" (default) is one forward pass per pair, the paper's protocol, whatever
 // search the model file stores; t12 / o24 / i60 / plane run that test-time search
 // (pipeline/model/rotation_search.h).
 Method method_learned(const std::string& name, const std::string& model_path, int samples, double corr_distance,
-                      double scale, uint64_t seed, const std::string& rotation_search = "none");
+                      double data_voxel, uint64_t seed, const std::string& rotation_search = "none");
 // `--rotation-search` for an experiment's learned rows, into *name (default "none").
 void experiment_add_rotation_search_option(CLI::App& app, std::string* name);
 // What a learned row's method name gets appended for that search: "" for none, else e.g.

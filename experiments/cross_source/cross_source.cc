@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
     methods.push_back(method_fpfh("FPFH + RANSAC (ours)", voxel, e.args.seed));
     methods.push_back(method_learned("COTReg " + experiment_model_name(e.args.model_path) +
                                          experiment_rotation_search_suffix(rotation_search) + " (ours)",
-                                     e.args.model_path, 5000, 0.05, 1.0, e.args.seed, rotation_search));
+                                     e.args.model_path, 5000, 0.05, 0, e.args.seed, rotation_search));
     std::vector<ExperimentPair> todo;
     for (const CsrRegistrationPair& p : pairs) {
       ExperimentPair x;

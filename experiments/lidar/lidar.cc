@@ -90,10 +90,7 @@ int main(int argc, char** argv) {
     if (!no_learned) {
       Method m = method_learned("COTReg " + experiment_model_name(e.args.model_path) + ", indoor 5 cm model" +
                                     experiment_rotation_search_suffix(rotation_search) + " (ours)",
-                                e.args.model_path, 0, 0.30, 1.0, e.args.seed, rotation_search);
-      m.scale = m.reg.model->config.backbone.pyramid.first_voxel / voxel;
-      m.reg.learned.ransac.max_correspondence_distance = 0.30 * m.scale;  // 30 cm in the metric frame
-      m.reg.learned.rotation_search.ransac = m.reg.learned.ransac;        // and in a search's selection RANSAC
+                                e.args.model_path, 0, 0.30, voxel, e.args.seed, rotation_search);  // inliers at 30 cm
       methods.push_back(std::move(m));
     }
     std::vector<ExperimentPair> todo;

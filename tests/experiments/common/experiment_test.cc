@@ -125,25 +125,40 @@ TEST(Experiment, FullScaleRunsHaveTheirOwnResultsFolder) {
 // The rows' RANSAC seed is the experiment's --seed, for FPFH and for the learned path.
 TEST(Experiment, MethodsTakeTheRansacSeed) {
   EXPECT_EQ(method_fpfh("f", 0.05, 9).reg.opts.ransac.seed, 9u);
-  const Method m = method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1t.bin", 1000, 0.05, 1.0, 9);
+  const Method m = method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1t.bin", 1000, 0.05, 0, 9);
   EXPECT_EQ(m.reg.learned.ransac.seed, 9u);
   EXPECT_EQ(m.reg.learned.num_samples, 1000);
+}
+
+// data_voxel scales the clouds so the model's first voxel sees it, and every RANSAC distance with
+// them (the final one and a rotation search's selection), so inliers stay 30 cm of the data.
+TEST(Experiment, LearnedMethodsScaleCloudsAndEveryRansacDistanceToTheDataVoxel) {
+  const std::string model = std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-wide-v2ts.bin";
+  const Method m = method_learned("m", model, 0, 0.30, 0.30, 0, "plane");
+  const double first = m.reg.model->config.backbone.pyramid.first_voxel;
+  EXPECT_NEAR(m.scale, first / 0.30, 1e-12);
+  EXPECT_NEAR(m.reg.learned.ransac.max_correspondence_distance, 0.30 * first / 0.30, 1e-12);
+  EXPECT_NEAR(m.reg.learned.rotation_search.ransac.max_correspondence_distance, first, 1e-12);
+  const Method plain = method_learned("m", model, 0, 0.05, 0, 0);
+  EXPECT_EQ(plain.scale, 1.0);
+  EXPECT_NEAR(plain.reg.learned.ransac.max_correspondence_distance, 0.05, 1e-12);
+  EXPECT_THROW(method_learned("m", model, 0, 0.05, -1, 0), Error);
 }
 
 // The experiments run the paper's one-pass protocol: a model file's stored rotation search (the
 // CLI's default) is not used.
 TEST(Experiment, LearnedMethodsRunOnePassWhateverTheModelFileStores) {
-  const Method m = method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-wide-v2ts.bin", 0, 0.05, 1.0, 0);
+  const Method m = method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-wide-v2ts.bin", 0, 0.05, 0, 0);
   ASSERT_NE(m.reg.model, nullptr);
   EXPECT_EQ(m.reg.model->config.rotation_search, "plane");
   EXPECT_EQ(m.reg.learned.rotation_search.group, RotationGroup::kNone);
   EXPECT_FALSE(m.reg.rotation_search_from_model);
   EXPECT_EQ(experiment_rotation_search_suffix("none"), "");
   // A search is run only when asked for, and the row's name says so.
-  const Method p = method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1.bin", 0, 0.05, 1.0, 0, "t12");
+  const Method p = method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1.bin", 0, 0.05, 0, 0, "t12");
   EXPECT_EQ(p.reg.learned.rotation_search.group, RotationGroup::kTetrahedral);
   EXPECT_EQ(experiment_rotation_search_suffix("plane"), " + plane rotation search");
-  EXPECT_THROW(method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1.bin", 0, 0.05, 1.0, 0, ""), Error);
+  EXPECT_THROW(method_learned("m", std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1.bin", 0, 0.05, 0, 0, ""), Error);
 }
 
 TEST(Experiment, BadFlagsAndMissingDataFail) {

@@ -12,6 +12,15 @@ namespace {
 
 const char* kHeadXYZ = "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 2\n";
 
+// A binary_compressed file: `header`, the DATA line, the compressed and uncompressed sizes, the LZF bytes.
+std::string compressed_pcd(const std::string& header, const std::string& lzf, uint32_t uncompressed_size) {
+  std::string s = header + "DATA binary_compressed\n";
+  const uint32_t csize = static_cast<uint32_t>(lzf.size());
+  s.append(reinterpret_cast<const char*>(&csize), 4);
+  s.append(reinterpret_cast<const char*>(&uncompressed_size), 4);
+  return s + lzf;
+}
+
 TEST(Pcd, AsciiWithExtraFieldAndNormals) {
   const std::string s =
       "VERSION 0.7\nFIELDS x y z rgb normal_x normal_y normal_z\nSIZE 4 4 4 4 4 4 4\nTYPE F F F U F F F\n"
@@ -50,25 +59,14 @@ TEST(Pcd, BinaryCompressedLzfDecodes) {
   lzf.push_back(15);  // literal of 16 bytes: y then z
   lzf.append(reinterpret_cast<const char*>(y), 8);
   lzf.append(reinterpret_cast<const char*>(z), 8);
-  std::string s = std::string(kHeadXYZ) + "DATA binary_compressed\n";
-  const uint32_t csize = static_cast<uint32_t>(lzf.size()), usize = 24;
-  s.append(reinterpret_cast<const char*>(&csize), 4);
-  s.append(reinterpret_cast<const char*>(&usize), 4);
-  s += lzf;
-  const PointCloud c = pcd_parse(s, "c.pcd");
+  const PointCloud c = pcd_parse(compressed_pcd(kHeadXYZ, lzf, 24), "c.pcd");
   ASSERT_EQ(c.size(), 2);
   EXPECT_FLOAT_EQ(c.points(0, 0), 1.5f);
   EXPECT_FLOAT_EQ(c.points(1, 0), 1.5f);
   EXPECT_FLOAT_EQ(c.points(1, 1), 3.f);
   EXPECT_FLOAT_EQ(c.points(1, 2), 5.f);
   // A back reference before the start of the output is corrupt data, not a crash.
-  std::string bad = std::string(kHeadXYZ) + "DATA binary_compressed\n";
-  const std::string badlzf = std::string("\x40\x10", 2);
-  const uint32_t bcs = 2;
-  bad.append(reinterpret_cast<const char*>(&bcs), 4);
-  bad.append(reinterpret_cast<const char*>(&usize), 4);
-  bad += badlzf;
-  EXPECT_THROW(pcd_parse(bad, "c.pcd"), Error);
+  EXPECT_THROW(pcd_parse(compressed_pcd(kHeadXYZ, std::string("\x40\x10", 2), 24), "c.pcd"), Error);
 }
 
 // A back reference longer than 8 bytes: length 7 + an extra byte (LZF's long form), here 7 + 3 + 2 = 12.
@@ -83,12 +81,8 @@ TEST(Pcd, BinaryCompressedLongBackReferenceDecodes) {
   lzf.push_back(31);                         // literal of 32 bytes: y then z
   lzf.append(reinterpret_cast<const char*>(y), 16);
   lzf.append(reinterpret_cast<const char*>(z), 16);
-  std::string s = "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 4\nHEIGHT 1\nPOINTS 4\nDATA binary_compressed\n";
-  const uint32_t csize = static_cast<uint32_t>(lzf.size()), usize = 48;
-  s.append(reinterpret_cast<const char*>(&csize), 4);
-  s.append(reinterpret_cast<const char*>(&usize), 4);
-  s += lzf;
-  const PointCloud c = pcd_parse(s, "long.pcd");
+  const std::string head = "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 4\nHEIGHT 1\nPOINTS 4\n";
+  const PointCloud c = pcd_parse(compressed_pcd(head, lzf, 48), "long.pcd");
   ASSERT_EQ(c.size(), 4);
   for (int i = 0; i < 4; ++i) {
     EXPECT_EQ(c.points(i, 0), x) << i;
