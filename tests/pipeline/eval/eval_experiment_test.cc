@@ -2,11 +2,11 @@
 
 #include <gtest/gtest.h>
 
-#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "../test_util.h"
+#include "eval_test_data.h"
 #include "common/check.h"
 #include "pipeline/io/file_util.h"
 #include "tests/temp_dir.h"
@@ -14,25 +14,10 @@
 namespace cotreg {
 namespace {
 
-const std::string kScene = "7-scenes-redkitchen";
-
 // A data root holding 3dmatch/ with the real pair (0, 6) and its gt.info: what `make
 // experiments` passes, to be resolved to its 3dmatch/.
 std::string make_data_root(const std::string& root) {
-  const std::string d = root + "/3dmatch";
-  const std::string frag = test::data_dir() + "/3dmatch/fragments/" + kScene;
-  std::filesystem::create_directories(d + "/fragments/" + kScene);
-  std::filesystem::create_directories(d + "/gt_subset/" + kScene);
-  for (const char* id : {"0", "6"})
-    io_write_file_atomic(d + "/fragments/" + kScene + "/cloud_bin_" + id + ".ds025.ply",
-                         io_read_file(frag + "/cloud_bin_" + id + ".ds025.ply"));
-  io_write_file_atomic(d + "/gt_subset/" + kScene + "/gt.info",
-                       io_read_file(test::data_dir() + "/3dmatch/gt_subset/" + kScene + "/gt.info"));
-  std::string pairs = "# scene target_id source_id benchmark gt_overlap_log overlap_ds025 overlap_full T\n";
-  const std::string all = io_read_file(test::data_dir() + "/3dmatch/pairs.txt");
-  for (const auto line : io_split_lines(all))
-    if (line.rfind(kScene + " 0 6 ", 0) == 0) pairs += std::string(line) + "\n";
-  io_write_file_atomic(d + "/pairs.txt", pairs);
+  test::make_folder_with_gt(root + "/3dmatch");
   return root;
 }
 

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "../test_util.h"
+#include "eval_test_data.h"
 #include "tests/temp_dir.h"
 #include "common/check.h"
 #include "pipeline/io/cloud_io.h"
@@ -17,22 +18,11 @@
 namespace cotreg {
 namespace {
 
-const std::string kScene = "7-scenes-redkitchen";
-
-std::string fragments_dir() { return test::data_dir() + "/3dmatch/fragments/" + kScene; }
-
-void copy_file(const std::string& from, const std::string& to) {
-  io_write_file_atomic(to, io_read_file(from));
-}
-
-void make_dirs(const std::string& path) {
-  std::string cur;
-  for (size_t k = 0; k <= path.size(); ++k)
-    if (k == path.size() || (path[k] == '/' && k > 0)) {
-      cur = path.substr(0, k);
-      ::mkdir(cur.c_str(), 0755);
-    }
-}
+using test::copy_file;
+using test::fragments_dir;
+using test::kScene;
+using test::make_dirs;
+using test::make_folder_with_gt;
 
 // An untrained model on a 15 cm grid (a few hundred superpoints per fragment): inference is
 // deterministic whatever the weights, which is all these tests need.
@@ -55,24 +45,6 @@ EvalTableOptions small_options() {
   o.ransac.max_iterations = 2000;
   o.fpfh_options.voxel = 0.1;
   return o;
-}
-
-// The real pair (0, 6) as a 3DMatch-layout folder with its ground truth (pairs.txt + gt.info).
-std::string make_folder_with_gt(const std::string& root) {
-  make_dirs(root + "/fragments/" + kScene);
-  make_dirs(root + "/gt_subset/" + kScene);
-  for (const char* id : {"0", "6"})
-    copy_file(fragments_dir() + "/cloud_bin_" + id + ".ds025.ply",
-              root + "/fragments/" + kScene + "/cloud_bin_" + id + ".ds025.ply");
-  copy_file(test::data_dir() + "/3dmatch/gt_subset/" + kScene + "/gt.info",
-            root + "/gt_subset/" + kScene + "/gt.info");
-  std::string pairs =
-      "# scene target_id source_id benchmark gt_overlap_log overlap_ds025 overlap_full T\n";
-  const std::string all = io_read_file(test::data_dir() + "/3dmatch/pairs.txt");
-  for (const auto line : io_split_lines(all))
-    if (line.rfind(kScene + " 0 6 ", 0) == 0) pairs += std::string(line) + "\n";
-  io_write_file_atomic(root + "/pairs.txt", pairs);
-  return root;
 }
 
 // The same two clouds in a folder with no ground-truth file at all: a 2-column pair list.
