@@ -50,14 +50,6 @@ std::string utc_now() {
   return buf;
 }
 
-std::string shell_quote(const std::string& s) {
-  if (!s.empty() && s.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_./=:,+") == std::string::npos)
-    return s;
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
-
 std::string items_path(const Experiment& e) { return experiment_path(e, "items.jsonl"); }
 
 // Reads items.jsonl; a torn last line (killed mid-write) is dropped and the file rewritten.
@@ -172,9 +164,7 @@ std::string experiment_default_model() {
 std::string experiment_model_name(const std::string& model_path) { return fs::path(model_path).stem().string(); }
 
 std::string experiment_command_line(const Experiment& e) {
-  std::string s;
-  for (const std::string& a : e.argv) s += (s.empty() ? "" : " ") + shell_quote(a);
-  return s;
+  return io_command_line(e.argv);
 }
 
 std::string experiment_path(const Experiment& e, const std::string& file) { return (fs::path(e.dir) / file).string(); }

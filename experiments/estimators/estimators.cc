@@ -7,6 +7,7 @@
 // rr_by_estimator.png, time_by_estimator.png}. Interrupted runs resume (pairs.jsonl).
 #include "experiments/estimators/estimators_figures.h"
 #include "pipeline/eval/eval_experiment.h"
+#include "pipeline/io/file_util.h"
 #include "pipeline/io/plot.h"
 
 namespace cotreg {
@@ -26,7 +27,7 @@ int run_main(int argc, char** argv) {
     return app.exit(e);
   }
   const EvalExperimentRun run =
-      eval_experiment_run(args, opts, eval_experiment_command(argc, argv));
+      eval_experiment_run(args, opts, io_command_line(argc, argv));
   const EstimatorFigures f = estimators_figures(run.opts, run.meta, run.groups);
   if (f.any) {
     if (!f.rr.series.empty()) plot_write_png(f.rr, run.args.out + "/rr_by_estimator.png");

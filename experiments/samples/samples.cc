@@ -8,6 +8,7 @@
 
 #include "experiments/samples/samples_figures.h"
 #include "pipeline/eval/eval_experiment.h"
+#include "pipeline/io/file_util.h"
 #include "pipeline/io/plot.h"
 
 namespace cotreg {
@@ -29,7 +30,7 @@ int run_main(int argc, char** argv) {
     return app.exit(e);
   }
   const EvalExperimentRun run =
-      eval_experiment_run(args, opts, eval_experiment_command(argc, argv));
+      eval_experiment_run(args, opts, io_command_line(argc, argv));
   std::string figures;
   for (const auto& g : run.groups) {
     if (g.group == "errors" || g.with_gt == 0) continue;

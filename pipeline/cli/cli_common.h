@@ -25,7 +25,9 @@ constexpr int kExitNotRegistered = 3;  // the estimator produced no pose
 
 struct Subcommand {
   CLI::App* app = nullptr;
-  std::function<int()> run;
+  // Runs the parsed subcommand; `command_line` is the whole invocation, shell-quoted
+  // (io_command_line(argc, argv)), for outputs that record how they were made.
+  std::function<int(const std::string& command_line)> run;
 };
 
 // The registration options every subcommand that registers exposes (--voxel, --estimator, ...).

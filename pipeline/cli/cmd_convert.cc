@@ -14,7 +14,7 @@ Subcommand cli_add_convert(CLI::App& root) {
   CLI::App* app = root.add_subcommand("convert", "write DATASET (any layout `eval` accepts) as a pair list: SOURCE TARGET T(16)");
   app->add_option("dataset", args->dataset, "dataset folder or pair list")->required();
   app->add_option("out", args->out, "output pair-list file")->required();
-  return {app, [args]() {
+  return {app, [args](const std::string&) {
             const Dataset ds = dataset_open(args->dataset);
             pair_list_write(args->out, pair_list_rebase(ds.pairs, args->out));  // readable from anywhere
             std::cout << "wrote " << ds.pairs.size() << " pairs (" << ds.layout << ") to " << args->out << "\n";

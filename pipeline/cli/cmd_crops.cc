@@ -35,7 +35,7 @@ Subcommand cli_add_crops(CLI::App& root) {
   app->add_option("--noise", args->opts.crop.noise_sigma, "Gaussian noise per coordinate (m)")->capture_default_str();
   app->add_option("--overlap-radius", args->opts.crop.overlap_radius, "radius of the measured overlap (m)")->capture_default_str();
   app->add_option("--split", args->split, "slab direction: any | horizontal (LiDAR)")->check(CLI::IsMember({"any", "horizontal"}))->capture_default_str();
-  return {app, [args]() {
+  return {app, [args](const std::string&) {
             args->opts.crop.split = args->split == "horizontal" ? CropSplit::kHorizontal : CropSplit::kAnyDirection;
             const CropSetResult r = crop_set_write(args->scans, args->opts, args->out);
             double lo = 1, hi = 0;

@@ -35,7 +35,7 @@ Subcommand cli_add_demo(CLI::App& root) {
   app->add_option("--data", args->data, "the shared data folder (holds 3dmatch/)")->capture_default_str();
   app->add_flag("--json", args->json, "print a JSON summary as the last line");
   args->reg.add_to(app);  // --model FILE overrides the shipped weights
-  return {app, [args]() {
+  return {app, [args](const std::string&) {
             RegisterCli& reg = args->reg;
             const bool default_search = reg.model_path.empty();
             if (default_search) reg.model_path = eval_find_shipped_model();

@@ -52,21 +52,14 @@ std::string file_stem(const std::string& path) {
   return dot == std::string::npos ? s : s.substr(0, dot);
 }
 
-std::string joined(const std::vector<std::string>& v) {
-  std::string s;
-  for (const auto& x : v) s += (s.empty() ? "" : ",") + x;
-  return s;
-}
-
 // --table: every pair once through the model, reused for every #samples and estimator.
-int run_table(const std::string& dataset, const std::string& out, int limit, const RegisterCli& reg, const TableArgs& t) {
+int run_table(const std::string& dataset, const std::string& out, int limit, const RegisterCli& reg, const TableArgs& t,
+              const std::string& command_line) {
   const EvalTableOptions o = eval_table_options_of(reg, t);
   const Dataset ds = dataset_open(dataset);
   ::mkdir(out.c_str(), 0755);
   if (!io_is_dir(out)) throw Error(out + ": cannot create the output folder");
 
-  std::vector<std::string> matchers;
-  for (Matcher m : o.matchers) matchers.push_back(matcher_name(m));
   nlohmann::json config = eval_table_config(dataset, reg.model ? reg.model_path : "", o);
   // The model's OT solvers as run (with --ot-override applied): part of the resume identity.
   if (reg.model) {
@@ -87,21 +80,7 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
   EvalTableMeta meta;
   meta.model_name = reg.model ? file_stem(reg.model_path) : "";
   meta.dataset = dataset;
-  meta.command = "cotreg eval " + dataset + " --table" + (reg.model ? " --model " + reg.model_path : std::string()) +
-                 " --matchers " + joined(matchers) + " --estimators " + joined(t.estimators) + (o.fpfh ? "" : " --no-fpfh") +
-                 (limit > 0 ? " --limit " + std::to_string(limit) : std::string()) +
-                 (reg.ot_override.empty() ? std::string() : " --ot-override '" + reg.ot_override + "'") +
-                 (o.fine_extraction == FineExtraction::kRowColUnion ? std::string() : " --fine-extraction " + reg.fine_extraction) +
-                 (o.fine_confidence == FineConfidence::kPatchMax ? std::string() : " --fine-confidence " + reg.fine_confidence) +
-                 (o.max_coarse > 0 ? " --max-coarse " + std::to_string(o.max_coarse) : std::string()) +
-                 (o.lgr.acceptance_radius != LgrOptions{}.acceptance_radius ? " --lgr-radius " + nlohmann::json(o.lgr.acceptance_radius).dump() : std::string()) +
-                 (o.lgr.local != LgrLocal::kFit ? std::string(" --lgr-local ") + lgr_local_name(o.lgr.local) : std::string()) +
-                 (o.rotation_group == RotationGroup::kNone
-                      ? std::string()
-                      : " --rotation-search " + reg.rotation_search + " --rotation-selection " +
-                            std::to_string(o.rotation_selection_samples) +
-                            (o.rotation_group == RotationGroup::kPlane ? " --rotation-spin " + nlohmann::json(o.rotation_spin_deg).dump()
-                                                                       : std::string()));
+  meta.command = command_line;
   const std::vector<EvalGroupSummary> groups = eval_table_summarise(records, o);
   nlohmann::json j = eval_table_json(groups, meta, o);
   const std::string md = eval_table_markdown(groups, meta, o);
@@ -157,9 +136,9 @@ Subcommand cli_add_eval(CLI::App& root) {
   app->add_flag("--no-fpfh", args->table.no_fpfh, "--table: leave out the FPFH row");
   app->add_flag("--fresh", args->table.fresh, "--table: start over instead of resuming from <out>/pairs.jsonl");
   args->reg.add_to(app);
-  return {app, [args]() {
+  return {app, [args](const std::string& command_line) {
             args->reg.finalize();
-            if (args->table.table) return run_table(args->dataset, args->out, args->limit, args->reg, args->table);
+            if (args->table.table) return run_table(args->dataset, args->out, args->limit, args->reg, args->table, command_line);
             const Dataset ds = dataset_open(args->dataset);
             std::size_t n = ds.pairs.size();
             if (args->limit > 0) n = std::min<std::size_t>(n, args->limit);

@@ -36,7 +36,7 @@ Subcommand cli_add_ransac(CLI::App& root) {
   app->add_option("--gt", args->gt, "ground-truth 4x4 text file");
   app->add_flag("--no-refit", args->no_refit, "skip the final refit on the inliers");
   app->add_flag("--json", args->json, "print a JSON summary as the last line");
-  return {app, [args]() {
+  return {app, [args](const std::string&) {
             RegisterCli threads_only;
             threads_only.threads = args->threads;
             threads_only.finalize();

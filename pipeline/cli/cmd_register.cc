@@ -22,7 +22,7 @@ Subcommand cli_add_register(CLI::App& root) {
   app->add_option("--save-corr", args->save_corr, "write the putative matches as a K x 6 float32 .npy [src xyz | tgt xyz]");
   app->add_flag("--json", args->json, "print a JSON summary as the last line");
   args->reg.add_to(app);
-  return {app, [args]() {
+  return {app, [args](const std::string&) {
             // Outputs are checked before the work (a registration can take minutes), inputs by their readers.
             if (!args->out.empty()) io_check_output_path(args->out, "--out");
             if (!args->save_corr.empty()) io_check_output_path(args->save_corr, "--save-corr");

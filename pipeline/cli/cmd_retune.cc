@@ -24,7 +24,7 @@ Subcommand cli_add_retune(CLI::App& root) {
                   "is not given (none = the paper's one pass)")
       ->check(CLI::IsMember({"none", "t12", "o24", "i60", "plane"}));
   app->add_option("--out", args->out, "output model file (written atomically)")->required();
-  return {app, [args]() {
+  return {app, [args](const std::string&) {
             COTREG_CHECK(!args->ot_override.empty() || !args->rotation_search.empty(),
                          "retune: nothing to change (give --ot-override and/or --rotation-search)");
             nlohmann::json j;  // null: no OT change

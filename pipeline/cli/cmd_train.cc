@@ -26,7 +26,7 @@ Subcommand cli_add_train(CLI::App& root) {
   app->add_option("--threads", args->threads, "OpenMP threads (0 = OMP_NUM_THREADS / all)")->capture_default_str();
   app->add_flag("--quiet", args->quiet, "no progress line");
   app->add_flag("--json", args->json, "print a JSON summary as the last line");
-  return {app, [args]() {
+  return {app, [args](const std::string&) {
             COTREG_CHECK(args->threads >= 0, "--threads must be >= 0");
 #ifdef COTREG_HAVE_OPENMP
             if (args->threads > 0) omp_set_num_threads(args->threads);

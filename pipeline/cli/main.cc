@@ -5,6 +5,7 @@
 #include "common/check.h"
 #include "common/malloc_tuning.h"
 #include "pipeline/cli/cli_common.h"
+#include "pipeline/io/file_util.h"
 
 namespace cotreg {
 Subcommand cli_add_register(CLI::App& root);
@@ -37,7 +38,7 @@ int main(int argc, char** argv) {
   for (const Subcommand& s : subs) {
     if (!s.app->parsed()) continue;
     try {
-      return s.run();
+      return s.run(io_command_line(argc, argv));
     } catch (const std::exception& e) {
       std::cerr << "cotreg " << s.app->get_name() << ": error: " << e.what() << "\n";
       return kExitError;

@@ -78,12 +78,6 @@ void eval_experiment_add_options(CLI::App& app, EvalExperimentArgs* a, EvalTable
   app.add_option("--seed", o->ransac.seed, "RANSAC seed")->capture_default_str();
 }
 
-std::string eval_experiment_command(int argc, char** argv) {
-  std::string s;
-  for (int k = 0; k < argc; ++k) s += (k ? " " : "") + std::string(argv[k]);
-  return s;
-}
-
 EvalExperimentRun eval_experiment_run(EvalExperimentArgs a, EvalTableOptions o,
                                       const std::string& command) {
   COTREG_CHECK(!a.name.empty(), "experiment: name must be set");

@@ -45,9 +45,6 @@ struct EvalExperimentRun {
 EvalExperimentRun eval_experiment_run(EvalExperimentArgs args, EvalTableOptions opts,
                                       const std::string& command);
 
-// argv joined with spaces (the command line to record).
-std::string eval_experiment_command(int argc, char** argv);
-
 // Writes and prints <out>/results.md: `title`, the command to regenerate, `figures` (Markdown),
 // then Table 1 and/or 2 (EvalTables). Returns 0, or 1 when a pair failed.
 int eval_experiment_report(const EvalExperimentRun& run, const std::string& title,

@@ -98,6 +98,22 @@ std::vector<std::string_view> io_split_tokens(std::string_view line, bool commas
   return toks;
 }
 
+std::string io_shell_quote(const std::string& s) {
+  if (!s.empty() && s.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_./=:,+") == std::string::npos)
+    return s;
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+std::string io_command_line(const std::vector<std::string>& argv) {
+  std::string s;
+  for (const std::string& a : argv) s += (s.empty() ? "" : " ") + io_shell_quote(a);
+  return s;
+}
+
+std::string io_command_line(int argc, char** argv) { return io_command_line(std::vector<std::string>(argv, argv + argc)); }
+
 std::string io_excerpt(std::string_view tok, std::size_t max) {
   static const char kHex[] = "0123456789abcdef";
   std::string out;

@@ -35,6 +35,13 @@ std::vector<std::string_view> io_split_tokens(std::string_view line, bool commas
 // not printable ASCII as \xNN (a corrupted header holds binary), and "..." if it was longer.
 std::string io_excerpt(std::string_view tok, std::size_t max);
 
+// `s` as one word for a POSIX shell: unchanged when it has only [A-Za-z0-9-_./=:,+], else in
+// single quotes (an embedded ' as '\''). io_command_line joins argv quoted that way, so the
+// recorded command can be pasted back: `--ot-override '{"fine_ot": {"tau": 0.05}}'` stays one word.
+std::string io_shell_quote(const std::string& s);
+std::string io_command_line(const std::vector<std::string>& argv);
+std::string io_command_line(int argc, char** argv);
+
 // Parses a finite double / an integer from the whole token; false if it is not one.
 bool io_parse_double(std::string_view tok, double* out);
 bool io_parse_int64(std::string_view tok, long long* out);

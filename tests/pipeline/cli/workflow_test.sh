@@ -123,8 +123,25 @@ if "$BIN" eval "$DATA/3dmatch" --table --limit 1 $V --model "$SRC/models/cotreg-
 fi
 grep -q "another configuration" "$WORK/table_ovr.err" || fail "eval --table, other OT settings: $(cat "$WORK/table_ovr.err")"
 "$BIN" eval "$DATA/3dmatch" --table --limit 1 $V --model "$SRC/models/cotreg-cpu-small-v1t.bin" --matchers cot \
-    --ot-override "$OVR" --fresh --threads 2 --out "$WORK/table" > /dev/null 2>&1 || fail "eval --table --fresh exited $?"
+    --ot-override "$OVR" --samples-list 5000,250 --seed 3 --fresh --threads 2 --out "$WORK/table" > /dev/null 2>&1 ||
+  fail "eval --table --fresh exited $?"
 grep -q '"eps":0.01' "$WORK/table/pairs.jsonl" || fail "eval --table --fresh: pairs.jsonl not rewritten with the new settings"
+# The command table.md / table.json record is the invocation, shell-quoted: the shell runs it back
+# (without --fresh) to the same configuration (it resumes) and the same table.
+/usr/bin/python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["meta"]["command"])' "$WORK/table/table.json" \
+    > "$WORK/table_cmd.txt"
+grep -qF -- "--ot-override '$OVR'" "$WORK/table_cmd.txt" || fail "eval --table: recorded command $(cat "$WORK/table_cmd.txt")"
+grep -qF -- "Command: \`$(cat "$WORK/table_cmd.txt")\`" "$WORK/table/table.md" || fail "eval --table: table.md lacks the command"
+mv "$WORK/table/table.json" "$WORK/table_fresh.json"  # the replay must write it again
+(sed 's/ --fresh//' "$WORK/table_cmd.txt"; echo) > "$WORK/table_cmd.sh"
+bash "$WORK/table_cmd.sh" > /dev/null 2>&1 || fail "eval --table: the recorded command exited $?: $(cat "$WORK/table_cmd.sh")"
+/usr/bin/python3 - "$WORK/table_fresh.json" "$WORK/table/table.json" <<'PY' || fail "eval --table: the recorded command gives another table"
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:])
+for t in (a, b): del t["meta"]["command"]
+assert a["meta"]["samples"] == [5000, 250] and a["meta"]["ransac"]["seed"] == 3, a["meta"]
+assert a == b
+PY
 # The summary counts what the pairs say: 0 -> 0 under a 1 m ground-truth shift registers to the
 # identity (KITTI success, RMSE 1 m: no RMSE success); 6 -> 0 with one RANSAC iteration gets no pose.
 # A pair whose cloud is missing is an error: recorded, the others go on, exit 1 (also with --table).

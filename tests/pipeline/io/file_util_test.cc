@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
+#include <cstdio>
 #include <filesystem>
 
 #include "common/check.h"
@@ -109,6 +110,35 @@ TEST(FileUtil, ReadFileReturnsTheBytesOrNamesThePath) {
   EXPECT_NE(error(dir.path).find(dir.path + ": is a directory"), std::string::npos);
   std::filesystem::create_directories(dir.file("cloud.ply"));  // a folder with a cloud's name
   EXPECT_NE(error(dir.file("cloud.ply")).find(dir.file("cloud.ply") + ": is a directory"), std::string::npos);
+}
+
+TEST(FileUtil, ShellQuoteKeepsPlainWordsAndQuotesTheRest) {
+  EXPECT_EQ(io_shell_quote("--samples-list"), "--samples-list");
+  EXPECT_EQ(io_shell_quote("/data/3dmatch/pairs.txt"), "/data/3dmatch/pairs.txt");
+  EXPECT_EQ(io_shell_quote("5000,250"), "5000,250");
+  EXPECT_EQ(io_shell_quote(""), "''");
+  EXPECT_EQ(io_shell_quote("a b"), "'a b'");
+  EXPECT_EQ(io_shell_quote("it's"), "'it'\\''s'");
+  EXPECT_EQ(io_shell_quote("$HOME"), "'$HOME'");
+  char a0[] = "cotreg", a1[] = "--ot-override", a2[] = R"({"fine_ot": {"tau": 0.05}})";
+  char* argv[] = {a0, a1, a2};
+  EXPECT_EQ(io_command_line(3, argv), R"(cotreg --ot-override '{"fine_ot": {"tau": 0.05}}')");
+  EXPECT_EQ(io_command_line(std::vector<std::string>{}), "");
+}
+
+// The shell reads a recorded command line back into the same words.
+TEST(FileUtil, CommandLineIsReadBackByTheShellAsTheSameWords) {
+  const std::vector<std::string> words = {"printf", "%s|", "plain", "two words", "it's", "$HOME", "*", "", "a\"b\\c",
+                                          R"({"coarse_ot": {"eps": 0.01}})", "semi;colon", "tab\there"};
+  FILE* p = ::popen(io_command_line(words).c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string out;
+  char buf[256];
+  for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, p)) > 0;) out.append(buf, n);
+  ASSERT_EQ(::pclose(p), 0);
+  std::string want;
+  for (std::size_t k = 2; k < words.size(); ++k) want += words[k] + "|";
+  EXPECT_EQ(out, want);
 }
 
 }  // namespace
