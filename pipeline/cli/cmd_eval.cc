@@ -22,8 +22,8 @@ std::string short_name(const std::string& p) {
   return k == std::string::npos ? p : p.substr(k + 1);
 }
 
-std::string markdown_table(const std::vector<PairReport>& reports, const nlohmann::json& summary) {
-  std::string md = "| # | source | target | status | RRE (deg) | RTE (m) | RMSE (m) | IR@10cm | RR e^2 | success (RMSE<0.2) | time (s) |\n"
+std::string markdown_table(const std::vector<PairReport>& reports, const nlohmann::json& summary, const std::string& command) {
+  std::string md = "Command: `" + command + "`\n\n| # | source | target | status | RRE (deg) | RTE (m) | RMSE (m) | IR@10cm | RR e^2 | success (RMSE<0.2) | time (s) |\n"
                    "|---|---|---|---|---|---|---|---|---|---|---|\n";
   char buf[512];
   for (std::size_t i = 0; i < reports.size(); ++i) {
@@ -192,10 +192,10 @@ Subcommand cli_add_eval(CLI::App& root) {
               summary["rr_succeeded"] = rr.succeeded;
               summary["fmr"] = fmr.mean_over_scenes;
             }
-            nlohmann::json all = {{"summary", summary}, {"pairs", nlohmann::json::array()}};
+            nlohmann::json all = {{"command", command_line}, {"summary", summary}, {"pairs", nlohmann::json::array()}};
             for (const auto& r : reports) all["pairs"].push_back(cli_report_json(r));
             io_write_file_atomic(args->out + "/results.json", all.dump(1) + "\n");
-            io_write_file_atomic(args->out + "/results.md", markdown_table(reports, summary));
+            io_write_file_atomic(args->out + "/results.md", markdown_table(reports, summary, command_line));
             std::cout << "wrote " << args->out << "/results.json and results.md\n";
             std::printf("%zu pairs: %d registered, %d with RMSE < 0.2 m (of %d with ground truth), %d errors\n", n, ok, succ_rmse, with_gt, errors);
             if (summary.contains("rr_official"))

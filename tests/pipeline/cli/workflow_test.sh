@@ -86,6 +86,11 @@ done
 for f in results.json results.md; do
   [ -s "$WORK/eval_ds/$f" ] || fail "eval: no $f"
 done
+# Both record the invocation, shell-quoted.
+CMD="$BIN eval $DATA/3dmatch --limit 2 $V --threads 2 --json --out $WORK/eval_ds --save-corr-dir $WORK/eval_corr"
+grep -qF "Command: \`$CMD\`" "$WORK/eval_ds/results.md" || fail "eval: results.md does not record the command"
+/usr/bin/python3 -c 'import json, sys; sys.exit(json.load(open(sys.argv[1]))["command"] != sys.argv[2])' "$WORK/eval_ds/results.json" "$CMD" \
+    || fail "eval: results.json does not record the command"
 # A 3DMatch dataset's summary has the official recall (gt.info) and FMR.
 /usr/bin/python3 -c 'import json, sys; s = json.loads(open(sys.argv[1]).read().splitlines()[-1]); sys.exit(not ("rr_official" in s and "fmr" in s and s["rr_counted"] >= 1))' \
     "$WORK/eval_ds.txt" || fail "eval (dataset): no official recall in the summary: $(tail -1 "$WORK/eval_ds.txt")"
