@@ -26,8 +26,7 @@ int run_main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
-  const EvalExperimentRun run =
-      eval_experiment_run(args, opts, io_command_line(argc, argv));
+  const EvalExperimentRun run = eval_experiment_run(args, opts, io_command_line(argc, argv));
   const EstimatorFigures f = estimators_figures(run.opts, run.meta, run.groups);
   if (f.any) {
     if (!f.rr.series.empty()) plot_write_png(f.rr, run.args.out + "/rr_by_estimator.png");

@@ -29,8 +29,7 @@ int run_main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   }
-  const EvalExperimentRun run =
-      eval_experiment_run(args, opts, io_command_line(argc, argv));
+  const EvalExperimentRun run = eval_experiment_run(args, opts, io_command_line(argc, argv));
   std::string figures;
   for (const auto& g : run.groups) {
     if (g.group == "errors" || g.with_gt == 0) continue;
