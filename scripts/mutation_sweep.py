@@ -43,6 +43,7 @@ def run_tests(m):
 def failed_tests(r):
     """The names of the failed tests in a gtest binary's or ctest's output."""
     names = [l.split("]", 1)[1].split()[0].rstrip(",") for l in r.stdout.splitlines() if l.startswith("[  FAILED  ]")]
+    names = [n for n in names if not n.isdigit()]  # "[  FAILED  ] 1 test, listed below:" (ctest prints the whole gtest output)
     names += [l.split(" - ", 1)[1].split()[0] for l in r.stdout.splitlines()
               if " - " in l and l.strip().split(" ", 1)[0].isdigit() and l.rstrip().endswith(")")]
     return list(dict.fromkeys(names))

@@ -5,6 +5,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <filesystem>
 #include <string>
 
 #include "../test_util.h"
@@ -428,6 +429,26 @@ TEST(EvalTable, CellsScoreTheirTopNAndAnInfoRecordMeansTheOfficialRule) {
   const EvalEstimate& by_info = official.methods[0].cells[0].estimates[0];
   EXPECT_NEAR(by_info.error2, 0.09, 1e-9);
   EXPECT_FALSE(by_info.success);
+}
+
+// Runs a block with another working directory, restored also when an assertion ends the test.
+struct InDirectory {
+  std::filesystem::path old = std::filesystem::current_path();
+  explicit InDirectory(const std::string& dir) { std::filesystem::current_path(dir); }
+  ~InDirectory() { std::filesystem::current_path(old); }
+};
+
+TEST(EvalTable, ShippedModelIsTheLastCotregBinByNameHereThenInTheSourceTree) {
+  const test::TempDir here("shipped_here"), empty("shipped_empty");
+  std::filesystem::create_directories(here.file("models"));
+  for (const char* n : {"cotreg-cpu-small-v10.bin", "cotreg-cpu-small-v9.bin", "cotreg-a.bin", "other-z.bin", "cotreg-zz.txt"})
+    io_write_file_atomic(here.file("models/") + n, "x");
+  {
+    const InDirectory cd(here.path);
+    EXPECT_EQ(eval_find_shipped_model(), "models/cotreg-cpu-small-v9.bin");  // name order: v9 after v10
+  }
+  const InDirectory cd(empty.path);  // no ./models: the source tree's, the documented default
+  EXPECT_EQ(eval_find_shipped_model(), std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-wide-v2ts.bin");
 }
 
 TEST(EvalTable, OptionsAreValidated) {

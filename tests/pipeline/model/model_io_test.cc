@@ -43,6 +43,31 @@ TEST(ModelIo, RetuneStoresTheOtOverrideAndKeepsTheWeights) {
 
 // Loading skips the kernel disposition (KernelInit::kForRestore) and still holds every saved
 // tensor bit for bit: the kernel points come from the file, not from a new draw.
+// A checkpoint that cannot rebuild its model: the error names the file and what is wrong.
+TEST(ModelIo, ACheckpointWithABadConfigOrAMissingTensorIsNamed) {
+  const CotregModel model = cotreg_model_make(test::tiny_cotreg_config());
+  const std::string config = cotreg_config_to_json(model.config).dump();
+  const auto error = [](const nn::Checkpoint& ckpt) {
+    try {
+      cotreg_model_from_checkpoint(ckpt, "m.bin");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  nn::Checkpoint ok = nn::checkpoint_capture(cotreg_model_state(model), nullptr, 0, 0, config, "");
+  EXPECT_EQ(error(ok), "no error");
+  nn::Checkpoint not_json = ok;
+  not_json.config = config.substr(0, config.size() / 2);
+  EXPECT_EQ(error(not_json).rfind("m.bin: the stored model config is not valid JSON", 0), 0u) << error(not_json);
+  nn::Checkpoint missing = ok;
+  const std::string dropped = missing.params.back().name;
+  missing.params.pop_back();
+  const std::string e = error(missing);
+  EXPECT_EQ(e.rfind("m.bin: ", 0), 0u) << e;
+  EXPECT_NE(e.find(dropped), std::string::npos) << e;
+}
+
 TEST(ModelIo, LoadRestoresEveryTensorWithoutDrawingKernelPoints) {
   const std::string path = test::temp_path("load_state.bin");
   const CotregModel model = cotreg_model_make(test::tiny_cotreg_config());

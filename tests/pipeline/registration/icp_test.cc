@@ -123,6 +123,9 @@ TEST(Icp, NeedsTargetNormalsAndReportsNoCorrespondences) {
   o.max_correspondence_distance = 0.01;
   const Eigen::Matrix4d far = transform_from_rt(Eigen::Matrix3d::Identity(), {10, 0, 0});
   EXPECT_EQ(icp_refine(src, tgt, far, o).status, IcpStatus::kNoCorrespondences);
+  EXPECT_STREQ(icp_status_name(IcpStatus::kNoCorrespondences), "no_correspondences");  // as the reports print it
+  EXPECT_STREQ(icp_status_name(IcpStatus::kConverged), "converged");
+  EXPECT_STREQ(icp_status_name(IcpStatus::kMaxIterations), "max_iterations");
   tgt.normals.resize(0, 3);
   EXPECT_THROW(icp_refine(src, tgt, Eigen::Matrix4d::Identity(), o), Error);
 }

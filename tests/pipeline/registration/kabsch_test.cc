@@ -62,6 +62,11 @@ TEST(Kabsch, StatusOnTooFewDegenerateAndBadInput) {
   nan(2, 1) = NAN;
   EXPECT_EQ(kabsch_solve(nan, nan).status, KabschStatus::kBadInput);
   EXPECT_EQ(kabsch_solve(test::random_points(5, 6), test::random_points(4, 6)).status, KabschStatus::kBadInput);
+  // The names the reports print (docs/decisions.md, "Kabsch").
+  EXPECT_STREQ(kabsch_status_name(KabschStatus::kOk), "ok");
+  EXPECT_STREQ(kabsch_status_name(KabschStatus::kTooFewPoints), "too_few_points");
+  EXPECT_STREQ(kabsch_status_name(KabschStatus::kDegenerate), "degenerate");
+  EXPECT_STREQ(kabsch_status_name(KabschStatus::kBadInput), "bad_input");
 }
 
 }  // namespace

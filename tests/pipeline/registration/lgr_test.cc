@@ -223,6 +223,10 @@ TEST(Lgr, TooFewCorrespondencesFail) {
   const Problem p = make_problem(1, 2, {0}, 0.0, 14);
   EXPECT_EQ(lgr_register(p.src, p.tgt, p.w, p.group).status, LgrStatus::kFailed);
   EXPECT_EQ(lgr_register(PointsF(0, 3), PointsF(0, 3), Eigen::VectorXd(0), {}).status, LgrStatus::kFailed);
+  // The names the reports print.
+  EXPECT_STREQ(lgr_status_name(LgrStatus::kOk), "ok");
+  EXPECT_STREQ(lgr_status_name(LgrStatus::kAllCorrespondences), "all_correspondences");
+  EXPECT_STREQ(lgr_status_name(LgrStatus::kFailed), "failed");
 }
 
 TEST(Lgr, TiesGoToTheLowerGroupIdAndResultsDoNotDependOnThreads) {

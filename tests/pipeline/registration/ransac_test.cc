@@ -99,6 +99,10 @@ TEST(Ransac, StatusWhenNothingCanBeFitted) {
   const RansacResult r = ransac_register(same, same, o);
   EXPECT_EQ(r.status, RansacStatus::kNoValidHypothesis);
   EXPECT_TRUE(r.T.isIdentity());
+  // The names the reports print.
+  EXPECT_STREQ(ransac_status_name(RansacStatus::kOk), "ok");
+  EXPECT_STREQ(ransac_status_name(RansacStatus::kTooFewCorrespondences), "too_few_correspondences");
+  EXPECT_STREQ(ransac_status_name(RansacStatus::kNoValidHypothesis), "no_valid_hypothesis");
   o.ransac_n = 2;
   EXPECT_THROW(ransac_register(s.src, s.tgt, o), Error);
 }

@@ -6,6 +6,9 @@
 #include "pipeline/io/pairs.h"
 #include "pipeline/io/ply.h"
 #include "pipeline/io/threedmatch.h"
+#include "pipeline/geometry/transform.h"
+#include "pipeline/registration/kabsch.h"
+#include "pipeline/registration/matching.h"
 #include "pipeline/metrics/metrics.h"
 #include "tests/omp_threads.h"
 #include "tests/pipeline/test_util.h"
@@ -32,6 +35,31 @@ TEST(RegisterPair, RegistersReal3DMatchPairAndIsThreadIndependent) {
   EXPECT_LT(metrics_rmse(src.points, a.T, e.T), 0.2);
   const auto info = gt_info_read(test::data_dir() + "/3dmatch/gt_subset/7-scenes-redkitchen/gt.info");
   EXPECT_LT(metrics_3dmatch_error2(a.T, e.T, info[0].info), k3DMatchRecallThreshold2);
+}
+
+// --estimator svd on the FPFH path: one Kabsch fit on every match, no RANSAC. The target is the
+// source moved by two voxels along x, so the voxel grid and the features move with it and the
+// matches are (nearly all) exact: the fit recovers the shift.
+TEST(RegisterPair, SvdEstimatorFitsEveryFpfhMatchWithoutRansac) {
+  const PointCloud src = ply_read(test::data_dir() + "/3dmatch/fragments/7-scenes-redkitchen/cloud_bin_0.ds025.ply");
+  Eigen::Matrix4d shift = Eigen::Matrix4d::Identity();
+  shift(0, 3) = 0.1;
+  const PointCloud tgt = transform_cloud(shift, src);
+  RegisterOptions o;
+  o.voxel = 0.05;
+  o.estimator = Estimator::kSvd;
+  const RegisterResult r = register_pair(src, tgt, o);
+  ASSERT_TRUE(r.ok) << r.status;
+  EXPECT_EQ(r.status, "ok");
+  EXPECT_EQ(r.ransac.iterations, 0);  // RANSAC did not run
+  EXPECT_EQ(r.T, r.svd.T);
+  EXPECT_LT(metrics_rre_deg(r.T, shift), 0.5);
+  EXPECT_LT(metrics_rte(r.T, shift), 0.01);
+  // Exactly the unweighted Kabsch fit of the matched points.
+  PointsF cs, ct;
+  correspondences_points(r.src.down.points, r.tgt.down.points, r.matches.corr, &cs, &ct);
+  ASSERT_GT(cs.rows(), 100);
+  EXPECT_EQ(r.T, kabsch_solve(cs, ct).T);
 }
 
 TEST(Estimator, NamesRoundTripAndUnknownNamesAreRefused) {

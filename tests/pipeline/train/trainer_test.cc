@@ -113,6 +113,27 @@ TEST(Trainer, ConfigJsonRoundTripAndErrors) {
   bad = j;
   bad["validation"] = {{"every_epochs", -1e300}};
   EXPECT_NE(message(bad).find("key 'validation.every_epochs' must be an integer"), std::string::npos) << message(bad);
+  // crop.split: "any" (the default) or "horizontal", which round-trips; anything else is named.
+  nlohmann::json split = j;
+  split["crop"]["split"] = "horizontal";
+  const TrainConfig h = train_config_from_json(split, "split.json");
+  EXPECT_EQ(h.crop.split, CropSplit::kHorizontal);
+  EXPECT_EQ(train_config_to_json(h)["crop"]["split"], "horizontal");
+  split["crop"].erase("split");
+  EXPECT_EQ(train_config_from_json(split, "split.json").crop.split, CropSplit::kAnyDirection);
+  split["crop"]["split"] = "vertical";
+  EXPECT_NE(message(split).find("crop.split must be \"any\" or \"horizontal\", got \"vertical\""), std::string::npos)
+      << message(split);
+  // A config file that is not JSON is named.
+  const std::string file = temp_dir("notjson") + ".json";
+  io_write_file_atomic(file, "{\"lr\": 5e-4,");
+  try {
+    train_config_read(file);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(file + ": not valid JSON"), std::string::npos) << e.what();
+  }
+  fs::remove(file);
 }
 
 TEST(Trainer, APosedCloudBeyondTheVoxelGridIsNamed) {
@@ -600,7 +621,11 @@ TEST(Trainer, ValidationEachEpochLeavesTrainingUnchanged) {
   const std::string cloud = std::string(COTREG_DATA_DIR) + "/single_scans_unposed/sunrgbd_000017_view.ply";
   const std::string list = temp_dir("list") + ".txt";
   io_write_file_atomic(list, cloud + " " + cloud + " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n");
-  with.validation.dataset = list;
+  // A relative dataset path is read from data_dir, not from the cwd: the list's path from there,
+  // through data_dir's 3dmatch/ folder so that no cwd but data_dir resolves it (a "../" run from
+  // a shallower cwd would otherwise stop at / and still reach /tmp).
+  with.validation.dataset = "3dmatch/../" + fs::relative(list, with.data_dir).string();
+  ASSERT_FALSE(fs::path(with.validation.dataset).is_absolute());
   TrainRunOptions ov = o;
   ov.out_dir = temp_dir("val");
   const TrainResult b = train_run(with, ov);
