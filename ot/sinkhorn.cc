@@ -239,20 +239,19 @@ int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log
   Vec<T> lse_u(N), lse_v(M), new_u(N), new_v(M);
   Mat<T> log_Kt;  // u half-steps of the screened path reduce over its columns
   ScreenedLse<T> su, sv;
-  bool screened = false;
   FusedDense<T> fused;
-  bool use_fused = true;  // until the screened lists turn out sparse or a fused sum underflows
+  // The fused dense path until a fused sum underflows; decided once, before the first half-step:
+  // the screened lists of the first u half-step tell whether the kernel is dense.
+  bool use_fused = false;
+  if (max_iter > 0) {
+    transpose_into(log_K, log_Kt);
+    screened_lse_reset(su, log_Kt);
+    screened_lse_reset(sv, log_K);
+    use_fused = screened_lse_dense(su, log_v);
+  }
   T change = std::numeric_limits<T>::infinity();
   int it = 0;
   while (it < max_iter) {
-    if (use_fused && it == 0) {
-      // Decide once: the screened lists of the first u half-step tell whether the kernel is dense.
-      transpose_into(log_K, log_Kt);
-      screened_lse_reset(su, log_Kt);
-      screened_lse_reset(sv, log_K);
-      screened = true;
-      use_fused = screened_lse_dense(su, log_v);
-    }
     bool done = false;
     if (use_fused) {
       done = fused_iteration(fused, log_Kt, log_a, log_b, rho, log_u, log_v, new_u, new_v);
@@ -262,12 +261,6 @@ int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log
       }
     }
     if (!done) {
-      if (!screened) {
-        transpose_into(log_K, log_Kt);
-        screened_lse_reset(su, log_Kt);
-        screened_lse_reset(sv, log_K);
-        screened = true;
-      }
       screened_lse(su, log_v, lse_u);
       half_step(log_a, lse_u, rho, new_u);
       screened_lse(sv, new_u, lse_v);
