@@ -114,6 +114,36 @@ TEST(Pcd, CountedFieldBeforeTheCoordinatesIsSkippedWhole) {
   EXPECT_EQ(ca.points(0, 2), 3.f);
 }
 
+// Integer fields of 1 and 8 bytes, signed and unsigned, as coordinates; no POINTS line: the
+// count is WIDTH x HEIGHT.
+TEST(Pcd, IntegerCoordinatesOfOneAndEightBytesAndNoPointsLine) {
+  std::string s = "VERSION 0.7\nFIELDS x y z w\nSIZE 1 8 8 1\nTYPE I U I U\nCOUNT 1 1 1 1\nWIDTH 1\nHEIGHT 2\nDATA binary\n";
+  for (const int8_t x : {int8_t(-7), int8_t(100)}) {
+    const uint64_t y = x < 0 ? (uint64_t(1) << 40) : 3;
+    const int64_t z = x < 0 ? -(int64_t(1) << 33) : -2;
+    const uint8_t w = 255;
+    s.append(reinterpret_cast<const char*>(&x), 1);
+    s.append(reinterpret_cast<const char*>(&y), 8);
+    s.append(reinterpret_cast<const char*>(&z), 8);
+    s.append(reinterpret_cast<const char*>(&w), 1);
+  }
+  const PointCloud c = pcd_parse(s, "ints.pcd");
+  ASSERT_EQ(c.size(), 2);
+  EXPECT_EQ(c.points(0, 0), -7.0f);
+  EXPECT_EQ(c.points(0, 1), 1099511627776.0f);  // 2^40
+  EXPECT_EQ(c.points(0, 2), -8589934592.0f);    // -2^33
+  EXPECT_EQ(c.points(1, 0), 100.0f);
+  EXPECT_EQ(c.points(1, 1), 3.0f);
+  EXPECT_EQ(c.points(1, 2), -2.0f);
+  // Neither POINTS nor WIDTH: named.
+  try {
+    pcd_parse("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nDATA ascii\n", "nocount.pcd");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("nocount.pcd: header has neither POINTS nor WIDTH"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Pcd, HeaderAndBodyDisagreementsAreErrorsNamingTheFile) {
   auto expect_error = [](const std::string& text, const char* what) {
     try {
