@@ -5,7 +5,8 @@ Each mutation in MUTATIONS (default scripts/mutations.json) replaces one exact s
 occur exactly once) in one source file, rebuilds one target in BUILD (default build/), runs its
 tests, and puts the file back, also on error or Ctrl-C. The tests: the target's gtest binary
 (optionally with a gtest "filter"), or, for an entry with "ctest": REGEX, the ctest tests that
-match it (the CLI's script tests; "target" is then what they run, e.g. cotreg).
+match it (the CLI's script tests; "target" is then what they run, e.g. cotreg; every target an
+earlier mutation was built into is rebuilt too, with this mutation, as the regex may run it).
 A mutation is "killed" when the build or a test fails, "SURVIVED" when every test passes: then
 no test checks that behaviour. Prints one line per mutation and exits 1 if any survived. First
 each (binary, filter) is run on the unmutated sources: if one fails, it stops with exit 2.
@@ -71,7 +72,11 @@ for m in muts:
     try:
         with open(path, "w") as f:
             f.write(src.replace(m["old"], m["new"]))
-        b = subprocess.run(["make", "-C", a.build, m["target"], "-j" + a.jobs], capture_output=True, text=True,
+        # A ctest regex may also run gtest binaries an earlier mutation was built into (their source
+        # is back, the binary is not until rebuilt): rebuild every target built so far, with this
+        # mutation, so that no stale binary fails in its place.
+        build = sorted(targets) if m.get("ctest") else [m["target"]]
+        b = subprocess.run(["make", "-C", a.build, *build, "-j" + a.jobs], capture_output=True, text=True,
                            errors="replace")
         if b.returncode != 0:
             verdict = "killed (build fails)"
