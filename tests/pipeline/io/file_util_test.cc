@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "common/check.h"
+#include "tests/error_message.h"
 #include "tests/temp_dir.h"
 
 namespace cotreg {
@@ -98,14 +99,7 @@ TEST(FileUtil, ReadFileReturnsTheBytesOrNamesThePath) {
   EXPECT_EQ(io_read_file(dir.file("a.bin")), std::string("ab\0c", 4));
   io_write_file_atomic(dir.file("empty.bin"), "");
   EXPECT_EQ(io_read_file(dir.file("empty.bin")), "");
-  auto error = [](const std::string& path) {
-    try {
-      io_read_file(path);
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string();
-  };
+  auto error = [](const std::string& path) { return test::error_message([&] { io_read_file(path); }); };
   EXPECT_NE(error(dir.file("missing.bin")).find(dir.file("missing.bin") + ": cannot open"), std::string::npos);
   EXPECT_NE(error(dir.path).find(dir.path + ": is a directory"), std::string::npos);
   std::filesystem::create_directories(dir.file("cloud.ply"));  // a folder with a cloud's name

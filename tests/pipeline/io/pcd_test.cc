@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "common/check.h"
+#include "tests/error_message.h"
 
 namespace cotreg {
 namespace {
@@ -136,12 +137,8 @@ TEST(Pcd, IntegerCoordinatesOfOneAndEightBytesAndNoPointsLine) {
   EXPECT_EQ(c.points(1, 1), 3.0f);
   EXPECT_EQ(c.points(1, 2), -2.0f);
   // Neither POINTS nor WIDTH: named.
-  try {
-    pcd_parse("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nDATA ascii\n", "nocount.pcd");
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("nocount.pcd: header has neither POINTS nor WIDTH"), std::string::npos) << e.what();
-  }
+  const std::string e = test::error_message([] { pcd_parse("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nDATA ascii\n", "nocount.pcd"); });
+  EXPECT_NE(e.find("nocount.pcd: header has neither POINTS nor WIDTH"), std::string::npos) << e;
 }
 
 TEST(Pcd, HeaderAndBodyDisagreementsAreErrorsNamingTheFile) {

@@ -8,6 +8,7 @@
 #include "../test_util.h"
 #include "common/check.h"
 #include "pipeline/model/config_json.h"
+#include "tests/error_message.h"
 #include "tests/pipeline/model/tiny_config.h"
 
 namespace cotreg {
@@ -41,22 +42,15 @@ TEST(ModelIo, RetuneStoresTheOtOverrideAndKeepsTheWeights) {
   std::remove(in.c_str());
 }
 
-// Loading skips the kernel disposition (KernelInit::kForRestore) and still holds every saved
-// tensor bit for bit: the kernel points come from the file, not from a new draw.
 // A checkpoint that cannot rebuild its model: the error names the file and what is wrong.
 TEST(ModelIo, ACheckpointWithABadConfigOrAMissingTensorIsNamed) {
   const CotregModel model = cotreg_model_make(test::tiny_cotreg_config());
   const std::string config = cotreg_config_to_json(model.config).dump();
   const auto error = [](const nn::Checkpoint& ckpt) {
-    try {
-      cotreg_model_from_checkpoint(ckpt, "m.bin");
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
+    return test::error_message([&] { cotreg_model_from_checkpoint(ckpt, "m.bin"); });
   };
   nn::Checkpoint ok = nn::checkpoint_capture(cotreg_model_state(model), nullptr, 0, 0, config, "");
-  EXPECT_EQ(error(ok), "no error");
+  EXPECT_EQ(error(ok), "");
   nn::Checkpoint not_json = ok;
   not_json.config = config.substr(0, config.size() / 2);
   EXPECT_EQ(error(not_json).rfind("m.bin: the stored model config is not valid JSON", 0), 0u) << error(not_json);
@@ -68,6 +62,8 @@ TEST(ModelIo, ACheckpointWithABadConfigOrAMissingTensorIsNamed) {
   EXPECT_NE(e.find(dropped), std::string::npos) << e;
 }
 
+// Loading skips the kernel disposition (KernelInit::kForRestore) and still holds every saved
+// tensor bit for bit: the kernel points come from the file, not from a new draw.
 TEST(ModelIo, LoadRestoresEveryTensorWithoutDrawingKernelPoints) {
   const std::string path = test::temp_path("load_state.bin");
   const CotregModel model = cotreg_model_make(test::tiny_cotreg_config());

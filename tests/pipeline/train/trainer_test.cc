@@ -13,6 +13,7 @@
 #include "pipeline/io/ply.h"
 #include "pipeline/model/model_io.h"
 #include "tests/omp_threads.h"
+#include "tests/error_message.h"
 #include "tests/temp_dir.h"
 
 namespace cotreg {
@@ -94,12 +95,7 @@ TEST(Trainer, ConfigJsonRoundTripAndErrors) {
   EXPECT_THROW(train_config_from_json(bad, "preset.json"), Error);
   // Nested keys are named with their object; integers are not truncated.
   const auto message = [](const nlohmann::json& k) {
-    try {
-      train_config_from_json(k, "k.json");
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
+    return test::error_message([&] { train_config_from_json(k, "k.json"); });
   };
   bad = j;
   bad["crop"] = {{"overlap_min", "x"}};
@@ -127,12 +123,8 @@ TEST(Trainer, ConfigJsonRoundTripAndErrors) {
   // A config file that is not JSON is named.
   const std::string file = temp_dir("notjson") + ".json";
   io_write_file_atomic(file, "{\"lr\": 5e-4,");
-  try {
-    train_config_read(file);
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find(file + ": not valid JSON"), std::string::npos) << e.what();
-  }
+  const std::string e = test::error_message([&] { train_config_read(file); });
+  EXPECT_NE(e.find(file + ": not valid JSON"), std::string::npos) << e;
   fs::remove(file);
 }
 
