@@ -8,6 +8,7 @@
 
 #include "autograd/ops.h"
 #include "common/check.h"
+#include "common/parallel.h"
 #include "common/rng.h"
 #include "nn/init.h"
 #include "ot/costs.h"
@@ -404,25 +405,25 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
   const MatD Fall = to_mat(f.point_feats, 0, f.n_src + f.n_tgt);
   std::vector<std::vector<FineHit>> hits(out.coarse.size());
   const ot::CoupledOtOptions fine_opts = ot_options(c, c.fine_ot, pointwise_only);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int64_t m = 0; m < static_cast<int64_t>(out.coarse.size()); ++m) {
+  // One patch pair per item, in parallel; an error names its pair (the first pair's is rethrown).
+  const auto fine_pair = [&](long m) {
     const CoarseMatch& cm = out.coarse[m];
     const std::vector<int32_t> P = patch_truncate(ps.members[cm.i], prob.data(), c.patch_k);
     const std::vector<int32_t> Q = patch_truncate(pt.members[cm.j], prob.data() + f.n_src, c.patch_k);
-    if (P.empty() || Q.empty()) continue;
+    if (P.empty() || Q.empty()) return;
     std::vector<int32_t> Qall(Q.size());
     for (size_t k = 0; k < Q.size(); ++k) Qall[k] = static_cast<int32_t>(Q[k] + f.n_src);
     const MatD Fi = gather_rows(Fall, P), Fj = gather_rows(Fall, Qall);
     if (!fine_ot) {
       for (const auto& e : ot::extract_mutual(neg_sq_feature_distance(Fi, Fj)))
         hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(e.score) * cm.score), static_cast<int32_t>(m)});
-      continue;
+      return;
     }
     const ot::CoupledOtResult<double> r = ot::coupled_ot<double>(
         ot::cost_feature(Fi, Fj), ot::cost_structure(coords_of(f.src_points, P), Fi, c.lambda),
         ot::cost_structure(coords_of(f.tgt_points, Q), Fj, c.lambda), marginal(c, prob, P, 0),
         marginal(c, prob, Q, f.n_src), fine_opts);
-    if (r.status != ot::CoupledStatus::Ok) continue;
+    if (r.status != ot::CoupledStatus::Ok) return;
     const double mx = r.log_plan.maxCoeff();
     // kDual: log of the row and column sums of G (log-sum-exp, shifted by the max).
     Eigen::VectorXd lse_row, lse_col;
@@ -445,7 +446,15 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
       add(ot::extract_row_argmax(r.log_plan));
       add(ot::extract_col_argmax(r.log_plan));
     }
-  }
+  };
+  parallel_for_dynamic(static_cast<long>(out.coarse.size()), true, [&](long m) {
+    try {
+      fine_pair(m);
+    } catch (const Error& e) {
+      throw Error("cotreg_match: fine level, patch pair " + std::to_string(m) + " (superpoints " +
+                  std::to_string(out.coarse[m].i) + " and " + std::to_string(out.coarse[m].j) + "): " + e.what());
+    }
+  });
   // Merge, one entry per point pair. Patches partition the points and coarse matches are
   // mutual, so a point pair belongs to one patch pair only; it is found twice only as both its
   // row's and its column's argmax of that plan, with the same confidence.

@@ -66,6 +66,15 @@ RegisterResult register_learned(const CotregModel& model, const PointCloud& sour
   res.src.down = with_context("the source cloud", [&] { return register_learned_voxelise(model, source); });
   res.tgt.down = with_context("the target cloud", [&] { return register_learned_voxelise(model, target); });
   res.src.t_downsample = res.tgt.t_downsample = 0.5 * (now_s() - t0);
+  // No pose from fewer than 3 points (e.g. a scan inside one voxel of the model's grid), and the
+  // network's instance norms would see a single point there: no forward pass, no pose.
+  if (res.src.down.size() < 3 || res.tgt.down.size() < 3) {
+    res.status = "too_few_points";
+    res.t_total = now_s() - t0;
+    if (t_model) *t_model = 0;
+    if (hypothesis) *hypothesis = -1;
+    return res;
+  }
 
   const double t1 = now_s();
   RotationSearchResult search = cotreg_match_rotation_search(model, res.src.down.points, res.tgt.down.points,

@@ -55,6 +55,8 @@ void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& we
 
 // Timings: t_total = model (forward + matching, and the selection RANSACs of a rotation search) +
 // estimate (+ t_icp when refining). `hypothesis` (may be null) receives the rotation search's chosen hypothesis.
+// A cloud with fewer than 3 points on the model's first grid gives status "too_few_points" (not ok,
+// no forward pass; hypothesis -1).
 RegisterResult register_learned(const CotregModel& model, const PointCloud& source, const PointCloud& target,
                                 const LearnedRegisterOptions& opts, double* t_model = nullptr,
                                 int* hypothesis = nullptr);

@@ -4,10 +4,10 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
-#include <exception>
 
 #include "autograd/tape.h"
 #include "common/check.h"
+#include "common/parallel.h"
 #include "pipeline/geometry/normals.h"
 
 #ifdef COTREG_HAVE_OPENMP
@@ -239,7 +239,6 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
   const size_t H = rotations.size();
   std::vector<Outcome> best(matchers.size());
   std::vector<double> forward_s(H, 0), match_s(H * matchers.size(), 0), select_s(H * matchers.size(), 0);
-  std::vector<std::exception_ptr> errors(H);
   const auto beats = [](const Outcome& a, const Outcome& b) {
     return b.k < 0 || a.score > b.score || (a.score == b.score && a.k < b.k);
   };
@@ -285,19 +284,12 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
     }
   };
   const double wall0 = now_s();
+  bool parallel = false;
 #ifdef COTREG_HAVE_OPENMP
-  const bool parallel = search && omp_get_max_threads() > 1 && !omp_in_parallel();
-#pragma omp parallel for schedule(dynamic, 1) if (parallel)
+  parallel = search && omp_get_max_threads() > 1 && !omp_in_parallel();
 #endif
-  for (long k = 0; k < static_cast<long>(H); ++k) {
-    try {
-      run(static_cast<size_t>(k));
-    } catch (...) {
-      errors[static_cast<size_t>(k)] = std::current_exception();
-    }
-  }
-  for (const auto& e : errors)
-    if (e) std::rethrow_exception(e);  // the first hypothesis's error, as the serial loop
+  // The first hypothesis's error is rethrown, as the serial loop would stop at it.
+  parallel_for_dynamic(static_cast<long>(H), parallel, [&](long k) { run(static_cast<size_t>(k)); });
   const double wall = now_s() - wall0;
 
   // The phase times are summed over hypotheses; with hypotheses in parallel that sum exceeds

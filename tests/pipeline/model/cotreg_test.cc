@@ -17,6 +17,8 @@
 #include "ot/extract.h"
 #include "pipeline/model/patches.h"
 #include "pipeline/train/crop_pairs.h"
+#include "tests/error_message.h"
+#include "tests/omp_threads.h"
 #include "tests/pipeline/model/tiny_config.h"
 
 namespace cotreg {
@@ -168,6 +170,24 @@ TEST(Cotreg, MatchingIsDeterministicAndConfident) {
     if (k > 0) {
       EXPECT_LE(a.score[k], a.score[k - 1]);
     }
+  }
+}
+
+// An error inside the fine level's parallel loop over patch pairs leaves it as a cotreg::Error
+// naming the first failing pair, for 1 thread and 2 (an exception escaping an OpenMP region ends
+// the process): here every source descriptor is zeroed, which the fine OT cannot normalise.
+TEST(Cotreg, AFineLevelErrorNamesTheFirstFailingPatchPairForAnyThreadCount) {
+  TinyInference ti;
+  const CotregMatches ok = cotreg_match(ti.model, ti.f);
+  ASSERT_GT(ok.coarse.size(), 1u);
+  float* feats = ti.f.point_feats.data();
+  std::fill(feats, feats + ti.f.n_src * ti.f.point_feats.shape[1], 0.0f);
+  for (const int threads : {1, 2}) {
+    const test::OmpThreads t(threads);
+    const std::string msg = test::error_message([&] { cotreg_match(ti.model, ti.f); });
+    const std::string pair0 = "cotreg_match: fine level, patch pair 0 (superpoints " + std::to_string(ok.coarse[0].i) +
+                              " and " + std::to_string(ok.coarse[0].j) + "): cost_normalise_rows: feature row 0 is zero";
+    EXPECT_EQ(msg.rfind(pair0, 0), 0u) << threads << ": " << msg;
   }
 }
 

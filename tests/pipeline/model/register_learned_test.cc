@@ -12,6 +12,7 @@
 #include "pipeline/metrics/metrics.h"
 #include "pipeline/model/model_io.h"
 #include "pipeline/registration/icp.h"
+#include "tests/omp_threads.h"
 
 namespace cotreg {
 namespace {
@@ -163,6 +164,33 @@ TEST(RegisterLearned, CloudsOfFewerThanThreePointsAreRefusedNamingTheSide) {
                 std::string::npos)
           << e.what();
     }
+  }
+}
+
+// Enough input points, but one voxel of the model's grid after voxelising (a scan of many
+// copies of one point): no pose, status too_few_points, on either side and with the search (the
+// network would see one point, whose instance-normed descriptor is zero and cannot be
+// normalised for the fine OT: that aborted the process before, with 1 thread or 2).
+TEST(RegisterLearned, ACloudInsideOneVoxelGivesNoPoseWithoutRunningTheNetwork) {
+  const auto& p = shipped_model_on_pair_6_0();
+  PointCloud lump;
+  lump.points = p.source.points.topRows(100);
+  for (Eigen::Index r = 1; r < lump.points.rows(); ++r) lump.points.row(r) = lump.points.row(0);
+  const test::OmpThreads threads(2);
+  for (const bool src_side : {true, false}) {
+    LearnedRegisterOptions o;
+    o.rotation_search.group = src_side ? RotationGroup::kNone : RotationGroup::kPlane;
+    double t_model = -1;
+    int hypothesis = 7;
+    const RegisterResult r = register_learned(p.model, src_side ? lump : p.source, src_side ? p.target : lump, o,
+                                              &t_model, &hypothesis);
+    EXPECT_FALSE(r.ok);
+    EXPECT_EQ(r.status, "too_few_points");
+    EXPECT_EQ((src_side ? r.src : r.tgt).down.size(), 1);
+    EXPECT_GT((src_side ? r.tgt : r.src).down.size(), 1000);
+    EXPECT_TRUE(r.matches.corr.src.empty());
+    EXPECT_EQ(t_model, 0);
+    EXPECT_EQ(hypothesis, -1);
   }
 }
 

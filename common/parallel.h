@@ -1,0 +1,35 @@
+// parallel_for_dynamic: an OpenMP loop over independent items whose body may throw.
+#pragma once
+
+#include <exception>
+#include <vector>
+
+namespace cotreg {
+
+// fn(k) for k in [0, n): `#pragma omp parallel for schedule(dynamic, 1)` when `parallel` (and
+// OpenMP is built in), else a plain loop. An exception must not leave an OpenMP region (the
+// process would end in std::terminate, whatever the thread count), so each item's exception is
+// caught and, after the loop, the one of the smallest k is rethrown: the error the plain loop
+// stops at, for any thread count. Items after a failing one still run in the parallel loop.
+template <typename Fn>
+void parallel_for_dynamic(long n, bool parallel, Fn&& fn) {
+  if (!parallel) {
+    for (long k = 0; k < n; ++k) fn(k);
+    return;
+  }
+  std::vector<std::exception_ptr> errors(static_cast<size_t>(n > 0 ? n : 0));
+#ifdef COTREG_HAVE_OPENMP
+#pragma omp parallel for schedule(dynamic, 1)
+#endif
+  for (long k = 0; k < n; ++k) {
+    try {
+      fn(k);
+    } catch (...) {
+      errors[static_cast<size_t>(k)] = std::current_exception();
+    }
+  }
+  for (const std::exception_ptr& e : errors)
+    if (e) std::rethrow_exception(e);
+}
+
+}  // namespace cotreg
