@@ -177,13 +177,22 @@ EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& s
     so.selection_samples = opts.rotation_selection_samples;
     so.spin_deg = opts.rotation_spin_deg;
     so.ransac = opts.ransac;
-    RotationSearchResult search = cotreg_match_rotation_search(*model, s.points, t.points, mos, so, "eval");
-    inf.forward_s = now_s() - t0;
-    for (const auto& pm : search.per_matcher) inf.forward_s -= pm.match_s + pm.select_s;
-    for (size_t k = 0; k < opts.matchers.size(); ++k) {
-      EvalMethodInference mi = learned_method(*model, std::move(search.per_matcher[k]), opts.matchers[k], opts);
-      mi.record.model_s += inf.forward_s;
-      inf.methods.push_back(std::move(mi));
+    if (register_learned_too_few_points(s, t)) {  // no forward pass, no correspondences, no pose
+      for (Matcher m : opts.matchers) {
+        EvalMethodInference mi;
+        mi.record.method = eval_method_id(m);
+        mi.record.status = "too_few_points";
+        inf.methods.push_back(std::move(mi));
+      }
+    } else {
+      RotationSearchResult search = cotreg_match_rotation_search(*model, s.points, t.points, mos, so, "eval");
+      inf.forward_s = now_s() - t0;
+      for (const auto& pm : search.per_matcher) inf.forward_s -= pm.match_s + pm.select_s;
+      for (size_t k = 0; k < opts.matchers.size(); ++k) {
+        EvalMethodInference mi = learned_method(*model, std::move(search.per_matcher[k]), opts.matchers[k], opts);
+        mi.record.model_s += inf.forward_s;
+        inf.methods.push_back(std::move(mi));
+      }
     }
   }
   if (opts.fpfh) inf.methods.push_back(fpfh_method(source, target, opts));

@@ -31,6 +31,10 @@ PointCloud register_learned_voxelise(const CotregModel& model, const PointCloud&
   return out;
 }
 
+bool register_learned_too_few_points(const PointCloud& source_down, const PointCloud& target_down) {
+  return source_down.size() < 3 || target_down.size() < 3;
+}
+
 void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& weights,
                        const std::vector<int32_t>& groups, Estimator estimator, const EstimateOptions& opts,
                        RegisterResult* res) {
@@ -66,9 +70,7 @@ RegisterResult register_learned(const CotregModel& model, const PointCloud& sour
   res.src.down = with_context("the source cloud", [&] { return register_learned_voxelise(model, source); });
   res.tgt.down = with_context("the target cloud", [&] { return register_learned_voxelise(model, target); });
   res.src.t_downsample = res.tgt.t_downsample = 0.5 * (now_s() - t0);
-  // No pose from fewer than 3 points (e.g. a scan inside one voxel of the model's grid), and the
-  // network's instance norms would see a single point there: no forward pass, no pose.
-  if (res.src.down.size() < 3 || res.tgt.down.size() < 3) {
+  if (register_learned_too_few_points(res.src.down, res.tgt.down)) {  // e.g. a scan inside one voxel
     res.status = "too_few_points";
     res.t_total = now_s() - t0;
     if (t_model) *t_model = 0;

@@ -40,6 +40,11 @@ struct LearnedRegisterOptions {
 
 // The model's input: `cloud` on the model's first voxel grid (barycentres, normals dropped).
 PointCloud register_learned_voxelise(const CotregModel& model, const PointCloud& cloud);
+// True when either voxelised cloud has fewer than 3 points: no pose can come of it, and the
+// network's instance norms would see a single point (a zero descriptor the fine OT cannot
+// normalise). register_learned and `eval --table` then report status "too_few_points" without a
+// forward pass.
+bool register_learned_too_few_points(const PointCloud& source_down, const PointCloud& target_down);
 
 // The estimators' settings.
 struct EstimateOptions {
@@ -55,8 +60,7 @@ void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& we
 
 // Timings: t_total = model (forward + matching, and the selection RANSACs of a rotation search) +
 // estimate (+ t_icp when refining). `hypothesis` (may be null) receives the rotation search's chosen hypothesis.
-// A cloud with fewer than 3 points on the model's first grid gives status "too_few_points" (not ok,
-// no forward pass; hypothesis -1).
+// register_learned_too_few_points: status "too_few_points" (not ok, no forward pass; hypothesis -1).
 RegisterResult register_learned(const CotregModel& model, const PointCloud& source, const PointCloud& target,
                                 const LearnedRegisterOptions& opts, double* t_model = nullptr,
                                 int* hypothesis = nullptr);

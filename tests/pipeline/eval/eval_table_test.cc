@@ -147,6 +147,41 @@ TEST(EvalTable, CellsTakeTheMostConfidentCorrespondences) {
   EXPECT_TRUE(ref.T.isApprox(cot.record.cells[1].estimates[0].T, 1e-12));
 }
 
+// A source inside one voxel of the model's grid (100 copies of one point): the learned rows get
+// status too_few_points in every cell, no correspondences and no forward pass (as
+// register_learned; the network on one point against one point aborted the process before), the
+// FPFH row is still computed; with the target inside one voxel as well.
+TEST(EvalTable, ACloudInsideOneVoxelGivesTheLearnedRowsNoPose) {
+  const test::TempDir dir("eval_lump");
+  const Dataset ds = dataset_open(make_folder_with_gt(dir.path));
+  const PointCloud target = cloud_read(ds.pairs[0].target);
+  PointCloud lump;
+  lump.points = PointsF(100, 3);
+  for (Eigen::Index r = 0; r < 100; ++r) lump.points.row(r) = target.points.row(0);
+  for (const bool both : {false, true}) {
+    const EvalPairInference inf = eval_table_infer(&small_model(), lump, both ? lump : target, small_options());
+    ASSERT_EQ(inf.methods.size(), 3u);
+    EXPECT_EQ(inf.forward_s, 0.0);
+    for (const EvalMethodInference& m : inf.methods) {
+      const bool learned = m.record.method != kEvalMethodFpfh;
+      EXPECT_EQ(m.record.status, learned ? "too_few_points" : "ok") << m.record.method;
+      if (learned) {
+        EXPECT_EQ(m.record.n_corr, 0);
+      }
+      ASSERT_EQ(m.record.cells.size(), 2u);
+      for (const EvalCell& c : m.record.cells)
+        for (const EvalEstimate& est : c.estimates) {
+          EXPECT_FALSE(est.ok) << m.record.method;
+          if (learned) {
+            EXPECT_EQ(est.status, "too_few_points");
+          }
+        }
+    }
+    EXPECT_EQ(inf.methods[0].record.method, eval_method_id(Matcher::kCoupledOt));
+    EXPECT_EQ(inf.methods[1].record.method, eval_method_id(Matcher::kMutualNn));
+  }
+}
+
 TEST(EvalTable, InferenceIsIdenticalForOneAndTwoThreads) {
   const test::TempDir dir("eval_threads");
   const Dataset ds = dataset_open(make_folder_with_gt(dir.path));
