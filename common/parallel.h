@@ -1,6 +1,7 @@
 // parallel_for_dynamic: an OpenMP loop over independent items whose body may throw.
 #pragma once
 
+#include <atomic>
 #include <exception>
 #include <vector>
 
@@ -10,7 +11,8 @@ namespace cotreg {
 // OpenMP is built in), else a plain loop. An exception must not leave an OpenMP region (the
 // process would end in std::terminate, whatever the thread count), so each item's exception is
 // caught and, after the loop, the one of the smallest k is rethrown: the error the plain loop
-// stops at, for any thread count. Items after a failing one still run in the parallel loop.
+// stops at, for any thread count. Once item j has failed, items after j that have not started
+// are skipped (they cannot change which error comes out); items before j all run.
 template <typename Fn>
 void parallel_for_dynamic(long n, bool parallel, Fn&& fn) {
   if (!parallel) {
@@ -18,14 +20,19 @@ void parallel_for_dynamic(long n, bool parallel, Fn&& fn) {
     return;
   }
   std::vector<std::exception_ptr> errors(static_cast<size_t>(n > 0 ? n : 0));
+  std::atomic<long> first_failed(n);
 #ifdef COTREG_HAVE_OPENMP
 #pragma omp parallel for schedule(dynamic, 1)
 #endif
   for (long k = 0; k < n; ++k) {
+    if (k > first_failed.load(std::memory_order_relaxed)) continue;
     try {
       fn(k);
     } catch (...) {
       errors[static_cast<size_t>(k)] = std::current_exception();
+      long f = first_failed.load(std::memory_order_relaxed);
+      while (k < f && !first_failed.compare_exchange_weak(f, k, std::memory_order_relaxed)) {
+      }
     }
   }
   for (const std::exception_ptr& e : errors)

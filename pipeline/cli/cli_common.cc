@@ -216,6 +216,10 @@ nlohmann::json cli_report_json(const PairReport& r) {
   j["T"] = T;
   const RegisterResult& g = r.reg;
   j["n_points"] = {{"src_down", g.src.down.size()}, {"tgt_down", g.tgt.down.size()}};
+  if (g.src_superpoints > 0) {
+    j["n_points"]["src_superpoints"] = g.src_superpoints;
+    j["n_points"]["tgt_superpoints"] = g.tgt_superpoints;
+  }
   j["matches"] = {{"n", g.matches.corr.size()}, {"n_mutual", g.matches.num_mutual}, {"mutual_fell_back", g.matches.mutual_fell_back}};
   if (g.ransac.status == RansacStatus::kOk || g.ransac.iterations > 0)
     j["ransac"] = {{"iterations", g.ransac.iterations}, {"valid_hypotheses", g.ransac.valid_hypotheses},
@@ -243,9 +247,16 @@ void cli_print_report(const PairReport& r, std::ostream& os) {
   const RegisterResult& g = r.reg;
   char buf[512];
   os << "source " << r.source << "\ntarget " << r.target << "\n";
-  std::snprintf(buf, sizeof buf, "downsampled %lld / %lld points, %zu matches (%d mutual), status %s\n",
-                static_cast<long long>(g.src.down.size()), static_cast<long long>(g.tgt.down.size()), g.matches.corr.size(),
-                g.matches.num_mutual, r.status.c_str());
+  std::snprintf(buf, sizeof buf, "downsampled %lld / %lld points", static_cast<long long>(g.src.down.size()),
+                static_cast<long long>(g.tgt.down.size()));
+  os << buf;
+  if (g.src_superpoints > 0) {
+    std::snprintf(buf, sizeof buf, " (%lld / %lld superpoints)", static_cast<long long>(g.src_superpoints),
+                  static_cast<long long>(g.tgt_superpoints));
+    os << buf;
+  }
+  std::snprintf(buf, sizeof buf, ", %zu matches (%d mutual), status %s\n", g.matches.corr.size(), g.matches.num_mutual,
+                r.status.c_str());
   os << buf;
   if (g.ransac.iterations > 0) {
     std::snprintf(buf, sizeof buf, "RANSAC: %d iterations, %d valid hypotheses, %d inliers (%.2f %%), inlier RMSE %.4f m\n",

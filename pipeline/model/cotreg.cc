@@ -1,10 +1,15 @@
 #include "pipeline/model/cotreg.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
+#include <limits>
 #include <map>
 #include <numeric>
+#include <sstream>
 
 #include "autograd/ops.h"
 #include "common/check.h"
@@ -119,8 +124,18 @@ void check_cloud(const PointsF& c, const std::string& what, const char* side) {
 }
 }  // namespace
 
+double cotreg_coarse_bytes(int64_t ns_src, int64_t ns_tgt) {
+  const double n = double(ns_src), m = double(ns_tgt);
+  return 8.0 * (9.0 * n * m + 3.0 * (n * n + m * m));
+}
+
+double cotreg_memory_budget() {
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+  return pages > 0 && page > 0 ? double(pages) * double(page) : std::numeric_limits<double>::infinity();
+}
+
 CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF& src, const PointsF& tgt,
-                             const std::string& what, const PyramidCloud* tgt_part) {
+                             const std::string& what, const PyramidCloud* tgt_part, double memory_budget) {
   check_cloud(src, what, "source");
   check_cloud(tgt, what, "target");
   const CotregConfig& c = model.config;
@@ -140,6 +155,17 @@ CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF
   f.n_tgt = s0.lengths[1];
   f.ns_src = sl.lengths[0];
   f.ns_tgt = sl.lengths[1];
+  const double need = cotreg_coarse_bytes(f.ns_src, f.ns_tgt);
+  const double budget = memory_budget > 0 ? memory_budget : cotreg_memory_budget();
+  if (need > budget) {
+    std::ostringstream os;
+    os << std::fixed << std::setprecision(1) << what << ": " << f.ns_src << " and " << f.ns_tgt
+       << " superpoints: the coarse level would need about " << need / double(1 << 30) << " GiB, more than the "
+       << budget / double(1 << 30) << " GiB budget (the machine's memory over the passes run at once); are the clouds in the model's units? Its superpoints are "
+       << c.backbone.pyramid.voxel(c.backbone.pyramid.num_stages - 1) << " m apart (first voxel "
+       << std::setprecision(3) << c.backbone.pyramid.first_voxel << " m)";
+    throw Error(os.str());
+  }
   f.src_points = rows_of(s0.points, 0, f.n_src);
   f.tgt_points = rows_of(s0.points, f.n_src, f.n_tgt);
   f.src_nodes = rows_of(sl.points, 0, f.ns_src);

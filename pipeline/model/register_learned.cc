@@ -82,6 +82,8 @@ RegisterResult register_learned(const CotregModel& model, const PointCloud& sour
   RotationSearchResult search = cotreg_match_rotation_search(model, res.src.down.points, res.tgt.down.points,
                                                               {opts.match}, opts.rotation_search, "register");
   if (hypothesis) *hypothesis = search.per_matcher[0].hypothesis;
+  res.src_superpoints = search.per_matcher[0].src_nodes.rows();
+  res.tgt_superpoints = search.per_matcher[0].tgt_nodes.rows();
   const CotregMatches m = std::move(search.per_matcher[0].matches);
   // The pyramid's stage 0 is the voxelised input in order, so indices refer to res.*.down.
   const size_t n = opts.num_samples > 0 ? std::min<size_t>(m.score.size(), opts.num_samples) : m.score.size();

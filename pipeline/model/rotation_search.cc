@@ -242,6 +242,7 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
   const auto beats = [](const Outcome& a, const Outcome& b) {
     return b.k < 0 || a.score > b.score || (a.score == b.score && a.k < b.k);
   };
+  double budget = cotreg_memory_budget();  // per forward (cotreg_forward)
   const auto run = [&](size_t k) {
     const Eigen::Matrix3d& R = rotations[k];
     const bool identity = k == 0;  // the plain path, bit for bit
@@ -250,7 +251,7 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
     const double t0 = now_s();
     ag::Tape tape;
     ag::NoGradGuard no_grad(tape);
-    const CotregForward f = cotreg_forward(tape, model, identity ? source : turned, target, what, &tgt_part);
+    const CotregForward f = cotreg_forward(tape, model, identity ? source : turned, target, what, &tgt_part, budget);
     forward_s[k] = now_s() - t0;
     for (size_t mi = 0; mi < matchers.size(); ++mi) {
       const double t1 = now_s();
@@ -287,6 +288,7 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
   bool parallel = false;
 #ifdef COTREG_HAVE_OPENMP
   parallel = search && omp_get_max_threads() > 1 && !omp_in_parallel();
+  if (parallel) budget /= omp_get_max_threads();  // that many forwards at once
 #endif
   // The first hypothesis's error is rethrown, as the serial loop would stop at it.
   parallel_for_dynamic(static_cast<long>(H), parallel, [&](long k) { run(static_cast<size_t>(k)); });

@@ -61,6 +61,7 @@ struct RegisterResult {
   LgrResult lgr;          // when estimator == kLgr (learned path)
   IcpResult icp;          // when refine_icp
   double t_match = 0, t_estimate = 0, t_icp = 0, t_total = 0;  // seconds
+  int64_t src_superpoints = 0, tgt_superpoints = 0;  // learned path: the coarse level's superpoints (FPFH: 0)
 };
 
 PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& opts);

@@ -23,8 +23,9 @@ TEST(ParallelForDynamic, RunsEveryIndexOnceInParallelAndInAPlainLoop) {
   }
 }
 
-// Items 3 and 7 of 50 throw: whichever finishes first, the error of item 3 comes out, as in the
-// plain loop (which stops there); the parallel loop still runs the other items.
+// Items 3 and 7 of 50 throw: whichever fails first, the error of item 3 comes out, as in the
+// plain loop (which stops there). Every item before 3 runs once; items after a failure may be
+// skipped in the parallel loop (the plain loop runs none).
 TEST(ParallelForDynamic, RethrowsTheErrorOfTheSmallestIndexForAnyThreadCount) {
   for (const int t : {1, 2}) {
     const test::OmpThreads threads(t);
@@ -38,10 +39,30 @@ TEST(ParallelForDynamic, RethrowsTheErrorOfTheSmallestIndexForAnyThreadCount) {
         });
       });
       EXPECT_EQ(msg, "item 3") << t << " " << parallel;
-      EXPECT_EQ(hits[49], parallel ? 1 : 0) << t;
-      EXPECT_EQ(hits[3], 1);
+      for (size_t k = 0; k < hits.size(); ++k) {
+        if (k <= 3) {
+          EXPECT_EQ(hits[k], 1) << k;
+        } else {
+          EXPECT_LE(hits[k], parallel ? 1 : 0) << k;
+        }
+      }
     }
   }
+}
+
+// A failure early on skips the items not yet started: with one thread, item 0 fails and none of
+// the other 999 runs (the loop hands items out in order).
+TEST(ParallelForDynamic, ItemsAfterAFailureAreSkipped) {
+  const test::OmpThreads threads(1);
+  int ran = 0;
+  const std::string msg = test::error_message([&] {
+    parallel_for_dynamic(1000, true, [&](long k) {
+      ++ran;
+      if (k == 0) throw Error("item 0");
+    });
+  });
+  EXPECT_EQ(msg, "item 0");
+  EXPECT_EQ(ran, 1);
 }
 
 TEST(ParallelForDynamic, PassesOnExceptionsOfAnyType) {

@@ -220,6 +220,12 @@ rc=0; "$BIN" register "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply
     --json > "$WORK/register_model.txt" || rc=$?
 [ "$rc" = 0 ] || [ "$rc" = 3 ] || fail "register --model (2-step model) exited $rc"  # 3: no pose, fair for 2 steps
 grep -q '"status"' "$WORK/register_model.txt" || fail "register --model: no JSON summary"
+# The learned report names the coarse level's superpoints (fewer than the points), in JSON and text.
+/usr/bin/python3 -c 'import json, sys; n = json.loads(open(sys.argv[1]).read().splitlines()[-1])["n_points"]
+sys.exit(not (0 < n["src_superpoints"] < n["src_down"] and 0 < n["tgt_superpoints"] < n["tgt_down"]))' \
+    "$WORK/register_model.txt" || fail "register --model: superpoint counts: $(tail -1 "$WORK/register_model.txt")"
+grep -Eq "^downsampled [0-9]+ / [0-9]+ points \([0-9]+ / [0-9]+ superpoints\), " "$WORK/register_model.txt" \
+    || fail "register --model: no superpoints in the report: $(head -5 "$WORK/register_model.txt")"
 "$BIN" retune "$WORK/train/model.bin" --ot-override '{"fine_ot": {"tau": 0.05}}' --out "$WORK/retuned.bin" \
     > /dev/null || fail "retune exited $?"
 cmp -s "$WORK/train/model.bin" "$WORK/retuned.bin" && fail "retune: the file is unchanged"

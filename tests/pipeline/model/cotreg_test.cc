@@ -24,6 +24,9 @@
 namespace cotreg {
 namespace {
 
+using MatD = ot::Mat<double>;
+using VecD = ot::Vec<double>;
+
 CotregConfig tiny_config() { return test::tiny_cotreg_config(); }
 
 // (source, target) point index -> confidence of a match list.
@@ -188,6 +191,43 @@ TEST(Cotreg, AFineLevelErrorNamesTheFirstFailingPatchPairForAnyThreadCount) {
     const std::string pair0 = "cotreg_match: fine level, patch pair 0 (superpoints " + std::to_string(ok.coarse[0].i) +
                               " and " + std::to_string(ok.coarse[0].j) + "): cost_normalise_rows: feature row 0 is zero";
     EXPECT_EQ(msg.rfind(pair0, 0), 0u) << threads << ": " << msg;
+  }
+}
+
+// The memory guard: a budget one byte below the coarse level's estimate refuses the pair after
+// the pyramid, naming the superpoint counts and the model's spacing; the estimate itself passes.
+TEST(Cotreg, AForwardBeyondItsMemoryBudgetIsRefusedNamingTheSuperpoints) {
+  TinyInference ti;  // its forward had the default budget
+  const CotregForward& f = ti.f;
+  const CropPair& p = real_pair();
+  ag::NoGradGuard ng(ti.tape);
+  const double need = cotreg_coarse_bytes(f.ns_src, f.ns_tgt);
+  const std::string msg = test::error_message(
+      [&] { cotreg_forward(ti.tape, ti.model, p.source.points, p.target.points, "crop", nullptr, need - 1); });
+  const std::string head = "crop: " + std::to_string(f.ns_src) + " and " + std::to_string(f.ns_tgt) +
+                           " superpoints: the coarse level would need about ";
+  EXPECT_EQ(msg.rfind(head, 0), 0u) << msg;
+  EXPECT_NE(msg.find("superpoints are 0.6 m apart (first voxel 0.150 m)"), std::string::npos) << msg;
+  const CotregForward g = cotreg_forward(ti.tape, ti.model, p.source.points, p.target.points, "crop", nullptr, need);
+  EXPECT_EQ(g.ns_src, f.ns_src);
+  EXPECT_GT(cotreg_memory_budget(), 1e8);
+}
+
+// cotreg_coarse_bytes against what the coupled solver holds on such a problem: its inputs Cpq, Cp,
+// Cq and the workspace it reports. The estimate must cover them (a matrix added to the solver
+// without updating the estimate fails here) and not exceed them by more than the attention maps
+// and cost builders' temporaries (~15-20 %; the peak RSS is within ~10 % of the estimate).
+TEST(Cotreg, CoarseBytesCoverTheCoupledSolversMatrices) {
+  EXPECT_EQ(cotreg_coarse_bytes(100, 200), 8.0 * (9 * 100 * 200 + 3 * (100 * 100 + 200 * 200)));
+  for (const int n : {60, 200}) {
+    const int m = n * 4 / 3;
+    const MatD f = MatD::Random(n, 32), g = MatD::Random(m, 32), pn = MatD::Random(n, 3), qn = MatD::Random(m, 3);
+    const ot::CoupledOtResult<double> r = ot::coupled_ot<double>(
+        ot::cost_feature(ot::cost_normalise_rows(f), ot::cost_normalise_rows(g)), ot::cost_structure(pn, f, 0.1),
+        ot::cost_structure(qn, g, 0.1), VecD::Constant(n, 0.5), VecD::Constant(m, 0.5), ot::CoupledOtOptions{});
+    const double held = double(r.workspace_bytes) + 8.0 * (double(n) * m + double(n) * n + double(m) * m);
+    EXPECT_GE(cotreg_coarse_bytes(n, m), held) << n;
+    EXPECT_LE(cotreg_coarse_bytes(n, m), 1.3 * held) << n;
   }
 }
 
