@@ -1,18 +1,16 @@
 #include "pipeline/model/cotreg.h"
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <iomanip>
-#include <limits>
 #include <map>
 #include <numeric>
 #include <sstream>
 
 #include "autograd/ops.h"
 #include "common/check.h"
+#include "common/memory.h"
 #include "common/parallel.h"
 #include "common/rng.h"
 #include "nn/init.h"
@@ -129,10 +127,7 @@ double cotreg_coarse_bytes(int64_t ns_src, int64_t ns_tgt) {
   return 8.0 * (9.0 * n * m + 3.0 * (n * n + m * m));
 }
 
-double cotreg_memory_budget() {
-  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
-  return pages > 0 && page > 0 ? double(pages) * double(page) : std::numeric_limits<double>::infinity();
-}
+double cotreg_memory_budget() { return memory_available_bytes(); }
 
 CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF& src, const PointsF& tgt,
                              const std::string& what, const PyramidCloud* tgt_part, double memory_budget) {
@@ -161,7 +156,7 @@ CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF
     std::ostringstream os;
     os << std::fixed << std::setprecision(1) << what << ": " << f.ns_src << " and " << f.ns_tgt
        << " superpoints: the coarse level would need about " << need / double(1 << 30) << " GiB, more than the "
-       << budget / double(1 << 30) << " GiB budget (the machine's memory over the passes run at once); are the clouds in the model's units? Its superpoints are "
+       << budget / double(1 << 30) << " GiB budget (the memory this process may use, over the passes run at once); are the clouds in the model's units? Its superpoints are "
        << c.backbone.pyramid.voxel(c.backbone.pyramid.num_stages - 1) << " m apart (first voxel "
        << std::setprecision(3) << c.backbone.pyramid.first_voxel << " m)";
     throw Error(os.str());

@@ -106,7 +106,8 @@ CotregForward cotreg_forward(ag::Tape& tape, const CotregModel& model, const Poi
 // outweigh the attention maps: 8 (9 N M + 3 (N^2 + M^2)). Within ~10 % of the measured peak RSS
 // (docs/benchmarks.md, "The coarse level's memory").
 double cotreg_coarse_bytes(int64_t ns_src, int64_t ns_tgt);
-// This machine's physical memory in bytes: cotreg_forward's default memory budget.
+// The memory this process may use (bytes: physical memory, or a lower cgroup limit;
+// common/memory.h): cotreg_forward's default memory budget.
 double cotreg_memory_budget();
 
 struct CotregLossParts {

@@ -2,4 +2,5 @@
 cotreg_add_tests(common_tests
   SOURCES
     parallel_test.cc
+    memory_test.cc
   LIBS cotreg_common)
