@@ -127,7 +127,10 @@ double cotreg_coarse_bytes(int64_t ns_src, int64_t ns_tgt) {
   return 8.0 * (9.0 * n * m + 3.0 * (n * n + m * m));
 }
 
-double cotreg_memory_budget() { return memory_available_bytes(); }
+double cotreg_memory_budget() {
+  static const double bytes = memory_available_bytes();  // read once, not on every forward
+  return bytes;
+}
 
 CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF& src, const PointsF& tgt,
                              const std::string& what, const PyramidCloud* tgt_part, double memory_budget) {
@@ -156,7 +159,9 @@ CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF
     std::ostringstream os;
     os << std::fixed << std::setprecision(1) << what << ": " << f.ns_src << " and " << f.ns_tgt
        << " superpoints: the coarse level would need about " << need / double(1 << 30) << " GiB, more than the "
-       << budget / double(1 << 30) << " GiB budget (the memory this process may use, over the passes run at once); are the clouds in the model's units? Its superpoints are "
+       << budget / double(1 << 30)
+       << " GiB budget (the memory this process may use, over the passes run at once); are the clouds in the "
+          "model's units? Its superpoints are "
        << c.backbone.pyramid.voxel(c.backbone.pyramid.num_stages - 1) << " m apart (first voxel "
        << std::setprecision(3) << c.backbone.pyramid.first_voxel << " m)";
     throw Error(os.str());
