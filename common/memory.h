@@ -25,8 +25,9 @@ inline double memory_limit_parse(const std::string& text) {
   return v;
 }
 
-// min(physical memory, the cgroup v2 or v1 limit of this process's cgroup root when readable).
-inline double memory_available_bytes() {
+// min(physical memory, the cgroup v2 or v1 limit of this process's cgroup root when readable),
+// read now (memory_available_bytes: read once per process).
+inline double memory_read_available_bytes() {
   const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
   double bytes = pages > 0 && page > 0 ? double(pages) * double(page) : std::numeric_limits<double>::infinity();
   for (const char* path : {"/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"}) {
@@ -36,6 +37,13 @@ inline double memory_available_bytes() {
     const double limit = memory_limit_parse(text);
     if (limit < bytes) bytes = limit;
   }
+  return bytes;
+}
+
+// memory_read_available_bytes() of the first call: solvers check it on every call (the fine
+// level's thousands of small OT problems), so the files are read once.
+inline double memory_available_bytes() {
+  static const double bytes = memory_read_available_bytes();
   return bytes;
 }
 

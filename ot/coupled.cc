@@ -1,6 +1,7 @@
 #include "ot/coupled.h"
 
 #include "common/check.h"
+#include "common/memory.h"
 #include "ot/gw.h"
 #include "ot/lse.h"
 #include "ot/lse_screen.h"
@@ -8,6 +9,8 @@
 
 #include <chrono>
 #include <cmath>
+#include <iomanip>
+#include <sstream>
 #include <type_traits>
 
 #if defined(__AVX512F__)
@@ -42,6 +45,8 @@ void CoupledOtOptions::validate() const {
                "CoupledOtOptions: eps_scaling_stages must be in [0, 12], got " << eps_scaling_stages);
   COTREG_CHECK(std::isfinite(eps_scaling_factor) && eps_scaling_factor > 1,
                "CoupledOtOptions: eps_scaling_factor must be > 1, got " << eps_scaling_factor);
+  COTREG_CHECK(std::isfinite(max_workspace_bytes) && max_workspace_bytes >= 0,
+               "CoupledOtOptions: max_workspace_bytes must be >= 0 (0: the available memory), got " << max_workspace_bytes);
 }
 
 const char* to_string(CoupledStatus s) {
@@ -259,6 +264,15 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
     res.status = CoupledStatus::EmptyInput;
     res.message = "empty point set: the plan is empty";
     return res;
+  }
+  const double need = coupled_ot_workspace_bytes<T>(N, M);
+  const double limit = opt.max_workspace_bytes > 0 ? opt.max_workspace_bytes : memory_available_bytes();
+  if (need > limit) {
+    std::ostringstream os;
+    os << std::fixed << std::setprecision(2) << "coupled_ot: a " << N << " x " << M << " problem needs about "
+       << need / double(1 << 30) << " GiB of workspace, more than the " << limit / double(1 << 30) << " GiB "
+       << (opt.max_workspace_bytes > 0 ? "of max_workspace_bytes" : "this process may use");
+    throw Error(os.str());
   }
   const Vec<T>& mu = res.mu;
   const Vec<T>& nu = res.nu;

@@ -57,6 +57,11 @@ struct CoupledOtOptions {
   // no GEMM) when the plan is sparse, and res.H is empty. The plan and the history are the same
   // either way (GW of the last step to rounding).
   bool final_h = false;
+  // Refuse (cotreg::Error, before allocating) a problem whose workspace
+  // (coupled_ot_workspace_bytes) exceeds this many bytes; 0: the memory this process may use
+  // (physical, or a lower cgroup limit: common/memory.h). Without it such a problem is ended
+  // by the kernel's OOM killer, with no message. Never changes a result.
+  double max_workspace_bytes = 0;
 
   // The paper's Algorithm 1 as the reference reads it (these defaults).
   static CoupledOtOptions paper() { return {}; }
@@ -121,9 +126,18 @@ struct CoupledOtTrace {
   std::vector<int> inner_steps;       // per outer step
 };
 
+// The most bytes coupled_ot's own matrices take on an (N, M) problem (CoupledOtResult::
+// workspace_bytes is at most this; the inputs are not counted): 9 (N, M) matrices (log G and
+// its previous value, G, H, log K, the GEMM scratch and the screened LSE's dense kernels) and
+// 2 (N, N) + 2 (M, M) (Cp o Cp, Cq o Cq and the transposed copies), sizeof(T) bytes an entry.
+template <typename T>
+double coupled_ot_workspace_bytes(long N, long M) {
+  return double(sizeof(T)) * (9.0 * double(N) * double(M) + 2.0 * (double(N) * double(N) + double(M) * double(M)));
+}
+
 // Cpq: (N, M), Cp: (N, N), Cq: (M, M) finite; mu: (N), nu: (M) >= 0, each with some mass.
-// Throws cotreg::Error on bad input or options; N == 0 or M == 0 returns an empty plan with
-// status EmptyInput.
+// Throws cotreg::Error on bad input or options, or a workspace beyond max_workspace_bytes;
+// N == 0 or M == 0 returns an empty plan with status EmptyInput.
 template <typename T>
 CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>& Cq, const Vec<T>& mu,
                               const Vec<T>& nu, const CoupledOtOptions& opt,

@@ -15,6 +15,7 @@
 #include "common/rng.h"
 #include "nn/init.h"
 #include "ot/costs.h"
+#include "ot/coupled.h"
 #include "ot/extract.h"
 #include "pipeline/model/patches.h"
 #include "pipeline/model/rotation_search.h"
@@ -124,13 +125,10 @@ void check_cloud(const PointsF& c, const std::string& what, const char* side) {
 
 double cotreg_coarse_bytes(int64_t ns_src, int64_t ns_tgt) {
   const double n = double(ns_src), m = double(ns_tgt);
-  return 8.0 * (9.0 * n * m + 3.0 * (n * n + m * m));
+  return ot::coupled_ot_workspace_bytes<double>(ns_src, ns_tgt) + 8.0 * (n * m + n * n + m * m);  // + Cpq, Cp, Cq
 }
 
-double cotreg_memory_budget() {
-  static const double bytes = memory_available_bytes();  // read once, not on every forward
-  return bytes;
-}
+double cotreg_memory_budget() { return memory_available_bytes(); }
 
 CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF& src, const PointsF& tgt,
                              const std::string& what, const PyramidCloud* tgt_part, double memory_budget) {

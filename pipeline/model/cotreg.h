@@ -102,9 +102,9 @@ CotregForward cotreg_forward(ag::Tape& tape, const CotregModel& model, const Poi
                              double memory_budget = 0);
 
 // About the bytes the coarse level holds at its peak on ns_src x ns_tgt superpoints: the coupled
-// OT's matrices (Cpq and 8 (N, M) workspaces; Cp, Cq and 2 copies of each; doubles), which
-// outweigh the attention maps: 8 (9 N M + 3 (N^2 + M^2)). Within ~10 % of the measured peak RSS
-// (docs/benchmarks.md, "The coarse level's memory").
+// OT's inputs Cpq, Cp, Cq and its largest workspace (ot::coupled_ot_workspace_bytes; doubles),
+// which outweigh the attention maps: 8 (10 N M + 3 (N^2 + M^2)). Within ~12 % of the measured
+// peak RSS (docs/benchmarks.md, "The coarse level's memory").
 double cotreg_coarse_bytes(int64_t ns_src, int64_t ns_tgt);
 // The memory this process may use (bytes: physical memory, or a lower cgroup limit;
 // common/memory.h): cotreg_forward's default memory budget.

@@ -5,6 +5,7 @@
 #include "ot/extract.h"
 #include "ot/gw.h"
 #include "ot/lse.h"
+#include "tests/error_message.h"
 
 #include <gtest/gtest.h>
 
@@ -313,6 +314,52 @@ TEST(CoupledOt, BadInputThrowsWithAClearMessage) {
   b = o;
   b.tau = INFINITY;
   EXPECT_THROW(b.validate(), Error);
+}
+
+// A workspace past max_workspace_bytes is refused before anything is allocated, naming the
+// problem's size; exactly the bound runs. A negative bound is an invalid option.
+TEST(CoupledOt, AWorkspaceBeyondMaxWorkspaceBytesIsRefusedUpFront) {
+  const long N = 20, M = 30;
+  const Mat<double> X = gaussian(N, 3, 1), Y = gaussian(M, 3, 2);
+  const Mat<double> Cpq = cost_euclidean<double>(X, Y), Cp = sqdist_over_max(X), Cq = sqdist_over_max(Y);
+  const Vec<double> mu = Vec<double>::Constant(N, 0.5), nu = Vec<double>::Constant(M, 0.5);
+  CoupledOtOptions o;
+  o.n_outer = 2;
+  o.max_workspace_bytes = coupled_ot_workspace_bytes<double>(N, M) - 1;
+  const std::string msg = test::error_message([&] { coupled_ot<double>(Cpq, Cp, Cq, mu, nu, o); });
+  EXPECT_EQ(msg.rfind("coupled_ot: a 20 x 30 problem needs about 0.00 GiB of workspace, more than the 0.00 GiB of "
+                      "max_workspace_bytes", 0), 0u) << msg;
+  o.max_workspace_bytes += 1;
+  EXPECT_EQ(coupled_ot<double>(Cpq, Cp, Cq, mu, nu, o).status, CoupledStatus::Ok);
+  o.max_workspace_bytes = -1;
+  EXPECT_NE(test::error_message([&] { o.validate(); }).find("max_workspace_bytes must be >= 0"), std::string::npos);
+}
+
+// coupled_ot_workspace_bytes bounds what the solver reports holding, in double and float, for a
+// dense plan (eps 0.1), the paper's sparse one (eps 0.001), with and without final_h: a matrix
+// added to the solver without the bound would fail here. At least half of it is used.
+TEST(CoupledOt, WorkspaceBoundCoversTheReportedWorkspace) {
+  for (const long N : {24L, 70L}) {
+    const long M = N + 9;
+    const Mat<double> X = gaussian(N, 3, 3), Y = gaussian(M, 3, 4);
+    const Mat<double> Cpq = cost_euclidean<double>(X, Y), Cp = sqdist_over_max(X), Cq = sqdist_over_max(Y);
+    const Vec<double> mu = Vec<double>::Constant(N, 0.5), nu = Vec<double>::Constant(M, 0.5);
+    for (const double eps : {0.1, 0.001})
+      for (const bool final_h : {false, true}) {
+        CoupledOtOptions o;
+        o.eps = eps;
+        o.n_outer = 3;
+        o.final_h = final_h;
+        const double held_d = double(coupled_ot<double>(Cpq, Cp, Cq, mu, nu, o).workspace_bytes);
+        const double held_f = double(coupled_ot<float>(Cpq.cast<float>(), Cp.cast<float>(), Cq.cast<float>(),
+                                                       mu.cast<float>(), nu.cast<float>(), o)
+                                         .workspace_bytes);
+        EXPECT_LE(held_d, coupled_ot_workspace_bytes<double>(N, M)) << N << " " << eps << " " << final_h;
+        EXPECT_GE(held_d, 0.5 * coupled_ot_workspace_bytes<double>(N, M)) << N << " " << eps << " " << final_h;
+        EXPECT_LE(held_f, coupled_ot_workspace_bytes<float>(N, M)) << N << " " << eps << " " << final_h;
+        EXPECT_GE(held_f, 0.5 * coupled_ot_workspace_bytes<float>(N, M)) << N << " " << eps << " " << final_h;
+      }
+  }
 }
 
 TEST(CoupledOt, EmptySetGivesEmptyPlanWithStatus) {

@@ -218,7 +218,7 @@ TEST(Cotreg, AForwardBeyondItsMemoryBudgetIsRefusedNamingTheSuperpoints) {
 // without updating the estimate fails here) and not exceed them by more than the attention maps
 // and cost builders' temporaries (~15-20 %; the peak RSS is within ~10 % of the estimate).
 TEST(Cotreg, CoarseBytesCoverTheCoupledSolversMatrices) {
-  EXPECT_EQ(cotreg_coarse_bytes(100, 200), 8.0 * (9 * 100 * 200 + 3 * (100 * 100 + 200 * 200)));
+  EXPECT_EQ(cotreg_coarse_bytes(100, 200), 8.0 * (10 * 100 * 200 + 3 * (100 * 100 + 200 * 200)));
   for (const int n : {60, 200}) {
     const int m = n * 4 / 3;
     const MatD f = MatD::Random(n, 32), g = MatD::Random(m, 32), pn = MatD::Random(n, 3), qn = MatD::Random(m, 3);
