@@ -2,7 +2,7 @@
 # The coarse level's memory against cotreg_coarse_bytes (pipeline/model/cotreg.h): the Argoverse 2
 # LiDAR pair of ../shared/data scaled by each factor (so a 5 cm model sees more or fewer
 # superpoints), one `cotreg register --model M --rotation-search none --json` per scale, its
-# superpoint counts, the estimate 8 (9 N M + 3 (N^2 + M^2)) and the peak RSS (/usr/bin/time).
+# superpoint counts, the estimate 8 (10 N M + 3 (N^2 + M^2)) and the peak RSS (/usr/bin/time).
 # Scale 1 (the scan in metres) is refused up front on a machine with less memory than its estimate.
 # Usage: scripts/coarse_memory.sh [MODEL] [DATA] [SCALES...]
 #   defaults: models/cotreg-cpu-small-v1.bin ../shared/data 0.1 0.2 0.3 0.4 1
@@ -52,7 +52,7 @@ except (ValueError, IndexError):
     sys.exit(0)
 n = j["n_points"]
 N, M = n["src_superpoints"], n["tgt_superpoints"]
-est = 8 * (9 * N * M + 3 * (N * N + M * M)) / 2**30  # cotreg_coarse_bytes
+est = 8 * (10 * N * M + 3 * (N * N + M * M)) / 2**30  # cotreg_coarse_bytes
 print("| %s | %d / %d | %d / %d | %.2f | %.2f | %.2f | %s | %s |" % (s, n["src_down"], n["tgt_down"], N, M, est, rss, rss / est, secs, j["status"]))
 PY
 done

@@ -96,14 +96,14 @@ struct CotregForward {
 // memory_budget (bytes; 0: cotreg_memory_budget()): once the pyramid is built, a pair whose
 // coarse level would need more (cotreg_coarse_bytes) is refused with an error naming the
 // superpoint counts, before any O(Ns Ms) work, rather than running the machine out of memory
-// (a LiDAR scan in metres under a 5 cm indoor model: ~19 000 superpoints a side, ~41 GiB).
+// (a LiDAR scan in metres under a 5 cm indoor model: ~19 000 superpoints a side, ~44 GiB).
 CotregForward cotreg_forward(ag::Tape& tape, const CotregModel& model, const PointsF& src, const PointsF& tgt,
                              const std::string& what = "pair", const PyramidCloud* tgt_part = nullptr,
                              double memory_budget = 0);
 
 // About the bytes the coarse level holds at its peak on ns_src x ns_tgt superpoints: the coupled
 // OT's inputs Cpq, Cp, Cq and its largest workspace (ot::coupled_ot_workspace_bytes; doubles),
-// which outweigh the attention maps: 8 (10 N M + 3 (N^2 + M^2)). Within ~12 % of the measured
+// which outweigh the attention maps: 8 (10 N M + 3 (N^2 + M^2)). Within ~10 % of the measured
 // peak RSS (docs/benchmarks.md, "The coarse level's memory").
 double cotreg_coarse_bytes(int64_t ns_src, int64_t ns_tgt);
 // The memory this process may use (bytes: physical memory, or a lower cgroup limit;
