@@ -128,8 +128,6 @@ double cotreg_coarse_bytes(int64_t ns_src, int64_t ns_tgt) {
   return ot::coupled_ot_workspace_bytes<double>(ns_src, ns_tgt) + 8.0 * (n * m + n * n + m * m);  // + Cpq, Cp, Cq
 }
 
-double cotreg_memory_budget() { return memory_available_bytes(); }
-
 CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF& src, const PointsF& tgt,
                              const std::string& what, const PyramidCloud* tgt_part, double memory_budget) {
   check_cloud(src, what, "source");
@@ -152,7 +150,7 @@ CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF
   f.ns_src = sl.lengths[0];
   f.ns_tgt = sl.lengths[1];
   const double need = cotreg_coarse_bytes(f.ns_src, f.ns_tgt);
-  const double budget = memory_budget > 0 ? memory_budget : cotreg_memory_budget();
+  const double budget = memory_budget > 0 ? memory_budget : memory_available_bytes();
   if (need > budget) {
     std::ostringstream os;
     os << std::fixed << std::setprecision(1) << what << ": " << f.ns_src << " and " << f.ns_tgt

@@ -93,7 +93,7 @@ struct CotregForward {
 // tgt_part: when not null, the target's pyramid part, kpconv_pyramid_cloud(tgt, the model's
 // pyramid options), reused instead of rebuilt (a rotation search turns only the source); the
 // forward is then bit for bit the one without it. Throws if it was built from another cloud.
-// memory_budget (bytes; 0: cotreg_memory_budget()): once the pyramid is built, a pair whose
+// memory_budget (bytes; 0: memory_available_bytes(), common/memory.h): once the pyramid is built, a pair whose
 // coarse level would need more (cotreg_coarse_bytes) is refused with an error naming the
 // superpoint counts, before any O(Ns Ms) work, rather than running the machine out of memory
 // (a LiDAR scan in metres under a 5 cm indoor model: ~19 000 superpoints a side, ~44 GiB).
@@ -106,9 +106,6 @@ CotregForward cotreg_forward(ag::Tape& tape, const CotregModel& model, const Poi
 // which outweigh the attention maps: 8 (10 N M + 3 (N^2 + M^2)). Within ~10 % of the measured
 // peak RSS (docs/benchmarks.md, "The coarse level's memory").
 double cotreg_coarse_bytes(int64_t ns_src, int64_t ns_tgt);
-// The memory this process may use (bytes: physical memory, or a lower cgroup limit;
-// common/memory.h): cotreg_forward's default memory budget.
-double cotreg_memory_budget();
 
 struct CotregLossParts {
   double coarse_circle = 0, coarse_bce = 0, fine_circle = 0, fine_bce = 0, total = 0;

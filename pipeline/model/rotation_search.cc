@@ -7,6 +7,7 @@
 
 #include "autograd/tape.h"
 #include "common/check.h"
+#include "common/memory.h"
 #include "common/parallel.h"
 #include "pipeline/geometry/normals.h"
 
@@ -242,7 +243,7 @@ RotationSearchResult cotreg_match_rotation_search(const CotregModel& model, cons
   const auto beats = [](const Outcome& a, const Outcome& b) {
     return b.k < 0 || a.score > b.score || (a.score == b.score && a.k < b.k);
   };
-  double budget = cotreg_memory_budget();  // per forward (cotreg_forward)
+  double budget = memory_available_bytes();  // per forward (cotreg_forward)
   const auto run = [&](size_t k) {
     const Eigen::Matrix3d& R = rotations[k];
     const bool identity = k == 0;  // the plain path, bit for bit

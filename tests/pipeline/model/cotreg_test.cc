@@ -210,7 +210,6 @@ TEST(Cotreg, AForwardBeyondItsMemoryBudgetIsRefusedNamingTheSuperpoints) {
   EXPECT_NE(msg.find("superpoints are 0.6 m apart (first voxel 0.150 m)"), std::string::npos) << msg;
   const CotregForward g = cotreg_forward(ti.tape, ti.model, p.source.points, p.target.points, "crop", nullptr, need);
   EXPECT_EQ(g.ns_src, f.ns_src);
-  EXPECT_GT(cotreg_memory_budget(), 1e8);
 }
 
 // cotreg_coarse_bytes against what the coupled solver holds on such a problem: its inputs Cpq, Cp,
