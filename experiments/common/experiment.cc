@@ -6,8 +6,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -188,11 +190,18 @@ void experiment_append(Experiment& e, const std::string& key, nlohmann::json ite
   const std::string line = item.dump() + "\n";
   const std::string path = items_path(e);
   const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-  COTREG_CHECK(fd >= 0, "experiment: cannot open " << path << " for appending");
-  const ssize_t n = ::write(fd, line.data(), line.size());
+  COTREG_CHECK(fd >= 0, "experiment: cannot open " << path << " for appending (" << std::strerror(errno) << ")");
+  int why = 0;
+  for (std::size_t done = 0; done < line.size() && why == 0;) {  // a short write is retried: the next one says why
+    const ssize_t n = ::write(fd, line.data() + done, line.size() - done);
+    if (n > 0) done += static_cast<std::size_t>(n);
+    else if (n < 0 && errno != EINTR) why = errno;
+    else if (n == 0) why = EIO;
+  }
   ::fsync(fd);
   ::close(fd);
-  COTREG_CHECK(n == static_cast<ssize_t>(line.size()), "experiment: short write to " << path);
+  // A torn line is dropped when the run resumes (items_load).
+  COTREG_CHECK(why == 0, "experiment: cannot append item '" << key << "' to " << path << " (" << std::strerror(why) << ")");
   e.items.push_back(std::move(item));
 }
 

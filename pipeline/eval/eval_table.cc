@@ -4,8 +4,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <map>
 #include <numeric>
@@ -502,9 +504,11 @@ std::map<int, EvalPairRecord> resume_records(const std::string& path,
 
 void append_line(const std::string& path, const std::string& line) {
   std::ofstream f(path, std::ios::app | std::ios::binary);
+  errno = 0;
   f << line << "\n";
   f.flush();
-  if (!f) throw Error(path + ": cannot append a record");
+  // A torn record is dropped by the next resume (resume_records); the cause is in the message.
+  if (!f) throw Error(path + ": cannot append a record (" + std::strerror(errno != 0 ? errno : EIO) + ")");
 }
 }  // namespace
 

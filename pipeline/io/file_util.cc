@@ -33,12 +33,18 @@ void io_write_file_atomic(const std::string& path, std::string_view bytes) {
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   std::FILE* f = std::fopen(tmp.c_str(), "wb");
   if (!f) throw Error(path + ": cannot create temporary " + tmp + " (" + std::strerror(errno) + ")");
-  const bool ok_write = bytes.empty() || std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
-  const bool ok_flush = std::fflush(f) == 0;
-  const bool ok_close = std::fclose(f) == 0;
-  if (!ok_write || !ok_flush || !ok_close) {
+  // The first failing step's errno names the cause (no space left, file too large, I/O error).
+  // fsync before the rename: after a crash the name holds the old bytes or all the new ones,
+  // never a renamed file whose data had not reached the disk.
+  int why = 0;
+  if (!bytes.empty() && std::fwrite(bytes.data(), 1, bytes.size(), f) != bytes.size()) why = errno != 0 ? errno : EIO;
+  if (std::fflush(f) != 0 && why == 0) why = errno;
+  if (::fsync(::fileno(f)) != 0 && why == 0 && errno != EINVAL) why = errno;  // EINVAL: cannot sync (a pipe)
+  if (std::fclose(f) != 0 && why == 0) why = errno;
+  if (why != 0) {
     std::remove(tmp.c_str());
-    throw Error(path + ": write failed");
+    throw Error(path + ": write failed (" + std::strerror(why) + "); " +
+                (io_is_file(path) ? "the existing file is unchanged" : "no file written"));
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     const std::string why = std::strerror(errno);

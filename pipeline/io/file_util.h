@@ -11,8 +11,9 @@ namespace cotreg {
 // Reads the whole file into a string; throws cotreg::Error naming the file on failure.
 std::string io_read_file(const std::string& path);
 
-// Writes `bytes` to `path` atomically: to `path.tmp.<pid>` first, then rename(2).
-// Throws cotreg::Error naming the file on failure (the temporary is removed).
+// Writes `bytes` to `path` atomically: to `path.tmp.<pid>` first, fsync(2), then rename(2).
+// Throws cotreg::Error naming the file and the cause (e.g. "No space left on device") on
+// failure; the temporary is removed and an existing `path` keeps its old bytes.
 void io_write_file_atomic(const std::string& path, std::string_view bytes);
 
 // Throws cotreg::Error ("<what> <path>: ...") unless `path` can be written by

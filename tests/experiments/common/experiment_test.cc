@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 
@@ -14,6 +16,8 @@
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/model/rotation_search.h"
+#include "tests/error_message.h"
+#include "tests/file_size_limit.h"
 #include "tests/temp_dir.h"
 
 namespace cotreg {
@@ -177,6 +181,30 @@ TEST(Experiment, AppendRejectsADuplicateKey) {
   EXPECT_EQ(experiment_item(e, "k")["v"], 1);
   EXPECT_THROW(experiment_append(e, "k", {{"v", 2}}), Error);
   EXPECT_THROW(experiment_item(e, "nope"), Error);
+}
+
+// An item that cannot be appended (the disk fills: here the file-size limit) is an error naming
+// the item, the file and the cause, and is not counted as done; the items before it stay, and the
+// torn line is dropped when the run resumes.
+TEST(Experiment, AnItemThatCannotBeWrittenIsAnErrorAndNotDone) {
+  TempDir d("experiment");
+  Experiment e = experiment_in(d, "full");
+  experiment_append(e, "a", {{"v", 1}});
+  const std::string before = io_read_file(experiment_path(e, "items.jsonl"));
+  std::string error;
+  {
+    const test::FileSizeLimit limit(before.size() + 10);
+    ASSERT_TRUE(limit.ok);
+    error = test::error_message([&] { experiment_append(e, "b", {{"v", std::string(1000, 'x')}}); });
+  }
+  EXPECT_NE(error.find("item 'b' to " + experiment_path(e, "items.jsonl") + " (" + std::strerror(EFBIG) + ")"),
+            std::string::npos) << error;
+  EXPECT_FALSE(experiment_done(e, "b"));
+  ASSERT_EQ(e.items.size(), 1u);
+  // What reached the file is item a's line and a torn start of b's, which a resume drops
+  // (Experiment.ResumesWithoutRedoingFinishedItems).
+  EXPECT_EQ(io_read_file(experiment_path(e, "items.jsonl")).substr(0, before.size()), before);
+  EXPECT_EQ(io_read_file(experiment_path(e, "items.jsonl")).size(), before.size() + 10);
 }
 
 // The recall rows of the paper's tables: successes / pairs per (group, method), errors averaged

@@ -5,11 +5,15 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <string>
 
 #include "../test_util.h"
 #include "eval_test_data.h"
+#include "tests/error_message.h"
+#include "tests/file_size_limit.h"
 #include "tests/temp_dir.h"
 #include "common/check.h"
 #include "pipeline/io/cloud_io.h"
@@ -255,6 +259,35 @@ TEST(EvalTable, ResumesWithoutRedoingFinishedPairs) {
   computed = 0;
   eval_table_run(ds, &small_model(), o, nlohmann::json{{"test", 2}}, run);
   EXPECT_EQ(computed, 2);
+}
+
+// A record that cannot be appended (the disk fills: here the file-size limit) stops the run with
+// the file and the cause; the next run drops the torn line and computes that pair again.
+TEST(EvalTable, ARecordThatCannotBeWrittenStopsTheRunAndIsRedoneOnResume) {
+  const test::TempDir dir("eval_full");
+  const std::string root = make_folder_with_gt(dir.path);
+  const Dataset ds = dataset_open(root);
+  EvalTableOptions o = small_options();
+  o.matchers = {Matcher::kCoupledOt};
+  o.fpfh = false;
+  const nlohmann::json config = {{"test", 1}};
+  EvalRunOptions run;
+  run.jsonl = root + "/pairs.jsonl";
+  const std::size_t header = nlohmann::json({{"config", config}}).dump().size() + 1;
+  std::string error;
+  {
+    const test::FileSizeLimit limit(header + 40);
+    ASSERT_TRUE(limit.ok);
+    error = test::error_message([&] { eval_table_run(ds, &small_model(), o, config, run); });
+  }
+  EXPECT_EQ(error, run.jsonl + ": cannot append a record (" + std::strerror(EFBIG) + ")");
+  EXPECT_EQ(io_read_file(run.jsonl).size(), header + 40);  // the header and a torn record
+  int computed = 0;
+  run.progress = [&](int done, int total, const std::string&) { computed += done < total; };
+  const auto records = eval_table_run(ds, &small_model(), o, config, run);
+  EXPECT_EQ(computed, 1);
+  ASSERT_EQ(records.size(), 1u);
+  EXPECT_EQ(io_split_lines(io_read_file(run.jsonl)).size(), 2u);
 }
 
 // A pair whose cloud cannot be read is recorded with its error and the others go on; the error

@@ -3,11 +3,14 @@
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 
 #include "common/check.h"
 #include "tests/error_message.h"
+#include "tests/file_size_limit.h"
 #include "tests/temp_dir.h"
 
 namespace cotreg {
@@ -72,6 +75,34 @@ TEST(FileUtil, AFailedRenameIsAnErrorAndLeavesNoTemporary) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find(dir.file("T.txt") + ": cannot rename"), std::string::npos) << e.what();
   }
+  for (const auto& e : std::filesystem::directory_iterator(dir.path))
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+}
+
+// A write that fails part-way (here the file-size limit: EFBIG, as a full disk gives ENOSPC) names
+// the path and the cause, removes the temporary and leaves the old file's bytes under the name.
+TEST(FileUtil, AFailedWriteNamesTheCauseAndKeepsTheOldFile) {
+  const test::TempDir dir("file_util_full");
+  io_write_file_atomic(dir.file("T.bin"), "old");
+  // 1 MiB fails in fwrite itself; 1000 bytes fit stdio's buffer, so it is the flush that fails.
+  const std::string big(1 << 20, 'x'), medium(1000, 'y');
+  std::string to_existing, to_new, flushed, small_ok;
+  {
+    const test::FileSizeLimit limit(100);
+    ASSERT_TRUE(limit.ok);
+    to_existing = test::error_message([&] { io_write_file_atomic(dir.file("T.bin"), big); });
+    to_new = test::error_message([&] { io_write_file_atomic(dir.file("new.bin"), big); });
+    flushed = test::error_message([&] { io_write_file_atomic(dir.file("T.bin"), medium); });
+    small_ok = test::error_message([&] { io_write_file_atomic(dir.file("small.bin"), "fits"); });
+  }
+  const std::string cause = std::string("write failed (") + std::strerror(EFBIG) + "); ";
+  EXPECT_EQ(to_existing, dir.file("T.bin") + ": " + cause + "the existing file is unchanged");
+  EXPECT_EQ(to_new, dir.file("new.bin") + ": " + cause + "no file written");
+  EXPECT_EQ(flushed, dir.file("T.bin") + ": " + cause + "the existing file is unchanged");
+  EXPECT_EQ(small_ok, "");
+  EXPECT_EQ(io_read_file(dir.file("T.bin")), "old");
+  EXPECT_EQ(io_read_file(dir.file("small.bin")), "fits");
+  EXPECT_FALSE(io_is_file(dir.file("new.bin")));
   for (const auto& e : std::filesystem::directory_iterator(dir.path))
     EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
 }
