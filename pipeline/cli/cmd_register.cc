@@ -1,6 +1,7 @@
 // cotreg register SRC TGT: one pair, prints the pose and a summary (errors with --gt).
 #include <iostream>
 
+#include "common/check.h"
 #include "pipeline/cli/cli_common.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/transform_text.h"
@@ -23,9 +24,17 @@ Subcommand cli_add_register(CLI::App& root) {
   app->add_flag("--json", args->json, "print a JSON summary as the last line");
   args->reg.add_to(app);
   return {app, [args](const std::string&) {
-            // Outputs are checked before the work (a registration can take minutes), inputs by their readers.
-            if (!args->out.empty()) io_check_output_path(args->out, "--out");
-            if (!args->save_corr.empty()) io_check_output_path(args->save_corr, "--save-corr");
+            // Outputs are checked before the work (a registration can take minutes), inputs by their
+            // readers; neither output may be an input or the other output.
+            std::vector<NamedPath> inputs = {{"the source cloud", args->source}, {"the target cloud", args->target}};
+            if (!args->gt.empty()) inputs.push_back({"the --gt file", args->gt});
+            if (!args->reg.model_path.empty()) inputs.push_back({"the --model file", args->reg.model_path});
+            if (!args->out.empty()) io_check_output_path(args->out, "--out", inputs);
+            if (!args->save_corr.empty()) {
+              if (!args->out.empty()) inputs.push_back({"the --out file", args->out});
+              io_check_output_path(args->save_corr, "--save-corr", inputs);
+              COTREG_CHECK(args->save_corr != args->out, "--save-corr " << args->save_corr << ": is also the --out file");
+            }
             args->reg.finalize();
             const RegisterCli& reg = args->reg;
             if (reg.model)

@@ -16,10 +16,20 @@ std::string io_read_file(const std::string& path);
 // failure; the temporary is removed and an existing `path` keeps its old bytes.
 void io_write_file_atomic(const std::string& path, std::string_view bytes);
 
+// A file a command reads, named for messages: {"the source cloud", "a.ply"}.
+struct NamedPath {
+  std::string what, path;
+};
+
 // Throws cotreg::Error ("<what> <path>: ...") unless `path` can be written by
-// io_write_file_atomic: its folder exists and is writable and `path` is not a directory. For a
-// command to check its outputs before the work, not after.
-void io_check_output_path(const std::string& path, const char* what);
+// io_write_file_atomic: its folder exists and is writable, `path` is not a directory, and it is
+// not one of `inputs` (the same file by device and inode, so "./a.ply", "a.ply" and a link to it
+// all count: root may replace a read-only input, and `--out SRC.ply` would put a pose where the
+// cloud was). For a command to check its outputs before the work, not after.
+void io_check_output_path(const std::string& path, const char* what, const std::vector<NamedPath>& inputs = {});
+
+// True if both paths exist and name the same file (device and inode).
+bool io_same_file(const std::string& a, const std::string& b);
 
 // True if `path` is an existing regular file / directory.
 bool io_is_file(const std::string& path);

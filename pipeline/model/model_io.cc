@@ -1,6 +1,7 @@
 #include "pipeline/model/model_io.h"
 
 #include "common/check.h"
+#include "pipeline/io/file_util.h"
 #include "pipeline/model/config_json.h"
 
 namespace cotreg {
@@ -20,6 +21,7 @@ void cotreg_model_save(const std::string& path, const CotregModel& model) {
 
 void cotreg_model_retune(const std::string& in_path, const nlohmann::json& ot_override, const std::string& out_path,
                          const std::string& rotation_search) {
+  io_check_output_path(out_path, "retune --out", {{"the input model", in_path}});  // a new file, not the old one
   CotregModel m = cotreg_model_load(in_path);
   if (!ot_override.is_null()) cotreg_config_override_ot(m.config, ot_override, in_path + " (retune)");
   COTREG_CHECK(m.config.coarse_ot.inner_tol == 0 && m.config.fine_ot.inner_tol == 0,

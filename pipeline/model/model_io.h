@@ -24,7 +24,8 @@ CotregModel cotreg_model_load(const std::string& path);
 // and, unless empty, the CLI's default test-time rotation search `rotation_search` ("none",
 // "t12", "o24", "i60", "plane") stored in its config, so `--model out_path` runs those settings
 // by default. The weights are copied bit for bit. inner_tol cannot be stored in a model config
-// and is an error, as are the override's own errors and an unknown rotation search.
+// and is an error, as are the override's own errors, an unknown rotation search and an
+// `out_path` that is `in_path` (write a new file; the old settings stay recoverable).
 void cotreg_model_retune(const std::string& in_path, const nlohmann::json& ot_override, const std::string& out_path,
                          const std::string& rotation_search = "");
 // Rebuilds the model a checkpoint describes and restores its tensors; a training checkpoint

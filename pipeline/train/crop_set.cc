@@ -17,6 +17,11 @@ namespace {
 // Separates this seed stream from the trainer's (which mixes the config seed with the epoch).
 constexpr uint64_t kCropSetDomain = 0x63726f707365742dULL;  // "cropset-"
 
+// The file of crop pair k of scan `stem`, relative to the set's folder: clouds/<stem>_<k><side>.
+std::string crop_set_cloud_name(const std::string& stem, int k, const char* side) {
+  return "clouds/" + stem + "_" + std::to_string(k) + side;
+}
+
 }  // namespace
 
 void CropSetOptions::validate() const {
@@ -33,8 +38,24 @@ CropSetResult crop_set_write(const std::vector<std::string>& scans, const CropSe
     COTREG_CHECK(stems.insert(fs::path(s).stem().string()).second,
                  "crop_set_write: two scans share the file name " << fs::path(s).stem().string()
                                                                     << " (their crops would collide): " << s);
+  // Nothing a crop set writes may replace what it did not write: another list's pairs.txt (a
+  // dataset folder given as --out) or one of the scans (the crops of an earlier set re-cropped
+  // into it). Checked before any work.
+  const fs::path dir(out_dir);
+  COTREG_CHECK(!io_is_file((dir / "pairs.txt").string()) || io_is_file((dir / "crops.json").string()),
+               "crop_set_write: " << (dir / "pairs.txt").string()
+                                  << " exists and no crop set wrote it (no crops.json beside it): choose another folder");
+  std::vector<std::string> outputs = {(dir / "pairs.txt").string(), (dir / "crops.json").string()};
+  for (const auto& s : scans)
+    for (int k = 0; k < options.per_scan; ++k)
+      for (const char* side : {"_src.ply", "_tgt.ply"})
+        outputs.push_back((dir / crop_set_cloud_name(fs::path(s).stem().string(), k, side)).string());
+  for (const auto& o : outputs)
+    if (io_is_file(o))
+      for (const auto& scan : scans)
+        COTREG_CHECK(!io_same_file(o, scan), "crop_set_write: the crop set would write " << o << ", which is the scan " << scan);
   std::error_code ec;
-  fs::create_directories(fs::path(out_dir) / "clouds", ec);
+  fs::create_directories(dir / "clouds", ec);
   COTREG_CHECK(!ec, "crop_set_write: cannot create " << (fs::path(out_dir) / "clouds").string() << ": " << ec.message());
 
   CropSetResult r;
@@ -47,9 +68,8 @@ CropSetResult crop_set_write(const std::vector<std::string>& scans, const CropSe
       const uint64_t seed = rng_stream_seed(rng_stream_seed(options.seed ^ kCropSetDomain, static_cast<uint64_t>(k)), h);
       const CropPair p = crop_pair_make(scan, options.crop, seed, scan_path);
       CropSetPair out;
-      const std::string base = "clouds/" + stem + "_" + std::to_string(k);
-      out.entry.source = base + "_src.ply";
-      out.entry.target = base + "_tgt.ply";
+      out.entry.source = crop_set_cloud_name(stem, k, "_src.ply");
+      out.entry.target = crop_set_cloud_name(stem, k, "_tgt.ply");
       out.entry.has_gt = true;
       out.entry.T = p.T_gt;
       out.overlap_drawn = p.overlap_drawn;

@@ -48,4 +48,20 @@ expect_error "non-rigid ground truth" "$WORK/scaled_gt.txt" "not rigid" -- "$TGT
 # Checked before the work (a registration can take minutes): the message is the output check's.
 expect_error "--out into a missing folder" "--out $WORK/no/such/dir/T.txt: folder $WORK/no/such/dir does not exist" -- \
     "$TGT" "$TGT" --voxel 0.1 --out "$WORK/no/such/dir/T.txt"
+# An output that is an input (under another name too) is refused and the input is left as it was
+# (a pose written over the source cloud went unnoticed before); so are two outputs on one file.
+cp "$TGT" "$WORK/src.ply"
+ln -s "$WORK/src.ply" "$WORK/link.ply"
+before=$(md5sum < "$WORK/src.ply")
+expect_error "--out onto the source" "--out $WORK/src.ply: is the source cloud ($WORK/src.ply)" -- \
+    "$WORK/src.ply" "$TGT" --voxel 0.1 --out "$WORK/src.ply"
+expect_error "--out onto the source by a link" "--out $WORK/link.ply: is the source cloud ($WORK/./src.ply)" -- \
+    "$WORK/./src.ply" "$TGT" --voxel 0.1 --out "$WORK/link.ply"
+cp "$SRC/models/cotreg-cpu-small-v1t.bin" "$WORK/m.bin"
+expect_error "--save-corr onto the model" "--save-corr $WORK/m.bin: is the --model file" -- \
+    "$TGT" "$TGT" --model "$WORK/m.bin" --save-corr "$WORK/m.bin"
+cmp -s "$WORK/m.bin" "$SRC/models/cotreg-cpu-small-v1t.bin" || fail "the model file was changed"
+[ "$(md5sum < "$WORK/src.ply")" = "$before" ] || fail "the source cloud was changed"
+expect_error "--save-corr onto --out" "--save-corr $WORK/T.txt: is also the --out file" -- \
+    "$TGT" "$TGT" --voxel 0.1 --out "$WORK/T.txt" --save-corr "$WORK/T.txt"
 rm -rf "$WORK"

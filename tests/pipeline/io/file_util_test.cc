@@ -51,6 +51,30 @@ TEST(FileUtil, OutputPathCheckAcceptsWritableFoldersAndNamesWhatIsWrong) {
   }
 }
 
+// An output that is one of the command's inputs is refused whatever name reaches it: the same
+// path, a "./" spelling, a symbolic or a hard link. Other files, and inputs that do not exist
+// yet, pass.
+TEST(FileUtil, OutputPathCheckRefusesAnInputUnderAnyName) {
+  const test::TempDir dir("file_util_inputs");
+  io_write_file_atomic(dir.file("a.ply"), "cloud");
+  std::filesystem::create_symlink(dir.file("a.ply"), dir.file("sym.ply"));
+  std::filesystem::create_hard_link(dir.file("a.ply"), dir.file("hard.ply"));
+  const std::vector<NamedPath> inputs = {{"the target cloud", dir.file("t.ply")}, {"the source cloud", dir.file("a.ply")}};
+  const auto error = [&](const std::string& out) {
+    return test::error_message([&] { io_check_output_path(out, "--out", inputs); });
+  };
+  const std::string tail = ": is the source cloud (" + dir.file("a.ply") + "); writing there would replace an input: choose another file";
+  EXPECT_EQ(error(dir.file("a.ply")), "--out " + dir.file("a.ply") + tail);
+  EXPECT_EQ(error(dir.path + "/./a.ply"), "--out " + dir.path + "/./a.ply" + tail);
+  EXPECT_EQ(error(dir.file("sym.ply")), "--out " + dir.file("sym.ply") + tail);
+  EXPECT_EQ(error(dir.file("hard.ply")), "--out " + dir.file("hard.ply") + tail);
+  EXPECT_EQ(error(dir.file("T.txt")), "");  // a new file
+  EXPECT_EQ(error(dir.file("t.ply")), "");  // names a missing input: nothing to replace
+  EXPECT_TRUE(io_same_file(dir.file("a.ply"), dir.file("hard.ply")));
+  EXPECT_FALSE(io_same_file(dir.file("a.ply"), dir.file("t.ply")));
+  EXPECT_EQ(io_read_file(dir.file("a.ply")), "cloud");
+}
+
 // The new bytes go to a temporary that is renamed over the target: a second name (hard link) of
 // the old file keeps the old bytes, as any reader holding the old file does.
 TEST(FileUtil, AtomicWriteReplacesTheNameNotTheOldFilesBytes) {

@@ -7,6 +7,7 @@
 
 #include "../test_util.h"
 #include "common/check.h"
+#include "pipeline/io/file_util.h"
 #include "pipeline/model/config_json.h"
 #include "tests/error_message.h"
 #include "tests/pipeline/model/tiny_config.h"
@@ -90,6 +91,18 @@ TEST(ModelIo, LoadRestoresEveryTensorWithoutDrawingKernelPoints) {
     if (sa.names[k].rfind("buffer.", 0) == 0)
       differs |= std::memcmp(sa.tensors[k].data(), sc.tensors[k].data(), sizeof(float) * sa.tensors[k].numel()) != 0;
   EXPECT_TRUE(differs);
+}
+
+// retune writes a new file: --out onto its input (by any name) is refused before the model is
+// read, and the input keeps its bytes.
+TEST(ModelIo, RetuneRefusesToWriteOverItsInput) {
+  const std::string in = test::temp_path("retune_self.bin");
+  cotreg_model_save(in, cotreg_model_make(test::tiny_cotreg_config()));
+  const std::string bytes = io_read_file(in);
+  const std::string error = test::error_message([&] { cotreg_model_retune(in, nullptr, in, "plane"); });
+  EXPECT_EQ(error.rfind("retune --out " + in + ": is the input model (" + in + ")", 0), 0u) << error;
+  EXPECT_EQ(io_read_file(in), bytes);
+  std::remove(in.c_str());
 }
 
 // The CLI's default rotation search travels in the model file: absent from a plain model's config

@@ -10,6 +10,7 @@
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/ply.h"
+#include "tests/error_message.h"
 #include "tests/pipeline/test_util.h"
 
 namespace cotreg {
@@ -102,6 +103,29 @@ TEST(CropSet, SameSeedGivesByteIdenticalFilesAndAnotherSeedDiffers) {
     EXPECT_TRUE(d.pairs[k].entry.T == a.pairs[k].entry.T) << k;  // box.ply's crops as before
     EXPECT_FALSE(d.pairs[3 + k].entry.T == d.pairs[k].entry.T) << k;
   }
+  fs::remove_all(dir);
+}
+
+// A crop set replaces only what a crop set wrote: a folder with another pair list (a dataset
+// given as --out) is refused, and so is a set whose crops would overwrite one of its scans (the
+// crops of an earlier set re-cropped into that folder); rewriting a set in place is fine.
+TEST(CropSet, RefusesToReplaceAPairListOrAScanItDidNotWrite) {
+  const std::string dir = test::temp_path("cropset_clobber");
+  const std::string scan = write_scan(dir, "box.ply");
+  fs::create_directories(dir + "/dataset");
+  io_write_file_atomic(dir + "/dataset/pairs.txt", "a.ply b.ply\n");
+  const std::string listed = test::error_message([&] { crop_set_write({scan}, small_options(), dir + "/dataset"); });
+  EXPECT_NE(listed.find(dir + "/dataset/pairs.txt exists and no crop set wrote it"), std::string::npos) << listed;
+  EXPECT_EQ(io_read_file(dir + "/dataset/pairs.txt"), "a.ply b.ply\n");
+  EXPECT_FALSE(fs::exists(dir + "/dataset/clouds"));  // refused before any work
+  const CropSetResult first = crop_set_write({scan}, small_options(), dir + "/set");
+  EXPECT_EQ(crop_set_write({scan}, small_options(), dir + "/set").pairs.size(), first.pairs.size());
+  const std::string crop = dir + "/set/" + first.pairs[0].entry.source;  // set/clouds/box_0_src.ply
+  const std::string bytes = io_read_file(crop);
+  // The set's own crop given as a scan: box.ply's first crop would be written over it.
+  const std::string self = test::error_message([&] { crop_set_write({scan, crop}, small_options(), dir + "/set"); });
+  EXPECT_NE(self.find("would write " + crop + ", which is the scan " + crop), std::string::npos) << self;
+  EXPECT_EQ(io_read_file(crop), bytes);
   fs::remove_all(dir);
 }
 
