@@ -38,7 +38,10 @@ def run_tests(m):
     cmd = [os.path.join(a.build, m["target"]), "--gtest_brief=1"]
     if m.get("filter"):
         cmd.append("--gtest_filter=" + m["filter"])
-    return subprocess.run(cmd, capture_output=True, text=True, errors="replace", timeout=1800)
+    r = subprocess.run(cmd, capture_output=True, text=True, errors="replace", timeout=1800)
+    if "[==========] 0 tests from" in r.stdout:  # a filter that matches no test of the target checks nothing
+        r.returncode = r.returncode or 3
+    return r
 
 
 def failed_tests(r):
@@ -56,7 +59,7 @@ for t, f, c in dict.fromkeys((m["target"], m.get("filter", ""), m.get("ctest", "
     b = subprocess.run(["make", "-C", a.build, t, "-j" + a.jobs], capture_output=True, text=True, errors="replace")
     if b.returncode != 0 or run_tests({"target": t, "filter": f, "ctest": c}).returncode != 0:
         what = f"ctest -R {c}" if c else f"{t} --gtest_filter={f or '*'}"
-        print(f"BASELINE FAILS: {what} on the unmutated sources (fix that first)", flush=True)
+        print(f"BASELINE FAILS: {what} on the unmutated sources, or runs no test (fix that first)", flush=True)
         sys.exit(2)
 survived, targets = [], set()
 for m in muts:
