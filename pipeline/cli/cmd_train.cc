@@ -1,4 +1,4 @@
-// cotreg train --config CONFIG --out DIR [--resume] [--max-steps N] [--threads T]
+// cotreg train --config CONFIG --out DIR [--resume | --fresh] [--max-steps N] [--threads T]
 #include <iostream>
 
 #include "pipeline/cli/cli_common.h"
@@ -12,7 +12,7 @@ namespace cotreg {
 Subcommand cli_add_train(CLI::App& root) {
   struct Args {
     std::string config, out, data;
-    bool resume = false, quiet = false, json = false;
+    bool resume = false, fresh = false, quiet = false, json = false;
     long long max_steps = -1;
     int threads = 0;
   };
@@ -22,6 +22,7 @@ Subcommand cli_add_train(CLI::App& root) {
   app->add_option("--out", args->out, "output folder (checkpoint.bin, model.bin, train_log.csv, config.json)")->required();
   app->add_option("--data", args->data, "override the config's data_dir");
   app->add_flag("--resume", args->resume, "continue from OUT/checkpoint.bin (bit-identical to an uninterrupted run)");
+  app->add_flag("--fresh", args->fresh, "start over in an OUT that holds a checkpoint, replacing that run (without --resume or --fresh such an OUT is refused)");
   app->add_option("--max-steps", args->max_steps, "stop after this many optimiser steps in total (-1 = all epochs)")->capture_default_str();
   app->add_option("--threads", args->threads, "OpenMP threads (0 = OMP_NUM_THREADS / all)")->capture_default_str();
   app->add_flag("--quiet", args->quiet, "no progress line");
@@ -36,6 +37,7 @@ Subcommand cli_add_train(CLI::App& root) {
             TrainRunOptions o;
             o.out_dir = args->out;
             o.resume = args->resume;
+            o.fresh = args->fresh;
             o.max_steps = args->max_steps;
             o.progress = !args->quiet;
             const TrainResult r = train_run(c, o);

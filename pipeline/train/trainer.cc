@@ -544,6 +544,10 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   nn::ParamAverage average;
   if (averaging) average = nn::param_average_create(params, c.average_decay);
 
+  COTREG_CHECK(!(opts.resume && opts.fresh), "train: --resume and --fresh exclude each other");
+  COTREG_CHECK(opts.resume || opts.fresh || !fs::exists(ckpt_path),
+               ckpt_path << " exists (an earlier run in " << opts.out_dir
+                         << "): pass --resume to continue it, --fresh to start over and replace it, or another --out");
   int64_t start = 0;
   if (opts.resume) {
     const nn::Checkpoint ck = nn::checkpoint_load(ckpt_path);

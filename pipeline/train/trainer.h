@@ -116,6 +116,10 @@ struct TrainRunOptions {
   std::string out_dir;     // receives checkpoint.bin, model.bin, train_log.csv, train_curves.png,
                            // config.json, validation.csv + validation.png (when validation is on)
   bool resume = false;     // continue from out_dir/checkpoint.bin
+  // Start over in an out_dir that holds a checkpoint, replacing its run (log, checkpoint, model).
+  // Without resume or fresh such a folder is refused before anything is written: a forgotten
+  // --resume would otherwise drop the old run's log at once and its checkpoint at the first save.
+  bool fresh = false;
   int64_t max_steps = -1;  // stop after this many optimiser steps in total (-1: all epochs)
   bool progress = true;    // progress line with loss parts and ETA on stderr
   // Called with each file's path right after the run wrote it (atomically). Tests throw from it

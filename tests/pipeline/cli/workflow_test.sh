@@ -3,7 +3,8 @@
 # files one writes read by the next: register (FPFH, --gt, --out, --save-corr, --refine icp)
 # -> ransac on the saved correspondences; convert -> eval of the pair list = eval of the dataset;
 # eval --table and its resume;
-# crops -> eval of the crop list; train (a tiny config, 1 step, --resume to 2) -> register --model with the
+# crops -> eval of the crop list; train (a tiny config, 1 step, --resume to 2; a second run refused without
+# --resume, --fresh starts over) -> register --model with the
 # result -> retune; demo with a one-pass model. The library under each is tested in the gtest
 # binaries; this checks the wiring (flags, outputs, exit codes, the summaries' counts). ~5 s on 2 cores (FPFH at 5 cm).
 # Usage: workflow_test.sh COTREG_BIN SOURCE_DIR DATA_DIR WORK_DIR
@@ -209,6 +210,15 @@ done
     > "$WORK/train_resume.txt" || fail "train --resume exited $?: $(tail -3 "$WORK/train_resume.txt")"
 [ "$(last_json "$WORK/train_resume.txt" steps)" = 2 ] || fail "train --resume: $(tail -1 "$WORK/train_resume.txt")"
 [ "$(last_json "$WORK/train_resume.txt" steps_this_run)" = 1 ] || fail "train --resume: $(tail -1 "$WORK/train_resume.txt")"
+# A folder with a checkpoint is refused without --resume (its checkpoint kept); --fresh starts over.
+cp -r "$WORK/train" "$WORK/train_again"
+if "$BIN" train --config "$WORK/tiny.json" --out "$WORK/train_again" --max-steps 1 --quiet > /dev/null \
+    2> "$WORK/train_again.err"; then fail "train into a folder with a checkpoint: exit 0"; fi
+grep -q "pass --resume to continue it, --fresh" "$WORK/train_again.err" || fail "train again: $(cat "$WORK/train_again.err")"
+cmp -s "$WORK/train/checkpoint.bin" "$WORK/train_again/checkpoint.bin" || fail "train again: the checkpoint changed"
+"$BIN" train --config "$WORK/tiny.json" --out "$WORK/train_again" --fresh --max-steps 1 --quiet --json \
+    > "$WORK/train_fresh.txt" || fail "train --fresh exited $?: $(tail -3 "$WORK/train_fresh.txt")"
+[ "$(last_json "$WORK/train_fresh.txt" steps)" = 1 ] || fail "train --fresh: $(tail -1 "$WORK/train_fresh.txt")"
 # --data replaces the config's data_dir (a missing one is an error naming it); --threads < 0 is refused.
 if "$BIN" train --config "$WORK/tiny.json" --out "$WORK/train_nodata" --data "$WORK/nodata" --max-steps 1 --quiet \
     > /dev/null 2> "$WORK/train_nodata.err"; then fail "train --data of a missing folder: exit 0"; fi

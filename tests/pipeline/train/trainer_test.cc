@@ -461,6 +461,33 @@ TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
   fs::remove_all(part.out_dir);
 }
 
+// A folder that holds a checkpoint is another run: a second train into it without --resume is
+// refused before it writes anything (it used to drop the old log at once and replace the
+// checkpoint at its first save); --fresh starts over, replacing it; both flags are an error.
+TEST(Trainer, AFolderWithACheckpointIsRefusedUnlessResumedOrFresh) {
+  const TrainConfig c = tiny_train_config();
+  TrainRunOptions o;
+  o.out_dir = temp_dir("refuse");
+  o.max_steps = 1;
+  o.progress = false;
+  const TrainResult first = train_run(c, o);
+  const std::string log = io_read_file(o.out_dir + "/train_log.csv"), ckpt = io_read_file(first.checkpoint);
+  o.max_steps = 2;
+  const std::string error = test::error_message([&] { train_run(c, o); });
+  EXPECT_EQ(error.rfind(first.checkpoint + " exists (an earlier run in " + o.out_dir + "): pass --resume", 0), 0u) << error;
+  EXPECT_EQ(io_read_file(o.out_dir + "/train_log.csv"), log);
+  EXPECT_EQ(io_read_file(first.checkpoint), ckpt);
+  o.resume = o.fresh = true;
+  EXPECT_NE(test::error_message([&] { train_run(c, o); }).find("exclude each other"), std::string::npos);
+  o.resume = false;
+  o.max_steps = 1;
+  const TrainResult again = train_run(c, o);  // fresh: the same single step from scratch
+  EXPECT_EQ(again.log.size(), 1u);
+  EXPECT_EQ(io_read_file(again.checkpoint), ckpt);
+  EXPECT_EQ(io_read_file(o.out_dir + "/train_log.csv").size(), log.size());
+  fs::remove_all(o.out_dir);
+}
+
 // A training step gives the same bits on one and two threads: every parallel loop of the step
 // (KPConv, norms, GEMMs, distances, reductions, attention) owns its outputs or merges in a fixed
 // order. The widths and points are raised above the ops' threading thresholds (65 536 entries),
