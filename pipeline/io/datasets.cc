@@ -34,11 +34,13 @@ std::string basename_of(const std::string& p) {
 
 void add_info(Dataset* ds, const std::string& scene, const std::string& info_path) {
   if (!io_is_file(info_path)) return;
+  if (std::find(ds->files.begin(), ds->files.end(), info_path) == ds->files.end()) ds->files.push_back(info_path);
   for (const auto& r : gt_info_read(info_path)) ds->info[{scene, r.target_id, r.source_id}] = r.info;
 }
 
 // One official scene folder: pairs from gt.log, clouds cloud_bin_<id>.ply.
 void add_official_scene(Dataset* ds, const std::string& dir, const std::string& scene) {
+  ds->files.push_back(dir + "/gt.log");
   for (const auto& r : gt_log_read(dir + "/gt.log")) {
     PairEntry e;
     e.scene = scene;
@@ -60,11 +62,13 @@ Dataset dataset_open(const std::string& path) {
   ds.name = path;
   if (io_is_file(path)) {
     ds.layout = "pair-list";
+    ds.files = {path};
     ds.pairs = pair_list_read(path);
     return ds;
   }
   if (!io_is_dir(path)) throw Error(path + ": no such file or folder");
   if (io_is_file(path + "/pairs.txt")) {
+    ds.files = {path + "/pairs.txt"};
     ds.pairs = pairs_convert_dataset(path);
     ds.layout = io_is_dir(path + "/fragments") ? "3dmatch" : "shared-pairs";
     if (ds.layout == "3dmatch")
@@ -75,6 +79,7 @@ Dataset dataset_open(const std::string& path) {
     return ds;
   }
   if (io_is_file(path + "/T_target_source.txt")) {  // one pair: source.ply, target.ply
+    ds.files = {path + "/T_target_source.txt"};
     ds.pairs = pairs_convert_dataset(path);
     ds.layout = "single-pair";
     return ds;

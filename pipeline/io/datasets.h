@@ -25,6 +25,9 @@ struct Dataset {
   std::vector<PairEntry> pairs;  // cloud paths resolved
   // Official information matrices keyed by (scene, target_id, source_id).
   std::map<std::tuple<std::string, int, int>, Eigen::Matrix<double, 6, 6>> info;
+  // The files read to list the pairs (pair list, pairs.txt, T_target_source.txt, gt.log,
+  // gt.info), besides the clouds: what a command that writes must not replace.
+  std::vector<std::string> files;
 };
 
 // Throws cotreg::Error naming the path when nothing usable is found.

@@ -72,6 +72,11 @@ grep -q "k5.npy: expected a K x 6 array" "$WORK/k5.err" || fail "ransac K x 5: $
 # convert the dataset to a pair list; eval of the list gives the dataset's poses (first 2 pairs).
 "$BIN" convert "$DATA/3dmatch" "$WORK/pairs.txt" > "$WORK/convert.txt" || fail "convert exited $?"
 [ "$(grep -vc '^#' "$WORK/pairs.txt")" = 5 ] || fail "convert: expected 5 pairs: $(cat "$WORK/pairs.txt")"
+# ... but never over a file the dataset reads: its own list (read-only data is no protection for root).
+if "$BIN" convert "$WORK/pairs.txt" "$WORK/pairs.txt" > /dev/null 2> "$WORK/convert_self.err"; then
+  fail "convert onto its own pair list: exit 0"; fi
+grep -qF "convert OUT $WORK/pairs.txt: is a file of the dataset" "$WORK/convert_self.err" || fail "convert self: $(cat "$WORK/convert_self.err")"
+[ "$(grep -vc '^#' "$WORK/pairs.txt")" = 5 ] || fail "convert self: the list changed"
 # A dataset given by a relative path: the list's paths are rebased onto the list's folder, so it
 # reads from any working directory.
 mkdir -p "$WORK/lists"

@@ -16,6 +16,13 @@ TEST(Datasets, Opens3DMatchFolderWithInfoRecords) {
   ASSERT_EQ(ds.pairs.size(), 5u);
   EXPECT_EQ(ds.info.size(), 5u);
   EXPECT_EQ(ds.info.count({"7-scenes-redkitchen", 0, 6}), 1u);
+  // The files it read, each once: the pair list, then each scene's gt.info.
+  ASSERT_GE(ds.files.size(), 2u);
+  EXPECT_EQ(ds.files[0], test::data_dir() + "/3dmatch/pairs.txt");
+  for (size_t k = 1; k < ds.files.size(); ++k) {
+    EXPECT_EQ(ds.files[k].rfind(test::data_dir() + "/3dmatch/gt_subset/", 0), 0u) << ds.files[k];
+    EXPECT_EQ(std::count(ds.files.begin(), ds.files.end(), ds.files[k]), 1) << ds.files[k];
+  }
 }
 
 TEST(Datasets, OpensOfficialSceneLayoutAndSharedPairs) {
@@ -30,10 +37,15 @@ TEST(Datasets, OpensOfficialSceneLayoutAndSharedPairs) {
                             std::to_string(e.target_id) + ".ply");
     EXPECT_NE(e.source_id, e.target_id);
   }
+  EXPECT_EQ(off.files.size(), 16u);  // 8 scenes: gt.log and gt.info each
+  EXPECT_EQ(std::count_if(off.files.begin(), off.files.end(),
+                          [](const std::string& f) { return f.size() > 7 && f.substr(f.size() - 7) == "/gt.log"; }), 8);
   const Dataset bunny = dataset_open(test::data_dir() + "/bunny");
   EXPECT_EQ(bunny.layout, "shared-pairs");
   EXPECT_EQ(bunny.pairs.size(), 3u);
+  EXPECT_EQ(bunny.files, std::vector<std::string>{test::data_dir() + "/bunny/pairs.txt"});
   const Dataset hdl = dataset_open(test::data_dir() + "/lidar_hdl32_smallgicp");
+  EXPECT_EQ(hdl.files, std::vector<std::string>{test::data_dir() + "/lidar_hdl32_smallgicp/T_target_source.txt"});
   EXPECT_EQ(hdl.layout, "single-pair");
   ASSERT_EQ(hdl.pairs.size(), 1u);
   EXPECT_TRUE(hdl.pairs[0].has_gt);
