@@ -3,6 +3,7 @@
 #include <dirent.h>
 
 #include <algorithm>
+#include <set>
 
 #include "common/check.h"
 #include "pipeline/io/file_util.h"
@@ -34,7 +35,7 @@ std::string basename_of(const std::string& p) {
 
 void add_info(Dataset* ds, const std::string& scene, const std::string& info_path) {
   if (!io_is_file(info_path)) return;
-  if (std::find(ds->files.begin(), ds->files.end(), info_path) == ds->files.end()) ds->files.push_back(info_path);
+  ds->files.push_back(info_path);
   for (const auto& r : gt_info_read(info_path)) ds->info[{scene, r.target_id, r.source_id}] = r.info;
 }
 
@@ -71,11 +72,11 @@ Dataset dataset_open(const std::string& path) {
     ds.files = {path + "/pairs.txt"};
     ds.pairs = pairs_convert_dataset(path);
     ds.layout = io_is_dir(path + "/fragments") ? "3dmatch" : "shared-pairs";
-    if (ds.layout == "3dmatch")
-      for (const auto& e : ds.pairs) {
-        if (ds.info.count({e.scene, e.target_id, e.source_id})) continue;
-        add_info(&ds, e.scene, path + "/gt_subset/" + e.scene + "/gt.info");
-      }
+    if (ds.layout == "3dmatch") {
+      std::set<std::string> scenes;  // each scene's gt.info once
+      for (const auto& e : ds.pairs)
+        if (scenes.insert(e.scene).second) add_info(&ds, e.scene, path + "/gt_subset/" + e.scene + "/gt.info");
+    }
     return ds;
   }
   if (io_is_file(path + "/T_target_source.txt")) {  // one pair: source.ply, target.ply
