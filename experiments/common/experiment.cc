@@ -275,6 +275,7 @@ int experiment_main(int argc, char** argv, const ExperimentDef& def) {
     e.config["seed"] = e.args.seed;
     e.config["model"] = fs::path(e.args.model_path).filename().string();
     mkdirs(e.dir);
+    const FolderLock lock = io_lock_folder(e.dir, "experiment " + e.name);  // one run appends to items.jsonl
     if (e.args.fresh) std::remove(items_path(e).c_str());
     e.items = items_load(items_path(e));
     e.resumed = static_cast<int>(e.items.size());

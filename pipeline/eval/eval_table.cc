@@ -522,7 +522,11 @@ std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel*
   if (run.limit > 0) n = std::min<size_t>(n, run.limit);
   if (n == 0) throw Error(ds.name + ": the dataset has no pairs");
   std::map<int, EvalPairRecord> done;
+  FolderLock lock;  // one run per records file: two would append to it in turn
   if (!run.jsonl.empty()) {
+    const std::size_t slash = run.jsonl.find_last_of('/');
+    lock = io_lock_folder(slash == std::string::npos ? "." : run.jsonl.substr(0, std::max<std::size_t>(slash, 1)),
+                          "cotreg eval --table, " + run.jsonl);
     if (!run.fresh) done = resume_records(run.jsonl, config);
     if (done.empty())
       io_write_file_atomic(run.jsonl, nlohmann::json({{"config", config}}).dump() + "\n");

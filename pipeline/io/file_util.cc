@@ -1,5 +1,7 @@
 #include "pipeline/io/file_util.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -51,6 +53,46 @@ void io_write_file_atomic(const std::string& path, std::string_view bytes) {
     std::remove(tmp.c_str());
     throw Error(path + ": cannot rename temporary into place (" + why + ")");
   }
+}
+
+FolderLock& FolderLock::operator=(FolderLock&& o) noexcept {
+  if (this != &o) {
+    if (fd >= 0) ::close(fd);
+    fd = o.fd;
+    o.fd = -1;
+  }
+  return *this;
+}
+
+FolderLock::~FolderLock() {
+  if (fd >= 0) ::close(fd);  // closing the descriptor releases the flock
+}
+
+FolderLock io_lock_folder(const std::string& dir, const std::string& what) {
+  const std::string path = dir + "/.cotreg.lock";
+  FolderLock lock;
+  lock.fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock.fd < 0) throw Error(dir + ": cannot create the lock file " + path + " (" + std::strerror(errno) + ")");
+  if (::flock(lock.fd, LOCK_EX | LOCK_NB) != 0) {
+    const int why = errno;
+    std::string holder;
+    try {
+      holder = io_read_file(path);
+    } catch (const Error&) {
+    }
+    while (!holder.empty() && (holder.back() == '\n' || holder.back() == '\r')) holder.pop_back();
+    if (why == EWOULDBLOCK)
+      throw Error(dir + ": in use by another cotreg process (" + (holder.empty() ? "unknown" : holder) +
+                  "); wait for it or choose another folder");
+    return lock;  // a filesystem without flock (ENOLCK, ENOTSUP): the run goes on unguarded
+  }
+  const std::string me = "pid " + std::to_string(::getpid()) + ": " + what + "\n";
+  // Best effort: the message of a refused second process; the lock itself is the flock.
+  if (::ftruncate(lock.fd, 0) == 0) {
+    const ssize_t n = ::pwrite(lock.fd, me.data(), me.size(), 0);
+    (void)n;
+  }
+  return lock;
 }
 
 bool io_is_file(const std::string& path) {

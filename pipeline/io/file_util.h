@@ -31,6 +31,24 @@ void io_check_output_path(const std::string& path, const char* what, const std::
 // True if both paths exist and name the same file (device and inode).
 bool io_same_file(const std::string& a, const std::string& b);
 
+// An exclusive advisory lock (flock(2)) on DIR/.cotreg.lock, held while the object lives and
+// released by the kernel if the process dies: two commands that append to and resume from one
+// folder (train, eval --table, an experiment) cannot interleave their files. The lock file holds
+// the holder's pid and `what`, for the refusal's message.
+struct FolderLock {
+  int fd = -1;
+  FolderLock() = default;
+  FolderLock(FolderLock&& o) noexcept : fd(o.fd) { o.fd = -1; }
+  FolderLock& operator=(FolderLock&& o) noexcept;
+  FolderLock(const FolderLock&) = delete;
+  FolderLock& operator=(const FolderLock&) = delete;
+  ~FolderLock();
+};
+// Takes the lock of `dir` (which must exist) or throws cotreg::Error "<dir>: in use by another
+// cotreg process (pid P: <its what>); wait for it or choose another folder". On a filesystem
+// without flock the returned object holds no lock (the command runs unguarded, as before).
+FolderLock io_lock_folder(const std::string& dir, const std::string& what);
+
 // True if `path` is an existing regular file / directory.
 bool io_is_file(const std::string& path);
 bool io_is_dir(const std::string& path);

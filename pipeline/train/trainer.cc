@@ -514,6 +514,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   c.validate();
   COTREG_CHECK(!opts.out_dir.empty(), "train: an output folder is required");
   fs::create_directories(opts.out_dir);
+  const FolderLock lock = io_lock_folder(opts.out_dir, "cotreg train into " + opts.out_dir);  // one run per folder
   const std::string ckpt_path = (fs::path(opts.out_dir) / "checkpoint.bin").string();
   const std::string model_path = (fs::path(opts.out_dir) / "model.bin").string();
   const std::string csv_path = (fs::path(opts.out_dir) / "train_log.csv").string();

@@ -99,6 +99,11 @@ TEST(Experiment, ResumesWithoutRedoingFinishedItems) {
   computed = 0;
   ASSERT_EQ(run_toy(d.path, &computed, "x"), 0);
   EXPECT_EQ(computed, 0);  // everything finished
+  // While another run holds the folder, a second one fails before it computes anything.
+  const FolderLock other = io_lock_folder(d.path, "another toy run");
+  EXPECT_EQ(run_toy(d.path, &computed, "x", {"--fresh"}), kExitError);
+  EXPECT_EQ(computed, 0);
+  EXPECT_TRUE(io_is_file(items));  // --fresh did not get to drop the items
 }
 
 TEST(Experiment, RefusesToMixItemsOfAnotherConfigUnlessFresh) {

@@ -262,7 +262,8 @@ TEST(EvalTable, ResumesWithoutRedoingFinishedPairs) {
 }
 
 // A record that cannot be appended (the disk fills: here the file-size limit) stops the run with
-// the file and the cause; the next run drops the torn line and computes that pair again.
+// the file and the cause; the next run drops the torn line and computes that pair again. A run
+// while another holds the folder is refused.
 TEST(EvalTable, ARecordThatCannotBeWrittenStopsTheRunAndIsRedoneOnResume) {
   const test::TempDir dir("eval_full");
   const std::string root = make_folder_with_gt(dir.path);
@@ -288,6 +289,10 @@ TEST(EvalTable, ARecordThatCannotBeWrittenStopsTheRunAndIsRedoneOnResume) {
   EXPECT_EQ(computed, 1);
   ASSERT_EQ(records.size(), 1u);
   EXPECT_EQ(io_split_lines(io_read_file(run.jsonl)).size(), 2u);
+  // Another run on the same records (its folder's lock held) is refused before it reads them.
+  const FolderLock other = io_lock_folder(root, "another eval");
+  const std::string busy = test::error_message([&] { eval_table_run(ds, &small_model(), o, config, run); });
+  EXPECT_EQ(busy.rfind(root + ": in use by another cotreg process", 0), 0u) << busy;
 }
 
 // A pair whose cloud cannot be read is recorded with its error and the others go on; the error

@@ -131,6 +131,24 @@ TEST(FileUtil, AFailedWriteNamesTheCauseAndKeepsTheOldFile) {
     EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
 }
 
+// A folder's lock refuses a second holder (another open of the lock file, as another process
+// makes) with the first one's pid and purpose, and is free again once the first is gone.
+TEST(FileUtil, AFolderLockRefusesASecondHolderUntilReleased) {
+  const test::TempDir dir("file_util_lock");
+  std::filesystem::create_directories(dir.path);
+  {
+    FolderLock first = io_lock_folder(dir.path, "the first run");
+    const std::string refused = test::error_message([&] { io_lock_folder(dir.path, "the second run"); });
+    EXPECT_EQ(refused, dir.path + ": in use by another cotreg process (pid " + std::to_string(::getpid()) +
+                           ": the first run); wait for it or choose another folder");
+    const FolderLock moved = std::move(first);  // the lock travels with the object
+    EXPECT_NE(test::error_message([&] { io_lock_folder(dir.path, "the third run"); }), "");
+  }
+  EXPECT_EQ(test::error_message([&] { io_lock_folder(dir.path, "after release"); }), "");
+  EXPECT_NE(test::error_message([&] { io_lock_folder(dir.file("missing"), "no folder"); }).find("cannot create the lock file"),
+            std::string::npos);
+}
+
 TEST(FileUtil, NumberParsersTakeWholeTokensOnly) {
   double d = 0;
   long long i = 0;

@@ -463,7 +463,8 @@ TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
 
 // A folder that holds a checkpoint is another run: a second train into it without --resume is
 // refused before it writes anything (it used to drop the old log at once and replace the
-// checkpoint at its first save); --fresh starts over, replacing it; both flags are an error.
+// checkpoint at its first save); --fresh starts over, replacing it; both flags are an error; and
+// while another run holds the folder, nothing starts in it.
 TEST(Trainer, AFolderWithACheckpointIsRefusedUnlessResumedOrFresh) {
   const TrainConfig c = tiny_train_config();
   TrainRunOptions o;
@@ -485,6 +486,15 @@ TEST(Trainer, AFolderWithACheckpointIsRefusedUnlessResumedOrFresh) {
   EXPECT_EQ(again.log.size(), 1u);
   EXPECT_EQ(io_read_file(again.checkpoint), ckpt);
   EXPECT_EQ(io_read_file(o.out_dir + "/train_log.csv").size(), log.size());
+  // A run in progress in the folder (its lock held) refuses a second one, even with --resume.
+  {
+    const FolderLock running = io_lock_folder(o.out_dir, "a run in progress");
+    o.fresh = false;
+    o.resume = true;
+    const std::string busy = test::error_message([&] { train_run(c, o); });
+    EXPECT_NE(busy.find(o.out_dir + ": in use by another cotreg process (pid " + std::to_string(::getpid()) +
+                        ": a run in progress)"), std::string::npos) << busy;
+  }
   fs::remove_all(o.out_dir);
 }
 
