@@ -41,6 +41,10 @@ int run_toy(const std::string& out, int* computed, const std::string& setting, s
       ++*computed;
       experiment_append(e, key, {{"value", static_cast<int>(key[0])}});
     }
+    // The run holds its folder: another command could not start in it now.
+    if (test::error_message([&] { io_lock_folder(e.dir, "a probe"); }).find("in use by another cotreg process") ==
+        std::string::npos)
+      ADD_FAILURE() << e.dir << " is not locked while the experiment runs";
     int sum = 0;
     for (const auto& j : e.items) sum += j["value"].get<int>();
     experiment_write_results(e, md_table({"sum"}, {{std::to_string(sum)}}), {{"sum", sum}});

@@ -289,7 +289,15 @@ TEST(EvalTable, ARecordThatCannotBeWrittenStopsTheRunAndIsRedoneOnResume) {
   EXPECT_EQ(computed, 1);
   ASSERT_EQ(records.size(), 1u);
   EXPECT_EQ(io_split_lines(io_read_file(run.jsonl)).size(), 2u);
-  // Another run on the same records (its folder's lock held) is refused before it reads them.
+  // The folder is held while the run works (probed from its progress callback), and another run
+  // on the same records is refused before it reads them.
+  std::string probe;
+  run.fresh = true;
+  run.progress = [&](int, int, const std::string&) {
+    if (probe.empty()) probe = test::error_message([&] { io_lock_folder(root, "a probe"); });
+  };
+  eval_table_run(ds, &small_model(), o, config, run);
+  EXPECT_EQ(probe.rfind(root + ": in use by another cotreg process", 0), 0u) << probe;
   const FolderLock other = io_lock_folder(root, "another eval");
   const std::string busy = test::error_message([&] { eval_table_run(ds, &small_model(), o, config, run); });
   EXPECT_EQ(busy.rfind(root + ": in use by another cotreg process", 0), 0u) << busy;

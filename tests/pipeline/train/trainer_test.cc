@@ -482,7 +482,13 @@ TEST(Trainer, AFolderWithACheckpointIsRefusedUnlessResumedOrFresh) {
   EXPECT_NE(test::error_message([&] { train_run(c, o); }).find("exclude each other"), std::string::npos);
   o.resume = false;
   o.max_steps = 1;
+  std::string probe;  // the folder is held while the run writes into it
+  o.after_write = [&](const std::string&) {
+    if (probe.empty()) probe = test::error_message([&] { io_lock_folder(o.out_dir, "a probe"); });
+  };
   const TrainResult again = train_run(c, o);  // fresh: the same single step from scratch
+  o.after_write = nullptr;
+  EXPECT_NE(probe.find("in use by another cotreg process"), std::string::npos) << probe;
   EXPECT_EQ(again.log.size(), 1u);
   EXPECT_EQ(io_read_file(again.checkpoint), ckpt);
   EXPECT_EQ(io_read_file(o.out_dir + "/train_log.csv").size(), log.size());
