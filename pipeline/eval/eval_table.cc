@@ -524,9 +524,7 @@ std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel*
   std::map<int, EvalPairRecord> done;
   FolderLock lock;  // one run per records file: two would append to it in turn
   if (!run.jsonl.empty()) {
-    const std::size_t slash = run.jsonl.find_last_of('/');
-    lock = io_lock_folder(slash == std::string::npos ? "." : run.jsonl.substr(0, std::max<std::size_t>(slash, 1)),
-                          "cotreg eval --table, " + run.jsonl);
+    lock = io_lock_folder(io_parent_dir(run.jsonl), "cotreg eval --table, " + run.jsonl);
     if (!run.fresh) done = resume_records(run.jsonl, config);
     if (done.empty())
       io_write_file_atomic(run.jsonl, nlohmann::json({{"config", config}}).dump() + "\n");

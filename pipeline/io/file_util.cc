@@ -100,6 +100,11 @@ bool io_is_file(const std::string& path) {
   return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
 }
 
+std::string io_parent_dir(const std::string& path) {
+  const std::size_t slash = path.find_last_of('/');
+  return slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+}
+
 bool io_same_file(const std::string& a, const std::string& b) {
   struct stat sa, sb;
   return ::stat(a.c_str(), &sa) == 0 && ::stat(b.c_str(), &sb) == 0 && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
@@ -112,8 +117,7 @@ void io_check_output_path(const std::string& path, const char* what, const std::
     if (io_same_file(path, in.path))
       throw Error(std::string(what) + " " + path + ": is " + in.what + " (" + in.path +
                   "); writing there would replace an input: choose another file");
-  const std::size_t slash = path.find_last_of('/');
-  const std::string dir = slash == std::string::npos ? "." : slash == 0 ? "/" : path.substr(0, slash);
+  const std::string dir = io_parent_dir(path);
   if (!io_is_dir(dir)) throw Error(std::string(what) + " " + path + ": folder " + dir + " does not exist");
   if (::access(dir.c_str(), W_OK) != 0)
     throw Error(std::string(what) + " " + path + ": folder " + dir + " is not writable (" + std::strerror(errno) + ")");

@@ -28,6 +28,9 @@ struct NamedPath {
 // cloud was). For a command to check its outputs before the work, not after.
 void io_check_output_path(const std::string& path, const char* what, const std::vector<NamedPath>& inputs = {});
 
+// The folder part of `path`: "." for a bare name, "/" for a file at the root.
+std::string io_parent_dir(const std::string& path);
+
 // True if both paths exist and name the same file (device and inode).
 bool io_same_file(const std::string& a, const std::string& b);
 

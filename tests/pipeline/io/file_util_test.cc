@@ -43,6 +43,9 @@ TEST(FileUtil, OutputPathCheckAcceptsWritableFoldersAndNamesWhatIsWrong) {
   EXPECT_NE(error_of(dir.path).find(dir.path + ": is a directory"), std::string::npos);
   EXPECT_NE(error_of("").find("empty path"), std::string::npos);
   EXPECT_EQ(error_of("relative_name_in_cwd.txt"), "");  // "." is the folder
+  EXPECT_EQ(io_parent_dir("relative_name_in_cwd.txt"), ".");
+  EXPECT_EQ(io_parent_dir("/at_the_root.txt"), "/");
+  EXPECT_EQ(io_parent_dir("a/b/c.txt"), "a/b");
   if (::geteuid() != 0) {  // root writes anywhere: the permission case only means something for users
     std::filesystem::create_directories(dir.file("ro"));
     ::chmod(dir.file("ro").c_str(), 0555);
