@@ -166,6 +166,26 @@ TEST(Ransac, Open3dFitnessScoreRecoversPoseAndMatchesTheKdTreeScore) {
   EXPECT_GT(r.fitness, 0.5);
 }
 
+// A target so wide that cells of d would exceed the grid's 2^24 (two points 400 m apart at
+// d = 5 cm: 8000^3 cells): the cells coarsen, and the score stays the k-d tree's exactly.
+TEST(Ransac, Open3dFitnessScoreIsExactWhenAWideTargetCoarsensTheGrid) {
+  const Synthetic s = make_synthetic(2000, 0.10, 6);
+  Clouds c = make_clouds(s, 7);
+  c.target.conservativeResize(c.target.rows() + 2, 3);
+  c.target.row(c.target.rows() - 2) << -200.f, -200.f, -200.f;
+  c.target.row(c.target.rows() - 1) << 200.f, 200.f, 200.f;
+  RansacOptions o;
+  o.max_correspondence_distance = 0.05;
+  o.max_iterations = 5000;
+  o.score = RansacScore::kOpen3dFitness;
+  const RansacResult r = ransac_register(s.src, s.tgt, RansacClouds{c.source, c.target}, o);
+  ASSERT_EQ(r.status, RansacStatus::kOk);
+  const Open3dScore sc = open3d_fitness(c.source, KdTree(c.target), r.T, o.max_correspondence_distance);
+  EXPECT_NEAR(r.fitness, sc.fitness, 1e-12);
+  EXPECT_NEAR(r.fitness_rmse, sc.inlier_rmse, 1e-5);
+  EXPECT_LT(metrics_rre_deg(r.T, s.T), 2.0);
+}
+
 TEST(Ransac, Open3dFitnessScoreIdenticalForThreadCounts) {
   const Synthetic s = make_synthetic(3000, 0.05, 8);
   const Clouds c = make_clouds(s, 9);
