@@ -214,6 +214,14 @@ TEST(EvalTable, InferenceIsIdenticalForOneAndTwoThreads) {
   }
 }
 
+// The small options with only the COT row (no FPFH): one forward per pair, for the resume tests.
+EvalTableOptions cot_only_options() {
+  EvalTableOptions o = small_options();
+  o.matchers = {Matcher::kCoupledOt};
+  o.fpfh = false;
+  return o;
+}
+
 TEST(EvalTable, ResumesWithoutRedoingFinishedPairs) {
   const test::TempDir dir("eval_resume");
   const std::string root = make_folder_with_gt(dir.path);
@@ -223,9 +231,7 @@ TEST(EvalTable, ResumesWithoutRedoingFinishedPairs) {
   io_write_file_atomic(root + "/pairs.txt", pairs + last + "\n");
   const Dataset ds = dataset_open(root);
   ASSERT_EQ(ds.pairs.size(), 2u);
-  EvalTableOptions o = small_options();
-  o.matchers = {Matcher::kCoupledOt};
-  o.fpfh = false;
+  const EvalTableOptions o = cot_only_options();
   const nlohmann::json config = {{"test", 1}};
   EvalRunOptions run;
   run.jsonl = root + "/pairs.jsonl";
@@ -268,9 +274,7 @@ TEST(EvalTable, ARecordThatCannotBeWrittenStopsTheRunAndIsRedoneOnResume) {
   const test::TempDir dir("eval_full");
   const std::string root = make_folder_with_gt(dir.path);
   const Dataset ds = dataset_open(root);
-  EvalTableOptions o = small_options();
-  o.matchers = {Matcher::kCoupledOt};
-  o.fpfh = false;
+  const EvalTableOptions o = cot_only_options();
   const nlohmann::json config = {{"test", 1}};
   EvalRunOptions run;
   run.jsonl = root + "/pairs.jsonl";

@@ -467,11 +467,10 @@ TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
 // while another run holds the folder, nothing starts in it.
 TEST(Trainer, AFolderWithACheckpointIsRefusedUnlessResumedOrFresh) {
   const TrainConfig c = tiny_train_config();
+  const TrainResult first = train_steps(c, "refuse", 1);
   TrainRunOptions o;
-  o.out_dir = temp_dir("refuse");
-  o.max_steps = 1;
+  o.out_dir = fs::path(first.checkpoint).parent_path().string();
   o.progress = false;
-  const TrainResult first = train_run(c, o);
   const std::string log = io_read_file(o.out_dir + "/train_log.csv"), ckpt = io_read_file(first.checkpoint);
   o.max_steps = 2;
   const std::string error = test::error_message([&] { train_run(c, o); });
