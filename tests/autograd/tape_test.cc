@@ -5,6 +5,7 @@
 #include "autograd/ops/elementwise.h"
 #include "autograd/ops/matmul.h"
 #include "autograd/ops/reduce.h"
+#include "tests/error_message.h"
 
 namespace cotreg::ag {
 namespace {
@@ -75,12 +76,8 @@ TEST(Tape, BackwardWithoutGraphFailsClearly) {
   Tape tape;
   TensorD x = TensorD::randn({3}, 1);
   TensorD y = exp(tape, x);
-  try {
-    backward(tape, y);
-    FAIL() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("no graph"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message([&] { backward(tape, y); });
+  EXPECT_NE(msg.find("no graph"), std::string::npos) << msg;
   TensorD leaf = TensorD::randn({1}, 2).set_requires_grad();
   EXPECT_THROW(backward(tape, leaf), Error);
 }

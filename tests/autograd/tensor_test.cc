@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "tests/error_message.h"
+
 namespace cotreg::ag {
 namespace {
 
@@ -94,13 +96,9 @@ TEST(Tensor, CheckFiniteNamesTheTensor) {
   t.set_name("feats");
   t.data()[1] = std::numeric_limits<float>::quiet_NaN();
   set_check_finite(true);
-  try {
-    check_finite(t, "myop");
-    FAIL() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("feats"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("myop"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message([&] { check_finite(t, "myop"); });
+  EXPECT_NE(msg.find("feats"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("myop"), std::string::npos) << msg;
   set_check_finite(false);
   EXPECT_NO_THROW(check_finite(t, "myop"));
   // -inf passes only where the op allows it (masked logits into softmax / logsumexp)

@@ -7,6 +7,7 @@
 #include "autograd/gemm.h"
 #include "autograd/ops.h"
 #include "tests/autograd/test_util.h"
+#include "tests/error_message.h"
 
 namespace cotreg::nn {
 namespace {
@@ -139,12 +140,10 @@ TEST(Attention, BadShapesAreClearErrors) {
   EXPECT_THROW(mha_forward(t, m, ag::Tensor::zeros({3, 8}), ag::Tensor::zeros({2, 8}), &bad), Error);
   // a key-only (M) mask would broadcast over the queries: refused, naming the shape it needs
   ag::Mask keys = ag::Mask::from_vector({2}, {0, 1});
-  try {
+  const std::string msg = test::error_message([&] {
     mha_forward(t, m, ag::Tensor::zeros({3, 8}), ag::Tensor::zeros({2, 8}), &keys);
-    ADD_FAILURE() << "no error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("must be (3, 2)"), std::string::npos) << e.what();
-  }
+  });
+  EXPECT_NE(msg.find("must be (3, 2)"), std::string::npos) << msg;
   EXPECT_THROW(mha_init<float>(10, 4, 1), Error);
 }
 

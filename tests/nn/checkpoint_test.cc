@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "nn/layers.h"
+#include "tests/error_message.h"
 #include "tests/temp_dir.h"
 
 namespace cotreg::nn {
@@ -21,15 +22,6 @@ struct Model {
     return p;
   }
 };
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 Checkpoint trained_checkpoint(Model& m, Optimizer& opt) {
   NamedParams p = m.params();
@@ -78,7 +70,7 @@ TEST(Checkpoint, MismatchedModelNamesEveryMissingExtraAndMisShapedTensor) {
   other.add("mlp.0.bias", Tensor::zeros({5}).set_requires_grad());        // wrong shape
   other.add("head.weight", Tensor::zeros({2, 2}).set_requires_grad());    // missing from the file
   Tensor before = other.tensors[0].clone();
-  const std::string msg = error_of([&] { checkpoint_restore(c, other, nullptr); });
+  const std::string msg = test::error_message([&] { checkpoint_restore(c, other, nullptr); });
   EXPECT_NE(msg.find("'mlp.0.bias' has shape (4) in the checkpoint but (5)"), std::string::npos) << msg;
   EXPECT_NE(msg.find("missing parameter tensor 'head.weight'"), std::string::npos) << msg;
   EXPECT_NE(msg.find("unexpected parameter tensor 'mlp.1.weight'"), std::string::npos) << msg;
@@ -86,11 +78,15 @@ TEST(Checkpoint, MismatchedModelNamesEveryMissingExtraAndMisShapedTensor) {
   EXPECT_EQ(other.tensors[0].to_vector(), before.to_vector());  // nothing restored on error
   Optimizer opt = sgd_create(a.params(), SgdOptions{});
   NamedParams pa = a.params();
-  EXPECT_NE(error_of([&] { checkpoint_restore(c, pa, &opt); }).find("no optimizer state"), std::string::npos);
+  EXPECT_NE(
+      test::error_message([&] { checkpoint_restore(c, pa, &opt); }).find("no optimizer state"),
+      std::string::npos);
   // Adam state into a run with SGD: refused, both named.
   Optimizer adam = adam_create(a.params(), AdamOptions{});
   const Checkpoint with_adam = checkpoint_capture(a.params(), &adam, 0, 0, "", "");
-  EXPECT_NE(error_of([&] { checkpoint_restore(with_adam, pa, &opt); }).find("the checkpoint holds Adam state, the run uses SGD"),
+  EXPECT_NE(test::error_message([&] {
+              checkpoint_restore(with_adam, pa, &opt);
+            }).find("the checkpoint holds Adam state, the run uses SGD"),
             std::string::npos);
 }
 
@@ -110,23 +106,44 @@ TEST(Checkpoint, CorruptedVersionChecksumAndTruncationAreDetected) {
   };
   std::string v3 = bytes;
   v3[8] = 3;
-  EXPECT_NE(error_of([&] { checkpoint_load(write("v3.bin", v3)); }).find("format version 3"), std::string::npos);
+  EXPECT_NE(
+      test::error_message([&] { checkpoint_load(write("v3.bin", v3)); }).find("format version 3"),
+      std::string::npos);
   std::string v2 = bytes;  // says it holds a parameter average, but the payload ends before one
   v2[8] = 2;
-  EXPECT_NE(error_of([&] { checkpoint_load(write("v2.bin", v2)); }).find("cannot be decoded"), std::string::npos);
+  EXPECT_NE(
+      test::error_message([&] { checkpoint_load(write("v2.bin", v2)); }).find("cannot be decoded"),
+      std::string::npos);
   std::string flipped = bytes;
   flipped[bytes.size() - 5] ^= 0x40;
-  EXPECT_NE(error_of([&] { checkpoint_load(write("flip.bin", flipped)); }).find("checksum mismatch"), std::string::npos);
-  EXPECT_NE(error_of([&] { checkpoint_load(write("trunc.bin", bytes.substr(0, bytes.size() - 10))); }).find("truncated"),
+  EXPECT_NE(test::error_message([&] {
+              checkpoint_load(write("flip.bin", flipped));
+            }).find("checksum mismatch"),
             std::string::npos);
-  EXPECT_NE(error_of([&] { checkpoint_load(write("magic.bin", "hello world, not a checkpoint at all")); }).find("bad magic"),
+  EXPECT_NE(test::error_message([&] {
+              checkpoint_load(write("trunc.bin", bytes.substr(0, bytes.size() - 10)));
+            }).find("truncated"),
             std::string::npos);
-  EXPECT_NE(error_of([&] { checkpoint_load(dir.file("does_not_exist.bin")); }).find("cannot open"), std::string::npos);
+  EXPECT_NE(test::error_message([&] {
+              checkpoint_load(write("magic.bin", "hello world, not a checkpoint at all"));
+            }).find("bad magic"),
+            std::string::npos);
+  EXPECT_NE(test::error_message([&] {
+              checkpoint_load(dir.file("does_not_exist.bin"));
+            }).find("cannot open"),
+            std::string::npos);
   const std::string folder = dir.path;  // a directory: named in the error, not a library message
-  EXPECT_NE(error_of([&] { checkpoint_load(folder); }).find(folder + ": is a directory"), std::string::npos);
+  EXPECT_NE(test::error_message([&] { checkpoint_load(folder); }).find(folder + ": is a directory"),
+            std::string::npos);
   EXPECT_NO_THROW(checkpoint_load(path));
-  EXPECT_NE(error_of([&] { checkpoint_load(write("flip.bin", flipped)); }).find(dir.file("flip.bin")), std::string::npos);
-  EXPECT_NE(error_of([&] { checkpoint_load(write("long.bin", bytes + "xx")); }).find("trailing bytes"), std::string::npos);
+  EXPECT_NE(test::error_message([&] {
+              checkpoint_load(write("flip.bin", flipped));
+            }).find(dir.file("flip.bin")),
+            std::string::npos);
+  EXPECT_NE(test::error_message([&] {
+              checkpoint_load(write("long.bin", bytes + "xx"));
+            }).find("trailing bytes"),
+            std::string::npos);
   EXPECT_THROW(rng_state_load("not a generator state"), Error);
 }
 
@@ -177,14 +194,18 @@ TEST(Checkpoint, ParameterAverageRoundTripsAndFilesWithoutOneStayVersion1) {
   EXPECT_EQ(opt_b.m, opt.m);
 
   ParamAverage other_decay = param_average_create(b.params(), 0.99);
-  EXPECT_NE(error_of([&] { checkpoint_restore_average(l, other_decay); }).find("decay 0.9"), std::string::npos);
-  EXPECT_NE(error_of([&] { checkpoint_restore_average(checkpoint_load(plain), back); }).find("no parameter average"),
+  EXPECT_NE(
+      test::error_message([&] { checkpoint_restore_average(l, other_decay); }).find("decay 0.9"),
+      std::string::npos);
+  EXPECT_NE(test::error_message([&] {
+              checkpoint_restore_average(checkpoint_load(plain), back);
+            }).find("no parameter average"),
             std::string::npos);
   NamedParams wrong;
   wrong.add("mlp.0.weight", Tensor::zeros({4, 3}).set_requires_grad());
   ParamAverage partial = param_average_create(wrong, 0.9);
   const std::vector<std::vector<float>> before = partial.values;
-  const std::string msg = error_of([&] { checkpoint_restore_average(l, partial); });
+  const std::string msg = test::error_message([&] { checkpoint_restore_average(l, partial); });
   EXPECT_NE(msg.find("unexpected average tensor 'avg.mlp.1.bias'"), std::string::npos) << msg;
   EXPECT_EQ(partial.values, before);  // nothing restored on error
 }

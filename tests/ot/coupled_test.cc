@@ -292,13 +292,11 @@ TEST(CoupledOt, BadInputThrowsWithAClearMessage) {
   EXPECT_THROW(coupled_ot<double>(Cpq, Cp, Cq, nu, mu, o), Error);       // marginals swapped
   for (const bool p_side : {true, false}) {  // Cp or Cq not square: refused up front, naming it
     const Mat<double> ap = p_side ? Mat<double>::Identity(N + 1, N) : Cp, aq = p_side ? Cq : Mat<double>::Identity(M, M + 1);
-    try {
-      coupled_ot<double>(Cpq, ap, aq, mu, nu, o);
-      ADD_FAILURE() << "no error";
-    } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find(p_side ? "Cp is 6x5, expected 5x5" : "Cq is 4x5, expected 4x4"),
-                std::string::npos) << e.what();
-    }
+    const std::string msg =
+        test::error_message([&] { coupled_ot<double>(Cpq, ap, aq, mu, nu, o); });
+    EXPECT_NE(msg.find(p_side ? "Cp is 6x5, expected 5x5" : "Cq is 4x5, expected 4x4"),
+              std::string::npos)
+        << msg;
   }
   try {
     coupled_ot<double>(Cpq, Cp, Cq, mu, Vec<double>::Zero(M), o);

@@ -1,11 +1,12 @@
 #include "ot/npy.h"
 
-#include "tests/ot/fixture.h"
-
 #include <gtest/gtest.h>
 
 #include <cstdio>
 #include <fstream>
+
+#include "tests/error_message.h"
+#include "tests/ot/fixture.h"
 
 namespace cotreg::ot {
 namespace {
@@ -25,12 +26,8 @@ TEST(Npy, BadFilesThrowNamingTheFile) {
   EXPECT_THROW(npy_matrix("/nonexistent/x.npy"), Error);
   const std::string p = ::testing::TempDir() + "/not_npy.npy";
   { std::ofstream(p) << "hello, not a numpy file"; }
-  try {
-    npy_matrix(p);
-    FAIL() << "no throw";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("not_npy.npy"), std::string::npos);
-  }
+  const std::string msg = test::error_message([&] { npy_matrix(p); });
+  EXPECT_NE(msg.find("not_npy.npy"), std::string::npos);
   const std::string dir = testing::fixture_dir("paper_raw_12x10_s1");
   EXPECT_THROW(npy_vector(dir + "/Cpq.npy"), Error);  // 2-D, not 1-D
   // a truncated copy

@@ -2,12 +2,13 @@
 // the op's gradients equal coupled_ot_backward's.
 #include "ot/op.h"
 
-#include "autograd/gradcheck.h"
-#include "common/check.h"
-
 #include <gtest/gtest.h>
 
 #include <string>
+
+#include "autograd/gradcheck.h"
+#include "common/check.h"
+#include "tests/error_message.h"
 
 namespace cotreg::ot {
 namespace {
@@ -100,12 +101,9 @@ TEST(CoupledOtOp, AFailedForwardSolveIsAnErrorNotAPlan) {
   in[0].data()[5] = -1e306;
   CoupledOtOpOptions o = op_options(GradMode::Unrolled);
   o.solver.eps = 1e-3;
-  try {
-    coupled_ot_op(tape, in[0], in[1], in[2], in[3], in[4], o);
-    ADD_FAILURE() << "no error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("non-finite"), std::string::npos) << e.what();
-  }
+  const std::string msg =
+      test::error_message([&] { coupled_ot_op(tape, in[0], in[1], in[2], in[3], in[4], o); });
+  EXPECT_NE(msg.find("non-finite"), std::string::npos) << msg;
 }
 
 }  // namespace

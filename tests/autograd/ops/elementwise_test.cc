@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "tests/autograd/test_util.h"
+#include "tests/error_message.h"
 
 namespace cotreg::ag {
 namespace {
@@ -30,12 +31,10 @@ TEST(Elementwise, AddBroadcastForwardValues) {
 
 TEST(Elementwise, ShapeMismatchIsAClearError) {
   Tape t;
-  try {
+  const std::string msg = test::error_message([&] {
     add(t, TensorD::zeros({2, 3}), TensorD::zeros({4}));
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("(2, 3) and (4)"), std::string::npos) << e.what();
-  }
+  });
+  EXPECT_NE(msg.find("(2, 3) and (4)"), std::string::npos) << msg;
 }
 
 TEST(Elementwise, NaNInputRejectedWhenDebugCheckOn) {

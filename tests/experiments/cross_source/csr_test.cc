@@ -3,13 +3,12 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <Eigen/Geometry>
 #include <cstdio>
 #include <filesystem>
 #include <map>
 #include <string>
 #include <vector>
-
-#include <Eigen/Geometry>
 
 #include "common/check.h"
 #include "pipeline/geometry/transform.h"
@@ -19,6 +18,7 @@
 #include "pipeline/io/ply.h"
 #include "pipeline/io/threedmatch.h"
 #include "pipeline/io/transform_text.h"
+#include "tests/error_message.h"
 #include "tests/temp_dir.h"
 
 namespace cotreg {
@@ -68,12 +68,8 @@ TEST(Csr, FindsEveryPairFolderOfTheBenchmarkLayout) {
 TEST(Csr, IncompleteOrEmptyLayoutsAreErrors) {
   const CsrLayout L;
   fs::remove(L.root + "/kinect_lidar/hall/part_1/T_gt.txt");
-  try {
-    csr_find_pairs(L.root);
-    ADD_FAILURE() << "no error for a missing T_gt.txt";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("part_1 has no T_gt.txt"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message([&] { csr_find_pairs(L.root); });
+  EXPECT_NE(msg.find("part_1 has no T_gt.txt"), std::string::npos) << msg;
   EXPECT_THROW(csr_find_pairs(L.root + "/kinect_sfm/easy/scene_a"), Error);
 }
 

@@ -346,12 +346,10 @@ TEST(EvalTable, AFailingPairIsRecordedTheOthersGoOnAndAResumeKeepsIt) {
   const auto lines = io_split_lines(text);
   ASSERT_EQ(lines.size(), 3u);
   io_write_file_atomic(run.jsonl, std::string(lines[0]) + "\n{broken\n" + std::string(lines[2]) + "\n");
-  try {
+  const std::string msg = test::error_message([&] {
     eval_table_run(ds, nullptr, o, {{"test", 3}}, run);
-    ADD_FAILURE() << "a broken record was accepted";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("pairs.jsonl:2: not JSON"), std::string::npos) << e.what();
-  }
+  });
+  EXPECT_NE(msg.find("pairs.jsonl:2: not JSON"), std::string::npos) << msg;
 }
 
 TEST(EvalTable, RecordsRoundTripThroughJson) {

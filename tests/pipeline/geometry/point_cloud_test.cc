@@ -5,17 +5,13 @@
 #include <cmath>
 
 #include "common/check.h"
+#include "tests/error_message.h"
 
 namespace cotreg {
 namespace {
 
 std::string error_of(const PointCloud& c) {
-  try {
-    point_cloud_validate(c, "cloud.ply");
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
+  return test::error_message([&] { point_cloud_validate(c, "cloud.ply"); });
 }
 
 // The readers refuse NaN before a cloud exists; this is the check for clouds a caller builds:

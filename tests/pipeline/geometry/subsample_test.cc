@@ -6,6 +6,7 @@
 
 #include "common/check.h"
 #include "pipeline/io/ply.h"
+#include "tests/error_message.h"
 #include "tests/pipeline/test_util.h"
 
 namespace cotreg {
@@ -96,13 +97,11 @@ TEST(VoxelSubsample, ExtentBeyondTheGridNamesTheAxisAndItsSpan) {
   PointCloud c;
   c.points = test::random_points(5, 2);
   c.points(3, 2) = 1e30f;  // finite, but 1e32 voxels of 1 cm from the origin
-  try {
+  const std::string msg = test::error_message([&] {
     voxel_subsample(c, {0.01, VoxelMode::kBarycentre});
-    FAIL() << "no error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("z coordinates span"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("1e+30]"), std::string::npos) << e.what();
-  }
+  });
+  EXPECT_NE(msg.find("z coordinates span"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("1e+30]"), std::string::npos) << msg;
   c.points(3, 2) = 3e16f;  // 3e18 voxels of 1 cm: still within the grid
   EXPECT_EQ(voxel_subsample(c, {0.01, VoxelMode::kBarycentre}).cloud.size(), 5);
 }

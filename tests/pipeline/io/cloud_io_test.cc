@@ -8,6 +8,7 @@
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/npy.h"
 #include "pipeline/io/ply.h"
+#include "tests/error_message.h"
 #include "tests/temp_dir.h"
 
 namespace cotreg {
@@ -32,12 +33,8 @@ TEST(CloudIo, EachExtensionReachesItsReader) {
     EXPECT_EQ(c.points(0, 0), 1.f) << name;
     EXPECT_EQ(c.points(0, 2), 3.f) << name;
   }
-  try {
-    cloud_read(dir.file("a.xyz"));
-    ADD_FAILURE() << "unknown extension accepted";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("a.xyz"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message([&] { cloud_read(dir.file("a.xyz")); });
+  EXPECT_NE(msg.find("a.xyz"), std::string::npos) << msg;
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "common/check.h"
+#include "tests/error_message.h"
 #include "tests/pipeline/test_util.h"
 
 namespace cotreg {
@@ -74,12 +75,9 @@ TEST(Datasets, OpensOneOfficialSceneFolderAndRefusesAFolderThatIsNoDataset) {
     EXPECT_TRUE(same->T == e.T);
   }
   EXPECT_EQ(one.info.count({scene, one.pairs[0].target_id, one.pairs[0].source_id}), 1u);
-  try {
-    dataset_open(test::data_dir() + "/single_scans_unposed");
-    ADD_FAILURE() << "a folder of scans opened as a dataset";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("single_scans_unposed: not a dataset"), std::string::npos) << e.what();
-  }
+  const std::string msg =
+      test::error_message([&] { dataset_open(test::data_dir() + "/single_scans_unposed"); });
+  EXPECT_NE(msg.find("single_scans_unposed: not a dataset"), std::string::npos) << msg;
 }
 
 }  // namespace

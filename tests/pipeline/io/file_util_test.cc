@@ -17,12 +17,7 @@ namespace cotreg {
 namespace {
 
 std::string error_of(const std::string& path) {
-  try {
-    io_check_output_path(path, "--out");
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
+  return test::error_message([&] { io_check_output_path(path, "--out"); });
 }
 
 TEST(FileUtil, ExcerptEscapesNonPrintableBytesAndMarksACut) {
@@ -96,12 +91,9 @@ TEST(FileUtil, AtomicWriteReplacesTheNameNotTheOldFilesBytes) {
 TEST(FileUtil, AFailedRenameIsAnErrorAndLeavesNoTemporary) {
   const test::TempDir dir("file_util_rename");
   std::filesystem::create_directories(dir.file("T.txt/inside"));
-  try {
-    io_write_file_atomic(dir.file("T.txt"), "x");
-    ADD_FAILURE() << "no error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find(dir.file("T.txt") + ": cannot rename"), std::string::npos) << e.what();
-  }
+  const std::string msg =
+      test::error_message([&] { io_write_file_atomic(dir.file("T.txt"), "x"); });
+  EXPECT_NE(msg.find(dir.file("T.txt") + ": cannot rename"), std::string::npos) << msg;
   for (const auto& e : std::filesystem::directory_iterator(dir.path))
     EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
 }

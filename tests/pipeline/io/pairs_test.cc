@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "common/check.h"
+#include "tests/error_message.h"
 #include "tests/pipeline/test_util.h"
 #include "tests/temp_dir.h"
 
@@ -114,12 +115,8 @@ TEST(Pairs, MalformedLinesRaiseErrors) {
   const std::string scaled = " 2 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n";
   for (const auto& parse : {+[](const std::string& t) { return pair_list_parse(t, "l.txt", ""); },
                             +[](const std::string& t) { return pairs_parse_generic(t, "l.txt"); }}) {
-    try {
-      parse("# header\na b" + scaled);
-      ADD_FAILURE() << "a scaled transform should be refused";
-    } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find("l.txt:2: the transform is not rigid"), std::string::npos) << e.what();
-    }
+    const std::string msg = test::error_message([&] { parse("# header\na b" + scaled); });
+    EXPECT_NE(msg.find("l.txt:2: the transform is not rigid"), std::string::npos) << msg;
   }
   EXPECT_THROW(pairs_parse_3dmatch("scene 0 6 3DMatch 0 0 NA" + scaled, "p.txt"), Error);
   EXPECT_EQ(pairs_parse_3dmatch("scene 0 6 3DMatch 0 0 NA 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n", "p.txt").size(), 1u);

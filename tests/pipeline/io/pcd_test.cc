@@ -170,12 +170,11 @@ TEST(Pcd, MalformedInputsRaiseErrors) {
   EXPECT_THROW(pcd_parse(std::string(kHeadXYZ) + "DATA lzma\n", "t.pcd"), Error);
   EXPECT_THROW(pcd_parse("FIELDS x y\nSIZE 4 4\nTYPE F F\nPOINTS 0\nDATA ascii\n", "t.pcd"), Error);        // no z
   EXPECT_THROW(pcd_parse("FIELDS x y z\nSIZE 4 4\nTYPE F F F\nPOINTS 0\nDATA ascii\n", "t.pcd"), Error);    // SIZE count
-  try {
-    pcd_parse("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 3\nHEIGHT 1\nPOINTS 2\nDATA ascii\n", "named.pcd");
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("named.pcd"), std::string::npos);
-  }
+  const std::string msg = test::error_message([&] {
+    pcd_parse("FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 3\nHEIGHT 1\nPOINTS 2\nDATA ascii\n",
+              "named.pcd");
+  });
+  EXPECT_NE(msg.find("named.pcd"), std::string::npos);
 }
 
 }  // namespace

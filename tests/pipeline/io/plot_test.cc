@@ -9,6 +9,7 @@
 #include "common/check.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/plot_font.h"
+#include "tests/error_message.h"
 #include "tests/pipeline/test_util.h"
 
 #define STB_IMAGE_IMPLEMENTATION
@@ -235,12 +236,9 @@ TEST(Plot, BadInputIsRejectedWithAClearMessage) {
   s.series[0].x.clear();
   expect_error(s, "has 4 values for 3 categories");
   // A failed write names the file.
-  try {
-    plot_write_png(two_series(), "/nonexistent_dir_cotreg/x.png");
-    ADD_FAILURE() << "no error for an unwritable path";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("/nonexistent_dir_cotreg/x.png"), std::string::npos) << e.what();
-  }
+  const std::string msg2 =
+      test::error_message([&] { plot_write_png(two_series(), "/nonexistent_dir_cotreg/x.png"); });
+  EXPECT_NE(msg2.find("/nonexistent_dir_cotreg/x.png"), std::string::npos) << msg2;
 }
 
 TEST(PlotFont, EveryPrintableCharacterHasAGlyph) {

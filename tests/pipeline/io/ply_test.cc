@@ -8,6 +8,7 @@
 
 #include "common/check.h"
 #include "pipeline/io/file_util.h"
+#include "tests/error_message.h"
 #include "tests/pipeline/test_util.h"
 
 namespace cotreg {
@@ -126,12 +127,8 @@ TEST(Ply, HeaderWithCrlfLineEndsReads) {
 }
 
 TEST(Ply, MissingFileNamesThePath) {
-  try {
-    ply_read("/nonexistent/x.ply");
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("/nonexistent/x.ply"), std::string::npos);
-  }
+  const std::string msg = test::error_message([&] { ply_read("/nonexistent/x.ply"); });
+  EXPECT_NE(msg.find("/nonexistent/x.ply"), std::string::npos);
 }
 
 }  // namespace

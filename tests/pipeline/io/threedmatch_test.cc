@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "common/check.h"
+#include "tests/error_message.h"
 #include "tests/pipeline/test_util.h"
 
 namespace cotreg {
@@ -47,21 +48,18 @@ TEST(ThreeDMatch, MalformedRecordsRaiseErrors) {
   EXPECT_THROW(gt_log_parse("0 1 60\n1 0 0 0\n0 1 0 0\n", "g.log"), Error);          // truncated
   EXPECT_THROW(gt_log_parse("0 1\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "g.log"), Error);  // bad header
   EXPECT_THROW(gt_log_parse("0 1 60\n1 0 0 0\n0 1 nan 0\n0 0 1 0\n0 0 0 1\n", "g.log"), Error);
-  try {
-    gt_log_parse("0 1 60\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n0 2 60\n1 0 0 0\n0 1 0 0\n0 0 3 0\n0 0 0 1\n", "s.log");
-    ADD_FAILURE() << "a scaled record should be refused";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("s.log: record (0, 2): the transform is not rigid"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message([&] {
+    gt_log_parse(
+        "0 1 60\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n0 2 60\n1 0 0 0\n0 1 0 0\n0 0 3 0\n0 0 0 1\n",
+        "s.log");
+  });
+  EXPECT_NE(msg.find("s.log: record (0, 2): the transform is not rigid"), std::string::npos) << msg;
   EXPECT_THROW(gt_log_parse("0 1 60\n1 0 0 0 7\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "g.log"), Error);  // 5 numbers in a row
   EXPECT_THROW(gt_info_parse("0 1 60\n1 0 0 0 0 0\n", "g.info"), Error);
   EXPECT_THROW(gt_overlap_parse("0,1\n", "o.log"), Error);
-  try {
-    gt_log_parse("0 1 60\n1 0 0\n", "where.log");
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("where.log:2"), std::string::npos) << e.what();
-  }
+  const std::string msg2 =
+      test::error_message([&] { gt_log_parse("0 1 60\n1 0 0\n", "where.log"); });
+  EXPECT_NE(msg2.find("where.log:2"), std::string::npos) << msg2;
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 
 #include "common/check.h"
+#include "tests/error_message.h"
 #include "tests/pipeline/test_util.h"
 
 namespace cotreg {
@@ -44,12 +45,10 @@ TEST(TransformText, RejectsMissingOrNonRigidLastRow) {
 // A ground truth that is not rigid (scaled, sheared, garbled) is refused with the file and the
 // deviation; the rounding of real files (3DMatch gt.log: up to 7e-4) is accepted.
 TEST(TransformText, RejectsANonRigidTransformAndAcceptsRoundedOnes) {
-  try {
-    transform_text_parse("2 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "scaled.txt");
-    ADD_FAILURE() << "a scaled transform should be refused";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("scaled.txt: the transform is not rigid (deviation 3 "), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message(
+      [&] { transform_text_parse("2 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "scaled.txt"); });
+  EXPECT_NE(msg.find("scaled.txt: the transform is not rigid (deviation 3 "), std::string::npos)
+      << msg;
   EXPECT_THROW(transform_text_parse("1 0.05 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "shear.txt"), Error);
   EXPECT_THROW(transform_text_parse("-1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n", "mirror.txt"), Error);
   // 0.9987 (three-digit rounding of cos 3 deg): deviation ~1e-4, well inside the tolerance.

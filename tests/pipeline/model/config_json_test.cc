@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "common/check.h"
+#include "tests/error_message.h"
 
 namespace cotreg {
 namespace {
@@ -47,14 +48,12 @@ TEST(ConfigJson, MoreStagesWithoutNeighborLimitsRepeatTheLastLimit) {
 }
 
 TEST(ConfigJson, RejectsAnUnknownRotationSearchNamingTheFile) {
-  try {
-    cotreg_config_from_json(nlohmann::json::parse(R"({"preset": "cpu-small", "rotation_search": "planes"})"), "m.json");
-    ADD_FAILURE() << "an unknown rotation search was accepted";
-  } catch (const Error& e) {
-    const std::string msg = e.what();
-    EXPECT_NE(msg.find("m.json"), std::string::npos) << msg;
-    EXPECT_NE(msg.find("planes"), std::string::npos) << msg;
-  }
+  const std::string msg = test::error_message([&] {
+    cotreg_config_from_json(
+        nlohmann::json::parse(R"({"preset": "cpu-small", "rotation_search": "planes"})"), "m.json");
+  });
+  EXPECT_NE(msg.find("m.json"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("planes"), std::string::npos) << msg;
 }
 
 TEST(ConfigJson, IntegerFieldsTakeOnlyIntegersInTheirRange) {

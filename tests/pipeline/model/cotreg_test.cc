@@ -614,12 +614,9 @@ TEST(Cotreg, RejectsEmptyAndNonFiniteClouds) {
   const CotregModel model = cotreg_model_make(tiny_config());
   ag::Tape tape;
   const CropPair& p = real_pair();
-  try {
-    cotreg_forward(tape, model, PointsF(0, 3), p.target.points, "empty-pair");
-    FAIL() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("empty-pair"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message(
+      [&] { cotreg_forward(tape, model, PointsF(0, 3), p.target.points, "empty-pair"); });
+  EXPECT_NE(msg.find("empty-pair"), std::string::npos) << msg;
   PointsF bad = p.target.points;
   bad(3, 1) = NAN;
   EXPECT_THROW(cotreg_forward(tape, model, p.source.points, bad), Error);

@@ -122,13 +122,10 @@ TEST(ModelIo, RetuneStoresTheDefaultRotationSearch) {
   EXPECT_EQ(cotreg_model_load(out2).config.rotation_search, "plane");
   EXPECT_EQ(cotreg_model_load(out2).config.coarse_ot.tau, 0.05);
   std::remove(out.c_str());
-  try {
-    cotreg_model_retune(in, nullptr, out, "spin");
-    ADD_FAILURE() << "an unknown rotation search was stored";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("rotation_search"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find(in), std::string::npos) << e.what();
-  }
+  const std::string msg =
+      test::error_message([&] { cotreg_model_retune(in, nullptr, out, "spin"); });
+  EXPECT_NE(msg.find("rotation_search"), std::string::npos) << msg;
+  EXPECT_NE(msg.find(in), std::string::npos) << msg;
   EXPECT_THROW(cotreg_model_load(out), Error);
   for (const auto& p : {in, out2}) std::remove(p.c_str());
 }

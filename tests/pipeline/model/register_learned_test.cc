@@ -5,13 +5,14 @@
 #include <Eigen/Geometry>
 #include <string>
 
-#include "pipeline/io/cloud_io.h"
-#include "pipeline/io/datasets.h"
 #include "autograd/tape.h"
 #include "pipeline/geometry/transform.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/datasets.h"
 #include "pipeline/metrics/metrics.h"
 #include "pipeline/model/model_io.h"
 #include "pipeline/registration/icp.h"
+#include "tests/error_message.h"
 #include "tests/omp_threads.h"
 
 namespace cotreg {
@@ -155,15 +156,14 @@ TEST(RegisterLearned, CloudsOfFewerThanThreePointsAreRefusedNamingTheSide) {
   PointCloud two;
   two.points = p.source.points.topRows(2);
   for (const bool src_side : {true, false}) {
-    try {
-      register_learned(p.model, src_side ? two : p.source, src_side ? p.target : PointCloud{}, LearnedRegisterOptions{});
-      ADD_FAILURE() << "no error";
-    } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find(src_side ? "the source cloud has 2 points (need >= 3)"
-                                                    : "the target cloud has 0 points (need >= 3)"),
-                std::string::npos)
-          << e.what();
-    }
+    const std::string msg = test::error_message([&] {
+      register_learned(p.model, src_side ? two : p.source, src_side ? p.target : PointCloud{},
+                       LearnedRegisterOptions{});
+    });
+    EXPECT_NE(msg.find(src_side ? "the source cloud has 2 points (need >= 3)"
+                                : "the target cloud has 0 points (need >= 3)"),
+              std::string::npos)
+        << msg;
   }
 }
 

@@ -7,12 +7,13 @@
 #include <random>
 
 #include "common/check.h"
+#include "pipeline/geometry/subsample.h"
 #include "pipeline/geometry/transform.h"
 #include "pipeline/io/cloud_io.h"
-#include "pipeline/geometry/subsample.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/model/model_io.h"
 #include "pipeline/model/register_learned.h"
+#include "tests/error_message.h"
 #include "tests/omp_threads.h"
 #include "tests/pipeline/model/tiny_config.h"
 
@@ -132,12 +133,10 @@ TEST(RotationHypotheses, PlaneSetOfACloudBelowThreePointsIsTheIdentityAlone) {
   const CotregModel model = cotreg_model_make(test::tiny_cotreg_config());
   RotationSearchOptions so;
   so.group = RotationGroup::kPlane;
-  try {
+  const std::string msg = test::error_message([&] {
     cotreg_match_rotation_search(model, PointsF(0, 3), corner, {CotregMatchOptions{}}, so, "pair");
-    ADD_FAILURE() << "an empty source should throw";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("pair: the source cloud is empty"), std::string::npos) << e.what();
-  }
+  });
+  EXPECT_NE(msg.find("pair: the source cloud is empty"), std::string::npos) << msg;
   const RotationSearchResult r = cotreg_match_rotation_search(model, corner.topRows(1), corner, {CotregMatchOptions{}}, so);
   EXPECT_EQ(r.per_matcher.at(0).hypothesis, 0);
   EXPECT_TRUE(r.per_matcher.at(0).inliers.empty());

@@ -3,13 +3,14 @@
 #include <gtest/gtest.h>
 
 #include "common/check.h"
+#include "pipeline/geometry/transform.h"
 #include "pipeline/io/pairs.h"
 #include "pipeline/io/ply.h"
 #include "pipeline/io/threedmatch.h"
-#include "pipeline/geometry/transform.h"
+#include "pipeline/metrics/metrics.h"
 #include "pipeline/registration/kabsch.h"
 #include "pipeline/registration/matching.h"
-#include "pipeline/metrics/metrics.h"
+#include "tests/error_message.h"
 #include "tests/omp_threads.h"
 #include "tests/pipeline/test_util.h"
 
@@ -104,14 +105,13 @@ TEST(RegisterPair, AnErrorInOneCloudsPreparationNamesThatCloud) {
   far.points = ok.points;
   far.points(7, 0) = 3e35f;  // beyond the voxel grid at 2.5 cm
   for (const bool source_bad : {true, false}) {
-    try {
-      register_pair(source_bad ? far : ok, source_bad ? ok : far, RegisterOptions{});
-      ADD_FAILURE() << "no error";
-    } catch (const Error& e) {
-      const std::string msg = e.what();
-      EXPECT_EQ(msg.rfind(source_bad ? "the source cloud: voxel_subsample" : "the target cloud: voxel_subsample", 0), 0u)
-          << msg;
-    }
+    const std::string msg = test::error_message(
+        [&] { register_pair(source_bad ? far : ok, source_bad ? ok : far, RegisterOptions{}); });
+    EXPECT_EQ(msg.rfind(source_bad ? "the source cloud: voxel_subsample"
+                                   : "the target cloud: voxel_subsample",
+                        0),
+              0u)
+        << msg;
   }
 }
 

@@ -8,6 +8,7 @@
 #include "common/check.h"
 #include "pipeline/geometry/neighbors.h"
 #include "pipeline/io/cloud_io.h"
+#include "tests/error_message.h"
 
 namespace cotreg {
 namespace {
@@ -94,21 +95,13 @@ TEST(CropPairs, RejectsBadScansAndOptions) {
   EXPECT_THROW(crop_pair_make(PointCloud{}, o, 0, "empty.ply"), Error);
   PointCloud bad = random_cloud(100, 4);
   bad.points(5, 1) = std::nanf("");
-  try {
-    crop_pair_make(bad, o, 0, "nan.ply");
-    FAIL() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("nan.ply"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message([&] { crop_pair_make(bad, o, 0, "nan.ply"); });
+  EXPECT_NE(msg.find("nan.ply"), std::string::npos) << msg;
   PointCloud far = random_cloud(100, 4);
   far.points.row(7).setConstant(1e33f);  // finite, beyond any voxel grid: the resampling names the scan
   o.voxel = 0.025;
-  try {
-    crop_pair_make(far, o, 0, "far.ply");
-    FAIL() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_EQ(std::string(e.what()).rfind("far.ply: voxel_subsample", 0), 0u) << e.what();
-  }
+  const std::string msg2 = test::error_message([&] { crop_pair_make(far, o, 0, "far.ply"); });
+  EXPECT_EQ(msg2.rfind("far.ply: voxel_subsample", 0), 0u) << msg2;
   o.voxel = 5.0;  // every crop collapses to a handful of voxels
   EXPECT_THROW(crop_pair_make(random_cloud(1000, 5), o, 0), Error);
   CropPairOptions b;

@@ -135,12 +135,9 @@ TEST(CropSet, RejectsDuplicateNamesMissingScansAndBadOptions) {
   fs::create_directories(dir + "/other");
   fs::copy_file(scan, dir + "/other/box.ply");
   EXPECT_THROW(crop_set_write({scan, dir + "/other/box.ply"}, small_options(), dir + "/set"), Error);
-  try {
-    crop_set_write({dir + "/missing.ply"}, small_options(), dir + "/set");
-    FAIL() << "no error for a missing scan";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("missing.ply"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message(
+      [&] { crop_set_write({dir + "/missing.ply"}, small_options(), dir + "/set"); });
+  EXPECT_NE(msg.find("missing.ply"), std::string::npos) << msg;
   CropSetOptions o = small_options();
   o.per_scan = 0;
   EXPECT_THROW(crop_set_write({scan}, o, dir + "/set"), Error);

@@ -77,13 +77,9 @@ TEST(Trainer, ConfigJsonRoundTripAndErrors) {
   EXPECT_EQ(train_config_to_json(back).dump(), j.dump());
   nlohmann::json bad = j;
   bad["learning_rate"] = 1;
-  try {
-    train_config_from_json(bad, "typo.json");
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("learning_rate"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("typo.json"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message([&] { train_config_from_json(bad, "typo.json"); });
+  EXPECT_NE(msg.find("learning_rate"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("typo.json"), std::string::npos) << msg;
   bad = j;
   bad["lr"] = -1;
   EXPECT_THROW(train_config_from_json(bad, "neg.json"), Error);
@@ -139,12 +135,9 @@ TEST(Trainer, APosedCloudBeyondTheVoxelGridIsNamed) {
   TrainItem item;
   item.source = dir.file("ok.ply");
   item.target = dir.file("far.ply");
-  try {
-    train_sample_make(tiny_train_config(), item, 0);
-    FAIL() << "no error";
-  } catch (const Error& e) {
-    EXPECT_EQ(std::string(e.what()).rfind(dir.file("far.ply") + ": voxel_subsample", 0), 0u) << e.what();
-  }
+  const std::string msg =
+      test::error_message([&] { train_sample_make(tiny_train_config(), item, 0); });
+  EXPECT_EQ(msg.rfind(dir.file("far.ply") + ": voxel_subsample", 0), 0u) << msg;
 }
 
 // augment_noise on a posed pair (the shipped recipes use 2.5 mm): after voxelising, each cloud
@@ -275,12 +268,8 @@ TEST(Trainer, ScalesMultiplyASourcesCloudsAndGroundTruthTranslation) {
   EXPECT_EQ(train_config_from_json(train_config_to_json(ten), "ten.json").scales.at("bunny"), 10.0);
   nlohmann::json bad = train_config_to_json(ten);
   bad["scales"] = {{"kitti", 0.1}};  // not an entry of datasets, pair_lists or scans
-  try {
-    train_config_from_json(bad, "scales.json");
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("kitti"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message([&] { train_config_from_json(bad, "scales.json"); });
+  EXPECT_NE(msg.find("kitti"), std::string::npos) << msg;
   bad["scales"] = {{"bunny", -1}};
   EXPECT_THROW(train_config_from_json(bad, "neg.json"), Error);
   bad["scales"] = {{"bunny", "ten"}};
@@ -447,12 +436,8 @@ TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
   bytes[bytes.size() / 2] ^= 0x5a;
   const std::string broken = full.out_dir + "/broken.bin";
   io_write_file_atomic(broken, bytes);
-  try {
-    cotreg_model_load(broken);
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("broken.bin"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message([&] { cotreg_model_load(broken); });
+  EXPECT_NE(msg.find("broken.bin"), std::string::npos) << msg;
   // Resuming with a different config is refused.
   TrainConfig other = c;
   other.lr = 2e-3;

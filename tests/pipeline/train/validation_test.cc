@@ -10,6 +10,7 @@
 #include "pipeline/io/file_util.h"
 #include "pipeline/model/model_io.h"
 #include "pipeline/train/trainer.h"
+#include "tests/error_message.h"
 #include "tests/pipeline/model/tiny_config.h"
 #include "tests/temp_dir.h"
 
@@ -102,12 +103,8 @@ TEST(TrainValidate, RejectsPairsWithoutGroundTruthAndBadOptions) {
   const CotregModel model = tiny_model();
   ValidationOptions o;
   o.dataset = write_pair_list("nogt.txt", {""});
-  try {
-    train_validate(model, o);
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("no ground truth"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message([&] { train_validate(model, o); });
+  EXPECT_NE(msg.find("no ground truth"), std::string::npos) << msg;
   o.every_epochs = 0;
   EXPECT_THROW(o.validate(), Error);
   ValidationOptions none;
@@ -129,12 +126,8 @@ TEST(TrainValidate, ConfigKeysParseAndBadEstimatorIsNamed) {
   EXPECT_EQ(c.validation.reg.estimator, Estimator::kSvd);
   EXPECT_EQ(train_config_to_json(c)["validation"]["estimator"], "svd");
   j["validation"]["estimator"] = "icp";
-  try {
-    train_config_from_json(j, "v.json");
-    FAIL();
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("validation.estimator"), std::string::npos) << e.what();
-  }
+  const std::string msg = test::error_message([&] { train_config_from_json(j, "v.json"); });
+  EXPECT_NE(msg.find("validation.estimator"), std::string::npos) << msg;
 }
 
 }  // namespace
