@@ -17,6 +17,7 @@ add_library(cotreg_io
   io/kitti.cc
   io/threedmatch.cc
   io/pairs.cc
+  io/cloud_coords.cc
   io/cloud_io.cc
   io/transform_text.cc
   io/datasets.cc

@@ -166,8 +166,12 @@ PairReport register_and_report(const PairEntry& e, const Eigen::Matrix<double, 6
   r.source_id = e.source_id;
   r.target_id = e.target_id;
   r.has_gt = e.has_gt;
-  const PointCloud src = cloud_read(e.source);
-  const PointCloud tgt = cloud_read(e.target);
+  const LocalCloud src_local = cloud_read_local(e.source);
+  const LocalCloud tgt_local = cloud_read_local(e.target);
+  const PointCloud& src = src_local.cloud;
+  const PointCloud& tgt = tgt_local.cloud;
+  r.origin_src = src_local.origin;
+  r.origin_tgt = tgt_local.origin;
   try {
     r.reg = estimate(src, tgt);
   } catch (const Error& err) {  // name the pair: "the source cloud has 0 points" alone says not which
@@ -175,11 +179,12 @@ PairReport register_and_report(const PairEntry& e, const Eigen::Matrix<double, 6
   }
   r.ok = r.reg.ok;
   r.status = r.reg.status;
-  r.T = r.reg.T;
+  r.T = transform_from_local(r.reg.T, r.origin_src, r.origin_tgt);
   if (e.has_gt) {
     PointsF cs, ct;
     correspondences_points(r.reg.src.down.points, r.reg.tgt.down.points, r.reg.matches.corr, &cs, &ct);
-    r.metrics = metrics_evaluate_pair(src.points, r.T, e.T, cs, ct, info);
+    r.metrics = metrics_evaluate_pair(
+        src.points, r.reg.T, transform_to_local(e.T, r.origin_src, r.origin_tgt), cs, ct, info);
   }
   return r;
 }
@@ -214,6 +219,10 @@ nlohmann::json cli_report_json(const PairReport& r) {
   for (int a = 0; a < 4; ++a)
     for (int b = 0; b < 4; ++b) T[a][b] = r.T(a, b);
   j["T"] = T;
+  if (r.recentred()) {  // the local frames the clouds were registered (and the metrics taken) in
+    j["origins"] = {{"source", {r.origin_src[0], r.origin_src[1], r.origin_src[2]}},
+                    {"target", {r.origin_tgt[0], r.origin_tgt[1], r.origin_tgt[2]}}};
+  }
   const RegisterResult& g = r.reg;
   j["n_points"] = {{"src_down", g.src.down.size()}, {"tgt_down", g.tgt.down.size()}};
   if (g.src_superpoints > 0) {
@@ -271,7 +280,17 @@ void cli_print_report(const PairReport& r, std::ostream& os) {
   std::snprintf(buf, sizeof buf, "time: %.3f s (features %.3f, match %.3f, estimate %.3f, icp %.3f)\n", g.t_total,
                 g.src.t_downsample + g.tgt.t_downsample + g.src.t_normals + g.tgt.t_normals + g.src.t_features + g.tgt.t_features,
                 g.t_match, g.t_estimate, g.t_icp);
-  os << buf << "T (source -> target):\n" << transform_text_format(r.T);
+  os << buf;
+  if (r.recentred()) {
+    std::snprintf(buf, sizeof buf,
+                  "far from the files' origin: registered about source origin "
+                  "(%.17g, %.17g, %.17g) and target origin (%.17g, %.17g, %.17g); T is in the "
+                  "files' frames, the errors below in these local ones\n",
+                  r.origin_src[0], r.origin_src[1], r.origin_src[2], r.origin_tgt[0],
+                  r.origin_tgt[1], r.origin_tgt[2]);
+    os << buf;
+  }
+  os << "T (source -> target):\n" << transform_text_format(r.T);
   if (r.has_gt) {
     const PairMetrics& m = r.metrics;
     std::snprintf(buf, sizeof buf, "vs ground truth: RRE %.3f deg, RTE %.4f m, RMSE %.4f m, IR@10cm %.3f%s\n", m.rre_deg, m.rte_m,
@@ -284,16 +303,32 @@ void cli_print_report(const PairReport& r, std::ostream& os) {
   }
 }
 
-void cli_save_correspondences(const std::string& path, const RegisterResult& reg) {
+void cli_save_correspondences(const std::string& path, const PairReport& r) {
   PointsF cs, ct;
-  correspondences_points(reg.src.down.points, reg.tgt.down.points, reg.matches.corr, &cs, &ct);
+  correspondences_points(r.reg.src.down.points, r.reg.tgt.down.points, r.reg.matches.corr, &cs,
+                         &ct);
   std::vector<double> rows(cs.rows() * 6);
   for (Eigen::Index k = 0; k < cs.rows(); ++k)
     for (int c = 0; c < 3; ++c) {
-      rows[k * 6 + c] = cs(k, c);
-      rows[k * 6 + 3 + c] = ct(k, c);
+      rows[k * 6 + c] = r.origin_src[c] + cs(k, c);
+      rows[k * 6 + 3 + c] = r.origin_tgt[c] + ct(k, c);
     }
-  npy_write(path, {cs.rows(), 6}, rows.data(), "<f4");
+  npy_write(path, {cs.rows(), 6}, rows.data(), r.recentred() ? "<f8" : "<f4");
+}
+
+MatchFile cli_read_matches(const std::string& path) {
+  const NpyArray a = npy_read(path);
+  if (a.shape.size() != 2 || a.shape[1] != 6) throw Error(path + ": expected a K x 6 array");
+  const Eigen::Index K = a.shape[0];
+  CloudCoords src, tgt;
+  src.points.resize(K, 3);
+  tgt.points.resize(K, 3);
+  for (Eigen::Index k = 0; k < K; ++k)
+    for (int c = 0; c < 3; ++c) {
+      src.points(k, c) = a.values[k * 6 + c];
+      tgt.points(k, c) = a.values[k * 6 + 3 + c];
+    }
+  return {cloud_coords_local(std::move(src)), cloud_coords_local(std::move(tgt))};
 }
 
 void cli_progress(int done, int total, const std::string& label) {

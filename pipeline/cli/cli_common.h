@@ -9,10 +9,11 @@
 #include <string>
 
 #include "pipeline/eval/eval_table.h"
+#include "pipeline/io/cloud_coords.h"
 #include "pipeline/io/pairs.h"
+#include "pipeline/metrics/metrics.h"
 #include "pipeline/model/cotreg.h"
 #include "pipeline/model/register_learned.h"
-#include "pipeline/metrics/metrics.h"
 #include "pipeline/registration/register.h"
 
 namespace cotreg {
@@ -82,19 +83,32 @@ struct PairReport {
   int source_id = -1, target_id = -1;
   bool ok = false;
   std::string status, error;  // error: message of a failure to read/process
-  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();  // in the files' frames
   bool has_gt = false;
-  PairMetrics metrics;
-  RegisterResult reg;
+  PairMetrics metrics;  // in the clouds' local frames (about the origins below)
+  RegisterResult reg;   // on the clouds about their origins (reg.T is local)
+  // Non-zero for a cloud far from its file's origin (cloud_read_local): reg's clouds are
+  // file point - origin, and T = transform_from_local(reg.T, origin_src, origin_tgt).
+  Eigen::Vector3d origin_src = Eigen::Vector3d::Zero(), origin_tgt = Eigen::Vector3d::Zero();
+  bool recentred() const { return !origin_src.isZero(0) || !origin_tgt.isZero(0); }
 };
 
-// Reads both clouds, registers, evaluates against e.T when e.has_gt. `info` may be null.
+// Reads both clouds (cloud_read_local: a cloud far from its file's origin is re-centred),
+// registers, evaluates against e.T when e.has_gt. `info` may be null.
 PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, const Eigen::Matrix<double, 6, 6>* info);
 // The same with the command line's choice of path: the learned model when one is loaded.
 PairReport cli_register_entry(const PairEntry& e, const RegisterCli& cli, const Eigen::Matrix<double, 6, 6>* info);
 nlohmann::json cli_report_json(const PairReport& r);
-// Writes the putative matches as a K x 6 float32 .npy [src xyz | tgt xyz] (the peer's format).
-void cli_save_correspondences(const std::string& path, const RegisterResult& reg);
+// Writes the putative matches as a K x 6 .npy [src xyz | tgt xyz] in the files' frames: float32
+// (the peer's format), or float64 when a cloud was re-centred (float32 would coarsen it).
+void cli_save_correspondences(const std::string& path, const PairReport& r);
+// A K x 6 match file [src xyz | tgt xyz] as two clouds, each about its own origin: zero, or its
+// centre when it is far from the file's origin (cloud_coords_local; a float64 file of
+// georeferenced matches, as cli_save_correspondences writes for re-centred clouds).
+struct MatchFile {
+  LocalCloud src, tgt;  // (K, 3) each, row k is match k
+};
+MatchFile cli_read_matches(const std::string& path);  // throws cotreg::Error naming the file
 // Human summary of one pair (pose, timings, errors).
 void cli_print_report(const PairReport& r, std::ostream& os);
 

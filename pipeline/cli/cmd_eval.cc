@@ -117,7 +117,9 @@ Subcommand cli_add_eval(CLI::App& root) {
                   "a ../shared/data folder with pairs.txt, or a pair-list file (docs/cli.md)")->required();
   app->add_option("--out", args->out, "output folder for results.json and results.md")->capture_default_str();
   app->add_option("--limit", args->limit, "evaluate only the first N pairs (0 = all)")->capture_default_str();
-  app->add_option("--save-corr-dir", args->corr_dir, "write each pair's putative matches as <dir>/pair_<i>.npy (K x 6 float32)");
+  app->add_option("--save-corr-dir", args->corr_dir,
+                  "write each pair's putative matches as <dir>/pair_<i>.npy (K x 6 float32; "
+                  "float64 for clouds far from their origin)");
   app->add_flag("--json", args->json, "print the summary as one JSON line (last line of stdout)");
   app->add_flag("--table", args->table.table,
                 "the paper's Tables 1 and 2: IR / FMR / RR per #samples and estimator, model and pose times; writes "
@@ -174,7 +176,9 @@ Subcommand cli_add_eval(CLI::App& root) {
                   if (!e.scene.empty())
                     outcomes.push_back({e.scene, e.target_id, e.source_id, r.metrics.has_info, r.metrics.error2, r.metrics.inlier_ratio});
                 }
-                if (!args->corr_dir.empty()) cli_save_correspondences(args->corr_dir + "/pair_" + std::to_string(i) + ".npy", r.reg);
+                if (!args->corr_dir.empty())
+                  cli_save_correspondences(args->corr_dir + "/pair_" + std::to_string(i) + ".npy",
+                                           r);
               }
               reports.push_back(std::move(r));
             }

@@ -7,6 +7,8 @@
 
 #include "common/check.h"
 #include "pipeline/cli/cli_common.h"
+#include "pipeline/geometry/transform.h"
+#include "pipeline/io/cloud_coords.h"
 #include "pipeline/io/npy.h"
 #include "pipeline/io/transform_text.h"
 
@@ -45,15 +47,12 @@ Subcommand cli_add_ransac(CLI::App& root) {
             o.distance_check = args->checkers == "edge+distance";
             o.refit = !args->no_refit;
             COTREG_CHECK(args->repeat >= 1, "--repeat must be >= 1");
-            const NpyArray a = npy_read(args->corr);
-            if (a.shape.size() != 2 || a.shape[1] != 6) throw Error(args->corr + ": expected a K x 6 array");
-            const Eigen::Index K = a.shape[0];
-            PointsF src(K, 3), tgt(K, 3);
-            for (Eigen::Index k = 0; k < K; ++k)
-              for (int c = 0; c < 3; ++c) {
-                src(k, c) = static_cast<float>(a.values[k * 6 + c]);
-                tgt(k, c) = static_cast<float>(a.values[k * 6 + 3 + c]);
-              }
+            const MatchFile matches = cli_read_matches(args->corr);
+            const LocalCloud& src_local = matches.src;
+            const LocalCloud& tgt_local = matches.tgt;
+            const Eigen::Index K = src_local.cloud.size();
+            const PointsF& src = src_local.cloud.points;
+            const PointsF& tgt = tgt_local.cloud.points;
             std::vector<double> times;
             RansacResult r;
             for (int i = 0; i < args->repeat; ++i) {
@@ -70,7 +69,9 @@ Subcommand cli_add_ransac(CLI::App& root) {
                         r.iterations, r.valid_hypotheses, ransac_status_name(r.status));
             std::printf("correspondence inliers: %d (%.4f) final, %d best hypothesis; Open3D fitness %.4f (rmse %.4f) final, %.4f hypothesis\n",
                         r.inliers, r.inlier_ratio, r.inliers_hypothesis, o3d_final.fitness, o3d_final.inlier_rmse, o3d_hyp.fitness);
-            std::printf("time %.4f s (median of %d)\nT:\n%s", t_med, args->repeat, transform_text_format(r.T).c_str());
+            const Transform T_file = transform_from_local(r.T, src_local.origin, tgt_local.origin);
+            std::printf("time %.4f s (median of %d)\nT:\n%s", t_med, args->repeat,
+                        transform_text_format(T_file).c_str());
             nlohmann::json j = {{"K", K}, {"status", ransac_status_name(r.status)}, {"iterations", r.iterations},
                                 {"valid_hypotheses", r.valid_hypotheses}, {"corr_inliers", r.inliers},
                                 {"corr_inliers_hypothesis", r.inliers_hypothesis}, {"corr_inlier_ratio", r.inlier_ratio},
@@ -78,7 +79,8 @@ Subcommand cli_add_ransac(CLI::App& root) {
                                 {"open3d_fitness_hypothesis", o3d_hyp.fitness}, {"time_s", t_med}, {"repeat", args->repeat},
                                 {"refit_applied", r.refit_applied}};
             if (!args->gt.empty()) {
-              const Eigen::Matrix4d T_gt = transform_text_read(args->gt);
+              const Eigen::Matrix4d T_gt = transform_to_local(transform_text_read(args->gt),
+                                                              src_local.origin, tgt_local.origin);
               j["rre_deg"] = metrics_rre_deg(r.T, T_gt);
               j["rte_m"] = metrics_rte(r.T, T_gt);
               j["gt_inlier_ratio"] = metrics_inlier_ratio(src, tgt, T_gt, o.max_correspondence_distance);

@@ -20,7 +20,9 @@ Subcommand cli_add_register(CLI::App& root) {
   app->add_option("target", args->target, "target cloud")->required();
   app->add_option("--gt", args->gt, "ground truth (4 rows of 4 numbers or 16 numbers, p_target = T p_source): adds RRE/RTE/RMSE/IR");
   app->add_option("--out", args->out, "write the estimated 4x4 to this text file (atomically)");
-  app->add_option("--save-corr", args->save_corr, "write the putative matches as a K x 6 float32 .npy [src xyz | tgt xyz]");
+  app->add_option("--save-corr", args->save_corr,
+                  "write the putative matches as a K x 6 .npy [src xyz | tgt xyz] in the files' "
+                  "frames (float32; float64 for clouds far from their origin)");
   app->add_flag("--json", args->json, "print a JSON summary as the last line");
   args->reg.add_to(app);
   return {app, [args](const std::string&) {
@@ -51,7 +53,7 @@ Subcommand cli_add_register(CLI::App& root) {
             const PairReport r = cli_register_entry(e, args->reg, nullptr);
             cli_print_report(r, std::cout);
             if (!args->out.empty() && r.ok) transform_text_write(args->out, r.T);
-            if (!args->save_corr.empty()) cli_save_correspondences(args->save_corr, r.reg);
+            if (!args->save_corr.empty()) cli_save_correspondences(args->save_corr, r);
             if (args->json) {
               nlohmann::json j = cli_report_json(r);
               if (reg.model) j["rotation_search"] = reg.rotation_search;

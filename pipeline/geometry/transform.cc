@@ -24,6 +24,20 @@ Transform transform_from_rt(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) 
   return T;
 }
 
+Transform transform_from_local(const Transform& T_local, const Eigen::Vector3d& o_src,
+                               const Eigen::Vector3d& o_tgt) {
+  Transform T = T_local;
+  T.topRightCorner<3, 1>() += o_tgt - T_local.topLeftCorner<3, 3>() * o_src;
+  return T;
+}
+
+Transform transform_to_local(const Transform& T_world, const Eigen::Vector3d& o_src,
+                             const Eigen::Vector3d& o_tgt) {
+  Transform T = T_world;
+  T.topRightCorner<3, 1>() += T_world.topLeftCorner<3, 3>() * o_src - o_tgt;
+  return T;
+}
+
 double transform_rigid_deviation(const Transform& T) {
   if (!T.allFinite()) return std::numeric_limits<double>::infinity();
   const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();

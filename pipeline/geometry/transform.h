@@ -20,6 +20,14 @@ double transform_rigid_deviation(const Transform& T);
 // True if transform_rigid_deviation(T) <= tol.
 bool transform_is_rigid(const Transform& T, double tol = 1e-6);
 
+// Poses between clouds held about origins (world = origin + local point; LocalCloud,
+// pipeline/io/cloud_coords.h). With p_t = T p_s in the world and p_t' = T' p_s' locally:
+// T = [R, t' + o_t - R o_s], T' = [R, t - o_t + R o_s]; R is the same. Each inverts the other.
+Transform transform_from_local(const Transform& T_local, const Eigen::Vector3d& o_src,
+                               const Eigen::Vector3d& o_tgt);
+Transform transform_to_local(const Transform& T_world, const Eigen::Vector3d& o_src,
+                             const Eigen::Vector3d& o_tgt);
+
 // Geodesic rotation error in degrees: acos(clamp((trace(R_a^T R_b) - 1) / 2)).
 double rotation_error_deg(const Eigen::Matrix3d& Ra, const Eigen::Matrix3d& Rb);
 // |t_a - t_b| (metres).

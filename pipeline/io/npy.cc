@@ -105,19 +105,23 @@ NpyArray npy_read(const std::string& path, bool allow_nonfinite) {
   return npy_parse(io_read_file(path), path, allow_nonfinite);
 }
 
-PointCloud npy_to_cloud(const NpyArray& a, const std::string& name) {
+CloudCoords npy_to_coords(const NpyArray& a, const std::string& name) {
   if (a.shape.size() != 2 || a.shape[1] < 3)
     throw Error(name + ": expected an (N, 3) or (N, >3) array, got " + std::to_string(a.shape.size()) + "-d");
-  PointCloud c;
+  CloudCoords c;
   const int64_t n = a.shape[0], cols = a.shape[1];
   c.points.resize(n, 3);
   for (int64_t i = 0; i < n; ++i)
     for (int k = 0; k < 3; ++k) {
       const double v = a.values[i * cols + k];
       if (std::fabs(v) > 3.0e38) throw Error(name + ": value out of float range at row " + std::to_string(i));
-      c.points(i, k) = static_cast<float>(v);
+      c.points(i, k) = v;
     }
   return c;
+}
+
+PointCloud npy_to_cloud(const NpyArray& a, const std::string& name) {
+  return cloud_coords_file_frame(npy_to_coords(a, name), name);
 }
 
 PointCloud npy_read_cloud(const std::string& path) { return npy_to_cloud(npy_read(path), path); }

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "pipeline/geometry/point_cloud.h"
+#include "pipeline/io/cloud_coords.h"
 
 namespace cotreg {
 
@@ -26,7 +27,10 @@ NpyArray npy_parse(std::string_view bytes, const std::string& name, bool allow_n
 NpyArray npy_read(const std::string& path, bool allow_nonfinite = false);
 
 // A (N, 3) or (N, >3) float array as a cloud (first three columns).
+// The file's frame; a cloud far from it in a float64 array is refused (cloud_coords.h).
 PointCloud npy_to_cloud(const NpyArray& a, const std::string& name);
+// The coordinates as stored (double), for cloud_read_local.
+CloudCoords npy_to_coords(const NpyArray& a, const std::string& name);
 PointCloud npy_read_cloud(const std::string& path);
 
 // Writes a C-order array, atomically. dtype "<f4" (values rounded to float) or "<f8".

@@ -50,7 +50,7 @@ bool lzf_decompress(const unsigned char* in, std::size_t in_len, unsigned char* 
 
 }  // namespace
 
-PointCloud pcd_parse(std::string_view bytes, const std::string& name) {
+CloudCoords pcd_parse_coords(std::string_view bytes, const std::string& name) {
   std::vector<PcdField> fields;
   long long width = -1, height = 1, points = -1;
   std::string data_kind;
@@ -146,11 +146,11 @@ PointCloud pcd_parse(std::string_view bytes, const std::string& name) {
     record += static_cast<std::size_t>(fields[k].size) * fields[k].count;
   }
   const std::string_view body = bytes.substr(std::min(pos, bytes.size()));
-  PointCloud cloud;
+  CloudCoords cloud;
   auto store = [&](long long i, int w, double v) {
     if (!std::isfinite(v) || std::fabs(v) > 3.0e38)
       throw Error(name + ": point " + std::to_string(i) + " field '" + fields[wanted[w]].name + "' is NaN/Inf or out of float range");
-    if (w < 3) cloud.points(i, w) = static_cast<float>(v);
+    if (w < 3) cloud.points(i, w) = v;  // double: cloud_coords.h decides the frame
     else cloud.normals(i, w - 3) = static_cast<float>(v);
   };
 
@@ -222,6 +222,10 @@ PointCloud pcd_parse(std::string_view bytes, const std::string& name) {
     }
   }
   return cloud;
+}
+
+PointCloud pcd_parse(std::string_view bytes, const std::string& name) {
+  return cloud_coords_file_frame(pcd_parse_coords(bytes, name), name);
 }
 
 PointCloud pcd_read(const std::string& path) { return pcd_parse(io_read_file(path), path); }

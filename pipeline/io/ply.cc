@@ -73,7 +73,7 @@ struct PlyBody {
 
 }  // namespace
 
-PointCloud ply_parse(std::string_view bytes, const std::string& name) {
+CloudCoords ply_parse_coords(std::string_view bytes, const std::string& name) {
   // ---- header
   std::size_t pos = 0;
   auto next_line = [&](std::string_view* line) {
@@ -167,7 +167,7 @@ PointCloud ply_parse(std::string_view bytes, const std::string& name) {
                   " items, more than the file holds (truncated?)");
   };
 
-  PointCloud cloud;
+  CloudCoords cloud;
   for (int e = 0; e <= vertex_el; ++e) {
     const PlyElement& el = elements[e];
     check_count(el);
@@ -192,18 +192,21 @@ PointCloud ply_parse(std::string_view bytes, const std::string& name) {
         if (kk == ix || kk == iy || kk == iz || (want_normals && (kk == inx || kk == iny || kk == inz))) {
           if (!std::isfinite(v) || std::fabs(v) > 3.0e38)
             body.fail("vertex " + std::to_string(i) + " property '" + p.name + "' is NaN/Inf or out of float range");
-          const float fv = static_cast<float>(v);
-          if (kk == ix) cloud.points(i, 0) = fv;
-          else if (kk == iy) cloud.points(i, 1) = fv;
-          else if (kk == iz) cloud.points(i, 2) = fv;
-          else if (kk == inx) cloud.normals(i, 0) = fv;
-          else if (kk == iny) cloud.normals(i, 1) = fv;
-          else cloud.normals(i, 2) = fv;
+          if (kk == ix) cloud.points(i, 0) = v;  // double: cloud_coords.h decides the frame
+          else if (kk == iy) cloud.points(i, 1) = v;
+          else if (kk == iz) cloud.points(i, 2) = v;
+          else if (kk == inx) cloud.normals(i, 0) = static_cast<float>(v);
+          else if (kk == iny) cloud.normals(i, 1) = static_cast<float>(v);
+          else cloud.normals(i, 2) = static_cast<float>(v);
         }
       }
     }
   }
   return cloud;
+}
+
+PointCloud ply_parse(std::string_view bytes, const std::string& name) {
+  return cloud_coords_file_frame(ply_parse_coords(bytes, name), name);
 }
 
 PointCloud ply_read(const std::string& path) { return ply_parse(io_read_file(path), path); }

@@ -8,11 +8,15 @@
 #include <string_view>
 
 #include "pipeline/geometry/point_cloud.h"
+#include "pipeline/io/cloud_coords.h"
 
 namespace cotreg {
 
 // Throws cotreg::Error "<name>: <problem>" on any malformed, truncated or NaN/Inf input.
+// The file's frame; a cloud far from it in a double or text file is refused (cloud_coords.h).
 PointCloud ply_parse(std::string_view bytes, const std::string& name);
+// The coordinates as decoded (double), for cloud_read_local.
+CloudCoords ply_parse_coords(std::string_view bytes, const std::string& name);
 PointCloud ply_read(const std::string& path);
 
 // Writes binary little-endian float32 x y z (+ nx ny nz when present), atomically.

@@ -12,6 +12,7 @@ cotreg_add_tests(pipeline_tests
     io/fuzz_corpus_test.cc
     io/plot_test.cc
     io/file_util_test.cc
+    io/cloud_coords_test.cc
     io/cloud_io_test.cc
     geometry/transform_test.cc
     geometry/subsample_test.cc

@@ -2,10 +2,19 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <filesystem>
 #include <string>
 #include <vector>
 
 #include "common/check.h"
+#include "pipeline/geometry/transform.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/npy.h"
+#include "pipeline/io/transform_text.h"
+#include "pipeline/registration/ransac.h"
+#include "tests/pipeline/test_util.h"
 
 namespace cotreg {
 namespace {
@@ -135,6 +144,85 @@ TEST(EvalTableCli, TableOptionsComeFromTheRegisterFlagsAndTheTableFlags) {
   TableArgs bad;
   bad.estimators = {"icp"};
   EXPECT_THROW(eval_table_options_of(fpfh, bad), Error);
+}
+
+// The real LiDAR pair written as double PLYs moved to UTM-like coordinates (x ~ 5e5, y ~ 5e6,
+// where float32 resolves 0.5 m): `register` re-centres each cloud, so the voxelised clouds keep the
+// unmoved pair's detail (float32 alone would have merged ~18 % of the voxels), registers it as
+// well, and reports the pose, the written matches and the origins in the files' frames.
+TEST(RegisterEntry, AFarPairIsRegisteredAboutItsOriginsAndReportedInTheFilesFrame) {
+  const std::string dir = test::temp_path("cli_far_pair");
+  std::filesystem::create_directories(dir);
+  const std::string data = test::data_dir() + "/lidar_hdl32_smallgicp";
+  const Eigen::Vector3d offset(512345.678, 5401234.567, 321.0);
+  auto write_moved = [&](const std::string& in, const std::string& out) {
+    const PointCloud c = cloud_read(in);
+    const PointsD moved = c.points.cast<double>().rowwise() + offset.transpose();
+    std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex " +
+                      std::to_string(c.size()) +
+                      "\nproperty double x\nproperty double y\nproperty double z\nend_header\n";
+    ply.append(reinterpret_cast<const char*>(moved.data()), sizeof(double) * moved.size());
+    io_write_file_atomic(out, ply);
+  };
+  write_moved(data + "/source.ply", dir + "/source.ply");
+  write_moved(data + "/target.ply", dir + "/target.ply");
+  auto entry = [](const std::string& folder, const Transform& T) {
+    PairEntry e;
+    e.source = folder + "/source.ply";
+    e.target = folder + "/target.ply";
+    e.has_gt = true;
+    e.T = T;
+    return e;
+  };
+  const PairEntry near = entry(data, transform_text_read(data + "/T_target_source.txt"));
+  const PairEntry far = entry(dir, transform_from_local(near.T, offset, offset));
+  const RegisterCli cli = parse({"--voxel", "0.3"});
+  const PairReport rn = cli_register_entry(near, cli, nullptr);
+  const PairReport rf = cli_register_entry(far, cli, nullptr);
+  ASSERT_FALSE(rn.recentred());
+  ASSERT_TRUE(rf.recentred());
+  EXPECT_LT((rf.origin_src - offset).norm(), 60);  // the source's bounding-box centre
+  EXPECT_NEAR(static_cast<double>(rf.reg.src.down.size()),
+              static_cast<double>(rn.reg.src.down.size()), 0.005 * rn.reg.src.down.size());
+  EXPECT_NEAR(static_cast<double>(rf.reg.tgt.down.size()),
+              static_cast<double>(rn.reg.tgt.down.size()), 0.005 * rn.reg.tgt.down.size());
+  for (const PairReport* r : {&rn, &rf}) {
+    EXPECT_TRUE(r->ok);
+    EXPECT_LT(r->metrics.rre_deg, 1.5);  // KITTI's success is 5 deg / 2 m
+    EXPECT_LT(r->metrics.rte_m, 0.5);
+  }
+  // The reported pose is the local one in the files' frames: it puts the source's centre where the
+  // moved ground truth does (to the registration's error, not the 5e6 m lever of the origin).
+  EXPECT_TRUE(rf.T == transform_from_local(rf.reg.T, rf.origin_src, rf.origin_tgt));
+  const Eigen::Vector3d c = rf.origin_src;
+  const Eigen::Vector3d est = rf.T.topLeftCorner<3, 3>() * c + rf.T.topRightCorner<3, 1>();
+  const Eigen::Vector3d gt = far.T.topLeftCorner<3, 3>() * c + far.T.topRightCorner<3, 1>();
+  EXPECT_LT((est - gt).norm(), 0.5);
+  EXPECT_TRUE(cli_report_json(rf).contains("origins"));
+  EXPECT_FALSE(cli_report_json(rn).contains("origins"));
+  // The matches in the files' frames: float64 for the far pair (on the moved clouds), float32 as
+  // before.
+  cli_save_correspondences(dir + "/far.npy", rf);
+  cli_save_correspondences(dir + "/near.npy", rn);
+  const NpyArray a = npy_read(dir + "/far.npy");
+  EXPECT_EQ(a.dtype, "<f8");
+  EXPECT_EQ(npy_read(dir + "/near.npy").dtype, "<f4");
+  ASSERT_GT(a.shape[0], 0);
+  for (int col = 0; col < 6; ++col)
+    EXPECT_LT(std::fabs(a.values[col] - offset[col % 3]), 70) << col;
+  // `cotreg ransac` reads that file back about each side's centre and finds the pose again.
+  const MatchFile m = cli_read_matches(dir + "/far.npy");
+  ASSERT_EQ(m.src.cloud.size(), a.shape[0]);
+  EXPECT_LT((m.src.origin - offset).norm(), 70);
+  EXPECT_LT(m.src.cloud.points.cwiseAbs().maxCoeff(), 70);
+  EXPECT_TRUE(cli_read_matches(dir + "/near.npy").src.origin.isZero(0));
+  RansacOptions ro;
+  ro.max_correspondence_distance = 0.6;  // 2 voxels
+  const RansacResult rr = ransac_register(m.src.cloud.points, m.tgt.cloud.points, ro);
+  const Transform T = transform_from_local(rr.T, m.src.origin, m.tgt.origin);
+  EXPECT_LT(rotation_error_deg(T.topLeftCorner<3, 3>(), far.T.topLeftCorner<3, 3>()), 1.5);
+  EXPECT_LT((T.topLeftCorner<3, 3>() * c + T.topRightCorner<3, 1>() - gt).norm(), 0.5);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -70,5 +70,26 @@ TEST(Transform, TransformPointsAndNormals) {
   EXPECT_NEAR(n(0, 0), 0, 1e-6);
 }
 
+// A pose between clouds held about origins: the local pose maps the local points, the file-frame
+// pose the file points, and the two conversions undo each other (exactly in R, to 1e-9 in t at
+// UTM-like origins).
+TEST(Transform, LocalAndFileFramePosesMapTheirPointsAndInvertEachOther) {
+  const Transform T = make_T(23, {0.3, -1, 2}, {1.5, -4, 0.25});
+  const Eigen::Vector3d o_s(512345.678, 5401234.567, 321.0), o_t(512360.5, 5401201.25, 318.75);
+  const Transform L = transform_to_local(T, o_s, o_t);
+  EXPECT_TRUE((L.topLeftCorner<3, 3>() == T.topLeftCorner<3, 3>()));
+  EXPECT_TRUE(L.row(3) == T.row(3));
+  for (const Eigen::Vector3d& q :
+       {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(12.5, -30, 4)}) {  // local source points
+    const Eigen::Vector3d world = T.topLeftCorner<3, 3>() * (o_s + q) + T.topRightCorner<3, 1>();
+    const Eigen::Vector3d local = L.topLeftCorner<3, 3>() * q + L.topRightCorner<3, 1>();
+    EXPECT_LT((world - (o_t + local)).cwiseAbs().maxCoeff(), 1e-8);
+  }
+  const Transform back = transform_from_local(L, o_s, o_t);
+  EXPECT_LT((back - T).cwiseAbs().maxCoeff(), 1e-9);
+  EXPECT_TRUE(transform_from_local(T, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()) ==
+              T);  // zero origins: T itself
+}
+
 }  // namespace
 }  // namespace cotreg
