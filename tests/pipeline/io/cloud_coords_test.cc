@@ -74,6 +74,7 @@ TEST(CloudCoords, LocalReCentresAFarCloudOnItsBoundingBox) {
   EXPECT_LT((back - p).cwiseAbs().maxCoeff(), 4e-6);
   EXPECT_GT((p.cast<float>().cast<double>() - p).cwiseAbs().maxCoeff(),
             0.1);  // what float32 alone keeps
+  ASSERT_EQ(c.cloud.normals.rows(), normals.rows());
   EXPECT_TRUE(c.cloud.normals == normals);
 
   // Near its origin: a zero origin and bit for bit the file-frame cloud.
