@@ -21,9 +21,10 @@ test: build
 
 # The whole suite built with ASan + UBSan (-fno-sanitize-recover: any report fails its test) in
 # $(BUILD)-asan. About 19 min to build from scratch and 7.5-9 min to run on 2 cores; not part of CI.
+# The CLI script tests get 3000 s: instrumented, the plane rotation search's 73 passes outlast 300 s.
 sanitize: deps
 	@cmake -S . -B $(BUILD)-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCOTREG_SANITIZE=address,undefined \
-	  -DCOTREG_BUILD_BENCH=OFF -DCOTREG_DATA_DIR=$(DATA) $(CMAKE_FLAGS) >/dev/null
+	  -DCOTREG_BUILD_BENCH=OFF -DCOTREG_DATA_DIR=$(DATA) -DCOTREG_CLI_TEST_TIMEOUT=3000 $(CMAKE_FLAGS) >/dev/null
 	@cmake --build $(BUILD)-asan -j $(JOBS)
 	@cd $(BUILD)-asan && ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1 \
 	  UBSAN_OPTIONS=print_stacktrace=1 ctest --output-on-failure -j $(JOBS) --timeout 3000

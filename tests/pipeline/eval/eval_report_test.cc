@@ -127,9 +127,12 @@ TEST(EvalReport, WithoutInfoTheRecallIsTheRmseRule) {
 // and printed; a method where no pair has one keeps -1 and prints nothing.
 TEST(EvalReport, CoarsePrecisionIsTheMeanOverPairsThatHaveIt) {
   const CellSpec ok = {0.5, {true, true}, {true, true}, {0, 0}};
-  std::vector<EvalPairRecord> recs = {record(0, "all", "", -1, -1, false, {ok, ok}),
-                                      record(1, "all", "", -1, -1, false, {ok, ok}),
-                                      record(2, "all", "", -1, -1, false, {ok, ok})};
+  // Built in a loop: the same three records as one braced list of record() calls crashed under
+  // `make sanitize` (GCC 12, detect_stack_use_after_return=1: a SEGV copying the inner {ok, ok}
+  // list, no ASan report; fine without that option and in every other build).
+  const std::vector<CellSpec> cells = {ok, ok};
+  std::vector<EvalPairRecord> recs;
+  for (int i = 0; i < 3; ++i) recs.push_back(record(i, "all", "", -1, -1, false, cells));
   recs[0].methods[0].coarse_precision = 0.2;
   recs[0].methods[0].coarse_precision_top = 0.5;
   recs[0].methods[0].n_coarse = 10;
