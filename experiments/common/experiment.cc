@@ -314,13 +314,9 @@ Method method_learned(const std::string& name, const std::string& model_path, in
   m.reg.opts.ransac.seed = seed;
   COTREG_CHECK(!rotation_search.empty(), "learned method: rotation_search must be named (none for one pass)");
   m.reg.rotation_search = rotation_search;  // empty would take the model file's stored search (73 passes for v2ts's plane)
+  m.reg.data_voxel =
+      data_voxel;  // finalize() loads the model, sets reg.scale and scales the distances
   m.reg.finalize();
-  if (data_voxel > 0) {  // the scale needs the model, which finalize() loads: the distances follow it
-    m.scale = m.reg.model->config.backbone.pyramid.first_voxel / data_voxel;
-    m.reg.corr_distance = corr_distance * m.scale;
-    m.reg.learned.ransac.max_correspondence_distance = m.reg.corr_distance;
-    m.reg.learned.rotation_search.ransac = m.reg.learned.ransac;  // finalize()'s copy for the search
-  }
   return m;
 }
 
@@ -337,27 +333,8 @@ std::string experiment_rotation_search_suffix(const std::string& name) {
 }
 
 PairReport experiment_register(const Method& m, const PointCloud& source, const PointCloud& target, const Eigen::Matrix4d& T_gt) {
-  PairReport r;
-  r.has_gt = true;
-  const auto scaled = [&](const PointCloud& c) {
-    PointCloud s = c;
-    if (m.scale != 1.0) s.points *= static_cast<float>(m.scale);
-    return s;
-  };
-  const PointCloud s = scaled(source), t = scaled(target);
-  r.reg = m.reg.model ? register_learned(*m.reg.model, s, t, m.reg.learned) : register_pair(s, t, m.reg.opts);
-  r.ok = r.reg.ok;
-  r.status = r.reg.status;
-  r.T = r.reg.T;
-  r.T.block<3, 1>(0, 3) /= m.scale;  // p_t s = R p_s s + t_s  →  p_t = R p_s + t_s / s
-  PointsF cs, ct;
-  correspondences_points(r.reg.src.down.points, r.reg.tgt.down.points, r.reg.matches.corr, &cs, &ct);
-  if (m.scale != 1.0) {
-    cs /= static_cast<float>(m.scale);
-    ct /= static_cast<float>(m.scale);
-  }
-  r.metrics = metrics_evaluate_pair(source.points, r.T, T_gt, cs, ct, nullptr);
-  return r;
+  return cli_register_clouds({source, Eigen::Vector3d::Zero()}, {target, Eigen::Vector3d::Zero()},
+                             m.reg, &T_gt, nullptr);
 }
 
 nlohmann::json experiment_pair_json(const PairReport& r) {

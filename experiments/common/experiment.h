@@ -116,7 +116,7 @@ std::string experiment_command_line(const Experiment& e);  // shell-quoted argv
 struct Method {
   std::string name;   // row label, e.g. "FPFH + RANSAC (ours)"
   RegisterCli reg;    // the same options `cotreg eval` takes; finalize() is called by method_*
-  double scale = 1.0; // clouds are multiplied by this before registration (the pose is mapped back)
+                      // (reg.scale: the clouds are multiplied by it first, the pose mapped back)
 };
 // FPFH + RANSAC-50k at `voxel` (Open3D semantics, radii relative to the voxel).
 Method method_fpfh(const std::string& name, double voxel, uint64_t seed);

@@ -28,6 +28,15 @@ void RegisterCli::add_to(CLI::App* app) {
                   "eps, tau, n_inner, n_outer, xi1, xi2, inner_tol; docs/cli.md)"));
   learned_only.push_back(app->add_option("--samples", num_samples, "learned path: keep the n most confident correspondences (0 = all)")->capture_default_str());
   learned_only.push_back(app->add_option("--corr-distance", corr_distance, "learned path: RANSAC inlier distance in metres")->capture_default_str());
+  learned_only.push_back(app->add_option("--data-voxel", data_voxel,
+                                         "learned path: the voxel (m) of the data the model's "
+                                         "first voxel should see: both clouds are "
+                                         "multiplied by first_voxel / this before the network "
+                                         "(e.g. 0.3 for LiDAR under a 5 cm indoor "
+                                         "model); --corr-distance, --lgr-radius, --voxel (ICP) and "
+                                         "the pose stay in the data's metres. "
+                                         "0 = the clouds as given")
+                             ->capture_default_str());
   learned_only.push_back(app->add_option("--matcher", matcher, "learned path: cot (coupled OT, the paper), mnn (mutual nearest neighbours on the same features) cot-pm (coupled OT with xi2 = 0: pointwise matching only), cot-mnn (coarse OT, fine mutual NN) or mnn-cot (coarse mutual NN, fine OT)")
       ->check(CLI::IsMember({"cot", "mnn", "cot-pm", "cot-mnn", "mnn-cot"}))->capture_default_str());
   learned_only.push_back(app->add_option("--fine-extraction", fine_extraction,
@@ -101,11 +110,15 @@ void RegisterCli::finalize() {
       cotreg_config_override_ot(m.config, j, "--ot-override");
     }
     model = std::make_shared<const CotregModel>(std::move(m));
+    COTREG_CHECK(data_voxel >= 0 && std::isfinite(data_voxel),
+                 "--data-voxel must be >= 0, got " << data_voxel);
+    scale = data_voxel > 0 ? model->config.backbone.pyramid.first_voxel / data_voxel : 1.0;
     learned.num_samples = num_samples;
     learned.estimator = opts.estimator;
     learned.ransac = opts.ransac;
-    learned.ransac.max_correspondence_distance = corr_distance;
-    learned.lgr.acceptance_radius = lgr_radius;
+    // The learned distances in the units of the clouds the model sees (x scale).
+    learned.ransac.max_correspondence_distance = corr_distance * scale;
+    learned.lgr.acceptance_radius = lgr_radius * scale;
     COTREG_CHECK(lgr_local_parse(lgr_local, &learned.lgr.local), "--lgr-local: unknown mode '" << lgr_local << "'");
     learned.match.matcher = matcher_parse(matcher);
     learned.match.fine_extraction = fine_extraction_parse(fine_extraction);
@@ -121,6 +134,7 @@ void RegisterCli::finalize() {
     learned.rotation_search.ransac = learned.ransac;
     learned.refine_icp = opts.refine_icp;
     learned.refine = opts;  // --voxel and the ICP settings
+    learned.refine.voxel = opts.voxel * scale;
     learned.validate();
   }
 }
@@ -128,6 +142,8 @@ void RegisterCli::finalize() {
 EvalTableOptions eval_table_options_of(const RegisterCli& reg, const TableArgs& t) {
   COTREG_CHECK(!reg.opts.refine_icp,
                "--table: the paper's tables have no refinement; --refine icp is for eval without --table and register");
+  COTREG_CHECK(reg.data_voxel == 0,
+               "--table: --data-voxel is for register and eval without --table");
   EvalTableOptions o;
   o.samples = t.samples;
   o.matchers.clear();
@@ -156,48 +172,88 @@ EvalTableOptions eval_table_options_of(const RegisterCli& reg, const TableArgs& 
 }
 
 namespace {
-// Reads the pair, runs `estimate` on the clouds (it sees no ground truth), then evaluates.
-PairReport register_and_report(const PairEntry& e, const Eigen::Matrix<double, 6, 6>* info,
-                               const std::function<RegisterResult(const PointCloud&, const PointCloud&)>& estimate) {
+using Estimate = std::function<RegisterResult(const PointCloud&, const PointCloud&)>;
+
+PointCloud scaled(const PointCloud& c, double scale) {
+  PointCloud s = c;
+  s.points *= static_cast<float>(scale);
+  return s;
+}
+
+// Runs `estimate` (it sees no ground truth) on the clouds multiplied by `scale`, maps the pose
+// back to the clouds' units and the files' frames, and evaluates against T_gt (files' frames).
+PairReport register_clouds(const LocalCloud& src, const LocalCloud& tgt, double scale,
+                           const Eigen::Matrix4d* T_gt, const Eigen::Matrix<double, 6, 6>* info,
+                           const Estimate& estimate) {
   PairReport r;
+  r.origin_src = src.origin;
+  r.origin_tgt = tgt.origin;
+  r.scale = scale;
+  r.reg = scale == 1.0 ? estimate(src.cloud, tgt.cloud)
+                       : estimate(scaled(src.cloud, scale), scaled(tgt.cloud, scale));
+  r.ok = r.reg.ok;
+  r.status = r.reg.status;
+  Transform T_local = r.reg.T;
+  T_local.block<3, 1>(0, 3) /= scale;  // p_t s = R p_s s + t_s  ->  p_t = R p_s + t_s / s
+  r.T = transform_from_local(T_local, r.origin_src, r.origin_tgt);
+  if (T_gt) {
+    r.has_gt = true;
+    PointsF cs, ct;
+    correspondences_points(r.reg.src.down.points, r.reg.tgt.down.points, r.reg.matches.corr, &cs, &ct);
+    if (scale != 1.0) {
+      cs /= static_cast<float>(scale);
+      ct /= static_cast<float>(scale);
+    }
+    r.metrics =
+        metrics_evaluate_pair(src.cloud.points, T_local,
+                              transform_to_local(*T_gt, r.origin_src, r.origin_tgt), cs, ct, info);
+  }
+  return r;
+}
+
+Estimate estimate_of(const RegisterCli& cli) {
+  if (cli.model)
+    return [&cli](const PointCloud& s, const PointCloud& t) {
+      return register_learned(*cli.model, s, t, cli.learned);
+    };
+  return [&cli](const PointCloud& s, const PointCloud& t) { return register_pair(s, t, cli.opts); };
+}
+
+// Reads the pair about each cloud's origin (cloud_read_local), registers and evaluates it.
+PairReport register_entry(const PairEntry& e, double scale, const Eigen::Matrix<double, 6, 6>* info,
+                          const Estimate& estimate) {
+  const LocalCloud src = cloud_read_local(e.source);
+  const LocalCloud tgt = cloud_read_local(e.target);
+  PairReport r;
+  try {
+    r = register_clouds(src, tgt, scale, e.has_gt ? &e.T : nullptr, info, estimate);
+  } catch (
+      const Error& err) {  // name the pair: "the source cloud has 0 points" alone says not which
+    throw Error(e.source + " -> " + e.target + ": " + err.what());
+  }
   r.source = e.source;
   r.target = e.target;
   r.scene = e.scene;
   r.source_id = e.source_id;
   r.target_id = e.target_id;
-  r.has_gt = e.has_gt;
-  const LocalCloud src_local = cloud_read_local(e.source);
-  const LocalCloud tgt_local = cloud_read_local(e.target);
-  const PointCloud& src = src_local.cloud;
-  const PointCloud& tgt = tgt_local.cloud;
-  r.origin_src = src_local.origin;
-  r.origin_tgt = tgt_local.origin;
-  try {
-    r.reg = estimate(src, tgt);
-  } catch (const Error& err) {  // name the pair: "the source cloud has 0 points" alone says not which
-    throw Error(e.source + " -> " + e.target + ": " + err.what());
-  }
-  r.ok = r.reg.ok;
-  r.status = r.reg.status;
-  r.T = transform_from_local(r.reg.T, r.origin_src, r.origin_tgt);
-  if (e.has_gt) {
-    PointsF cs, ct;
-    correspondences_points(r.reg.src.down.points, r.reg.tgt.down.points, r.reg.matches.corr, &cs, &ct);
-    r.metrics = metrics_evaluate_pair(
-        src.points, r.reg.T, transform_to_local(e.T, r.origin_src, r.origin_tgt), cs, ct, info);
-  }
   return r;
 }
 }  // namespace
 
 PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, const Eigen::Matrix<double, 6, 6>* info) {
-  return register_and_report(e, info, [&](const PointCloud& s, const PointCloud& t) { return register_pair(s, t, opts); });
+  return register_entry(e, 1.0, info, [&](const PointCloud& s, const PointCloud& t) {
+    return register_pair(s, t, opts);
+  });
 }
 
 PairReport cli_register_entry(const PairEntry& e, const RegisterCli& cli, const Eigen::Matrix<double, 6, 6>* info) {
-  if (!cli.model) return cli_register_entry(e, cli.opts, info);
-  return register_and_report(
-      e, info, [&](const PointCloud& s, const PointCloud& t) { return register_learned(*cli.model, s, t, cli.learned); });
+  return register_entry(e, cli.scale, info, estimate_of(cli));
+}
+
+PairReport cli_register_clouds(const LocalCloud& src, const LocalCloud& tgt, const RegisterCli& cli,
+                               const Eigen::Matrix4d* T_gt,
+                               const Eigen::Matrix<double, 6, 6>* info) {
+  return register_clouds(src, tgt, cli.scale, T_gt, info, estimate_of(cli));
 }
 
 nlohmann::json cli_report_json(const PairReport& r) {
@@ -219,6 +275,7 @@ nlohmann::json cli_report_json(const PairReport& r) {
   for (int a = 0; a < 4; ++a)
     for (int b = 0; b < 4; ++b) T[a][b] = r.T(a, b);
   j["T"] = T;
+  if (r.scale != 1.0) j["scale"] = r.scale;  // --data-voxel: the clouds the model saw, x this
   if (r.recentred()) {  // the local frames the clouds were registered (and the metrics taken) in
     j["origins"] = {{"source", {r.origin_src[0], r.origin_src[1], r.origin_src[2]}},
                     {"target", {r.origin_tgt[0], r.origin_tgt[1], r.origin_tgt[2]}}};
@@ -281,6 +338,13 @@ void cli_print_report(const PairReport& r, std::ostream& os) {
                 g.src.t_downsample + g.tgt.t_downsample + g.src.t_normals + g.tgt.t_normals + g.src.t_features + g.tgt.t_features,
                 g.t_match, g.t_estimate, g.t_icp);
   os << buf;
+  if (r.scale != 1.0) {
+    std::snprintf(buf, sizeof buf,
+                  "the model saw the clouds x %.6g (--data-voxel); T and the errors are in the "
+                  "data's units\n",
+                  r.scale);
+    os << buf;
+  }
   if (r.recentred()) {
     std::snprintf(buf, sizeof buf,
                   "far from the files' origin: registered about source origin "
@@ -310,8 +374,8 @@ void cli_save_correspondences(const std::string& path, const PairReport& r) {
   std::vector<double> rows(cs.rows() * 6);
   for (Eigen::Index k = 0; k < cs.rows(); ++k)
     for (int c = 0; c < 3; ++c) {
-      rows[k * 6 + c] = r.origin_src[c] + cs(k, c);
-      rows[k * 6 + 3 + c] = r.origin_tgt[c] + ct(k, c);
+      rows[k * 6 + c] = r.origin_src[c] + cs(k, c) / r.scale;
+      rows[k * 6 + 3 + c] = r.origin_tgt[c] + ct(k, c) / r.scale;
     }
   npy_write(path, {cs.rows(), 6}, rows.data(), r.recentred() ? "<f8" : "<f4");
 }

@@ -43,6 +43,13 @@ struct RegisterCli {
   std::string ot_override;  // --ot-override JSON: the loaded model's coarse_ot / fine_ot changed at inference
   int num_samples = 0;           // --samples: top-n correspondences by confidence, 0 = all
   double corr_distance = 0.05;   // --corr-distance: RANSAC inlier distance on learned matches (peers: 5 cm)
+  double data_voxel = 0;  // --data-voxel: learned path, the data's voxel the model's first voxel
+                          // sees (0 = as given)
+  // Both clouds are multiplied by this before registration; the pose and the matches are mapped
+  // back (cli_register_entry). finalize() sets it to first_voxel / data_voxel on the learned path
+  // (1 otherwise) and scales the learned distances with it; a caller that sets it after finalize()
+  // (the experiments' FPFH rows) scales its own distances.
+  double scale = 1;
   double lgr_radius = 0.1;       // --lgr-radius: LGR acceptance radius on learned matches (GeoTransformer: 10 cm)
   std::string lgr_local = "fit";  // --lgr-local: fit (one fit per patch pair, GeoTransformer) or triplets
   std::string matcher = "cot";   // --matcher: cot (coupled OT, the paper) or mnn (mutual NN on the same features)
@@ -86,7 +93,8 @@ struct PairReport {
   Eigen::Matrix4d T = Eigen::Matrix4d::Identity();  // in the files' frames
   bool has_gt = false;
   PairMetrics metrics;  // in the clouds' local frames (about the origins below)
-  RegisterResult reg;   // on the clouds about their origins (reg.T is local)
+  RegisterResult reg;  // on the clouds about their origins, times `scale` (reg.T is in those units)
+  double scale = 1;    // RegisterCli::scale: reg's clouds are (file point - origin) x scale
   // Non-zero for a cloud far from its file's origin (cloud_read_local): reg's clouds are
   // file point - origin, and T = transform_from_local(reg.T, origin_src, origin_tgt).
   Eigen::Vector3d origin_src = Eigen::Vector3d::Zero(), origin_tgt = Eigen::Vector3d::Zero();
@@ -96,8 +104,14 @@ struct PairReport {
 // Reads both clouds (cloud_read_local: a cloud far from its file's origin is re-centred),
 // registers, evaluates against e.T when e.has_gt. `info` may be null.
 PairReport cli_register_entry(const PairEntry& e, const RegisterOptions& opts, const Eigen::Matrix<double, 6, 6>* info);
-// The same with the command line's choice of path: the learned model when one is loaded.
+// The same with the command line's choice of path: the learned model when one is loaded, on the
+// clouds times cli.scale (--data-voxel).
 PairReport cli_register_entry(const PairEntry& e, const RegisterCli& cli, const Eigen::Matrix<double, 6, 6>* info);
+// The same on clouds already read (each about its origin, zero for a file-frame cloud): T_gt
+// (files' frames) may be null; the report's names are left empty.
+PairReport cli_register_clouds(const LocalCloud& src, const LocalCloud& tgt, const RegisterCli& cli,
+                               const Eigen::Matrix4d* T_gt,
+                               const Eigen::Matrix<double, 6, 6>* info);
 nlohmann::json cli_report_json(const PairReport& r);
 // Writes the putative matches as a K x 6 .npy [src xyz | tgt xyz] in the files' frames: float32
 // (the peer's format), or float64 when a cloud was re-centred (float32 would coarsen it).

@@ -154,12 +154,14 @@ CotregForward cotreg_forward(Tape& tape, const CotregModel& model, const PointsF
   if (need > budget) {
     std::ostringstream os;
     os << std::fixed << std::setprecision(1) << what << ": " << f.ns_src << " and " << f.ns_tgt
-       << " superpoints: the coarse level would need about " << need / double(1 << 30) << " GiB, more than the "
-       << budget / double(1 << 30)
-       << " GiB budget (the memory this process may use, over the passes run at once); are the clouds in the "
+       << " superpoints: the coarse level would need about " << need / double(1 << 30)
+       << " GiB, more than the " << budget / double(1 << 30)
+       << " GiB budget (the memory this process may use, over the passes run at once); are the "
+          "clouds in the "
           "model's units? Its superpoints are "
        << c.backbone.pyramid.voxel(c.backbone.pyramid.num_stages - 1) << " m apart (first voxel "
-       << std::setprecision(3) << c.backbone.pyramid.first_voxel << " m)";
+       << std::setprecision(3) << c.backbone.pyramid.first_voxel
+       << " m; `cotreg register --data-voxel V` shows it data of voxel V at that scale)";
     throw Error(os.str());
   }
   f.src_points = rows_of(s0.points, 0, f.n_src);

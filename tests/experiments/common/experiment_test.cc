@@ -149,11 +149,11 @@ TEST(Experiment, LearnedMethodsScaleCloudsAndEveryRansacDistanceToTheDataVoxel) 
   const std::string model = std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-wide-v2ts.bin";
   const Method m = method_learned("m", model, 0, 0.30, 0.30, 0, "plane");
   const double first = m.reg.model->config.backbone.pyramid.first_voxel;
-  EXPECT_NEAR(m.scale, first / 0.30, 1e-12);
+  EXPECT_NEAR(m.reg.scale, first / 0.30, 1e-12);
   EXPECT_NEAR(m.reg.learned.ransac.max_correspondence_distance, 0.30 * first / 0.30, 1e-12);
   EXPECT_NEAR(m.reg.learned.rotation_search.ransac.max_correspondence_distance, first, 1e-12);
   const Method plain = method_learned("m", model, 0, 0.05, 0, 0);
-  EXPECT_EQ(plain.scale, 1.0);
+  EXPECT_EQ(plain.reg.scale, 1.0);
   EXPECT_NEAR(plain.reg.learned.ransac.max_correspondence_distance, 0.05, 1e-12);
   EXPECT_THROW(method_learned("m", model, 0, 0.05, -1, 0), Error);
 }
@@ -263,7 +263,7 @@ TEST(Experiment, RegistersPairsAndUndoesAMethodsScale) {
   ExperimentPair pair{"6-0", [&](PointCloud* s, PointCloud* t) { *s = src, *t = tgt, ++loads; }, ds.pairs.at(0).T,
                       {{"benchmark", "3DMatch"}}};
   Method plain = method_fpfh("plain", 0.05, 0), doubled = method_fpfh("doubled", 0.10, 0);
-  doubled.scale = 2.0;
+  doubled.reg.scale = 2.0;
   const auto ok = [](double rre, double rte) { return rre < 15 && rte < 0.3; };
   experiment_register_pairs(e, {pair}, {plain, doubled}, ok);
   EXPECT_EQ(loads, 1);

@@ -10,10 +10,13 @@
 #include "common/check.h"
 #include "pipeline/geometry/transform.h"
 #include "pipeline/io/cloud_io.h"
+#include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/npy.h"
+#include "pipeline/io/ply.h"
 #include "pipeline/io/transform_text.h"
 #include "pipeline/registration/ransac.h"
+#include "tests/error_message.h"
 #include "tests/pipeline/test_util.h"
 
 namespace cotreg {
@@ -222,6 +225,72 @@ TEST(RegisterEntry, AFarPairIsRegisteredAboutItsOriginsAndReportedInTheFilesFram
   const Transform T = transform_from_local(rr.T, m.src.origin, m.tgt.origin);
   EXPECT_LT(rotation_error_deg(T.topLeftCorner<3, 3>(), far.T.topLeftCorner<3, 3>()), 1.5);
   EXPECT_LT((T.topLeftCorner<3, 3>() * c + T.topRightCorner<3, 1>() - gt).norm(), 0.5);
+  std::filesystem::remove_all(dir);
+}
+
+// --data-voxel: the model's distances follow the scale, which needs the model (its first voxel).
+TEST(RegisterCli, DataVoxelScalesTheLearnedDistancesAndNeedsAModel) {
+  const RegisterCli c = parse({"--model", kModel, "--data-voxel", "0.3", "--corr-distance", "0.3",
+                               "--lgr-radius", "0.6", "--voxel", "0.3", "--refine", "icp"});
+  const double s = c.model->config.backbone.pyramid.first_voxel / 0.3;
+  EXPECT_DOUBLE_EQ(c.scale, s);
+  EXPECT_DOUBLE_EQ(c.learned.ransac.max_correspondence_distance, 0.3 * s);
+  EXPECT_DOUBLE_EQ(c.learned.rotation_search.ransac.max_correspondence_distance, 0.3 * s);
+  EXPECT_DOUBLE_EQ(c.learned.lgr.acceptance_radius, 0.6 * s);
+  EXPECT_DOUBLE_EQ(c.learned.refine.voxel, 0.3 * s);
+  EXPECT_EQ(parse({"--model", kModel}).scale, 1.0);
+  EXPECT_NE(test::error_message([] {
+              parse({"--model", kModel, "--data-voxel", "-1"});
+            }).find("--data-voxel"),
+            std::string::npos);
+  EXPECT_NE(test::error_message([] {
+              parse({"--data-voxel", "0.3"});
+            }).find("learned-path option"),
+            std::string::npos);
+  TableArgs t;
+  EXPECT_NE(test::error_message([&] {
+              eval_table_options_of(parse({"--model", kModel, "--data-voxel", "0.3"}), t);
+            }).find("--data-voxel"),
+            std::string::npos);
+}
+
+// The real 3DMatch pair 6 -> 0 blown up 6 times (its 2.5 cm spacing now 15 cm, like a LiDAR scan
+// to an indoor model) and registered with --data-voxel 0.3: the model sees it at its own 5 cm
+// scale again (x 1/6, up to float rounding: the same voxel counts) and the pose comes back in the
+// data's units, registered against the ground truth with its translation x 6.
+TEST(RegisterEntry, DataVoxelFeedsTheModelItsScaleAndMapsThePoseBack) {
+  const std::string dir = test::temp_path("cli_data_voxel");
+  std::filesystem::create_directories(dir);
+  const std::string frag = test::data_dir() + "/3dmatch/fragments/7-scenes-redkitchen/";
+  PairEntry e =
+      dataset_open(test::data_dir() + "/3dmatch").pairs.at(0);  // 6 -> 0 with its ground truth
+  ASSERT_EQ(e.source, frag + "cloud_bin_6.ds025.ply");
+  PairEntry big = e;
+  big.T.topRightCorner<3, 1>() *= 6;
+  big.source = dir + "/src6.ply";
+  big.target = dir + "/tgt6.ply";
+  for (const auto& [in, out] : {std::pair{e.source, big.source}, std::pair{e.target, big.target}}) {
+    PointCloud c = cloud_read(in);
+    c.points *= 6.f;
+    ply_write(out, c);
+  }
+  const RegisterCli plain = parse({"--model", kModel, "--rotation-search", "none"});
+  const RegisterCli scaled = parse({"--model", kModel, "--rotation-search", "none", "--data-voxel",
+                                    "0.3", "--corr-distance", "0.3"});
+  const PairReport a = cli_register_entry(e, plain, nullptr),
+                   b = cli_register_entry(big, scaled, nullptr);
+  ASSERT_TRUE(a.ok && b.ok);
+  EXPECT_NEAR(b.scale, plain.model->config.backbone.pyramid.first_voxel / 0.3, 1e-12);
+  EXPECT_NEAR(static_cast<double>(b.reg.src.down.size()),
+              static_cast<double>(a.reg.src.down.size()), 0.01 * a.reg.src.down.size());
+  // Both register (seen: 3.4 deg / 2.0 cm unscaled, 1.5 deg / 22.6 cm = 3.8 cm x 6 scaled; the
+  // float rounding of x 6 x 1/6 moves a few voxels, so the two poses are not the same bits).
+  EXPECT_LT(a.metrics.rre_deg, 5);
+  EXPECT_LT(a.metrics.rte_m, 0.05);
+  EXPECT_LT(b.metrics.rre_deg, 5);
+  EXPECT_LT(b.metrics.rte_m, 6 * 0.05);
+  EXPECT_TRUE(cli_report_json(b).contains("scale"));
+  EXPECT_FALSE(cli_report_json(a).contains("scale"));
   std::filesystem::remove_all(dir);
 }
 

@@ -207,7 +207,11 @@ TEST(Cotreg, AForwardBeyondItsMemoryBudgetIsRefusedNamingTheSuperpoints) {
   const std::string head = "crop: " + std::to_string(f.ns_src) + " and " + std::to_string(f.ns_tgt) +
                            " superpoints: the coarse level would need about ";
   EXPECT_EQ(msg.rfind(head, 0), 0u) << msg;
-  EXPECT_NE(msg.find("superpoints are 0.6 m apart (first voxel 0.150 m)"), std::string::npos) << msg;
+  EXPECT_NE(
+      msg.find(
+          "superpoints are 0.6 m apart (first voxel 0.150 m; `cotreg register --data-voxel V`"),
+      std::string::npos)
+      << msg;
   const CotregForward g = cotreg_forward(ti.tape, ti.model, p.source.points, p.target.points, "crop", nullptr, need);
   EXPECT_EQ(g.ns_src, f.ns_src);
 }
