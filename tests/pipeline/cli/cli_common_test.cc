@@ -228,14 +228,15 @@ TEST(RegisterEntry, AFarPairIsRegisteredAboutItsOriginsAndReportedInTheFilesFram
   std::filesystem::remove_all(dir);
 }
 
-// --data-voxel: the model's distances follow the scale, which needs the model (its first voxel).
+// --data-voxel: the model's distances follow the scale, which needs the model (its first voxel);
+// 0.6 m so that the search's scaled distance (0.1 m) is not its 5 cm default.
 TEST(RegisterCli, DataVoxelScalesTheLearnedDistancesAndNeedsAModel) {
-  const RegisterCli c = parse({"--model", kModel, "--data-voxel", "0.3", "--corr-distance", "0.3",
+  const RegisterCli c = parse({"--model", kModel, "--data-voxel", "0.3", "--corr-distance", "0.6",
                                "--lgr-radius", "0.6", "--voxel", "0.3", "--refine", "icp"});
   const double s = c.model->config.backbone.pyramid.first_voxel / 0.3;
   EXPECT_DOUBLE_EQ(c.scale, s);
-  EXPECT_DOUBLE_EQ(c.learned.ransac.max_correspondence_distance, 0.3 * s);
-  EXPECT_DOUBLE_EQ(c.learned.rotation_search.ransac.max_correspondence_distance, 0.3 * s);
+  EXPECT_DOUBLE_EQ(c.learned.ransac.max_correspondence_distance, 0.6 * s);
+  EXPECT_DOUBLE_EQ(c.learned.rotation_search.ransac.max_correspondence_distance, 0.6 * s);
   EXPECT_DOUBLE_EQ(c.learned.lgr.acceptance_radius, 0.6 * s);
   EXPECT_DOUBLE_EQ(c.learned.refine.voxel, 0.3 * s);
   EXPECT_EQ(parse({"--model", kModel}).scale, 1.0);
@@ -290,6 +291,16 @@ TEST(RegisterEntry, DataVoxelFeedsTheModelItsScaleAndMapsThePoseBack) {
   EXPECT_LT(b.metrics.rre_deg, 5);
   EXPECT_LT(b.metrics.rte_m, 6 * 0.05);
   EXPECT_TRUE(cli_report_json(b).contains("scale"));
+  // --save-corr writes the matches in the data's units: on the blown-up clouds, not the model's.
+  cli_save_correspondences(dir + "/corr.npy", b);
+  const NpyArray m = npy_read(dir + "/corr.npy");
+  const PointCloud big_src = cloud_read(big.source);
+  ASSERT_GT(m.shape[0], 20);
+  for (int k = 0; k < 20; ++k) {
+    const Eigen::Vector3f q(m.values[k * 6], m.values[k * 6 + 1], m.values[k * 6 + 2]);
+    const float nearest = (big_src.points.rowwise() - q.transpose()).rowwise().norm().minCoeff();
+    EXPECT_LT(nearest, 6 * 0.05) << k;  // a voxel barycentre lies within a voxel of its points
+  }
   EXPECT_FALSE(cli_report_json(a).contains("scale"));
   std::filesystem::remove_all(dir);
 }
