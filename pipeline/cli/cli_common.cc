@@ -28,15 +28,14 @@ void RegisterCli::add_to(CLI::App* app) {
                   "eps, tau, n_inner, n_outer, xi1, xi2, inner_tol; docs/cli.md)"));
   learned_only.push_back(app->add_option("--samples", num_samples, "learned path: keep the n most confident correspondences (0 = all)")->capture_default_str());
   learned_only.push_back(app->add_option("--corr-distance", corr_distance, "learned path: RANSAC inlier distance in metres")->capture_default_str());
-  learned_only.push_back(app->add_option("--data-voxel", data_voxel,
-                                         "learned path: the voxel (m) of the data the model's "
-                                         "first voxel should see: both clouds are "
-                                         "multiplied by first_voxel / this before the network "
-                                         "(e.g. 0.3 for LiDAR under a 5 cm indoor "
-                                         "model); --corr-distance, --lgr-radius, --voxel (ICP) and "
-                                         "the pose stay in the data's metres. "
-                                         "0 = the clouds as given")
-                             ->capture_default_str());
+  learned_only.push_back(
+      app->add_option("--data-voxel", data_voxel,
+                      "learned path: the voxel (m) of the data that the model's first voxel should "
+                      "see: both clouds are multiplied by first_voxel / this before the network "
+                      "(e.g. 0.3 for LiDAR under a 5 cm indoor model); --corr-distance, "
+                      "--lgr-radius, --voxel (ICP) and the pose stay in the data's metres. "
+                      "0 = the clouds as given")
+          ->capture_default_str());
   learned_only.push_back(app->add_option("--matcher", matcher, "learned path: cot (coupled OT, the paper), mnn (mutual nearest neighbours on the same features) cot-pm (coupled OT with xi2 = 0: pointwise matching only), cot-mnn (coarse OT, fine mutual NN) or mnn-cot (coarse mutual NN, fine OT)")
       ->check(CLI::IsMember({"cot", "mnn", "cot-pm", "cot-mnn", "mnn-cot"}))->capture_default_str());
   learned_only.push_back(app->add_option("--fine-extraction", fine_extraction,
@@ -227,8 +226,7 @@ PairReport register_entry(const PairEntry& e, double scale, const Eigen::Matrix<
   PairReport r;
   try {
     r = register_clouds(src, tgt, scale, e.has_gt ? &e.T : nullptr, info, estimate);
-  } catch (
-      const Error& err) {  // name the pair: "the source cloud has 0 points" alone says not which
+  } catch (const Error& err) {  // name the pair: "the source cloud has 0 points" says not which
     throw Error(e.source + " -> " + e.target + ": " + err.what());
   }
   r.source = e.source;
