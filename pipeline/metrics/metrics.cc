@@ -37,6 +37,16 @@ double metrics_3dmatch_error2(const Eigen::Matrix4d& T_est, const Eigen::Matrix4
   return xi.dot(info * xi) / info(0, 0);
 }
 
+Eigen::Matrix<double, 6, 6> metrics_3dmatch_info_about(const Eigen::Matrix<double, 6, 6>& info,
+                                                       const Eigen::Vector3d& origin) {
+  // M^-1 = [I, 2 [origin]x; 0, I]
+  Eigen::Matrix3d ox;
+  ox << 0, -origin.z(), origin.y(), origin.z(), 0, -origin.x(), -origin.y(), origin.x(), 0;
+  Eigen::Matrix<double, 6, 6> m_inv = Eigen::Matrix<double, 6, 6>::Identity();
+  m_inv.topRightCorner<3, 3>() = 2 * ox;
+  return m_inv.transpose() * info * m_inv;
+}
+
 double metrics_inlier_ratio(PointsCRef src, PointsCRef tgt, const Eigen::Matrix4d& T_gt, double threshold) {
   COTREG_CHECK(src.rows() == tgt.rows(), "metrics_inlier_ratio: " << src.rows() << " vs " << tgt.rows() << " points");
   if (src.rows() == 0) return 0;

@@ -21,6 +21,16 @@ double metrics_3dmatch_error2(const Eigen::Matrix4d& T_est, const Eigen::Matrix4
                               const Eigen::Matrix<double, 6, 6>& info);
 constexpr double k3DMatchRecallThreshold2 = 0.2 * 0.2;  // success iff e^2 < 0.04
 
+// The same information matrix about the source point `origin`: 3DMatch builds Sigma as the sum of
+// A_p^T A_p, A_p = [I, -2 [p]x], over the source points p, so e^2 is (to first order) the mean
+// squared point error, a figure of the frame only through the approximation. For points
+// p = origin + p_l, A_p = A_{p_l} M with M = [I, -2 [origin]x; 0, I], so the matrix of the p_l is
+// M^-T Sigma M^-1 (Sigma(0, 0) unchanged). Use it with poses about that origin
+// (transform_to_local): far from the origin the first-order error of the files' frame is
+// swamped by the second-order term (|p| theta^2 / 2: 67 m at 5.4e6 m and 0.3 deg).
+Eigen::Matrix<double, 6, 6> metrics_3dmatch_info_about(const Eigen::Matrix<double, 6, 6>& info,
+                                                       const Eigen::Vector3d& origin);
+
 // Fraction of correspondences (src_k, tgt_k) with |T_gt src_k - tgt_k| < threshold (0 if K = 0).
 double metrics_inlier_ratio(PointsCRef src, PointsCRef tgt, const Eigen::Matrix4d& T_gt, double threshold = 0.10);
 

@@ -3,6 +3,7 @@
 
 #include <unistd.h>
 
+#include <Eigen/Core>
 #include <random>
 #include <string>
 
@@ -25,5 +26,20 @@ inline PointsF random_points(int n, uint32_t seed, float scale = 1.0f) {
 }
 
 inline std::string data_dir() { return COTREG_DATA_DIR; }
+
+// 3DMatch's information matrix of source points (n, 3), as gt.info holds it: the sum of
+// A_p^T A_p, A_p = [I, -2 [p]x], so that e^2 ~ the mean squared point error of a small motion.
+inline Eigen::Matrix<double, 6, 6> threedmatch_info(const Eigen::MatrixX3d& p) {
+  Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Zero();
+  for (Eigen::Index i = 0; i < p.rows(); ++i) {
+    const double x = p(i, 0), y = p(i, 1), z = p(i, 2);
+    Eigen::Matrix<double, 3, 6> A;
+    A << 1, 0, 0, 0, 2 * z, -2 * y,  //
+        0, 1, 0, -2 * z, 0, 2 * x,   //
+        0, 0, 1, 2 * y, -2 * x, 0;
+    info += A.transpose() * A;
+  }
+  return info;
+}
 
 }  // namespace cotreg::test

@@ -225,6 +225,21 @@ TEST(RegisterEntry, AFarPairIsRegisteredAboutItsOriginsAndReportedInTheFilesFram
   const Transform T = transform_from_local(rr.T, m.src.origin, m.tgt.origin);
   EXPECT_LT(rotation_error_deg(T.topLeftCorner<3, 3>(), far.T.topLeftCorner<3, 3>()), 1.5);
   EXPECT_LT((T.topLeftCorner<3, 3>() * c + T.topRightCorner<3, 1>() - gt).norm(), 0.5);
+  // gt.info's recall error: with the information matrix of the source points in their file's
+  // frame (test::threedmatch_info) e^2 is, to first order, the mean squared point error, ~RMSE^2.
+  // Taken in the files' frame the far pair's e^2 was 1843 m^2 (the second-order term); about the
+  // source's origin, with the matrix re-expressed there, it is RMSE^2 like the near pair's.
+  const PointsD near_src = cloud_read(near.source).points.cast<double>();
+  const Eigen::Matrix<double, 6, 6> info_near = test::threedmatch_info(near_src);
+  const Eigen::Matrix<double, 6, 6> info_far =
+      test::threedmatch_info(near_src.rowwise() + offset.transpose());
+  const PairReport in = cli_register_entry(near, cli, &info_near);
+  const PairReport inf = cli_register_entry(far, cli, &info_far);
+  for (const PairReport* r : {&in, &inf}) {
+    ASSERT_TRUE(r->metrics.has_info);
+    EXPECT_NEAR(r->metrics.error2, r->metrics.rmse_m * r->metrics.rmse_m,
+                0.05 * r->metrics.rmse_m * r->metrics.rmse_m);
+  }
   std::filesystem::remove_all(dir);
 }
 

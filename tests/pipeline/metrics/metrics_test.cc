@@ -6,6 +6,7 @@
 
 #include "common/check.h"
 #include "pipeline/geometry/transform.h"
+#include "tests/pipeline/test_util.h"
 
 namespace cotreg {
 namespace {
@@ -49,6 +50,41 @@ TEST(Metrics, ThreeDMatchErrorHandComputed) {
   EXPECT_NEAR(metrics_3dmatch_error2(T_gt * rot_x(-2.5, {0.1, 0, 0}), T_gt, info), expect_big, 1e-12);
   info(0, 0) = 0;
   EXPECT_THROW(metrics_3dmatch_error2(T_est, T_gt, info), Error);
+}
+
+// The matrix of points moved by o, taken about o, is the matrix of the points; and with it and
+// the poses about o, e^2 is the small-motion mean squared point error (here 5.60e-4 m^2), which the
+// frame 2.3e4 m away cannot give: its second-order term (|p| theta^2 / 2 = 0.14 m) makes e^2 0.020.
+TEST(Metrics, ThreeDMatchInfoAboutAnOriginIsTheMatrixOfThePointsThere) {
+  Eigen::MatrixX3d p(5, 3);
+  p << 1, 0, 0, 0, 2, 0, 0, 0, 3, -1, 1, 0.5, 0.2, -0.7, 1;
+  const Eigen::Vector3d o(1e4, -2e4, 3e3);
+  const Eigen::MatrixX3d moved = p.rowwise() + o.transpose();
+  const Eigen::Matrix<double, 6, 6> info = test::threedmatch_info(p);
+  const Eigen::Matrix<double, 6, 6> about =
+      metrics_3dmatch_info_about(test::threedmatch_info(moved), o);
+  EXPECT_LT((about - info).cwiseAbs().maxCoeff(), 1e-6 * info.cwiseAbs().maxCoeff());
+  EXPECT_TRUE(metrics_3dmatch_info_about(info, Eigen::Vector3d::Zero()) == info);
+  // A 0.2 deg, 2 cm error about the points' frame.
+  const Eigen::Matrix4d T_gt = rot_x(0.3, {1, 2, 3});
+  const Eigen::Matrix4d T_est =
+      T_gt *
+      transform_from_rt(
+          Eigen::AngleAxisd(0.0035, Eigen::Vector3d(1, 2, 2).normalized()).toRotationMatrix(),
+          {0.02, 0, -0.01});
+  double sse = 0;
+  for (Eigen::Index i = 0; i < p.rows(); ++i) {
+    const Eigen::Vector3d q = p.row(i).transpose();
+    sse += (transform_inverse(T_gt) * T_est * q.homogeneous() - q.homogeneous()).squaredNorm();
+  }
+  const double mse = sse / static_cast<double>(p.rows());
+  EXPECT_NEAR(metrics_3dmatch_error2(T_est, T_gt, info), mse, 0.01 * mse);
+  const Eigen::Matrix4d T_est_w = transform_from_local(T_est, o, o),
+                        T_gt_w = transform_from_local(T_gt, o, o);
+  EXPECT_NEAR(metrics_3dmatch_error2(transform_to_local(T_est_w, o, o),
+                                     transform_to_local(T_gt_w, o, o), about),
+              mse, 0.01 * mse);
+  EXPECT_GT(metrics_3dmatch_error2(T_est_w, T_gt_w, test::threedmatch_info(moved)), 2 * mse);
 }
 
 TEST(Metrics, InlierRatioAndKittiSuccess) {
