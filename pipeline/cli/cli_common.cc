@@ -203,13 +203,8 @@ PairReport register_clouds(const LocalCloud& src, const LocalCloud& tgt, double 
       cs /= static_cast<float>(scale);
       ct /= static_cast<float>(scale);
     }
-    // gt.info's matrix is built from the source points in their file's frame: re-express it
-    // about the source's origin like the poses (metrics_3dmatch_info_about).
-    Eigen::Matrix<double, 6, 6> info_local;
-    if (info) info_local = metrics_3dmatch_info_about(*info, r.origin_src);
-    r.metrics = metrics_evaluate_pair(src.cloud.points, T_local,
-                                      transform_to_local(*T_gt, r.origin_src, r.origin_tgt), cs, ct,
-                                      info ? &info_local : nullptr);
+    r.metrics = metrics_evaluate_pair_about(r.origin_src, r.origin_tgt, src.cloud.points, T_local,
+                                            *T_gt, cs, ct, info);
   }
   return r;
 }

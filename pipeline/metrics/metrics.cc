@@ -120,4 +120,15 @@ PairMetrics metrics_evaluate_pair(PointsCRef source, const Eigen::Matrix4d& T_es
   return m;
 }
 
+PairMetrics metrics_evaluate_pair_about(const Eigen::Vector3d& origin_src,
+                                        const Eigen::Vector3d& origin_tgt, PointsCRef source,
+                                        const Eigen::Matrix4d& T_est, const Eigen::Matrix4d& T_gt,
+                                        PointsCRef corr_src, PointsCRef corr_tgt,
+                                        const Eigen::Matrix<double, 6, 6>* info) {
+  Eigen::Matrix<double, 6, 6> info_local;
+  if (info) info_local = metrics_3dmatch_info_about(*info, origin_src);
+  return metrics_evaluate_pair(source, T_est, transform_to_local(T_gt, origin_src, origin_tgt),
+                               corr_src, corr_tgt, info ? &info_local : nullptr);
+}
+
 }  // namespace cotreg

@@ -88,4 +88,14 @@ struct PairMetrics {
 PairMetrics metrics_evaluate_pair(PointsCRef source, const Eigen::Matrix4d& T_est, const Eigen::Matrix4d& T_gt,
                                   PointsCRef corr_src, PointsCRef corr_tgt, const Eigen::Matrix<double, 6, 6>* info);
 
+// The same for clouds about their own origins (a file's point = origin + local point,
+// cloud_read_local): source, T_est and the matches about the origins; T_gt and info as the files
+// have them, converted here (transform_to_local, metrics_3dmatch_info_about). The errors are
+// those of the local frames: RTE about the source's origin, not the lever to the files' origin.
+PairMetrics metrics_evaluate_pair_about(const Eigen::Vector3d& origin_src,
+                                        const Eigen::Vector3d& origin_tgt, PointsCRef source,
+                                        const Eigen::Matrix4d& T_est, const Eigen::Matrix4d& T_gt,
+                                        PointsCRef corr_src, PointsCRef corr_tgt,
+                                        const Eigen::Matrix<double, 6, 6>* info);
+
 }  // namespace cotreg
