@@ -31,10 +31,58 @@ std::string io_read_file(const std::string& path) {
   return bytes;
 }
 
-void io_write_file_atomic(const std::string& path, std::string_view bytes) {
+namespace {
+
+// A character device or a FIFO (/dev/null, /dev/stdout, a named pipe) is a stream, not a file to
+// replace: the bytes go to it directly. Renaming over it would put a regular file where the
+// device was (as root, over /dev/null itself).
+void write_stream(const std::string& path, std::string_view bytes) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
+  if (fd < 0) throw Error(path + ": cannot open for writing (" + std::strerror(errno) + ")");
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int why = n < 0 ? errno : EIO;
+      ::close(fd);
+      throw Error(path + ": write failed (" + std::strerror(why) + ")");
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  if (::close(fd) != 0) throw Error(path + ": write failed (" + std::strerror(errno) + ")");
+}
+
+// The file a write of `path` replaces: a symbolic link's final target (a dangling link's too), so
+// that the link stays a link and its file gets the bytes; `path` itself otherwise.
+std::string link_target(const std::string& path) {
+  std::string p = path;
+  for (int hops = 0; hops < 40; ++hops) {  // Linux's own limit (ELOOP)
+    struct stat st;
+    if (::lstat(p.c_str(), &st) != 0 || !S_ISLNK(st.st_mode)) return p;
+    std::string target(static_cast<std::size_t>(st.st_size > 0 ? st.st_size : 4096), '\0');
+    const ssize_t n = ::readlink(p.c_str(), target.data(), target.size());
+    if (n <= 0) return p;
+    target.resize(static_cast<std::size_t>(n));
+    p = target.front() == '/' ? target : io_parent_dir(p) + "/" + target;
+  }
+  throw Error(path + ": too many levels of symbolic links");
+}
+
+}  // namespace
+
+void io_write_file_atomic(const std::string& path_in, std::string_view bytes) {
+  struct stat st;
+  if (::stat(path_in.c_str(), &st) == 0) {  // follows links: /dev/stdout is a link to a stream
+    if (S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode)) return write_stream(path_in, bytes);
+    if (S_ISBLK(st.st_mode) || S_ISSOCK(st.st_mode))
+      throw Error(path_in + ": is a block device or a socket, not a file to write");
+  }
+  const std::string path = link_target(path_in);
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw Error(path + ": cannot create temporary " + tmp + " (" + std::strerror(errno) + ")");
+  if (!f)
+    throw Error(path_in + ": cannot create temporary " + tmp + " (" + std::strerror(errno) + ")");
   // The first failing step's errno names the cause (no space left, file too large, I/O error).
   // fsync before the rename: after a crash the name holds the old bytes or all the new ones,
   // never a renamed file whose data had not reached the disk.
@@ -45,13 +93,13 @@ void io_write_file_atomic(const std::string& path, std::string_view bytes) {
   if (std::fclose(f) != 0 && why == 0) why = errno;
   if (why != 0) {
     std::remove(tmp.c_str());
-    throw Error(path + ": write failed (" + std::strerror(why) + "); " +
+    throw Error(path_in + ": write failed (" + std::strerror(why) + "); " +
                 (io_is_file(path) ? "the existing file is unchanged" : "no file written"));
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     const std::string why = std::strerror(errno);
     std::remove(tmp.c_str());
-    throw Error(path + ": cannot rename temporary into place (" + why + ")");
+    throw Error(path_in + ": cannot rename temporary into place (" + why + ")");
   }
 }
 
@@ -113,11 +161,18 @@ bool io_same_file(const std::string& a, const std::string& b) {
 void io_check_output_path(const std::string& path, const char* what, const std::vector<NamedPath>& inputs) {
   if (path.empty()) throw Error(std::string(what) + ": empty path");
   if (io_is_dir(path)) throw Error(std::string(what) + " " + path + ": is a directory");
+  struct stat st;
+  const bool exists = ::stat(path.c_str(), &st) == 0;
+  if (exists && (S_ISBLK(st.st_mode) || S_ISSOCK(st.st_mode)))
+    throw Error(std::string(what) + " " + path +
+                ": is a block device or a socket, not a file to write");
   for (const NamedPath& in : inputs)
     if (io_same_file(path, in.path))
       throw Error(std::string(what) + " " + path + ": is " + in.what + " (" + in.path +
                   "); writing there would replace an input: choose another file");
-  const std::string dir = io_parent_dir(path);
+  if (exists && (S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode)))
+    return;                                                  // a stream, written in place
+  const std::string dir = io_parent_dir(link_target(path));  // where the temporary goes
   if (!io_is_dir(dir)) throw Error(std::string(what) + " " + path + ": folder " + dir + " does not exist");
   if (::access(dir.c_str(), W_OK) != 0)
     throw Error(std::string(what) + " " + path + ": folder " + dir + " is not writable (" + std::strerror(errno) + ")");

@@ -13,7 +13,10 @@ std::string io_read_file(const std::string& path);
 
 // Writes `bytes` to `path` atomically: to `path.tmp.<pid>` first, fsync(2), then rename(2).
 // Throws cotreg::Error naming the file and the cause (e.g. "No space left on device") on
-// failure; the temporary is removed and an existing `path` keeps its old bytes.
+// failure; the temporary is removed and an existing `path` keeps its old bytes. A symbolic link
+// stays a link: its final target is the file replaced. A character device or a FIFO
+// (/dev/stdout, /dev/null, a named pipe) is written in place, as a stream (it has no old bytes
+// to keep); a block device or a socket is refused.
 void io_write_file_atomic(const std::string& path, std::string_view bytes);
 
 // A file a command reads, named for messages: {"the source cloud", "a.ply"}.
@@ -25,7 +28,8 @@ struct NamedPath {
 // io_write_file_atomic: its folder exists and is writable, `path` is not a directory, and it is
 // not one of `inputs` (the same file by device and inode, so "./a.ply", "a.ply" and a link to it
 // all count: root may replace a read-only input, and `--out SRC.ply` would put a pose where the
-// cloud was). For a command to check its outputs before the work, not after.
+// cloud was), nor a block device or a socket. The folder checked is the one of a link's target.
+// For a command to check its outputs before the work, not after.
 void io_check_output_path(const std::string& path, const char* what, const std::vector<NamedPath>& inputs = {});
 
 // The folder part of `path`: "." for a bare name, "/" for a file at the root.

@@ -1,12 +1,19 @@
 #include "pipeline/io/file_util.h"
 
 #include <gtest/gtest.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/sysmacros.h>
+#include <sys/un.h>
+#include <unistd.h>
 
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <thread>
 
 #include "common/check.h"
 #include "tests/error_message.h"
@@ -15,6 +22,12 @@
 
 namespace cotreg {
 namespace {
+
+// What a reader of a FIFO gets until the writer closes it.
+std::string read_stream(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
 
 std::string error_of(const std::string& path) {
   return test::error_message([&] { io_check_output_path(path, "--out"); });
@@ -85,6 +98,81 @@ TEST(FileUtil, AtomicWriteReplacesTheNameNotTheOldFilesBytes) {
   std::size_t files = 0;
   for (const auto& e : std::filesystem::directory_iterator(dir.path)) files += e.is_regular_file();
   EXPECT_EQ(files, 2u);  // no temporary left
+}
+
+// A symbolic link stays a link (relative, chained or dangling): its final target gets the bytes.
+TEST(FileUtil, AWriteThroughALinkReplacesItsTargetAndKeepsTheLink) {
+  const test::TempDir dir("file_util_link");
+  namespace fs = std::filesystem;
+  io_write_file_atomic(dir.file("real.txt"), "old");
+  fs::create_symlink("real.txt", dir.file("link.txt"));
+  fs::create_symlink(dir.file("link.txt"), dir.file("chain.txt"));
+  fs::create_directories(dir.file("sub"));
+  fs::create_symlink("sub/new.txt", dir.file("dangling.txt"));
+  io_write_file_atomic(dir.file("link.txt"), "via the link");
+  EXPECT_TRUE(fs::is_symlink(dir.file("link.txt")));
+  EXPECT_EQ(io_read_file(dir.file("real.txt")), "via the link");
+  io_write_file_atomic(dir.file("chain.txt"), "via the chain");
+  EXPECT_TRUE(fs::is_symlink(dir.file("chain.txt")));
+  EXPECT_TRUE(fs::is_symlink(dir.file("link.txt")));
+  EXPECT_EQ(io_read_file(dir.file("real.txt")), "via the chain");
+  io_write_file_atomic(dir.file("dangling.txt"), "made");
+  EXPECT_TRUE(fs::is_symlink(dir.file("dangling.txt")));
+  EXPECT_EQ(io_read_file(dir.file("sub/new.txt")), "made");
+  // The output check looks at the folder the temporary goes to: the target's.
+  fs::create_symlink(dir.file("no/such/folder/x.txt"), dir.file("nowhere.txt"));
+  const std::string msg = error_of(dir.file("nowhere.txt"));
+  EXPECT_NE(msg.find("folder " + dir.file("no/such/folder") + " does not exist"), std::string::npos)
+      << msg;
+}
+
+// A stream (a pipe as /proc/self/fd/N, as /dev/stdout is; a FIFO; a character device) is written
+// in place: renaming over it would leave a regular file where /dev/null was. A socket is refused.
+TEST(FileUtil, AStreamIsWrittenInPlaceAndASocketIsRefused) {
+  const test::TempDir dir("file_util_stream");
+  int fds[2];
+  ASSERT_EQ(::pipe(fds), 0);
+  const std::string fd_path = "/proc/self/fd/" + std::to_string(fds[1]);
+  io_check_output_path(fd_path, "--out");
+  io_write_file_atomic(fd_path, "down the pipe");
+  ::close(fds[1]);
+  char buf[64] = {};
+  EXPECT_EQ(::read(fds[0], buf, sizeof buf), 13);
+  EXPECT_EQ(std::string(buf), "down the pipe");
+  ::close(fds[0]);
+
+  const std::string fifo = dir.file("fifo");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  std::string got;
+  std::thread reader([&] { got = read_stream(fifo); });
+  io_write_file_atomic(fifo, "into the fifo");
+  reader.join();
+  EXPECT_EQ(got, "into the fifo");
+  struct stat st;
+  ASSERT_EQ(::stat(fifo.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISFIFO(st.st_mode));
+
+  const std::string null_copy = dir.file("null");  // a /dev/null of our own (needs root)
+  if (::mknod(null_copy.c_str(), S_IFCHR | 0666, ::makedev(1, 3)) == 0) {
+    io_write_file_atomic(null_copy, "gone");
+    ASSERT_EQ(::stat(null_copy.c_str(), &st), 0);
+    EXPECT_TRUE(S_ISCHR(st.st_mode));
+  }
+
+  const std::string sock_path = dir.file("sock");
+  const int sock = ::socket(AF_UNIX, SOCK_STREAM, 0);
+  ASSERT_GE(sock, 0);
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::snprintf(addr.sun_path, sizeof addr.sun_path, "%s", sock_path.c_str());
+  ASSERT_EQ(::bind(sock, reinterpret_cast<const sockaddr*>(&addr), sizeof addr), 0);
+  EXPECT_EQ(error_of(sock_path),
+            "--out " + sock_path + ": is a block device or a socket, not a file to write");
+  EXPECT_EQ(test::error_message([&] { io_write_file_atomic(sock_path, "x"); }),
+            sock_path + ": is a block device or a socket, not a file to write");
+  ::close(sock);
+  ASSERT_EQ(::stat(sock_path.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISSOCK(st.st_mode));
 }
 
 // A rename that fails (the target is a folder) names the path and leaves no temporary behind.
