@@ -19,9 +19,12 @@ namespace cotreg {
 
 void RegisterCli::add_to(CLI::App* app) {
   app->add_option("--voxel", opts.voxel, "voxel size in metres; normals, FPFH, RANSAC and ICP radii scale with it")->capture_default_str();
-  app->add_option("--features", features, "descriptor: fpfh (classical) or cotreg (needs --model)")
-      ->check(CLI::IsMember({"fpfh", "cotreg"}))->capture_default_str();
-  app->add_option("--model", model_path, "trained COTReg model file (implies --features cotreg)");
+  features_option = app->add_option("--features", features,
+                                    "descriptor: fpfh (classical) or cotreg (needs --model)")
+                        ->check(CLI::IsMember({"fpfh", "cotreg"}))
+                        ->capture_default_str();
+  model_option = app->add_option("--model", model_path,
+                                 "trained COTReg model file (implies --features cotreg)");
   learned_only.push_back(app->add_option("--ot-override", ot_override,
                   "learned path: JSON that changes the model's OT solvers at inference, e.g. "
                   "'{\"coarse_ot\": {\"eps\": 0.01, \"n_inner\": 1000, \"inner_tol\": 1e-6}}' (keys of coarse_ot / fine_ot: "
@@ -74,8 +77,11 @@ void RegisterCli::add_to(CLI::App* app) {
   app->add_option("--max-iterations", opts.ransac.max_iterations, "RANSAC iterations")->capture_default_str();
   app->add_option("--confidence", opts.ransac.confidence, "RANSAC confidence (1 = never stop early)")->capture_default_str();
   app->add_option("--seed", opts.ransac.seed, "RANSAC seed")->capture_default_str();
-  app->add_option("--top-k", opts.match.top_k, "keep the k best feature matches (0 = all)")->capture_default_str();
-  app->add_flag("!--no-mutual", opts.match.mutual, "disable the mutual filter on feature matches");
+  fpfh_only.push_back(app->add_option("--top-k", opts.match.top_k,
+                                      "FPFH: keep the k best feature matches (0 = all)")
+                          ->capture_default_str());
+  fpfh_only.push_back(app->add_flag("!--no-mutual", opts.match.mutual,
+                                    "FPFH: disable the mutual filter on feature matches"));
   app->add_option("--threads", threads, "OpenMP threads (0 = OMP_NUM_THREADS / all)")->capture_default_str();
 }
 
@@ -88,6 +94,10 @@ void RegisterCli::finalize() {
 #endif
   opts.validate();
   ransac_options_of(opts).validate();
+  COTREG_CHECK(
+      !(features_option && model_option && features_option->count() > 0 &&
+        model_option->count() > 0 && features == "fpfh"),
+      "--features fpfh contradicts --model FILE (which means --features cotreg): give one");
   if (!model_path.empty()) features = "cotreg";
   if (features != "cotreg")
     for (const CLI::Option* o : learned_only)
@@ -133,9 +143,19 @@ void RegisterCli::finalize() {
     learned.rotation_search.ransac = learned.ransac;
     learned.refine_icp = opts.refine_icp;
     learned.refine = opts;  // --voxel and the ICP settings
-    learned.refine.voxel = opts.voxel * scale;
+    learned.refine.voxel = opts.voxel * scale;  // ICP's distance follows the voxel
+    learned.refine.icp.loss_scale = opts.icp.loss_scale * scale;
+    learned.refine.icp.translation_tolerance = opts.icp.translation_tolerance * scale;
     learned.validate();
   }
+}
+
+void RegisterCli::refuse_fpfh_only() const {
+  if (!model) return;
+  for (const CLI::Option* o : fpfh_only)
+    COTREG_CHECK(
+        o->count() == 0, o->get_name()
+                             << " is an FPFH option: the learned path (--model) has no use for it");
 }
 
 EvalTableOptions eval_table_options_of(const RegisterCli& reg, const TableArgs& t) {
@@ -205,6 +225,9 @@ PairReport register_clouds(const LocalCloud& src, const LocalCloud& tgt, double 
     }
     r.metrics = metrics_evaluate_pair_about(r.origin_src, r.origin_tgt, src.cloud.points, T_local,
                                             *T_gt, cs, ct, info);
+    // No pose is a failure, however close the identity left in T is (0.5 m / 1.2 deg passes
+    // KITTI's test): the errors describe T, the successes need an estimate.
+    if (!r.ok) r.metrics.success_rmse = r.metrics.success_rr = r.metrics.success_kitti = false;
   }
   return r;
 }
@@ -354,8 +377,12 @@ void cli_print_report(const PairReport& r, std::ostream& os) {
   os << "T (source -> target):\n" << transform_text_format(r.T);
   if (r.has_gt) {
     const PairMetrics& m = r.metrics;
-    std::snprintf(buf, sizeof buf, "vs ground truth: RRE %.3f deg, RTE %.4f m, RMSE %.4f m, IR@10cm %.3f%s\n", m.rre_deg, m.rte_m,
-                  m.rmse_m, m.inlier_ratio, m.success_rmse ? "  (RMSE < 0.2 m: success)" : "  (RMSE >= 0.2 m: failure)");
+    std::snprintf(buf, sizeof buf,
+                  "vs ground truth: RRE %.3f deg, RTE %.4f m, RMSE %.4f m, IR@10cm %.3f%s\n",
+                  m.rre_deg, m.rte_m, m.rmse_m, m.inlier_ratio,
+                  !r.ok            ? "  (no pose: failure)"
+                  : m.success_rmse ? "  (RMSE < 0.2 m: success)"
+                                   : "  (RMSE >= 0.2 m: failure)");
     os << buf;
     if (m.has_info) {
       std::snprintf(buf, sizeof buf, "official 3DMatch error^2 %.5f (%s, threshold 0.04)\n", m.error2, m.success_rr ? "registered" : "not registered");

@@ -67,8 +67,14 @@ struct RegisterCli {
   // The learned-path options add_to() declared: finalize() refuses them, when given, on the
   // FPFH path (no --model), which would otherwise ignore them without a word.
   std::vector<const CLI::Option*> learned_only;
+  // The FPFH matcher's options: a command that runs no FPFH row beside the model (register, eval
+  // without --table) calls refuse_fpfh_only() after finalize(); demo and eval --table use them.
+  std::vector<const CLI::Option*> fpfh_only;
+  const CLI::Option* features_option = nullptr;  // finalize() refuses --features fpfh with --model
+  const CLI::Option* model_option = nullptr;
   void add_to(CLI::App* app);
   void finalize();  // maps the strings into opts and validates, loads the model; throws cotreg::Error
+  void refuse_fpfh_only() const;  // throws cotreg::Error naming an FPFH option given with --model
 };
 
 // `cotreg eval --table`'s own flags (the rest are RegisterCli's).

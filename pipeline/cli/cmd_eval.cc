@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 #include <iostream>
+#include <limits>
 
 #include "common/check.h"
 #include "pipeline/cli/cli_common.h"
@@ -116,7 +117,9 @@ Subcommand cli_add_eval(CLI::App& root) {
                   "a 3dmatch-like folder (pairs.txt + fragments/), an official 3DMatch scene folder (or folder of scenes), "
                   "a ../shared/data folder with pairs.txt, or a pair-list file (docs/cli.md)")->required();
   app->add_option("--out", args->out, "output folder for results.json and results.md")->capture_default_str();
-  app->add_option("--limit", args->limit, "evaluate only the first N pairs (0 = all)")->capture_default_str();
+  app->add_option("--limit", args->limit, "evaluate only the first N pairs (0 = all)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app->add_option("--save-corr-dir", args->corr_dir,
                   "write each pair's putative matches as <dir>/pair_<i>.npy (K x 6 float32; "
                   "float64 for clouds far from their origin)");
@@ -141,12 +144,20 @@ Subcommand cli_add_eval(CLI::App& root) {
   return {app, [args](const std::string& command_line) {
             args->reg.finalize();
             if (args->table.table) return run_table(args->dataset, args->out, args->limit, args->reg, args->table, command_line);
+            args->reg
+                .refuse_fpfh_only();  // --table runs an FPFH row beside the model; this does not
             const Dataset ds = dataset_open(args->dataset);
             std::size_t n = ds.pairs.size();
             if (args->limit > 0) n = std::min<std::size_t>(n, args->limit);
             if (n == 0) throw Error(args->dataset + ": the dataset has no pairs");
+            // Both folders are made and checked before the first pair, not found unusable after the
+            // last.
             ::mkdir(args->out.c_str(), 0755);
-            if (!args->corr_dir.empty()) ::mkdir(args->corr_dir.c_str(), 0755);
+            io_check_output_path(args->out + "/results.json", "--out");
+            if (!args->corr_dir.empty()) {
+              ::mkdir(args->corr_dir.c_str(), 0755);
+              io_check_output_path(args->corr_dir + "/pair_0.npy", "--save-corr-dir");
+            }
             std::vector<PairReport> reports;
             std::vector<ThreeDMatchPairOutcome> outcomes;
             int errors = 0, ok = 0, with_gt = 0, succ_rmse = 0, succ_kitti = 0;
@@ -166,6 +177,15 @@ Subcommand cli_add_eval(CLI::App& root) {
                 ++errors;
                 std::cerr << "\ncotreg eval: pair " << i << ": " << ex.what() << "\n";
               }
+              // A pair with ground truth stays in the recalls' denominators whatever happened
+              // to it: an error or no pose is a failure (e^2 = inf, IR 0 for an error).
+              const double inf = std::numeric_limits<double>::infinity();
+              if (!r.error.empty() && e.has_gt) {
+                ++with_gt;
+                if (!e.scene.empty())
+                  outcomes.push_back(
+                      {e.scene, e.target_id, e.source_id, it != ds.info.end(), inf, 0.0});
+              }
               if (r.error.empty()) {
                 ok += r.ok;
                 time_sum += r.reg.t_total;
@@ -174,7 +194,8 @@ Subcommand cli_add_eval(CLI::App& root) {
                   succ_rmse += r.metrics.success_rmse;
                   succ_kitti += r.metrics.success_kitti;
                   if (!e.scene.empty())
-                    outcomes.push_back({e.scene, e.target_id, e.source_id, r.metrics.has_info, r.metrics.error2, r.metrics.inlier_ratio});
+                    outcomes.push_back({e.scene, e.target_id, e.source_id, r.metrics.has_info,
+                                        r.ok ? r.metrics.error2 : inf, r.metrics.inlier_ratio});
                 }
                 if (!args->corr_dir.empty())
                   cli_save_correspondences(args->corr_dir + "/pair_" + std::to_string(i) + ".npy",

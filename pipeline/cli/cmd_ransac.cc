@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <iostream>
+#include <optional>
 
 #include "common/check.h"
 #include "pipeline/cli/cli_common.h"
@@ -47,6 +48,10 @@ Subcommand cli_add_ransac(CLI::App& root) {
             o.distance_check = args->checkers == "edge+distance";
             o.refit = !args->no_refit;
             COTREG_CHECK(args->repeat >= 1, "--repeat must be >= 1");
+            // The ground truth is read before the work (a bad file fails at once, not after the
+            // RANSAC runs).
+            std::optional<Transform> T_gt_file;
+            if (!args->gt.empty()) T_gt_file = transform_text_read(args->gt);
             const MatchFile matches = cli_read_matches(args->corr);
             const LocalCloud& src_local = matches.src;
             const LocalCloud& tgt_local = matches.tgt;
@@ -78,9 +83,9 @@ Subcommand cli_add_ransac(CLI::App& root) {
                                 {"open3d_fitness", o3d_final.fitness}, {"open3d_inlier_rmse", o3d_final.inlier_rmse},
                                 {"open3d_fitness_hypothesis", o3d_hyp.fitness}, {"time_s", t_med}, {"repeat", args->repeat},
                                 {"refit_applied", r.refit_applied}};
-            if (!args->gt.empty()) {
-              const Eigen::Matrix4d T_gt = transform_to_local(transform_text_read(args->gt),
-                                                              src_local.origin, tgt_local.origin);
+            if (T_gt_file) {
+              const Eigen::Matrix4d T_gt =
+                  transform_to_local(*T_gt_file, src_local.origin, tgt_local.origin);
               j["rre_deg"] = metrics_rre_deg(r.T, T_gt);
               j["rte_m"] = metrics_rte(r.T, T_gt);
               j["gt_inlier_ratio"] = metrics_inlier_ratio(src, tgt, T_gt, o.max_correspondence_distance);

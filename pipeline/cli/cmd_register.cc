@@ -19,25 +19,32 @@ Subcommand cli_add_register(CLI::App& root) {
   app->add_option("source", args->source, "source cloud")->required();
   app->add_option("target", args->target, "target cloud")->required();
   app->add_option("--gt", args->gt, "ground truth (4 rows of 4 numbers or 16 numbers, p_target = T p_source): adds RRE/RTE/RMSE/IR");
-  app->add_option("--out", args->out, "write the estimated 4x4 to this text file (atomically)");
-  app->add_option("--save-corr", args->save_corr,
-                  "write the putative matches as a K x 6 .npy [src xyz | tgt xyz] in the files' "
-                  "frames (float32; float64 for clouds far from their origin)");
+  CLI::Option* out =
+      app->add_option("--out", args->out, "write the estimated 4x4 to this text file (atomically)");
+  CLI::Option* save_corr = app->add_option(
+      "--save-corr", args->save_corr,
+      "write the putative matches as a K x 6 .npy [src xyz | tgt xyz] in the files' "
+      "frames (float32; float64 for clouds far from their origin)");
   app->add_flag("--json", args->json, "print a JSON summary as the last line");
   args->reg.add_to(app);
-  return {app, [args](const std::string&) {
-            // Outputs are checked before the work (a registration can take minutes), inputs by their
-            // readers; neither output may be an input or the other output.
+  return {app, [args, out, save_corr](const std::string&) {
+            // Outputs are checked before the work (a registration can take minutes), inputs by
+            // their readers; neither output may be an input or the other output (under any
+            // spelling, also before either exists). A flag given an empty value is refused, not
+            // ignored.
             std::vector<NamedPath> inputs = {{"the source cloud", args->source}, {"the target cloud", args->target}};
             if (!args->gt.empty()) inputs.push_back({"the --gt file", args->gt});
-            if (!args->reg.model_path.empty()) inputs.push_back({"the --model file", args->reg.model_path});
-            if (!args->out.empty()) io_check_output_path(args->out, "--out", inputs);
-            if (!args->save_corr.empty()) {
-              if (!args->out.empty()) inputs.push_back({"the --out file", args->out});
+            if (!args->reg.model_path.empty())
+              inputs.push_back({"the --model file", args->reg.model_path});
+            if (out->count() > 0) io_check_output_path(args->out, "--out", inputs);
+            if (save_corr->count() > 0) {
               io_check_output_path(args->save_corr, "--save-corr", inputs);
-              COTREG_CHECK(args->save_corr != args->out, "--save-corr " << args->save_corr << ": is also the --out file");
+              COTREG_CHECK(out->count() == 0 || !io_same_path(args->save_corr, args->out),
+                           "--save-corr " << args->save_corr << ": is also the --out file ("
+                                          << args->out << ")");
             }
             args->reg.finalize();
+            args->reg.refuse_fpfh_only();
             const RegisterCli& reg = args->reg;
             if (reg.model)
               std::cout << "model " << reg.model_path << ": matcher " << reg.matcher << ", rotation search "

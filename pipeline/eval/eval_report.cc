@@ -41,19 +41,24 @@ EvalGroupSummary summarise_group(const std::string& group,
   std::vector<std::string> method_ids;
   for (const EvalPairRecord* r : recs) {
     ++g.pairs;
+    g.with_gt += r->has_gt;
+    g.official += r->official;
     if (!r->error.empty()) {
       ++g.errors;
       continue;
     }
-    g.with_gt += r->has_gt;
-    g.official += r->official;
     for (const auto& m : r->methods)
       if (std::find(method_ids.begin(), method_ids.end(), m.method) == method_ids.end())
         method_ids.push_back(m.method);
   }
-  const bool official = std::any_of(recs.begin(), recs.end(), [](const EvalPairRecord* r) {
-    return r->error.empty() && r->has_info;
-  });
+  const bool official =
+      std::any_of(recs.begin(), recs.end(), [](const EvalPairRecord* r) { return r->has_info; });
+  // A pair with ground truth that raised an error stays in every denominator, as a failure of
+  // each method: IR 0 (so no FMR) and no pose. Leaving it out raised the recall (1 of 3 instead
+  // of 1 of 5 with two failing fragments).
+  std::vector<const EvalPairRecord*> failed;
+  for (const EvalPairRecord* r : recs)
+    if (!r->error.empty() && r->has_gt) failed.push_back(r);
   g.rr_rule = official ? "3dmatch-official"
                        : "rmse<" + std::to_string(opts.rmse_threshold).substr(0, 4) + "m";
   for (const std::string& id : method_ids) {
@@ -71,11 +76,11 @@ EvalGroupSummary summarise_group(const std::string& group,
       ms.n_corr += m->n_corr;
       ms.n_coarse += m->n_coarse;
     }
-    ms.pairs = static_cast<int>(mrecs.size());
-    if (ms.pairs > 0) {
-      ms.model_s /= ms.pairs;
-      ms.n_corr /= ms.pairs;
-      ms.n_coarse /= ms.pairs;
+    ms.pairs = static_cast<int>(mrecs.size() + failed.size());
+    if (!mrecs.empty()) {  // times and counts: over the pairs that ran
+      ms.model_s /= static_cast<double>(mrecs.size());
+      ms.n_corr /= static_cast<double>(mrecs.size());
+      ms.n_coarse /= static_cast<double>(mrecs.size());
     }
     int with_cp = 0;
     double cp = 0, cpt = 0;
@@ -103,6 +108,10 @@ EvalGroupSummary summarise_group(const std::string& group,
         irs.push_back({prs[p]->scene, c.inlier_ratio});
         fm.push_back({prs[p]->scene, prs[p]->target_id, prs[p]->source_id, prs[p]->has_info, 0.0,
                       c.inlier_ratio});
+      }
+      for (const EvalPairRecord* r : failed) {
+        irs.push_back({r->scene, 0.0});
+        fm.push_back({r->scene, r->target_id, r->source_id, r->has_info, 0.0, 0.0});
       }
       if (!mrecs.empty()) ss.n_mean /= static_cast<double>(mrecs.size());
       ss.inlier_ratio = scene_mean(irs);
@@ -132,6 +141,11 @@ EvalGroupSummary summarise_group(const std::string& group,
               ++n_reg;
             }
           }
+        }
+        for (const EvalPairRecord* r : failed) {
+          rr.push_back({r->scene, r->target_id, r->source_id, r->has_info,
+                        std::numeric_limits<double>::infinity(), 0.0});
+          es.counted += official ? r->official : true;
         }
         if (!mrecs.empty()) es.pose_s /= static_cast<double>(mrecs.size());
         if (n_reg > 0) {
@@ -163,7 +177,8 @@ std::vector<EvalGroupSummary> eval_table_summarise(const std::vector<EvalPairRec
   std::vector<std::string> order = {"3DMatch", "3DLoMatch"};
   std::map<std::string, std::vector<const EvalPairRecord*>> by_group;
   for (const EvalPairRecord& r : records) {
-    const std::string g = r.error.empty() ? r.group : "errors";
+    const std::string g =
+        r.group.empty() ? "errors" : r.group;  // "": an error record of before session 34
     if (std::find(order.begin(), order.end(), g) == order.end()) order.push_back(g);
     by_group[g].push_back(&r);
   }
@@ -362,7 +377,11 @@ std::string eval_table_markdown(const std::vector<EvalGroupSummary>& groups,
     md += " " + g.group + " " + std::to_string(g.pairs);
     if (g.group != "errors")
       md += " (" + std::to_string(g.with_gt) + " with ground truth, " + std::to_string(g.official) +
-            " official; RR rule " + g.rr_rule + ")";
+            " official; RR rule " + g.rr_rule +
+            (g.errors > 0
+                 ? "; " + std::to_string(g.errors) + " failed with an error, counted as failures"
+                 : "") +
+            ")";
     md += ";";
   }
   md += "\nRANSAC-50k: " + fmt("%.3g", opts.ransac.max_correspondence_distance * 100) +

@@ -202,9 +202,9 @@ EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& s
   return inf;
 }
 
-EvalPairRecord eval_table_score(const PairEntry& e, int index,
-                                const Eigen::Matrix<double, 6, 6>* info, const PointCloud& source,
-                                const EvalPairInference& inf, const EvalTableOptions& opts) {
+namespace {
+// Which pair a record is and how it counts: what an errored record keeps too.
+EvalPairRecord record_of(const PairEntry& e, int index, const Eigen::Matrix<double, 6, 6>* info) {
   EvalPairRecord r;
   r.index = index;
   r.source = e.source;
@@ -216,6 +216,14 @@ EvalPairRecord eval_table_score(const PairEntry& e, int index,
   r.has_gt = e.has_gt;
   r.has_info = e.has_gt && info != nullptr;
   r.official = r.has_info && e.source_id - e.target_id > 1;
+  return r;
+}
+}  // namespace
+
+EvalPairRecord eval_table_score(const PairEntry& e, int index,
+                                const Eigen::Matrix<double, 6, 6>* info, const PointCloud& source,
+                                const EvalPairInference& inf, const EvalTableOptions& opts) {
+  EvalPairRecord r = record_of(e, index, info);
   r.n_src_points = inf.n_src_points;
   r.n_tgt_points = inf.n_tgt_points;
   r.forward_s = inf.forward_s;
@@ -269,20 +277,15 @@ Eigen::Matrix4d matrix_of(const nlohmann::json& a) {
 }  // namespace
 
 nlohmann::json eval_record_to_json(const EvalPairRecord& r) {
-  nlohmann::json j = {{"index", r.index}, {"source", r.source}, {"target", r.target}};
+  nlohmann::json j = {{"index", r.index},         {"source", r.source}, {"target", r.target},
+                      {"scene", r.scene},         {"group", r.group},   {"source_id", r.source_id},
+                      {"target_id", r.target_id}, {"has_gt", r.has_gt}, {"has_info", r.has_info},
+                      {"official", r.official}};
   if (!r.error.empty()) {
     j["error"] = r.error;
     return j;
   }
-  j.update({{"scene", r.scene},
-            {"group", r.group},
-            {"source_id", r.source_id},
-            {"target_id", r.target_id},
-            {"has_gt", r.has_gt},
-            {"has_info", r.has_info},
-            {"official", r.official},
-            {"n_points", {r.n_src_points, r.n_tgt_points}},
-            {"forward_s", r.forward_s}});
+  j.update({{"n_points", {r.n_src_points, r.n_tgt_points}}, {"forward_s", r.forward_s}});
   nlohmann::json methods = nlohmann::json::array();
   for (const EvalMethodRecord& m : r.methods) {
     nlohmann::json cells = nlohmann::json::array();
@@ -331,7 +334,7 @@ EvalPairRecord eval_record_from_json(const nlohmann::json& j) {
     r.index = j.at("index").get<int>();
     r.source = j.at("source").get<std::string>();
     r.target = j.at("target").get<std::string>();
-    if (j.contains("error")) {
+    if (j.contains("error") && !j.contains("group")) {  // written before session 34: no identity
       r.error = j.at("error").get<std::string>();
       return r;
     }
@@ -342,6 +345,10 @@ EvalPairRecord eval_record_from_json(const nlohmann::json& j) {
     r.has_gt = j.at("has_gt").get<bool>();
     r.has_info = j.at("has_info").get<bool>();
     r.official = j.at("official").get<bool>();
+    if (j.contains("error")) {
+      r.error = j.at("error").get<std::string>();
+      return r;
+    }
     r.n_src_points = j.at("n_points").at(0).get<int64_t>();
     r.n_tgt_points = j.at("n_points").at(1).get<int64_t>();
     r.forward_s = j.at("forward_s").get<double>();
@@ -552,18 +559,15 @@ std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel*
       run.progress(index, static_cast<int>(n), label);
     }
     EvalPairRecord r;
+    const auto found = ds.info.find({e.scene, e.target_id, e.source_id});
+    const Eigen::Matrix<double, 6, 6>* info = found == ds.info.end() ? nullptr : &found->second;
     try {
       const PointCloud src = cloud_read(e.source);
       const PointCloud tgt = cloud_read(e.target);
       const EvalPairInference inf = eval_table_infer(model, src, tgt, opts);
-      const auto info = ds.info.find({e.scene, e.target_id, e.source_id});
-      r = eval_table_score(e, index, info == ds.info.end() ? nullptr : &info->second, src, inf,
-                           opts);
+      r = eval_table_score(e, index, info, src, inf, opts);
     } catch (const std::exception& ex) {
-      r = EvalPairRecord{};
-      r.index = index;
-      r.source = e.source;
-      r.target = e.target;
+      r = record_of(e, index, info);  // it still counts, as a failure (eval_table_summarise)
       r.error = ex.what();
     }
     ++computed;

@@ -116,7 +116,9 @@ struct EvalPairRecord {
   int64_t n_src_points = 0, n_tgt_points = 0;  // input clouds
   double forward_s = 0;  // the network's forward pass (shared by the matchers; all hypotheses)
   std::vector<EvalMethodRecord> methods;
-  std::string error;  // non-empty: the pair failed (message), nothing else is set
+  // Non-empty: the pair failed (message); only the fields above `n_src_points` are set, and a
+  // pair with ground truth counts in its group as a failure of every method (IR 0, no pose).
+  std::string error;
 };
 
 // A method's ordered correspondences: src, tgt (K, 3) best first, weight (K).

@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 
 #include "common/check.h"
@@ -156,6 +157,15 @@ std::string io_parent_dir(const std::string& path) {
 bool io_same_file(const std::string& a, const std::string& b) {
   struct stat sa, sb;
   return ::stat(a.c_str(), &sa) == 0 && ::stat(b.c_str(), &sb) == 0 && sa.st_dev == sb.st_dev && sa.st_ino == sb.st_ino;
+}
+
+bool io_same_path(const std::string& a, const std::string& b) {
+  if (io_same_file(a, b)) return true;
+  std::error_code ea, eb;
+  namespace fs = std::filesystem;  // absolute first: a bare relative name has no existing prefix
+  const fs::path ca = fs::weakly_canonical(fs::absolute(link_target(a), ea), ea);
+  const fs::path cb = fs::weakly_canonical(fs::absolute(link_target(b), eb), eb);
+  return !ea && !eb && ca == cb;
 }
 
 void io_check_output_path(const std::string& path, const char* what, const std::vector<NamedPath>& inputs) {

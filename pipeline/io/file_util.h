@@ -37,6 +37,9 @@ std::string io_parent_dir(const std::string& path);
 
 // True if both paths exist and name the same file (device and inode).
 bool io_same_file(const std::string& a, const std::string& b);
+// True if two outputs would be one file: io_same_file, or (before they exist) the same path
+// once "." / ".." / links in their folders are resolved: "T.txt", "./T.txt", "/abs/T.txt".
+bool io_same_path(const std::string& a, const std::string& b);
 
 // An exclusive advisory lock (flock(2)) on DIR/.cotreg.lock, held while the object lives and
 // released by the kernel if the process dies: two commands that append to and resume from one

@@ -64,4 +64,14 @@ cmp -s "$WORK/m.bin" "$SRC/models/cotreg-cpu-small-v1t.bin" || fail "the model f
 [ "$(md5sum < "$WORK/src.ply")" = "$before" ] || fail "the source cloud was changed"
 expect_error "--save-corr onto --out" "--save-corr $WORK/T.txt: is also the --out file" -- \
     "$TGT" "$TGT" --voxel 0.1 --out "$WORK/T.txt" --save-corr "$WORK/T.txt"
+# Two spellings of one new file are one file; a flag given an empty value is refused, not ignored.
+(cd "$WORK" && expect_error "--save-corr onto --out, before either exists" "--save-corr ./T2.txt: is also the --out file (T2.txt)" -- \
+    "$TGT" "$TGT" --voxel 0.1 --out T2.txt --save-corr ./T2.txt)
+[ ! -e "$WORK/T2.txt" ] || fail "--save-corr onto --out: a file was written"
+expect_error "an empty --out" "--out: empty path" -- "$TGT" "$TGT" --voxel 0.1 --out ""
+# The FPFH matcher's flags with --model, and --features fpfh with --model, are refused.
+expect_error "--top-k with --model" "--top-k is an FPFH option" -- "$TGT" "$TGT" --model "$WORK/m.bin" --top-k 10
+expect_error "--no-mutual with --model" "--no-mutual is an FPFH option" -- "$TGT" "$TGT" --model "$WORK/m.bin" --no-mutual
+expect_error "--features fpfh with --model" "--features fpfh contradicts --model" -- \
+    "$TGT" "$TGT" --model "$WORK/m.bin" --features fpfh
 rm -rf "$WORK"

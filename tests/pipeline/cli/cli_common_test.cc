@@ -253,6 +253,12 @@ TEST(RegisterCli, DataVoxelScalesTheLearnedDistancesAndNeedsAModel) {
   EXPECT_DOUBLE_EQ(c.learned.ransac.max_correspondence_distance, 0.6 * s);
   EXPECT_DOUBLE_EQ(c.learned.rotation_search.ransac.max_correspondence_distance, 0.6 * s);
   EXPECT_DOUBLE_EQ(c.learned.lgr.acceptance_radius, 0.6 * s);
+  // ICP's metric settings too: the Huber scale and the translation tolerance (its distance
+  // follows the voxel).
+  EXPECT_DOUBLE_EQ(c.learned.refine.icp.loss_scale, c.opts.icp.loss_scale * s);
+  EXPECT_DOUBLE_EQ(c.learned.refine.icp.translation_tolerance,
+                   c.opts.icp.translation_tolerance * s);
+  EXPECT_DOUBLE_EQ(c.learned.refine.icp.rotation_tolerance_deg, c.opts.icp.rotation_tolerance_deg);
   EXPECT_DOUBLE_EQ(c.learned.refine.voxel, 0.3 * s);
   EXPECT_EQ(parse({"--model", kModel}).scale, 1.0);
   EXPECT_NE(test::error_message([] {

@@ -154,19 +154,25 @@ assert a["meta"]["samples"] == [5000, 250] and a["meta"]["ransac"]["seed"] == 3,
 assert a == b
 PY
 # The summary counts what the pairs say: 0 -> 0 under a 1 m ground-truth shift registers to the
-# identity (KITTI success, RMSE 1 m: no RMSE success); 6 -> 0 with one RANSAC iteration gets no pose.
+# identity (KITTI success, RMSE 1 m: no RMSE success); 6 -> 0 with one RANSAC iteration gets no pose;
+# a line onto itself gets no pose either (no valid hypothesis), and the identity left in T, which is
+# its ground truth, is no success.
 # A pair whose cloud is missing is an error: recorded, the others go on, exit 1 (also with --table).
 T_SHIFT="1 0 0 1 0 1 0 0 0 0 1 0 0 0 0 1"
-printf '%s %s %s\n%s %s %s\n' "$FRAG/cloud_bin_0.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" "$T_SHIFT" \
-    "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" "$(tr '\n' ' ' < "$WORK/gt.txt")" > "$WORK/counts.txt"
+awk 'BEGIN { printf "ply\nformat ascii 1.0\nelement vertex 400\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+             for (i = 0; i < 400; i++) printf "%g 0 0\n", i * 0.01 }' > "$WORK/line.ply"
+printf '%s %s %s\n%s %s %s\n%s %s %s\n' "$FRAG/cloud_bin_0.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" "$T_SHIFT" \
+    "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" "$(tr '\n' ' ' < "$WORK/gt.txt")" \
+    "$WORK/line.ply" "$WORK/line.ply" "1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1" > "$WORK/counts.txt"
 rc=0; "$BIN" eval "$WORK/counts.txt" $V --max-iterations 1 --json --out "$WORK/eval_counts" > "$WORK/eval_counts.txt" || rc=$?
 [ "$rc" = 0 ] || fail "eval of the counting list exited $rc"
 /usr/bin/python3 - "$WORK/eval_counts.txt" "$WORK/eval_counts/results.json" <<'PY' || fail "eval: the summary does not count the pairs: $(tail -1 "$WORK/eval_counts.txt")"
 import json, sys
 s = json.loads(open(sys.argv[1]).read().splitlines()[-1])
 pairs = json.load(open(sys.argv[2]))["pairs"]
-assert [p["ok"] for p in pairs] == [True, False], [p["ok"] for p in pairs]
-assert (s["registered"], s["success_kitti"], s["success_rmse20"], s["with_gt"]) == (1, 1, 0, 2), s
+assert [p["ok"] for p in pairs] == [True, False, False], [p["ok"] for p in pairs]
+assert pairs[2]["metrics"]["rmse_m"] == 0 and not pairs[2]["metrics"]["success_kitti"], pairs[2]["metrics"]
+assert (s["registered"], s["success_kitti"], s["success_rmse20"], s["with_gt"]) == (1, 1, 0, 3), s
 PY
 grep -q "| 0 | cloud_bin_0.ds025.ply | cloud_bin_0.ds025.ply | ok | .* | no |" "$WORK/eval_counts/results.md" \
     || fail "eval: results.md does not mark the 1 m pair as no RMSE success: $(cat "$WORK/eval_counts/results.md")"
@@ -178,6 +184,20 @@ rc=0; "$BIN" eval "$WORK/with_missing.txt" $V --json --out "$WORK/eval_missing" 
 [ "$(last_json "$WORK/eval_missing.txt" registered)" = 1 ] || fail "eval with a missing cloud: the good pair did not run"
 rc=0; "$BIN" eval "$WORK/with_missing.txt" --table $V --out "$WORK/table_missing" > /dev/null 2>&1 || rc=$?
 [ "$rc" = 1 ] || fail "eval --table with a missing cloud exited $rc, not 1"
+# A fragment that fails to read stays in the official recall's denominator as a failure: the
+# 3dmatch folder with cloud_bin_21 truncated, its first 3 pairs (0-6, 0-34, 6-21, all counted).
+ABS_DATA=$(cd "$DATA" && pwd)
+mkdir -p "$WORK/dm/fragments"
+cp -rs "$ABS_DATA/3dmatch/fragments/7-scenes-redkitchen" "$WORK/dm/fragments/"
+cp -rs "$ABS_DATA/3dmatch/gt_subset" "$WORK/dm/"
+ln -s "$ABS_DATA/3dmatch/pairs.txt" "$WORK/dm/pairs.txt"
+rm "$WORK/dm/fragments/7-scenes-redkitchen/cloud_bin_21.ds025.ply"
+head -c 300 "$FRAG/cloud_bin_21.ds025.ply" > "$WORK/dm/fragments/7-scenes-redkitchen/cloud_bin_21.ds025.ply"
+rc=0; "$BIN" eval "$WORK/dm" --limit 3 $V --json --out "$WORK/eval_dm" > "$WORK/eval_dm.txt" 2> /dev/null || rc=$?
+[ "$rc" = 1 ] || fail "eval with a truncated fragment exited $rc, not 1"
+[ "$(last_json "$WORK/eval_dm.txt" errors)" = 1 ] || fail "eval with a truncated fragment: $(tail -1 "$WORK/eval_dm.txt")"
+[ "$(last_json "$WORK/eval_dm.txt" rr_counted)" = 3 ] || fail "eval: the errored pair left the recall: $(tail -1 "$WORK/eval_dm.txt")"
+[ "$(last_json "$WORK/eval_dm.txt" with_gt)" = 3 ] || fail "eval: the errored pair left with_gt: $(tail -1 "$WORK/eval_dm.txt")"
 
 # crops of a real scan -> a pair list with ground truth that eval reads.
 "$BIN" crops "$DATA/single_scans_unposed/sunrgbd_000017_view.ply" --out "$WORK/crops" --per-scan 2 --seed 3 \

@@ -97,6 +97,59 @@ TEST(EvalReport, OfficialRecallCountsOnlyNonConsecutivePairsWithInfoAndFailedPos
   EXPECT_NEAR(groups[1].methods[0].by_samples[0].estimates[0].rr, 1.0, 1e-12);
 }
 
+// A pair with ground truth that raised an error stays in its group's denominators as a failure
+// of every method (IR 0, no pose); it used to leave them, which raised the recall. Its times and
+// counts do not enter the means. An error record from before (no identity) is its own group.
+TEST(EvalReport, APairThatRaisedAnErrorCountsAsAFailureInItsGroup) {
+  const CellSpec good = {0.30, {true, true}, {true, true}, {0.01, 0.01}};
+  std::vector<EvalPairRecord> recs = {record(0, "3DMatch", "a", 0, 6, true, {good, good}),
+                                      record(1, "3DMatch", "a", 0, 7, true, {good, good})};
+  EvalPairRecord errored = record(2, "3DMatch", "b", 0, 5, true, {});
+  errored.methods.clear();
+  errored.error = "t2: truncated";
+  recs.push_back(errored);
+  EvalPairRecord old_style;
+  old_style.index = 3;
+  old_style.error = "t3: truncated";
+  recs.push_back(old_style);
+  const auto groups = eval_table_summarise(recs, two_samples());
+  ASSERT_EQ(groups.size(), 2u);
+  const EvalGroupSummary& g = groups[0];
+  EXPECT_EQ(g.group, "3DMatch");
+  EXPECT_EQ(g.pairs, 3);
+  EXPECT_EQ(g.errors, 1);
+  EXPECT_EQ(g.with_gt, 3);
+  EXPECT_EQ(g.official, 3);
+  ASSERT_EQ(g.methods.size(), 1u);
+  const EvalMethodSummary& m = g.methods[0];
+  EXPECT_EQ(m.pairs, 3);
+  EXPECT_NEAR(m.model_s, 1.5, 1e-12);  // (1 + 2) / 2: the errored pair has no time
+  const EvalSamplesSummary& s = m.by_samples[0];
+  EXPECT_NEAR(s.n_mean, 5000, 1e-12);
+  // Scenes a (2 of 2) and b (0 of 1): RR (1 + 0) / 2, IR (0.3 + 0) / 2, FMR (1 + 0) / 2.
+  EXPECT_EQ(s.estimates[0].counted, 3);
+  EXPECT_EQ(s.estimates[0].succeeded, 2);
+  EXPECT_NEAR(s.estimates[0].rr, 0.5, 1e-12);
+  EXPECT_NEAR(s.inlier_ratio, 0.15, 1e-12);
+  EXPECT_NEAR(s.fmr, 0.5, 1e-12);
+  EXPECT_NEAR(s.estimates[0].pose_s, 0.5, 1e-12);
+  EXPECT_EQ(groups[1].group, "errors");
+  EXPECT_EQ(groups[1].pairs, 1);
+  // The record keeps its identity through JSON (resume), the old form reads back as before.
+  const EvalPairRecord back = eval_record_from_json(eval_record_to_json(errored));
+  EXPECT_EQ(back.error, errored.error);
+  EXPECT_EQ(back.group, "3DMatch");
+  EXPECT_EQ(back.scene, "b");
+  EXPECT_TRUE(back.official);
+  const EvalPairRecord old_back = eval_record_from_json(
+      nlohmann::json{{"index", 3}, {"source", "s"}, {"target", "t"}, {"error", "x"}});
+  EXPECT_EQ(old_back.group, "");
+  EXPECT_EQ(old_back.error, "x");
+  EXPECT_NE(eval_table_markdown(groups, {}, two_samples())
+                .find("1 failed with an error, counted as failures"),
+            std::string::npos);
+}
+
 TEST(EvalReport, WithoutInfoTheRecallIsTheRmseRule) {
   const CellSpec ok = {0.5, {true, true}, {true, true}, {0, 0}};
   const CellSpec bad = {0.07, {true, true}, {false, false}, {0, 0}};  // a pose, but not a success

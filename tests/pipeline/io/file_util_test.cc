@@ -126,6 +126,26 @@ TEST(FileUtil, AWriteThroughALinkReplacesItsTargetAndKeepsTheLink) {
       << msg;
 }
 
+// Two outputs are one file under any spelling, also before either exists (a text comparison let
+// `--out T.txt --save-corr ./T.txt` write the .npy over the pose).
+TEST(FileUtil, SamePathSeesThroughSpellingsAndLinksBeforeTheFileExists) {
+  const test::TempDir dir("file_util_same_path");
+  std::filesystem::create_directories(dir.file("sub"));
+  std::filesystem::create_symlink(dir.file("sub"), dir.file("alias"));
+  EXPECT_TRUE(io_same_path(dir.file("T.txt"), dir.file("./T.txt")));
+  EXPECT_TRUE(io_same_path(dir.file("sub/T.txt"), dir.file("alias/T.txt")));
+  EXPECT_TRUE(io_same_path(dir.file("sub/../T.txt"), dir.file("T.txt")));
+  EXPECT_FALSE(io_same_path(dir.file("T.txt"), dir.file("U.txt")));
+  const std::string cwd = std::filesystem::current_path().string();
+  std::filesystem::current_path(dir.path);
+  const bool bare = io_same_path("T.txt", "./T.txt"),
+             abs = io_same_path("T.txt", dir.file("T.txt"));
+  std::filesystem::current_path(cwd);
+  EXPECT_TRUE(bare);
+  EXPECT_TRUE(abs);
+  EXPECT_FALSE(std::filesystem::exists(dir.file("T.txt")));
+}
+
 // A stream (a pipe as /proc/self/fd/N, as /dev/stdout is; a FIFO; a character device) is written
 // in place: renaming over it would leave a regular file where /dev/null was. A socket is refused.
 TEST(FileUtil, AStreamIsWrittenInPlaceAndASocketIsRefused) {
