@@ -57,10 +57,13 @@ ValidationResult train_validate(const CotregModel& model, const ValidationOption
     } catch (const std::exception& ex) {
       vp.error = ex.what();
       ++res.errors;
+      // Still in the recalls' denominators, as a failure (no pose, IR 0).
+      outcomes.push_back({e.scene, e.target_id, e.source_id,
+                          ds.info.count({e.scene, e.target_id, e.source_id}) > 0, 1e30, 0.0});
     }
     res.pairs.push_back(vp);
   }
-  if (res.evaluated > 0) res.mean_ir = ir_sum / res.evaluated;
+  if (res.evaluated + res.errors > 0) res.mean_ir = ir_sum / (res.evaluated + res.errors);
   if (!outcomes.empty()) {
     res.fmr = metrics_feature_matching_recall(outcomes).mean_over_scenes;
     const RecallSummary rr = metrics_3dmatch_recall(outcomes);

@@ -38,8 +38,9 @@ struct ValidationPair {
 struct ValidationResult {
   std::vector<ValidationPair> pairs;
   int evaluated = 0, errors = 0;
-  double mean_ir = 0;          // over evaluated pairs
-  double fmr = 0;              // fraction of evaluated pairs with IR > 0.05 (scene-averaged when 3DMatch)
+  double mean_ir = 0;  // over evaluated and errored pairs (an error counts IR 0)
+  double fmr =
+      0;  // fraction of the pairs (errored ones too) with IR > 0.05 (scene-averaged when 3DMatch)
   int success_rmse = 0;        // pairs with RMSE < 0.2 m
   double rr_official = -1;     // official 3DMatch recall (-1: no pair with gt.info)
   int rr_counted = 0, rr_succeeded = 0;

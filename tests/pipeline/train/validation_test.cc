@@ -68,6 +68,18 @@ TEST(TrainValidate, ScoresTheModelAgainstThePairsGroundTruth) {
   EXPECT_DOUBLE_EQ(both.mean_ir, 0.5 * good.mean_ir);
   EXPECT_DOUBLE_EQ(both.fmr, 0.5);
   EXPECT_EQ(both.success_rmse, 1);
+  // A pair that raises an error stays in the denominators as a failure: IR 0, no FMR.
+  const std::string list = write_pair_list("with_error.txt", {kIdentity});
+  const std::string broken = std::filesystem::path(list).parent_path().string() + "/broken.ply";
+  io_write_file_atomic(broken, "ply\nformat ascii 1.0\nelement vertex 9\n");
+  io_write_file_atomic(list, io_read_file(list) + broken + " " + broken + " " + kIdentity + "\n");
+  o.dataset = list;
+  const ValidationResult with_error = train_validate(model, o);
+  ASSERT_EQ(with_error.evaluated, 1);
+  EXPECT_EQ(with_error.errors, 1);
+  EXPECT_DOUBLE_EQ(with_error.mean_ir, 0.5 * good.mean_ir);
+  EXPECT_DOUBLE_EQ(with_error.fmr, 0.5);
+  o.dataset = write_pair_list("both.txt", {kIdentity, kShifted});
   o.max_pairs = 1;
   const ValidationResult first = train_validate(model, o);
   ASSERT_EQ(first.evaluated, 1);
