@@ -3,9 +3,6 @@
 
 #include "pipeline/cli/cli_common.h"
 #include "pipeline/train/trainer.h"
-#ifdef COTREG_HAVE_OPENMP
-#include <omp.h>
-#endif
 
 namespace cotreg {
 
@@ -28,10 +25,7 @@ Subcommand cli_add_train(CLI::App& root) {
   app->add_flag("--quiet", args->quiet, "no progress line");
   app->add_flag("--json", args->json, "print a JSON summary as the last line");
   return {app, [args](const std::string&) {
-            COTREG_CHECK(args->threads >= 0, "--threads must be >= 0");
-#ifdef COTREG_HAVE_OPENMP
-            if (args->threads > 0) omp_set_num_threads(args->threads);
-#endif
+            cli_set_threads(args->threads);
             TrainConfig c = train_config_read(args->config);
             if (!args->data.empty()) c.data_dir = args->data;
             TrainRunOptions o;

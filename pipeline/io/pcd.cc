@@ -101,12 +101,17 @@ CloudCoords pcd_parse_coords(std::string_view bytes, const std::string& name) {
   if (data_kind.empty()) throw Error(name + ": truncated header (no DATA line)");
   if (fields.empty()) throw Error(name + ": header has no FIELDS");
   if (!have_sizes || !have_types) throw Error(name + ": header lacks SIZE or TYPE");
+  long long area = -1;  // WIDTH x HEIGHT, when it fits (a crafted header can overflow it)
+  if (width >= 0 && __builtin_mul_overflow(width, height, &area))
+    throw Error(name + ": WIDTH x HEIGHT = " + std::to_string(width) + " x " +
+                std::to_string(height) + " overflows");
   if (points < 0) {
     if (width < 0) throw Error(name + ": header has neither POINTS nor WIDTH");
-    points = width * height;
+    points = area;
   }
-  if (width >= 0 && width * height != points)
-    throw Error(name + ": WIDTH x HEIGHT = " + std::to_string(width * height) + " but POINTS = " + std::to_string(points));
+  if (width >= 0 && area != points)
+    throw Error(name + ": WIDTH x HEIGHT = " + std::to_string(area) +
+                " but POINTS = " + std::to_string(points));
   for (auto& f : fields) {
     bool ok = true;
     const bool is_signed = f.type == 'I';
@@ -199,7 +204,9 @@ CloudCoords pcd_parse_coords(std::string_view bytes, const std::string& name) {
     std::memcpy(&csize, body.data(), 4);
     std::memcpy(&usize, body.data() + 4, 4);
     if (csize > body.size() - 8) throw Error(name + ": binary_compressed body truncated (" + std::to_string(csize) + " compressed bytes announced)");
-    if (static_cast<unsigned long long>(points) * record != usize)
+    // Divided, not multiplied: POINTS x record can wrap to a small size and pass.
+    if (record == 0 || usize % record != 0 ||
+        static_cast<unsigned long long>(points) != usize / record)
       throw Error(name + ": binary_compressed uncompressed size " + std::to_string(usize) + " does not match POINTS x record size");
     decompressed.resize(usize);
     if (!lzf_decompress(reinterpret_cast<const unsigned char*>(body.data()) + 8, csize,

@@ -1,5 +1,6 @@
 #include "pipeline/io/ply.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <vector>
@@ -47,12 +48,34 @@ struct PlyBody {
   const std::string* name = nullptr;
 
   [[noreturn]] void fail(const std::string& what) const { throw Error(*name + ": " + what); }
+  int line() const {
+    return 1 + static_cast<int>(std::count(bytes.begin(), bytes.begin() + pos, '\n'));
+  }
+  static bool blank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+
+  // ASCII items are lines: an item starts on a new line (blank lines skipped) and ends with it,
+  // so a row with more or fewer values than the header declares is an error, not a shift of
+  // every later vertex by a value.
+  void begin_item() {
+    if (format != PlyFormat::kAscii) return;
+    while (pos < bytes.size() && std::isspace(static_cast<unsigned char>(bytes[pos]))) ++pos;
+  }
+  void end_item(const std::string& element, long long i) {
+    if (format != PlyFormat::kAscii) return;
+    while (pos < bytes.size() && blank(bytes[pos])) ++pos;
+    if (pos < bytes.size() && bytes[pos] != '\n')
+      fail("line " + std::to_string(line()) + ": " + element + " " + std::to_string(i) +
+           " has more values than the header's properties");
+    if (pos < bytes.size()) ++pos;
+  }
 
   double next(ScalarType t) {
     if (format == PlyFormat::kAscii) {
-      while (pos < bytes.size() && std::isspace(static_cast<unsigned char>(bytes[pos]))) ++pos;
+      while (pos < bytes.size() && blank(bytes[pos])) ++pos;
       std::size_t end = pos;
       while (end < bytes.size() && !std::isspace(static_cast<unsigned char>(bytes[end]))) ++end;
+      if (end == pos && pos < bytes.size())
+        fail("line " + std::to_string(line()) + " has fewer values than the header's properties");
       if (end == pos) fail("truncated ascii body (ran out of values)");
       const std::string_view tok = bytes.substr(pos, end - pos);
       pos = end;
@@ -162,7 +185,8 @@ CloudCoords ply_parse_coords(std::string_view bytes, const std::string& name) {
     const std::size_t min_bytes = format == PlyFormat::kAscii ? 2 : 1;
     const std::size_t nprop = std::max<std::size_t>(el.props.size(), 1);
     if (el.props.empty()) return;
-    if (static_cast<unsigned long long>(el.count) > remaining / (min_bytes * nprop))
+    // + 1: the last line may lack its newline.
+    if (static_cast<unsigned long long>(el.count) > (remaining + 1) / (min_bytes * nprop))
       throw Error(name + ": element '" + io_excerpt(el.name, 40) + "' claims " + std::to_string(el.count) +
                   " items, more than the file holds (truncated?)");
   };
@@ -177,7 +201,9 @@ CloudCoords ply_parse_coords(std::string_view bytes, const std::string& name) {
       if (want_normals) cloud.normals.resize(el.count, 3);
     }
     // Fast path: binary vertex element of fixed-size scalars.
+    if (el.props.empty()) continue;  // a count alone: nothing to read
     for (long long i = 0; i < el.count; ++i) {
+      body.begin_item();
       for (std::size_t k = 0; k < el.props.size(); ++k) {
         const PlyProperty& p = el.props[k];
         if (p.is_list) {
@@ -200,6 +226,7 @@ CloudCoords ply_parse_coords(std::string_view bytes, const std::string& name) {
           else cloud.normals(i, 2) = static_cast<float>(v);
         }
       }
+      body.end_item(el.name, i);
     }
   }
   return cloud;

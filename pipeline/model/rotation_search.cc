@@ -64,8 +64,12 @@ std::vector<Eigen::Matrix3d> closure(const std::vector<Eigen::Matrix3d>& generat
 double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
 void check_spin(double spin_deg) {
-  COTREG_CHECK(spin_deg > 0 && spin_deg <= 360 && std::abs(360.0 / spin_deg - std::round(360.0 / spin_deg)) < 1e-9,
-               "rotation search: spin_deg must divide 360, got " << spin_deg);
+  // At least 1 degree: 360 spins per axis (2161 passes of the network) is already a search no one
+  // waits for, and 1e-9 made a spin count that overflowed int (no spins: the search quietly off).
+  COTREG_CHECK(
+      spin_deg >= 1 && spin_deg <= 360 &&
+          std::abs(360.0 / spin_deg - std::round(360.0 / spin_deg)) < 1e-9,
+      "rotation search: spin_deg must divide 360 and be at least 1 degree, got " << spin_deg);
 }
 
 // R (p - c) + c for every row p of `points` (R^T undoes it).

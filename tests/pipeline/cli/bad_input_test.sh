@@ -74,4 +74,7 @@ expect_error "--top-k with --model" "--top-k is an FPFH option" -- "$TGT" "$TGT"
 expect_error "--no-mutual with --model" "--no-mutual is an FPFH option" -- "$TGT" "$TGT" --model "$WORK/m.bin" --no-mutual
 expect_error "--features fpfh with --model" "--features fpfh contradicts --model" -- \
     "$TGT" "$TGT" --model "$WORK/m.bin" --features fpfh
+expect_error "--threads beyond the cap" "--threads must be in [0, 1024]" -- "$TGT" "$TGT" --voxel 0.1 --threads 100000
+expect_error "a spin step below a degree" "spin_deg must divide 360 and be at least 1 degree" -- \
+    "$TGT" "$TGT" --model "$WORK/m.bin" --rotation-search plane --rotation-spin 1e-9
 rm -rf "$WORK"

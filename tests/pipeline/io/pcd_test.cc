@@ -163,6 +163,26 @@ TEST(Pcd, HeaderAndBodyDisagreementsAreErrorsNamingTheFile) {
   }
 }
 
+// Sizes a crafted header makes overflow are errors, not wrapped numbers: POINTS x 12 bytes
+// = 3 x 2^64 + 12 passed the uncompressed-size check as 12 and the reader then asked for 2^62
+// points (std::bad_alloc, or a read past the buffer); WIDTH x HEIGHT wrapped to the POINTS given.
+TEST(Pcd, SizesThatOverflowAreErrorsNotWrappedNumbers) {
+  const std::string head =
+      "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 4611686018427387905\nHEIGHT 1\n";
+  const std::string lzf =
+      std::string(1, '\x0b') + std::string(12, '\0');  // a literal run of 12 bytes
+  const std::string wrapped =
+      test::error_message([&] { pcd_parse(compressed_pcd(head, lzf, 12), "wrap.pcd"); });
+  EXPECT_EQ(wrapped,
+            "wrap.pcd: binary_compressed uncompressed size 12 does not match POINTS x record size");
+  const std::string area = test::error_message([&] {
+    pcd_parse(
+        "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 4611686018427387904\nHEIGHT 4\nDATA ascii\n",
+        "area.pcd");
+  });
+  EXPECT_EQ(area, "area.pcd: WIDTH x HEIGHT = 4611686018427387904 x 4 overflows");
+}
+
 TEST(Pcd, MalformedInputsRaiseErrors) {
   EXPECT_THROW(pcd_parse(std::string(kHeadXYZ) + "DATA binary\n" + std::string(20, '\0'), "t.pcd"), Error);  // truncated
   EXPECT_THROW(pcd_parse(std::string(kHeadXYZ) + "DATA ascii\n1 2 3\n", "t.pcd"), Error);                   // 1 of 2 points

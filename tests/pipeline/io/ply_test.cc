@@ -114,6 +114,32 @@ TEST(Ply, MalformedInputsRaiseNamedErrors) {
                           "unknown header keyword '\\x8f\\xc2\\x1e'");
 }
 
+// An ASCII item is a line: a row with an undeclared column (an intensity the header forgot) or
+// a short row is an error naming the line, where the values used to be read as one stream and
+// every later vertex shifted by a value. Blank lines, CRLF and a last line without its newline
+// (single-character values: 6N - 1 bytes) still read.
+TEST(Ply, AsciiRowsMustHoldTheHeadersValues) {
+  const std::string head =
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float "
+      "z\nend_header\n";
+  expect_error_containing(head + "0 0 0 7\n1 0 0 7\n2 0 0 7\n",
+                          "bad.ply: line 8: vertex 0 has more values than the header's properties");
+  expect_error_containing(head + "10 10 10\n11 10\n12 10 10\n",
+                          "bad.ply: line 9 has fewer values than the header's properties");
+  const PointCloud c = ply_parse(head + "0 1 2\r\n\n3 4 5\n6 7 8", "t.ply");
+  ASSERT_EQ(c.size(), 3);
+  EXPECT_EQ(c.points(1, 0), 3.f);
+  EXPECT_EQ(c.points(2, 2), 8.f);
+  // A face element before the vertices is read line by line too.
+  const PointCloud f = ply_parse(
+      "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\nelement "
+      "vertex 1\n"
+      "property float x\nproperty float y\nproperty float z\nend_header\n3 0 1 2\n9 8 7\n",
+      "t.ply");
+  ASSERT_EQ(f.size(), 1);
+  EXPECT_EQ(f.points(0, 0), 9.f);
+}
+
 // Files written on Windows end header lines with CRLF.
 TEST(Ply, HeaderWithCrlfLineEndsReads) {
   std::string s = "ply\r\nformat binary_little_endian 1.0\r\nelement vertex 1\r\nproperty float x\r\n"

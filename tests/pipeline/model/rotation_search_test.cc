@@ -111,6 +111,10 @@ TEST(RotationHypotheses, PlaneSetHoldsARotationNearTheTrueOne) {
   }
   EXPECT_EQ(rotation_hypotheses(RotationGroup::kPlane, source, source, 0.2, 90.0).size(), 25u);
   EXPECT_THROW(rotation_hypotheses(RotationGroup::kPlane, source, source, 0.2, 25.0), Error);  // 360 / 25
+  // Below 1 degree: 1e-9 divides 360 to 1e-9, but its 3.6e11 spins overflowed int (no spins).
+  EXPECT_THROW(rotation_hypotheses(RotationGroup::kPlane, source, source, 0.2, 1e-9), Error);
+  EXPECT_THROW(rotation_hypotheses(RotationGroup::kPlane, source, source, 0.2, 0.5), Error);
+  EXPECT_EQ(rotation_hypotheses(RotationGroup::kPlane, source, source, 0.2, 1.0).size(), 2161u);
   EXPECT_THROW(rotation_group(RotationGroup::kPlane), Error);
   EXPECT_EQ(rotation_hypotheses(RotationGroup::kOctahedral, source, source, 0.2).size(), 24u);
 }
