@@ -54,19 +54,19 @@ CropSetResult crop_set_write(const std::vector<std::string>& scans, const CropSe
     if (io_is_file(o))
       for (const auto& scan : scans)
         COTREG_CHECK(!io_same_file(o, scan), "crop_set_write: the crop set would write " << o << ", which is the scan " << scan);
-  std::error_code ec;
-  fs::create_directories(dir / "clouds", ec);
-  COTREG_CHECK(!ec, "crop_set_write: cannot create " << (fs::path(out_dir) / "clouds").string() << ": " << ec.message());
-
+  // Every scan is read and cropped before the first file is written: a bad scan late in the
+  // list used to leave the folder with new clouds beside the last run's pairs.txt (its poses).
   CropSetResult r;
   nlohmann::json manifest_pairs = nlohmann::json::array();
+  std::vector<CropPair> crops;
   for (const auto& scan_path : scans) {
     const PointCloud scan = cloud_read(scan_path);
     const std::string stem = fs::path(scan_path).stem().string();
     const uint64_t h = rng_name_hash(fs::path(scan_path).filename().string());
     for (int k = 0; k < options.per_scan; ++k) {
       const uint64_t seed = rng_stream_seed(rng_stream_seed(options.seed ^ kCropSetDomain, static_cast<uint64_t>(k)), h);
-      const CropPair p = crop_pair_make(scan, options.crop, seed, scan_path);
+      crops.push_back(crop_pair_make(scan, options.crop, seed, scan_path));
+      const CropPair& p = crops.back();
       CropSetPair out;
       out.entry.source = crop_set_cloud_name(stem, k, "_src.ply");
       out.entry.target = crop_set_cloud_name(stem, k, "_tgt.ply");
@@ -76,8 +76,6 @@ CropSetResult crop_set_write(const std::vector<std::string>& scans, const CropSe
       out.overlap_measured = p.overlap_measured;
       out.source_points = p.source.size();
       out.target_points = p.target.size();
-      ply_write((fs::path(out_dir) / out.entry.source).string(), p.source);
-      ply_write((fs::path(out_dir) / out.entry.target).string(), p.target);
       manifest_pairs.push_back({{"source", out.entry.source},
                                 {"target", out.entry.target},
                                 {"scan", scan_path},
@@ -89,6 +87,18 @@ CropSetResult crop_set_write(const std::vector<std::string>& scans, const CropSe
                                 {"target_points", out.target_points}});
       r.pairs.push_back(std::move(out));
     }
+  }
+  std::error_code ec;
+  fs::create_directories(dir / "clouds", ec);
+  COTREG_CHECK(!ec, "crop_set_write: cannot create " << (fs::path(out_dir) / "clouds").string()
+                                                     << ": " << ec.message());
+
+  // An earlier set's list and manifest go before its clouds are replaced, so a write that fails
+  // part-way leaves no list pairing new clouds with old poses; the new ones are written last.
+  for (const char* name : {"pairs.txt", "crops.json"}) fs::remove(dir / name, ec);
+  for (std::size_t i = 0; i < crops.size(); ++i) {
+    ply_write((dir / r.pairs[i].entry.source).string(), crops[i].source);
+    ply_write((dir / r.pairs[i].entry.target).string(), crops[i].target);
   }
   std::vector<PairEntry> entries;
   for (const auto& p : r.pairs) entries.push_back(p.entry);

@@ -129,6 +129,33 @@ TEST(CropSet, RefusesToReplaceAPairListOrAScanItDidNotWrite) {
   fs::remove_all(dir);
 }
 
+// A scan that fails late in the list leaves the folder as the last run left it: every scan is
+// read and cropped before the first write (new clouds beside the old pairs.txt were a set whose
+// ground truth no longer matched its clouds).
+TEST(CropSet, AScanThatFailsLeavesTheLastSetWhole) {
+  const std::string dir = test::temp_path("cropset_atomic");
+  const std::string scan = write_scan(dir, "box.ply");
+  const CropSetResult first = crop_set_write({scan}, small_options(), dir + "/set");
+  const std::string list = io_read_file(first.pair_list), manifest = io_read_file(first.manifest);
+  const std::string cloud = io_read_file(dir + "/set/" + first.pairs[0].entry.source);
+  io_write_file_atomic(dir + "/bad.ply",
+                       "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n"
+                       "property float y\nproperty float z\nend_header\nnan 0 0\n");
+  CropSetOptions other = small_options();
+  other.seed += 1;
+  const std::string msg = test::error_message([&] {
+    crop_set_write({scan, dir + "/bad.ply"}, other, dir + "/set");
+  });
+  EXPECT_NE(msg.find(dir + "/bad.ply"), std::string::npos) << msg;
+  EXPECT_EQ(io_read_file(first.pair_list), list);
+  EXPECT_EQ(io_read_file(first.manifest), manifest);
+  EXPECT_EQ(io_read_file(dir + "/set/" + first.pairs[0].entry.source), cloud);
+  EXPECT_FALSE(fs::exists(dir + "/set2/clouds"));
+  EXPECT_THROW(crop_set_write({dir + "/bad.ply"}, other, dir + "/set2"), Error);
+  EXPECT_FALSE(fs::exists(dir + "/set2/clouds"));  // nothing made for a set that failed
+  fs::remove_all(dir);
+}
+
 TEST(CropSet, RejectsDuplicateNamesMissingScansAndBadOptions) {
   const std::string dir = test::temp_path("cropset_bad");
   const std::string scan = write_scan(dir, "box.ply");
