@@ -64,6 +64,7 @@ TensorT<T> softmax_like(Tape& tape, const TensorT<T>& x, int axis, Kind kind, co
     }
   } else {
   std::vector<T> lse(s.outer * s.inner);
+  const T ninf = -std::numeric_limits<T>::infinity();
   lse_forward(px, s, lse.data());
 #pragma omp parallel for if (n > 65536) schedule(static)
   for (int64_t o = 0; o < s.outer; ++o)
@@ -71,8 +72,11 @@ TensorT<T> softmax_like(Tape& tape, const TensorT<T>& x, int axis, Kind kind, co
       for (int64_t i = 0; i < s.inner; ++i) {
         const int64_t j = (o * s.n + k) * s.inner + i;
         const T l = lse[o * s.inner + i];
-        // a row that is entirely -inf (fully masked) gives softmax 0, not NaN
-        po[j] = kind == Kind::kSoftmax ? (std::isfinite(l) ? std::exp(px[j] - l) : T(0)) : px[j] - l;
+        // a slice that is entirely -inf (fully masked: lse -inf) gives softmax 0 and log_softmax
+        // -inf, as the rows path above, not NaN (-inf - -inf)
+        const bool masked = !std::isfinite(l);
+        po[j] = kind == Kind::kSoftmax ? (masked ? T(0) : std::exp(px[j] - l))
+                                       : (masked ? ninf : px[j] - l);
       }
   }
   tape.record(name, {x}, out, [x = x.grad_handle(), out, s, kind] {
@@ -105,6 +109,10 @@ TensorT<T> softmax_like(Tape& tape, const TensorT<T>& x, int axis, Kind kind, co
           for (int64_t k = 0; k < s.n; ++k) dot += g[b + k * s.inner] * y[b + k * s.inner];
           for (int64_t k = 0; k < s.n; ++k) dx[b + k * s.inner] += y[b + k * s.inner] * (g[b + k * s.inner] - dot);
         } else {
+          // A fully masked slice (y all -inf, a constant): gradient 0, as on the rows path.
+          T ymax = -std::numeric_limits<T>::infinity();
+          for (int64_t k = 0; k < s.n; ++k) ymax = std::max(ymax, y[b + k * s.inner]);
+          if (!std::isfinite(ymax)) continue;
           for (int64_t k = 0; k < s.n; ++k) dot += g[b + k * s.inner];
           for (int64_t k = 0; k < s.n; ++k) dx[b + k * s.inner] += g[b + k * s.inner] - std::exp(y[b + k * s.inner]) * dot;
         }
