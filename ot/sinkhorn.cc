@@ -49,6 +49,9 @@ namespace {
 // a drift of D scales a row's largest term by at least e^-D (e^-200 a_i / M in double: far above
 // the underflow at e^-708, the argument of the screened dense mode in lse_screen.h). Session 20:
 // D = 30 in double as well had cost 4 absorptions of 64K exps per 1000-iteration call at N = 256.
+// A row whose largest term at the absorption is within ~e^42 of the flush (the starting or
+// warm-start potentials, which need not carry the marginals; a marginal entry of 1e-300) is
+// absorbed row-normalised instead (fused_absorb), so no half-step sums a truncated row.
 // Returns false (the caller falls back to the screened path) if a row or column sum underflows
 // to 0 or is not finite.
 template <typename T>
@@ -96,8 +99,16 @@ bool is_finite_within(const Eigen::ArrayBase<Derived>& d, typename Derived::Scal
   return (d - d).sum() == T(0) && d.abs().maxCoeff() <= bound;
 }
 
-// Kr = exp(log_K + alpha + beta) with the potentials of now. An empty row (log_u = -inf) is
-// zero; an empty column (log_v = -inf) gives -inf in the sum and exp_flush maps it to 0.
+// Kr = exp(log_K + alpha + beta) with the potentials of now (alpha = log_u, beta = log_v). An
+// empty row (log_u = -inf) is zero; an empty column (log_v = -inf) gives -inf in the sum and
+// exp_flush maps it to 0. A row whose largest term is below M 4 min / epsilon (e^-666 at M = 90
+// in double, e^-65 in float) may have lost terms to the flush (each below 2 min: e^-708.3,
+// e^-87.3) that count next to it, and the next u half-step would sum what is left (the starting
+// potentials, or a warm start, need not make the rows carry their marginals). Such a row is
+// absorbed row-normalised instead, alpha_i = -max_j(log_K_ij + log_v_j) (largest term 1, as
+// the screened dense mode's columns in lse_screen.h): then u~_i = exp(log_u_i - alpha_i) != 1
+// (fused_iteration never reads the old u~; the drifted pass below weighs such a row by it).
+// Other rows keep alpha_i = log_u_i, so their bits are those of the plain absorption.
 template <typename T>
 void fused_absorb(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a, const Vec<T>& log_b,
                   const Vec<T>& log_u, const Vec<T>& log_v) {
@@ -105,11 +116,19 @@ void fused_absorb(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a, c
   f.alpha = log_u;
   f.beta = log_v;
   resize_huge(f.Kr, M, N);
+  const T floor = T(4) * T(M) * std::numeric_limits<T>::min() / std::numeric_limits<T>::epsilon();
   auto row = [&](long i) {
-    if (log_u[i] == neg_inf<T>())
-      f.Kr.col(i).setZero();
-    else
-      f.Kr.col(i) = exp_flush((log_Kt.col(i).array() + log_u[i] + log_v.array()).matrix());
+    auto k = f.Kr.col(i);  // (M)
+    if (log_u[i] == neg_inf<T>()) {
+      k.setZero();
+      return;
+    }
+    k = exp_flush((log_Kt.col(i).array() + log_u[i] + log_v.array()).matrix());
+    if (k.maxCoeff() >= floor) return;
+    const T mx = (log_Kt.col(i).array() + log_v.array()).maxCoeff();
+    if (mx == neg_inf<T>()) return;  // no finite term: the zero sum hands over to the screened path
+    f.alpha[i] = -mx;
+    k = exp_flush((log_Kt.col(i).array() + f.alpha[i] + log_v.array()).matrix());
   };
   for_each_index(N, N * M, row);
   f.regular = log_a.allFinite() && log_b.allFinite() && log_u.allFinite() && log_v.allFinite();
@@ -207,8 +226,14 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
     f.acc.setZero(M, nc);
     auto chunk2 = [&](long c) {
       const long i0 = N * c / nc, i1 = N * (c + 1) / nc;
-      for (long i = i0; i < i1; ++i)
-        if (new_u[i] != neg_inf<T>()) f.acc.col(c).noalias() += f.Kr.col(i);  // u~ = 1 after absorbing
+      for (long i = i0; i < i1; ++i) {
+        if (new_u[i] == neg_inf<T>()) continue;
+        if (f.alpha[i] == new_u[i]) {
+          f.acc.col(c).noalias() += f.Kr.col(i);  // u~ = 1 after absorbing
+        } else {  // a row-normalised row (fused_absorb): u~ = exp(u - alpha)
+          f.acc.col(c).noalias() += ExpFlushOp<T>()(new_u[i] - f.alpha[i]) * f.Kr.col(i);
+        }
+      }
     };
     for_each_index(nc, N * M, chunk2);
   }

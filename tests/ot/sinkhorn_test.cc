@@ -247,9 +247,10 @@ TEST(Sinkhorn, FusedDenseIteratesMatchTheNaiveLogDomainIterates) {
   // log-domain half-steps (dense lse_rows / lse_cols), iterate for iterate, before convergence.
   // 250 x 190: one chunk (below 2^19 entries), blocks of 16 rows (fused_block_rows(190)), the last
   // of 10. With a zero entry in each marginal (an empty row and column: the per-row checks),
-  // without (no empty row: the vector checks of whole blocks), and without but with one row 9
-  // further from every column (at eps 0.01 its kernel row underflows: the sweep must see the zero
-  // sum and hand over to the screened path). With costs shifted by 2.5 at eps
+  // without (no empty row: the vector checks of whole blocks), without but with one row 9
+  // further from every column (at eps 0.01 its kernel row underflows: it is absorbed
+  // row-normalised), and with one column 9 further instead (its column sum underflows: the sweep
+  // must see the zero sum and hand over to the screened path). With costs shifted by 2.5 at eps
   // 0.01 the first u half-step moves the potentials by ~250, beyond the absorption range (200 in
   // double): the drifted second pass (re-absorb, then the v half-step alone) runs as well.
   // 730 x 719 (above 2^19 entries): 16 chunks of 45-46 rows (5 blocks of 8, one short) merged in
@@ -257,12 +258,13 @@ TEST(Sinkhorn, FusedDenseIteratesMatchTheNaiveLogDomainIterates) {
   // 530 x 1000: blocks of 4 rows (fused_block_rows(1000): 4 rows fill 32 KB), the vector log /
   // exp padded to 8 lanes, 16 chunks of 33-34 rows (the last block of 1 or 2 rows).
   for (const auto& [N, M] : {std::pair{250L, 190L}, std::pair{730L, 719L}, std::pair{530L, 1000L}})
-  for (const int kind : {0, 1, 2}) {
+  for (const int kind : {0, 1, 2, 3}) {
     const bool empty = kind == 0;
     Mat<double> C = random_matrix(N, M, 21);
     Vec<double> a = random_weights(N, 22), b = random_weights(M, 23);
     if (empty) a[17] = b[40] = 0;
     if (kind == 2) C.row(33).array() += 9;
+    if (kind == 3) C.col(77).array() += 9;
     const double tau = 5;
     for (const auto& [eps, shift] : {std::pair{0.05, 0.0}, std::pair{0.01, 0.0}, std::pair{0.01, 2.5}}) {
       const double rho = tau / (tau + eps);
@@ -284,7 +286,7 @@ TEST(Sinkhorn, FusedDenseIteratesMatchTheNaiveLogDomainIterates) {
         EXPECT_EQ(fv[40] == neg_inf<double>(), empty);
         // Potentials of size up to ~1000 at eps 0.01: 1e-9 absolute is ~1e-12 relative.
         const std::string what = "eps " + std::to_string(eps) + ", shift " + std::to_string(shift) + ", " +
-                                 std::to_string(iters) + " iterations, " + (empty ? "an empty row" : kind == 1 ? "no empty row" : "a far row");
+                                 std::to_string(iters) + " iterations, " + (empty ? "an empty row" : kind == 1 ? "no empty row" : kind == 2 ? "a far row" : "a far column");
         EXPECT_LT(max_change(fu, nu), 1e-9) << what;
         EXPECT_LT(max_change(fv, nv), 1e-9) << what;
         EXPECT_GT(nu.cwiseAbs().redux([](double x, double y) { return std::isinf(x) ? y : std::isinf(y) ? x : std::max(x, y); }), 1.0);
@@ -322,6 +324,95 @@ TEST(Sinkhorn, FusedDenseIteratesInFloatMatchTheDoubleIterates) {
     EXPECT_LT(max_change(fu.cast<double>().eval(), nu), 2e-5) << "eps " << eps;
     EXPECT_LT(max_change(fv.cast<double>().eval(), nv), 2e-5) << "eps " << eps;
     EXPECT_GT(nu.cwiseAbs().maxCoeff(), 0.5);
+  }
+}
+
+// iters u+v iterations of the plain log-domain half-steps (dense lse_rows / lse_cols) from 0.
+template <typename T>
+void naive_iterates(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log_b, T rho, int iters,
+                    Vec<T>& nu, Vec<T>& nv) {
+  nu = Vec<T>::Zero(log_K.rows());
+  nv = Vec<T>::Zero(log_K.cols());
+  Vec<T> lse;
+  for (int it = 0; it < iters; ++it) {
+    lse_rows(log_K, nv, lse);
+    half_step(log_a, lse, rho, nu);
+    lse_cols(log_K, nu, lse);
+    half_step(log_b, lse, rho, nv);
+  }
+}
+
+TEST(Sinkhorn, FusedPathMatchesTheNaiveIteratesWhenTheKernelNearsUnderflow) {
+  // log_K = -(off + 0.5 U) / eps at eps 0.01 (plain entropy): every row's largest entry just above
+  // exp's flush point (-708 in double, -87 in float), where the fused sweep's kernel, absorbed with
+  // the starting potentials (0), keeps only a row's largest few terms. The first u half-step then
+  // came from a truncated sum. Measured before the fix, against the naive half-steps in the same
+  // precision: max |log_u - naive| 2.2e-3 after 1 iteration and 2.6e-4 after 100 (double, off 7),
+  // 5.8e-3 and 7.7e-4 in float (off 0.8); 0.13 after 1 with only rows 0-9 shifted (both).
+  // Rows whose largest kernel term is that small are now absorbed row-normalised (largest term
+  // 1). In double the sweep must match the naive iterates as for ordinary costs (1e-9 absolute on
+  // potentials of ~700, as FusedDenseIteratesMatchTheNaiveLogDomainIterates); in float the float
+  // naive iterates to 2e-5 (measured after: 7.6e-6, 1 ulp of the potentials of ~80). off 6
+  // (largest -600, exact before too) as a control.
+  const long N = 100, M = 90;
+  const double eps = 0.01, tau = 5, rho = tau / (tau + eps);
+  const Mat<double> U = random_matrix(N, M, 41);
+  const Vec<double> a = random_weights(N, 42, 0.5, 1.5) / double(N),
+                    b = random_weights(M, 43, 0.5, 1.5) / double(M);
+  const Vec<double> log_a = a.array().log().matrix(), log_b = b.array().log().matrix();
+  struct Case {
+    double off;
+    long rows;  // rows shifted by off (the others by 0)
+    bool in_float;
+  };
+  for (const Case& c : {Case{7.0, N, false}, Case{6.0, N, false}, Case{7.05, 10, false},
+                        Case{0.8, N, true}, Case{0.84, 10, true}}) {
+    Mat<double> C = 0.5 * U;
+    C.topRows(c.rows).array() += c.off;
+    const Mat<double> log_K = -C / eps;
+    for (int iters : {1, 10, 100}) {
+      const std::string what = "off " + std::to_string(c.off) + " on " + std::to_string(c.rows) +
+                               " rows, " + (c.in_float ? "float, " : "double, ") +
+                               std::to_string(iters) + " iterations";
+      double du = 0, dv = 0, umax = 0;
+      if (c.in_float) {
+        const Mat<float> log_Kf = log_K.cast<float>();
+        const Vec<float> log_af = log_a.cast<float>(), log_bf = log_b.cast<float>();
+        Vec<float> fu, fv, nu, nv;
+        ASSERT_EQ(sinkhorn_iterate<float>(log_Kf, log_af, log_bf, float(rho), iters, 0.f, fu, fv,
+                                          nullptr),
+                  iters);
+        naive_iterates<float>(log_Kf, log_af, log_bf, float(rho), iters, nu, nv);
+        du = max_change(fu, nu), dv = max_change(fv, nv), umax = nu.cwiseAbs().maxCoeff();
+      } else {
+        Vec<double> fu, fv, nu, nv;
+        ASSERT_EQ(sinkhorn_iterate<double>(log_K, log_a, log_b, rho, iters, 0.0, fu, fv, nullptr),
+                  iters);
+        naive_iterates<double>(log_K, log_a, log_b, rho, iters, nu, nv);
+        du = max_change(fu, nu), dv = max_change(fv, nv), umax = nu.cwiseAbs().maxCoeff();
+      }
+      EXPECT_GT(umax, c.in_float ? 50.0 : 400.0) << what;  // the far rows' potentials
+      EXPECT_LT(du, c.in_float ? 2e-5 : 1e-9) << what;
+      EXPECT_LT(dv, c.in_float ? 2e-5 : 1e-9) << what;
+    }
+  }
+  // Ordinary costs shifted by 2.5 (the first u half-step drifts past the absorption range: the
+  // kernel is re-absorbed with the new u, then the v half-step alone) and two source weights of
+  // 1e-300 and 1e-305: those rows of the re-absorbed kernel carry their mass, below the floor, so
+  // they are row-normalised and weighted by exp(u - alpha) in the column sums. Before the fix:
+  // 5.5e-4 from the second iteration on.
+  Vec<double> a2 = a;
+  a2[5] = 1e-300;
+  a2[6] = 1e-305;
+  const Vec<double> log_a2 = a2.array().log().matrix();
+  const Mat<double> log_K = -(U.array() + 2.5).matrix() / eps;
+  for (int iters : {1, 2, 10, 100}) {
+    Vec<double> fu, fv, nu, nv;
+    ASSERT_EQ(sinkhorn_iterate<double>(log_K, log_a2, log_b, rho, iters, 0.0, fu, fv, nullptr),
+              iters);
+    naive_iterates<double>(log_K, log_a2, log_b, rho, iters, nu, nv);
+    EXPECT_LT(max_change(fu, nu), 1e-9) << "tiny weights, " << iters << " iterations";
+    EXPECT_LT(max_change(fv, nv), 1e-9) << "tiny weights, " << iters << " iterations";
   }
 }
 
