@@ -13,10 +13,17 @@ template <typename T>
 void check_plan(const char* who, const Mat<T>& P) {
   COTREG_CHECK(!P.array().isNaN().any(), who << ": the plan has NaN entries");
 }
+
+// Whether an entry carries mass: G_ij > 0, log G_ij > -inf. No mass is the bottom of either
+// range, so a row (column) has mass iff its maximum has.
+template <typename T>
+bool has_mass(T x, PlanScale scale) {
+  return scale == PlanScale::Linear ? x > T(0) : x > neg_inf<T>();
+}
 }  // namespace
 
 template <typename T>
-std::vector<Match<T>> extract_row_argmax(const Mat<T>& P) {
+std::vector<Match<T>> extract_row_argmax(const Mat<T>& P, PlanScale scale) {
   check_plan("extract_row_argmax", P);
   std::vector<Match<T>> out;
   if (P.cols() == 0) return out;
@@ -25,13 +32,13 @@ std::vector<Match<T>> extract_row_argmax(const Mat<T>& P) {
     long jb = 0;
     for (long j = 1; j < P.cols(); ++j)
       if (P(i, j) > P(i, jb)) jb = j;
-    out.push_back({int(i), int(jb), P(i, jb)});
+    if (has_mass(P(i, jb), scale)) out.push_back({int(i), int(jb), P(i, jb)});  // else an empty row
   }
   return out;
 }
 
 template <typename T>
-std::vector<Match<T>> extract_col_argmax(const Mat<T>& P) {
+std::vector<Match<T>> extract_col_argmax(const Mat<T>& P, PlanScale scale) {
   check_plan("extract_col_argmax", P);
   std::vector<Match<T>> out;
   if (P.rows() == 0) return out;
@@ -39,29 +46,31 @@ std::vector<Match<T>> extract_col_argmax(const Mat<T>& P) {
   for (long j = 0; j < P.cols(); ++j) {
     long ib = 0;
     P.col(j).maxCoeff(&ib);  // Eigen returns the first maximum
-    out.push_back({int(ib), int(j), P(ib, j)});
+    if (has_mass(P(ib, j), scale))
+      out.push_back({int(ib), int(j), P(ib, j)});  // else an empty column
   }
   return out;
 }
 
 template <typename T>
-std::vector<Match<T>> extract_mutual(const Mat<T>& P) {
-  const auto rows = extract_row_argmax(P);
-  const auto cols = extract_col_argmax(P);
+std::vector<Match<T>> extract_mutual(const Mat<T>& P, PlanScale scale) {
+  const auto rows = extract_row_argmax(P, scale);
+  std::vector<int> col_best(P.cols(), -1);  // (M) each column's argmax row, -1: an empty column
+  for (const auto& m : extract_col_argmax(P, scale)) col_best[m.j] = m.i;
   std::vector<Match<T>> out;
   for (const auto& m : rows)
-    if (cols[m.j].i == m.i) out.push_back(m);
+    if (col_best[m.j] == m.i) out.push_back(m);
   return out;
 }
 
 template <typename T>
-std::vector<Match<T>> extract_top_k(const Mat<T>& P, long k) {
+std::vector<Match<T>> extract_top_k(const Mat<T>& P, long k, PlanScale scale) {
   check_plan("extract_top_k", P);
   COTREG_CHECK(k >= 0, "extract_top_k: k must be >= 0, got " << k);
   std::vector<long> idx;
   idx.reserve(P.size());
   for (long t = 0; t < P.size(); ++t)
-    if (P.data()[t] != neg_inf<T>()) idx.push_back(t);
+    if (has_mass(P.data()[t], scale)) idx.push_back(t);
   k = std::min<long>(k, long(idx.size()));
   auto by_score = [&](long a, long b) {
     const T sa = P.data()[a], sb = P.data()[b];
@@ -75,11 +84,11 @@ std::vector<Match<T>> extract_top_k(const Mat<T>& P, long k) {
   return out;
 }
 
-#define COTREG_EXTRACT_INSTANTIATE(T)                                        \
-  template std::vector<Match<T>> extract_row_argmax<T>(const Mat<T>&);      \
-  template std::vector<Match<T>> extract_col_argmax<T>(const Mat<T>&);      \
-  template std::vector<Match<T>> extract_mutual<T>(const Mat<T>&);          \
-  template std::vector<Match<T>> extract_top_k<T>(const Mat<T>&, long);
+#define COTREG_EXTRACT_INSTANTIATE(T)                                             \
+  template std::vector<Match<T>> extract_row_argmax<T>(const Mat<T>&, PlanScale); \
+  template std::vector<Match<T>> extract_col_argmax<T>(const Mat<T>&, PlanScale); \
+  template std::vector<Match<T>> extract_mutual<T>(const Mat<T>&, PlanScale);     \
+  template std::vector<Match<T>> extract_top_k<T>(const Mat<T>&, long, PlanScale);
 COTREG_EXTRACT_INSTANTIATE(float)
 COTREG_EXTRACT_INSTANTIATE(double)
 #undef COTREG_EXTRACT_INSTANTIATE

@@ -145,7 +145,7 @@ json convergence_run(const StudyPair& sp, const TracedForward& f, const std::set
                      bool with_history) {
   const ot::CoupledOtOptions& opt = f.options;
   const ot::CoupledOtResult<double>& r = f.result;
-  const auto matches = ot::extract_mutual(r.log_plan);
+  const auto matches = ot::extract_mutual(r.log_plan, ot::PlanScale::Log);
   const MatchQuality q = ot_study_match_quality(matches, sp.truth);
   const ot::CoupledOuterDiag& last = r.history.back();
   double res_max = 0;

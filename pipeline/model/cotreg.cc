@@ -413,9 +413,11 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
     out.coarse_status = coarse.status;
     if (coarse.status != ot::CoupledStatus::Ok) return out;
     const double max_log = coarse.log_plan.maxCoeff();
-    for (const auto& m : ot::extract_mutual(coarse.log_plan)) out.coarse.push_back({m.i, m.j, std::exp(m.score - max_log)});
+    for (const auto& m : ot::extract_mutual(coarse.log_plan, ot::PlanScale::Log))
+      out.coarse.push_back({m.i, m.j, std::exp(m.score - max_log)});
   } else {
-    for (const auto& m : ot::extract_mutual(neg_sq_feature_distance(Fp, Fq))) out.coarse.push_back({m.i, m.j, std::exp(m.score)});
+    for (const auto& m : ot::extract_mutual(neg_sq_feature_distance(Fp, Fq), ot::PlanScale::Log))
+      out.coarse.push_back({m.i, m.j, std::exp(m.score)});
   }
   std::stable_sort(out.coarse.begin(), out.coarse.end(),
                    [](const CoarseMatch& a, const CoarseMatch& b) { return a.score > b.score; });
@@ -439,7 +441,7 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
     for (size_t k = 0; k < Q.size(); ++k) Qall[k] = static_cast<int32_t>(Q[k] + f.n_src);
     const MatD Fi = gather_rows(Fall, P), Fj = gather_rows(Fall, Qall);
     if (!fine_ot) {
-      for (const auto& e : ot::extract_mutual(neg_sq_feature_distance(Fi, Fj)))
+      for (const auto& e : ot::extract_mutual(neg_sq_feature_distance(Fi, Fj), ot::PlanScale::Log))
         hits[m].push_back({P[e.i], Q[e.j], static_cast<float>(std::exp(e.score) * cm.score), static_cast<int32_t>(m)});
       return;
     }
@@ -465,10 +467,10 @@ CotregMatches cotreg_match(const CotregModel& model, const CotregForward& f, con
       }
     };
     if (opts.fine_extraction == FineExtraction::kMutual) {
-      add(ot::extract_mutual(r.log_plan));
+      add(ot::extract_mutual(r.log_plan, ot::PlanScale::Log));
     } else {
-      add(ot::extract_row_argmax(r.log_plan));
-      add(ot::extract_col_argmax(r.log_plan));
+      add(ot::extract_row_argmax(r.log_plan, ot::PlanScale::Log));
+      add(ot::extract_col_argmax(r.log_plan, ot::PlanScale::Log));
     }
   };
   parallel_for_dynamic(static_cast<long>(out.coarse.size()), true, [&](long m) {

@@ -44,8 +44,8 @@ TEST(CoupledOt, GwOnReversedCopyRecoversReversal) {
   o.eps = 0.001;
   const auto r = coupled_ot<double>(Mat<double>::Zero(n, n), Cp, Cq, mu, mu, o);
   ASSERT_EQ(r.status, CoupledStatus::Ok);
-  for (const auto& m : extract_row_argmax(r.plan)) EXPECT_EQ(m.j, n - 1 - m.i);
-  EXPECT_EQ(extract_mutual(r.plan).size(), size_t(n));
+  for (const auto& m : extract_row_argmax(r.plan, PlanScale::Linear)) EXPECT_EQ(m.j, n - 1 - m.i);
+  EXPECT_EQ(extract_mutual(r.plan, PlanScale::Linear).size(), size_t(n));
   EXPECT_NEAR(r.plan.sum(), 1.0, 0.05);  // tau = 5: mass close to the marginals'
 
   // with features (noisy copy of the reversed descriptors) and the paper's defaults
@@ -54,7 +54,7 @@ TEST(CoupledOt, GwOnReversedCopyRecoversReversal) {
   const auto r2 = coupled_ot<double>(Cpq, cost_structure<double>(xs, f, 0.1), cost_structure<double>(xt, g, 0.1),
                                      Vec<double>::Constant(n, 0.9), Vec<double>::Constant(n, 0.9),
                                      CoupledOtOptions::paper());
-  for (const auto& m : extract_row_argmax(r2.log_plan)) EXPECT_EQ(m.j, n - 1 - m.i);
+  for (const auto& m : extract_row_argmax(r2.log_plan, PlanScale::Log)) EXPECT_EQ(m.j, n - 1 - m.i);
 }
 
 TEST(CoupledOt, ConvergedInnerLoopsReachTheFixedPoint) {

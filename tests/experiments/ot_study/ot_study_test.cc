@@ -51,7 +51,7 @@ TEST(OtStudyProblem, CoarseProblemGivesTheCoarseMatchesOfCotregMatch) {
   EXPECT_EQ(p.cols(), f.fwd.ns_tgt);
   const auto r = ot::coupled_ot<double>(p.Cpq, p.Cp, p.Cq, p.mu, p.nu, p.options);
   std::set<std::pair<int, int>> ours, theirs;
-  for (const auto& m : ot::extract_mutual(r.log_plan)) ours.insert({m.i, m.j});
+  for (const auto& m : ot::extract_mutual(r.log_plan, ot::PlanScale::Log)) ours.insert({m.i, m.j});
   for (const auto& m : cotreg_match(f.model, f.fwd).coarse) theirs.insert({m.i, m.j});
   ASSERT_FALSE(theirs.empty());
   EXPECT_EQ(ours, theirs);

@@ -550,10 +550,10 @@ TEST(Cotreg, FineLevelIsTheCoupledOtOfEachMatchedPatchPair) {
       for (const auto& e : list) want[{P[e.i], Q[e.j]}] = static_cast<float>(std::exp(e.score - mx) * cm.score);
     };
     if (mo.fine_extraction == FineExtraction::kMutual) {
-      add(ot::extract_mutual(r.log_plan));
+      add(ot::extract_mutual(r.log_plan, ot::PlanScale::Log));
     } else {
-      add(ot::extract_row_argmax(r.log_plan));
-      add(ot::extract_col_argmax(r.log_plan));
+      add(ot::extract_row_argmax(r.log_plan, ot::PlanScale::Log));
+      add(ot::extract_col_argmax(r.log_plan, ot::PlanScale::Log));
     }
     std::map<std::pair<int32_t, int32_t>, float> got;
     for (size_t k = 0; k < m.score.size(); ++k)
