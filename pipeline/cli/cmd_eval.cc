@@ -144,8 +144,8 @@ Subcommand cli_add_eval(CLI::App& root) {
   return {app, [args](const std::string& command_line) {
             args->reg.finalize();
             if (args->table.table) return run_table(args->dataset, args->out, args->limit, args->reg, args->table, command_line);
-            args->reg
-                .refuse_fpfh_only();  // --table runs an FPFH row beside the model; this does not
+            // --table runs an FPFH row beside the model and uses its flags; this does not.
+            args->reg.refuse_fpfh_only();
             const Dataset ds = dataset_open(args->dataset);
             std::size_t n = ds.pairs.size();
             if (args->limit > 0) n = std::min<std::size_t>(n, args->limit);

@@ -184,6 +184,15 @@ rc=0; "$BIN" eval "$WORK/with_missing.txt" $V --json --out "$WORK/eval_missing" 
 [ "$(last_json "$WORK/eval_missing.txt" registered)" = 1 ] || fail "eval with a missing cloud: the good pair did not run"
 rc=0; "$BIN" eval "$WORK/with_missing.txt" --table $V --out "$WORK/table_missing" > /dev/null 2>&1 || rc=$?
 [ "$rc" = 1 ] || fail "eval --table with a missing cloud exited $rc, not 1"
+# eval checks its output folder before the first pair: a file where the folder should be.
+touch "$WORK/not_a_folder"
+rc=0; "$BIN" eval "$WORK/with_missing.txt" $V --out "$WORK/not_a_folder" > "$WORK/eval_nf.txt" 2> "$WORK/eval_nf.err" || rc=$?
+[ "$rc" = 1 ] || fail "eval --out onto a file exited $rc, not 1"
+grep -qF -- "--out $WORK/not_a_folder/results.json: folder $WORK/not_a_folder does not exist" "$WORK/eval_nf.err" \
+    || fail "eval --out onto a file: $(cat "$WORK/eval_nf.err")"
+! grep -q "done" "$WORK/eval_nf.txt" "$WORK/eval_nf.err" || fail "eval --out onto a file: the pairs ran first"
+rc=0; "$BIN" eval "$WORK/with_missing.txt" $V --limit -1 > /dev/null 2> "$WORK/eval_lim.err" || rc=$?
+[ "$rc" != 0 ] && grep -q -- "--limit" "$WORK/eval_lim.err" || fail "eval --limit -1: rc $rc, $(cat "$WORK/eval_lim.err")"
 # A fragment that fails to read stays in the official recall's denominator as a failure: the
 # 3dmatch folder with cloud_bin_21 truncated, its first 3 pairs (0-6, 0-34, 6-21, all counted).
 ABS_DATA=$(cd "$DATA" && pwd)
@@ -250,7 +259,7 @@ if "$BIN" train --config "$WORK/tiny.json" --out "$WORK/train_nodata" --data "$W
 grep -q "$WORK/nodata" "$WORK/train_nodata.err" || fail "train --data: the error does not name it: $(cat "$WORK/train_nodata.err")"
 if "$BIN" train --config "$WORK/tiny.json" --out "$WORK/train_t" --threads -1 --max-steps 1 --quiet \
     > /dev/null 2> "$WORK/train_t.err"; then fail "train --threads -1: exit 0"; fi
-grep -q "threads must be >= 0" "$WORK/train_t.err" || fail "train --threads -1: $(cat "$WORK/train_t.err")"
+grep -q "threads must be in \[0, 1024\]" "$WORK/train_t.err" || fail "train --threads -1: $(cat "$WORK/train_t.err")"
 rc=0; "$BIN" register "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" --model "$WORK/train/model.bin" \
     --json > "$WORK/register_model.txt" || rc=$?
 [ "$rc" = 0 ] || [ "$rc" = 3 ] || fail "register --model (2-step model) exited $rc"  # 3: no pose, fair for 2 steps
