@@ -148,6 +148,16 @@ TEST(EvalReport, APairThatRaisedAnErrorCountsAsAFailureInItsGroup) {
   EXPECT_NE(eval_table_markdown(groups, {}, two_samples())
                 .find("1 failed with an error, counted as failures"),
             std::string::npos);
+  // Without gt.info (the RMSE rule) the errored pair is counted too: 1 of 2.
+  const CellSpec ok = {0.5, {true, true}, {true, true}, {0, 0}};
+  EvalPairRecord plain_error = record(1, "all", "", -1, -1, false, {});
+  plain_error.methods.clear();
+  plain_error.error = "t1: truncated";
+  const auto plain = eval_table_summarise(
+      {record(0, "all", "", -1, -1, false, {ok, ok}), plain_error}, two_samples());
+  ASSERT_EQ(plain.size(), 1u);
+  EXPECT_EQ(plain[0].methods[0].by_samples[0].estimates[0].counted, 2);
+  EXPECT_NEAR(plain[0].methods[0].by_samples[0].estimates[0].rr, 0.5, 1e-12);
 }
 
 TEST(EvalReport, WithoutInfoTheRecallIsTheRmseRule) {

@@ -126,6 +126,7 @@ TEST(Ply, AsciiRowsMustHoldTheHeadersValues) {
                           "bad.ply: line 8: vertex 0 has more values than the header's properties");
   expect_error_containing(head + "10 10 10\n11 10\n12 10 10\n",
                           "bad.ply: line 9 has fewer values than the header's properties");
+  EXPECT_EQ(ply_parse(head + "0 1 2\n3 4 5\n6 7 8", "t.ply").size(), 3);  // 17 bytes for 9 values
   const PointCloud c = ply_parse(head + "0 1 2\r\n\n3 4 5\n6 7 8", "t.ply");
   ASSERT_EQ(c.size(), 3);
   EXPECT_EQ(c.points(1, 0), 3.f);
