@@ -1,8 +1,10 @@
 #include "nn/checkpoint.h"
 
+#include <algorithm>
 #include <cereal/archives/portable_binary.hpp>
 #include <cereal/types/string.hpp>
 #include <cereal/types/vector.hpp>
+#include <cmath>
 #include <map>
 #include <sstream>
 
@@ -33,6 +35,16 @@ std::map<std::string, const TensorRecord*> index_records(const std::vector<Tenso
     COTREG_CHECK(m.emplace(r.name, &r).second, "checkpoint: duplicate " << what << " tensor '" << r.name << "'");
     COTREG_CHECK(static_cast<int64_t>(r.values.size()) == ag::shape_numel(r.shape),
                  "checkpoint: tensor '" << r.name << "' holds " << r.values.size() << " values for shape " << ag::shape_str(r.shape));
+    // A checksum only says the bytes are the ones written: a NaN written (or edited in and the
+    // checksum recomputed) would otherwise surface far away, as "features have NaN" on a pair.
+    const auto bad =
+        std::find_if(r.values.begin(), r.values.end(), [](float v) { return !std::isfinite(v); });
+    COTREG_CHECK(bad == r.values.end(),
+                 "checkpoint: " << what << " tensor '" << r.name << "' holds "
+                                << std::count_if(r.values.begin(), r.values.end(),
+                                                 [](float v) { return !std::isfinite(v); })
+                                << " NaN/Inf values (the first at index "
+                                << (bad - r.values.begin()) << ")");
   }
   return m;
 }

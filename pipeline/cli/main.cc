@@ -1,5 +1,6 @@
 // cotreg: command-line entry. Each subcommand is in its own cmd_<name>.cc.
 #include <iostream>
+#include <new>
 #include <vector>
 
 #include "common/check.h"
@@ -39,6 +40,11 @@ int main(int argc, char** argv) {
     if (!s.app->parsed()) continue;
     try {
       return s.run(io_command_line(argc, argv));
+    } catch (const std::bad_alloc&) {  // what() is only "std::bad_alloc"
+      std::cerr << "cotreg " << s.app->get_name()
+                << ": error: out of memory (an input larger than this machine holds, or a size the "
+                   "checks did not bound: please report it with the input)\n";
+      return kExitError;
     } catch (const std::exception& e) {
       std::cerr << "cotreg " << s.app->get_name() << ": error: " << e.what() << "\n";
       return kExitError;

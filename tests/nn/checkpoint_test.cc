@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
 
 #include "nn/layers.h"
 #include "tests/error_message.h"
@@ -149,6 +150,33 @@ TEST(Checkpoint, CorruptedVersionChecksumAndTruncationAreDetected) {
 
 // The save goes to a temporary renamed over the old file: another name of the old file (a
 // hard link, or a reader that has it open) keeps the old checkpoint whole.
+// A checkpoint is checksummed, but a NaN written into it (or edited in with the checksum
+// recomputed) is refused at restore naming the tensor, not found later as NaN features on a pair.
+TEST(Checkpoint, ANonFiniteTensorIsRefusedNamingIt) {
+  Model a;
+  Optimizer opt = adam_create(a.params(), AdamOptions{});
+  Checkpoint c = trained_checkpoint(a, opt);
+  const test::TempDir dir("ckpt_nan");
+  for (const float bad :
+       {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity()}) {
+    Checkpoint n = c;
+    n.params[1].values[2] = bad;
+    n.params[1].values[3] = bad;
+    checkpoint_save(dir.file("nan.bin"), n);
+    const Checkpoint l = checkpoint_load(dir.file("nan.bin"));  // the bytes are intact
+    NamedParams p = a.params();
+    const std::string msg = test::error_message([&] { checkpoint_restore(l, p, nullptr); });
+    const std::string want = "checkpoint: parameter tensor '" + c.params[1].name +
+                             "' holds 2 NaN/Inf values (the first at index 2)";
+    EXPECT_EQ(msg.rfind(want, 0), 0u) << msg;
+  }
+  Checkpoint m = c;
+  m.optimizer_state[0].values[0] = std::numeric_limits<float>::quiet_NaN();
+  NamedParams p = a.params();
+  EXPECT_NE(test::error_message([&] { checkpoint_restore(m, p, &opt); }).find("optimizer tensor '"),
+            std::string::npos);
+}
+
 TEST(Checkpoint, SaveReplacesTheFileAtomically) {
   Model a;
   const test::TempDir dir("ckpt_atomic");
