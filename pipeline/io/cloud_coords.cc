@@ -32,8 +32,8 @@ PointCloud cloud_coords_file_frame(CloudCoords&& coords, const std::string& name
       std::snprintf(buf, sizeof buf,
                     ": the coordinates reach %.6g, %.0f times the cloud's extent (%.6g), where "
                     "float32 rounds them by up to %.3g: refused rather than read coarsened. "
-                    "`cotreg register` and `cotreg eval` (without --table) re-centre such a "
-                    "cloud themselves; elsewhere subtract an offset first",
+                    "`cotreg register`, `eval` (without --table), `ransac`, `train` and `crops` "
+                    "re-centre such a cloud themselves; elsewhere subtract an offset first",
                     reach, reach / extent, extent, loss);
       throw Error(name + buf);
     }

@@ -10,9 +10,10 @@
 //    more precision than float32 keeps (a double or text file), naming the file and the loss;
 //    a far float32 file loses nothing more here and is read as before.
 //  - cloud_coords_local re-expresses a far cloud about its bounding-box centre (the origin,
-//    double): world = origin + point. `cotreg register` and `cotreg eval` read clouds this way
-//    and report the pose in the files' frames (transform_from_local,
-//    pipeline/geometry/transform.h).
+//    double): world = origin + point. `cotreg register`, `eval` and `ransac` read clouds this
+//    way and report the pose in the files' frames (transform_from_local,
+//    pipeline/geometry/transform.h); training, its validation and `crops` work in the local
+//    frames (the ground truth converted in, transform_to_local).
 #pragma once
 
 #include <Eigen/Core>

@@ -60,7 +60,10 @@ CropSetResult crop_set_write(const std::vector<std::string>& scans, const CropSe
   nlohmann::json manifest_pairs = nlohmann::json::array();
   std::vector<CropPair> crops;
   for (const auto& scan_path : scans) {
-    const PointCloud scan = cloud_read(scan_path);
+    // About its own origin: a scan far from its file's (georeferenced) is re-centred, and its
+    // crops and their poses are in that local frame (the manifest records the origin).
+    const LocalCloud local = cloud_read_local(scan_path);
+    const PointCloud& scan = local.cloud;
     const std::string stem = fs::path(scan_path).stem().string();
     const uint64_t h = rng_name_hash(fs::path(scan_path).filename().string());
     for (int k = 0; k < options.per_scan; ++k) {
@@ -85,6 +88,9 @@ CropSetResult crop_set_write(const std::vector<std::string>& scans, const CropSe
                                 {"overlap_measured", p.overlap_measured},
                                 {"source_points", out.source_points},
                                 {"target_points", out.target_points}});
+      if (!local.origin.isZero(0))
+        manifest_pairs.back()["scan_origin"] = {local.origin.x(), local.origin.y(),
+                                                local.origin.z()};
       r.pairs.push_back(std::move(out));
     }
   }

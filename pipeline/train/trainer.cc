@@ -302,15 +302,17 @@ std::string train_items_summary(const TrainConfig& c, const std::vector<TrainIte
 }
 
 namespace {
-// The cloud at `path` with its points multiplied by `scale` (normals unchanged), read once.
-const PointCloud& cached_cloud(const std::string& path, double scale) {
+// The cloud at `path` about its own origin (cloud_read_local: re-centred when far from the
+// file's origin, the origin in the file's units) with its points multiplied by `scale` (normals
+// unchanged), read once.
+const LocalCloud& cached_cloud(const std::string& path, double scale) {
   static std::mutex mu;
-  static std::map<std::pair<std::string, double>, PointCloud> cache;
+  static std::map<std::pair<std::string, double>, LocalCloud> cache;
   std::lock_guard<std::mutex> lock(mu);
   auto it = cache.find({path, scale});
   if (it == cache.end()) {
-    PointCloud cloud = cloud_read(path);
-    if (scale != 1) cloud.points *= static_cast<float>(scale);
+    LocalCloud cloud = cloud_read_local(path);
+    if (scale != 1) cloud.cloud.points *= static_cast<float>(scale);
     it = cache.emplace(std::make_pair(path, scale), std::move(cloud)).first;
   }
   return it->second;
@@ -377,7 +379,8 @@ TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64
   if (item.generated) {
     CropPairOptions o = c.crop;
     o.voxel = voxel;
-    const CropPair p = crop_pair_make(cached_cloud(item.scan, item.scale), o, rng.next_u64(), item.scan);
+    const CropPair p =
+        crop_pair_make(cached_cloud(item.scan, item.scale).cloud, o, rng.next_u64(), item.scan);
     s.source = cap_points(p.source.points, c.max_points, rng);
     s.target = cap_points(p.target.points, c.max_points, rng);
     s.T = p.T_gt;
@@ -385,11 +388,14 @@ TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64
     return s;
   }
   // The reader names its file itself; a cloud it accepts can still lie beyond the voxel grid.
-  const PointCloud& src = cached_cloud(item.source, item.scale);
-  const PointCloud& tgt = cached_cloud(item.target, item.scale);
-  s.source = cap_points(with_context(item.source, [&] { return voxelise(src, voxel); }), c.max_points, rng);
-  s.target = cap_points(with_context(item.target, [&] { return voxelise(tgt, voxel); }), c.max_points, rng);
-  s.T = item.T;  // p_t = R p_s + t, so s p_t = R (s p_s) + s t
+  const LocalCloud& src = cached_cloud(item.source, item.scale);
+  const LocalCloud& tgt = cached_cloud(item.target, item.scale);
+  s.source = cap_points(with_context(item.source, [&] { return voxelise(src.cloud, voxel); }),
+                        c.max_points, rng);
+  s.target = cap_points(with_context(item.target, [&] { return voxelise(tgt.cloud, voxel); }),
+                        c.max_points, rng);
+  s.T = transform_to_local(item.T, src.origin, tgt.origin);  // the pose between the local clouds
+  // p_t = R p_s + t, so s p_t = R (s p_s) + s t
   for (int r = 0; r < 3; ++r) s.T(r, 3) *= item.scale;
   if (c.augment_rotation_deg > 0) rotate_source();
   add_noise(s.source, c.augment_noise, rng);

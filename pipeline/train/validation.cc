@@ -34,12 +34,16 @@ ValidationResult train_validate(const CotregModel& model, const ValidationOption
     ValidationPair vp;
     vp.name = std::filesystem::path(e.source).filename().string() + "->" + std::filesystem::path(e.target).filename().string();
     try {
-      const PointCloud src = cloud_read(e.source), tgt = cloud_read(e.target);
-      const RegisterResult r = register_learned(model, src, tgt, opts.reg);  // sees no ground truth
+      // About each cloud's origin (re-centred when far from its file's), scored in those frames.
+      const LocalCloud src = cloud_read_local(e.source), tgt = cloud_read_local(e.target);
+      const RegisterResult r =
+          register_learned(model, src.cloud, tgt.cloud, opts.reg);  // sees no ground truth
       PointsF cs, ct;
       correspondences_points(r.src.down.points, r.tgt.down.points, r.matches.corr, &cs, &ct);
       const auto it = ds.info.find({e.scene, e.target_id, e.source_id});
-      const PairMetrics m = metrics_evaluate_pair(src.points, r.T, e.T, cs, ct, it == ds.info.end() ? nullptr : &it->second);
+      const PairMetrics m =
+          metrics_evaluate_pair_about(src.origin, tgt.origin, src.cloud.points, r.T, e.T, cs, ct,
+                                      it == ds.info.end() ? nullptr : &it->second);
       vp.ok = r.ok;
       vp.inlier_ratio = m.inlier_ratio;
       vp.rmse_m = m.rmse_m;

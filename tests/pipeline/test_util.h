@@ -8,6 +8,8 @@
 #include <string>
 
 #include "pipeline/geometry/point_cloud.h"
+#include "pipeline/io/cloud_io.h"
+#include "pipeline/io/file_util.h"
 
 namespace cotreg::test {
 
@@ -26,6 +28,19 @@ inline PointsF random_points(int n, uint32_t seed, float scale = 1.0f) {
 }
 
 inline std::string data_dir() { return COTREG_DATA_DIR; }
+
+// The cloud of `in` moved by `offset` and written to `out` as a binary double PLY: a cloud far
+// from its file's origin (georeferenced) that float32 would round (cloud_coords.h).
+inline void write_moved_double_ply(const std::string& in, const std::string& out,
+                                   const Eigen::Vector3d& offset) {
+  const PointCloud c = cloud_read(in);
+  const PointsD moved = c.points.cast<double>().rowwise() + offset.transpose();
+  std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex " +
+                    std::to_string(c.size()) +
+                    "\nproperty double x\nproperty double y\nproperty double z\nend_header\n";
+  ply.append(reinterpret_cast<const char*>(moved.data()), sizeof(double) * moved.size());
+  io_write_file_atomic(out, ply);
+}
 
 // 3DMatch's information matrix of source points (n, 3), as gt.info holds it: the sum of
 // A_p^T A_p, A_p = [I, -2 [p]x], so that e^2 ~ the mean squared point error of a small motion.

@@ -158,17 +158,8 @@ TEST(RegisterEntry, AFarPairIsRegisteredAboutItsOriginsAndReportedInTheFilesFram
   std::filesystem::create_directories(dir);
   const std::string data = test::data_dir() + "/lidar_hdl32_smallgicp";
   const Eigen::Vector3d offset(512345.678, 5401234.567, 321.0);
-  auto write_moved = [&](const std::string& in, const std::string& out) {
-    const PointCloud c = cloud_read(in);
-    const PointsD moved = c.points.cast<double>().rowwise() + offset.transpose();
-    std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex " +
-                      std::to_string(c.size()) +
-                      "\nproperty double x\nproperty double y\nproperty double z\nend_header\n";
-    ply.append(reinterpret_cast<const char*>(moved.data()), sizeof(double) * moved.size());
-    io_write_file_atomic(out, ply);
-  };
-  write_moved(data + "/source.ply", dir + "/source.ply");
-  write_moved(data + "/target.ply", dir + "/target.ply");
+  test::write_moved_double_ply(data + "/source.ply", dir + "/source.ply", offset);
+  test::write_moved_double_ply(data + "/target.ply", dir + "/target.ply", offset);
   auto entry = [](const std::string& folder, const Transform& T) {
     PairEntry e;
     e.source = folder + "/source.ply";

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 
 #include "common/check.h"
 #include "common/rng.h"
@@ -153,6 +154,27 @@ TEST(CropSet, AScanThatFailsLeavesTheLastSetWhole) {
   EXPECT_FALSE(fs::exists(dir + "/set2/clouds"));
   EXPECT_THROW(crop_set_write({dir + "/bad.ply"}, other, dir + "/set2"), Error);
   EXPECT_FALSE(fs::exists(dir + "/set2/clouds"));  // nothing made for a set that failed
+  fs::remove_all(dir);
+}
+
+// A scan far from its file's origin is cropped about its own centre, which the manifest records.
+TEST(CropSet, AFarScanIsCroppedAboutItsCentreAndTheManifestSaysWhere) {
+  const std::string dir = test::temp_path("cropset_far");
+  const std::string scan = write_scan(dir, "box.ply");
+  const Eigen::Vector3d offset(4000.5, -1000.25, 50);
+  test::write_moved_double_ply(scan, dir + "/far.ply", offset);
+  const CropSetResult r = crop_set_write({dir + "/far.ply"}, small_options(), dir + "/set");
+  ASSERT_FALSE(r.pairs.empty());
+  const PointCloud crop = cloud_read(dir + "/set/" + r.pairs[0].entry.source);
+  EXPECT_LT(crop.points.cwiseAbs().maxCoeff(), 10.0f);
+  const nlohmann::json m = nlohmann::json::parse(io_read_file(r.manifest));
+  const Eigen::Vector3d origin(m["pairs"][0]["scan_origin"][0].get<double>(),
+                               m["pairs"][0]["scan_origin"][1].get<double>(),
+                               m["pairs"][0]["scan_origin"][2].get<double>());
+  EXPECT_LT((origin - offset).norm(), 10.0);
+  const nlohmann::json near = nlohmann::json::parse(
+      io_read_file(crop_set_write({scan}, small_options(), dir + "/near").manifest));
+  EXPECT_FALSE(near["pairs"][0].contains("scan_origin"));
   fs::remove_all(dir);
 }
 

@@ -9,11 +9,14 @@
 
 #include "common/check.h"
 #include "nn/checkpoint.h"
+#include "pipeline/geometry/transform.h"
+#include "pipeline/io/cloud_io.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/ply.h"
 #include "pipeline/model/model_io.h"
-#include "tests/omp_threads.h"
 #include "tests/error_message.h"
+#include "tests/omp_threads.h"
+#include "tests/pipeline/test_util.h"
 #include "tests/temp_dir.h"
 
 namespace cotreg {
@@ -274,6 +277,61 @@ TEST(Trainer, ScalesMultiplyASourcesCloudsAndGroundTruthTranslation) {
   EXPECT_THROW(train_config_from_json(bad, "neg.json"), Error);
   bad["scales"] = {{"bunny", "ten"}};
   EXPECT_THROW(train_config_from_json(bad, "str.json"), Error);
+}
+
+// A posed pair far from its files' origin (the bunny moved 2 km away, in double) trains about
+// its clouds' own origins: the sample's clouds are local (within the bunny's extent of 0) and
+// its pose is the files' pose converted in, so it maps the source onto the target as the near
+// pair's does. A far scan's crops are local too. Both were refused before (float32 would round
+// them at 2.4e-4 m, beyond 128 x the bunny's 15 cm).
+TEST(Trainer, FarCloudsTrainAboutTheirOwnOrigins) {
+  const test::TempDir dir("trainer_far_pair");
+  const std::string bunny = std::string(COTREG_DATA_DIR) + "/bunny";
+  const Eigen::Vector3d offset(1234.5, -2000.25, 300.125);
+  test::write_moved_double_ply(bunny + "/bun000.ply", dir.file("a.ply"), offset);
+  test::write_moved_double_ply(bunny + "/bun045.ply", dir.file("b.ply"), offset);
+  TrainConfig near = tiny_train_config();
+  near.scans.clear();
+  near.datasets = {"bunny"};
+  near.model.backbone.pyramid.first_voxel = 0.004;
+  near.augment_rotation_deg = 0;
+  near.max_points = 0;
+  const std::vector<TrainItem> near_items = train_items(near);
+  const TrainItem* item = nullptr;
+  for (const TrainItem& it : near_items)
+    if (it.source.find("bun045") != std::string::npos &&
+        it.target.find("bun000") != std::string::npos)
+      item = &it;
+  ASSERT_NE(item, nullptr);
+  TrainItem far_item = *item;
+  far_item.source = dir.file("b.ply");
+  far_item.target = dir.file("a.ply");
+  far_item.T = transform_from_local(item->T, offset, offset);  // the files' pose of the moved pair
+  const TrainSample a = train_sample_make(near, *item, 0), b = train_sample_make(near, far_item, 0);
+  const LocalCloud src = cloud_read_local(far_item.source), tgt = cloud_read_local(far_item.target);
+  ASSERT_FALSE(src.origin.isZero(0));
+  EXPECT_TRUE(b.T == transform_to_local(far_item.T, src.origin, tgt.origin));
+  EXPECT_LT(b.source.cwiseAbs().maxCoeff(), 0.2f);
+  EXPECT_NEAR(double(b.source.rows()) / a.source.rows(), 1.0, 0.05);  // another grid anchor
+  // The share of source points within 5 mm of the target under each sample's pose.
+  auto aligned = [](const TrainSample& s) {
+    const PointsF moved = transform_points(s.T, s.source);
+    int hits = 0;
+    for (Eigen::Index i = 0; i < moved.rows(); ++i)
+      hits += (s.target.rowwise() - moved.row(i)).rowwise().squaredNorm().minCoeff() < 25e-6f;
+    return double(hits) / moved.rows();
+  };
+  EXPECT_GT(aligned(a), 0.3);
+  EXPECT_NEAR(aligned(b), aligned(a), 0.05);
+  // A far scan's crops: local clouds.
+  TrainConfig crops = tiny_train_config();
+  crops.model.backbone.pyramid.first_voxel = crops.crop.voxel = 0.004;
+  crops.crop.overlap_radius = 0.006;
+  crops.data_dir = dir.path;
+  crops.scans = {"a.ply"};
+  const TrainSample c = train_sample_make(crops, train_items(crops)[0], 0);
+  EXPECT_GT(c.source.rows(), 100);
+  EXPECT_LT(c.target.cwiseAbs().maxCoeff(), 1.0f);
 }
 
 // scan_crops overrides crops_per_scan for the scans it names, and only names scans.

@@ -12,6 +12,7 @@
 #include "pipeline/train/trainer.h"
 #include "tests/error_message.h"
 #include "tests/pipeline/model/tiny_config.h"
+#include "tests/pipeline/test_util.h"
 #include "tests/temp_dir.h"
 
 namespace cotreg {
@@ -68,6 +69,20 @@ TEST(TrainValidate, ScoresTheModelAgainstThePairsGroundTruth) {
   EXPECT_DOUBLE_EQ(both.mean_ir, 0.5 * good.mean_ir);
   EXPECT_DOUBLE_EQ(both.fmr, 0.5);
   EXPECT_EQ(both.success_rmse, 1);
+  // The same cloud far from its file's origin (moved 5 km, in double) validates about its own
+  // origin: the same registration, scored in the local frames (it was refused before).
+  const std::string far_list = write_pair_list("far.txt", {kIdentity});
+  const std::string far_cloud = std::filesystem::path(far_list).parent_path().string() + "/far.ply";
+  test::write_moved_double_ply(
+      std::string(COTREG_DATA_DIR) + "/single_scans_unposed/sunrgbd_000017_view.ply", far_cloud,
+      Eigen::Vector3d(5000.5, 3000.25, -20));
+  io_write_file_atomic(far_list, far_cloud + " " + far_cloud + " " + kIdentity + "\n");
+  o.dataset = far_list;
+  const ValidationResult far = train_validate(model, o);
+  ASSERT_EQ(far.evaluated, 1) << far.pairs[0].error;
+  EXPECT_NEAR(far.mean_ir, good.mean_ir, 0.05);
+  EXPECT_EQ(far.success_rmse, 1);
+  EXPECT_LT(far.pairs[0].rte_m, 0.05);
   // A pair that raises an error stays in the denominators as a failure: IR 0, no FMR.
   const std::string list = write_pair_list("with_error.txt", {kIdentity});
   const std::string broken = std::filesystem::path(list).parent_path().string() + "/broken.ply";
