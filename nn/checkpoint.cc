@@ -5,6 +5,7 @@
 #include <cereal/types/string.hpp>
 #include <cereal/types/vector.hpp>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <sstream>
 
@@ -89,6 +90,13 @@ uint64_t fnv1a64(const char* data, size_t n) {
     h *= 0x100000001b3ULL;
   }
   return h;
+}
+
+std::string fnv1a64_hex(std::string_view bytes) {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx",
+                static_cast<unsigned long long>(fnv1a64(bytes.data(), bytes.size())));
+  return hex;
 }
 
 Checkpoint checkpoint_capture(const NamedParams& params, const Optimizer* opt, int64_t step, int64_t epoch,

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <random>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "nn/average.h"
@@ -70,5 +71,7 @@ std::string rng_state_save(const std::mt19937_64& rng);
 std::mt19937_64 rng_state_load(const std::string& state);
 
 uint64_t fnv1a64(const char* data, size_t n);
+// The same as 16 lower-case hex digits: a file's identity in a resume check ("model_fnv1a").
+std::string fnv1a64_hex(std::string_view bytes);
 
 }  // namespace cotreg::nn

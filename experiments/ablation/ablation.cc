@@ -25,6 +25,7 @@
 #include "common/check.h"
 #include "experiments/ablation/ablation_table.h"
 #include "experiments/ot_study/items.h"
+#include "nn/checkpoint.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
@@ -100,10 +101,15 @@ int run(Experiment& rec, const AblationArgs& a) {
     model.config.overlap_marginals = s.os;
     model.config.structural_matching = s.sm;
     std::vector<json> m, lo;
+    // The model's bytes, not its size, in every key: a retrain with the same config writes a
+    // file of the same size, whose items a resume would have credited to the new weights.
+    const std::string model_id =
+        model_tag(s.model_path) + "|" + nn::fnv1a64_hex(io_read_file(s.model_path));
     for (size_t i = 0; i < n; ++i) {
       const PairEntry& e = ds.pairs[i];
-      const std::string key = model_tag(s.model_path) + "|" + std::to_string(io_read_file(s.model_path).size()) + "|" + ablation_switches(s.pe, s.os, s.sm) +
-                              "|samples=" + std::to_string(a.samples) + "|" + short_name(e.source) + "->" + short_name(e.target);
+      const std::string key = model_id + "|" + ablation_switches(s.pe, s.os, s.sm) +
+                              "|samples=" + std::to_string(a.samples) + "|" + short_name(e.source) +
+                              "->" + short_name(e.target);
       std::fprintf(stderr, "[%s %s] pair %zu/%zu %s\n", s.model_set.c_str(), ablation_switches(s.pe, s.os, s.sm).c_str(), i + 1, n,
                    (short_name(e.source) + " -> " + short_name(e.target)).c_str());
       json r = experiment_item_or(rec, key, [&] { return evaluate_pair(model, e, ds, a.samples); });

@@ -21,6 +21,7 @@
 #endif
 
 #include "common/check.h"
+#include "nn/checkpoint.h"
 #include "pipeline/geometry/transform.h"
 #include "pipeline/io/file_util.h"
 
@@ -91,7 +92,15 @@ void run_json_write(Experiment& e) {
   const std::string path = experiment_path(e, "run.json");
   if (io_is_file(path) && !e.args.fresh && !e.items.empty()) {
     const nlohmann::json prev = nlohmann::json::parse(io_read_file(path), nullptr, false);
-    if (!prev.is_discarded() && prev.contains("config") && prev["config"] != e.config)
+    // A run.json from before session 34 has no model digest or data folder: those cannot be
+    // checked (said once), the rest must match. `make experiments` resumes the committed folders.
+    nlohmann::json mine = e.config;
+    if (!prev.is_discarded() && prev.contains("config"))
+      for (const char* key : {"model_fnv1a", "data"})
+        if (!prev["config"].contains(key) && mine.erase(key) > 0)
+          std::cerr << e.name << ": " << path << " does not record the " << key
+                    << " its items were computed from; resuming on the rest of its config\n";
+    if (!prev.is_discarded() && prev.contains("config") && prev["config"] != mine)
       throw Error("experiment: " + e.dir + " holds " + std::to_string(e.items.size()) +
                   " items of a run with another config (" + prev["config"].dump() +
                   "); pass --fresh to start over or --out to write elsewhere");
@@ -274,6 +283,12 @@ int experiment_main(int argc, char** argv, const ExperimentDef& def) {
     e.config["limit"] = e.args.limit;
     e.config["seed"] = e.args.seed;
     e.config["model"] = fs::path(e.args.model_path).filename().string();
+    // What the items were computed from, so a resume cannot credit them to other inputs: the
+    // model's bytes (every trained run writes model.bin; a retrain overwrites it) and the data
+    // folder (as given, lexically normalised: the same relative path in another clone matches).
+    if (io_is_file(e.args.model_path))
+      e.config["model_fnv1a"] = nn::fnv1a64_hex(io_read_file(e.args.model_path));
+    e.config["data"] = fs::path(e.args.data_dir).lexically_normal().string();
     mkdirs(e.dir);
     const FolderLock lock = io_lock_folder(e.dir, "experiment " + e.name);  // one run appends to items.jsonl
     if (e.args.fresh) std::remove(items_path(e).c_str());

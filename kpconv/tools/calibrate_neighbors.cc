@@ -4,6 +4,9 @@
 //
 //   cotreg_kpconv_calibrate [--voxel 0.025] [--conv-radius 2.5] [--stages 4] [--keep 0.8]
 //                           [--samples 2000] [--batch 2] CLOUD...
+// Each cloud is first voxelised at --voxel (barycentres, as training and inference do): stage 0
+// of the pyramid is the input as given, so raw scans would count the neighbours of points the
+// network never sees (KITTI at 0.3 m: 623 instead of 72).
 // Prints one JSON object: limits, samples per stage, batches used, whether the threshold was met.
 #include <CLI/CLI.hpp>
 #include <cstdio>
@@ -12,6 +15,7 @@
 
 #include "common/check.h"
 #include "kpconv/pyramid.h"
+#include "pipeline/geometry/subsample.h"
 #include "pipeline/io/cloud_io.h"
 
 int main(int argc, char** argv) {
@@ -35,7 +39,11 @@ int main(int argc, char** argv) {
     auto next_batch = [&](std::vector<PointsF>& b) {
       if (next >= files.size()) return false;
       b.clear();
-      for (int i = 0; i < batch_size && next < files.size(); ++i) b.push_back(cloud_read(files[next++]).points);
+      VoxelOptions vo;
+      vo.voxel_size = opt.first_voxel;
+      vo.mode = VoxelMode::kBarycentre;
+      for (int i = 0; i < batch_size && next < files.size(); ++i)
+        b.push_back(voxel_subsample(cloud_read(files[next++]), vo).cloud.points);
       return true;
     };
     const NeighborCalibrationResult r = kpconv_calibrate_neighbor_limits(next_batch, opt, cal);

@@ -60,10 +60,7 @@ std::string digest_of(const PointsF& src, const PointsF& tgt, const std::vector<
   bytes.append(reinterpret_cast<const char*>(src.data()), sizeof(float) * src.size());
   bytes.append(reinterpret_cast<const char*>(tgt.data()), sizeof(float) * tgt.size());
   bytes.append(reinterpret_cast<const char*>(w.data()), sizeof(float) * w.size());
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx",
-                static_cast<unsigned long long>(nn::fnv1a64(bytes.data(), bytes.size())));
-  return hex;
+  return nn::fnv1a64_hex(bytes);
 }
 
 // Poses of every (n, estimator) cell from correspondences ordered best first.
@@ -401,13 +398,7 @@ EvalPairRecord eval_record_from_json(const nlohmann::json& j) {
 nlohmann::json eval_table_config(const std::string& dataset, const std::string& model_path,
                                  const EvalTableOptions& o) {
   std::string model_digest;
-  if (!model_path.empty()) {
-    const std::string bytes = io_read_file(model_path);
-    char hex[17];
-    std::snprintf(hex, sizeof hex, "%016llx",
-                  static_cast<unsigned long long>(nn::fnv1a64(bytes.data(), bytes.size())));
-    model_digest = hex;
-  }
+  if (!model_path.empty()) model_digest = nn::fnv1a64_hex(io_read_file(model_path));
   std::vector<std::string> matchers, estimators;
   for (Matcher m : o.matchers) matchers.push_back(matcher_name(m));
   for (Estimator e : o.estimators) estimators.push_back(estimator_name(e));

@@ -125,6 +125,39 @@ TEST(Experiment, RefusesToMixItemsOfAnotherConfigUnlessFresh) {
   EXPECT_EQ(computed, 0);
 }
 
+// The model's bytes and the data folder are part of the config: every trained run writes a
+// model.bin, so another model of that name (or the same file retrained) resumed the first one's
+// items and credited them to it; so did another --data folder. A run.json from before either was
+// recorded is resumed on the rest of its config.
+TEST(Experiment, ResumeChecksTheModelsBytesAndTheDataFolder) {
+  TempDir d("experiment_inputs");
+  const TempDir models("experiment_models");
+  fs::create_directories(models.file("a"));
+  fs::create_directories(models.file("b"));
+  io_write_file_atomic(models.file("a/model.bin"), "weights A");
+  io_write_file_atomic(models.file("b/model.bin"), "weights B");
+  int computed = 0;
+  ASSERT_EQ(run_toy(d.path, &computed, "x", {"--model", models.file("a/model.bin")}), 0);
+  computed = 0;
+  EXPECT_EQ(run_toy(d.path, &computed, "x", {"--model", models.file("b/model.bin")}), kExitError);
+  EXPECT_EQ(computed, 0);
+  const std::string other_data = models.path;  // any folder other than the first run's
+  EXPECT_EQ(run_toy(d.path, &computed, "x", {"--model", models.file("a/model.bin")}, other_data),
+            kExitError);
+  EXPECT_EQ(computed, 0);
+  EXPECT_EQ(run_toy(d.path, &computed, "x", {"--model", models.file("a/model.bin")}), 0);
+  EXPECT_EQ(computed, 0);  // the same inputs resume
+  // A run.json written before the digest and the data were recorded.
+  nlohmann::json run = nlohmann::json::parse(io_read_file(d.path + "/run.json"));
+  run["config"].erase("model_fnv1a");
+  run["config"].erase("data");
+  io_write_file_atomic(d.path + "/run.json", run.dump());
+  EXPECT_EQ(run_toy(d.path, &computed, "x", {"--model", models.file("b/model.bin")}), 0);
+  EXPECT_EQ(computed, 0);
+  EXPECT_TRUE(
+      nlohmann::json::parse(io_read_file(d.path + "/run.json"))["config"].contains("model_fnv1a"));
+}
+
 TEST(Experiment, FullScaleRunsHaveTheirOwnResultsFolder) {
   ExperimentDef def;
   def.name = "samples";
