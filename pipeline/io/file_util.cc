@@ -14,6 +14,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 
 #include "common/check.h"
 
@@ -37,21 +38,43 @@ namespace {
 // A character device or a FIFO (/dev/null, /dev/stdout, a named pipe) is a stream, not a file to
 // replace: the bytes go to it directly. Renaming over it would put a regular file where the
 // device was (as root, over /dev/null itself).
-void write_stream(const std::string& path, std::string_view bytes) {
-  const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
-  if (fd < 0) throw Error(path + ": cannot open for writing (" + std::strerror(errno) + ")");
+void write_all(int fd, const std::string& path, std::string_view bytes) {
   std::size_t done = 0;
   while (done < bytes.size()) {
     const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
     if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const int why = n < 0 ? errno : EIO;
-      ::close(fd);
-      throw Error(path + ": write failed (" + std::strerror(why) + ")");
-    }
+    if (n <= 0) throw Error(path + ": write failed (" + std::strerror(n < 0 ? errno : EIO) + ")");
     done += static_cast<std::size_t>(n);
   }
+}
+
+void write_stream(const std::string& path, std::string_view bytes) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
+  if (fd < 0) throw Error(path + ": cannot open for writing (" + std::strerror(errno) + ")");
+  try {
+    write_all(fd, path, bytes);
+  } catch (const Error&) {
+    ::close(fd);
+    throw;
+  }
   if (::close(fd) != 0) throw Error(path + ": write failed (" + std::strerror(errno) + ")");
+}
+
+// The descriptor `path` names when it is one of this process's own (/dev/stdout, /dev/stderr,
+// /dev/fd/N, /proc/self/fd/N), else -1. Those are written through the descriptor itself: opening
+// the name again would start at offset 0 of a redirected file (`--out /dev/stdout > log` would
+// overwrite the report printed before it), and replacing it would unlink the file the shell holds.
+int own_descriptor(const std::string& path) {
+  if (path == "/dev/stdout") return 1;
+  if (path == "/dev/stderr") return 2;
+  for (const char* prefix : {"/dev/fd/", "/proc/self/fd/"}) {
+    const std::string_view p(prefix);
+    long long fd = -1;
+    if (path.size() > p.size() && path.compare(0, p.size(), p) == 0 &&
+        io_parse_int64(std::string_view(path).substr(p.size()), &fd) && fd >= 0 && fd <= 1 << 20)
+      return static_cast<int>(fd);
+  }
+  return -1;
 }
 
 // The file a write of `path` replaces: a symbolic link's final target (a dangling link's too), so
@@ -73,8 +96,13 @@ std::string link_target(const std::string& path) {
 }  // namespace
 
 void io_write_file_atomic(const std::string& path_in, std::string_view bytes) {
+  if (const int fd = own_descriptor(path_in); fd >= 0 && ::fcntl(fd, F_GETFD) != -1) {
+    std::cout.flush();  // what the command printed before comes first
+    std::fflush(nullptr);
+    return write_all(fd, path_in, bytes);
+  }
   struct stat st;
-  if (::stat(path_in.c_str(), &st) == 0) {  // follows links: /dev/stdout is a link to a stream
+  if (::stat(path_in.c_str(), &st) == 0) {  // follows links: a link to a stream
     if (S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode)) return write_stream(path_in, bytes);
     if (S_ISBLK(st.st_mode) || S_ISSOCK(st.st_mode))
       throw Error(path_in + ": is a block device or a socket, not a file to write");
@@ -180,8 +208,8 @@ void io_check_output_path(const std::string& path, const char* what, const std::
     if (io_same_file(path, in.path))
       throw Error(std::string(what) + " " + path + ": is " + in.what + " (" + in.path +
                   "); writing there would replace an input: choose another file");
-  if (exists && (S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode)))
-    return;                                                  // a stream, written in place
+  if (exists && (S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode) || own_descriptor(path) >= 0))
+    return;  // a stream or one of our descriptors, written in place
   const std::string dir = io_parent_dir(link_target(path));  // where the temporary goes
   if (!io_is_dir(dir)) throw Error(std::string(what) + " " + path + ": folder " + dir + " does not exist");
   if (::access(dir.c_str(), W_OK) != 0)

@@ -14,9 +14,11 @@ std::string io_read_file(const std::string& path);
 // Writes `bytes` to `path` atomically: to `path.tmp.<pid>` first, fsync(2), then rename(2).
 // Throws cotreg::Error naming the file and the cause (e.g. "No space left on device") on
 // failure; the temporary is removed and an existing `path` keeps its old bytes. A symbolic link
-// stays a link: its final target is the file replaced. A character device or a FIFO
-// (/dev/stdout, /dev/null, a named pipe) is written in place, as a stream (it has no old bytes
-// to keep); a block device or a socket is refused.
+// stays a link: its final target is the file replaced. The process's own descriptors
+// (/dev/stdout, /dev/stderr, /dev/fd/N, /proc/self/fd/N) are written through the descriptor, at
+// its offset, after std::cout and stdio are flushed; another character device or a FIFO
+// (/dev/null, a named pipe) is written in place, as a stream (it has no old bytes to keep); a
+// block device or a socket is refused.
 void io_write_file_atomic(const std::string& path, std::string_view bytes);
 
 // A file a command reads, named for messages: {"the source cloud", "a.ply"}.

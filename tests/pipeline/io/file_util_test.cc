@@ -1,5 +1,6 @@
 #include "pipeline/io/file_util.h"
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
@@ -160,6 +161,23 @@ TEST(FileUtil, AStreamIsWrittenInPlaceAndASocketIsRefused) {
   EXPECT_EQ(::read(fds[0], buf, sizeof buf), 13);
   EXPECT_EQ(std::string(buf), "down the pipe");
   ::close(fds[0]);
+
+  // Our own descriptor on a regular file (`--out /dev/stdout > log`): written at its offset, after
+  // what came before, into the same file; reopening the name would start at 0, renaming over it
+  // would unlink the file the descriptor holds.
+  const int log = ::open(dir.file("log").c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  ASSERT_GE(log, 0);
+  ASSERT_EQ(::write(log, "report\n", 7), 7);
+  struct stat before;
+  ASSERT_EQ(::stat(dir.file("log").c_str(), &before), 0);
+  const std::string log_path = "/proc/self/fd/" + std::to_string(log);
+  io_check_output_path(log_path, "--out");
+  io_write_file_atomic(log_path, "pose\n");
+  ::close(log);
+  EXPECT_EQ(io_read_file(dir.file("log")), "report\npose\n");
+  struct stat after;
+  ASSERT_EQ(::stat(dir.file("log").c_str(), &after), 0);
+  EXPECT_EQ(after.st_ino, before.st_ino);
 
   const std::string fifo = dir.file("fifo");
   ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
