@@ -5,7 +5,26 @@
 #include <exception>
 #include <vector>
 
+#ifdef COTREG_HAVE_OPENMP
+#include <omp.h>
+#endif
+
+#include "common/check.h"
+
 namespace cotreg {
+
+// --threads of every command and experiment: 0 (OMP_NUM_THREADS, else all cores) ..
+// kMaxThreads, else cotreg::Error; sets OpenMP's thread count. libgomp crashes creating 100000
+// threads, and no machine this runs on has 1024 cores.
+constexpr int kMaxThreads = 1024;
+inline void set_thread_count(int threads) {
+  COTREG_CHECK(threads >= 0 && threads <= kMaxThreads,
+               "--threads must be in [0, " << kMaxThreads << "] (0 = OMP_NUM_THREADS / all), got "
+                                           << threads);
+#ifdef COTREG_HAVE_OPENMP
+  if (threads > 0) omp_set_num_threads(threads);
+#endif
+}
 
 // fn(k) for k in [0, n): `#pragma omp parallel for schedule(dynamic, 1)` when `parallel` (and
 // OpenMP is built in), else a plain loop. An exception must not leave an OpenMP region (the

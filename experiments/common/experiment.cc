@@ -21,6 +21,7 @@
 #endif
 
 #include "common/check.h"
+#include "common/parallel.h"
 #include "nn/checkpoint.h"
 #include "pipeline/geometry/transform.h"
 #include "pipeline/io/file_util.h"
@@ -271,10 +272,8 @@ int experiment_main(int argc, char** argv, const ExperimentDef& def) {
     return kExitUsage;
   }
   try {
-    COTREG_CHECK(e.args.limit >= 0 && e.args.threads >= 0, "--limit and --threads must be >= 0");
-#ifdef COTREG_HAVE_OPENMP
-    if (e.args.threads > 0) omp_set_num_threads(e.args.threads);
-#endif
+    COTREG_CHECK(e.args.limit >= 0, "--limit must be >= 0");
+    set_thread_count(e.args.threads);
     if (e.args.out_dir.empty()) e.args.out_dir = experiment_default_out_dir(def, e.args.full);
     e.dir = e.args.out_dir;
     COTREG_CHECK(io_is_dir(e.args.data_dir), "--data: no such folder '" << e.args.data_dir << "'");

@@ -9,6 +9,7 @@
 #endif
 
 #include "common/check.h"
+#include "common/parallel.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/npy.h"
 #include "pipeline/io/transform_text.h"
@@ -85,21 +86,11 @@ void RegisterCli::add_to(CLI::App* app) {
   app->add_option("--threads", threads, "OpenMP threads (0 = OMP_NUM_THREADS / all)")->capture_default_str();
 }
 
-void cli_set_threads(int threads) {
-  // libgomp crashes creating 100000 threads; no machine this runs on has 1024 cores.
-  COTREG_CHECK(threads >= 0 && threads <= kCliMaxThreads,
-               "--threads must be in [0, " << kCliMaxThreads
-                                           << "] (0 = OMP_NUM_THREADS / all), got " << threads);
-#ifdef COTREG_HAVE_OPENMP
-  if (threads > 0) omp_set_num_threads(threads);
-#endif
-}
-
 void RegisterCli::finalize() {
   COTREG_CHECK(estimator_parse(estimator, &opts.estimator),
                "--estimator: unknown estimator '" << estimator << "'");
   opts.refine_icp = refine == "icp";
-  cli_set_threads(threads);
+  set_thread_count(threads);
   opts.validate();
   ransac_options_of(opts).validate();
   COTREG_CHECK(

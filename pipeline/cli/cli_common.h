@@ -77,10 +77,6 @@ struct RegisterCli {
   void refuse_fpfh_only() const;  // throws cotreg::Error naming an FPFH option given with --model
 };
 
-// --threads: 0 (OMP_NUM_THREADS / all) .. kCliMaxThreads, else cotreg::Error; sets OpenMP's count.
-constexpr int kCliMaxThreads = 1024;
-void cli_set_threads(int threads);
-
 // `cotreg eval --table`'s own flags (the rest are RegisterCli's).
 struct TableArgs {
   bool table = false, fresh = false, no_fpfh = false;

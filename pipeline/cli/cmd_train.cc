@@ -1,6 +1,7 @@
 // cotreg train --config CONFIG --out DIR [--resume | --fresh] [--max-steps N] [--threads T]
 #include <iostream>
 
+#include "common/parallel.h"
 #include "pipeline/cli/cli_common.h"
 #include "pipeline/train/trainer.h"
 
@@ -25,7 +26,7 @@ Subcommand cli_add_train(CLI::App& root) {
   app->add_flag("--quiet", args->quiet, "no progress line");
   app->add_flag("--json", args->json, "print a JSON summary as the last line");
   return {app, [args](const std::string&) {
-            cli_set_threads(args->threads);
+            set_thread_count(args->threads);
             TrainConfig c = train_config_read(args->config);
             if (!args->data.empty()) c.data_dir = args->data;
             TrainRunOptions o;

@@ -14,6 +14,7 @@
 #endif
 
 #include "common/check.h"
+#include "common/parallel.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/model/model_io.h"
@@ -81,10 +82,7 @@ void eval_experiment_add_options(CLI::App& app, EvalExperimentArgs* a, EvalTable
 EvalExperimentRun eval_experiment_run(EvalExperimentArgs a, EvalTableOptions o,
                                       const std::string& command) {
   COTREG_CHECK(!a.name.empty(), "experiment: name must be set");
-  COTREG_CHECK(a.threads >= 0, "--threads must be >= 0");
-#ifdef COTREG_HAVE_OPENMP
-  if (a.threads > 0) omp_set_num_threads(a.threads);
-#endif
+  set_thread_count(a.threads);
   if (a.data.empty()) a.data = COTREG_DATA_DIR;
   // The shared data root (what `make experiments` passes to every experiment) means its 3dmatch/.
   if (io_is_file(a.data + "/3dmatch/pairs.txt")) a.data += "/3dmatch";
