@@ -51,7 +51,9 @@ namespace {
 // D = 30 in double as well had cost 4 absorptions of 64K exps per 1000-iteration call at N = 256.
 // A row whose largest term at the absorption is within ~e^42 of the flush (the starting or
 // warm-start potentials, which need not carry the marginals; a marginal entry of 1e-300) is
-// absorbed row-normalised instead (fused_absorb), so no half-step sums a truncated row.
+// absorbed row-normalised instead (fused_absorb), so no half-step sums a truncated row. A column
+// sum small enough to have lost terms that count (a far column, a tiny target weight) is redone
+// exactly from log_K (fused_tiny_columns: one min over the sums per iteration).
 // Returns false (the caller falls back to the screened path) if a row or column sum underflows
 // to 0 or is not finite.
 template <typename T>
@@ -136,10 +138,47 @@ void fused_absorb(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a, c
   ++f.absorptions;
 }
 
+// The v half-step's column sums S_j = sum_i Kr_ij w_i, w_i = exp(new_u_i - alpha_i), miss the
+// terms whose Kr_ij flushed to 0 (each below 1.1 min: the absorbed kernel need not make a column
+// carry its mass; a column about 700 eps further from every source than the sources' nearest
+// targets, or a target weight of 1e-300), a w below min (only in a row-normalised row, whose Kr
+// entries are at most 1) and the rounding of subnormal products. All of them together are below
+// 2 N min (W + 1), W = max_i w_i, so a sum of at least 4 N min (W + 1) / epsilon (e^-666 at
+// N = 100, W = 1, in double) has lost less than half an ulp. One min over the sums per iteration,
+// first against W <= e^D (the sweep kept every |new_u - alpha| within D, unless the drifted pass
+// re-absorbed: then W is taken); a column below it is redone, with the actual W, from log_K as the
+// naive half-step does (lse_cols), O(N) per such column. A sum that is 0 still hands over to the
+// screened path (checked before). cmin: the least sum over the non-empty columns.
+template <typename T>
+void fused_tiny_columns(const FusedDense<T>& f, const Mat<T>& log_K, const Vec<T>& log_b, T rho,
+                        const Vec<T>& new_u, bool drifted, T cmin, Vec<T>& new_v) {
+  const long N = log_K.rows(), M = log_K.cols();
+  const T tiny = T(4) * T(N) * std::numeric_limits<T>::min() / std::numeric_limits<T>::epsilon();
+  auto max_weight = [&] {
+    T m = neg_inf<T>();
+    for (long i = 0; i < N; ++i) {
+      const T d = new_u[i] - f.alpha[i];
+      if (d > m) m = d;  // an empty row's NaN (-inf - -inf) is skipped
+    }
+    return std::exp(m);
+  };
+  T W = drifted ? max_weight() : std::exp(T(absorb_drift<T>()));
+  if (cmin >= tiny * (W + 1)) return;
+  if (!drifted) W = max_weight();
+  const T floor = tiny * (W + 1), lf = lse_floor<T>();
+  for (long j = 0; j < M; ++j) {
+    if (log_b[j] == neg_inf<T>() || !(f.colsum[j] < floor)) continue;
+    const auto t = log_K.col(j).array() + new_u.array();  // as lse_cols
+    const T mx = t.maxCoeff();
+    new_v[j] = rho * (log_b[j] - (std::log(((t - mx).max(lf)).exp().sum()) + mx));
+  }
+}
+
 // One u then v iteration; false: a sum underflowed (nothing was updated).
 template <typename T>
-bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a, const Vec<T>& log_b, T rho,
-                     const Vec<T>& log_u, const Vec<T>& log_v, Vec<T>& new_u, Vec<T>& new_v) {
+bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_K, const Mat<T>& log_Kt,
+                     const Vec<T>& log_a, const Vec<T>& log_b, T rho, const Vec<T>& log_u,
+                     const Vec<T>& log_v, Vec<T>& new_u, Vec<T>& new_v) {
   using Block = Eigen::Array<T, FusedDense<T>::kMaxBlock, 1>;
   const long N = log_Kt.cols(), M = log_Kt.rows(), B = fused_block_rows<T>(M);
   const long L = std::max<long>(B, 8);  // lanes of the block's vector log / exp: whole packets
@@ -241,7 +280,13 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
   f.colsum = f.acc.col(0);
   for (long c = 1; c < nc; ++c) f.colsum += f.acc.col(c);
   new_v = (rho * (log_b.array() - (log_fast(f.colsum.array()) - f.beta.array()))).matrix();
-  if (f.regular) return is_finite_within(new_v.array(), std::numeric_limits<T>::max());  // a sum 0, inf or NaN
+  if (f.regular) {
+    // A sum 0, inf or NaN: the screened path takes over.
+    if (!is_finite_within(new_v.array(), std::numeric_limits<T>::max())) return false;
+    fused_tiny_columns(f, log_K, log_b, rho, new_u, drifted, f.colsum.minCoeff(), new_v);
+    return true;
+  }
+  T cmin = std::numeric_limits<T>::infinity();
   for (long j = 0; j < M; ++j) {
     if (log_b[j] == neg_inf<T>()) {
       new_v[j] = neg_inf<T>();
@@ -249,7 +294,9 @@ bool fused_iteration(FusedDense<T>& f, const Mat<T>& log_Kt, const Vec<T>& log_a
     }
     const T sj = f.colsum[j];
     if (f.beta[j] == neg_inf<T>() || !(sj > T(0)) || !std::isfinite(sj)) return false;
+    cmin = std::min(cmin, sj);
   }
+  fused_tiny_columns(f, log_K, log_b, rho, new_u, drifted, cmin, new_v);
   return true;
 }
 
@@ -279,7 +326,7 @@ int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log
   while (it < max_iter) {
     bool done = false;
     if (use_fused) {
-      done = fused_iteration(fused, log_Kt, log_a, log_b, rho, log_u, log_v, new_u, new_v);
+      done = fused_iteration(fused, log_K, log_Kt, log_a, log_b, rho, log_u, log_v, new_u, new_v);
       if (!done) {
         use_fused = false;
         fused.Kr.resize(0, 0);

@@ -416,5 +416,84 @@ TEST(Sinkhorn, FusedPathMatchesTheNaiveIteratesWhenTheKernelNearsUnderflow) {
   }
 }
 
+TEST(Sinkhorn, FusedPathMatchesTheNaiveIteratesWhenAColumnSumNearsUnderflow) {
+  // The column counterpart of the test above: C = 0.5 U at eps 0.01 (plain entropy) with the first
+  // `cols` columns off further from every source, so that their kernel columns, absorbed with
+  // the starting potentials, keep only their largest few terms above exp's flush point, and the
+  // first v half-step summed what was left. Measured before the fix against long double iterates
+  // (max |log_v - naive| after 1 iteration): 3.0e-3 for 1 column off 7 in double, 0.53 for 5
+  // off 7.05, 0.79 with costs shifted by 2.5 (the drifted pass), 2.9 for 5 columns off 0.84 in
+  // float; 1.2e-4 to 0.12 from the 2nd iteration on for two target weights of 1e-300 and 1e-305
+  // (their columns carry their mass, below the floor). Column sums that small are now redone from
+  // log_K (fused_tiny_columns). Also with an empty row and column (the per-column checks), and
+  // with one source 1 further from every ordinary target and 7.1 from the far column: its weight
+  // in the first column sums is e^95 while its kernel entry there flushed, so the floor must
+  // count the weights (the sum of the other rows' terms, e^-655, is above 4 N min / epsilon).
+  // Bounds as above: 1e-9 in double, 2e-5 in float; off 6 (largest -600, exact before too) as
+  // a control.
+  const long N = 100, M = 90;
+  const double eps = 0.01, tau = 5, rho = tau / (tau + eps);
+  const Mat<double> U = random_matrix(N, M, 41);
+  const Vec<double> a = random_weights(N, 42, 0.5, 1.5) / double(N),
+                    b = random_weights(M, 43, 0.5, 1.5) / double(M);
+  struct Case {
+    const char* what;
+    double off;
+    long cols;     // columns shifted by off
+    double shift;  // all costs
+    bool in_float;
+    int special;  // 1: tiny target weights, 2: an empty row and column, 3: an outlier source
+  };
+  for (const Case& c :
+       {Case{"1 far column", 7.0, 1, 0, false, 0}, Case{"5 far columns", 7.05, 5, 0, false, 0},
+        Case{"control", 6.0, 5, 0, false, 0}, Case{"drifted", 7.0, 3, 2.5, false, 0},
+        Case{"tiny weights", 0, 0, 2.5, false, 1}, Case{"empty row", 7.0, 3, 0, false, 2},
+        Case{"outlier source", 6.5, 1, 0, false, 3}, Case{"float, 1", 0.8, 1, 0, true, 0},
+        Case{"float, 5", 0.84, 5, 0, true, 0}}) {
+    Mat<double> C = 0.5 * U;
+    C.array() += c.shift;
+    C.leftCols(c.cols).array() += c.off;
+    Vec<double> a2 = a, b2 = b;
+    if (c.special == 1) b2[3] = 1e-300, b2[4] = 1e-305;
+    if (c.special == 2) a2[17] = b2[40] = 0;
+    if (c.special == 3) {
+      C.row(7).array() += 1.0;
+      C(7, 0) = 7.1;
+    }
+    const Mat<double> log_K = -C / eps;
+    const Vec<double> log_a = a2.array().log().matrix(), log_b = b2.array().log().matrix();
+    for (int iters : {1, 2, 10, 100}) {
+      const std::string what = std::string(c.what) + ", " + std::to_string(iters) + " iterations";
+      double du = 0, dv = 0, vmax = 0;
+      if (c.in_float) {
+        const Mat<float> log_Kf = log_K.cast<float>();
+        const Vec<float> log_af = log_a.cast<float>(), log_bf = log_b.cast<float>();
+        Vec<float> fu, fv, nu, nv;
+        ASSERT_EQ(sinkhorn_iterate<float>(log_Kf, log_af, log_bf, float(rho), iters, 0.f, fu, fv,
+                                          nullptr),
+                  iters);
+        naive_iterates<float>(log_Kf, log_af, log_bf, float(rho), iters, nu, nv);
+        du = max_change(fu, nu), dv = max_change(fv, nv),
+        vmax = nv.head(std::max(c.cols, 1L)).cwiseAbs().maxCoeff();
+      } else {
+        Vec<double> fu, fv, nu, nv;
+        ASSERT_EQ(sinkhorn_iterate<double>(log_K, log_a, log_b, rho, iters, 0.0, fu, fv, nullptr),
+                  iters);
+        naive_iterates<double>(log_K, log_a, log_b, rho, iters, nu, nv);
+        du = max_change(fu, nu), dv = max_change(fv, nv),
+        vmax = nv.head(std::max(c.cols, 1L)).cwiseAbs().maxCoeff();
+        if (c.special == 2) {
+          EXPECT_EQ(fv[40], neg_inf<double>()) << what;
+        }
+      }
+      if (c.cols > 0) {
+        EXPECT_GT(vmax, c.in_float ? 50.0 : 400.0) << what;  // the far columns' potentials
+      }
+      EXPECT_LT(du, c.in_float ? 2e-5 : 1e-9) << what;
+      EXPECT_LT(dv, c.in_float ? 2e-5 : 1e-9) << what;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace cotreg::ot
