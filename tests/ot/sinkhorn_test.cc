@@ -342,6 +342,29 @@ void naive_iterates(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log_
   }
 }
 
+// sinkhorn_iterate (the fused sweep on dense kernels) against naive_iterates, both in T, after
+// `iters` iterations: max |fused - naive| of u and of v, and the potentials (as double).
+struct FusedVsNaive {
+  double du = 0, dv = 0;
+  Vec<double> fv, nu, nv;
+};
+template <typename T>
+FusedVsNaive fused_vs_naive(const Mat<double>& log_K, const Vec<double>& log_a,
+                            const Vec<double>& log_b, double rho, int iters) {
+  const Mat<T> K = log_K.cast<T>();
+  const Vec<T> la = log_a.cast<T>(), lb = log_b.cast<T>();
+  Vec<T> fu, fv, nu, nv;
+  EXPECT_EQ(sinkhorn_iterate<T>(K, la, lb, T(rho), iters, T(0), fu, fv, nullptr), iters);
+  naive_iterates<T>(K, la, lb, T(rho), iters, nu, nv);
+  FusedVsNaive r;
+  r.du = max_change(fu, nu);
+  r.dv = max_change(fv, nv);
+  r.fv = fv.template cast<double>();
+  r.nu = nu.template cast<double>();
+  r.nv = nv.template cast<double>();
+  return r;
+}
+
 TEST(Sinkhorn, FusedPathMatchesTheNaiveIteratesWhenTheKernelNearsUnderflow) {
   // log_K = -(off + 0.5 U) / eps at eps 0.01 (plain entropy): every row's largest entry just above
   // exp's flush point (-708 in double, -87 in float), where the fused sweep's kernel, absorbed with
@@ -374,26 +397,12 @@ TEST(Sinkhorn, FusedPathMatchesTheNaiveIteratesWhenTheKernelNearsUnderflow) {
       const std::string what = "off " + std::to_string(c.off) + " on " + std::to_string(c.rows) +
                                " rows, " + (c.in_float ? "float, " : "double, ") +
                                std::to_string(iters) + " iterations";
-      double du = 0, dv = 0, umax = 0;
-      if (c.in_float) {
-        const Mat<float> log_Kf = log_K.cast<float>();
-        const Vec<float> log_af = log_a.cast<float>(), log_bf = log_b.cast<float>();
-        Vec<float> fu, fv, nu, nv;
-        ASSERT_EQ(sinkhorn_iterate<float>(log_Kf, log_af, log_bf, float(rho), iters, 0.f, fu, fv,
-                                          nullptr),
-                  iters);
-        naive_iterates<float>(log_Kf, log_af, log_bf, float(rho), iters, nu, nv);
-        du = max_change(fu, nu), dv = max_change(fv, nv), umax = nu.cwiseAbs().maxCoeff();
-      } else {
-        Vec<double> fu, fv, nu, nv;
-        ASSERT_EQ(sinkhorn_iterate<double>(log_K, log_a, log_b, rho, iters, 0.0, fu, fv, nullptr),
-                  iters);
-        naive_iterates<double>(log_K, log_a, log_b, rho, iters, nu, nv);
-        du = max_change(fu, nu), dv = max_change(fv, nv), umax = nu.cwiseAbs().maxCoeff();
-      }
-      EXPECT_GT(umax, c.in_float ? 50.0 : 400.0) << what;  // the far rows' potentials
-      EXPECT_LT(du, c.in_float ? 2e-5 : 1e-9) << what;
-      EXPECT_LT(dv, c.in_float ? 2e-5 : 1e-9) << what;
+      const FusedVsNaive r = c.in_float ? fused_vs_naive<float>(log_K, log_a, log_b, rho, iters)
+                                        : fused_vs_naive<double>(log_K, log_a, log_b, rho, iters);
+      EXPECT_GT(r.nu.cwiseAbs().maxCoeff(), c.in_float ? 50.0 : 400.0)
+          << what;  // the far rows' potentials
+      EXPECT_LT(r.du, c.in_float ? 2e-5 : 1e-9) << what;
+      EXPECT_LT(r.dv, c.in_float ? 2e-5 : 1e-9) << what;
     }
   }
   // Ordinary costs shifted by 2.5 (the first u half-step drifts past the absorption range: the
@@ -407,12 +416,9 @@ TEST(Sinkhorn, FusedPathMatchesTheNaiveIteratesWhenTheKernelNearsUnderflow) {
   const Vec<double> log_a2 = a2.array().log().matrix();
   const Mat<double> log_K = -(U.array() + 2.5).matrix() / eps;
   for (int iters : {1, 2, 10, 100}) {
-    Vec<double> fu, fv, nu, nv;
-    ASSERT_EQ(sinkhorn_iterate<double>(log_K, log_a2, log_b, rho, iters, 0.0, fu, fv, nullptr),
-              iters);
-    naive_iterates<double>(log_K, log_a2, log_b, rho, iters, nu, nv);
-    EXPECT_LT(max_change(fu, nu), 1e-9) << "tiny weights, " << iters << " iterations";
-    EXPECT_LT(max_change(fv, nv), 1e-9) << "tiny weights, " << iters << " iterations";
+    const FusedVsNaive r = fused_vs_naive<double>(log_K, log_a2, log_b, rho, iters);
+    EXPECT_LT(r.du, 1e-9) << "tiny weights, " << iters << " iterations";
+    EXPECT_LT(r.dv, 1e-9) << "tiny weights, " << iters << " iterations";
   }
 }
 
@@ -464,33 +470,17 @@ TEST(Sinkhorn, FusedPathMatchesTheNaiveIteratesWhenAColumnSumNearsUnderflow) {
     const Vec<double> log_a = a2.array().log().matrix(), log_b = b2.array().log().matrix();
     for (int iters : {1, 2, 10, 100}) {
       const std::string what = std::string(c.what) + ", " + std::to_string(iters) + " iterations";
-      double du = 0, dv = 0, vmax = 0;
-      if (c.in_float) {
-        const Mat<float> log_Kf = log_K.cast<float>();
-        const Vec<float> log_af = log_a.cast<float>(), log_bf = log_b.cast<float>();
-        Vec<float> fu, fv, nu, nv;
-        ASSERT_EQ(sinkhorn_iterate<float>(log_Kf, log_af, log_bf, float(rho), iters, 0.f, fu, fv,
-                                          nullptr),
-                  iters);
-        naive_iterates<float>(log_Kf, log_af, log_bf, float(rho), iters, nu, nv);
-        du = max_change(fu, nu), dv = max_change(fv, nv),
-        vmax = nv.head(std::max(c.cols, 1L)).cwiseAbs().maxCoeff();
-      } else {
-        Vec<double> fu, fv, nu, nv;
-        ASSERT_EQ(sinkhorn_iterate<double>(log_K, log_a, log_b, rho, iters, 0.0, fu, fv, nullptr),
-                  iters);
-        naive_iterates<double>(log_K, log_a, log_b, rho, iters, nu, nv);
-        du = max_change(fu, nu), dv = max_change(fv, nv),
-        vmax = nv.head(std::max(c.cols, 1L)).cwiseAbs().maxCoeff();
-        if (c.special == 2) {
-          EXPECT_EQ(fv[40], neg_inf<double>()) << what;
-        }
+      const FusedVsNaive r = c.in_float ? fused_vs_naive<float>(log_K, log_a, log_b, rho, iters)
+                                        : fused_vs_naive<double>(log_K, log_a, log_b, rho, iters);
+      const double vmax = r.nv.head(std::max(c.cols, 1L)).cwiseAbs().maxCoeff();
+      if (c.special == 2) {
+        EXPECT_EQ(r.fv[40], neg_inf<double>()) << what;
       }
       if (c.cols > 0) {
         EXPECT_GT(vmax, c.in_float ? 50.0 : 400.0) << what;  // the far columns' potentials
       }
-      EXPECT_LT(du, c.in_float ? 2e-5 : 1e-9) << what;
-      EXPECT_LT(dv, c.in_float ? 2e-5 : 1e-9) << what;
+      EXPECT_LT(r.du, c.in_float ? 2e-5 : 1e-9) << what;
+      EXPECT_LT(r.dv, c.in_float ? 2e-5 : 1e-9) << what;
     }
   }
 }
