@@ -163,9 +163,12 @@ TEST(EvalReport, APairThatRaisedAnErrorCountsAsAFailureInItsGroup) {
 TEST(EvalReport, WithoutInfoTheRecallIsTheRmseRule) {
   const CellSpec ok = {0.5, {true, true}, {true, true}, {0, 0}};
   const CellSpec bad = {0.07, {true, true}, {false, false}, {0, 0}};  // a pose, but not a success
-  std::vector<EvalPairRecord> recs = {record(0, "all", "", -1, -1, false, {ok, ok}),
-                                      record(1, "all", "", -1, -1, false, {bad, ok}),
-                                      record(2, "all", "", -1, -1, false, {bad, bad})};
+  // Cells as named vectors, records pushed one by one: the braced list of record() calls with
+  // inner {ok, ok} lists crashed under `make sanitize` (the GCC 12 fake-stack SEGV of the
+  // coarse-precision test below, session 34 this time).
+  const std::vector<std::vector<CellSpec>> cells = {{ok, ok}, {bad, ok}, {bad, bad}};
+  std::vector<EvalPairRecord> recs;
+  for (int i = 0; i < 3; ++i) recs.push_back(record(i, "all", "", -1, -1, false, cells[i]));
   EvalPairRecord no_gt = record(3, "all", "", -1, -1, false, {ok, ok});
   no_gt.has_gt = false;
   recs.push_back(no_gt);
