@@ -365,6 +365,15 @@ FusedVsNaive fused_vs_naive(const Mat<double>& log_K, const Vec<double>& log_a,
   return r;
 }
 
+// The 100 x 90 problem of the two underflow tests: eps 0.01, tau 5, U uniform, weights ~1/N, 1/M.
+struct UnderflowProblem {
+  long N = 100, M = 90;
+  double eps = 0.01, rho = 5 / (5 + 0.01);
+  Mat<double> U = random_matrix(100, 90, 41);
+  Vec<double> a = random_weights(100, 42, 0.5, 1.5) / 100.0,
+              b = random_weights(90, 43, 0.5, 1.5) / 90.0;
+};
+
 TEST(Sinkhorn, FusedPathMatchesTheNaiveIteratesWhenTheKernelNearsUnderflow) {
   // log_K = -(off + 0.5 U) / eps at eps 0.01 (plain entropy): every row's largest entry just above
   // exp's flush point (-708 in double, -87 in float), where the fused sweep's kernel, absorbed with
@@ -377,11 +386,11 @@ TEST(Sinkhorn, FusedPathMatchesTheNaiveIteratesWhenTheKernelNearsUnderflow) {
   // potentials of ~700, as FusedDenseIteratesMatchTheNaiveLogDomainIterates); in float the float
   // naive iterates to 2e-5 (measured after: 7.6e-6, 1 ulp of the potentials of ~80). off 6
   // (largest -600, exact before too) as a control.
-  const long N = 100, M = 90;
-  const double eps = 0.01, tau = 5, rho = tau / (tau + eps);
-  const Mat<double> U = random_matrix(N, M, 41);
-  const Vec<double> a = random_weights(N, 42, 0.5, 1.5) / double(N),
-                    b = random_weights(M, 43, 0.5, 1.5) / double(M);
+  const UnderflowProblem P;
+  const long N = P.N;
+  const double eps = P.eps, rho = P.rho;
+  const Mat<double>& U = P.U;
+  const Vec<double>&a = P.a, &b = P.b;
   const Vec<double> log_a = a.array().log().matrix(), log_b = b.array().log().matrix();
   struct Case {
     double off;
@@ -437,11 +446,10 @@ TEST(Sinkhorn, FusedPathMatchesTheNaiveIteratesWhenAColumnSumNearsUnderflow) {
   // count the weights (the sum of the other rows' terms, e^-655, is above 4 N min / epsilon).
   // Bounds as above: 1e-9 in double, 2e-5 in float; off 6 (largest -600, exact before too) as
   // a control.
-  const long N = 100, M = 90;
-  const double eps = 0.01, tau = 5, rho = tau / (tau + eps);
-  const Mat<double> U = random_matrix(N, M, 41);
-  const Vec<double> a = random_weights(N, 42, 0.5, 1.5) / double(N),
-                    b = random_weights(M, 43, 0.5, 1.5) / double(M);
+  const UnderflowProblem P;
+  const double eps = P.eps, rho = P.rho;
+  const Mat<double>& U = P.U;
+  const Vec<double>&a = P.a, &b = P.b;
   struct Case {
     const char* what;
     double off;
