@@ -29,10 +29,11 @@
 
 #include "common/check.h"
 #include "common/rng.h"
+#include "experiments/ot_study/items.h"
 #include "experiments/ot_study/ot_grad.h"
 #include "experiments/ot_study/ot_problem.h"
-#include "experiments/ot_study/items.h"
 #include "experiments/ot_study/study_report.h"
+#include "pipeline/geometry/transform.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
@@ -412,14 +413,16 @@ int run(Experiment& rec, const StudyArgs& a) {
     sp.benchmark = e.benchmark;
     std::fprintf(stderr, "[%zu/%zu] forward %s\n", i + 1, n, sp.name.c_str());
     COTREG_CHECK(e.has_gt, e.source << ": the pair has no ground truth");
-    const PointCloud src = register_learned_voxelise(model, cloud_read(e.source));
-    const PointCloud tgt = register_learned_voxelise(model, cloud_read(e.target));
+    const LocalCloud src_file = cloud_read_local(e.source), tgt_file = cloud_read_local(e.target);
+    const PointCloud src = register_learned_voxelise(model, src_file.cloud);
+    const PointCloud tgt = register_learned_voxelise(model, tgt_file.cloud);
     ag::Tape tape;
     ag::NoGradGuard no_grad(tape);
     CotregForward f = cotreg_forward(tape, model, src.points, tgt.points, sp.name);
     sp.coarse = ot_study_coarse_problem(model, f);
     if (a.solver == "paper") sp.coarse.options = paper_solver(model.config);
-    sp.truth = ot_study_coarse_truth(model, f, e.T);
+    sp.truth =
+        ot_study_coarse_truth(model, f, transform_to_local(e.T, src_file.origin, tgt_file.origin));
     problems.push_back({{"pair", sp.name}, {"benchmark", sp.benchmark}, {"N", sp.coarse.rows()}, {"M", sp.coarse.cols()},
                         {"points", {f.n_src, f.n_tgt}}, {"mu_mean", sp.coarse.mu.mean()}, {"nu_mean", sp.coarse.nu.mean()},
                         {"gt_positive_pairs", (sp.truth.overlap.array() >= sp.truth.pos_overlap).count()},

@@ -3,8 +3,8 @@
 #include <dirent.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -15,6 +15,7 @@
 #include "autograd/tape.h"
 #include "common/check.h"
 #include "nn/checkpoint.h"
+#include "pipeline/geometry/transform.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/metrics/metrics.h"
@@ -218,38 +219,47 @@ EvalPairRecord record_of(const PairEntry& e, int index, const Eigen::Matrix<doub
 }  // namespace
 
 EvalPairRecord eval_table_score(const PairEntry& e, int index,
-                                const Eigen::Matrix<double, 6, 6>* info, const PointCloud& source,
-                                const EvalPairInference& inf, const EvalTableOptions& opts) {
+                                const Eigen::Matrix<double, 6, 6>* info, const LocalCloud& source,
+                                const Eigen::Vector3d& target_origin, const EvalPairInference& inf,
+                                const EvalTableOptions& opts) {
   EvalPairRecord r = record_of(e, index, info);
   r.n_src_points = inf.n_src_points;
   r.n_tgt_points = inf.n_tgt_points;
   r.forward_s = inf.forward_s;
+  const Eigen::Matrix4d T_gt = transform_to_local(e.T, source.origin, target_origin);
+  Eigen::Matrix<double, 6, 6> info_local;
+  if (info) info_local = metrics_3dmatch_info_about(*info, source.origin);
   for (const EvalMethodInference& m : inf.methods) {
     EvalMethodRecord rec = m.record;
     if (e.has_gt && m.coarse_src.rows() > 0) {
-      rec.coarse_precision = metrics_inlier_ratio(m.coarse_src, m.coarse_tgt, e.T, m.coarse_radius);
+      rec.coarse_precision =
+          metrics_inlier_ratio(m.coarse_src, m.coarse_tgt, T_gt, m.coarse_radius);
       const Eigen::Index top = std::min<Eigen::Index>(kCoarseTop, m.coarse_src.rows());
-      rec.coarse_precision_top =
-          metrics_inlier_ratio(m.coarse_src.topRows(top), m.coarse_tgt.topRows(top), e.T, m.coarse_radius);
+      rec.coarse_precision_top = metrics_inlier_ratio(
+          m.coarse_src.topRows(top), m.coarse_tgt.topRows(top), T_gt, m.coarse_radius);
     }
-    if (e.has_gt) {
-      for (EvalCell& cell : rec.cells) {
-        cell.inlier_ratio = metrics_inlier_ratio(m.src.topRows(cell.n), m.tgt.topRows(cell.n), e.T,
+    for (EvalCell& cell : rec.cells) {
+      if (e.has_gt)
+        cell.inlier_ratio = metrics_inlier_ratio(m.src.topRows(cell.n), m.tgt.topRows(cell.n), T_gt,
                                                  opts.ir_threshold);
-        for (EvalEstimate& est : cell.estimates) {
-          if (!est.ok) continue;
-          est.rre_deg = metrics_rre_deg(est.T, e.T);
-          est.rte_m = metrics_rte(est.T, e.T);
-          est.rmse_m = metrics_rmse(source.points, est.T, e.T);
+      for (EvalEstimate& est : cell.estimates) {
+        if (!est.ok) continue;
+        if (e.has_gt) {
+          est.rre_deg = metrics_rre_deg(est.T, T_gt);
+          est.rte_m = metrics_rte(est.T, T_gt);
+          est.rmse_m = metrics_rmse(source.cloud.points, est.T, T_gt);
           if (r.has_info) {
-            est.error2 = metrics_3dmatch_error2(est.T, e.T, *info);
+            est.error2 = metrics_3dmatch_error2(est.T, T_gt, info_local);
             est.success = est.error2 < k3DMatchRecallThreshold2;
           } else {
             est.success = est.rmse_m < opts.rmse_threshold;
           }
         }
+        est.T = transform_from_local(est.T, source.origin, target_origin);  // the files' frame
       }
     }
+    for (Eigen::Matrix4d& T : rec.hypothesis_T)
+      T = transform_from_local(T, source.origin, target_origin);
     r.methods.push_back(std::move(rec));
   }
   return r;
@@ -553,10 +563,10 @@ std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel*
     const auto found = ds.info.find({e.scene, e.target_id, e.source_id});
     const Eigen::Matrix<double, 6, 6>* info = found == ds.info.end() ? nullptr : &found->second;
     try {
-      const PointCloud src = cloud_read(e.source);
-      const PointCloud tgt = cloud_read(e.target);
-      const EvalPairInference inf = eval_table_infer(model, src, tgt, opts);
-      r = eval_table_score(e, index, info, src, inf, opts);
+      const LocalCloud src = cloud_read_local(e.source);
+      const LocalCloud tgt = cloud_read_local(e.target);
+      const EvalPairInference inf = eval_table_infer(model, src.cloud, tgt.cloud, opts);
+      r = eval_table_score(e, index, info, src, tgt.origin, inf, opts);
     } catch (const std::exception& ex) {
       r = record_of(e, index, info);  // it still counts, as a failure (eval_table_summarise)
       r.error = ex.what();

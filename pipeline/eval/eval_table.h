@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/io/cloud_coords.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/model/cotreg.h"
 #include "pipeline/model/rotation_search.h"
@@ -140,9 +141,14 @@ struct EvalPairInference {
 EvalPairInference eval_table_infer(const CotregModel* model, const PointCloud& source,
                                    const PointCloud& target, const EvalTableOptions& opts);
 // The record of `e` from its inference; scores against e.T when e.has_gt. info may be null.
+// The clouds are held about their origins (cloud_read_local; zero unless a file's cloud is far):
+// the inference's points and poses are about them, e.T and info are the files'. Scoring converts
+// those in (transform_to_local, metrics_3dmatch_info_about: the errors of the local frames, as
+// `cotreg eval` reports them) and the record's poses are in the files' frame.
 EvalPairRecord eval_table_score(const PairEntry& e, int index,
-                                const Eigen::Matrix<double, 6, 6>* info, const PointCloud& source,
-                                const EvalPairInference& inf, const EvalTableOptions& opts);
+                                const Eigen::Matrix<double, 6, 6>* info, const LocalCloud& source,
+                                const Eigen::Vector3d& target_origin, const EvalPairInference& inf,
+                                const EvalTableOptions& opts);
 
 nlohmann::json eval_record_to_json(const EvalPairRecord& r);
 EvalPairRecord eval_record_from_json(

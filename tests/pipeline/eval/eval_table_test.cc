@@ -11,14 +11,16 @@
 #include <string>
 
 #include "../test_util.h"
-#include "eval_test_data.h"
-#include "tests/error_message.h"
-#include "tests/file_size_limit.h"
-#include "tests/temp_dir.h"
 #include "common/check.h"
+#include "eval_test_data.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/transform_text.h"
+#include "pipeline/metrics/metrics.h"
+#include "tests/error_message.h"
+#include "tests/file_size_limit.h"
 #include "tests/pipeline/model/tiny_config.h"
+#include "tests/temp_dir.h"
 
 namespace cotreg {
 namespace {
@@ -43,6 +45,8 @@ const CotregModel& small_model() {
   }();
   return model;
 }
+
+const Eigen::Vector3d kNoOrigin = Eigen::Vector3d::Zero();  // a target cloud in its file's frame
 
 EvalTableOptions small_options() {
   EvalTableOptions o;
@@ -401,21 +405,23 @@ TEST(EvalTable, RecordsRoundTripThroughJson) {
 // fragments (source id - target id > 1); every other pair still gets its record.
 TEST(EvalTable, OnlyNonConsecutivePairsWithAnInfoRecordAreOfficial) {
   const EvalPairInference inf;  // no methods: the flags do not depend on them
-  const PointCloud source;
+  const LocalCloud source;
   const Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Identity();
   PairEntry e;
   e.has_gt = true;
   e.target_id = 6;
   e.source_id = 8;
-  EXPECT_TRUE(eval_table_score(e, 0, &info, source, inf, small_options()).official);
+  EXPECT_TRUE(eval_table_score(e, 0, &info, source, kNoOrigin, inf, small_options()).official);
   e.source_id = 7;  // consecutive
-  const EvalPairRecord consecutive = eval_table_score(e, 0, &info, source, inf, small_options());
+  const EvalPairRecord consecutive =
+      eval_table_score(e, 0, &info, source, kNoOrigin, inf, small_options());
   EXPECT_TRUE(consecutive.has_info);
   EXPECT_FALSE(consecutive.official);
   e.source_id = 8;
-  EXPECT_FALSE(eval_table_score(e, 0, nullptr, source, inf, small_options()).official);  // no info record
+  EXPECT_FALSE(eval_table_score(e, 0, nullptr, source, kNoOrigin, inf, small_options())
+                   .official);  // no info record
   e.has_gt = false;
-  EXPECT_FALSE(eval_table_score(e, 0, &info, source, inf, small_options()).official);
+  EXPECT_FALSE(eval_table_score(e, 0, &info, source, kNoOrigin, inf, small_options()).official);
 }
 
 // 100 coarse matches, best first: 40 correct ones (the target superpoint is the source one moved
@@ -448,18 +454,22 @@ TEST(EvalTable, CoarsePrecisionCountsSuperpointsWithinTheRadiusUnderTheGroundTru
   PairEntry e;
   e.has_gt = true;
   e.T = T;
-  PointCloud source;
-  source.points = m.coarse_src;
-  const EvalPairRecord r = eval_table_score(e, 0, nullptr, source, inf, small_options());
+  LocalCloud source;
+  source.cloud.points = m.coarse_src;
+  const EvalPairRecord r = eval_table_score(e, 0, nullptr, source, kNoOrigin, inf, small_options());
   EXPECT_NEAR(r.methods[0].coarse_precision, 0.40, 1e-12);
   EXPECT_NEAR(r.methods[0].coarse_precision_top, correct_top / double(kCoarseTop), 1e-12);
   EXPECT_EQ(r.methods[1].coarse_precision, -1);  // FPFH has no coarse level
   // Without ground truth nothing is computed.
   e.has_gt = false;
-  EXPECT_EQ(eval_table_score(e, 0, nullptr, source, inf, small_options()).methods[0].coarse_precision, -1);
+  EXPECT_EQ(eval_table_score(e, 0, nullptr, source, kNoOrigin, inf, small_options())
+                .methods[0]
+                .coarse_precision,
+            -1);
   // It survives the record's JSON, and a record written before the field existed reads as -1.
   e.has_gt = true;
-  nlohmann::json j = eval_record_to_json(eval_table_score(e, 0, nullptr, source, inf, small_options()));
+  nlohmann::json j =
+      eval_record_to_json(eval_table_score(e, 0, nullptr, source, kNoOrigin, inf, small_options()));
   EXPECT_NEAR(eval_record_from_json(j).methods[0].coarse_precision_top, correct_top / double(kCoarseTop), 1e-15);
   j["methods"][0].erase("coarse_precision");
   j["methods"][0].erase("coarse_precision_top");
@@ -497,9 +507,10 @@ TEST(EvalTable, CellsScoreTheirTopNAndAnInfoRecordMeansTheOfficialRule) {
   e.T = T;
   e.target_id = 0;
   e.source_id = 5;
-  PointCloud source;
-  source.points = m.src;
-  const EvalPairRecord plain = eval_table_score(e, 0, nullptr, source, inf, small_options());
+  LocalCloud source;
+  source.cloud.points = m.src;
+  const EvalPairRecord plain =
+      eval_table_score(e, 0, nullptr, source, kNoOrigin, inf, small_options());
   ASSERT_EQ(plain.methods[0].cells.size(), 2u);
   EXPECT_NEAR(plain.methods[0].cells[0].inlier_ratio, 1.0, 1e-12);
   EXPECT_NEAR(plain.methods[0].cells[1].inlier_ratio, 0.4, 1e-12);
@@ -508,10 +519,129 @@ TEST(EvalTable, CellsScoreTheirTopNAndAnInfoRecordMeansTheOfficialRule) {
   EXPECT_TRUE(by_rmse.success);
   Eigen::Matrix<double, 6, 6> info = Eigen::Matrix<double, 6, 6>::Identity();
   info(1, 1) = 4;
-  const EvalPairRecord official = eval_table_score(e, 0, &info, source, inf, small_options());
+  const EvalPairRecord official =
+      eval_table_score(e, 0, &info, source, kNoOrigin, inf, small_options());
   const EvalEstimate& by_info = official.methods[0].cells[0].estimates[0];
   EXPECT_NEAR(by_info.error2, 0.09, 1e-9);
   EXPECT_FALSE(by_info.success);
+}
+
+// A pair held about origins (far clouds, cloud_read_local) scores as the same pair in its local
+// frames: the ground truth and gt.info of the files' frame are converted in, every figure (IR,
+// RMSE, e^2, success) is that of the local pair, and the recorded poses (the cells' and the
+// rotation search's) are the files'.
+TEST(EvalTable, ScoringAboutOriginsEqualsScoringTheLocalPairAndRecordsTheFilesPoses) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();  // between the local clouds
+  T.topLeftCorner<3, 3>() =
+      Eigen::AngleAxisd(0.4, Eigen::Vector3d(0, 1, 1).normalized()).toRotationMatrix();
+  T.topRightCorner<3, 1>() = Eigen::Vector3d(0.3, -0.1, 0.2);
+  const Eigen::Vector3d o_src(512345.5, 5401234.25, 321), o_tgt(512300.75, 5401200.5, 318);
+  EvalMethodInference m;
+  m.record.method = "cotreg-cot";
+  m.src = test::random_points(50, 11);
+  m.tgt = transform_points(T, m.src);
+  for (int k = 30; k < 50; ++k) m.tgt(k, 0) += 0.5f;
+  Eigen::Matrix4d shift = Eigen::Matrix4d::Identity();  // 0.3 deg and 5 cm off: in the files'
+  shift.topLeftCorner<3, 3>() =                         // frame the turn is a 27 km lever
+      Eigen::AngleAxisd(0.3 * M_PI / 180, Eigen::Vector3d(1, 0, 0)).toRotationMatrix();
+  shift(0, 3) = 0.05;
+  EvalCell c;
+  c.samples = c.n = 50;
+  EvalEstimate est;
+  est.ok = true;
+  est.T = T * shift;
+  c.estimates.push_back(est);
+  m.record.cells.push_back(c);
+  m.record.hypothesis_T = {T, T * shift};
+  EvalPairInference inf;
+  inf.methods.push_back(m);
+  LocalCloud local, far;
+  local.cloud.points = far.cloud.points = m.src;
+  far.origin = o_src;
+  PairEntry e_local, e_far;
+  e_local.has_gt = e_far.has_gt = true;
+  e_local.target_id = e_far.target_id = 0;
+  e_local.source_id = e_far.source_id = 5;
+  e_local.T = T;
+  e_far.T = transform_from_local(T, o_src, o_tgt);
+  const Eigen::MatrixX3d p_local = m.src.cast<double>();
+  const Eigen::MatrixX3d p_far = p_local.rowwise() + o_src.transpose();
+  const Eigen::Matrix<double, 6, 6> info_local = test::threedmatch_info(p_local),
+                                    info_far = test::threedmatch_info(p_far);
+  for (const bool with_info : {false, true}) {
+    SCOPED_TRACE(with_info ? "gt.info" : "RMSE rule");
+    const EvalPairRecord a = eval_table_score(e_local, 0, with_info ? &info_local : nullptr, local,
+                                              kNoOrigin, inf, small_options());
+    const EvalPairRecord b = eval_table_score(e_far, 0, with_info ? &info_far : nullptr, far, o_tgt,
+                                              inf, small_options());
+    const EvalCell& ca = a.methods[0].cells[0];
+    const EvalCell& cb = b.methods[0].cells[0];
+    EXPECT_NEAR(ca.inlier_ratio, 0.6, 1e-12);
+    EXPECT_NEAR(cb.inlier_ratio, 0.6, 1e-12);
+    const EvalEstimate &ea = ca.estimates[0], &eb = cb.estimates[0];
+    EXPECT_GT(ea.rmse_m, 0.05);
+    EXPECT_LT(ea.rmse_m, 0.06);
+    EXPECT_NEAR(eb.rmse_m, ea.rmse_m, 1e-9);
+    EXPECT_NEAR(eb.rre_deg, ea.rre_deg, 1e-9);
+    EXPECT_NEAR(eb.rte_m, ea.rte_m, 1e-9);
+    EXPECT_EQ(eb.success, ea.success);
+    if (with_info) {
+      // e^2 is the mean squared point error to first order; the files' matrix taken with the
+      // files' poses would give the second-order term of the lever instead (~1e3 m^2).
+      EXPECT_NEAR(ea.error2, ea.rmse_m * ea.rmse_m, 0.01 * ea.error2);
+      // The files' matrix holds entries ~ n |o|^2 = 1.5e15 whose conversion cancels ~11 digits.
+      EXPECT_NEAR(eb.error2, ea.error2, 1e-3 * ea.error2);
+    }
+    EXPECT_TRUE(ea.T.isApprox(T * shift, 1e-15));
+    EXPECT_TRUE(eb.T.isApprox(transform_from_local(T * shift, o_src, o_tgt), 1e-15));
+    ASSERT_EQ(b.methods[0].hypothesis_T.size(), 2u);
+    EXPECT_TRUE(b.methods[0].hypothesis_T[1].isApprox(transform_from_local(T * shift, o_src, o_tgt),
+                                                      1e-15));
+  }
+}
+
+// The real LiDAR pair moved to UTM-like coordinates and written in double: the table run reads
+// it about its origins (it was an error record before: float32 would round the file's frame) and
+// registers it as the unmoved pair, with the pose recorded in the files' frame.
+TEST(EvalTable, AFarPairIsEvaluatedAboutItsOrigins) {
+  const test::TempDir dir("eval_table_far");
+  const std::string data = test::data_dir() + "/lidar_hdl32_smallgicp";
+  const Eigen::Vector3d offset(512345.678, 5401234.567, 321.0);
+  make_dirs(dir.file("near"));
+  make_dirs(dir.file("far"));
+  for (const char* name : {"source.ply", "target.ply"}) {
+    copy_file(data + "/" + name, dir.file(std::string("near/") + name));
+    test::write_moved_double_ply(data + "/" + name, dir.file(std::string("far/") + name), offset);
+  }
+  const Eigen::Matrix4d T = transform_text_read(data + "/T_target_source.txt");
+  transform_text_write(dir.file("near/T_target_source.txt"), T);
+  const Eigen::Matrix4d T_far = transform_from_local(T, offset, offset);
+  transform_text_write(dir.file("far/T_target_source.txt"), T_far);
+  EvalTableOptions o = small_options();
+  o.samples = {1000};
+  o.fpfh_options.voxel = 0.3;
+  o.ransac.max_iterations = 20000;
+  const auto near = eval_table_run(dataset_open(dir.file("near")), nullptr, o, {}, {});
+  const auto far = eval_table_run(dataset_open(dir.file("far")), nullptr, o, {}, {});
+  ASSERT_EQ(far.size(), 1u);
+  ASSERT_TRUE(far[0].error.empty()) << far[0].error;
+  ASSERT_TRUE(near[0].error.empty()) << near[0].error;
+  for (const auto* r : {&near[0], &far[0]}) {
+    ASSERT_EQ(r->methods.size(), 1u);  // FPFH
+    const EvalEstimate& est = r->methods[0].cells[0].estimates[0];
+    ASSERT_TRUE(est.ok) << est.status;
+    EXPECT_TRUE(metrics_kitti_success(est.rre_deg, est.rte_m))
+        << est.rre_deg << " deg, " << est.rte_m << " m";
+    EXPECT_TRUE(est.success);  // RMSE < 0.2 m
+  }
+  // The recorded pose takes the source's points where the moved ground truth does.
+  const Eigen::Matrix4d& T_est = far[0].methods[0].cells[0].estimates[0].T;
+  const PointCloud src = cloud_read(data + "/source.ply");
+  const Eigen::Vector3d c = src.points.cast<double>().colwise().mean().transpose() + offset;
+  EXPECT_LT((T_est.topLeftCorner<3, 3>() * c + T_est.topRightCorner<3, 1>() -
+             T_far.topLeftCorner<3, 3>() * c - T_far.topRightCorner<3, 1>())
+                .norm(),
+            0.5);
 }
 
 // Runs a block with another working directory, restored also when an assertion ends the test.
@@ -566,12 +696,13 @@ TEST(EvalTable, RotationSearchRecordsTheChosenHypothesisAndEntersTheResumeIdenti
   const test::TempDir dir("eval_table_rotation");
   const std::string list = make_list_without_gt(dir.path);
   const Dataset ds = dataset_open(list);
-  const PointCloud src = cloud_read(ds.pairs[0].source), tgt = cloud_read(ds.pairs[0].target);
+  const LocalCloud src = cloud_read_local(ds.pairs[0].source),
+                   tgt = cloud_read_local(ds.pairs[0].target);
   EvalTableOptions o = small_options();
   o.rotation_group = RotationGroup::kTetrahedral;
-  const EvalPairInference inf = eval_table_infer(&small_model(), src, tgt, o);
+  const EvalPairInference inf = eval_table_infer(&small_model(), src.cloud, tgt.cloud, o);
   ASSERT_EQ(inf.methods.size(), 3u);
-  const EvalPairRecord r = eval_table_score(ds.pairs[0], 0, nullptr, src, inf, o);
+  const EvalPairRecord r = eval_table_score(ds.pairs[0], 0, nullptr, src, tgt.origin, inf, o);
   for (int k = 0; k < 2; ++k) {
     EXPECT_GE(r.methods[k].hypothesis, 0);
     EXPECT_LT(r.methods[k].hypothesis, 12);
