@@ -23,6 +23,7 @@
 #endif
 
 #include "common/check.h"
+#include "experiments/ablation/ablation_pair.h"
 #include "experiments/ablation/ablation_table.h"
 #include "experiments/ot_study/items.h"
 #include "nn/checkpoint.h"
@@ -46,6 +47,7 @@ struct AblationArgs {
   std::string retrain_note;               // how the pair was trained (goes into the table)
   int samples = 1000;
   int limit = 0;
+  uint64_t seed = 0;  // RANSAC's (--seed)
 };
 
 // "<folder>/<file>" of a model path: stable across absolute / relative spellings.
@@ -57,22 +59,6 @@ std::string model_tag(const std::string& p) {
 std::string short_name(const std::string& p) {
   const auto k = p.find_last_of('/');
   return k == std::string::npos ? p : p.substr(k + 1);
-}
-
-json evaluate_pair(const CotregModel& model, const PairEntry& e, const Dataset& ds, int samples) {
-  LearnedRegisterOptions lo;
-  lo.num_samples = samples;
-  const LocalCloud src = cloud_read_local(e.source), tgt = cloud_read_local(e.target);
-  const RegisterResult reg = register_learned(model, src.cloud, tgt.cloud, lo);
-  PointsF cs, ct;
-  correspondences_points(reg.src.down.points, reg.tgt.down.points, reg.matches.corr, &cs, &ct);
-  const auto it = ds.info.find({e.scene, e.target_id, e.source_id});
-  const PairMetrics m =
-      metrics_evaluate_pair_about(src.origin, tgt.origin, src.cloud.points, reg.T, e.T, cs, ct,
-                                  it == ds.info.end() ? nullptr : &it->second);
-  return {{"ok", reg.ok}, {"status", reg.status}, {"correspondences", cs.rows()}, {"inlier_ratio", m.inlier_ratio},
-          {"has_info", m.has_info}, {"error2", m.error2}, {"rre_deg", m.rre_deg}, {"rte_m", m.rte_m},
-          {"rmse_m", m.rmse_m}, {"success_rr", m.success_rr}, {"seconds", reg.t_total}};
 }
 
 int run(Experiment& rec, const AblationArgs& a) {
@@ -114,7 +100,8 @@ int run(Experiment& rec, const AblationArgs& a) {
                               "->" + short_name(e.target);
       std::fprintf(stderr, "[%s %s] pair %zu/%zu %s\n", s.model_set.c_str(), ablation_switches(s.pe, s.os, s.sm).c_str(), i + 1, n,
                    (short_name(e.source) + " -> " + short_name(e.target)).c_str());
-      json r = experiment_item_or(rec, key, [&] { return evaluate_pair(model, e, ds, a.samples); });
+      json r = experiment_item_or(
+          rec, key, [&] { return ablation_evaluate_pair(model, e, ds, a.samples, a.seed); });
       r["scene"] = e.scene;
       r["target_id"] = e.target_id;
       r["source_id"] = e.source_id;
@@ -175,6 +162,7 @@ int main(int argc, char** argv) {
     a.model = e.args.model_path;
     a.out = e.dir;
     a.limit = e.args.limit;
+    a.seed = e.args.seed;
     return cotreg::run(e, a);
   };
   return cotreg::experiment_main(argc, argv, def);

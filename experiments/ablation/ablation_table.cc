@@ -1,6 +1,7 @@
 #include "experiments/ablation/ablation_table.h"
 
 #include <cstdio>
+#include <limits>
 
 #include "pipeline/metrics/metrics.h"
 
@@ -41,7 +42,11 @@ json ablation_summarise(const std::vector<json>& records) {
   std::vector<ThreeDMatchPairOutcome> o;
   double ir = 0;
   for (const json& r : records) {
-    o.push_back({r["scene"], r["target_id"], r["source_id"], r["has_info"], r["error2"], r["inlier_ratio"]});
+    // No pose is no success (an item from before "ok" was written counts by its e^2).
+    const double error2 =
+        r.value("ok", true) ? r["error2"].get<double>() : std::numeric_limits<double>::infinity();
+    o.push_back(
+        {r["scene"], r["target_id"], r["source_id"], r["has_info"], error2, r["inlier_ratio"]});
     ir += r["inlier_ratio"].get<double>();
   }
   if (o.empty()) return {{"pairs", 0}};

@@ -5,8 +5,8 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -15,6 +15,7 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <set>
 #include <thread>
 #ifdef COTREG_HAVE_OPENMP
 #include <omp.h>
@@ -56,19 +57,27 @@ std::string utc_now() {
 
 std::string items_path(const Experiment& e) { return experiment_path(e, "items.jsonl"); }
 
-// Reads items.jsonl; a torn last line (killed mid-write) is dropped and the file rewritten.
+// Reads items.jsonl; a torn last line (killed mid-write) is dropped and the file rewritten, as is
+// a second line of a key (a copied or concatenated file: counted twice in a table otherwise).
 std::vector<nlohmann::json> items_load(const std::string& path) {
   std::vector<nlohmann::json> items;
   if (!io_is_file(path)) return items;
   const std::string text = io_read_file(path);
   bool dropped = false;
   std::size_t lineno = 0;
+  std::set<std::string> keys;
   for (std::string_view line : io_split_lines(text)) {
     ++lineno;
     if (line.empty()) continue;
     nlohmann::json j = nlohmann::json::parse(line, nullptr, /*allow_exceptions=*/false);
     if (j.is_discarded() || !j.is_object() || !j.contains("key") || !j["key"].is_string()) {
       std::cerr << "experiment: " << path << ":" << lineno << ": unreadable item dropped (interrupted write?)\n";
+      dropped = true;
+      continue;
+    }
+    if (!keys.insert(j["key"].get<std::string>()).second) {
+      std::cerr << "experiment: " << path << ":" << lineno << ": a second item '"
+                << j["key"].get<std::string>() << "' dropped (the first is kept)\n";
       dropped = true;
       continue;
     }
@@ -91,17 +100,28 @@ void mkdirs(const std::string& dir) {
 // Writes run.json; refuses to mix with a previous run of another config (unless --fresh).
 void run_json_write(Experiment& e) {
   const std::string path = experiment_path(e, "run.json");
-  if (io_is_file(path) && !e.args.fresh && !e.items.empty()) {
-    const nlohmann::json prev = nlohmann::json::parse(io_read_file(path), nullptr, false);
+  if (!e.args.fresh && !e.items.empty()) {
+    // Items without a readable config beside them cannot be checked against this one: refused,
+    // not relabelled with it.
+    const nlohmann::json prev = io_is_file(path)
+                                    ? nlohmann::json::parse(io_read_file(path), nullptr, false)
+                                    : nlohmann::json();
+    if (prev.is_discarded() || !prev.is_object() || !prev.contains("config"))
+      throw Error(
+          "experiment: " + e.dir + " holds " + std::to_string(e.items.size()) + " items but " +
+          path +
+          (io_is_file(path) ? (prev.is_discarded() ? " is not valid JSON" : " records no config")
+                            : " is missing") +
+          ": which config computed them cannot be checked; pass --fresh to start over or --out to "
+          "write elsewhere");
     // A run.json from before session 34 has no model digest or data folder: those cannot be
     // checked (said once), the rest must match. `make experiments` resumes the committed folders.
     nlohmann::json mine = e.config;
-    if (!prev.is_discarded() && prev.contains("config"))
-      for (const char* key : {"model_fnv1a", "data"})
-        if (!prev["config"].contains(key) && mine.erase(key) > 0)
-          std::cerr << e.name << ": " << path << " does not record the " << key
-                    << " its items were computed from; resuming on the rest of its config\n";
-    if (!prev.is_discarded() && prev.contains("config") && prev["config"] != mine)
+    for (const char* key : {"model_fnv1a", "data"})
+      if (!prev["config"].contains(key) && mine.erase(key) > 0)
+        std::cerr << e.name << ": " << path << " does not record the " << key
+                  << " its items were computed from; resuming on the rest of its config\n";
+    if (prev["config"] != mine)
       throw Error("experiment: " + e.dir + " holds " + std::to_string(e.items.size()) +
                   " items of a run with another config (" + prev["config"].dump() +
                   "); pass --fresh to start over or --out to write elsewhere");
@@ -187,10 +207,30 @@ bool experiment_done(const Experiment& e, const std::string& key) {
   return std::any_of(e.items.begin(), e.items.end(), [&](const nlohmann::json& j) { return j["key"] == key; });
 }
 
-const nlohmann::json& experiment_item(const Experiment& e, const std::string& key) {
+namespace {
+void mark_used(Experiment& e, const std::string& key) {
+  if (std::find(e.used.begin(), e.used.end(), key) == e.used.end()) e.used.push_back(key);
+}
+}  // namespace
+
+const nlohmann::json& experiment_item(Experiment& e, const std::string& key) {
   for (const auto& j : e.items)
-    if (j["key"] == key) return j;
+    if (j["key"] == key) {
+      mark_used(e, key);
+      return j;
+    }
   throw Error("experiment " + e.name + ": no finished item '" + key + "'");
+}
+
+std::vector<nlohmann::json> experiment_run_items(const Experiment& e) {
+  std::vector<nlohmann::json> out;
+  for (const std::string& key : e.used)
+    for (const auto& j : e.items)
+      if (j["key"] == key) {
+        out.push_back(j);
+        break;
+      }
+  return out;
 }
 
 void experiment_append(Experiment& e, const std::string& key, nlohmann::json item) {
@@ -213,6 +253,7 @@ void experiment_append(Experiment& e, const std::string& key, nlohmann::json ite
   // A torn line is dropped when the run resumes (items_load).
   COTREG_CHECK(why == 0, "experiment: cannot append item '" << key << "' to " << path << " (" << std::strerror(why) << ")");
   e.items.push_back(std::move(item));
+  mark_used(e, key);
 }
 
 void experiment_progress(const Experiment& e, const std::string& label) {
@@ -230,11 +271,22 @@ void experiment_write_results(const Experiment& e, const std::string& markdown, 
   std::string md = "<!-- written by experiments/" + e.name + " ; regenerate with the command below -->\n\n" + markdown;
   md += "\n---\nCommand: `" + experiment_command_line(e) + "`  \nCommit: `" + commit + (experiment_git_dirty() ? " (dirty)" : "") +
         "`, date " + utc_now() + ", seed " + std::to_string(e.args.seed) + ". Machine and config: `run.json`; per-item results: `items.jsonl`.\n";
-  if (e.resumed > 0)
-    md += "This invocation resumed " + std::to_string(e.resumed) + " of " + std::to_string(e.items.size()) +
+  const std::vector<nlohmann::json> items = experiment_run_items(e);
+  int resumed = 0;  // of this run's items, those loaded from items.jsonl
+  for (int k = 0; k < e.resumed; ++k)
+    resumed += std::find(e.used.begin(), e.used.end(), e.items[k]["key"].get<std::string>()) !=
+               e.used.end();
+  if (resumed > 0)
+    md += "This invocation resumed " + std::to_string(resumed) + " of " +
+          std::to_string(items.size()) +
           " items from `items.jsonl` (computed by earlier invocations of the same config).\n";
+  if (items.size() < e.items.size())
+    md += "`items.jsonl` also holds " + std::to_string(e.items.size() - items.size()) +
+          " items this invocation did not ask for (another --limit, or pairs no longer in the "
+          "data): kept for a "
+          "later run, in no table here.\n";
   io_write_file_atomic(experiment_path(e, "results.md"), md);
-  const nlohmann::json all = {{"experiment", e.name}, {"summary", summary}, {"items", e.items}};
+  const nlohmann::json all = {{"experiment", e.name}, {"summary", summary}, {"items", items}};
   io_write_file_atomic(experiment_path(e, "results.json"), all.dump(1) + "\n");
 }
 
@@ -372,28 +424,36 @@ nlohmann::json experiment_pair_json(const PairReport& r) {
           {"t_total_s", g.t_total}};
 }
 
-void experiment_register_pairs(Experiment& e, const std::vector<ExperimentPair>& pairs, const std::vector<Method>& methods,
-                               const std::function<bool(double, double)>& success) {
+std::vector<nlohmann::json> experiment_register_pairs(
+    Experiment& e, const std::vector<ExperimentPair>& pairs, const std::vector<Method>& methods,
+    const std::function<bool(double, double)>& success) {
   e.total = static_cast<int>(pairs.size() * methods.size());
+  std::vector<nlohmann::json> out;
   for (const ExperimentPair& p : pairs) {
     bool loaded = false;
     PointCloud src, tgt;
     for (const Method& m : methods) {
       const std::string key = m.name + "|" + p.key;
-      if (experiment_done(e, key)) continue;
+      if (experiment_done(e, key)) {
+        out.push_back(experiment_item(e, key));
+        continue;
+      }
       experiment_progress(e, key);
       if (!loaded) p.load(&src, &tgt), loaded = true;
       const PairReport r = experiment_register(m, src, tgt, p.T);
       nlohmann::json j = experiment_pair_json(r);
       j["method"] = m.name;
       j["pair"] = p.key;
-      j["success"] = success(r.metrics.rre_deg, r.metrics.rte_m);
+      // No pose is a failure, however close the identity left in T is (as cotreg eval has it).
+      j["success"] = r.ok && success(r.metrics.rre_deg, r.metrics.rte_m);
       for (const auto& [k, v] : p.info.items()) j[k] = v;
       experiment_append(e, key, j);
+      out.push_back(e.items.back());
     }
   }
   experiment_progress(e, "done");
   std::cerr << "\n";
+  return out;
 }
 
 std::vector<RecallRow> experiment_recall(const std::vector<nlohmann::json>& items, const std::string& group, bool also_all) {

@@ -67,6 +67,9 @@ struct Experiment {
   std::vector<std::string> argv;
   // Finished items in file order: {"key": ..., ...}; loaded from items.jsonl at start.
   std::vector<nlohmann::json> items;
+  // The keys this invocation appended or took (experiment_item, experiment_register_pairs), in
+  // that order: its tables and results.json are made of these (experiment_run_items).
+  std::vector<std::string> used;
   int resumed = 0;         // items already finished when this invocation started
   int total = 0;           // set by the experiment for the progress line (0 = unknown)
   double started_s = 0;
@@ -91,8 +94,11 @@ int experiment_main(int argc, char** argv, const ExperimentDef& def);
 
 // ---- items (resume)
 bool experiment_done(const Experiment& e, const std::string& key);
-// The finished item with `key` (throws cotreg::Error if there is none).
-const nlohmann::json& experiment_item(const Experiment& e, const std::string& key);
+// The finished item with `key` (throws cotreg::Error if there is none); marks it used.
+const nlohmann::json& experiment_item(Experiment& e, const std::string& key);
+// The items of this invocation (e.used, in order): items.jsonl may hold more (another --limit, a
+// pair no longer in the data folder), kept for a later run but in no table of this one.
+std::vector<nlohmann::json> experiment_run_items(const Experiment& e);
 // Appends {"key": key, ...item} to items.jsonl (one write + fsync) and to e.items.
 void experiment_append(Experiment& e, const std::string& key, nlohmann::json item);
 // Progress line on stderr: "[====>   ] done/total key (elapsed, ETA)".
@@ -100,7 +106,7 @@ void experiment_progress(const Experiment& e, const std::string& label);
 
 // ---- outputs
 // Writes results.md (with a header naming the command, commit and date, then `markdown`) and
-// results.json ({"summary": summary, "items": e.items}) atomically.
+// results.json ({"summary": summary, "items": experiment_run_items(e)}) atomically.
 void experiment_write_results(const Experiment& e, const std::string& markdown, const nlohmann::json& summary);
 std::string experiment_path(const Experiment& e, const std::string& file);  // dir/file
 
@@ -152,10 +158,12 @@ struct ExperimentPair {
   nlohmann::json info = nlohmann::json::object();
 };
 // Registers every unfinished (pair, method) with a progress line, appending one item each:
-// experiment_pair_json + {"method", "pair", "success": success(rre_deg, rte_m)} + info.
-// Sets e.total.
-void experiment_register_pairs(Experiment& e, const std::vector<ExperimentPair>& pairs, const std::vector<Method>& methods,
-                               const std::function<bool(double rre_deg, double rte_m)>& success);
+// experiment_pair_json + {"method", "pair", "success": ok && success(rre_deg, rte_m)} + info
+// (no pose is no success). Sets e.total. Returns the items of every (pair, method), resumed or
+// new, in (pair, method) order: the table's items.
+std::vector<nlohmann::json> experiment_register_pairs(
+    Experiment& e, const std::vector<ExperimentPair>& pairs, const std::vector<Method>& methods,
+    const std::function<bool(double rre_deg, double rte_m)>& success);
 
 // Registration recall over items grouped by (items[group], items["method"]): successes / pairs,
 // mean RRE (deg) / RTE (m) over the successes (NaN if none), mean time.

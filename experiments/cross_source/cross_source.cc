@@ -91,8 +91,9 @@ int main(int argc, char** argv) {
       x.info = {{"set", p.set}, {"overlap_3p75cm", p.overlap}};
       todo.push_back(std::move(x));
     }
-    experiment_register_pairs(e, todo, methods, [&](double rre, double rte) { return csr_success(rre, rte, th); });
-    const std::vector<RecallRow> recall = experiment_recall(e.items, "set", true);
+    const std::vector<nlohmann::json> items = experiment_register_pairs(
+        e, todo, methods, [&](double rre, double rte) { return csr_success(rre, rte, th); });
+    const std::vector<RecallRow> recall = experiment_recall(items, "set", true);
     std::vector<std::vector<std::string>> rows = {
         {"FCGF (paper)", "RANSAC", "7.47", "0.21", "49.6", "3DCSR"}, {"D3Feat (paper)", "RANSAC", "6.41", "0.26", "52.0", "3DCSR"},
         {"SpinNet (paper)", "RANSAC", "6.56", "0.24", "53.5", "3DCSR"}, {"Predator (paper)", "RANSAC", "6.26", "0.27", "54.6", "3DCSR"},
@@ -145,7 +146,7 @@ int main(int argc, char** argv) {
       md += "\n";
     }
     std::vector<std::vector<std::string>> per;
-    for (const auto& j : e.items)
+    for (const auto& j : items)
       per.push_back({j["pair"].get<std::string>(), j["method"].get<std::string>(), fmt(j["overlap_3p75cm"].get<double>(), 3),
                      fmt(j["rre_deg"].get<double>(), 2), fmt(j["rte_m"].get<double>(), 3), j["success"].get<bool>() ? "yes" : "no",
                      fmt(j["t_total_s"].get<double>(), 2)});

@@ -28,13 +28,9 @@ int run_main(int argc, char** argv) {
   }
   const EvalExperimentRun run = eval_experiment_run(args, opts, io_command_line(argc, argv));
   const EstimatorFigures f = estimators_figures(run.opts, run.meta, run.groups);
-  if (f.any) {
-    if (!f.rr.series.empty()) plot_write_png(f.rr, run.args.out + "/rr_by_estimator.png");
-    plot_write_png(f.time, run.args.out + "/time_by_estimator.png");
-  }
+  const std::string figures = estimators_write_figures(f, run.args.out);
   return eval_experiment_report(
-      run, "Experiment `estimators`: RANSAC-50k vs weighted SVD (paper Table 2)",
-      "![RR by estimator](rr_by_estimator.png)\n![time by estimator](time_by_estimator.png)\n",
+      run, "Experiment `estimators`: RANSAC-50k vs weighted SVD (paper Table 2)", figures,
       kEvalTable2);
 }
 

@@ -1,6 +1,7 @@
 #include "experiments/estimators/estimators_figures.h"
 
 #include <algorithm>
+#include <cstdio>
 
 namespace cotreg {
 
@@ -90,6 +91,23 @@ EstimatorFigures estimators_figures(const EvalTableOptions& o, const EvalTableMe
   }
   tm.series = {model, pose};
   return f;
+}
+
+std::string estimators_write_figures(const EstimatorFigures& f, const std::string& out_dir) {
+  std::string links;
+  auto figure = [&](bool drawn, const PlotSpec& plot, const std::string& png,
+                    const std::string& alt) {
+    const std::string path = out_dir + "/" + png;
+    if (!drawn) {
+      std::remove(path.c_str());
+      return;
+    }
+    plot_write_png(plot, path);
+    links += "![" + alt + "](" + png + ")\n";
+  };
+  figure(f.any && !f.rr.series.empty(), f.rr, "rr_by_estimator.png", "RR by estimator");
+  figure(f.any, f.time, "time_by_estimator.png", "time by estimator");
+  return links;
 }
 
 }  // namespace cotreg

@@ -33,4 +33,9 @@ struct EstimatorFigures {
 EstimatorFigures estimators_figures(const EvalTableOptions& o, const EvalTableMeta& meta,
                                     const std::vector<EvalGroupSummary>& groups);
 
+// Writes rr_by_estimator.png and time_by_estimator.png into out_dir and returns their Markdown
+// links. A figure the run cannot draw (nothing at all, or no RR without ground truth) is neither
+// linked nor left from an earlier run into the folder, where it would stand for this one.
+std::string estimators_write_figures(const EstimatorFigures& f, const std::string& out_dir);
+
 }  // namespace cotreg

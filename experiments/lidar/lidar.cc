@@ -103,10 +103,12 @@ int main(int argc, char** argv) {
                 {"gt_rotation_deg", metrics_rre_deg(p.T, Eigen::Matrix4d::Identity())}};
       todo.push_back(std::move(x));
     }
-    experiment_register_pairs(e, todo, methods, [](double rre, double rte) { return rre < kRreMaxDeg && rte < kRteMaxM; });
+    const std::vector<nlohmann::json> items = experiment_register_pairs(
+        e, todo, methods,
+        [](double rre, double rte) { return rre < kRreMaxDeg && rte < kRteMaxM; });
 
-    // ---- summary from the items (resumed ones included), plus what no registration at all gives
-    std::vector<nlohmann::json> with_identity = e.items;
+    // ---- summary from this run's items (resumed ones included), plus what no registration gives
+    std::vector<nlohmann::json> with_identity = items;
     for (const LidarPair& p : pairs) {
       const double rre = metrics_rre_deg(p.T, Eigen::Matrix4d::Identity()), rte = p.T.block<3, 1>(0, 3).norm();
       with_identity.push_back({{"set", p.set}, {"method", "identity (no registration)"}, {"rre_deg", rre}, {"rte_m", rte},
@@ -137,7 +139,7 @@ int main(int argc, char** argv) {
           "which makes the pairs a real, if still easy, test. A handful of pairs: a smoke test of the protocol and the pipeline, not an "
           "accuracy comparison. Reference-GT pairs are only good to a few cm.\n";
     std::vector<std::vector<std::string>> per;
-    for (const auto& j : e.items)
+    for (const auto& j : items)
       per.push_back({j["pair"].get<std::string>(), j["method"].get<std::string>(), fmt(j["gt_motion_m"].get<double>(), 3),
                      fmt(j["gt_rotation_deg"].get<double>(), 1), fmt(j["rre_deg"].get<double>(), 3), fmt(100 * j["rte_m"].get<double>(), 1),
                      j["success"].get<bool>() ? "yes" : "no", std::to_string(j["n_src_down"].get<int>()) + " / " + std::to_string(j["n_tgt_down"].get<int>()),
@@ -162,7 +164,7 @@ int main(int argc, char** argv) {
     ps.ylabel = "RRE (deg)";
     ps.log_x = ps.log_y = true;
     std::map<std::string, int> idx;
-    for (const auto& j : e.items) {
+    for (const auto& j : items) {
       const std::string m = j["method"];
       if (!idx.count(m)) {
         idx[m] = static_cast<int>(ps.series.size());

@@ -544,7 +544,10 @@ std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel*
     const PairEntry& e = ds.pairs[i];
     const int index = static_cast<int>(i);
     const auto it = done.find(index);
-    if (it != done.end() && it->second.source == e.source && it->second.target == e.target) {
+    // A pair that failed is tried again: the error may have been transient or its input fixed
+    // since (the new record, appended, is the one a later resume reads).
+    if (it != done.end() && it->second.source == e.source && it->second.target == e.target &&
+        it->second.error.empty()) {
       out.push_back(it->second);
       continue;
     }

@@ -172,7 +172,8 @@ std::string eval_find_shipped_model();
 
 // Runs every pair of ds (reading each pair's clouds; a failing pair becomes a record with
 // `error`). With a jsonl: line 1 is {"config": config}; resuming requires the same config (else
-// cotreg::Error naming the file); records already there are kept, a torn last line is dropped.
+// cotreg::Error naming the file); records already there are kept (a failed pair is tried again),
+// a torn last line is dropped.
 // Returns the records in dataset order.
 std::vector<EvalPairRecord> eval_table_run(const Dataset& ds, const CotregModel* model,
                                            const EvalTableOptions& opts,

@@ -1,3 +1,3 @@
 cotreg_add_tests(experiment_ablation_tests
-  SOURCES ablation_table_test.cc
-  LIBS cotreg_exp_ablation)
+  SOURCES ablation_table_test.cc ablation_pair_test.cc
+  LIBS cotreg_exp_ablation cotreg_exp_ablation_pair)

@@ -102,6 +102,11 @@ TEST(AblationTable, SummaryIsTheOfficialPerSceneRecallWithTheMeanIrOverPairs) {
   EXPECT_NEAR(s["fmr"].get<double>(), 0.25, 1e-12);
   EXPECT_NEAR(s["ir"].get<double>(), (0.20 + 0.01 + 0.06 + 0.02 + 0.05) / 5, 1e-12);
   EXPECT_EQ(ablation_summarise({}), json({{"pairs", 0}}));
+  // A registration with no pose fails whatever e^2 the identity left in T scored.
+  std::vector<json> no_pose = recs;
+  no_pose[0]["ok"] = false;
+  EXPECT_NEAR(ablation_summarise(no_pose)["rr"].get<double>(), 0.5, 1e-12);  // mean(0/2, 1/1)
+  EXPECT_EQ(ablation_summarise(no_pose)["rr_succeeded"].get<int>(), 1);
 }
 
 json summary(double rr, double fmr, double ir, int pairs) { return {{"pairs", pairs}, {"rr", rr}, {"fmr", fmr}, {"ir", ir}}; }

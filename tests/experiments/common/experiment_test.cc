@@ -27,16 +27,22 @@ namespace fs = std::filesystem;
 
 using test::TempDir;
 
-// Runs a toy experiment over items a, b, c; `computed` counts the items it actually computes.
-int run_toy(const std::string& out, int* computed, const std::string& setting, std::vector<std::string> extra = {},
-            const std::string& data = COTREG_DATA_DIR, const std::string& seed = "7") {
+// Runs a toy experiment over items `keys` (a, b, c), summing their values as its table;
+// `computed` counts the items it actually computes. The keys are not in the config: as the pairs
+// of a data folder, they may change between runs.
+int run_toy(const std::string& out, int* computed, const std::string& setting,
+            std::vector<std::string> extra = {}, const std::string& data = COTREG_DATA_DIR,
+            const std::string& seed = "7", const std::vector<std::string>& keys = {"a", "b", "c"}) {
   ExperimentDef def;
   def.name = "toy";
   def.config = [&] { return nlohmann::json{{"setting", setting}}; };
   def.run = [&](Experiment& e) {
-    e.total = 3;
-    for (const std::string key : {"a", "b", "c"}) {
-      if (experiment_done(e, key)) continue;
+    e.total = static_cast<int>(keys.size());
+    for (const std::string& key : keys) {
+      if (experiment_done(e, key)) {
+        experiment_item(e, key);
+        continue;
+      }
       experiment_progress(e, key);
       ++*computed;
       experiment_append(e, key, {{"value", static_cast<int>(key[0])}});
@@ -46,7 +52,7 @@ int run_toy(const std::string& out, int* computed, const std::string& setting, s
         std::string::npos)
       ADD_FAILURE() << e.dir << " is not locked while the experiment runs";
     int sum = 0;
-    for (const auto& j : e.items) sum += j["value"].get<int>();
+    for (const auto& j : experiment_run_items(e)) sum += j["value"].get<int>();
     experiment_write_results(e, md_table({"sum"}, {{std::to_string(sum)}}), {{"sum", sum}});
     return 0;
   };
@@ -108,6 +114,62 @@ TEST(Experiment, ResumesWithoutRedoingFinishedItems) {
   EXPECT_EQ(run_toy(d.path, &computed, "x", {"--fresh"}), kExitError);
   EXPECT_EQ(computed, 0);
   EXPECT_TRUE(io_is_file(items));  // --fresh did not get to drop the items
+}
+
+// The tables are made of the items this run asked for: a key no longer asked for (a pair gone
+// from the data folder) stays in items.jsonl for a later run but leaves the table, and a second
+// line of a key (a copied file) is dropped rather than counted twice.
+TEST(Experiment, TablesHoldThisRunsItemsOnceEach) {
+  TempDir d("experiment_run_items");
+  int computed = 0;
+  ASSERT_EQ(run_toy(d.path, &computed, "x"), 0);
+  computed = 0;
+  ASSERT_EQ(run_toy(d.path, &computed, "x", {}, COTREG_DATA_DIR, "7", {"a", "c"}), 0);
+  EXPECT_EQ(computed, 0);
+  nlohmann::json res = nlohmann::json::parse(io_read_file(d.path + "/results.json"));
+  EXPECT_EQ(res["summary"]["sum"], 'a' + 'c');
+  ASSERT_EQ(res["items"].size(), 2u);
+  EXPECT_EQ(res["items"][1]["key"], "c");
+  const std::string md = io_read_file(d.path + "/results.md");
+  EXPECT_NE(md.find("resumed 2 of 2 items"), std::string::npos) << md;
+  EXPECT_NE(md.find("also holds 1 items this invocation did not ask for"), std::string::npos) << md;
+  const std::string items = d.path + "/items.jsonl";
+  const std::string text = io_read_file(items);
+  io_write_file_atomic(items, text + text.substr(0, text.find('\n') + 1));  // "a" twice
+  ASSERT_EQ(run_toy(d.path, &computed, "x"), 0);
+  EXPECT_EQ(computed, 0);
+  res = nlohmann::json::parse(io_read_file(d.path + "/results.json"));
+  EXPECT_EQ(res["summary"]["sum"], 'a' + 'b' + 'c');
+  EXPECT_EQ(res["items"].size(), 3u);
+  EXPECT_EQ(io_read_file(items), text);  // the second line is gone from the file too
+}
+
+// Items whose run.json cannot say which config computed them (torn, no "config", missing) are
+// refused rather than relabelled with this run's config; --fresh starts over.
+TEST(Experiment, ItemsBesideAnUnreadableRunJsonAreRefused) {
+  TempDir d("experiment_bad_run_json");
+  int computed = 0;
+  ASSERT_EQ(run_toy(d.path, &computed, "x"), 0);
+  const std::string run = d.path + "/run.json";
+  const std::string good = io_read_file(run);
+  for (const std::string& bad :
+       {good.substr(0, 40), std::string("{\"experiment\": \"toy\"}"), std::string()}) {
+    if (bad.empty())
+      fs::remove(run);
+    else
+      io_write_file_atomic(run, bad);
+    computed = 0;
+    std::string err;
+    {
+      testing::internal::CaptureStderr();
+      EXPECT_EQ(run_toy(d.path, &computed, "y"), kExitError) << bad;
+      err = testing::internal::GetCapturedStderr();
+    }
+    EXPECT_EQ(computed, 0);
+    EXPECT_NE(err.find("which config computed them cannot be checked"), std::string::npos) << err;
+  }
+  EXPECT_EQ(run_toy(d.path, &computed, "y", {"--fresh"}), 0);
+  EXPECT_EQ(computed, 3);
 }
 
 TEST(Experiment, RefusesToMixItemsOfAnotherConfigUnlessFresh) {
@@ -318,6 +380,27 @@ TEST(Experiment, RegistersPairsAndUndoesAMethodsScale) {
   const nlohmann::json c = experiment_item(strict, "plain|6-0");
   EXPECT_TRUE(c["ok"].get<bool>());
   EXPECT_FALSE(c["success"].get<bool>());
+  // ... and no pose is no success, however close the identity left in T is to the truth.
+  TempDir d3("experiment_no_pose");
+  Experiment none = experiment_in(d3, "none");
+  ExperimentPair tiny{"tiny",
+                      [&](PointCloud* s, PointCloud* t) {
+                        s->points = src.points.topRows(3);
+                        *t = *s;
+                      },
+                      Eigen::Matrix4d::Identity(),
+                      {}};
+  const std::vector<nlohmann::json> got =
+      experiment_register_pairs(none, {tiny}, {plain}, [](double, double) { return true; });
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_FALSE(got[0]["ok"].get<bool>()) << got[0].dump();
+  EXPECT_FALSE(got[0]["success"].get<bool>());
+  // The returned items are this call's, resumed or new, in (pair, method) order.
+  const std::vector<nlohmann::json> both =
+      experiment_register_pairs(e, {pair}, {doubled, plain}, ok);
+  ASSERT_EQ(both.size(), 2u);
+  EXPECT_EQ(both[0]["key"], "doubled|6-0");
+  EXPECT_EQ(both[1]["key"], "plain|6-0");
 }
 
 TEST(Experiment, FormattingHelpers) {

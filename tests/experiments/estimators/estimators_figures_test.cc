@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include "pipeline/io/file_util.h"
+#include "tests/temp_dir.h"
+
 namespace cotreg {
 namespace {
 
@@ -95,6 +98,29 @@ TEST(EstimatorsFigures, OnlySettingsTheRunHasBecomeCategories) {
   EXPECT_FALSE(estimators_figures(f.o, f.meta, f.groups).any);
   EXPECT_EQ(estimators_short_label("cotreg-cot-pm"), "COT-PM");
   EXPECT_EQ(estimators_short_label("cotreg-mnn"), "MNN");
+}
+
+// A run without ground truth has no RR figure: an earlier run's in the same folder is removed, and
+// only the figures drawn are linked.
+TEST(EstimatorsFigures, AFigureTheRunCannotDrawIsNeitherLinkedNorLeftFromAnEarlierRun) {
+  const test::TempDir dir("estimators_figures");
+  Fixture x;
+  const EstimatorFigures with_gt = estimators_figures(x.o, x.meta, x.groups);
+  ASSERT_FALSE(with_gt.rr.series.empty());
+  const std::string both = estimators_write_figures(with_gt, dir.path);
+  EXPECT_NE(both.find("(rr_by_estimator.png)"), std::string::npos);
+  EXPECT_NE(both.find("(time_by_estimator.png)"), std::string::npos);
+  EXPECT_TRUE(io_is_file(dir.file("rr_by_estimator.png")));
+  for (EvalGroupSummary& g : x.groups) g.with_gt = 0;
+  const EstimatorFigures without = estimators_figures(x.o, x.meta, x.groups);
+  ASSERT_TRUE(without.rr.series.empty());
+  const std::string time_only = estimators_write_figures(without, dir.path);
+  EXPECT_EQ(time_only.find("rr_by_estimator"), std::string::npos) << time_only;
+  EXPECT_NE(time_only.find("(time_by_estimator.png)"), std::string::npos);
+  EXPECT_FALSE(io_is_file(dir.file("rr_by_estimator.png")));
+  EXPECT_TRUE(io_is_file(dir.file("time_by_estimator.png")));
+  EXPECT_EQ(estimators_write_figures(EstimatorFigures{}, dir.path), "");  // nothing to draw
+  EXPECT_FALSE(io_is_file(dir.file("time_by_estimator.png")));
 }
 
 }  // namespace

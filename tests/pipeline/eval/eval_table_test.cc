@@ -314,7 +314,7 @@ TEST(EvalTable, ARecordThatCannotBeWrittenStopsTheRunAndIsRedoneOnResume) {
 // A pair whose cloud cannot be read is recorded with its error and the others go on; the error
 // record is kept by a resume (not recomputed); a pair with ground truth but no gt.info is scored
 // by the RMSE rule; a broken line inside pairs.jsonl (not the torn last one) is refused by name.
-TEST(EvalTable, AFailingPairIsRecordedTheOthersGoOnAndAResumeKeepsIt) {
+TEST(EvalTable, AFailingPairIsRecordedTheOthersGoOnAndAResumeTriesItAgain) {
   const test::TempDir dir("eval_error");
   const std::string list = make_list_without_gt(dir.path);
   const std::string T = " 9.5587095700e-01 -1.5354692800e-01 2.5032178900e-01 4.3146530400e-01 1.7460698200e-01"
@@ -342,13 +342,24 @@ TEST(EvalTable, AFailingPairIsRecordedTheOthersGoOnAndAResumeKeepsIt) {
 
   computed = 0;
   const auto again = eval_table_run(ds, nullptr, o, {{"test", 3}}, run);
-  EXPECT_EQ(computed, 0);  // the error record counts as finished
+  EXPECT_EQ(computed, 1);  // the failed pair is tried again, the finished one resumed
   ASSERT_EQ(again.size(), 2u);
   EXPECT_EQ(again[0].error, first[0].error);
+  EXPECT_EQ(eval_record_to_json(again[1]), eval_record_to_json(first[1]));
+  // Its input restored, the resume computes it (the last record of an index is the one read).
+  copy_file(dir.file("cloud_bin_6.ply"), dir.file("missing.ply"));
+  computed = 0;
+  const auto fixed = eval_table_run(ds, nullptr, o, {{"test", 3}}, run);
+  EXPECT_EQ(computed, 1);
+  ASSERT_TRUE(fixed[0].error.empty()) << fixed[0].error;
+  EXPECT_TRUE(fixed[0].methods[0].cells[0].estimates[0].success);
+  computed = 0;
+  EXPECT_TRUE(eval_table_run(ds, nullptr, o, {{"test", 3}}, run)[0].error.empty());
+  EXPECT_EQ(computed, 0);
 
   const std::string text = io_read_file(run.jsonl);
   const auto lines = io_split_lines(text);
-  ASSERT_EQ(lines.size(), 3u);
+  ASSERT_EQ(lines.size(), 5u);  // config, error, pair 1, error again, pair 0
   io_write_file_atomic(run.jsonl, std::string(lines[0]) + "\n{broken\n" + std::string(lines[2]) + "\n");
   const std::string msg = test::error_message([&] {
     eval_table_run(ds, nullptr, o, {{"test", 3}}, run);
