@@ -31,7 +31,11 @@ void RegisterCli::add_to(CLI::App* app) {
                   "'{\"coarse_ot\": {\"eps\": 0.01, \"n_inner\": 1000, \"inner_tol\": 1e-6}}' (keys of coarse_ot / fine_ot: "
                   "eps, tau, n_inner, n_outer, xi1, xi2, inner_tol; docs/cli.md)"));
   learned_only.push_back(app->add_option("--samples", num_samples, "learned path: keep the n most confident correspondences (0 = all)")->capture_default_str());
-  learned_only.push_back(app->add_option("--corr-distance", corr_distance, "learned path: RANSAC inlier distance in metres")->capture_default_str());
+  corr_distance_option =
+      app->add_option("--corr-distance", corr_distance,
+                      "learned path: RANSAC inlier distance in metres (eval --table: every row's, "
+                      "the FPFH rows' too; the FPFH path elsewhere uses 1.5 x --voxel)")
+          ->capture_default_str();
   learned_only.push_back(
       app->add_option("--data-voxel", data_voxel,
                       "learned path: the voxel (m) of the data that the model's first voxel should "
@@ -102,6 +106,12 @@ void RegisterCli::finalize() {
     for (const CLI::Option* o : learned_only)
       COTREG_CHECK(o->count() == 0, o->get_name() << " is a learned-path option: it needs --model FILE "
                                                    "(the FPFH path has no use for it)");
+  COTREG_CHECK(
+      features == "cotreg" || corr_distance_for_fpfh || !corr_distance_option ||
+          corr_distance_option->count() == 0,
+      "--corr-distance is a learned-path option: it needs --model FILE (the FPFH path's RANSAC "
+      "inlier distance is 1.5 x --voxel; only eval --table runs every row, FPFH's too, at "
+      "--corr-distance)");
   if (features != "cotreg" && rotation_search.empty()) rotation_search = "none";
   COTREG_CHECK(opts.estimator != Estimator::kLgr || features == "cotreg",
                "--estimator lgr needs the learned path (--model FILE): FPFH matches have no patch groups");

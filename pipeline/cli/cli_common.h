@@ -43,6 +43,10 @@ struct RegisterCli {
   std::string ot_override;  // --ot-override JSON: the loaded model's coarse_ot / fine_ot changed at inference
   int num_samples = 0;           // --samples: top-n correspondences by confidence, 0 = all
   double corr_distance = 0.05;   // --corr-distance: RANSAC inlier distance on learned matches (peers: 5 cm)
+  // eval --table sets this before finalize(): its RANSAC runs at --corr-distance on every row,
+  // the FPFH rows' too, so the flag is accepted without --model (elsewhere the FPFH path's RANSAC
+  // distance is ransac_distance_factor x --voxel and the flag is refused without --model).
+  bool corr_distance_for_fpfh = false;
   double data_voxel = 0;  // --data-voxel: learned path, the data's voxel the model's first voxel
                           // sees (0 = as given)
   // Both clouds are multiplied by this before registration; the pose and the matches are mapped
@@ -72,6 +76,7 @@ struct RegisterCli {
   std::vector<const CLI::Option*> fpfh_only;
   const CLI::Option* features_option = nullptr;  // finalize() refuses --features fpfh with --model
   const CLI::Option* model_option = nullptr;
+  const CLI::Option* corr_distance_option = nullptr;  // learned path, or eval --table's every row
   void add_to(CLI::App* app);
   void finalize();  // maps the strings into opts and validates, loads the model; throws cotreg::Error
   void refuse_fpfh_only() const;  // throws cotreg::Error naming an FPFH option given with --model

@@ -142,6 +142,8 @@ Subcommand cli_add_eval(CLI::App& root) {
   app->add_flag("--fresh", args->table.fresh, "--table: start over instead of resuming from <out>/pairs.jsonl");
   args->reg.add_to(app);
   return {app, [args](const std::string& command_line) {
+            // The table's RANSAC runs at --corr-distance on every row, FPFH's too.
+            args->reg.corr_distance_for_fpfh = args->table.table;
             args->reg.finalize();
             if (args->table.table) return run_table(args->dataset, args->out, args->limit, args->reg, args->table, command_line);
             // --table runs an FPFH row beside the model and uses its flags; this does not.

@@ -24,8 +24,9 @@ namespace {
 
 const std::string kModel = std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1t.bin";
 
-// `cotreg register`'s options parsed from args (without the program name) and finalized.
-RegisterCli parse(std::vector<std::string> args) {
+// `cotreg register`'s options parsed from args (without the program name) and finalized;
+// `table`: as `eval --table` finalizes them (--corr-distance is every row's RANSAC distance).
+RegisterCli parse(std::vector<std::string> args, bool table = false) {
   CLI::App app{"test"};
   RegisterCli cli;
   cli.add_to(&app);
@@ -33,6 +34,7 @@ RegisterCli parse(std::vector<std::string> args) {
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
   app.parse(static_cast<int>(argv.size()), argv.data());
+  cli.corr_distance_for_fpfh = table;
   cli.finalize();
   return cli;
 }
@@ -147,6 +149,22 @@ TEST(EvalTableCli, TableOptionsComeFromTheRegisterFlagsAndTheTableFlags) {
   TableArgs bad;
   bad.estimators = {"icp"};
   EXPECT_THROW(eval_table_options_of(fpfh, bad), Error);
+}
+
+// eval --table runs RANSAC at --corr-distance on every row, so without --model the flag sets the
+// FPFH row's distance (it was refused as a learned-path option); register and eval without
+// --table, whose FPFH RANSAC distance is 1.5 x --voxel, still refuse it without --model.
+TEST(EvalTableCli, CorrDistanceWithoutAModelIsTheFpfhRowsRansacDistance) {
+  const EvalTableOptions o =
+      eval_table_options_of(parse({"--corr-distance", "0.1"}, /*table=*/true), TableArgs{});
+  EXPECT_TRUE(o.fpfh);
+  EXPECT_TRUE(o.matchers.empty());
+  EXPECT_DOUBLE_EQ(o.ransac.max_correspondence_distance, 0.1);
+  const std::string error = test::error_message([] { parse({"--corr-distance", "0.1"}); });
+  EXPECT_NE(error.find("--corr-distance is a learned-path option: it needs --model FILE"),
+            std::string::npos)
+      << error;
+  EXPECT_NE(error.find("1.5 x --voxel"), std::string::npos) << error;
 }
 
 // The real LiDAR pair written as double PLYs moved to UTM-like coordinates (x ~ 5e5, y ~ 5e6,

@@ -126,6 +126,14 @@ import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:])
 assert a == b  # every figure, times included, re-read from pairs.jsonl
 PY
+# Without --model the table is the FPFH row, whose RANSAC runs at --corr-distance as every row's
+# does (refused as "a learned-path option" before session 35).
+"$BIN" eval "$DATA/3dmatch" --table --limit 1 $V --corr-distance 0.1 --samples-list 1000 --estimators ransac \
+    --threads 2 --json --out "$WORK/table_fpfh" > "$WORK/table_fpfh.txt" 2>&1 \
+  || fail "eval --table --corr-distance without --model exited $?: $(tail -3 "$WORK/table_fpfh.txt")"
+grep -q "RANSAC-50k: 10 cm inlier distance" "$WORK/table_fpfh/table.md" || fail "eval --table: the FPFH row not at --corr-distance: $(cat "$WORK/table_fpfh/table.md")"
+/usr/bin/python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); sys.exit(json.dumps(j).find("\"distance_m\": 0.1") < 0)' \
+    "$WORK/table_fpfh/table.json" || fail "eval --table: table.json does not record the 10 cm distance"
 # The OT solvers as run are part of the resume identity: another --ot-override is refused unless --fresh.
 OVR='{"coarse_ot": {"eps": 0.01}}'
 if "$BIN" eval "$DATA/3dmatch" --table --limit 1 $V --model "$SRC/models/cotreg-cpu-small-v1t.bin" --matchers cot \
