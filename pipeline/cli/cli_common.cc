@@ -167,6 +167,12 @@ void RegisterCli::refuse_fpfh_only() const {
                              << " is an FPFH option: the learned path (--model) has no use for it");
 }
 
+RegisterOptions cli_fpfh_row_options(const RegisterCli& reg) {
+  RegisterOptions o = reg.opts;
+  if (o.estimator == Estimator::kLgr) o.estimator = Estimator::kRansac;
+  return o;
+}
+
 EvalTableOptions eval_table_options_of(const RegisterCli& reg, const TableArgs& t) {
   COTREG_CHECK(!reg.opts.refine_icp,
                "--table: the paper's tables have no refinement; --refine icp is for eval without --table and register");

@@ -82,6 +82,10 @@ struct RegisterCli {
   void refuse_fpfh_only() const;  // throws cotreg::Error naming an FPFH option given with --model
 };
 
+// The FPFH row a command runs beside the learned one (demo): reg.opts, with RANSAC for lgr, which
+// needs the learned path's patch groups (FPFH matches have none); the other estimators as given.
+RegisterOptions cli_fpfh_row_options(const RegisterCli& reg);
+
 // `cotreg eval --table`'s own flags (the rest are RegisterCli's).
 struct TableArgs {
   bool table = false, fresh = false, no_fpfh = false;

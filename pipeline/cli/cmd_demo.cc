@@ -54,8 +54,17 @@ Subcommand cli_add_demo(CLI::App& root) {
               std::cout << "no COTReg model file found" << (default_search ? " (looked for models/cotreg-*.bin)" : "")
                         << ": running the FPFH + RANSAC fallback only\n";
 
-            std::cout << "\n== FPFH + " << reg.estimator << " (voxel " << reg.opts.voxel << " m)\n";
-            const PairReport fpfh = cli_register_entry(*pair, reg.opts, info);
+            // The FPFH row has no patch groups: under --estimator lgr it runs RANSAC.
+            const RegisterOptions fpfh_opts = cli_fpfh_row_options(reg);
+            const std::string fpfh_name =
+                std::string("FPFH + ") + estimator_name(fpfh_opts.estimator);
+            std::cout << "\n== " << fpfh_name << " (voxel " << reg.opts.voxel << " m"
+                      << (fpfh_opts.estimator != reg.opts.estimator
+                              ? "; --estimator lgr needs the learned path's patch groups, which "
+                                "FPFH matches lack"
+                              : "")
+                      << ")\n";
+            const PairReport fpfh = cli_register_entry(*pair, fpfh_opts, info);
             cli_print_report(fpfh, std::cout);
             PairReport learned;
             if (reg.model) {
@@ -67,11 +76,12 @@ Subcommand cli_add_demo(CLI::App& root) {
             std::cout << "\nground truth T:\n" << transform_text_format(pair->T) << "\n";
             std::printf("| %-34s | %-9s | %8s | %8s | %8s | %6s | %8s | %-10s | %7s |\n", "method", "status", "RRE deg", "RTE m", "RMSE m",
                         "IR", "e^2", "registered", "time s");
-            print_row("FPFH + " + reg.estimator, fpfh);
+            print_row(fpfh_name, fpfh);
             if (reg.model) print_row("COTReg " + reg.model_path.substr(reg.model_path.find_last_of('/') + 1), learned);
             std::cout << "(registered: official 3DMatch e^2 < 0.04 when gt.info has the pair, else RMSE < 0.2 m)\n";
             if (args->json) {
-              nlohmann::json j = {{"fpfh", cli_report_json(fpfh)}};
+              nlohmann::json j = {{"fpfh", cli_report_json(fpfh)},
+                                  {"fpfh_estimator", estimator_name(fpfh_opts.estimator)}};
               if (reg.model) {
                 j["cotreg"] = cli_report_json(learned);
                 j["model"] = reg.model_path;

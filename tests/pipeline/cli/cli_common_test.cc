@@ -167,6 +167,20 @@ TEST(EvalTableCli, CorrDistanceWithoutAModelIsTheFpfhRowsRansacDistance) {
   EXPECT_NE(error.find("1.5 x --voxel"), std::string::npos) << error;
 }
 
+// The FPFH row demo runs beside the learned one: under --estimator lgr (the learned row's) it runs
+// RANSAC, since FPFH matches have no patch groups (the demo failed at that row before); svd and
+// ransac are kept, and so is the rest of the FPFH options.
+TEST(RegisterCli, TheFpfhRowBesideTheModelRunsRansacUnderLgr) {
+  const RegisterCli lgr =
+      parse({"--model", kModel, "--estimator", "lgr", "--voxel", "0.04", "--seed", "3"});
+  const RegisterOptions f = cli_fpfh_row_options(lgr);
+  EXPECT_EQ(f.estimator, Estimator::kRansac);
+  EXPECT_DOUBLE_EQ(f.voxel, 0.04);
+  EXPECT_EQ(f.ransac.seed, 3u);
+  EXPECT_EQ(cli_fpfh_row_options(parse({"--model", kModel, "--estimator", "svd"})).estimator,
+            Estimator::kSvd);
+}
+
 // The real LiDAR pair written as double PLYs moved to UTM-like coordinates (x ~ 5e5, y ~ 5e6,
 // where float32 resolves 0.5 m): `register` re-centres each cloud, so the voxelised clouds keep the
 // unmoved pair's detail (float32 alone would have merged ~18 % of the voxels), registers it as

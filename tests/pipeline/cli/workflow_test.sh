@@ -288,6 +288,14 @@ cmp -s "$WORK/train/model.bin" "$WORK/retuned.bin" && fail "retune: the file is 
 grep -q "== FPFH" "$WORK/demo.txt" || fail "demo: no FPFH row"
 grep -q "== COTReg" "$WORK/demo.txt" || fail "demo: no COTReg row: $(cat "$WORK/demo.txt")"
 [ "$(last_json "$WORK/demo.txt" cotreg ok)" = true ] || fail "demo: the JSON lacks the registered COTReg row: $(tail -1 "$WORK/demo.txt")"
+# --estimator lgr is the learned row's: the FPFH row (no patch groups) runs RANSAC and says so
+# (before session 35 the demo stopped at the FPFH row with "estimator lgr needs correspondences grouped ...").
+"$BIN" demo --data "$DATA" --model "$SRC/models/cotreg-cpu-small-v1t.bin" $V --estimator lgr --threads 2 --json \
+    > "$WORK/demo_lgr.txt" 2>&1 || fail "demo --estimator lgr exited $?: $(tail -3 "$WORK/demo_lgr.txt")"
+grep -q "== FPFH + ransac (voxel 0.05 m; --estimator lgr needs the learned path" "$WORK/demo_lgr.txt" \
+  || fail "demo --estimator lgr: the FPFH header does not say it runs RANSAC: $(grep '== FPFH' "$WORK/demo_lgr.txt")"
+[ "$(last_json "$WORK/demo_lgr.txt" fpfh_estimator)" = '"ransac"' ] || fail "demo --estimator lgr: $(tail -1 "$WORK/demo_lgr.txt")"
+[ "$(last_json "$WORK/demo_lgr.txt" cotreg ok)" = true ] || fail "demo --estimator lgr: no learned pose: $(tail -1 "$WORK/demo_lgr.txt")"
 # No pose for the learned row (one RANSAC iteration) is exit 3; a --model that does not exist is an error.
 rc=0; "$BIN" demo --data "$DATA" --model "$SRC/models/cotreg-cpu-small-v1t.bin" $V --max-iterations 1 --threads 2 --json \
     > "$WORK/demo_nopose.txt" 2>&1 || rc=$?
