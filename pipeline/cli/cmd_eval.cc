@@ -54,8 +54,8 @@ std::string file_stem(const std::string& path) {
 }
 
 // --table: every pair once through the model, reused for every #samples and estimator.
-int run_table(const std::string& dataset, const std::string& out, int limit, const RegisterCli& reg, const TableArgs& t,
-              const std::string& command_line) {
+int run_table(const std::string& dataset, const std::string& out, int limit, bool json,
+              const RegisterCli& reg, const TableArgs& t, const std::string& command_line) {
   const EvalTableOptions o = eval_table_options_of(reg, t);
   const Dataset ds = dataset_open(dataset);
   ::mkdir(out.c_str(), 0755);
@@ -88,6 +88,7 @@ int run_table(const std::string& dataset, const std::string& out, int limit, con
   io_write_file_atomic(out + "/table.json", j.dump(1) + "\n");
   io_write_file_atomic(out + "/table.md", md);
   std::cout << md << "\nwrote " << out << "/table.md, table.json and pairs.jsonl (per pair; a rerun resumes from it)\n";
+  if (json) std::cout << j.dump() << "\n";  // table.json's object, one line: the last of stdout
   int errors = 0;
   for (const auto& r : records)
     if (!r.error.empty()) {
@@ -123,7 +124,9 @@ Subcommand cli_add_eval(CLI::App& root) {
   app->add_option("--save-corr-dir", args->corr_dir,
                   "write each pair's putative matches as <dir>/pair_<i>.npy (K x 6 float32; "
                   "float64 for clouds far from their origin)");
-  app->add_flag("--json", args->json, "print the summary as one JSON line (last line of stdout)");
+  app->add_flag(
+      "--json", args->json,
+      "print the summary as one JSON line (last line of stdout; --table: table.json's object)");
   app->add_flag("--table", args->table.table,
                 "the paper's Tables 1 and 2: IR / FMR / RR per #samples and estimator, model and pose times; writes "
                 "<out>/table.md, table.json and pairs.jsonl (resumable). Runs the model once per pair (docs/cli.md)");
@@ -145,7 +148,9 @@ Subcommand cli_add_eval(CLI::App& root) {
             // The table's RANSAC runs at --corr-distance on every row, FPFH's too.
             args->reg.corr_distance_for_fpfh = args->table.table;
             args->reg.finalize();
-            if (args->table.table) return run_table(args->dataset, args->out, args->limit, args->reg, args->table, command_line);
+            if (args->table.table)
+              return run_table(args->dataset, args->out, args->limit, args->json, args->reg,
+                               args->table, command_line);
             // --table runs an FPFH row beside the model and uses its flags; this does not.
             args->reg.refuse_fpfh_only();
             const Dataset ds = dataset_open(args->dataset);

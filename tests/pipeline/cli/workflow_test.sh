@@ -126,6 +126,11 @@ import json, sys
 a, b = (json.load(open(p)) for p in sys.argv[1:])
 assert a == b  # every figure, times included, re-read from pairs.jsonl
 PY
+# --json: the last line of stdout is table.json's object (it printed none before session 35).
+"$BIN" eval "$DATA/3dmatch" --table --limit 1 $V --model "$SRC/models/cotreg-cpu-small-v1t.bin" --matchers cot \
+    --threads 2 --json --out "$WORK/table" > "$WORK/table_json.txt" || fail "eval --table --json (resumed) exited $?"
+tail -n 1 "$WORK/table_json.txt" | /usr/bin/python3 -c 'import json, sys; sys.exit(json.loads(sys.stdin.read()) != json.load(open(sys.argv[1])))' \
+    "$WORK/table/table.json" || fail "eval --table --json: the last line is not table.json: $(tail -1 "$WORK/table_json.txt")"
 # Without --model the table is the FPFH row, whose RANSAC runs at --corr-distance as every row's
 # does (refused as "a learned-path option" before session 35).
 "$BIN" eval "$DATA/3dmatch" --table --limit 1 $V --corr-distance 0.1 --samples-list 1000 --estimators ransac \
