@@ -23,6 +23,7 @@
 
 #include "common/check.h"
 #include "common/parallel.h"
+#include "common/process_init.h"
 #include "nn/checkpoint.h"
 #include "pipeline/geometry/transform.h"
 #include "pipeline/io/file_util.h"
@@ -299,6 +300,8 @@ std::string experiment_default_out_dir(const ExperimentDef& def, bool full) {
 }
 
 int experiment_main(int argc, char** argv, const ExperimentDef& def) {
+  ignore_file_size_signal();  // a write past `ulimit -f` fails with a message
+                              // (common/process_init.h)
   COTREG_CHECK(!def.name.empty() && def.run, "experiment_main: name and run are required");
   Experiment e;
   e.name = def.name;

@@ -89,7 +89,8 @@ struct ExperimentDef {
 std::string experiment_default_out_dir(const ExperimentDef& def, bool full);
 
 // Parses the flags, opens the results folder (writes run.json, loads items.jsonl), runs.
-// cotreg::Error and other exceptions → message on stderr, exit code 1; bad flags → 2.
+// cotreg::Error and other exceptions → message on stderr, exit code 1; bad flags → 2. SIGXFSZ is
+// ignored first (common/process_init.h): a write past `ulimit -f` is an error with a message.
 int experiment_main(int argc, char** argv, const ExperimentDef& def);
 
 // ---- items (resume)

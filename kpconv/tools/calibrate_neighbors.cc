@@ -14,12 +14,15 @@
 #include <sstream>
 
 #include "common/check.h"
+#include "common/process_init.h"
 #include "kpconv/pyramid.h"
 #include "pipeline/geometry/subsample.h"
 #include "pipeline/io/cloud_io.h"
 
 int main(int argc, char** argv) {
   using namespace cotreg;
+  ignore_file_size_signal();  // a write past `ulimit -f` fails with a message
+                              // (common/process_init.h)
   CLI::App app{"Calibrate KPConv neighbour limits (80th percentile of valid neighbours per stage)"};
   PyramidOptions opt;
   NeighborCalibrationOptions cal;

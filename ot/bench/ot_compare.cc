@@ -12,15 +12,16 @@
 // Prints one JSON object.
 //   ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps 0.01] [--sinkhorn-iters 1000]
 //              [--sinkhorn-repeats R (default: --repeats)] [--study 1] [--float 0|1]
+#include <nlohmann/json.hpp>
+
 #include "common/check.h"
 #include "common/malloc_tuning.h"
+#include "common/process_init.h"
 #include "ot/coupled.h"
-#include "ot/reference_params.h"
 #include "ot/gemm.h"
 #include "ot/npy.h"
+#include "ot/reference_params.h"
 #include "ot/sinkhorn.h"
-
-#include <nlohmann/json.hpp>
 
 #ifdef COTREG_HAVE_OPENMP
 #include <omp.h>
@@ -61,6 +62,7 @@ double row_argmax_agreement(const Mat<double>& a, const Mat<double>& b) {
 int main(int argc, char** argv) try {
   COTREG_CHECK(argc >= 2, "usage: ot_compare DIR [--threads 1,2] [--repeats 3] [--sinkhorn-eps E] [--sinkhorn-iters K] "
                           "[--sinkhorn-repeats R] [--study 0|1] [--float 0|1] [--final-h 0|1]");
+  cotreg::ignore_file_size_signal();  // a write past `ulimit -f` fails with a message
   const std::string dir = argv[1];
   std::vector<int> threads = {1, 2};
   int repeats = 3, sk_iters = 1000, study = 0, sk_repeats = -1, run_float = 1, final_h = 0;

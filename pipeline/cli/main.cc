@@ -5,6 +5,7 @@
 
 #include "common/check.h"
 #include "common/malloc_tuning.h"
+#include "common/process_init.h"
 #include "pipeline/cli/cli_common.h"
 #include "pipeline/io/file_util.h"
 
@@ -21,6 +22,8 @@ Subcommand cli_add_retune(CLI::App& root);
 
 int main(int argc, char** argv) {
   using namespace cotreg;
+  ignore_file_size_signal();  // a write past `ulimit -f` fails with a message
+                              // (common/process_init.h)
   tune_malloc_for_tensors();  // reuse the pages of freed tensors (common/malloc_tuning.h)
   CLI::App root{"cotreg: point-cloud registration (classical FPFH + RANSAC, and the learned COTReg model)"};
   root.require_subcommand(1);

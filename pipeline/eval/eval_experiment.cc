@@ -15,6 +15,7 @@
 
 #include "common/check.h"
 #include "common/parallel.h"
+#include "common/process_init.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/model/model_io.h"
@@ -171,6 +172,8 @@ int eval_experiment_report(const EvalExperimentRun& run, const std::string& titl
 }
 
 int eval_experiment_main(const char* name, const std::function<int()>& body) {
+  ignore_file_size_signal();  // a write past `ulimit -f` fails with a message
+                              // (common/process_init.h)
   try {
     return body();
   } catch (const std::exception& e) {

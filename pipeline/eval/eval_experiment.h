@@ -51,6 +51,7 @@ int eval_experiment_report(const EvalExperimentRun& run, const std::string& titl
                            const std::string& figures, int tables);
 
 // An experiment's main(): runs `body`; an exception becomes "<name>: error: ..." and exit code 1.
+// SIGXFSZ is ignored first (common/process_init.h): a write past `ulimit -f` is such an error.
 int eval_experiment_main(const char* name, const std::function<int()>& body);
 
 }  // namespace cotreg

@@ -311,6 +311,23 @@ TEST(Experiment, AnItemThatCannotBeWrittenIsAnErrorAndNotDone) {
   EXPECT_EQ(io_read_file(experiment_path(e, "items.jsonl")).size(), before.size() + 10);
 }
 
+// Under `ulimit -f` (SIGXFSZ at its default, which kills) an experiment's write past the limit is
+// an error naming the file and the cause, exit 1, no temporary left: experiment_main ignores the
+// signal. Before session 35 the child was killed by SIGXFSZ (exit status 153 in a shell).
+TEST(Experiment, AWritePastTheFileSizeLimitIsAnErrorNotAKill) {
+  TempDir d("experiment_fsize");
+  int computed = 0;
+  const test::ChildOutcome c =
+      test::run_under_file_size_limit(200, [&] { return run_toy(d.path, &computed, "x"); });
+  EXPECT_TRUE(c.exited) << "killed by signal " << c.signal;
+  EXPECT_EQ(c.code, kExitError) << c.err;
+  EXPECT_NE(c.err.find(d.path + "/run.json: write failed (" + std::strerror(EFBIG) + ")"),
+            std::string::npos)
+      << c.err;
+  for (const auto& f : fs::directory_iterator(d.path))
+    EXPECT_EQ(f.path().filename().string().find(".tmp."), std::string::npos) << f.path();
+}
+
 // The recall rows of the paper's tables: successes / pairs per (group, method), errors averaged
 // over the successes only (NaN without one, null in JSON), time over all pairs, an "all pairs"
 // group on request, rows sorted by (group, method).

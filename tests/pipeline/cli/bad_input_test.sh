@@ -1,8 +1,9 @@
 #!/bin/bash
 # CLI test: bad input to `cotreg register` ends with a non-zero exit and an error that names the
 # file and the problem (NaN in a cloud, an empty cloud (also through the stored plane search), a
-# missing file, a truncated model, a non-rigid ground truth, a coordinate beyond the voxel grid), and a
-# learned-path flag without --model is refused instead of silently ignored. Nothing here runs
+# missing file, a truncated model, a non-rigid ground truth, a coordinate beyond the voxel grid), a
+# learned-path flag without --model is refused instead of silently ignored, and a write past
+# `ulimit -f` is an error rather than a kill by SIGXFSZ. Nothing here runs
 # the network; a few seconds.
 # Usage: bad_input_test.sh COTREG_BIN SOURCE_DIR DATA_DIR WORK_DIR
 set -euo pipefail
@@ -77,4 +78,14 @@ expect_error "--features fpfh with --model" "--features fpfh contradicts --model
 expect_error "--threads beyond the cap" "--threads must be in [0, 1024]" -- "$TGT" "$TGT" --voxel 0.1 --threads 100000
 expect_error "a spin step below a degree" "spin_deg must divide 360 and be at least 1 degree" -- \
     "$TGT" "$TGT" --model "$WORK/m.bin" --rotation-search plane --rotation-spin 1e-9
+# Under `ulimit -f` (SIGXFSZ at its default, which kills) a write past the limit is an error naming
+# the file and the cause, exit 1, and no temporary: cotreg ignores the signal (common/process_init.h).
+# Before session 35 the process was killed (status 153, no message, OUT.tmp.PID left behind).
+sigign=$(awk '/^SigIgn:/ {print $2}' /proc/self/status)
+if (( (16#$sigign >> 24) & 1 )); then fail "SIGXFSZ is ignored in this shell: the ulimit -f check would pass vacuously"; fi
+rc=0; (ulimit -f 1; exec "$BIN" convert "$DATA/3dmatch" "$WORK/big_pairs.txt") > /dev/null 2> "$WORK/fsize.err" || rc=$?
+[ "$rc" = 1 ] || fail "a write past ulimit -f exited $rc, not 1: $(cat "$WORK/fsize.err")"
+grep -qF "$WORK/big_pairs.txt: write failed (File too large)" "$WORK/fsize.err" \
+  || fail "a write past ulimit -f: $(cat "$WORK/fsize.err")"
+if ls "$WORK" | grep -q "big_pairs.txt.tmp"; then fail "a write past ulimit -f left a temporary: $(ls "$WORK")"; fi
 rm -rf "$WORK"

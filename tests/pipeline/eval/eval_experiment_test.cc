@@ -2,13 +2,17 @@
 
 #include <gtest/gtest.h>
 
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "../test_util.h"
-#include "eval_test_data.h"
 #include "common/check.h"
+#include "eval_test_data.h"
 #include "pipeline/io/file_util.h"
+#include "tests/file_size_limit.h"
 #include "tests/temp_dir.h"
 
 namespace cotreg {
@@ -108,6 +112,28 @@ TEST(EvalExperiment, MainReturnsTheBodysCodeAndOneOnAnError) {
   a.threads = 0;
   a.name.clear();
   EXPECT_THROW(eval_experiment_run(a, small_options(), "probe"), Error);
+}
+
+// experiment_samples / experiment_estimators under `ulimit -f` (SIGXFSZ at its default, which
+// kills): a write past the limit is an error naming the file, exit 1, no temporary left, because
+// eval_experiment_main ignores the signal. Before session 35 the child was killed by SIGXFSZ.
+TEST(EvalExperiment, AWritePastTheFileSizeLimitIsAnErrorNotAKill) {
+  const test::TempDir dir("eval_experiment_fsize");
+  std::filesystem::create_directories(dir.path);
+  const std::string path = dir.file("big.json");
+  const test::ChildOutcome c = test::run_under_file_size_limit(100, [&] {
+    return eval_experiment_main("probe", [&] {
+      io_write_file_atomic(path, std::string(1000, 'x'));
+      return 0;
+    });
+  });
+  EXPECT_TRUE(c.exited) << "killed by signal " << c.signal;
+  EXPECT_EQ(c.code, 1) << c.err;
+  EXPECT_NE(c.err.find("probe: error: " + path + ": write failed (" + std::strerror(EFBIG) + ")"),
+            std::string::npos)
+      << c.err;
+  for (const auto& f : std::filesystem::directory_iterator(dir.path))
+    EXPECT_EQ(f.path().filename().string().find(".tmp."), std::string::npos) << f.path();
 }
 
 }  // namespace
