@@ -318,14 +318,8 @@ int experiment_main(int argc, char** argv, const ExperimentDef& def) {
   app.add_flag("--fresh", e.args.fresh, "drop finished items and start over");
   app.add_option("--threads", e.args.threads, "OpenMP threads (0 = OMP_NUM_THREADS / all)")->capture_default_str();
   if (def.add_options) def.add_options(app);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& ex) {
-    return app.exit(ex);
-  } catch (const CLI::ParseError& ex) {
-    app.exit(ex);
-    return kExitUsage;
-  }
+  if (const std::optional<int> code = cli_parse(app, argc, argv))
+    return *code;  // --help 0, else kExitUsage
   try {
     COTREG_CHECK(e.args.limit >= 0, "--limit must be >= 0");
     set_thread_count(e.args.threads);

@@ -6,6 +6,7 @@
 // Writes experiments/results/estimators/{results.md, table.md, table.json, run.json, pairs.jsonl,
 // rr_by_estimator.png, time_by_estimator.png}. Interrupted runs resume (pairs.jsonl).
 #include "experiments/estimators/estimators_figures.h"
+#include "pipeline/cli/cli_common.h"
 #include "pipeline/eval/eval_experiment.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/plot.h"
@@ -21,11 +22,9 @@ int run_main(int argc, char** argv) {
       "experiments/estimators: RANSAC-50k vs weighted SVD, RR and model / pose / total time (the "
       "paper's Table 2)"};
   eval_experiment_add_options(app, &args, &opts);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  }
+  // --help: 0; a bad command line: kExitUsage (2), as every cotreg executable (CLI11's own
+  // codes, 104-114, before session 35).
+  if (const std::optional<int> code = cli_parse(app, argc, argv)) return *code;
   const EvalExperimentRun run = eval_experiment_run(args, opts, io_command_line(argc, argv));
   const EstimatorFigures f = estimators_figures(run.opts, run.meta, run.groups);
   const std::string figures = estimators_write_figures(f, run.args.out);

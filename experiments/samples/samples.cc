@@ -7,6 +7,7 @@
 // rr_vs_samples_<group>.png, ir_vs_samples_<group>.png}. Interrupted runs resume (pairs.jsonl).
 
 #include "experiments/samples/samples_figures.h"
+#include "pipeline/cli/cli_common.h"
 #include "pipeline/eval/eval_experiment.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/plot.h"
@@ -24,11 +25,9 @@ int run_main(int argc, char** argv) {
   app.add_option("--samples-list", opts.samples, "the #samples n")
       ->delimiter(',')
       ->capture_default_str();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e);
-  }
+  // --help: 0; a bad command line: kExitUsage (2), as every cotreg executable (CLI11's own
+  // codes, 104-114, before session 35).
+  if (const std::optional<int> code = cli_parse(app, argc, argv)) return *code;
   const EvalExperimentRun run = eval_experiment_run(args, opts, io_command_line(argc, argv));
   std::string figures;
   for (const auto& g : run.groups) {

@@ -18,6 +18,36 @@
 
 namespace cotreg {
 
+std::optional<int> cli_parse(CLI::App& app, int argc, const char* const* argv, std::ostream& out,
+                             std::ostream& err) {
+  const std::vector<CLI::App*> subs = app.get_subcommands([](CLI::App*) { return true; });
+  if (!subs.empty() && argc > 1 && argv[1][0] != '-') {
+    std::string names;
+    bool known = false;
+    for (const CLI::App* s : subs) {
+      known = known || s->check_name(argv[1]);
+      names += (names.empty() ? "" : ", ") + s->get_name();
+    }
+    if (!known) {
+      const std::string prog = argv[0];
+      err << prog.substr(prog.find_last_of('/') + 1) << ": unknown subcommand '" << argv[1]
+          << "' (one of: " << names << "; --help describes them)\n";
+      return kExitUsage;
+    }
+  }
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e, out, err);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e, out, err);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e, out, err);
+    return kExitUsage;
+  }
+  return std::nullopt;
+}
+
 void RegisterCli::add_to(CLI::App* app) {
   app->add_option("--voxel", opts.voxel, "voxel size in metres; normals, FPFH, RANSAC and ICP radii scale with it")->capture_default_str();
   features_option = app->add_option("--features", features,

@@ -6,6 +6,8 @@
 #include <Eigen/Core>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <ostream>
 #include <string>
 
 #include "pipeline/eval/eval_table.h"
@@ -23,6 +25,14 @@ constexpr int kExitOk = 0;
 constexpr int kExitError = 1;          // bad input, I/O error, ...
 constexpr int kExitUsage = 2;          // bad command line
 constexpr int kExitNotRegistered = 3;  // the estimator produced no pose
+
+// Parses the command line into `app`, as every cotreg executable does (cotreg, the experiments):
+// nullopt when it parsed (run on), else the exit code to return: 0 after --help (printed to
+// `out`), kExitUsage after a parse error (CLI11's message on `err`). An app with subcommands
+// refuses a first argument that is neither an option nor one of them, naming it and the
+// subcommands (CLI11 says only "A subcommand is required").
+std::optional<int> cli_parse(CLI::App& app, int argc, const char* const* argv,
+                             std::ostream& out = std::cout, std::ostream& err = std::cerr);
 
 struct Subcommand {
   CLI::App* app = nullptr;

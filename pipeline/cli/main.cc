@@ -29,16 +29,8 @@ int main(int argc, char** argv) {
   root.require_subcommand(1);
   std::vector<Subcommand> subs = {cli_add_register(root), cli_add_eval(root), cli_add_demo(root), cli_add_convert(root),
                                  cli_add_ransac(root), cli_add_train(root), cli_add_crops(root), cli_add_retune(root)};
-  try {
-    root.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return root.exit(e);
-  } catch (const CLI::CallForAllHelp& e) {
-    return root.exit(e);
-  } catch (const CLI::ParseError& e) {
-    root.exit(e);
-    return kExitUsage;
-  }
+  // --help: 0; a bad command line (an unknown subcommand, option or value): kExitUsage.
+  if (const std::optional<int> code = cli_parse(root, argc, argv)) return *code;
   for (const Subcommand& s : subs) {
     if (!s.app->parsed()) continue;
     try {

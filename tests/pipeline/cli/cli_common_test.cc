@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <filesystem>
+#include <optional>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -37,6 +39,59 @@ RegisterCli parse(std::vector<std::string> args, bool table = false) {
   cli.corr_distance_for_fpfh = table;
   cli.finalize();
   return cli;
+}
+
+// cli_parse on argv (with the program name), its output and errors in *out / *err.
+std::optional<int> parse_with(CLI::App& app, std::vector<std::string> args, std::string* out,
+                              std::string* err) {
+  std::vector<const char*> argv;
+  for (const std::string& a : args) argv.push_back(a.c_str());
+  std::ostringstream o, e;
+  const std::optional<int> code = cli_parse(app, static_cast<int>(argv.size()), argv.data(), o, e);
+  *out = o.str();
+  *err = e.str();
+  return code;
+}
+
+// A bad command line exits kExitUsage (2) in every executable, whatever CLI11's own code for it
+// (experiment_samples / experiment_estimators returned 109 for an unknown flag, 114 for a missing
+// value, 104 for a malformed number); --help exits 0; a parsed line runs on.
+TEST(CliParse, ABadCommandLineExitsTwoAndHelpZero) {
+  for (const std::vector<std::string>& bad : {std::vector<std::string>{"x", "--bogus"},
+                                              {"x", "--limit"},
+                                              {"x", "--limit", "abc"},
+                                              {"x", "extra"}}) {
+    CLI::App app{"probe"};
+    int limit = 0;
+    app.add_option("--limit", limit);
+    std::string out, err;
+    EXPECT_EQ(parse_with(app, bad, &out, &err), std::optional<int>(kExitUsage)) << bad.back();
+    EXPECT_FALSE(err.empty()) << bad.back();
+  }
+  CLI::App app{"probe"};
+  int limit = 0;
+  app.add_option("--limit", limit);
+  std::string out, err;
+  EXPECT_EQ(parse_with(app, {"x", "--help"}, &out, &err), std::optional<int>(0));
+  EXPECT_NE(out.find("--limit"), std::string::npos) << out;
+  EXPECT_EQ(parse_with(app, {"x", "--limit", "3"}, &out, &err), std::nullopt);
+  EXPECT_EQ(limit, 3);
+}
+
+// `cotreg bogus` names the unknown subcommand and lists the valid ones (CLI11 said only "A
+// subcommand is required"); a known one parses.
+TEST(CliParse, AnUnknownSubcommandIsNamedWithTheValidOnes) {
+  CLI::App root{"probe"};
+  root.require_subcommand(1);
+  root.add_subcommand("register", "");
+  root.add_subcommand("eval", "");
+  std::string out, err;
+  EXPECT_EQ(parse_with(root, {"build/cotreg", "bogus"}, &out, &err),
+            std::optional<int>(kExitUsage));
+  EXPECT_EQ(err,
+            "cotreg: unknown subcommand 'bogus' (one of: register, eval; --help describes them)\n");
+  EXPECT_EQ(parse_with(root, {"build/cotreg", "eval"}, &out, &err), std::nullopt) << err;
+  EXPECT_EQ(parse_with(root, {"build/cotreg"}, &out, &err), std::optional<int>(kExitUsage));
 }
 
 // Every learned-path flag lands in the field register_learned reads (each set off its default).
