@@ -25,6 +25,7 @@
 #include "common/parallel.h"
 #include "common/process_init.h"
 #include "nn/checkpoint.h"
+#include "pipeline/eval/eval_experiment.h"
 #include "pipeline/geometry/transform.h"
 #include "pipeline/io/file_util.h"
 
@@ -35,17 +36,6 @@ namespace fs = std::filesystem;
 namespace {
 
 double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
-
-std::string run_capture(const std::string& cmd) {
-  std::string out;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (p == nullptr) return out;
-  char buf[256];
-  while (std::fgets(buf, sizeof buf, p) != nullptr) out += buf;
-  ::pclose(p);
-  while (!out.empty() && (out.back() == '\n' || out.back() == '\r')) out.pop_back();
-  return out;
-}
 
 std::string utc_now() {
   const std::time_t t = std::time(nullptr);
@@ -146,41 +136,13 @@ void run_json_write(Experiment& e) {
 
 // ---------------------------------------------------------------- facts
 
-std::string experiment_git_commit() {
-  const std::string c = run_capture(std::string("git -C '") + COTREG_SOURCE_DIR + "' rev-parse HEAD 2>/dev/null");
-  return c.size() == 40 ? c : "unknown";
-}
+// The facts are pipeline/eval/eval_experiment.h's run_facts_*, so experiment_samples and
+// experiment_estimators (which write run.json there) record them under the same keys.
+std::string experiment_git_commit() { return run_facts_git_commit(); }
 
-bool experiment_git_dirty() {
-  // experiments/results/ is excluded: a run's own outputs (and the earlier experiments of
-  // run_all.sh) are not a change to the code that produced them.
-  return !run_capture(std::string("git -C '") + COTREG_SOURCE_DIR +
-                      "' status --porcelain --untracked-files=no -- . ':(exclude)experiments/results' 2>/dev/null")
-              .empty();
-}
+bool experiment_git_dirty() { return run_facts_git_dirty(); }
 
-nlohmann::json experiment_machine() {
-  std::string cpu = "unknown";
-  std::ifstream info("/proc/cpuinfo");  // a /proc file has no size: read it as a stream
-  for (std::string line; std::getline(info, line);) {
-    if (line.rfind("model name", 0) == 0 && line.find(':') != std::string::npos) {
-      cpu = line.substr(line.find(':') + 2);
-      break;
-    }
-  }
-  char host[256] = {0};
-  ::gethostname(host, sizeof host - 1);
-  int omp_threads = 1;
-#ifdef COTREG_HAVE_OPENMP
-  omp_threads = omp_get_max_threads();
-#endif
-  return {{"nproc", static_cast<int>(::sysconf(_SC_NPROCESSORS_ONLN))},
-          {"hardware_concurrency", std::thread::hardware_concurrency()},
-          {"omp_threads", omp_threads},
-          {"cpu_model", cpu},
-          {"hostname", host},
-          {"date_utc", utc_now()}};
-}
+nlohmann::json experiment_machine() { return run_facts_machine(); }
 
 std::string experiment_default_model() {
   const fs::path dir = fs::path(COTREG_SOURCE_DIR) / "models";
@@ -310,8 +272,14 @@ int experiment_main(int argc, char** argv, const ExperimentDef& def) {
   e.args.model_path = experiment_default_model();
   CLI::App app{def.description.empty() ? def.name : def.description};
   app.add_option("--data", e.args.data_dir, "data folder (../shared/data layout)")->capture_default_str();
-  app.add_option("--model", e.args.model_path, "trained COTReg model for the learned rows")->capture_default_str();
-  app.add_option("--out", e.args.out_dir, "results folder (default experiments/results/" + def.name + ")");
+  app.add_option("--model", e.args.model_path,
+                 "trained COTReg model for the learned rows (default: the last models/cotreg-*.bin "
+                 "in name order)")
+      ->capture_default_str();
+  const std::string folder = def.folder.empty() ? def.name : def.folder;
+  app.add_option("--out", e.args.out_dir,
+                 "results folder (default experiments/results/" + folder + ", " + folder +
+                     "_full with --full)");
   app.add_flag("--full", e.args.full, "full scale (default: CPU-friendly small scale)");
   app.add_option("--limit", e.args.limit, "at most N items (0 = the scale's default)")->capture_default_str();
   app.add_option("--seed", e.args.seed, "seed of every random choice")->capture_default_str();

@@ -29,8 +29,8 @@
 //   }
 //
 // Common flags (experiment_main): --data DIR (default: COTREG_DATA_DIR, ../shared/data at
-// configure time), --model FILE (default: the newest models/cotreg-*.bin), --full (full scale;
-// default a CPU-friendly small scale), --limit N, --seed S, --out DIR (default
+// configure time), --model FILE (default: the last models/cotreg-*.bin in name order), --full (full
+// scale; default a CPU-friendly small scale), --limit N, --seed S, --out DIR (default
 // experiments/results/<name> in the source tree, <name>_full with --full), --fresh (drop
 // finished items), --threads N.
 // A results folder whose run.json holds a different config is refused unless --fresh is given,
@@ -114,8 +114,8 @@ std::string experiment_path(const Experiment& e, const std::string& file);  // d
 // ---- facts and defaults
 std::string experiment_git_commit();       // HEAD of the source tree ("unknown" without git)
 bool experiment_git_dirty();               // uncommitted changes to tracked files outside experiments/results/
-nlohmann::json experiment_machine();       // nproc, cpu model, hostname, date (UTC)
-std::string experiment_default_model();    // newest <source>/models/cotreg-*.bin ("" if none)
+nlohmann::json experiment_machine();       // nproc, cpu model, hostname, uname, load, date (UTC)
+std::string experiment_default_model();    // last <source>/models/cotreg-*.bin by name ("" if none)
 std::string experiment_model_name(const std::string& model_path);  // its file stem: "cotreg-cpu-wide-v2ts"
 std::string experiment_command_line(const Experiment& e);  // shell-quoted argv
 

@@ -7,6 +7,8 @@
 #include <chrono>
 #include <cstdio>
 #include <ctime>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <thread>
 #ifdef COTREG_HAVE_OPENMP
@@ -38,8 +40,18 @@ std::string shell_output(const std::string& cmd) {
     while (std::fgets(buf, sizeof buf, p)) out += buf;
     ::pclose(p);
   }
-  while (!out.empty() && (out.back() == '\n' || out.back() == ' ')) out.pop_back();
+  while (!out.empty() && (out.back() == '\n' || out.back() == '\r' || out.back() == ' '))
+    out.pop_back();
   return out;
+}
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::tm tm{};
+  ::gmtime_r(&t, &tm);
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
 }
 
 void make_dirs(const std::string& path) {
@@ -48,26 +60,69 @@ void make_dirs(const std::string& path) {
   if (!io_is_dir(path)) throw Error(path + ": cannot create the results folder");
 }
 
-nlohmann::json machine_facts() {
-  nlohmann::json m;
-  struct utsname u;
-  if (::uname(&u) == 0) m["uname"] = std::string(u.sysname) + " " + u.release + " " + u.machine;
-  m["cpu"] = shell_output("grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//'");
-  m["hardware_threads"] = std::thread::hardware_concurrency();
-#ifdef COTREG_HAVE_OPENMP
-  m["omp_max_threads"] = omp_get_max_threads();
-#endif
-  m["load_average"] = shell_output("cut -d' ' -f1-3 /proc/loadavg");
-  return m;
-}
 }  // namespace
+
+std::string run_facts_git_commit() {
+  const std::string c = shell_output("git -C '" + source_dir() + "' rev-parse HEAD 2>/dev/null");
+  return c.size() == 40 ? c : "unknown";
+}
+
+bool run_facts_git_dirty() {
+  // experiments/results/ is excluded: a run's own outputs (and the earlier experiments of
+  // run_all.sh) are not a change to the code that produced them.
+  return !shell_output("git -C '" + source_dir() +
+                       "' status --porcelain --untracked-files=no -- . "
+                       "':(exclude)experiments/results' 2>/dev/null")
+              .empty();
+}
+
+nlohmann::json run_facts_machine() {
+  std::string cpu = "unknown";
+  std::ifstream info("/proc/cpuinfo");  // a /proc file has no size: read it as a stream
+  for (std::string line; std::getline(info, line);) {
+    if (line.rfind("model name", 0) == 0 && line.find(':') != std::string::npos) {
+      cpu = line.substr(line.find(':') + 2);
+      break;
+    }
+  }
+  char host[256] = {0};
+  ::gethostname(host, sizeof host - 1);
+  int omp_threads = 1;
+#ifdef COTREG_HAVE_OPENMP
+  omp_threads = omp_get_max_threads();
+#endif
+  std::string uname_s;
+  struct utsname u;
+  if (::uname(&u) == 0) uname_s = std::string(u.sysname) + " " + u.release + " " + u.machine;
+  std::string load;
+  std::ifstream loadavg("/proc/loadavg");
+  for (int i = 0; i < 3 && loadavg; ++i) {
+    std::string f;
+    if (loadavg >> f) load += (i ? " " : "") + f;
+  }
+  return {{"nproc", static_cast<int>(::sysconf(_SC_NPROCESSORS_ONLN))},
+          {"hardware_concurrency", std::thread::hardware_concurrency()},
+          {"omp_threads", omp_threads},
+          {"cpu_model", cpu},
+          {"hostname", host},
+          {"uname", uname_s},
+          {"load_average", load},
+          {"date_utc", utc_now()}};
+}
+
+std::string eval_experiment_default_out(const std::string& name, bool full) {
+  return source_dir() + "/experiments/results/" + name + (full ? "_full" : "");
+}
 
 void eval_experiment_add_options(CLI::App& app, EvalExperimentArgs* a, EvalTableOptions* o) {
   app.add_option("--data", a->data,
                  "dataset (any layout cotreg eval accepts), or a data root holding 3dmatch/ (default: "
                  "COTREG_DATA_DIR, i.e. its 3dmatch pairs)");
-  app.add_option("--model", a->model, "COTReg model file (default: the last models/cotreg-*.bin)");
-  app.add_option("--out", a->out, "results folder (default: experiments/results/<name>)");
+  app.add_option("--model", a->model,
+                 "COTReg model file (default: the last models/cotreg-*.bin in name order)");
+  app.add_option("--out", a->out,
+                 "results folder (default: experiments/results/" + a->name + ", " + a->name +
+                     "_full with --full)");
   app.add_option("--limit", a->limit, "first N pairs only (0 = all)")->capture_default_str();
   app.add_flag("--fresh", a->fresh, "start over instead of resuming from <out>/pairs.jsonl");
   app.add_flag(
@@ -88,7 +143,7 @@ EvalExperimentRun eval_experiment_run(EvalExperimentArgs a, EvalTableOptions o,
   // The shared data root (what `make experiments` passes to every experiment) means its 3dmatch/.
   if (io_is_file(a.data + "/3dmatch/pairs.txt")) a.data += "/3dmatch";
   if (a.model.empty()) a.model = eval_find_shipped_model();
-  if (a.out.empty()) a.out = source_dir() + "/experiments/results/" + a.name;
+  if (a.out.empty()) a.out = eval_experiment_default_out(a.name, a.full);
   if (a.full) o.ransac.confidence = 1.0;
   o.validate();
   std::unique_ptr<CotregModel> model;
@@ -123,26 +178,20 @@ EvalExperimentRun eval_experiment_run(EvalExperimentArgs a, EvalTableOptions o,
     const std::string file = a.model.substr(a.model.find_last_of('/') + 1);
     r.meta.model_name = file.substr(0, file.find_last_of('.'));
   }
-  const std::string src = source_dir();
-  const std::string commit = shell_output("git -C '" + src + "' rev-parse HEAD 2>/dev/null");
-  // Dirty: tracked sources differ from the commit (experiments/results are the runs' own outputs).
-  const bool dirty = !shell_output("git -C '" + src +
-                                   "' status --porcelain --untracked-files=no -- . ':!experiments/results' 2>/dev/null")
-                          .empty();
-  char date[64];
-  const std::time_t now = std::time(nullptr);
-  std::strftime(date, sizeof date, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  // experiments/common's run.json keys (run_json_write there), then this driver's own.
   const nlohmann::json facts = {{"experiment", a.name},
                                 {"command", command},
-                                {"commit", commit},
-                                {"dirty", dirty},
-                                {"date_utc", date},
+                                {"cwd", std::filesystem::current_path().string()},
+                                {"git_commit", run_facts_git_commit()},
+                                {"git_dirty", run_facts_git_dirty()},
                                 {"config", config},
-                                {"full", a.full},
                                 {"seed", o.ransac.seed},
+                                {"data_dir", a.data},
+                                {"model", a.model},
+                                {"full", a.full},
+                                {"machine", run_facts_machine()},
                                 {"pairs", r.records.size()},
-                                {"wall_s_this_invocation", wall},
-                                {"machine", machine_facts()}};
+                                {"wall_s_this_invocation", wall}};
   io_write_file_atomic(a.out + "/run.json", facts.dump(1) + "\n");
   io_write_file_atomic(a.out + "/table.json", eval_table_json(r.groups, r.meta, o).dump(1) + "\n");
   io_write_file_atomic(a.out + "/table.md", eval_table_markdown(r.groups, r.meta, o));

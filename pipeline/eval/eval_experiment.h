@@ -3,12 +3,14 @@
 //   pairs.jsonl  per-pair records (a rerun resumes; --fresh starts over)
 //   table.json   every figure of Tables 1 and 2 (and the paper's)
 //   table.md     both tables
-//   run.json     command, commit, config, seed, machine facts, wall time
+//   run.json     command, git commit (+ dirty flag), config, seed, machine facts, wall time: the
+//                keys experiments/common's run.json has (one schema, run_facts_* below)
 // Each experiment then adds its own figure and results.md.
 #pragma once
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -21,13 +23,27 @@ struct EvalExperimentArgs {
   std::string name;  // "samples", "estimators"
   std::string data;   // dataset, or a data root holding 3dmatch/ (its 3DMatch and 3DLoMatch pairs); default COTREG_DATA_DIR
   std::string model;  // default: eval_find_shipped_model()
-  std::string out;    // default: <source>/experiments/results/<name>
+  std::string out;    // default: eval_experiment_default_out(name, full)
   int limit = 0;      // first N pairs (0 = all)
   bool fresh = false;
   bool full = false;  // full scale: RANSAC runs all its iterations (confidence 1, as the peers'
                       // Open3D calls)
   int threads = 0;
 };
+
+// ---- the facts every experiment's run.json records, under the same keys (this driver's and
+// experiments/common's writer; before session 35 this one wrote commit / dirty / machine.cpu /
+// machine.hardware_threads where the other wrote git_commit / git_dirty / machine.cpu_model /
+// machine.nproc).
+std::string run_facts_git_commit();  // HEAD of the source tree ("unknown" without git)
+bool run_facts_git_dirty();          // tracked files differ from it (outside experiments/results/)
+// nproc, hardware_concurrency, omp_threads, cpu_model, hostname, uname, load_average, date_utc.
+nlohmann::json run_facts_machine();
+
+// <source>/experiments/results/<name>, with "_full" for --full, as experiments/common's
+// experiment_default_out_dir: a full-scale run (another RANSAC, so another resume identity) never
+// resumes into, or is refused by, the small-scale folder.
+std::string eval_experiment_default_out(const std::string& name, bool full);
 
 // --data, --model, --out, --limit, --fresh, --full, --threads, --max-iterations, --seed.
 void eval_experiment_add_options(CLI::App& app, EvalExperimentArgs* args, EvalTableOptions* opts);

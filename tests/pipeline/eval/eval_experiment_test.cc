@@ -63,8 +63,14 @@ TEST(EvalExperiment, ResolvesTheDataRootWritesItsFilesAndResumes) {
   EXPECT_EQ(run["pairs"].get<int>(), 1);
   EXPECT_EQ(run["seed"].get<int>(), 5);
   EXPECT_FALSE(run["full"].get<bool>());
-  EXPECT_TRUE(run["dirty"].is_boolean());
-  EXPECT_EQ(run["commit"].get<std::string>().size(), 40u);
+  // experiments/common's run.json keys (this writer had commit, dirty, machine.cpu and
+  // machine.hardware_threads before session 35).
+  EXPECT_TRUE(run["git_dirty"].is_boolean());
+  EXPECT_EQ(run["git_commit"].get<std::string>().size(), 40u);
+  EXPECT_GE(run["machine"]["nproc"].get<int>(), 1);
+  EXPECT_FALSE(run["machine"]["cpu_model"].get<std::string>().empty());
+  EXPECT_EQ(run["data_dir"], r.args.data);
+  EXPECT_FALSE(run.contains("commit"));
   EXPECT_EQ(run["config"], eval_table_config(r.args.data, a.model, r.opts));
   const size_t jsonl = lines_of(a.out + "/pairs.jsonl");
   EXPECT_GE(jsonl, 1u);
@@ -86,6 +92,14 @@ TEST(EvalExperiment, FullScaleRunsEveryRansacIteration) {
   const EvalExperimentRun r = eval_experiment_run(a, small_options(), "probe --full");
   EXPECT_EQ(r.opts.ransac.confidence, 1.0);
   EXPECT_TRUE(nlohmann::json::parse(io_read_file(a.out + "/run.json"))["full"].get<bool>());
+}
+
+// As experiments/common's: a full-scale run gets <name>_full by default, so it never resumes into
+// (or is refused by) the small-scale folder (before session 35 both were results/<name>).
+TEST(EvalExperiment, FullScaleRunsHaveTheirOwnResultsFolder) {
+  const std::string results = std::string(COTREG_SOURCE_DIR) + "/experiments/results/";
+  EXPECT_EQ(eval_experiment_default_out("samples", false), results + "samples");
+  EXPECT_EQ(eval_experiment_default_out("samples", true), results + "samples_full");
 }
 
 TEST(EvalExperiment, ReportWritesResultsMdAndFailsWhenAPairFailed) {
