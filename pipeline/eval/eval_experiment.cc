@@ -69,8 +69,10 @@ std::string run_facts_git_commit() {
 
 bool run_facts_git_dirty() {
   // experiments/results/ is excluded: a run's own outputs (and the earlier experiments of
-  // run_all.sh) are not a change to the code that produced them.
-  return !shell_output("git -C '" + source_dir() +
+  // run_all.sh) are not a change to the code that produced them. --no-optional-locks: status
+  // would otherwise rewrite the index under .git/index.lock, which a git command of the user's
+  // running beside would find taken (and a status killed mid-write, e.g. past `ulimit -f`, left).
+  return !shell_output("git --no-optional-locks -C '" + source_dir() +
                        "' status --porcelain --untracked-files=no -- . "
                        "':(exclude)experiments/results' 2>/dev/null")
               .empty();
