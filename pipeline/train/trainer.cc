@@ -246,13 +246,19 @@ void add_pairs(std::vector<TrainItem>& items, const std::vector<PairEntry>& pair
 std::vector<TrainItem> train_items(const TrainConfig& c) {
   c.validate();
   std::vector<TrainItem> items;
+  // An entry that gives no pair is an error: a run of such entries alone has nothing to train,
+  // and one beside others was most likely meant to hold pairs.
   for (const auto& d : c.datasets) {
     const std::string dir = resolve(c, d);
-    add_pairs(items, pairs_convert_dataset(dir), dir, d, scale_of(c, d));
+    const std::vector<PairEntry> pairs = pairs_convert_dataset(dir);
+    if (pairs.empty()) throw Error(dir + ": no training items (the dataset lists no pairs)");
+    add_pairs(items, pairs, dir, d, scale_of(c, d));
   }
   for (const auto& l : c.pair_lists) {
     const std::string path = resolve(c, l);
-    add_pairs(items, pair_list_read(path), path, l, scale_of(c, l));
+    const std::vector<PairEntry> pairs = pair_list_read(path);
+    if (pairs.empty()) throw Error(path + ": no training items (the pair list holds no pairs)");
+    add_pairs(items, pairs, path, l, scale_of(c, l));
   }
   for (const auto& s : c.scans) {
     const std::string path = resolve(c, s);
@@ -349,6 +355,24 @@ uint64_t item_seed(const TrainConfig& c, const TrainItem& item, int64_t epoch) {
   return rng_stream_seed(rng_stream_seed(c.seed, static_cast<uint64_t>(epoch)), h);
 }
 }  // namespace
+
+TrainSchedule train_schedule(const TrainConfig& c, int64_t n_items) {
+  COTREG_CHECK(n_items > 0, "train: no training items");
+  TrainSchedule s;
+  s.per_epoch =
+      c.max_pairs_per_epoch > 0 ? std::min<int64_t>(c.max_pairs_per_epoch, n_items) : n_items;
+  COTREG_CHECK(c.accumulate <= s.per_epoch,
+               "train config: accumulate "
+                   << c.accumulate << " is more than the " << s.per_epoch
+                   << " training items drawn per epoch"
+                   << (s.per_epoch < n_items ? " (max_pairs_per_epoch)" : "")
+                   << ": a step would repeat items with uneven weights; set accumulate to at most "
+                   << s.per_epoch);
+  // The last per_epoch % accumulate items of an epoch's order are left out.
+  s.steps_per_epoch = s.per_epoch / c.accumulate;
+  s.total_steps = s.steps_per_epoch * c.epochs;
+  return s;
+}
 
 std::vector<int64_t> train_epoch_order(const TrainConfig& c, int64_t n_items, int64_t epoch, int64_t per_epoch) {
   COTREG_CHECK(n_items >= 0 && per_epoch >= 0 && per_epoch <= n_items,
@@ -535,9 +559,11 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   const std::vector<TrainItem> items = train_items(c);
   if (opts.progress) std::fprintf(stderr, "%s", train_items_summary(c, items).c_str());
   const int64_t n_items = static_cast<int64_t>(items.size());
-  const int64_t per_epoch = c.max_pairs_per_epoch > 0 ? std::min<int64_t>(c.max_pairs_per_epoch, n_items) : n_items;
-  const int64_t steps_per_epoch = std::max<int64_t>(1, per_epoch / c.accumulate);
-  const int64_t total_steps = steps_per_epoch * c.epochs;
+  // Refuses a run without items and accumulate > per_epoch before any work.
+  const TrainSchedule schedule = train_schedule(c, n_items);
+  const int64_t per_epoch = schedule.per_epoch;
+  const int64_t steps_per_epoch = schedule.steps_per_epoch;
+  const int64_t total_steps = schedule.total_steps;
   const int64_t stop = opts.max_steps >= 0 ? std::min(opts.max_steps, total_steps) : total_steps;
 
   CotregModel model = cotreg_model_make(c.model);
@@ -663,7 +689,8 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
                         : " (" + ckpt_path + " holds step " + std::to_string(saved_step) + ")");
     with_context(step_context, [&] {
       for (int a = 0; a < c.accumulate; ++a) {
-        const TrainItem& item = items[order[(within * c.accumulate + a) % per_epoch]];
+        // within * accumulate + a < steps_per_epoch * accumulate <= per_epoch (train_schedule)
+        const TrainItem& item = items[order[within * c.accumulate + a]];
         const TrainSample sample = train_sample_make(c, item, epoch);  // names the scan / pair itself
         ag::Tape tape;
         const CotregForward f = cotreg_forward(tape, model, sample.source, sample.target, sample.name);

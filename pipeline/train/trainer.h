@@ -94,7 +94,8 @@ struct TrainItem {
   std::string origin;          // the entry of datasets, pair_lists or scans it came from
   std::string name() const;
 };
-// Resolves datasets, pair lists and scans into items (files are checked to exist).
+// Resolves datasets, pair lists and scans into items (files are checked to exist). A dataset or
+// pair list without pairs is an error naming it ("no training items").
 std::vector<TrainItem> train_items(const TrainConfig& c);
 // One line per config entry, in config order: "  ENTRY: N posed pairs" or "N crops per epoch",
 // with ", scale S" when scaled; then the share drawn per epoch. Printed by `cotreg train`.
@@ -107,6 +108,15 @@ struct TrainSample {
 };
 // Deterministic in (config, item, epoch). Reads clouds through a small cache.
 TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64_t epoch);
+
+// The optimiser steps of a run over n_items items: per_epoch = max_pairs_per_epoch of them (all
+// when 0) drawn each epoch, steps_per_epoch = per_epoch / accumulate (the remainder of an epoch's
+// order is left out). Throws cotreg::Error when there is no item or accumulate > per_epoch (a step
+// would then take some items twice and others once).
+struct TrainSchedule {
+  int64_t per_epoch = 0, steps_per_epoch = 0, total_steps = 0;
+};
+TrainSchedule train_schedule(const TrainConfig& c, int64_t n_items);
 
 // The items of an epoch, in the order it trains them: a Fisher-Yates shuffle of 0..n_items-1
 // seeded by (config seed, epoch), its first per_epoch entries (max_pairs_per_epoch).

@@ -606,22 +606,34 @@ TEST(Trainer, LearningRateDecaysOncePerEpoch) {
   fs::remove_all(fs::path(f.checkpoint).parent_path());
 }
 
-// Gradient accumulation averages the micro-batches' gradients. One item and accumulate 2 make
-// both micro-batches the same sample; with every coarse positive taken (train_coarse_samples
-// above their count) the loss seed does not matter, so both gradients are g and the step's
-// gradient norm is |g|, that of accumulate 1 (a sum would log 2|g|). Not bit for bit: the second
-// backward adds its terms one by one onto the first's sums. (The weights are no check here: Adam's
-// first step hardly depends on the gradient's scale.)
+// Gradient accumulation averages the micro-batches' gradients. Two items that are the same
+// posed pair, without augmentation or a point cap, make both micro-batches the same sample; with
+// every coarse positive taken (train_coarse_samples above their count) the loss seed does not
+// matter, so both gradients are g and the step's gradient norm is |g|, that of accumulate 1 on
+// one of them (a sum would log 2|g|). Not bit for bit: the second backward adds its terms one by
+// one onto the first's sums. (The weights are no check here: Adam's first step hardly depends on
+// the gradient's scale.) (accumulate above the items per epoch is refused, so one item no longer
+// serves: AccumulateAboveTheItemsPerEpochIsRefused.)
 TEST(Trainer, AccumulationAveragesTheMicroBatchGradients) {
+  const test::TempDir dir("trainer_acc");
+  const std::string cloud =
+      std::string(COTREG_DATA_DIR) + "/single_scans_unposed/sunrgbd_000017_view.ply";
+  const std::string pair = cloud + " " + cloud + " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n";
+  io_write_file_atomic(dir.file("one.txt"), pair);
+  io_write_file_atomic(dir.file("two.txt"), pair + pair);
   TrainConfig c = tiny_train_config();
-  c.scans.resize(1);
+  c.scans.clear();
+  c.pair_lists = {dir.file("one.txt")};
+  c.augment_rotation_deg = 0;
+  c.max_points = 0;
   c.model.train_coarse_samples = 100000;
   TrainConfig acc = c;
+  acc.pair_lists = {dir.file("two.txt")};
   acc.accumulate = 2;
   const TrainResult one = train_steps(c, "acc1", 1), two = train_steps(acc, "acc2", 1);
   ASSERT_EQ(one.log.size(), 1u);
   ASSERT_EQ(two.log.size(), 1u);
-  EXPECT_EQ(two.log[0].pair, one.log[0].pair + "+" + one.log[0].pair);
+  EXPECT_EQ(std::count(two.log[0].pair.begin(), two.log[0].pair.end(), '+'), 1) << two.log[0].pair;
   EXPECT_GT(one.log[0].grad_norm, 0.0);
   EXPECT_EQ(two.log[0].loss.total, one.log[0].loss.total);
   EXPECT_NEAR(two.log[0].grad_norm, one.log[0].grad_norm, 1e-5 * one.log[0].grad_norm);
@@ -804,6 +816,66 @@ TEST(Trainer, AKillBetweenAnyTwoFileWritesResumesToTheUninterruptedRunsFiles) {
   }
   fs::remove_all(full.out_dir);
   fs::remove(list);
+}
+
+// A pair list holding only a comment, or a dataset whose pairs.txt is empty, gives no training
+// item: refused before anything is written, naming the entry. It used to divide by the zero items
+// per epoch (SIGFPE, no message).
+TEST(Trainer, AnEntryWithoutPairsIsRefusedBeforeTraining) {
+  const test::TempDir dir("trainer_no_items");
+  io_write_file_atomic(dir.file("list.txt"), "# nothing\n");
+  fs::create_directories(dir.file("ds"));
+  io_write_file_atomic(dir.file("ds/pairs.txt"), "");
+  TrainConfig c = tiny_train_config();
+  c.scans.clear();
+  c.pair_lists = {dir.file("list.txt")};
+  TrainRunOptions o;
+  o.out_dir = dir.file("out");
+  o.progress = false;
+  const std::string list = test::error_message([&] { train_run(c, o); });
+  EXPECT_EQ(list, dir.file("list.txt") + ": no training items (the pair list holds no pairs)");
+  EXPECT_FALSE(fs::exists(dir.file("out/config.json")));
+  EXPECT_FALSE(fs::exists(dir.file("out/checkpoint.bin")));
+  c.pair_lists.clear();
+  c.datasets = {dir.file("ds")};
+  const std::string ds = test::error_message([&] { train_run(c, o); });
+  EXPECT_EQ(ds, dir.file("ds") + ": no training items (the dataset lists no pairs)");
+  // Beside an entry with items it is still refused: it was meant to hold pairs.
+  c = tiny_train_config();
+  c.pair_lists = {dir.file("list.txt")};
+  EXPECT_EQ(test::error_message([&] { train_items(c); }), list);
+}
+
+// accumulate above the items drawn per epoch would take some items twice and others once in a
+// step (3 items, accumulate 8: weights 3:3:2): refused before training, naming both numbers.
+TEST(Trainer, AccumulateAboveTheItemsPerEpochIsRefused) {
+  const test::TempDir dir("trainer_accumulate");
+  TrainConfig c = tiny_train_config();  // 2 items
+  c.accumulate = 3;
+  TrainRunOptions o;
+  o.out_dir = dir.file("out");
+  o.max_steps = 1;
+  o.progress = false;
+  std::string msg = test::error_message([&] { train_run(c, o); });
+  EXPECT_NE(msg.find("accumulate 3 is more than the 2 training items drawn per epoch"),
+            std::string::npos)
+      << msg;
+  EXPECT_FALSE(fs::exists(dir.file("out/checkpoint.bin")));
+  c.accumulate = 2;
+  c.max_pairs_per_epoch = 1;
+  msg = test::error_message([&] { train_run(c, o); });
+  EXPECT_NE(
+      msg.find(
+          "accumulate 2 is more than the 1 training items drawn per epoch (max_pairs_per_epoch)"),
+      std::string::npos)
+      << msg;
+  // Up to the items per epoch is a schedule: 5 items, accumulate 2 -> 2 steps, one item left out.
+  c.max_pairs_per_epoch = 0;
+  const TrainSchedule s = train_schedule(c, 5);
+  EXPECT_EQ(s.per_epoch, 5);
+  EXPECT_EQ(s.steps_per_epoch, 2);
+  EXPECT_EQ(s.total_steps, 2 * c.epochs);
+  EXPECT_THROW(train_schedule(c, 0), Error);
 }
 
 }  // namespace
