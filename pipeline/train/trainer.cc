@@ -429,6 +429,29 @@ TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64
 
 // ---------------------------------------------------------------- the loop
 
+PlotSpec validation_plot_spec(const std::vector<TrainValidationLog>& all) {
+  PlotSpec s;
+  s.title = "Validation during training";
+  s.xlabel = "optimiser step";
+  s.ylabel = "fraction";
+  s.y_min = 0;
+  s.y_max = 1;
+  PlotSeries ir{"mean IR@10cm", {}, {}}, fmr{"FMR", {}, {}}, rmse{"success (RMSE < 0.2 m)", {}, {}},
+      rr{"official RR", {}, {}};
+  for (const TrainValidationLog& v : all) {
+    const double x = static_cast<double>(v.step);
+    ir.x.push_back(x), ir.y.push_back(v.result.mean_ir);
+    fmr.x.push_back(x), fmr.y.push_back(v.result.fmr);
+    // Over every pair, an errored one a failure: the denominator of the IR and FMR.
+    const int n = std::max(1, v.result.evaluated + v.result.errors);
+    rmse.x.push_back(x), rmse.y.push_back(static_cast<double>(v.result.success_rmse) / n);
+    if (v.result.rr_official >= 0) rr.x.push_back(x), rr.y.push_back(v.result.rr_official);
+  }
+  s.series = {ir, fmr, rmse};
+  if (!rr.x.empty()) s.series.push_back(rr);
+  return s;
+}
+
 namespace {
 const char* kCsvHeader = "step,epoch,lr,total,coarse_circle,coarse_bce,fine_circle,fine_bce,grad_norm,seconds,pair";
 
@@ -499,26 +522,8 @@ std::string training_identity(const std::string& config_text, const std::string&
   return j.dump();
 }
 
-// IR, FMR and RR of every validation so far against the step (validation.png).
 void validation_plot(const std::vector<TrainValidationLog>& all, const std::string& png) {
-  PlotSpec s;
-  s.title = "Validation during training";
-  s.xlabel = "optimiser step";
-  s.ylabel = "fraction";
-  s.y_min = 0;
-  s.y_max = 1;
-  PlotSeries ir{"mean IR@10cm", {}, {}}, fmr{"FMR", {}, {}}, rmse{"success (RMSE < 0.2 m)", {}, {}}, rr{"official RR", {}, {}};
-  for (const TrainValidationLog& v : all) {
-    const double x = static_cast<double>(v.step);
-    ir.x.push_back(x), ir.y.push_back(v.result.mean_ir);
-    fmr.x.push_back(x), fmr.y.push_back(v.result.fmr);
-    const int n = std::max(1, v.result.evaluated);
-    rmse.x.push_back(x), rmse.y.push_back(static_cast<double>(v.result.success_rmse) / n);
-    if (v.result.rr_official >= 0) rr.x.push_back(x), rr.y.push_back(v.result.rr_official);
-  }
-  s.series = {ir, fmr, rmse};
-  if (!rr.x.empty()) s.series.push_back(rr);
-  plot_write_png(s, png);
+  plot_write_png(validation_plot_spec(all), png);
 }
 
 double grad_norm_of(const nn::NamedParams& p) {
@@ -556,6 +561,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
     vopts.dataset = (fs::path(c.data_dir) / vopts.dataset).string();
   const std::string config_text = train_config_to_json(c).dump(2);
 
+  if (vopts.enabled()) validation_dataset_open(vopts);  // a wrong validation set stops the run now
   const std::vector<TrainItem> items = train_items(c);
   if (opts.progress) std::fprintf(stderr, "%s", train_items_summary(c, items).c_str());
   const int64_t n_items = static_cast<int64_t>(items.size());

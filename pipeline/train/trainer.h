@@ -18,11 +18,11 @@
 #include <cstdint>
 #include <functional>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
+#include "pipeline/io/plot.h"
 #include "pipeline/model/cotreg.h"
 #include "pipeline/train/crop_pairs.h"
 #include "pipeline/train/validation.h"
@@ -162,5 +162,10 @@ struct TrainResult {
 };
 
 TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts);
+
+// validation.png: mean IR, FMR, the RMSE success fraction and the official RR of each validation
+// against its step. Every fraction is over all the validation's pairs, an errored pair a failure
+// (as the IR and FMR of validation.csv are).
+PlotSpec validation_plot_spec(const std::vector<TrainValidationLog>& all);
 
 }  // namespace cotreg

@@ -5,7 +5,6 @@
 
 #include "common/check.h"
 #include "pipeline/io/cloud_io.h"
-#include "pipeline/io/datasets.h"
 #include "pipeline/metrics/metrics.h"
 #include "pipeline/registration/matching.h"
 
@@ -17,20 +16,26 @@ void ValidationOptions::validate() const {
   reg.validate();
 }
 
-ValidationResult train_validate(const CotregModel& model, const ValidationOptions& opts) {
+Dataset validation_dataset_open(const ValidationOptions& opts) {
   opts.validate();
   COTREG_CHECK(opts.enabled(), "validation: no dataset given");
+  Dataset ds = dataset_open(opts.dataset);
+  if (opts.max_pairs > 0 && ds.pairs.size() > static_cast<size_t>(opts.max_pairs))
+    ds.pairs.resize(opts.max_pairs);
+  COTREG_CHECK(!ds.pairs.empty(), opts.dataset << ": the validation dataset has no pairs");
+  for (const PairEntry& e : ds.pairs)
+    COTREG_CHECK(e.has_gt, opts.dataset << ": validation pair " << e.source << " -> " << e.target
+                                        << " has no ground truth");
+  return ds;
+}
+
+ValidationResult train_validate(const CotregModel& model, const ValidationOptions& opts) {
   const auto t0 = std::chrono::steady_clock::now();
-  const Dataset ds = dataset_open(opts.dataset);
-  size_t n = ds.pairs.size();
-  if (opts.max_pairs > 0) n = std::min<size_t>(n, static_cast<size_t>(opts.max_pairs));
-  COTREG_CHECK(n > 0, opts.dataset << ": the validation dataset has no pairs");
+  const Dataset ds = validation_dataset_open(opts);
   ValidationResult res;
   std::vector<ThreeDMatchPairOutcome> outcomes;
   double ir_sum = 0;
-  for (size_t i = 0; i < n; ++i) {
-    const PairEntry& e = ds.pairs[i];
-    COTREG_CHECK(e.has_gt, opts.dataset << ": validation pair " << e.source << " -> " << e.target << " has no ground truth");
+  for (const PairEntry& e : ds.pairs) {
     ValidationPair vp;
     vp.name = std::filesystem::path(e.source).filename().string() + "->" + std::filesystem::path(e.target).filename().string();
     try {

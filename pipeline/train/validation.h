@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/io/datasets.h"
 #include "pipeline/model/cotreg.h"
 #include "pipeline/model/register_learned.h"
 
@@ -46,6 +47,11 @@ struct ValidationResult {
   int rr_counted = 0, rr_succeeded = 0;
   double seconds = 0;
 };
+
+// The validation dataset of `opts`, cut to its first max_pairs pairs. Throws cotreg::Error naming
+// the dataset when it cannot be opened, has no pairs or a pair without ground truth: train_run
+// calls it before training, so a wrong validation set stops the run before its first step.
+Dataset validation_dataset_open(const ValidationOptions& opts);
 
 // Every pair of the dataset must carry ground truth (else cotreg::Error naming it).
 ValidationResult train_validate(const CotregModel& model, const ValidationOptions& opts);

@@ -878,5 +878,50 @@ TEST(Trainer, AccumulateAboveTheItemsPerEpochIsRefused) {
   EXPECT_THROW(train_schedule(c, 0), Error);
 }
 
+// A validation set that does not exist, or holds no pair, stops the run before its first step:
+// it used to be opened only after the first epoch, when that epoch's work was done.
+TEST(Trainer, AMissingOrEmptyValidationSetIsRefusedBeforeTraining) {
+  const test::TempDir dir("trainer_val_missing");
+  io_write_file_atomic(dir.file("empty.txt"), "# no pairs\n");
+  TrainConfig c = tiny_train_config();
+  TrainRunOptions o;
+  o.out_dir = dir.file("out");
+  o.max_steps = 1;
+  o.progress = false;
+  c.validation.dataset = dir.file("missing");
+  const std::string missing = test::error_message([&] { train_run(c, o); });
+  EXPECT_NE(missing.find(dir.file("missing")), std::string::npos) << missing;
+  EXPECT_FALSE(fs::exists(dir.file("out/checkpoint.bin")));
+  EXPECT_FALSE(fs::exists(dir.file("out/train_log.csv")));
+  c.validation.dataset = dir.file("empty.txt");
+  const std::string empty = test::error_message([&] { train_run(c, o); });
+  EXPECT_NE(empty.find(dir.file("empty.txt")), std::string::npos) << empty;
+  EXPECT_FALSE(fs::exists(dir.file("out/checkpoint.bin")));
+}
+
+// validation.png's success fraction has the IR's and FMR's denominator: every pair, an errored
+// one a failure. 1 success of 2 evaluated pairs and 2 errors is 0.25 (it was drawn as 0.5).
+TEST(Trainer, TheValidationPlotCountsAnErroredPairAsAFailure) {
+  TrainValidationLog v;
+  v.step = 4;
+  v.result.evaluated = 2;
+  v.result.errors = 2;
+  v.result.success_rmse = 1;
+  v.result.mean_ir = 0.1;
+  v.result.fmr = 0.25;
+  TrainValidationLog none = v;  // every pair errored: 0, not a division by zero
+  none.step = 8;
+  none.result.evaluated = none.result.success_rmse = 0;
+  const PlotSpec s = validation_plot_spec({v, none});
+  const auto it = std::find_if(s.series.begin(), s.series.end(), [](const PlotSeries& p) {
+    return p.name == "success (RMSE < 0.2 m)";
+  });
+  ASSERT_NE(it, s.series.end());
+  ASSERT_EQ(it->y.size(), 2u);
+  EXPECT_NEAR(it->y[0], 0.25, 1e-12);
+  EXPECT_NEAR(it->y[1], 0.0, 1e-12);
+  EXPECT_EQ(s.series.size(), 3u);  // no official RR without gt.info
+}
+
 }  // namespace
 }  // namespace cotreg
