@@ -213,7 +213,9 @@ double value_of(const Tensor& t) { return static_cast<double>(t.data()[0]); }
 Tensor cotreg_loss(Tape& tape, const CotregModel& model, const CotregForward& f, const Transform& T, uint64_t seed,
                    CotregLossParts* parts) {
   const CotregConfig& c = model.config;
-  COTREG_CHECK(transform_is_rigid(T, 1e-4), "cotreg_loss: the ground-truth transform is not rigid");
+  COTREG_CHECK(transform_is_rigid(T, kLossRigidTolerance),
+               "cotreg_loss: the ground-truth transform is not rigid (deviation "
+                   << transform_rigid_deviation(T) << ", allowed " << kLossRigidTolerance << ")");
   const Patches ps = patches_partition(f.src_points, f.src_nodes);
   const Patches pt = patches_partition(f.tgt_points, f.tgt_nodes);
   const PatchOverlap po = patch_overlap(f.src_points, ps, f.tgt_points, pt, T, c.pos_radius);

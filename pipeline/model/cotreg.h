@@ -114,8 +114,14 @@ struct CotregLossParts {
   int fine_pairs = 0;             // sampled patch pairs that contributed to the fine loss
   std::vector<double> fine_circle_each;  // (fine_pairs) each one's fine circle loss; fine_circle is their mean
 };
-// L = L_C + L_CO + L_F + L_FO against the ground truth T (p_tgt = T p_src). `seed` drives the
-// sampling of the coarse correspondences. Returns a scalar on the tape.
+// The ground truth cotreg_loss accepts: rigid to this (transform_rigid_deviation), since its
+// labels map points by T. The loaders accept up to kGtRigidTolerance (1e-2, the files' rounding);
+// train_items projects such a ground truth onto the nearest rigid transform, so whatever a loader
+// accepts trains (docs/decisions.md, "Ground truth rounded beyond the loss's tolerance").
+constexpr double kLossRigidTolerance = 1e-4;
+// L = L_C + L_CO + L_F + L_FO against the ground truth T (p_tgt = T p_src), rigid to
+// kLossRigidTolerance. `seed` drives the sampling of the coarse correspondences. Returns a scalar
+// on the tape.
 ag::Tensor cotreg_loss(ag::Tape& tape, const CotregModel& model, const CotregForward& fwd, const Transform& T_gt,
                        uint64_t seed, CotregLossParts* parts = nullptr);
 

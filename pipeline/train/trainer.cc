@@ -1,5 +1,7 @@
 #include "pipeline/train/trainer.h"
 
+#include <Eigen/LU>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -22,9 +24,9 @@
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/pairs.h"
+#include "pipeline/io/plot.h"
 #include "pipeline/model/config_json.h"
 #include "pipeline/model/model_io.h"
-#include "pipeline/io/plot.h"
 #include "pipeline/train/train_plot.h"
 
 namespace cotreg {
@@ -228,6 +230,16 @@ void refuse_validation_fragment(const std::string& path) {
     throw Error(path + ": a 3DMatch validation fragment; it must not be trained on");
 }
 
+// The rigid transform nearest to T: R projected onto SO(3) (R = U S V^T -> U diag(1, 1, det) V^T,
+// the closest rotation in the Frobenius norm), the translation kept, the last row 0 0 0 1.
+Transform nearest_rigid(const Transform& T) {
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(T.topLeftCorner<3, 3>(),
+                                              Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1 : 1;
+  return transform_from_rt(svd.matrixU() * D * svd.matrixV().transpose(), T.topRightCorner<3, 1>());
+}
+
 void add_pairs(std::vector<TrainItem>& items, const std::vector<PairEntry>& pairs, const std::string& what,
                const std::string& origin, double scale) {
   for (const PairEntry& e : pairs) {
@@ -235,7 +247,10 @@ void add_pairs(std::vector<TrainItem>& items, const std::vector<PairEntry>& pair
     TrainItem it;
     it.source = e.source;
     it.target = e.target;
-    it.T = e.T;
+    // A ground truth the loader accepted (rigid to kGtRigidTolerance, e.g. printed to 3 decimals)
+    // but the loss would refuse is trained as its nearest rigid transform; one within the loss's
+    // tolerance is kept bit for bit (every recorded run trained on such ground truth as given).
+    it.T = transform_rigid_deviation(e.T) > kLossRigidTolerance ? nearest_rigid(e.T) : e.T;
     it.scale = scale;
     it.origin = origin;
     items.push_back(it);

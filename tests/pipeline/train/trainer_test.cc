@@ -12,6 +12,7 @@
 #include "pipeline/geometry/transform.h"
 #include "pipeline/io/cloud_io.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/pairs.h"
 #include "pipeline/io/ply.h"
 #include "pipeline/model/model_io.h"
 #include "tests/error_message.h"
@@ -921,6 +922,42 @@ TEST(Trainer, TheValidationPlotCountsAnErroredPairAsAFailure) {
   EXPECT_NEAR(it->y[0], 0.25, 1e-12);
   EXPECT_NEAR(it->y[1], 0.0, 1e-12);
   EXPECT_EQ(s.series.size(), 3u);  // no official RR without gt.info
+}
+
+// A ground truth the loaders accept (rigid to kGtRigidTolerance, 1e-2: a file's rounding) trains:
+// one printed to 3 decimals (deviation ~5e-4, beyond the loss's 1e-4) is projected onto the
+// nearest rigid transform at load. It used to stop the run at that pair, at every resume.
+// A ground truth within the loss's tolerance is kept bit for bit (recorded runs reproduce).
+TEST(Trainer, AGroundTruthTheLoaderAcceptsTrains) {
+  const test::TempDir dir("trainer_rounded_gt");
+  const std::string cloud =
+      std::string(COTREG_DATA_DIR) + "/single_scans_unposed/sunrgbd_000017_view.ply";
+  // 0.3 rad about z, printed to 3 decimals; a scaled identity within the loss's tolerance.
+  const std::string rounded = "0.955 -0.296 0 0.1 0.296 0.955 0 0 0 0 1 0 0 0 0 1";
+  const std::string close = "1.00002 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1";
+  io_write_file_atomic(dir.file("list.txt"), cloud + " " + cloud + " " + rounded + "\n" + cloud +
+                                                 " " + cloud + " " + close + "\n");
+  TrainConfig c = tiny_train_config();
+  c.scans.clear();
+  c.pair_lists = {dir.file("list.txt")};
+  const std::vector<TrainItem> items = train_items(c);
+  ASSERT_EQ(items.size(), 2u);
+  const std::vector<PairEntry> given = pair_list_read(dir.file("list.txt"));
+  ASSERT_GT(transform_rigid_deviation(given[0].T), kLossRigidTolerance);
+  EXPECT_LT(transform_rigid_deviation(items[0].T), 1e-12);
+  EXPECT_LT((items[0].T - given[0].T).cwiseAbs().maxCoeff(), 1e-3);  // the rounding, no more
+  EXPECT_EQ(items[0].T(0, 3), 0.1);                                  // the translation as given
+  EXPECT_TRUE(items[1].T == given[1].T);
+  TrainRunOptions o;
+  o.out_dir = dir.file("out");
+  o.max_steps = 1;
+  o.progress = false;
+  c.pair_lists = {dir.file("list.txt")};
+  c.max_pairs_per_epoch = 1;
+  const TrainResult r =
+      train_run(c, o);  // threw "cotreg_loss: the ground-truth transform is not rigid"
+  ASSERT_EQ(r.log.size(), 1u);
+  EXPECT_TRUE(std::isfinite(r.log[0].loss.total));
 }
 
 }  // namespace
