@@ -83,6 +83,17 @@ Transform random_rigid_transform(Rng& rng, double max_rotation_deg, double max_t
 
 CropPair crop_pair_make(const PointCloud& scan, const CropPairOptions& o, uint64_t seed,
                         const std::string& what) {
+  CropPair pair;
+  if (!crop_pair_try_make(scan, o, seed, what, &pair)) {
+    throw Error(what + ": crop pair too small (" + std::to_string(pair.source.size()) + " and " +
+                std::to_string(pair.target.size()) + " points, need " +
+                std::to_string(o.min_points) + "); lower the voxel or use a denser scan");
+  }
+  return pair;
+}
+
+bool crop_pair_try_make(const PointCloud& scan, const CropPairOptions& o, uint64_t seed,
+                        const std::string& what, CropPair* out) {
   o.validate();
   if (scan.size() == 0) throw Error(what + ": empty scan, cannot make a crop pair");
   point_cloud_validate(scan, what);
@@ -122,9 +133,10 @@ CropPair crop_pair_make(const PointCloud& scan, const CropPairOptions& o, uint64
     tgt = with_context(what, [&] { return resample(tgt, o.voxel, rng); });
   }
   if (src.size() < o.min_points || tgt.size() < o.min_points) {
-    throw Error(what + ": crop pair too small (" + std::to_string(src.size()) + " and " +
-                std::to_string(tgt.size()) + " points, need " + std::to_string(o.min_points) +
-                "); lower the voxel or use a denser scan");
+    pair.source = std::move(src);  // the crops as drawn, for the caller's message
+    pair.target = std::move(tgt);
+    *out = std::move(pair);
+    return false;
   }
   pair.overlap_measured =
       overlap_labels(src.points, tgt.points, Transform::Identity(), o.overlap_radius).source_ratio;
@@ -140,7 +152,8 @@ CropPair crop_pair_make(const PointCloud& scan, const CropPairOptions& o, uint64
   pair.source = transform_cloud(Ts, src);
   pair.target = transform_cloud(Tt, tgt);
   pair.T_gt = transform_compose(Tt, transform_inverse(Ts));
-  return pair;
+  *out = std::move(pair);
+  return true;
 }
 
 }  // namespace cotreg

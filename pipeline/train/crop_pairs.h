@@ -58,6 +58,12 @@ struct CropPair {
 CropPair crop_pair_make(const PointCloud& scan, const CropPairOptions& options, uint64_t seed,
                         const std::string& what = "scan");
 
+// crop_pair_make without the size error: false when a crop is below min_points (*out then holds
+// the two crops as resampled, no noise or motion, for the caller's message); other errors throw.
+// crop_pair_make is this plus the error. The trainer redraws a too-small pair from a derived seed.
+bool crop_pair_try_make(const PointCloud& scan, const CropPairOptions& options, uint64_t seed,
+                        const std::string& what, CropPair* out);
+
 // A random rigid transform: rotation about a uniform axis by an angle uniform in
 // [0, max_rotation_deg], translation uniform in [-max_translation, max_translation]^3.
 Transform random_rigid_transform(Rng& rng, double max_rotation_deg, double max_translation);

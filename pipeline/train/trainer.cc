@@ -365,6 +365,27 @@ void add_noise(PointsF& p, double sigma, Rng& rng) {
     for (int k = 0; k < 3; ++k) p(i, k) += static_cast<float>(std::clamp(rng.normal(), -3.0, 3.0) * sigma);
 }
 
+// A crop pair of the scan from `seed`; a draw with a crop below min_points (a small scan, an
+// unlucky direction or overlap) is drawn again from rng_stream_seed(seed, k), k = 1, 2, ...: the
+// same draws every time, so a resumed run redraws exactly what the uninterrupted one did, and the
+// first draw is the one crop_pair_make(seed) gives (runs without a small crop are unchanged).
+// After kCropDraws draws the scan is named: it is too small for the voxel.
+constexpr int kCropDraws = 10;
+CropPair crop_with_redraws(const PointCloud& scan, const CropPairOptions& o, uint64_t seed,
+                           const std::string& what) {
+  CropPair p;
+  for (int k = 0; k < kCropDraws; ++k)
+    if (crop_pair_try_make(scan, o, k == 0 ? seed : rng_stream_seed(seed, static_cast<uint64_t>(k)),
+                           what, &p))
+      return p;
+  std::ostringstream msg;
+  msg << what << ": " << kCropDraws << " crop pairs drawn were all too small (the last "
+      << p.source.size() << " and " << p.target.size() << " points, need " << o.min_points
+      << "); the scan is too small for the voxel " << o.voxel
+      << " m: lower the voxel, use a denser scan or leave it out";
+  throw Error(msg.str());
+}
+
 uint64_t item_seed(const TrainConfig& c, const TrainItem& item, int64_t epoch) {
   const uint64_t h = rng_name_hash(item.name());  // stable across list orders
   return rng_stream_seed(rng_stream_seed(c.seed, static_cast<uint64_t>(epoch)), h);
@@ -419,7 +440,7 @@ TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64
     CropPairOptions o = c.crop;
     o.voxel = voxel;
     const CropPair p =
-        crop_pair_make(cached_cloud(item.scan, item.scale).cloud, o, rng.next_u64(), item.scan);
+        crop_with_redraws(cached_cloud(item.scan, item.scale).cloud, o, rng.next_u64(), item.scan);
     s.source = cap_points(p.source.points, c.max_points, rng);
     s.target = cap_points(p.target.points, c.max_points, rng);
     s.T = p.T_gt;

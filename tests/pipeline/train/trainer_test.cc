@@ -960,5 +960,53 @@ TEST(Trainer, AGroundTruthTheLoaderAcceptsTrains) {
   EXPECT_TRUE(std::isfinite(r.log[0].loss.total));
 }
 
+// A crop pair below min_points is drawn again from a derived seed, the same draws every time: a
+// 100-point scan whose crops hold 59-83 points before resampling (a quarter of the draws fall
+// below 64) gives a sample in every epoch, twice the same. It used to stop the run for good at the
+// first small draw ("crop pair too small"), at every resume. A scan that never gives a big enough
+// crop is named after the bounded number of draws.
+TEST(Trainer, ATooSmallCropIsRedrawnDeterministically) {
+  const test::TempDir dir("trainer_small_scan");
+  Rng rng(7);
+  PointCloud scan, tiny;
+  scan.points.resize(100, 3);
+  for (Eigen::Index i = 0; i < scan.points.rows(); ++i)
+    for (int k = 0; k < 3; ++k)
+      scan.points(i, k) = static_cast<float>(rng.uniform(0.0, 3.0));  // ~1 point per voxel
+  tiny.points = scan.points.topRows(20);
+  ply_write(dir.file("small.ply"), scan);
+  ply_write(dir.file("tiny.ply"), tiny);
+  TrainConfig c = tiny_train_config();
+  c.data_dir = dir.path;
+  c.scans = {"small.ply"};
+  const std::vector<TrainItem> items = train_items(c);
+  ASSERT_EQ(items.size(), 1u);
+  int small_first_draws = 0;
+  CropPairOptions o = c.crop;
+  o.voxel = c.model.backbone.pyramid.first_voxel;
+  for (int64_t epoch = 0; epoch < 20; ++epoch) {
+    SCOPED_TRACE("epoch " + std::to_string(epoch));
+    const TrainSample a = train_sample_make(c, items[0], epoch),
+                      b = train_sample_make(c, items[0], epoch);
+    EXPECT_GE(a.source.rows(), 64);
+    EXPECT_GE(a.target.rows(), 64);
+    EXPECT_TRUE(a.source == b.source && a.target == b.target && a.T == b.T);
+    CropPair
+        p;  // how often a single draw is too small on this scan (seeded like the samples' crops)
+    small_first_draws +=
+        !crop_pair_try_make(scan, o, rng_stream_seed(99, static_cast<uint64_t>(epoch)), "s", &p);
+  }
+  EXPECT_GT(small_first_draws, 0)
+      << "the scan must give small draws for this test to mean anything";
+  c.scans = {"tiny.ply"};
+  const std::string msg = test::error_message([&] { train_sample_make(c, train_items(c)[0], 0); });
+  EXPECT_EQ(
+      msg.rfind(dir.file("tiny.ply") + ": 10 crop pairs drawn were all too small (the last ", 0),
+      0u)
+      << msg;
+  EXPECT_NE(msg.find("need 64); the scan is too small for the voxel 0.15 m"), std::string::npos)
+      << msg;
+}
+
 }  // namespace
 }  // namespace cotreg
