@@ -581,17 +581,36 @@ std::string fmt_seconds(double s) {
 }
 }  // namespace
 
+TrainOutputFiles train_output_files(const std::string& out_dir) {
+  const auto in = [&](const char* name) { return (fs::path(out_dir) / name).string(); };
+  TrainOutputFiles f;
+  f.config = in("config.json");
+  f.checkpoint = in("checkpoint.bin");
+  f.model = in("model.bin");
+  f.model_last = in("model_last.bin");
+  f.log = in("train_log.csv");
+  f.curves = in("train_curves.png");
+  f.validation_csv = in("validation.csv");
+  f.validation_png = in("validation.png");
+  return f;
+}
+
+std::vector<std::string> TrainOutputFiles::all() const {
+  return {config, checkpoint, model, model_last, log, curves, validation_csv, validation_png};
+}
+
 TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   c.validate();
   COTREG_CHECK(!opts.out_dir.empty(), "train: an output folder is required");
   fs::create_directories(opts.out_dir);
   const FolderLock lock = io_lock_folder(opts.out_dir, "cotreg train into " + opts.out_dir);  // one run per folder
-  const std::string ckpt_path = (fs::path(opts.out_dir) / "checkpoint.bin").string();
-  const std::string model_path = (fs::path(opts.out_dir) / "model.bin").string();
-  const std::string csv_path = (fs::path(opts.out_dir) / "train_log.csv").string();
-  const std::string val_path = (fs::path(opts.out_dir) / "validation.csv").string();
-  const std::string val_png = (fs::path(opts.out_dir) / "validation.png").string();
-  const std::string curves_path = (fs::path(opts.out_dir) / "train_curves.png").string();
+  const TrainOutputFiles out = train_output_files(opts.out_dir);
+  const std::string& ckpt_path = out.checkpoint;
+  const std::string& model_path = out.model;
+  const std::string& csv_path = out.log;
+  const std::string& val_path = out.validation_csv;
+  const std::string& val_png = out.validation_png;
+  const std::string& curves_path = out.curves;
   ValidationOptions vopts = c.validation;
   if (vopts.enabled() && !fs::path(vopts.dataset).is_absolute())
     vopts.dataset = (fs::path(c.data_dir) / vopts.dataset).string();
@@ -636,7 +655,11 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   const auto wrote = [&](const std::string& path) {
     if (opts.after_write) opts.after_write(path);
   };
-  const std::string config_path = (fs::path(opts.out_dir) / "config.json").string();
+  // A run that does not resume replaces the folder's run whole: no file of it (an older
+  // validation.csv or plot, another run's model_last.bin) stays beside this run's.
+  if (!opts.resume)
+    for (const std::string& f : out.all()) fs::remove(f);
+  const std::string& config_path = out.config;
   io_write_file_atomic(config_path, config_text + "\n");
   wrote(config_path);
   std::vector<std::string> csv = csv_keep(csv_path, start);
@@ -779,7 +802,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   }
   if (start >= stop) save(start);
   if (averaging) {
-    res.model_last_file = (fs::path(opts.out_dir) / "model_last.bin").string();
+    res.model_last_file = out.model_last;
     cotreg_model_save(res.model_last_file, model);
     wrote(res.model_last_file);
     nn::param_average_swap(average);  // training is over: the model now holds the averages

@@ -122,11 +122,28 @@ TrainSchedule train_schedule(const TrainConfig& c, int64_t n_items);
 // seeded by (config seed, epoch), its first per_epoch entries (max_pairs_per_epoch).
 std::vector<int64_t> train_epoch_order(const TrainConfig& c, int64_t n_items, int64_t epoch, int64_t per_epoch);
 
+// Every file train_run writes into its out_dir (each atomically), in one place. A run that does
+// not resume (--fresh, or a folder without a checkpoint) first removes those present, so no file
+// of the run it replaces stays beside its own.
+struct TrainOutputFiles {
+  std::string config;          // config.json: the resolved config
+  std::string checkpoint;      // checkpoint.bin
+  std::string model;           // model.bin (the averaged weights with average_decay)
+  std::string model_last;      // model_last.bin: the last iterate, with average_decay only
+  std::string log;             // train_log.csv
+  std::string curves;          // train_curves.png
+  std::string validation_csv;  // validation.csv, with validation only
+  std::string validation_png;  // validation.png, with validation only
+  std::vector<std::string> all() const;
+};
+TrainOutputFiles train_output_files(const std::string& out_dir);
+
 struct TrainRunOptions {
   std::string out_dir;     // receives checkpoint.bin, model.bin, train_log.csv, train_curves.png,
                            // config.json, validation.csv + validation.png (when validation is on)
   bool resume = false;     // continue from out_dir/checkpoint.bin
-  // Start over in an out_dir that holds a checkpoint, replacing its run (log, checkpoint, model).
+  // Start over in an out_dir that holds a checkpoint, replacing its run (every file of
+  // TrainOutputFiles the folder holds is removed first).
   // Without resume or fresh such a folder is refused before anything is written: a forgotten
   // --resume would otherwise drop the old run's log at once and its checkpoint at the first save.
   bool fresh = false;

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <set>
 
 #include "common/check.h"
 #include "nn/checkpoint.h"
@@ -1006,6 +1007,44 @@ TEST(Trainer, ATooSmallCropIsRedrawnDeterministically) {
       << msg;
   EXPECT_NE(msg.find("need 64); the scan is too small for the voxel 0.15 m"), std::string::npos)
       << msg;
+}
+
+// TrainOutputFiles lists every file a run writes (one with validation and averaging writes each
+// of them), and a --fresh run leaves none of the replaced run's: its validation.csv and plot, its
+// model_last.bin are gone when the new run writes none, the rest are the new run's. They used to
+// stay beside the new run's files.
+TEST(Trainer, AFreshRunLeavesNoFileOfTheRunItReplaces) {
+  const test::TempDir dir("trainer_fresh_files");
+  const std::string cloud =
+      std::string(COTREG_DATA_DIR) + "/single_scans_unposed/sunrgbd_000017_view.ply";
+  io_write_file_atomic(dir.file("val.txt"),
+                       cloud + " " + cloud + " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n");
+  TrainConfig all = tiny_train_config();
+  all.average_decay = 0.5;
+  all.validation.dataset = dir.file("val.txt");
+  TrainRunOptions o;
+  o.out_dir = dir.file("all");
+  o.max_steps = 1;
+  o.progress = false;
+  std::set<std::string> written;
+  o.after_write = [&](const std::string& path) { written.insert(path); };
+  train_run(all, o);
+  const std::vector<std::string> listed = train_output_files(o.out_dir).all();
+  EXPECT_EQ(written, std::set<std::string>(listed.begin(), listed.end()));
+
+  // The replaced run: a file of every name, none of them the new run's.
+  o.out_dir = dir.file("fresh");
+  o.after_write = nullptr;
+  const TrainOutputFiles files = train_output_files(o.out_dir);
+  fs::create_directories(o.out_dir);
+  for (const std::string& f : files.all()) io_write_file_atomic(f, "the replaced run\n");
+  o.fresh = true;
+  train_run(tiny_train_config(), o);  // no validation, no averaging
+  for (const std::string& f : {files.validation_csv, files.validation_png, files.model_last})
+    EXPECT_FALSE(fs::exists(f)) << f;
+  for (const std::string& f :
+       {files.config, files.checkpoint, files.model, files.log, files.curves})
+    EXPECT_NE(io_read_file(f), "the replaced run\n") << f;
 }
 
 }  // namespace
