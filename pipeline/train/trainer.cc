@@ -546,8 +546,12 @@ std::vector<TrainValidationLog> validation_rows(const std::vector<std::string>& 
   return out;
 }
 
-// The config text that must match for --resume: validation settings do not change training.
-std::string training_identity(const std::string& config_text, const std::string& what) {
+// The config that must match for --resume. Left out: the validation settings and
+// checkpoint_every, which do not change training (validation draws no training randomness; every
+// step is computed from (seed, step), so when checkpoints are written only decides where a run
+// can resume: Trainer.ResumeNamesTheDifferingKeyAndAllowsAnotherCheckpointEvery). data_dir is
+// compared lexically normalised, so "data/" and "data" are the same folder.
+json training_identity(const std::string& config_text, const std::string& what) {
   json j;
   try {
     j = json::parse(config_text);
@@ -555,7 +559,46 @@ std::string training_identity(const std::string& config_text, const std::string&
     throw Error(what + ": the stored training config is not valid JSON (" + e.what() + ")");
   }
   j.erase("validation");
-  return j.dump();
+  j.erase("checkpoint_every");
+  if (j.contains("data_dir") && j.at("data_dir").is_string()) {
+    std::string d =
+        fs::path(j.at("data_dir").get<std::string>()).lexically_normal().generic_string();
+    while (d.size() > 1 && d.back() == '/') d.pop_back();
+    j["data_dir"] = d;
+  }
+  return j;
+}
+
+// The keys in which `stored` (the checkpoint's) and `now` differ, nested ones as a.b, at most
+// `limit`: "lr (0.0005 in the checkpoint, 0.002 now)".
+void json_differences(const json& stored, const json& now, const std::string& prefix, size_t limit,
+                      std::vector<std::string>* out) {
+  const auto shown = [](const json* v) {
+    if (!v) return std::string("absent");
+    std::string t = v->dump();
+    return t.size() > 60 ? t.substr(0, 57) + "..." : t;
+  };
+  if (!stored.is_object() || !now.is_object()) {
+    if (stored != now)
+      out->push_back((prefix.empty() ? "the config" : prefix) + " (" + shown(&stored) +
+                     " in the checkpoint, " + shown(&now) + " now)");
+    return;
+  }
+  std::vector<std::string> keys;
+  for (const auto& [k, v] : stored.items()) keys.push_back(k);
+  for (const auto& [k, v] : now.items())
+    if (!stored.contains(k)) keys.push_back(k);
+  std::sort(keys.begin(), keys.end());
+  for (const std::string& k : keys) {
+    if (out->size() >= limit) return;
+    const json* a = stored.contains(k) ? &stored.at(k) : nullptr;
+    const json* b = now.contains(k) ? &now.at(k) : nullptr;
+    const std::string name = prefix.empty() ? k : prefix + "." + k;
+    if (a && b)
+      json_differences(*a, *b, name, limit, out);
+    else
+      out->push_back(name + " (" + shown(a) + " in the checkpoint, " + shown(b) + " now)");
+  }
 }
 
 void validation_plot(const std::vector<TrainValidationLog>& all, const std::string& png) {
@@ -645,9 +688,16 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   int64_t start = 0;
   if (opts.resume) {
     const nn::Checkpoint ck = nn::checkpoint_load(ckpt_path);
-    if (training_identity(ck.config, ckpt_path) != training_identity(config_text, "the training config"))
-      throw Error(ckpt_path + ": written with a different training config; refusing to resume (see " +
-                  (fs::path(opts.out_dir) / "config.json").string() + ")");
+    const json stored = training_identity(ck.config, ckpt_path),
+               now = training_identity(config_text, "the training config");
+    if (stored != now) {
+      std::vector<std::string> diff;
+      json_differences(stored, now, "", 3, &diff);
+      std::string list;
+      for (const std::string& d : diff) list += (list.empty() ? "" : "; ") + d;
+      throw Error(ckpt_path + ": written with a different training config (" + list +
+                  "); refusing to resume (see " + out.config + ")");
+    }
     nn::checkpoint_restore(ck, state, &opt);
     if (averaging) nn::checkpoint_restore_average(ck, average);
     start = ck.step;

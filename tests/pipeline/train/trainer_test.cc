@@ -1047,5 +1047,57 @@ TEST(Trainer, AFreshRunLeavesNoFileOfTheRunItReplaces) {
     EXPECT_NE(io_read_file(f), "the replaced run\n") << f;
 }
 
+// A refused resume names the keys that differ, nested ones with their object. checkpoint_every
+// does not change training (it only decides where a run can resume), so a resume may change it,
+// and data_dir is compared lexically ("data/" is "data"): resumed that way, the run ends with the
+// uninterrupted run's weights. Both used to be refused as "a different training config".
+TEST(Trainer, ResumeNamesTheDifferingKeyAndAllowsAnotherCheckpointEvery) {
+  const test::TempDir dir("trainer_resume_keys");
+  TrainConfig c = tiny_train_config();
+  c.checkpoint_every = 1;
+  TrainRunOptions o;
+  o.out_dir = dir.file("part");
+  o.max_steps = 1;
+  o.progress = false;
+  train_run(c, o);
+  o.resume = true;
+  o.max_steps = 2;
+  TrainConfig other = c;
+  other.lr = 2e-3;
+  std::string msg = test::error_message([&] { train_run(other, o); });
+  EXPECT_NE(msg.find(o.out_dir +
+                     "/checkpoint.bin: written with a different training config (lr (0.001 in the "
+                     "checkpoint, 0.002 now)); refusing to resume"),
+            std::string::npos)
+      << msg;
+  other = c;
+  other.model.patch_k = 8;
+  other.epochs = 4;
+  msg = test::error_message([&] { train_run(other, o); });
+  EXPECT_NE(
+      msg.find(
+          "(epochs (3 in the checkpoint, 4 now); model.patch_k (16 in the checkpoint, 8 now))"),
+      std::string::npos)
+      << msg;
+
+  TrainConfig resumed = c;
+  resumed.checkpoint_every = 0;
+  resumed.data_dir += "/";
+  const TrainResult r = train_run(resumed, o);
+  ASSERT_EQ(r.log.size(), 1u);
+  TrainConfig plain = c;
+  plain.checkpoint_every = 0;
+  TrainRunOptions full = o;
+  full.out_dir = dir.file("full");
+  full.resume = false;
+  const TrainResult f = train_run(plain, full);
+  ASSERT_EQ(f.log.size(), 2u);
+  EXPECT_EQ(r.log[0].loss.total, f.log[1].loss.total);
+  const nn::Checkpoint a = nn::checkpoint_load(r.checkpoint), b = nn::checkpoint_load(f.checkpoint);
+  ASSERT_EQ(a.params.size(), b.params.size());
+  for (size_t k = 0; k < a.params.size(); ++k)
+    EXPECT_EQ(a.params[k].values, b.params[k].values) << a.params[k].name;
+}
+
 }  // namespace
 }  // namespace cotreg
