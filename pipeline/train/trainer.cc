@@ -560,6 +560,7 @@ json training_identity(const std::string& config_text, const std::string& what) 
   }
   j.erase("validation");
   j.erase("checkpoint_every");
+  j.erase("training_items");  // compared on its own (train_run)
   if (j.contains("data_dir") && j.at("data_dir").is_string()) {
     std::string d =
         fs::path(j.at("data_dir").get<std::string>()).lexically_normal().generic_string();
@@ -567,6 +568,29 @@ json training_identity(const std::string& config_text, const std::string& what) 
     j["data_dir"] = d;
   }
   return j;
+}
+
+// What the run trains on, beyond its config: the items' count and a digest of each item's kind,
+// files (lexically normalised), crop index, scale, ground truth and entry, in order. Stored in the
+// checkpoint's copy of the config ("training_items"), so a resume notices an edited pair list or
+// dataset, which the config's text does not show.
+json training_items_identity(const std::vector<TrainItem>& items) {
+  std::string text;
+  char buf[64];
+  const auto path = [](const std::string& p) {
+    return fs::path(p).lexically_normal().generic_string();
+  };
+  for (const TrainItem& it : items) {
+    text += it.generated ? "crop\t" + path(it.scan) + "\t" + std::to_string(it.crop_index)
+                         : "pair\t" + path(it.source) + "\t" + path(it.target);
+    for (int k = 0; k < 16 && !it.generated; ++k) {
+      std::snprintf(buf, sizeof buf, "\t%.17g", it.T(k / 4, k % 4));
+      text += buf;
+    }
+    std::snprintf(buf, sizeof buf, "\t%.17g\t", it.scale);
+    text += buf + it.origin + "\n";
+  }
+  return {{"count", items.size()}, {"fnv1a", nn::fnv1a64_hex(text)}};
 }
 
 // The keys in which `stored` (the checkpoint's) and `now` differ, nested ones as a.b, at most
@@ -670,6 +694,12 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
   const int64_t total_steps = schedule.total_steps;
   const int64_t stop = opts.max_steps >= 0 ? std::min(opts.max_steps, total_steps) : total_steps;
 
+  // The checkpoint's copy of the config also records the items (config.json stays the config).
+  const json items_now = training_items_identity(items);
+  json ckpt_config = train_config_to_json(c);
+  ckpt_config["training_items"] = items_now;
+  const std::string ckpt_config_text = ckpt_config.dump(2);
+
   CotregModel model = cotreg_model_make(c.model);
   nn::NamedParams params = cotreg_model_parameters(model);
   nn::NamedParams state = cotreg_model_state(model);
@@ -698,6 +728,22 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
       throw Error(ckpt_path + ": written with a different training config (" + list +
                   "); refusing to resume (see " + out.config + ")");
     }
+    // The same config over other items (a pair list or dataset edited since) would silently remap
+    // the steps onto other epochs, items and learning rates.
+    const json stored_items = json::parse(ck.config).value("training_items", json());
+    if (!stored_items.is_null() && stored_items != items_now)
+      throw Error(ckpt_path + ": trained on other training items (" +
+                  stored_items.value("count", json()).dump() + " items, digest " +
+                  stored_items.value("fnv1a", json()).dump() + "; the config now gives " +
+                  items_now.at("count").dump() + ", digest " + items_now.at("fnv1a").dump() +
+                  "): a dataset, pair list or scan changed since; refusing to resume");
+    // A checkpoint written before the items were recorded: its epoch must still be its step's.
+    if (ck.epoch != ck.step / steps_per_epoch)
+      throw Error(ckpt_path + ": holds step " + std::to_string(ck.step) + " of epoch " +
+                  std::to_string(ck.epoch) + ", but with the config's " +
+                  std::to_string(steps_per_epoch) + " steps per epoch that step is in epoch " +
+                  std::to_string(ck.step / steps_per_epoch) +
+                  ": the training items changed since; refusing to resume");
     nn::checkpoint_restore(ck, state, &opt);
     if (averaging) nn::checkpoint_restore_average(ck, average);
     start = ck.step;
@@ -731,7 +777,7 @@ TrainResult train_run(const TrainConfig& c, const TrainRunOptions& opts) {
       wrote(curves_path);
     }
     const int64_t epoch = step_done / steps_per_epoch;
-    nn::Checkpoint ck = nn::checkpoint_capture(state, &opt, step_done, epoch, config_text, "");
+    nn::Checkpoint ck = nn::checkpoint_capture(state, &opt, step_done, epoch, ckpt_config_text, "");
     if (averaging) nn::checkpoint_capture_average(ck, average);
     nn::checkpoint_save(ckpt_path, ck);
     saved_step = step_done;

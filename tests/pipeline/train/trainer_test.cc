@@ -1099,5 +1099,55 @@ TEST(Trainer, ResumeNamesTheDifferingKeyAndAllowsAnotherCheckpointEvery) {
     EXPECT_EQ(a.params[k].values, b.params[k].values) << a.params[k].name;
 }
 
+// A resume over other training items (a pair list edited since) is refused: the checkpoint
+// records their count and digest. A checkpoint written before that record is checked by its
+// epoch: step 2 ends epoch 0 of a 2-item run, and with 3 items it would lie in epoch 0, not 1.
+// Both used to resume, remapping the steps onto other epochs, items and learning rates.
+TEST(Trainer, ResumeRefusesAChangedTrainingSet) {
+  const test::TempDir dir("trainer_resume_items");
+  const std::string cloud =
+      std::string(COTREG_DATA_DIR) + "/single_scans_unposed/sunrgbd_000017_view.ply";
+  const std::string pair = cloud + " " + cloud + " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n";
+  const std::string list = dir.file("list.txt");
+  io_write_file_atomic(list, pair + pair);
+  TrainConfig c = tiny_train_config();
+  c.scans.clear();
+  c.pair_lists = {list};
+  c.augment_rotation_deg = 0;
+  TrainRunOptions o;
+  o.out_dir = dir.file("out");
+  o.max_steps = 2;
+  o.progress = false;
+  train_run(c, o);  // epoch 0: steps 0 and 1; checkpoint.bin holds step 2, epoch 1
+  o.resume = true;
+  o.max_steps = 3;
+  io_write_file_atomic(list, pair + pair + pair);
+  std::string msg = test::error_message([&] { train_run(c, o); });
+  EXPECT_NE(
+      msg.find(o.out_dir + "/checkpoint.bin: trained on other training items (2 items, digest "),
+      std::string::npos)
+      << msg;
+  EXPECT_NE(msg.find("; the config now gives 3, digest "), std::string::npos) << msg;
+  // As many items, one ground truth edited: refused too.
+  io_write_file_atomic(list, pair + cloud + " " + cloud + " 1 0 0 0.5 0 1 0 0 0 0 1 0 0 0 0 1\n");
+  msg = test::error_message([&] { train_run(c, o); });
+  EXPECT_NE(msg.find("trained on other training items (2 items"), std::string::npos) << msg;
+  // A checkpoint without the record (older runs): the epoch it stores is checked.
+  nn::Checkpoint ck = nn::checkpoint_load(o.out_dir + "/checkpoint.bin");
+  nlohmann::json j = nlohmann::json::parse(ck.config);
+  j.erase("training_items");
+  ck.config = j.dump(2);
+  nn::checkpoint_save(o.out_dir + "/checkpoint.bin", ck);
+  io_write_file_atomic(list, pair + pair + pair);
+  msg = test::error_message([&] { train_run(c, o); });
+  EXPECT_NE(msg.find("holds step 2 of epoch 1, but with the config's 3 steps per epoch that step "
+                     "is in epoch 0"),
+            std::string::npos)
+      << msg;
+  // The unchanged list resumes (the old checkpoint too).
+  io_write_file_atomic(list, pair + pair);
+  EXPECT_EQ(train_run(c, o).log.size(), 1u);
+}
+
 }  // namespace
 }  // namespace cotreg
