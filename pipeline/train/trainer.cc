@@ -204,6 +204,7 @@ TrainConfig train_config_read(const std::string& path) {
 // ---------------------------------------------------------------- items and samples
 
 std::string TrainItem::name() const {
+  if (!label.empty()) return label;
   if (generated) return fs::path(scan).filename().string() + "#crop" + std::to_string(crop_index);
   return fs::path(source).filename().string() + "->" + fs::path(target).filename().string();
 }
@@ -258,6 +259,35 @@ void add_pairs(std::vector<TrainItem>& items, const std::vector<PairEntry>& pair
 }
 }  // namespace
 
+namespace {
+// `path` relative to data_dir when inside it, else whole (both lexically normalised).
+std::string data_relative(const TrainConfig& c, const std::string& path) {
+  const fs::path p = fs::path(path).lexically_normal();
+  const fs::path r = p.lexically_relative(fs::path(c.data_dir).lexically_normal());
+  return r.empty() || *r.begin() == ".." ? p.generic_string() : r.generic_string();
+}
+
+// Items whose name() (file names only) another item shares get their paths relative to data_dir
+// as their label, and one that still collides (the same pair listed twice) " #2", " #3", ... from
+// its second occurrence on: the name seeds the item's draws (item_seed) and is the log's pair, so
+// colliding items drew the same augmentation every epoch. An item whose file name is unique keeps
+// it, and its draws: runs without collisions are unchanged.
+void name_colliding_items(const TrainConfig& c, std::vector<TrainItem>& items) {
+  std::map<std::string, int> count;
+  for (const TrainItem& it : items) ++count[it.name()];
+  std::map<std::string, int> seen;
+  for (TrainItem& it : items) {
+    if (count.at(it.name()) < 2) continue;
+    std::string label = it.generated
+                            ? data_relative(c, it.scan) + "#crop" + std::to_string(it.crop_index)
+                            : data_relative(c, it.source) + "->" + data_relative(c, it.target);
+    const int n = ++seen[label];
+    if (n > 1) label += " #" + std::to_string(n);
+    it.label = label;
+  }
+}
+}  // namespace
+
 std::vector<TrainItem> train_items(const TrainConfig& c) {
   c.validate();
   std::vector<TrainItem> items;
@@ -297,6 +327,7 @@ std::vector<TrainItem> train_items(const TrainConfig& c) {
       refuse_validation_fragment(p);
     }
   }
+  name_colliding_items(c, items);
   return items;
 }
 
@@ -492,12 +523,12 @@ namespace {
 const char* kCsvHeader = "step,epoch,lr,total,coarse_circle,coarse_bce,fine_circle,fine_bce,grad_norm,seconds,pair";
 
 std::string csv_line(const TrainStepLog& l) {
-  char buf[512];
-  std::snprintf(buf, sizeof(buf), "%lld,%lld,%.6g,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.3f,%s",
+  char buf[512];  // the numbers; the pair is appended whole (labels of colliding names are long)
+  std::snprintf(buf, sizeof(buf), "%lld,%lld,%.6g,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.3f,",
                 static_cast<long long>(l.step), static_cast<long long>(l.epoch), l.lr, l.loss.total,
-                l.loss.coarse_circle, l.loss.coarse_bce, l.loss.fine_circle, l.loss.fine_bce, l.grad_norm,
-                l.seconds, l.pair.c_str());
-  return buf;
+                l.loss.coarse_circle, l.loss.coarse_bce, l.loss.fine_circle, l.loss.fine_bce,
+                l.grad_norm, l.seconds);
+  return buf + l.pair;
 }
 
 // Lines of an existing log with step < `before` (a resumed run rewrites the rest).

@@ -92,6 +92,11 @@ struct TrainItem {
   int crop_index = 0;
   double scale = 1;            // TrainConfig::scales of its source (clouds and T's translation)
   std::string origin;          // the entry of datasets, pair_lists or scans it came from
+  // Set by train_items when the file-name form of name() collides with another item's: the paths
+  // relative to data_dir (plus " #k" for a repeated pair). Empty: name() is the file-name form.
+  std::string label;
+  // "SRC.ply->TGT.ply" or "SCAN.ply#cropK" (file names only), or the label when set: it seeds the
+  // item's draws and is the train log's pair.
   std::string name() const;
 };
 // Resolves datasets, pair lists and scans into items (files are checked to exist). A dataset or

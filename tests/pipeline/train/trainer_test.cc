@@ -1149,5 +1149,45 @@ TEST(Trainer, ResumeRefusesAChangedTrainingSet) {
   EXPECT_EQ(train_run(c, o).log.size(), 1u);
 }
 
+// Items whose file names collide (x.ply->y.ply in folders a and b, as rgbd_sequence's frames and
+// rgbd_tabletop_box's do) are named by their paths under data_dir, in the log and in the seed of
+// their draws, so they no longer get the same augmentation every epoch; the same pair listed twice
+// gets " #2". An item whose file names are unique keeps its name, and so its draws.
+TEST(Trainer, ItemsWithCollidingFileNamesGetTheirPathsAsNamesAndTheirOwnDraws) {
+  const test::TempDir dir("trainer_names");
+  PointCloud cloud;
+  Rng rng(3);
+  cloud.points.resize(400, 3);
+  for (Eigen::Index i = 0; i < cloud.points.rows(); ++i)
+    for (int k = 0; k < 3; ++k) cloud.points(i, k) = static_cast<float>(rng.uniform(0.0, 3.0));
+  for (const char* f : {"a/x.ply", "a/y.ply", "b/x.ply", "b/y.ply", "c/z.ply", "c/w.ply"}) {
+    fs::create_directories(fs::path(dir.file(f)).parent_path());
+    ply_write(dir.file(f), cloud);
+  }
+  const std::string I = " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n";
+  io_write_file_atomic(dir.file("list.txt"), dir.file("a/x.ply") + " " + dir.file("a/y.ply") + I +
+                                                 dir.file("b/x.ply") + " " + dir.file("b/y.ply") +
+                                                 I + dir.file("c/z.ply") + " " +
+                                                 dir.file("c/w.ply") + I + dir.file("b/x.ply") +
+                                                 " " + dir.file("b/y.ply") + I);
+  TrainConfig c = tiny_train_config();
+  c.data_dir = dir.path + "/";
+  c.scans.clear();
+  c.pair_lists = {"list.txt"};
+  const std::vector<TrainItem> items = train_items(c);
+  ASSERT_EQ(items.size(), 4u);
+  EXPECT_EQ(items[0].name(), "a/x.ply->a/y.ply");
+  EXPECT_EQ(items[1].name(), "b/x.ply->b/y.ply");
+  EXPECT_EQ(items[2].name(), "z.ply->w.ply");
+  EXPECT_EQ(items[3].name(), "b/x.ply->b/y.ply #2");
+  const TrainSample a = train_sample_make(c, items[0], 0), b = train_sample_make(c, items[1], 0);
+  EXPECT_EQ(a.name, items[0].name());
+  EXPECT_FALSE(a.T == b.T) << "the same draws for both folders";
+  EXPECT_TRUE(items[2].label.empty());  // unique: its file-name form seeds its draws, as before
+  TrainItem unlabelled = items[0];
+  unlabelled.label.clear();
+  EXPECT_EQ(unlabelled.name(), "x.ply->y.ply");
+}
+
 }  // namespace
 }  // namespace cotreg
