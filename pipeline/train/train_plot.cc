@@ -61,8 +61,12 @@ std::vector<double> train_moving_average(const std::vector<double>& v, int windo
 }
 
 void train_log_plot(const std::string& csv_path, const std::string& png_path, const TrainPlotOptions& opts) {
+  plot_write_png(train_log_plot_spec(train_log_read(csv_path), opts), png_path);
+}
+
+PlotSpec train_log_plot_spec(const TrainLogRows& r, const TrainPlotOptions& opts) {
   opts.validate();
-  const TrainLogRows r = train_log_read(csv_path);
+  const bool one_row = r.step.size() == 1;
   PlotSpec s;
   s.title = "Training loss (moving average over " + std::to_string(opts.window) + " steps)";
   s.xlabel = "step";
@@ -70,7 +74,7 @@ void train_log_plot(const std::string& csv_path, const std::string& png_path, co
   s.width = opts.width, s.height = opts.height;
   auto add = [&](const char* name, const std::vector<double>& v, bool dashed) {
     PlotSeries ps{name, r.step, train_moving_average(v, opts.window)};
-    ps.style.marker = PlotMarker::kNone;
+    ps.style.marker = one_row ? PlotMarker::kCircle : PlotMarker::kNone;  // one point has no line
     ps.style.dashed = dashed;
     ps.style.line_width = dashed ? 1.5 : 2.0;
     s.series.push_back(std::move(ps));
@@ -84,7 +88,13 @@ void train_log_plot(const std::string& csv_path, const std::string& png_path, co
   for (const PlotSeries& ps : s.series)
     for (double v : ps.y) nonneg = nonneg && v >= 0;
   if (nonneg) s.y_min = 0;
-  plot_write_png(s, png_path);
+  if (one_row) {  // the step's own tick, half a step either side (the plot's default was -1..1 at
+                  // step 0)
+    s.x_min = r.step[0] - 0.5;
+    s.x_max = r.step[0] + 0.5;
+    s.x_ticks = {r.step[0]};
+  }
+  return s;
 }
 
 }  // namespace cotreg

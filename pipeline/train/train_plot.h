@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/io/plot.h"
+
 namespace cotreg {
 
 // The loss columns of train_log.csv, one entry per logged step (file order).
@@ -31,7 +33,10 @@ struct TrainPlotOptions {
 // Trailing moving average: out[i] = mean(v[max(0, i - window + 1) .. i]).
 std::vector<double> train_moving_average(const std::vector<double>& v, int window);
 
-// Plots total + the four parts (moving averages) vs step into `png_path` (atomic write).
+// The plot of total + the four parts (moving averages) vs step. A log of one row (a 1-step run)
+// draws each value as a marker (a line needs two points) on an axis of that one step.
+PlotSpec train_log_plot_spec(const TrainLogRows& rows, const TrainPlotOptions& opts = {});
+// Plots train_log_plot_spec of the log into `png_path` (atomic write).
 void train_log_plot(const std::string& csv_path, const std::string& png_path, const TrainPlotOptions& opts = {});
 
 }  // namespace cotreg

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <string>
 
@@ -75,6 +76,40 @@ TEST(TrainPlot, WritesAPngOfTheRequestedSize) {
   stbi_image_free(img);
   std::remove(csv.c_str());
   std::remove(png.c_str());
+}
+
+// A 1-step run's log (one row) draws its values as markers on an axis of that step: with lines
+// only it was an empty plot, its x axis -1..1 around step 0.
+TEST(TrainPlot, AOneRowLogDrawsMarkersOnAnAxisOfItsStep) {
+  const std::string csv = write_log(
+      "one.csv", std::string(kHeader) + "0,0,0.0005,4.5,1.0,1.5,1.25,0.75,15.5,4.698,a\n");
+  const PlotSpec s = train_log_plot_spec(train_log_read(csv));
+  ASSERT_EQ(s.series.size(), 5u);
+  for (const PlotSeries& p : s.series) EXPECT_NE(p.style.marker, PlotMarker::kNone) << p.name;
+  const PlotFrame f = plot_frame(s);
+  EXPECT_NEAR(f.x_lo, -0.5, 1e-12);
+  EXPECT_NEAR(f.x_hi, 0.5, 1e-12);
+  EXPECT_EQ(s.x_ticks, std::vector<double>{0.0});
+  const std::string png = temp("one.png");
+  train_log_plot(csv, png);
+  int w = 0, h = 0, comp = 0;
+  unsigned char* img = stbi_load(png.c_str(), &w, &h, &comp, 3);
+  ASSERT_NE(img, nullptr);
+  int blue = 0;  // the total's marker, palette colour 0 (0x1f77b4)
+  for (int k = 0; k < w * h; ++k)
+    blue += img[3 * k] == 0x1f && img[3 * k + 1] == 0x77 && img[3 * k + 2] == 0xb4;
+  EXPECT_GT(blue, 10);
+  stbi_image_free(img);
+  std::remove(csv.c_str());
+  std::remove(png.c_str());
+  // Two rows are lines, their axis from the data, as before.
+  const std::string two = write_log(
+      "two.csv", std::string(kHeader) + "0,0,0.0005,4.5,1.0,1.5,1.25,0.75,15.5,4.698,a\n" +
+                     "1,0,0.0005,4.0,1.0,1.5,1.25,0.75,15.5,4.698,b\n");
+  const PlotSpec l = train_log_plot_spec(train_log_read(two));
+  std::remove(two.c_str());
+  EXPECT_EQ(l.series[0].style.marker, PlotMarker::kNone);
+  EXPECT_TRUE(std::isnan(l.x_min));
 }
 
 TEST(TrainPlot, BadLogsAreRejectedNamingTheFile) {
