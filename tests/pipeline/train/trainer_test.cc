@@ -488,6 +488,16 @@ TEST(Trainer, ResumeIsBitIdenticalToAnUninterruptedRun) {
   // The CSV of the resumed run holds all four steps once.
   const std::string csv = io_read_file(part.out_dir + "/train_log.csv");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 5);
+  // Each row ends with its step's pair, as the log of the run has it.
+  const std::string full_csv = io_read_file(full.out_dir + "/train_log.csv");
+  const auto rows = io_split_lines(full_csv);
+  ASSERT_GE(rows.size(), 5u);
+  for (int k = 0; k < 4; ++k) {
+    const std::string& pair = rf.log[k].pair;
+    ASSERT_FALSE(pair.empty());
+    ASSERT_GT(rows[k + 1].size(), pair.size());
+    EXPECT_EQ(rows[k + 1].substr(rows[k + 1].size() - pair.size() - 1), "," + pair) << rows[k + 1];
+  }
 
   // The model file rebuilds the network; a corrupted file is refused with its name.
   const CotregModel m = cotreg_model_load(rf.model_file);
