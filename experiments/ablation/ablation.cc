@@ -27,14 +27,11 @@
 #include "experiments/ablation/ablation_table.h"
 #include "experiments/ot_study/items.h"
 #include "nn/checkpoint.h"
-#include "pipeline/io/cloud_io.h"
 #include "pipeline/io/datasets.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/plot.h"
-#include "pipeline/metrics/metrics.h"
 #include "pipeline/model/model_io.h"
 #include "pipeline/model/register_learned.h"
-#include "pipeline/registration/matching.h"
 
 namespace cotreg {
 namespace {

@@ -1,9 +1,6 @@
 #include "experiments/ablation/ablation_pair.h"
 
-#include "pipeline/io/cloud_io.h"
-#include "pipeline/metrics/metrics.h"
 #include "pipeline/model/register_learned.h"
-#include "pipeline/registration/matching.h"
 
 namespace cotreg {
 
@@ -12,17 +9,12 @@ nlohmann::json ablation_evaluate_pair(const CotregModel& model, const PairEntry&
   LearnedRegisterOptions lo;
   lo.num_samples = samples;
   lo.ransac.seed = seed;  // --seed (run.json's config holds it, so a resume cannot mix seeds)
-  const LocalCloud src = cloud_read_local(e.source), tgt = cloud_read_local(e.target);
-  const RegisterResult reg = register_learned(model, src.cloud, tgt.cloud, lo);
-  PointsF cs, ct;
-  correspondences_points(reg.src.down.points, reg.tgt.down.points, reg.matches.corr, &cs, &ct);
-  const auto it = ds.info.find({e.scene, e.target_id, e.source_id});
-  const PairMetrics m =
-      metrics_evaluate_pair_about(src.origin, tgt.origin, src.cloud.points, reg.T, e.T, cs, ct,
-                                  it == ds.info.end() ? nullptr : &it->second);
+  const LearnedPairEvaluation ev = register_learned_evaluate(model, e, ds, lo);
+  const RegisterResult& reg = ev.reg;
+  const PairMetrics& m = ev.metrics;
   return {{"ok", reg.ok},
           {"status", reg.status},
-          {"correspondences", cs.rows()},
+          {"correspondences", ev.correspondences},
           {"inlier_ratio", m.inlier_ratio},
           {"has_info", m.has_info},
           {"error2", m.error2},

@@ -4,7 +4,9 @@
 
 #include "common/check.h"
 #include "pipeline/geometry/subsample.h"
+#include "pipeline/io/cloud_io.h"
 #include "pipeline/registration/kabsch.h"
+#include "pipeline/registration/matching.h"
 #include "pipeline/registration/ransac.h"
 
 namespace cotreg {
@@ -116,6 +118,24 @@ RegisterResult register_learned(const CotregModel& model, const PointCloud& sour
                         opts.refine, &res);
   res.t_total = now_s() - t0;
   return res;
+}
+
+LearnedPairEvaluation register_learned_evaluate(const CotregModel& model, const PairEntry& e,
+                                                const Dataset& ds,
+                                                const LearnedRegisterOptions& opts) {
+  // About each cloud's origin (re-centred when far from its file's), scored in those frames.
+  const LocalCloud src = cloud_read_local(e.source), tgt = cloud_read_local(e.target);
+  LearnedPairEvaluation out;
+  out.reg = register_learned(model, src.cloud, tgt.cloud, opts);  // sees no ground truth
+  PointsF cs, ct;
+  correspondences_points(out.reg.src.down.points, out.reg.tgt.down.points, out.reg.matches.corr,
+                         &cs, &ct);
+  const auto it = ds.info.find({e.scene, e.target_id, e.source_id});
+  out.metrics =
+      metrics_evaluate_pair_about(src.origin, tgt.origin, src.cloud.points, out.reg.T, e.T, cs, ct,
+                                  it == ds.info.end() ? nullptr : &it->second);
+  out.correspondences = static_cast<int>(cs.rows());
+  return out;
 }
 
 }  // namespace cotreg

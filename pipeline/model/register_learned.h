@@ -10,6 +10,8 @@
 // the selected correspondences (feature_dist = 1 - confidence).
 #pragma once
 
+#include "pipeline/io/datasets.h"
+#include "pipeline/metrics/metrics.h"
 #include "pipeline/model/cotreg.h"
 #include "pipeline/model/rotation_search.h"
 #include "pipeline/registration/register.h"
@@ -64,5 +66,18 @@ void register_estimate(PointsCRef src, PointsCRef tgt, const Eigen::VectorXd& we
 RegisterResult register_learned(const CotregModel& model, const PointCloud& source, const PointCloud& target,
                                 const LearnedRegisterOptions& opts, double* t_model = nullptr,
                                 int* hypothesis = nullptr);
+
+// One dataset pair through the learned path, scored as `cotreg eval` scores it: the clouds read
+// about their origins (cloud_read_local), registered without the ground truth, then the pose and
+// the matches against e.T and ds's gt.info record of the pair, if any
+// (metrics_evaluate_pair_about). Used by the training validation and the ablation experiment.
+struct LearnedPairEvaluation {
+  RegisterResult reg;
+  PairMetrics metrics;  // of reg.T, the identity when !reg.ok: no pose is no success
+  int correspondences = 0;
+};
+LearnedPairEvaluation register_learned_evaluate(const CotregModel& model, const PairEntry& e,
+                                                const Dataset& ds,
+                                                const LearnedRegisterOptions& opts);
 
 }  // namespace cotreg

@@ -4,9 +4,7 @@
 #include <filesystem>
 
 #include "common/check.h"
-#include "pipeline/io/cloud_io.h"
 #include "pipeline/metrics/metrics.h"
-#include "pipeline/registration/matching.h"
 
 namespace cotreg {
 
@@ -39,16 +37,9 @@ ValidationResult train_validate(const CotregModel& model, const ValidationOption
     ValidationPair vp;
     vp.name = std::filesystem::path(e.source).filename().string() + "->" + std::filesystem::path(e.target).filename().string();
     try {
-      // About each cloud's origin (re-centred when far from its file's), scored in those frames.
-      const LocalCloud src = cloud_read_local(e.source), tgt = cloud_read_local(e.target);
-      const RegisterResult r =
-          register_learned(model, src.cloud, tgt.cloud, opts.reg);  // sees no ground truth
-      PointsF cs, ct;
-      correspondences_points(r.src.down.points, r.tgt.down.points, r.matches.corr, &cs, &ct);
-      const auto it = ds.info.find({e.scene, e.target_id, e.source_id});
-      const PairMetrics m =
-          metrics_evaluate_pair_about(src.origin, tgt.origin, src.cloud.points, r.T, e.T, cs, ct,
-                                      it == ds.info.end() ? nullptr : &it->second);
+      const LearnedPairEvaluation ev = register_learned_evaluate(model, e, ds, opts.reg);
+      const RegisterResult& r = ev.reg;
+      const PairMetrics& m = ev.metrics;
       vp.ok = r.ok;
       vp.inlier_ratio = m.inlier_ratio;
       vp.rmse_m = m.rmse_m;
@@ -57,7 +48,7 @@ ValidationResult train_validate(const CotregModel& model, const ValidationOption
       vp.success_rmse = r.ok && m.success_rmse;
       vp.has_info = m.has_info;
       vp.success_rr = r.ok && m.success_rr;
-      vp.correspondences = static_cast<int>(r.matches.corr.src.size());
+      vp.correspondences = ev.correspondences;
       ++res.evaluated;
       ir_sum += vp.inlier_ratio;
       res.success_rmse += vp.success_rmse;
