@@ -37,15 +37,6 @@ namespace {
 
 double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
 
-std::string utc_now() {
-  const std::time_t t = std::time(nullptr);
-  char buf[32];
-  std::tm tm{};
-  ::gmtime_r(&t, &tm);
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
-
 std::string items_path(const Experiment& e) { return experiment_path(e, "items.jsonl"); }
 
 // Reads items.jsonl; a torn last line (killed mid-write) is dropped and the file rewritten, as is
@@ -232,8 +223,10 @@ void experiment_progress(const Experiment& e, const std::string& label) {
 void experiment_write_results(const Experiment& e, const std::string& markdown, const nlohmann::json& summary) {
   const std::string commit = experiment_git_commit();
   std::string md = "<!-- written by experiments/" + e.name + " ; regenerate with the command below -->\n\n" + markdown;
-  md += "\n---\nCommand: `" + experiment_command_line(e) + "`  \nCommit: `" + commit + (experiment_git_dirty() ? " (dirty)" : "") +
-        "`, date " + utc_now() + ", seed " + std::to_string(e.args.seed) + ". Machine and config: `run.json`; per-item results: `items.jsonl`.\n";
+  md += "\n---\nCommand: `" + experiment_command_line(e) + "`  \nCommit: `" + commit +
+        (experiment_git_dirty() ? " (dirty)" : "") + "`, date " + run_facts_utc_now() + ", seed " +
+        std::to_string(e.args.seed) +
+        ". Machine and config: `run.json`; per-item results: `items.jsonl`.\n";
   const std::vector<nlohmann::json> items = experiment_run_items(e);
   int resumed = 0;  // of this run's items, those loaded from items.jsonl
   for (int k = 0; k < e.resumed; ++k)

@@ -45,7 +45,9 @@ std::string shell_output(const std::string& cmd) {
   return out;
 }
 
-std::string utc_now() {
+}  // namespace
+
+std::string run_facts_utc_now() {
   const std::time_t t = std::time(nullptr);
   char buf[32];
   std::tm tm{};
@@ -53,6 +55,8 @@ std::string utc_now() {
   std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
   return buf;
 }
+
+namespace {
 
 void make_dirs(const std::string& path) {
   for (size_t k = 1; k <= path.size(); ++k)
@@ -109,7 +113,7 @@ nlohmann::json run_facts_machine() {
           {"hostname", host},
           {"uname", uname_s},
           {"load_average", load},
-          {"date_utc", utc_now()}};
+          {"date_utc", run_facts_utc_now()}};
 }
 
 std::string eval_experiment_default_out(const std::string& name, bool full) {

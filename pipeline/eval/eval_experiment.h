@@ -39,6 +39,7 @@ std::string run_facts_git_commit();  // HEAD of the source tree ("unknown" witho
 bool run_facts_git_dirty();          // tracked files differ from it (outside experiments/results/)
 // nproc, hardware_concurrency, omp_threads, cpu_model, hostname, uname, load_average, date_utc.
 nlohmann::json run_facts_machine();
+std::string run_facts_utc_now();  // "2026-12-25T09:44:00Z"
 
 // <source>/experiments/results/<name>, with "_full" for --full, as experiments/common's
 // experiment_default_out_dir: a full-scale run (another RANSAC, so another resume identity) never
