@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
+#include <limits>
 #include <string>
 
 #include "autograd/tape.h"
@@ -192,6 +194,22 @@ TEST(RegisterLearned, ACloudInsideOneVoxelGivesNoPoseWithoutRunningTheNetwork) {
     EXPECT_EQ(t_model, 0);
     EXPECT_EQ(hypothesis, -1);
   }
+}
+
+// Weights that went non-finite (a diverged run held in memory; model files with NaN are refused
+// on load) stop the registration with an error naming the features, not a pose from NaN costs.
+TEST(RegisterLearned, NonFiniteWeightsAreAnErrorNamingTheFeatures) {
+  const auto& p = shipped_model_on_pair_6_0();
+  CotregModel broken =
+      cotreg_model_load(std::string(COTREG_SOURCE_DIR) + "/models/cotreg-cpu-small-v1t.bin");
+  const nn::NamedParams params = cotreg_model_parameters(broken);
+  ag::TensorT<float> w = params.tensors.front();
+  std::fill(w.data(), w.data() + w.numel(), std::numeric_limits<float>::quiet_NaN());
+  LearnedRegisterOptions o;
+  o.rotation_search.group = RotationGroup::kNone;
+  const std::string msg =
+      test::error_message([&] { register_learned(broken, p.source, p.target, o); });
+  EXPECT_NE(msg.find("features have NaN or Inf entries"), std::string::npos) << msg;
 }
 
 TEST(RegisterLearned, LgrWithoutPatchGroupsIsNotOk) {
