@@ -10,16 +10,10 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <ctime>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <map>
 #include <set>
-#include <thread>
-#ifdef COTREG_HAVE_OPENMP
-#include <omp.h>
-#endif
 
 #include "common/check.h"
 #include "common/parallel.h"
