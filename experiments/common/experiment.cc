@@ -171,13 +171,11 @@ const nlohmann::json& experiment_item(Experiment& e, const std::string& key) {
 }
 
 std::vector<nlohmann::json> experiment_run_items(const Experiment& e) {
+  std::map<std::string, const nlohmann::json*> by_key;  // keys are unique (items_load, append)
+  for (const auto& j : e.items) by_key.emplace(j["key"].get<std::string>(), &j);
   std::vector<nlohmann::json> out;
   for (const std::string& key : e.used)
-    for (const auto& j : e.items)
-      if (j["key"] == key) {
-        out.push_back(j);
-        break;
-      }
+    if (const auto it = by_key.find(key); it != by_key.end()) out.push_back(*it->second);
   return out;
 }
 
@@ -223,9 +221,9 @@ void experiment_write_results(const Experiment& e, const std::string& markdown, 
         ". Machine and config: `run.json`; per-item results: `items.jsonl`.\n";
   const std::vector<nlohmann::json> items = experiment_run_items(e);
   int resumed = 0;  // of this run's items, those loaded from items.jsonl
+  const std::set<std::string> used(e.used.begin(), e.used.end());
   for (int k = 0; k < e.resumed; ++k)
-    resumed += std::find(e.used.begin(), e.used.end(), e.items[k]["key"].get<std::string>()) !=
-               e.used.end();
+    resumed += used.count(e.items[k]["key"].get<std::string>()) > 0;
   if (resumed > 0)
     md += "This invocation resumed " + std::to_string(resumed) + " of " +
           std::to_string(items.size()) +
