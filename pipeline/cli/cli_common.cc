@@ -347,18 +347,26 @@ nlohmann::json cli_report_json(const PairReport& r) {
   }
   const RegisterResult& g = r.reg;
   j["n_points"] = {{"src_down", g.src.down.size()}, {"tgt_down", g.tgt.down.size()}};
+  if (!g.warnings.empty()) j["warnings"] = g.warnings;
   if (g.src_superpoints > 0) {
     j["n_points"]["src_superpoints"] = g.src_superpoints;
     j["n_points"]["tgt_superpoints"] = g.tgt_superpoints;
   }
   j["matches"] = {{"n", g.matches.corr.size()}, {"n_mutual", g.matches.num_mutual}, {"mutual_fell_back", g.matches.mutual_fell_back}};
   if (g.ransac.status == RansacStatus::kOk || g.ransac.iterations > 0)
-    j["ransac"] = {{"iterations", g.ransac.iterations}, {"valid_hypotheses", g.ransac.valid_hypotheses},
-                   {"best_iteration", g.ransac.best_iteration}, {"inliers", g.ransac.inliers},
-                   {"inliers_hypothesis", g.ransac.inliers_hypothesis}, {"inlier_ratio", g.ransac.inlier_ratio},
-                   {"inlier_rmse", g.ransac.inlier_rmse}, {"refit_applied", g.ransac.refit_applied}};
+    j["ransac"] = {{"iterations", g.ransac.iterations},
+                   {"valid_hypotheses", g.ransac.valid_hypotheses},
+                   {"best_iteration", g.ransac.best_iteration},
+                   {"inliers", g.ransac.inliers},
+                   {"inliers_hypothesis", g.ransac.inliers_hypothesis},
+                   {"inlier_ratio", g.ransac.inlier_ratio},
+                   {"inlier_rmse", g.ransac.inlier_rmse / r.scale},
+                   {"refit_applied", g.ransac.refit_applied}};
   if (g.icp.iterations > 0)
-    j["icp"] = {{"status", icp_status_name(g.icp.status)}, {"iterations", g.icp.iterations}, {"fitness", g.icp.fitness}, {"inlier_rmse", g.icp.inlier_rmse}};
+    j["icp"] = {{"status", icp_status_name(g.icp.status)},
+                {"iterations", g.icp.iterations},
+                {"fitness", g.icp.fitness},
+                {"inlier_rmse", g.icp.inlier_rmse / r.scale}};
   j["times_s"] = {{"downsample", g.src.t_downsample + g.tgt.t_downsample}, {"normals", g.src.t_normals + g.tgt.t_normals},
                   {"fpfh", g.src.t_features + g.tgt.t_features}, {"match", g.t_match}, {"estimate", g.t_estimate},
                   {"icp", g.t_icp}, {"total", g.t_total}};
@@ -389,14 +397,20 @@ void cli_print_report(const PairReport& r, std::ostream& os) {
   std::snprintf(buf, sizeof buf, ", %zu matches (%d mutual), status %s\n", g.matches.corr.size(), g.matches.num_mutual,
                 r.status.c_str());
   os << buf;
+  for (const std::string& w : g.warnings) os << "warning: " << w << "\n";
   if (g.ransac.iterations > 0) {
-    std::snprintf(buf, sizeof buf, "RANSAC: %d iterations, %d valid hypotheses, %d inliers (%.2f %%), inlier RMSE %.4f m\n",
-                  g.ransac.iterations, g.ransac.valid_hypotheses, g.ransac.inliers, 100 * g.ransac.inlier_ratio, g.ransac.inlier_rmse);
+    std::snprintf(
+        buf, sizeof buf,
+        "RANSAC: %d iterations, %d valid hypotheses, %d inliers (%.2f %%), inlier RMSE %.4f m\n",
+        g.ransac.iterations, g.ransac.valid_hypotheses, g.ransac.inliers,
+        100 * g.ransac.inlier_ratio, g.ransac.inlier_rmse / r.scale);
     os << buf;
   }
   if (g.icp.iterations > 0) {
-    std::snprintf(buf, sizeof buf, "ICP: %s after %d iterations, fitness %.4f, inlier RMSE %.4f m\n", icp_status_name(g.icp.status),
-                  g.icp.iterations, g.icp.fitness, g.icp.inlier_rmse);
+    std::snprintf(buf, sizeof buf,
+                  "ICP: %s after %d iterations, fitness %.4f, inlier RMSE %.4f m\n",
+                  icp_status_name(g.icp.status), g.icp.iterations, g.icp.fitness,
+                  g.icp.inlier_rmse / r.scale);
     os << buf;
   }
   std::snprintf(buf, sizeof buf, "time: %.3f s (features %.3f, match %.3f, estimate %.3f, icp %.3f)\n", g.t_total,

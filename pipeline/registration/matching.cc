@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <numeric>
 #ifdef COTREG_HAVE_OPENMP
@@ -56,37 +57,81 @@ inline void top2_merge(float v1, float v2, int k1, float& m1, float& m2, int& ar
   }
 }
 
-// Exact nearest row of X to the query q (a near tie of the tiled pass): distances to every row
-// by the same expansion (vectorised over xt, X dimension-major (dim, np), norms xn with +inf
-// padding), then exact_dist2 on the rows within the rounding bound of the smallest; the
-// earliest index wins ties. x_rows: X row-major (n, dim) for exact_dist2.
-void nearest_exact(const float* q, float nq, const float* xt, const float* xn, Eigen::Index n, Eigen::Index np,
-                   int dim, float max_nx, const float* x_rows, int32_t* best, float* best_d, std::vector<float>* buf) {
-  buf->assign(np, 0.0f);
-  float* g = buf->data();
-  for (int d = 0; d < dim; ++d) {
-    const float qd = q[d];
-    const float* xd = xt + d * np;
+// Exact nearest rows of X to the queries Q.row(rows[r]), r < R <= kExactRows (near ties of the
+// tiled pass): distances to every row of X by the same expansion (vectorised over xt, X
+// dimension-major (dim, np), norms xn with +inf padding), then exact_dist2 on the rows within
+// the rounding bound of the smallest; the earliest index wins ties. x_rows: X row-major (n, dim).
+// Q: row-major (., dim), nq its norms; best / best_d are indexed by the query's row. x_dup[j]:
+// row j of X equals an earlier row, which wins any tie with it, so it is skipped. The R
+// queries share each pass over xt, in chunks of columns that stay in L1 (each distance sums
+// over d in order, as one query's whole-row pass would: the same bits, far less traffic).
+constexpr int kExactRows = 8;
+void nearest_exact(const float* Q, const float* nq, const Eigen::Index* rows, int R,
+                   const float* xt, const float* xn, Eigen::Index n, Eigen::Index np, int dim,
+                   float max_nx, const float* x_rows, const char* x_dup, int32_t* best,
+                   float* best_d, std::vector<float>* buf) {
+  buf->assign(static_cast<std::size_t>(R) * np, 0.0f);
+  constexpr Eigen::Index kChunk = 512;
+  for (Eigen::Index j0 = 0; j0 < np; j0 += kChunk) {
+    const Eigen::Index j1 = std::min(np, j0 + kChunk);
+    for (int d = 0; d < dim; ++d) {
+      const float* xd = xt + d * np;
+      for (int r = 0; r < R; ++r) {
+        const float qd = Q[rows[r] * dim + d];
+        float* g = buf->data() + r * np;
 #pragma omp simd
-    for (Eigen::Index j = 0; j < np; ++j) g[j] += qd * xd[j];
-  }
-  float m = std::numeric_limits<float>::infinity();
-#pragma omp simd reduction(min : m)
-  for (Eigen::Index j = 0; j < np; ++j) {
-    g[j] = nq + xn[j] - 2.0f * g[j];
-    m = std::min(m, g[j]);
-  }
-  const float lim = m + tile_tolerance(nq + max_nx);
-  *best = -1;
-  *best_d = std::numeric_limits<float>::infinity();
-  for (Eigen::Index j = 0; j < n; ++j) {
-    if (g[j] > lim) continue;
-    const float dd = exact_dist2(q, x_rows + j * dim, dim);
-    if (dd < *best_d) {
-      *best_d = dd;
-      *best = static_cast<int32_t>(j);
+        for (Eigen::Index j = j0; j < j1; ++j) g[j] += qd * xd[j];
+      }
     }
   }
+  for (int r = 0; r < R; ++r) {
+    const Eigen::Index i = rows[r];
+    const float* q = Q + i * dim;
+    float* g = buf->data() + r * np;
+    float m = std::numeric_limits<float>::infinity();
+#pragma omp simd reduction(min : m)
+    for (Eigen::Index j = 0; j < np; ++j) {
+      g[j] = nq[i] + xn[j] - 2.0f * g[j];
+      m = std::min(m, g[j]);
+    }
+    const float lim = m + tile_tolerance(nq[i] + max_nx);
+    best[i] = -1;
+    best_d[i] = std::numeric_limits<float>::infinity();
+    for (Eigen::Index j = 0; j < n; ++j) {
+      if (g[j] > lim || x_dup[j]) continue;
+      const float dd = exact_dist2(q, x_rows + j * dim, dim);
+      if (dd < best_d[i]) {
+        best_d[i] = dd;
+        best[i] = static_cast<int32_t>(j);
+      }
+    }
+  }
+}
+
+// For each rows[k], the first of `rows` (ascending) whose descriptor is bitwise equal to it;
+// `rep` gets those first rows, each once, ascending.
+std::vector<Eigen::Index> first_equal_row(const FloatMatrix& x,
+                                          const std::vector<Eigen::Index>& rows,
+                                          std::vector<Eigen::Index>* rep) {
+  const std::size_t bytes = sizeof(float) * static_cast<std::size_t>(x.cols());
+  auto cmp = [&](Eigen::Index p, Eigen::Index q) {
+    return std::memcmp(x.row(p).data(), x.row(q).data(), bytes);
+  };
+  std::vector<Eigen::Index> order = rows;
+  std::sort(order.begin(), order.end(), [&](Eigen::Index p, Eigen::Index q) {
+    const int c = cmp(p, q);
+    return c < 0 || (c == 0 && p < q);
+  });
+  std::vector<Eigen::Index> first(static_cast<std::size_t>(x.rows()), -1);
+  for (std::size_t k = 0; k < order.size(); ++k)
+    first[order[k]] = k > 0 && cmp(order[k], order[k - 1]) == 0 ? first[order[k - 1]] : order[k];
+  std::vector<Eigen::Index> out(rows.size());
+  rep->clear();
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    out[k] = first[rows[k]];
+    if (out[k] == rows[k]) rep->push_back(rows[k]);
+  }
+  return out;
 }
 
 }  // namespace
@@ -210,19 +255,40 @@ FeatureNN features_nearest(const FloatMatrix& a, const FloatMatrix& b) {
     out.tgt_to_src[j] = i1;
     out.tgt_dist2[j] = exact_dist2(b.row(j).data(), a.row(i1).data(), dim);
   }
-  // Near ties: re-scored against every row / column (nearest_exact).
-  if (!amb_rows.empty()) {
+  // Near ties: re-scored against every row / column (nearest_exact), once per distinct
+  // descriptor: equal rows have the same nearest, and degenerate FPFH (points without
+  // neighbours: a voxel too small for the clouds) makes many rows equal.
+  auto rescore = [&](const FloatMatrix& q, const float* nq, const std::vector<Eigen::Index>& amb,
+                     const float* xt, const float* xn, Eigen::Index n, Eigen::Index np,
+                     float max_nx, const FloatMatrix& x, std::vector<int32_t>& best,
+                     std::vector<float>& best_d) {
+    if (amb.empty()) return;
+    std::vector<Eigen::Index> rep, all(static_cast<std::size_t>(x.rows())), unused;
+    const std::vector<Eigen::Index> first = first_equal_row(q, amb, &rep);
+    std::iota(all.begin(), all.end(), Eigen::Index(0));
+    const std::vector<Eigen::Index> x_first = first_equal_row(x, all, &unused);
+    std::vector<char> x_dup(all.size());
+    for (std::size_t j = 0; j < all.size(); ++j)
+      x_dup[j] = x_first[j] != static_cast<Eigen::Index>(j);
+    const std::size_t blocks = (rep.size() + kExactRows - 1) / kExactRows;
 #pragma omp parallel
     {
       std::vector<float> buf;
-#pragma omp for schedule(dynamic, 4)
-      for (std::size_t k = 0; k < amb_rows.size(); ++k) {
-        const Eigen::Index i = amb_rows[k];
-        nearest_exact(a.row(i).data(), norm_a(i), bt.data(), norm_b.data(), nb, nbp, dim, max_nb, b.data(),
-                      &out.src_to_tgt[i], &out.src_dist2[i], &buf);
+#pragma omp for schedule(dynamic, 1)
+      for (std::size_t k = 0; k < blocks; ++k) {
+        const std::size_t r0 = k * kExactRows,
+                          r = std::min<std::size_t>(kExactRows, rep.size() - r0);
+        nearest_exact(q.data(), nq, rep.data() + r0, static_cast<int>(r), xt, xn, n, np, dim,
+                      max_nx, x.data(), x_dup.data(), best.data(), best_d.data(), &buf);
       }
     }
-  }
+    for (std::size_t k = 0; k < amb.size(); ++k) {
+      best[amb[k]] = best[first[k]];
+      best_d[amb[k]] = best_d[first[k]];
+    }
+  };
+  rescore(a, norm_a.data(), amb_rows, bt.data(), norm_b.data(), nb, nbp, max_nb, b, out.src_to_tgt,
+          out.src_dist2);
   if (!amb_cols.empty()) {
     const Eigen::Index nap = (na + kTileCols - 1) / kTileCols * kTileCols;
     std::vector<float> at(static_cast<std::size_t>(dim) * nap, 0.0f), norm_ap(nap, inf);
@@ -230,16 +296,8 @@ FeatureNN features_nearest(const FloatMatrix& a, const FloatMatrix& b) {
       for (int d = 0; d < dim; ++d) at[d * nap + i] = a(i, d);
       norm_ap[i] = norm_a(i);
     }
-#pragma omp parallel
-    {
-      std::vector<float> buf;
-#pragma omp for schedule(dynamic, 4)
-      for (std::size_t k = 0; k < amb_cols.size(); ++k) {
-        const Eigen::Index j = amb_cols[k];
-        nearest_exact(b.row(j).data(), norm_b[j], at.data(), norm_ap.data(), na, nap, dim, max_na, a.data(),
-                      &out.tgt_to_src[j], &out.tgt_dist2[j], &buf);
-      }
-    }
+    rescore(b, norm_b.data(), amb_cols, at.data(), norm_ap.data(), na, nap, max_na, a,
+            out.tgt_to_src, out.tgt_dist2);
   }
   return out;
 }

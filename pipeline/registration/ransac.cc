@@ -169,6 +169,8 @@ const char* ransac_status_name(RansacStatus s) {
     case RansacStatus::kOk: return "ok";
     case RansacStatus::kTooFewCorrespondences: return "too_few_correspondences";
     case RansacStatus::kNoValidHypothesis: return "no_valid_hypothesis";
+    case RansacStatus::kNoSupport:
+      return "no_support";
   }
   return "?";
 }
@@ -341,6 +343,10 @@ RansacResult ransac_impl(PointsCRef src, PointsCRef tgt, const RansacClouds* clo
     res.fitness = static_cast<double>(std::max(best_fit, 0)) / n_source;
     res.fitness_rmse = best_fit > 0 ? std::sqrt(best_fit_sse / best_fit) : 0.0;
   }
+  // A pose no correspondence supports beyond its own sample (Kabsch fits any ransac_n matches
+  // that pass the checkers) is no estimate: kNoSupport, T kept for inspection. Open3D returns it
+  // as a result (docs/decisions.md, "RANSAC: no pose without support").
+  if (res.inliers <= opts.ransac_n) res.status = RansacStatus::kNoSupport;
   return res;
 }
 

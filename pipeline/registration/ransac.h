@@ -5,13 +5,15 @@
 //    and the distance checker (every sampled pair within max_correspondence_distance after T);
 //  - early exit after k = log(1 - confidence) / log(1 - w^n) iterations, w = best inlier ratio
 //    (confidence >= 1 never stops early: the peers' (50000, 1000) criteria);
-// and two deliberate differences, both documented in docs/decisions.md:
+// and three deliberate differences, each documented in docs/decisions.md:
 //  - by default hypotheses are scored by correspondence inliers (|T s_k - t_k| < d), ties by
 //    lower inlier RMSE, then by earlier iteration; Open3D scores by the fraction of source points
 //    with any target point within d. That score is RansacScore::kOpen3dFitness (needs the two
 //    clouds: ransac_register's RansacClouds overload; the FPFH pipeline uses it), and
 //    open3d_fitness() reports it for any T;
-//  - a final Kabsch refit on the inliers (kept only if it does not lose inliers).
+//  - a final Kabsch refit on the inliers (kept only if it does not lose inliers);
+//  - a best pose with at most ransac_n correspondence inliers ends as kNoSupport (Open3D returns
+//  it).
 // Iteration i's sample comes from a counter-based generator keyed by (seed, i), and iterations are
 // evaluated in parallel blocks then accepted in index order, so the result is identical for
 // any thread count and equals the sequential algorithm's.
@@ -49,6 +51,8 @@ enum class RansacStatus {
   kOk,
   kTooFewCorrespondences,  // K < ransac_n
   kNoValidHypothesis,      // every sample failed the checkers or was degenerate
+  kNoSupport,              // the best pose has no correspondence inlier beyond ransac_n (its own
+                           // sample's worth): T and the counts are filled, but it is no estimate
 };
 const char* ransac_status_name(RansacStatus s);
 

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <string>
 #include <utility>
 
@@ -42,8 +43,8 @@ void RegisterOptions::validate() const {
   match.validate();
 }
 
-PointCloud register_downsample(const PointCloud& cloud, const RegisterOptions& opts, double* t_downsample,
-                               double* t_normals) {
+PointCloud register_downsample(const PointCloud& cloud, const RegisterOptions& opts,
+                               double* t_downsample, double* t_normals, int* num_degenerate) {
   opts.validate();
   const double t0 = now_s();
   PointCloud down = voxel_subsample(cloud, {opts.voxel, opts.voxel_mode, opts.voxel_anchor}).cloud;
@@ -51,7 +52,9 @@ PointCloud register_downsample(const PointCloud& cloud, const RegisterOptions& o
   NormalOptions no;
   no.radius = opts.normal_radius_factor * opts.voxel;
   no.max_nn = opts.normal_max_nn;
-  down.normals = normals_estimate(down.points, no).normals;
+  NormalResult nr = normals_estimate(down.points, no);
+  down.normals = std::move(nr.normals);
+  if (num_degenerate) *num_degenerate = nr.num_degenerate;
   if (t_downsample) *t_downsample = t1 - t0;
   if (t_normals) *t_normals = now_s() - t1;
   return down;
@@ -80,11 +83,29 @@ void register_refine_icp(const PointCloud& src_down, const PointCloud& tgt_down,
 
 PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& opts) {
   PreparedCloud out;
-  out.down = register_downsample(cloud, opts, &out.t_downsample, &out.t_normals);
+  out.down = register_downsample(cloud, opts, &out.t_downsample, &out.t_normals,
+                                 &out.num_degenerate_normals);
   const double t0 = now_s();
   out.features = fpfh_compute(out.down.points, out.down.normals, {opts.fpfh_radius_factor * opts.voxel, opts.fpfh_max_nn}).features;
   out.t_features = now_s() - t0;
   return out;
+}
+
+std::string register_degenerate_warning(const PreparedCloud& c, const RegisterOptions& opts,
+                                        const char* side) {
+  const long n = static_cast<long>(c.down.size()), bad = c.num_degenerate_normals;
+  // Seen: 3DMatch fragments at 2.5 cm 0.5 %, LiDAR at 30 cm 5 %, a KITTI scan at 2.5 cm 45 %.
+  if (n == 0 || 4 * bad < n) return "";
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "the %s cloud: %ld of %ld points (%.0f %%) have fewer than 3 neighbours within the "
+                "normal radius "
+                "%.4g (%.4g x voxel %.4g), so their normals and FPFH descriptors are degenerate: "
+                "is the voxel right "
+                "for the clouds' units and spacing (--voxel)?",
+                side, bad, n, 100.0 * bad / n, opts.normal_radius_factor * opts.voxel,
+                opts.normal_radius_factor, opts.voxel);
+  return buf;
 }
 
 void register_check_cloud_sizes(const PointCloud& source, const PointCloud& target, const char* who) {
@@ -107,6 +128,9 @@ RegisterResult register_pair(const PointCloud& source, const PointCloud& target,
   const double t_start = now_s();
   res.src = with_context("the source cloud", [&] { return register_prepare(source, opts); });
   res.tgt = with_context("the target cloud", [&] { return register_prepare(target, opts); });
+  for (const auto& [c, side] : {std::pair{&res.src, "source"}, std::pair{&res.tgt, "target"}})
+    if (std::string w = register_degenerate_warning(*c, opts, side); !w.empty())
+      res.warnings.push_back(std::move(w));
   double t0 = now_s();
   res.matches = features_match(res.src.features, res.tgt.features, opts.match);
   res.t_match = now_s() - t0;

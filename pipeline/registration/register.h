@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <string>
+#include <vector>
 
 #include "pipeline/geometry/normals.h"
 #include "pipeline/geometry/subsample.h"
@@ -47,6 +48,7 @@ struct RegisterOptions {
 struct PreparedCloud {
   PointCloud down;       // (M, 3) + normals
   FloatMatrix features;  // (M, 33)
+  int num_degenerate_normals = 0;  // points of `down` with < 3 neighbours within the normal radius
   double t_downsample = 0, t_normals = 0, t_features = 0;  // seconds
 };
 
@@ -62,6 +64,8 @@ struct RegisterResult {
   IcpResult icp;          // when refine_icp
   double t_match = 0, t_estimate = 0, t_icp = 0, t_total = 0;  // seconds
   int64_t src_superpoints = 0, tgt_superpoints = 0;  // learned path: the coarse level's superpoints (FPFH: 0)
+  // What the reports print as "warning: ..." (JSON "warnings"): register_degenerate_warning.
+  std::vector<std::string> warnings;
 };
 
 PreparedCloud register_prepare(const PointCloud& cloud, const RegisterOptions& opts);
@@ -74,9 +78,17 @@ IcpOptions icp_options_of(const RegisterOptions& opts);
 void register_refine_icp(const PointCloud& src_down, const PointCloud& tgt_down, const RegisterOptions& opts,
                          RegisterResult* res);
 // The first two steps of register_prepare: `cloud` on the opts.voxel grid with normals (radius
-// normal_radius_factor x voxel), what ICP refines on. Sets the two timings when given.
-PointCloud register_downsample(const PointCloud& cloud, const RegisterOptions& opts, double* t_downsample = nullptr,
-                               double* t_normals = nullptr);
+// normal_radius_factor x voxel), what ICP refines on. Sets the two timings and the count of
+// degenerate normals (< 3 neighbours in the radius) when given.
+PointCloud register_downsample(const PointCloud& cloud, const RegisterOptions& opts,
+                               double* t_downsample = nullptr, double* t_normals = nullptr,
+                               int* num_degenerate = nullptr);
+// When at least a quarter of a prepared cloud's points have no neighbourhood at the normal radius,
+// its normals and FPFH descriptors are degenerate (most descriptors alike): the voxel does not fit
+// the points' spacing, e.g. clouds in millimetres under the default 2.5 cm, or sparse LiDAR.
+// Returns the warning naming `side`, the count, the radius and the voxel; empty otherwise.
+std::string register_degenerate_warning(const PreparedCloud& c, const RegisterOptions& opts,
+                                        const char* side);
 RegisterResult register_pair(const PointCloud& source, const PointCloud& target, const RegisterOptions& opts);
 
 // Both clouds hold at least 3 points, else cotreg::Error "WHO: the source (target) cloud has n points

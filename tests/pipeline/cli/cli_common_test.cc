@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <optional>
 #include <sstream>
@@ -358,6 +359,21 @@ TEST(RegisterCli, DataVoxelScalesTheLearnedDistancesAndNeedsAModel) {
 // to an indoor model) and registered with --data-voxel 0.3: the model sees it at its own 5 cm
 // scale again (x 1/6, up to float rounding: the same voxel counts) and the pose comes back in the
 // data's units, registered against the ground truth with its translation x 6.
+TEST(PairReport, WarningsArePrintedAndInTheJson) {
+  PairReport r;
+  EXPECT_FALSE(cli_report_json(r).contains("warnings"));
+  r.reg.warnings = {"the source cloud: 10 of 10 points (100 %) ...", "the target cloud: ..."};
+  const nlohmann::json j = cli_report_json(r);
+  ASSERT_TRUE(j.contains("warnings"));
+  EXPECT_EQ(j["warnings"].get<std::vector<std::string>>(), r.reg.warnings);
+  std::ostringstream text;
+  cli_print_report(r, text);
+  EXPECT_NE(text.str().find("\nwarning: the source cloud: 10 of 10 points (100 %) ...\nwarning: "
+                            "the target cloud: ...\n"),
+            std::string::npos)
+      << text.str();
+}
+
 TEST(RegisterEntry, DataVoxelFeedsTheModelItsScaleAndMapsThePoseBack) {
   const std::string dir = test::temp_path("cli_data_voxel");
   std::filesystem::create_directories(dir);
@@ -390,6 +406,18 @@ TEST(RegisterEntry, DataVoxelFeedsTheModelItsScaleAndMapsThePoseBack) {
   EXPECT_LT(b.metrics.rre_deg, 5);
   EXPECT_LT(b.metrics.rte_m, 6 * 0.05);
   EXPECT_TRUE(cli_report_json(b).contains("scale"));
+  // RANSAC's inlier RMSE is reported in the data's units too (reg's is in the model's: / scale),
+  // so about 6 x the unscaled run's (the inliers are the same voxels' matches, blown up).
+  const double rmse_a = cli_report_json(a)["ransac"]["inlier_rmse"].get<double>(),
+               rmse_b = cli_report_json(b)["ransac"]["inlier_rmse"].get<double>();
+  EXPECT_NEAR(rmse_b, b.reg.ransac.inlier_rmse / b.scale, 1e-12);
+  EXPECT_GT(rmse_b, 4 * rmse_a);
+  EXPECT_LT(rmse_b, 9 * rmse_a);
+  std::ostringstream text;
+  cli_print_report(b, text);
+  char line[64];
+  std::snprintf(line, sizeof line, "inlier RMSE %.4f m", rmse_b);
+  EXPECT_NE(text.str().find(line), std::string::npos) << text.str();
   // --save-corr writes the matches in the data's units: on the blown-up clouds, not the model's.
   cli_save_correspondences(dir + "/corr.npy", b);
   const NpyArray m = npy_read(dir + "/corr.npy");

@@ -103,8 +103,31 @@ TEST(Ransac, StatusWhenNothingCanBeFitted) {
   EXPECT_STREQ(ransac_status_name(RansacStatus::kOk), "ok");
   EXPECT_STREQ(ransac_status_name(RansacStatus::kTooFewCorrespondences), "too_few_correspondences");
   EXPECT_STREQ(ransac_status_name(RansacStatus::kNoValidHypothesis), "no_valid_hypothesis");
+  EXPECT_STREQ(ransac_status_name(RansacStatus::kNoSupport), "no_support");
   o.ransac_n = 2;
   EXPECT_THROW(ransac_register(s.src, s.tgt, o), Error);
+}
+
+TEST(Ransac, APoseOnlyItsOwnSampleSupportsIsNoEstimate) {
+  RansacOptions o;
+  o.max_correspondence_distance = 0.05;
+  o.max_iterations = 2000;
+  o.confidence = 1.0;
+  // 3 true matches among 10: the sample of those three is drawn (p = 0.006 per iteration) and
+  // wins, but no other match supports it (a chance inlier in the 4 m box: ~1e-5). Kabsch fits
+  // any 3 matches, so 3 can be right or wrong alike: no estimate. The pose is kept for inspection.
+  const Synthetic three = make_synthetic(10, 0.3, 6);
+  ASSERT_EQ(three.num_inliers, 3);
+  const RansacResult r = ransac_register(three.src, three.tgt, o);
+  EXPECT_EQ(r.inliers, 3);
+  EXPECT_EQ(r.status, RansacStatus::kNoSupport);
+  EXPECT_LT(metrics_rre_deg(r.T, three.T), 1.0);
+  // One match beyond the sample is support: 4 true matches among 8.
+  const Synthetic four = make_synthetic(8, 0.5, 7);
+  const RansacResult q = ransac_register(four.src, four.tgt, o);
+  EXPECT_EQ(q.inliers, 4);
+  EXPECT_EQ(q.status, RansacStatus::kOk);
+  EXPECT_LT(metrics_rre_deg(q.T, four.T), 1.0);
 }
 
 TEST(Ransac, EdgeLengthCheckerRejectsInconsistentSamples) {

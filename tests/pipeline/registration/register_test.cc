@@ -28,6 +28,7 @@ TEST(RegisterPair, RegistersReal3DMatchPairAndIsThreadIndependent) {
   const RegisterResult a = [&] { test::OmpThreads one(1); return register_pair(src, tgt, o); }();
   const RegisterResult b = [&] { test::OmpThreads two(2); return register_pair(src, tgt, o); }();
   ASSERT_TRUE(a.ok) << a.status;
+  EXPECT_TRUE(a.warnings.empty()) << a.warnings.front();  // 52 of 9630 normals degenerate
   EXPECT_EQ(a.T, b.T);
   EXPECT_EQ(a.ransac.iterations, b.ransac.iterations);
   EXPECT_GT(a.matches.corr.size(), 500u);
@@ -91,6 +92,35 @@ TEST(RegisterPair, RansacAndIcpDistancesAreTheFactorsTimesTheVoxel) {
   EXPECT_EQ(r.max_iterations, 123);
   EXPECT_DOUBLE_EQ(icp_options_of(o).max_correspondence_distance, 0.025);
   EXPECT_EQ(ransac_options_of(RegisterOptions{}).score, RansacScore::kOpen3dFitness);  // Open3D's by default
+}
+
+// A cloud in millimetres under the default 2.5 cm voxel: every point is its own voxel with no
+// neighbour within the normal radius, so FPFH is degenerate; the result says so, naming the cloud.
+TEST(RegisterPair, AVoxelThatDoesNotFitTheCloudIsAWarningNamingIt) {
+  const std::string dir = test::data_dir() + "/3dmatch/fragments/7-scenes-redkitchen/";
+  PointCloud mm = ply_read(dir + "cloud_bin_6.ds025.ply");
+  mm.points *= 1000.f;
+  const PointCloud tgt = ply_read(dir + "cloud_bin_0.ds025.ply");
+  RegisterOptions o;
+  o.ransac.max_iterations = 1000;
+  const RegisterResult r = register_pair(mm, tgt, o);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  const std::string& w = r.warnings[0];
+  EXPECT_NE(w.find("the source cloud: " + std::to_string(r.src.down.size()) + " of " +
+                   std::to_string(r.src.down.size()) + " points (100 %)"),
+            std::string::npos)
+      << w;
+  EXPECT_NE(w.find("normal radius 0.05 (2 x voxel 0.025)"), std::string::npos) << w;
+  EXPECT_LT(r.tgt.num_degenerate_normals, r.tgt.down.size() / 100);
+  // The threshold: a quarter of the points.
+  PreparedCloud c;
+  c.down.points.resize(100, 3);
+  c.num_degenerate_normals = 24;
+  EXPECT_EQ(register_degenerate_warning(c, o, "target"), "");
+  c.num_degenerate_normals = 25;
+  EXPECT_EQ(register_degenerate_warning(c, o, "target")
+                .rfind("the target cloud: 25 of 100 points (25 %)", 0),
+            0u);
 }
 
 TEST(RegisterPair, RejectsTinyClouds) {
