@@ -138,8 +138,11 @@ bool crop_pair_try_make(const PointCloud& scan, const CropPairOptions& o, uint64
     *out = std::move(pair);
     return false;
   }
-  pair.overlap_measured =
-      overlap_labels(src.points, tgt.points, Transform::Identity(), o.overlap_radius).source_ratio;
+  if (o.measure_overlap) {  // no random draw: off or on, the rest of the pair is the same
+    const OverlapLabels l =
+        overlap_labels(src.points, tgt.points, Transform::Identity(), o.overlap_radius);
+    pair.overlap_measured = l.source_ratio;
+  }
 
   // 3. Noise and independent rigid motions: src' = Ts src, tgt' = Tt tgt, so
   //    tgt' = Tt Ts^-1 src' and T_gt = Tt Ts^-1.

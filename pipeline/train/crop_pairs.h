@@ -38,6 +38,12 @@ struct CropPairOptions {
   // Radius for the measured overlap (fraction of source points with a target point within it
   // under the ground truth).
   double overlap_radius = 0.0375;
+  // Measure overlap_measured (default). It costs two k-d trees and two nearest-neighbour passes,
+  // over half of a crop pair's time on real scans; false leaves it 0. Nothing else depends on
+  // it: it draws no randomness and the too-small redraw looks only at min_points, so the pair is
+  // bit-identical either way. The trainer turns it off (it never reads the measured overlap);
+  // crop sets (crop_set.h) and `cotreg crops` report it.
+  bool measure_overlap = true;
   // Either crop with fewer points than this is an error (scan too small for the voxel).
   int min_points = 64;
 
@@ -51,6 +57,7 @@ struct CropPair {
   Transform T_gt = Transform::Identity();  // p_target = T_gt p_source
   double overlap_drawn = 0;     // the overlap the split was built for
   double overlap_measured = 0;  // fraction of source points within overlap_radius of the target
+                                // (0 when options.measure_overlap is off)
 };
 
 // scan: the real scan (N, 3), finite. Same (scan, options, seed) → bit-identical pair.

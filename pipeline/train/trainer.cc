@@ -470,6 +470,7 @@ TrainSample train_sample_make(const TrainConfig& c, const TrainItem& item, int64
   if (item.generated) {
     CropPairOptions o = c.crop;
     o.voxel = voxel;
+    o.measure_overlap = false;  // never read here; the pair is the same without it
     const CropPair p =
         crop_with_redraws(cached_cloud(item.scan, item.scale).cloud, o, rng.next_u64(), item.scan);
     s.source = cap_points(p.source.points, c.max_points, rng);

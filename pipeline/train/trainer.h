@@ -45,7 +45,8 @@ struct TrainConfig {
   std::map<std::string, int> scan_crops;    // per-scan override of crops_per_scan, keyed by the
                                             // entry of scans as written (mixes sources unevenly)
   CropPairOptions crop;                     // crop generator options (crop.voxel is ignored:
-                                            // clouds are voxelised at the model's first voxel)
+                                            // clouds are voxelised at the model's first voxel;
+                                            // crop.measure_overlap too: never measured here)
   int epochs = 1;
   int max_pairs_per_epoch = 0;  // 0 = all items; else a seeded subset each epoch
   double lr = 5e-4;             // paper

@@ -36,6 +36,36 @@ TEST(CropPairs, SameSeedGivesBitIdenticalPair) {
   EXPECT_FALSE(a.T_gt == c.T_gt);
 }
 
+// measure_overlap off (the trainer's setting) skips only the measurement: the same pair, the
+// same too-small verdicts (the redraw decision), overlap_measured left 0.
+TEST(CropPairs, UnmeasuredOverlapLeavesThePairAndItsVerdictUnchanged) {
+  const PointCloud scan = random_cloud(3000, 1);
+  CropPairOptions on;
+  on.voxel = 0.1;
+  on.min_points =
+      1700;  // within the crops' sizes (1530-1990 points): some seeds give a too-small pair
+  CropPairOptions off = on;
+  off.measure_overlap = false;
+  int small = 0;
+  for (uint64_t seed = 0; seed < 12; ++seed) {
+    CropPair a, b;
+    const bool ok_a = crop_pair_try_make(scan, on, seed, "s", &a);
+    const bool ok_b = crop_pair_try_make(scan, off, seed, "s", &b);
+    ASSERT_EQ(ok_a, ok_b) << seed;
+    small += !ok_a;
+    EXPECT_TRUE(a.source.points == b.source.points) << seed;
+    EXPECT_TRUE(a.target.points == b.target.points) << seed;
+    EXPECT_TRUE(a.T_gt == b.T_gt) << seed;
+    EXPECT_EQ(a.overlap_drawn, b.overlap_drawn) << seed;
+    EXPECT_EQ(b.overlap_measured, 0.0) << seed;
+    if (ok_a) {
+      EXPECT_GT(a.overlap_measured, 0.0) << seed;
+    }
+  }
+  EXPECT_GT(small, 0);
+  EXPECT_LT(small, 12);
+}
+
 // Without resampling and noise, the shared band is the same points in both crops, so T_gt must
 // map exactly (overlap_drawn x source size) source points onto target points.
 TEST(CropPairs, GroundTruthMapsSharedBandOntoTarget) {
