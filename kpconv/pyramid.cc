@@ -104,7 +104,7 @@ PyramidCloud kpconv_pyramid_cloud(const PointsF& cloud, const PyramidOptions& op
     pc.pools.push_back(radius_search(*tree, next, r2, options.neighbor_limits[s]));  // among stage s
     tree = std::make_unique<KdTree>(next);  // stage s + 1: the upsampling now, its convs next
     const float up2 = float(2 * options.radius(s) * (2 * options.radius(s)));
-    pc.upsamples.push_back(radius_search(*tree, here, up2, 1));
+    pc.upsamples.push_back(radius_nearest_search(*tree, here, up2));  // = radius_search(.., up2, 1)
   }
   return pc;
 }

@@ -57,6 +57,65 @@ struct KeyRadiusResultSet {
   }
 };
 
+// nanoflann prunes with worstDist(): it descends into a node when the node's lower bound is <= it
+// and offers a leaf point when its dist2 is < it. The lower bound is accumulated in float along
+// the path (a few ulps off the point's own dist2), so the two result sets below report a bound
+// a little above the distance that decides (the best so far; for AnyResultSet the radius),
+// kSlack relative (~800 ulps), and decide themselves in addPoint, exactly: no point that could
+// change the answer is pruned, and the slack only costs a few nodes.
+constexpr float kSlack = 1e-4f;
+inline float slack_above(float dist2) {
+  return std::nextafter(dist2 + dist2 * kSlack, std::numeric_limits<float>::infinity());
+}
+
+// The nearest (dist2, index) key strictly within radius. Its bound starts at the radius and then
+// stays above the best dist2, so points at the same distance still compete: the lower index
+// wins, as in radius_query's sorted row (ties are common on voxel grids). It visits a subset of
+// radius_query's nodes that holds every point that could beat the best: the same answer.
+struct NearestResultSet {
+  using DistanceType = float;
+  using IndexType = uint32_t;
+  float radius;
+  uint64_t best = std::numeric_limits<uint64_t>::max();
+  float bound = 0;
+  void init() {
+    best = std::numeric_limits<uint64_t>::max();
+    bound = radius;  // as radius_query's: the same nodes are pruned at the radius
+  }
+  std::size_t size() const { return best != std::numeric_limits<uint64_t>::max() ? 1 : 0; }
+  bool full() const { return true; }
+  bool addPoint(float dist, uint32_t index) {
+    if (dist < radius) {
+      const uint64_t key = KeyRadiusResultSet::key_of(dist, index);
+      if (key < best) {
+        best = key;
+        bound = std::min(bound, slack_above(dist));
+      }
+    }
+    return true;
+  }
+  float worstDist() const { return bound; }
+};
+
+// Whether some point is strictly within radius: stops the search at the first one.
+struct AnyResultSet {
+  using DistanceType = float;
+  using IndexType = uint32_t;
+  float radius;
+  bool found = false;
+  void init() { found = false; }
+  std::size_t size() const { return found ? 1 : 0; }
+  bool full() const { return true; }
+  bool addPoint(float dist, uint32_t) {
+    if (dist < radius) {
+      found = true;
+      return false;  // done: nanoflann unwinds the search
+    }
+    return true;
+  }
+  float worstDist() const { return slack_above(radius); }
+};
+
 // Keeps the max_neighbors smallest keys (0 = all) in `order` and writes them as pairs.
 void sort_and_cap(std::vector<uint64_t>* keys, int max_neighbors, std::vector<std::pair<uint32_t, float>>* out,
                   RowOrder order = RowOrder::kSorted) {
@@ -164,6 +223,34 @@ int KdTree::knn_query(const float* q, int k, int32_t* indices, float* dist2) con
   return out_n;
 }
 
+bool KdTree::nearest_within(const float* q, float radius2, uint32_t* index, float* dist2) const {
+  if (n_ == 0) return false;
+  NearestResultSet rs{radius2};
+  rs.init();
+  const nanoflann::SearchParams sp(32, 0.0f, false);
+  if (impl_->tree3)
+    impl_->tree3->findNeighbors(rs, q, sp);
+  else
+    impl_->treex->findNeighbors(rs, q, sp);
+  if (rs.size() == 0) return false;
+  const uint32_t bits = static_cast<uint32_t>(rs.best >> 32);
+  std::memcpy(dist2, &bits, sizeof *dist2);
+  *index = static_cast<uint32_t>(rs.best & 0xffffffffu);
+  return true;
+}
+
+bool KdTree::any_within(const float* q, float radius2) const {
+  if (n_ == 0) return false;
+  AnyResultSet rs{radius2};
+  rs.init();
+  const nanoflann::SearchParams sp(32, 0.0f, false);
+  if (impl_->tree3)
+    impl_->tree3->findNeighbors(rs, q, sp);
+  else
+    impl_->treex->findNeighbors(rs, q, sp);
+  return rs.found;
+}
+
 int RadiusNeighbors::max_count() const {
   int64_t m = 0;
   for (std::size_t q = 0; q + 1 < offsets.size(); ++q) m = std::max(m, offsets[q + 1] - offsets[q]);
@@ -237,6 +324,35 @@ RadiusNeighbors radius_search(const KdTree& tree, PointsCRef queries, float radi
     const float p[3] = {queries(q, 0), queries(q, 1), queries(q, 2)};
     tree.radius_query(p, radius2, max_neighbors, row, order);
   }, max_neighbors);
+}
+
+RadiusNeighbors radius_nearest_search(const KdTree& tree, PointsCRef queries, float radius2) {
+  check_radius_args(radius2, 1);
+  COTREG_CHECK(tree.dim() == 3,
+               "radius_nearest_search: tree has dim " << tree.dim() << ", queries are 3-D");
+  return gather_rows(
+      queries.rows(),
+      [&](Eigen::Index q, std::vector<std::pair<uint32_t, float>>* row) {
+        const float p[3] = {queries(q, 0), queries(q, 1), queries(q, 2)};
+        row->clear();
+        uint32_t index;
+        float dist2;
+        if (tree.nearest_within(p, radius2, &index, &dist2)) row->emplace_back(index, dist2);
+      },
+      1);
+}
+
+std::vector<uint8_t> radius_any_search(const KdTree& tree, PointsCRef queries, float radius2) {
+  check_radius_args(radius2, 0);
+  COTREG_CHECK(tree.dim() == 3,
+               "radius_any_search: tree has dim " << tree.dim() << ", queries are 3-D");
+  std::vector<uint8_t> flags(static_cast<std::size_t>(queries.rows()), 0);
+#pragma omp parallel for schedule(dynamic, 256)
+  for (Eigen::Index q = 0; q < queries.rows(); ++q) {
+    const float p[3] = {queries(q, 0), queries(q, 1), queries(q, 2)};
+    flags[q] = tree.any_within(p, radius2) ? 1 : 0;
+  }
+  return flags;
 }
 
 RadiusNeighbors radius_search_brute(PointsCRef supports, PointsCRef queries, float radius2, int max_neighbors) {

@@ -48,6 +48,12 @@ class KdTree {
                     std::vector<std::pair<uint32_t, float>>* out, RowOrder order = RowOrder::kSorted) const;
   // The min(k, size()) nearest, sorted by (dist2, index). Returns the count written.
   int knn_query(const float* q, int k, int32_t* indices, float* dist2) const;
+  // The nearest support strictly within radius by (dist2, index): the first entry of
+  // radius_query's sorted row, found without collecting the row. False (nothing written) when
+  // no support is within.
+  bool nearest_within(const float* q, float radius2, uint32_t* index, float* dist2) const;
+  // Whether some support is strictly within radius (the search stops at the first one found).
+  bool any_within(const float* q, float radius2) const;
 
  private:
   struct Impl;
@@ -73,6 +79,13 @@ struct KnnResult {
 // OpenMP over queries; identical results for any thread count.
 RadiusNeighbors radius_search(const KdTree& tree, PointsCRef queries, float radius2, int max_neighbors = 0,
                               RowOrder order = RowOrder::kSorted);
+// Rows of at most one entry: the nearest support strictly within the radius by (dist2, index),
+// exactly radius_search(tree, queries, radius2, 1), without collecting each row's whole radius
+// (KPConv's upsampling table: ~30 supports within its 2r per row, 1 kept).
+RadiusNeighbors radius_nearest_search(const KdTree& tree, PointsCRef queries, float radius2);
+// flags[q] = 1 when some support is strictly within sqrt(radius2) of queries row q, i.e. the
+// nearest one's dist2 < radius2 (the overlap labels of pipeline/train/supervision.h).
+std::vector<uint8_t> radius_any_search(const KdTree& tree, PointsCRef queries, float radius2);
 // Fixed-width table (Nq, W), W = max_neighbors if > 0 else the longest row; missing slots hold
 // the shadow index tree.size() (as KPConv-PyTorch's neighbors.cpp).
 IndexMatrix radius_search_padded(const KdTree& tree, PointsCRef queries, float radius2, int max_neighbors = 0);

@@ -14,9 +14,7 @@ std::vector<uint8_t> within_radius(PointsCRef supports, PointsCRef queries, floa
   std::vector<uint8_t> labels(queries.rows(), 0);
   if (supports.rows() == 0 || queries.rows() == 0) return labels;
   const KdTree tree(supports);
-  const KnnResult nn = knn_search(tree, queries, 1);
-  for (Eigen::Index i = 0; i < queries.rows(); ++i) labels[i] = nn.dist2(i, 0) < radius2 ? 1 : 0;
-  return labels;
+  return radius_any_search(tree, queries, radius2);  // = nearest dist2 < radius2, stops at a hit
 }
 
 double mean_of(const std::vector<uint8_t>& v) {

@@ -5,15 +5,15 @@
 #include <omp.h>
 #endif
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
-
-#include <Eigen/Geometry>
+#include <random>
 
 #include "common/check.h"
 #include "pipeline/geometry/neighbors.h"
-#include "pipeline/io/cloud_io.h"
 #include "pipeline/geometry/subsample.h"
+#include "pipeline/io/cloud_io.h"
 #include "tests/kpconv/test_util.h"
 
 namespace cotreg {
@@ -139,6 +139,50 @@ TEST(Pyramid, UpsamplingPicksNearestCoarsePointOfTheSameCloud) {
     ASSERT_LT(best, 4 * st.radius * st.radius);
     ASSERT_EQ((*st.upsamples.index)(q, 0), arg) << q;
   }
+}
+
+// The upsampling table (the nearest coarse point within 2r, ties to the lower index) equals the
+// old way of finding it: the whole 2r radius collected, cut to its nearest (radius_search with
+// limit 1). The cloud has exact ties: along each axis, voxels [2i, 2i + 2) hold the values
+// {2i + 0.5, 2i + 1.5} (barycentre 2i + 1) for even i and {2i} for odd i, so the points at
+// 2i + 1.5 lie exactly halfway between two barycentres; the row order is shuffled.
+TEST(Pyramid, UpsamplingEqualsTheWholeRadiusWayOnAGridWithTies) {
+  std::vector<float> axis;
+  for (int i = 0; i < 6; ++i) {
+    if (i % 2 == 0) {
+      axis.push_back(2.0f * i + 0.5f);
+      axis.push_back(2.0f * i + 1.5f);
+    } else {
+      axis.push_back(2.0f * i);
+    }
+  }
+  const int n = int(axis.size());
+  std::vector<int> order(n * n * n);
+  for (int i = 0; i < n * n * n; ++i) order[i] = i;
+  std::shuffle(order.begin(), order.end(), std::mt19937(3));
+  PointsF cloud(n * n * n, 3);
+  for (int i = 0; i < n * n * n; ++i) {
+    const int g = order[i];
+    cloud.row(i) << axis[g % n], axis[g / n % n], axis[g / (n * n)];
+  }
+  PyramidOptions o;
+  o.first_voxel = 1.0;
+  const PyramidCloud pc = kpconv_pyramid_cloud(cloud, o);
+  ASSERT_EQ(int(pc.upsamples.size()), o.num_stages - 1);
+  int tied = 0;
+  for (int s = 0; s + 1 < o.num_stages; ++s) {
+    const KdTree coarse(pc.points[s + 1]);
+    const float up2 = float(2 * o.radius(s) * (2 * o.radius(s)));
+    const RadiusNeighbors old = radius_search(coarse, pc.points[s], up2, 1);
+    EXPECT_EQ(pc.upsamples[s].offsets, old.offsets) << s;
+    EXPECT_EQ(pc.upsamples[s].indices, old.indices) << s;
+    EXPECT_EQ(pc.upsamples[s].dist2, old.dist2) << s;
+    const RadiusNeighbors all = radius_search(coarse, pc.points[s], up2);
+    for (size_t q = 0; q + 1 < all.offsets.size(); ++q)
+      tied += all.offsets[q + 1] - all.offsets[q] >= 2 &&
+              all.dist2[all.offsets[q]] == all.dist2[all.offsets[q] + 1];
+  }
+  EXPECT_GT(tied, 200);  // the ties are there
 }
 
 TEST(Pyramid, DeterministicAndThreadCountIndependent) {

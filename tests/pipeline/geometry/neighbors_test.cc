@@ -132,6 +132,81 @@ TEST(Neighbors, KnnTiesAtTheKthDistanceGoToTheLowerIndex) {
   }
 }
 
+// A 6 x 6 x 6 integer grid in shuffled row order (exact float distances, the index order
+// unrelated to the tree's), queried on the grid, off it by half a step along one, two or three
+// axes (2, 4 or 8 supports tie for the nearest) and at random points. The radii cut through ties
+// (0.25: the half-step queries' nearest are exactly at the radius, so not within).
+struct TieGrid {
+  PointsF supports, queries;
+  TieGrid() {
+    std::vector<int> order(216);
+    for (int i = 0; i < 216; ++i) order[i] = i;
+    std::shuffle(order.begin(), order.end(), std::mt19937(5));
+    supports.resize(216, 3);
+    for (int i = 0; i < 216; ++i) {
+      const int g = order[i];
+      supports.row(i) << float(g % 6), float(g / 6 % 6), float(g / 36);
+    }
+    const PointsF rnd = test::random_points(300, 4) * 6.0f;
+    queries.resize(4 * 216 + rnd.rows(), 3);
+    const float offsets[4][3] = {{0, 0, 0}, {0.5f, 0, 0}, {0.5f, 0.5f, 0}, {0.5f, 0.5f, 0.5f}};
+    for (int o = 0; o < 4; ++o)
+      for (int i = 0; i < 216; ++i)
+        for (int k = 0; k < 3; ++k) queries(o * 216 + i, k) = supports(i, k) + offsets[o][k];
+    queries.bottomRows(rnd.rows()) = rnd;
+  }
+};
+
+TEST(Neighbors, NearestWithinEqualsTheFirstOfTheWholeRadiusRowWithTies) {
+  const TieGrid g;
+  const KdTree tree(g.supports);
+  for (float r2 : {0.0f, 0.25f, 0.5f, 0.75f, 1.0f, 2.0f, 3.0f, 100.0f}) {
+    const RadiusNeighbors got = radius_nearest_search(tree, g.queries, r2);
+    const RadiusNeighbors old =
+        radius_search(tree, g.queries, r2, 1);  // whole radius, then the first
+    const RadiusNeighbors ref = radius_search_brute(g.supports, g.queries, r2, 1);
+    EXPECT_EQ(got.offsets, old.offsets) << "r2 " << r2;
+    EXPECT_EQ(got.indices, old.indices) << "r2 " << r2;
+    EXPECT_EQ(got.dist2, old.dist2) << "r2 " << r2;
+    EXPECT_EQ(got.indices, ref.indices) << "r2 " << r2;
+    EXPECT_EQ(got.dist2, ref.dist2) << "r2 " << r2;
+  }
+  // The ties are there: many half-step queries have two or more supports at their nearest distance.
+  const RadiusNeighbors all = radius_search(tree, g.queries, 1.0f);
+  int tied = 0;
+  for (size_t q = 0; q + 1 < all.offsets.size(); ++q)
+    tied += all.offsets[q + 1] - all.offsets[q] >= 2 &&
+            all.dist2[all.offsets[q]] == all.dist2[all.offsets[q] + 1];
+  EXPECT_GT(tied, 400);
+  const PointsF none(0, 3);
+  const KdTree empty(none);
+  EXPECT_EQ(radius_nearest_search(empty, g.queries, 1.0f).offsets,
+            std::vector<int64_t>(g.queries.rows() + 1, 0));
+  EXPECT_THROW(radius_nearest_search(tree, g.queries, -1.0f), Error);
+}
+
+TEST(Neighbors, AnySearchFlagsASupportStrictlyWithinTheRadius) {
+  const TieGrid g;
+  const KdTree tree(g.supports);
+  for (float r2 : {0.0f, 0.25f, 0.5f, 0.75f, 1.0f, 2.0f, 3.0f, 0.1f, 0.3f}) {
+    const std::vector<uint8_t> got = radius_any_search(tree, g.queries, r2);
+    const RadiusNeighbors ref = radius_search_brute(g.supports, g.queries, r2);
+    ASSERT_EQ(got.size(), size_t(g.queries.rows()));
+    int within = 0;
+    for (Eigen::Index q = 0; q < g.queries.rows(); ++q) {
+      ASSERT_EQ(got[q], ref.offsets[q + 1] > ref.offsets[q] ? 1 : 0)
+          << "r2 " << r2 << " query " << q;
+      within += got[q];
+    }
+    if (r2 > 0.75f) {
+      EXPECT_GE(within, 4 * 216) << r2;  // the grid and all its half-step queries
+    }
+  }
+  const PointsF none(0, 3);
+  const KdTree empty(none);
+  EXPECT_EQ(radius_any_search(empty, g.queries, 1.0f), std::vector<uint8_t>(g.queries.rows(), 0));
+}
+
 TEST(Neighbors, SmallAndEmptySupports) {
   PointsF two(2, 3);
   two << 0, 0, 0, 1, 0, 0;

@@ -31,6 +31,56 @@ TEST(OverlapLabels, HandMadeCase) {
   EXPECT_THROW(overlap_labels(src, tgt, T, 0.0), Error);
 }
 
+// labels[i] = 1 when some of `other` is strictly within r of row i (float distances, as the
+// tree's: summed in x, y, z order).
+std::vector<uint8_t> brute_labels(const PointsF& rows, const PointsF& other, float r2) {
+  std::vector<uint8_t> out(rows.rows(), 0);
+  for (Eigen::Index i = 0; i < rows.rows(); ++i)
+    for (Eigen::Index j = 0; j < other.rows() && !out[i]; ++j) {
+      float d = 0;
+      for (int k = 0; k < 3; ++k) d += (rows(i, k) - other(j, k)) * (rows(i, k) - other(j, k));
+      out[i] = d < r2;
+    }
+  return out;
+}
+
+TEST(OverlapLabels, MatchBruteForceIncludingPointsExactlyAtTheRadius) {
+  // Two random halves of an 8 x 8 x 8 integer grid, the target also moved by half a step in x
+  // for some cases: integer and half-integer distances are exact in float, so at r = 1 and 0.5
+  // many points have their nearest exactly at r (not within: strict) and others at 0 or below.
+  Rng rng(11);
+  PointsF src(0, 3), tgt(0, 3);
+  for (int g = 0; g < 512; ++g) {
+    PointsF& to = rng.uniform() < 0.5 ? src : tgt;
+    to.conservativeResize(to.rows() + 1, 3);
+    to.row(to.rows() - 1) << float(g % 8), float(g / 8 % 8), float(g / 64);
+  }
+  PointsF jittered = tgt;
+  for (Eigen::Index i = 0; i < jittered.size(); ++i)
+    jittered.data()[i] += static_cast<float>(rng.uniform(-0.6, 0.6));
+  for (const double shift : {0.0, 0.5}) {
+    Transform T = Transform::Identity();
+    T(0, 3) = shift;
+    for (const PointsF* t : {&tgt, &jittered}) {
+      for (const double r : {0.5, 1.0, 1.5, 0.7}) {
+        const OverlapLabels l = overlap_labels(src, *t, T, r);
+        const PointsF moved = transform_points(T, src);
+        const float r2 = static_cast<float>(r * r);
+        EXPECT_EQ(l.source, brute_labels(moved, *t, r2)) << shift << " " << r;
+        EXPECT_EQ(l.target, brute_labels(*t, moved, r2)) << shift << " " << r;
+      }
+    }
+  }
+  // At r = 0.5 with the half-step shift every moved source point has target points exactly at r
+  // or farther, none within: labels 0 where the unshifted ones at r = 0.5 are 1 only on an overlap.
+  Transform T = Transform::Identity();
+  T(0, 3) = 0.5;
+  const OverlapLabels at_r = overlap_labels(src, src, T, 0.5);
+  EXPECT_EQ(at_r.source, std::vector<uint8_t>(src.rows(), 0));
+  EXPECT_EQ(overlap_labels(src, src, Transform::Identity(), 0.5).source,
+            std::vector<uint8_t>(src.rows(), 1));
+}
+
 TEST(GtCorrespondences, MatchesBruteForce) {
   Rng rng(3);
   PointsF src(300, 3), tgt(250, 3);
