@@ -72,3 +72,4 @@ target_link_libraries(cotreg PRIVATE cotreg_cli cotreg_eval cotreg_trainer cotre
 # ---- benchmarks (make bench)
 cotreg_add_bench(pipeline_bench SOURCES bench/pipeline_bench.cc LIBS cotreg_registration cotreg_io)
 cotreg_add_bench(lgr_diag SOURCES bench/lgr_diag.cc LIBS cotreg_model cotreg_io)  # LGR diagnostics (docs/benchmarks.md)
+cotreg_add_bench(search_bench SOURCES bench/search_bench.cc LIBS cotreg_model cotreg_train_data cotreg_io)  # session 36 (docs/benchmarks.md)
