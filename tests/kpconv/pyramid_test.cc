@@ -185,6 +185,26 @@ TEST(Pyramid, UpsamplingEqualsTheWholeRadiusWayOnAGridWithTies) {
   EXPECT_GT(tied, 200);  // the ties are there
 }
 
+// A fine point can lie beyond the conv radius r = 2.5 voxels from every coarse point: one point at
+// a corner of its stage-1 voxel [0, 2)^3 and nine near the opposite corner put its barycentre
+// ~2.96 voxels away. The upsampling row still finds it: the search reaches 2r.
+TEST(Pyramid, UpsamplingReachesTwiceTheConvRadius) {
+  PointsF cloud(10, 3);
+  cloud.row(0) << 0.0f, 0.0f, 0.0f;
+  for (int i = 1; i < 10; ++i) cloud.row(i) << 1.9f, 1.9f - 0.01f * i, 1.9f;
+  PyramidOptions o;
+  o.first_voxel = 1.0;
+  const PyramidCloud pc = kpconv_pyramid_cloud(cloud, o);
+  ASSERT_EQ(pc.points[1].rows(), 1);
+  const float b0 = pc.points[1](0, 0), b1 = pc.points[1](0, 1), b2 = pc.points[1](0, 2);
+  const float d2 = b0 * b0 + b1 * b1 + b2 * b2;  // the search's order (x, y, z)
+  ASSERT_GT(d2, float(o.radius(0) * o.radius(0)));
+  ASSERT_LT(d2, float(4 * o.radius(0) * o.radius(0)));
+  EXPECT_EQ(pc.upsamples[0].offsets, (std::vector<int64_t>{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10}));
+  EXPECT_EQ(pc.upsamples[0].indices, std::vector<int32_t>(10, 0));
+  EXPECT_EQ(pc.upsamples[0].dist2[0], d2);
+}
+
 TEST(Pyramid, DeterministicAndThreadCountIndependent) {
   const auto clouds = test_pair();
   const Pyramid a = kpconv_pyramid_build(clouds, small_options());
