@@ -34,11 +34,18 @@ void CoupledOtOptions::validate() const {
   COTREG_CHECK(std::isfinite(tau) && tau > 0, "CoupledOtOptions: tau must be finite and > 0, got " << tau);
   COTREG_CHECK(std::isfinite(xi1) && xi1 >= 0, "CoupledOtOptions: xi1 must be >= 0, got " << xi1);
   COTREG_CHECK(std::isfinite(xi2) && xi2 >= 0, "CoupledOtOptions: xi2 must be >= 0, got " << xi2);
-  COTREG_CHECK(n_outer >= 1, "CoupledOtOptions: n_outer must be >= 1, got " << n_outer);
+  // The outer-step counts are bounded (kMaxOuterSteps each), so N_O + 1 and k_start + count
+  // cannot overflow an int.
+  COTREG_CHECK(
+      n_outer >= 1 && n_outer <= kMaxOuterSteps,
+      "CoupledOtOptions: n_outer must be in [1, " << kMaxOuterSteps << "], got " << n_outer);
   COTREG_CHECK(n_inner >= 1, "CoupledOtOptions: n_inner must be >= 1, got " << n_inner);
-  COTREG_CHECK(outer_count == -1 || outer_count >= 1,
-               "CoupledOtOptions: outer_count must be >= 1 (or -1 for N_O + 1), got " << outer_count);
-  COTREG_CHECK(k_start >= 0, "CoupledOtOptions: k_start must be >= 0, got " << k_start);
+  COTREG_CHECK(outer_count == -1 || (outer_count >= 1 && outer_count <= kMaxOuterSteps),
+               "CoupledOtOptions: outer_count must be in [1, "
+                   << kMaxOuterSteps << "] (or -1 for N_O + 1), got " << outer_count);
+  COTREG_CHECK(
+      k_start >= 0 && k_start <= kMaxOuterSteps,
+      "CoupledOtOptions: k_start must be in [0, " << kMaxOuterSteps << "], got " << k_start);
   COTREG_CHECK(std::isfinite(h_factor) && h_factor >= 0, "CoupledOtOptions: h_factor must be >= 0, got " << h_factor);
   COTREG_CHECK(std::isfinite(inner_tol) && inner_tol >= 0, "CoupledOtOptions: inner_tol must be >= 0, got " << inner_tol);
   COTREG_CHECK(eps_scaling_stages >= 0 && eps_scaling_stages <= 12,
@@ -54,6 +61,8 @@ const char* to_string(CoupledStatus s) {
     case CoupledStatus::Ok: return "ok";
     case CoupledStatus::EmptyInput: return "empty input";
     case CoupledStatus::NonFinite: return "non-finite plan";
+    case CoupledStatus::PrecisionLoss:
+      return "precision lost";
   }
   return "?";
 }
@@ -239,6 +248,10 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
   COTREG_CHECK(Cq.rows() == M && Cq.cols() == M,
                "coupled_ot: Cq is " << Cq.rows() << "x" << Cq.cols() << ", expected " << M << "x" << M);
   COTREG_CHECK(Cp.allFinite() && Cq.allFinite(), "coupled_ot: Cp or Cq has NaN or Inf entries");
+  checked_eps<T>("coupled_ot", opt.eps);
+  if (opt.eps_scaling_stages > 0)  // the largest stage's eps must be a finite T as well
+    checked_eps<T>("coupled_ot (first eps-scaling stage)",
+                   opt.eps * std::pow(opt.eps_scaling_factor, opt.eps_scaling_stages));
   if (trace) {
     COTREG_CHECK(trace->checkpoint_every >= 1, "coupled_ot: trace checkpoint_every must be >= 1");
     trace->log_plan_in.clear();
@@ -406,6 +419,10 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
   if (!res.plan.allFinite() || (res.log_plan.array().isNaN()).any()) {
     res.status = CoupledStatus::NonFinite;
     res.message = "the plan has NaN or Inf entries (costs too large for this eps?)";
+  } else if (const double B = potential_bound(res.log_u, res.log_v);
+             potentials_lose_precision<T>(B)) {
+    res.status = CoupledStatus::PrecisionLoss;
+    res.message = precision_loss_message<T>("coupled_ot", opt.eps, B);
   }
   res.seconds = std::chrono::duration<double>(clock::now() - t_all).count();
   return res;

@@ -30,6 +30,8 @@ enum class Marginals { Raw, Normalised };
 enum class Schedule { Linear, Const };
 
 struct CoupledOtOptions {
+  // The bound of n_outer, outer_count and k_start (validate): no int overflow in the counts.
+  static constexpr int kMaxOuterSteps = 1000000;
   double eps = 1e-3;     // entropic / proximal weight (paper 0.001)
   double tau = 5.0;      // marginal KL weight (paper 5)
   double xi1 = 1.0;      // weight of <Cpq, G> (paper 1)
@@ -99,7 +101,10 @@ struct CoupledOuterDiag {
   bool h_sparse = false, h_objective_only = false;
 };
 
-enum class CoupledStatus { Ok, EmptyInput, NonFinite };
+// PrecisionLoss: the potentials grew so large (tiny eps against the costs) that log G = log_u +
+// log_v + log_K is rounded by more than 1/16 in log units (potentials_lose_precision, sinkhorn.h):
+// the plan is meaningless; raise eps or scale the costs down.
+enum class CoupledStatus { Ok, EmptyInput, NonFinite, PrecisionLoss };
 const char* to_string(CoupledStatus s);
 
 template <typename T>
@@ -136,8 +141,10 @@ double coupled_ot_workspace_bytes(long N, long M) {
 }
 
 // Cpq: (N, M), Cp: (N, N), Cq: (M, M) finite; mu: (N), nu: (M) >= 0, each with some mass.
-// Throws cotreg::Error on bad input or options, or a workspace beyond max_workspace_bytes;
-// N == 0 or M == 0 returns an empty plan with status EmptyInput.
+// Throws cotreg::Error on bad input or options (also an eps that is not a normal positive T),
+// or a workspace beyond max_workspace_bytes; N == 0 or M == 0 returns an empty plan with status
+// EmptyInput. A NaN / Inf plan gets status NonFinite, a plan whose potentials lost the precision
+// of log G status PrecisionLoss (message: eps, the bound B and T); neither plan is usable.
 template <typename T>
 CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>& Cq, const Vec<T>& mu,
                               const Vec<T>& nu, const CoupledOtOptions& opt,

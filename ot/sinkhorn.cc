@@ -1,11 +1,13 @@
 #include "ot/sinkhorn.h"
 
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <type_traits>
+
 #include "common/check.h"
 #include "ot/lse.h"
 #include "ot/lse_screen.h"
-
-#include <algorithm>
-#include <cmath>
 
 namespace cotreg::ot {
 
@@ -28,6 +30,42 @@ void check_ot_inputs(const char* who, const Mat<T>& C, const Vec<T>& a, const Ve
                    << (b.size() ? b.minCoeff() : T(0)) << ")");
   COTREG_CHECK(a.size() == 0 || a.sum() > 0, who << ": the source marginal is all zero");
   COTREG_CHECK(b.size() == 0 || b.sum() > 0, who << ": the target marginal is all zero");
+}
+
+template <typename T>
+const char* type_name() {
+  return std::is_same_v<T, float> ? "float" : "double";
+}
+
+template <typename T>
+T checked_eps(const char* who, double eps) {
+  const T e = T(eps);
+  COTREG_CHECK(std::isnormal(e) && e > T(0),
+               who << ": eps = " << eps << " is not a normal positive " << type_name<T>()
+                   << " (it becomes " << e << "); use a larger eps or double");
+  return e;
+}
+
+template <typename T>
+double potential_bound(const Vec<T>& log_u, const Vec<T>& log_v) {
+  auto max_finite = [](const Vec<T>& x) {
+    double m = 0;
+    for (long i = 0; i < x.size(); ++i)
+      if (std::isfinite(x[i])) m = std::max(m, double(std::abs(x[i])));
+    return m;
+  };
+  return max_finite(log_u) + max_finite(log_v);
+}
+
+template <typename T>
+std::string precision_loss_message(const char* who, double eps, double B) {
+  std::ostringstream os;
+  os << who << ": precision lost at eps = " << eps
+     << ": the potentials reach |log_u| + |log_v| = " << B << " (beyond 1/16 / epsilon of "
+     << type_name<T>() << " = " << 1.0 / 16 / double(std::numeric_limits<T>::epsilon())
+     << "), so log G = log_u + log_v + log_K cancels catastrophically and the plan is "
+        "meaningless; raise eps or scale the costs down";
+  return os.str();
 }
 
 namespace {
@@ -353,6 +391,7 @@ SinkhornResult<T> sinkhorn_log(const Mat<T>& C, const Vec<T>& a, const Vec<T>& b
                                const SinkhornOptions& opt) {
   opt.validate();
   check_ot_inputs("sinkhorn_log", C, a, b);
+  const T eps = checked_eps<T>("sinkhorn_log", opt.eps);
   const long N = C.rows(), M = C.cols();
   SinkhornResult<T> res;
   if (N == 0 || M == 0) {  // an empty set: the honest answer is an empty plan
@@ -363,7 +402,6 @@ SinkhornResult<T> sinkhorn_log(const Mat<T>& C, const Vec<T>& a, const Vec<T>& b
     res.converged = true;
     return res;
   }
-  const T eps = T(opt.eps);
   const T rho = std::isinf(opt.tau) ? T(1) : T(opt.tau / (opt.tau + opt.eps));
   const Vec<T> log_a = a.array().log().matrix(), log_b = b.array().log().matrix();
   Mat<T> log_K;
@@ -374,6 +412,9 @@ SinkhornResult<T> sinkhorn_log(const Mat<T>& C, const Vec<T>& a, const Vec<T>& b
   res.iterations = sinkhorn_iterate<T>(log_K, log_a, log_b, rho, opt.max_iter, T(opt.tol), res.log_u,
                                        res.log_v, &res.last_change);
   res.converged = opt.tol > 0 && res.last_change < T(opt.tol);
+  const double B = potential_bound(res.log_u, res.log_v);
+  COTREG_CHECK(!potentials_lose_precision<T>(B),
+               precision_loss_message<T>("sinkhorn_log", opt.eps, B));
   res.log_plan = (log_K.colwise() + res.log_u).rowwise() + res.log_v.transpose();
   res.plan = exp_flush(res.log_plan);
   Vec<T> lse, next;
@@ -388,11 +429,15 @@ SinkhornResult<T> sinkhorn_log(const Mat<T>& C, const Vec<T>& a, const Vec<T>& b
   return res;
 }
 
-#define COTREG_OT_INSTANTIATE(T)                                                                  \
-  template void check_ot_inputs<T>(const char*, const Mat<T>&, const Vec<T>&, const Vec<T>&);    \
-  template int sinkhorn_iterate<T>(const Mat<T>&, const Vec<T>&, const Vec<T>&, T, int, T, Vec<T>&, \
-                                   Vec<T>&, T*);                                                  \
-  template SinkhornResult<T> sinkhorn_log<T>(const Mat<T>&, const Vec<T>&, const Vec<T>&,         \
+#define COTREG_OT_INSTANTIATE(T)                                                              \
+  template const char* type_name<T>();                                                        \
+  template T checked_eps<T>(const char*, double);                                             \
+  template double potential_bound<T>(const Vec<T>&, const Vec<T>&);                           \
+  template std::string precision_loss_message<T>(const char*, double, double);                \
+  template void check_ot_inputs<T>(const char*, const Mat<T>&, const Vec<T>&, const Vec<T>&); \
+  template int sinkhorn_iterate<T>(const Mat<T>&, const Vec<T>&, const Vec<T>&, T, int, T,    \
+                                   Vec<T>&, Vec<T>&, T*);                                     \
+  template SinkhornResult<T> sinkhorn_log<T>(const Mat<T>&, const Vec<T>&, const Vec<T>&,     \
                                              const SinkhornOptions&);
 COTREG_OT_INSTANTIATE(float)
 COTREG_OT_INSTANTIATE(double)

@@ -14,9 +14,10 @@
 // Each iteration is one u then one v half-step, from log_u = log_v = 0 (or the given warm start).
 #pragma once
 
-#include "ot/types.h"
-
 #include <limits>
+#include <string>
+
+#include "ot/types.h"
 
 namespace cotreg::ot {
 
@@ -46,7 +47,11 @@ struct SinkhornResult {
   bool converged = false;  // last_change < tol
 };
 
-// C: (N, M) finite; a: (N), b: (M) finite, >= 0, not all zero. Throws cotreg::Error otherwise.
+// C: (N, M) finite; a: (N), b: (M) finite, >= 0, not all zero. Throws cotreg::Error otherwise,
+// on an eps that is not a normal positive number in T (checked_eps), and after the solve when
+// the potentials are so large that log G = log_u + log_v + log_K has lost its precision
+// (potentials_lose_precision: tiny eps against the costs; the message names eps, the bound and
+// T). There is no status field: a plan that lost its precision is never returned.
 template <typename T>
 SinkhornResult<T> sinkhorn_log(const Mat<T>& C, const Vec<T>& a, const Vec<T>& b,
                                const SinkhornOptions& opt);
@@ -61,5 +66,28 @@ int sinkhorn_iterate(const Mat<T>& log_K, const Vec<T>& log_a, const Vec<T>& log
 // Shared input checks (finite costs, non-negative marginals with some mass, matching shapes).
 template <typename T>
 void check_ot_inputs(const char* who, const Mat<T>& C, const Vec<T>& a, const Vec<T>& b);
+
+// "float" or "double", for messages.
+template <typename T>
+const char* type_name();
+
+// T(eps), refused (cotreg::Error naming who, eps and T) unless it is a normal positive number:
+// eps = 1e-40 is 0 or subnormal in float, and -C / eps then gives a NaN plan.
+template <typename T>
+T checked_eps(const char* who, double eps);
+
+// B = max |log_u| + max |log_v| over the finite entries (the -inf of empty rows / columns are
+// skipped). log G = log_u + log_v + log_K is then rounded by about B epsilon(T) in log units:
+// past 1/16 (B > 2^48 in double, 2^20 in float) the plan is meaningless.
+template <typename T>
+double potential_bound(const Vec<T>& log_u, const Vec<T>& log_v);
+template <typename T>
+bool potentials_lose_precision(double B) {
+  return B * double(std::numeric_limits<T>::epsilon()) > 1.0 / 16;
+}
+// The message for that case: "<who>: precision lost at eps <eps>: potentials reach B = <B>
+// (> 1/16 / epsilon of <T>), ...; raise eps or scale the costs down".
+template <typename T>
+std::string precision_loss_message(const char* who, double eps, double B);
 
 }  // namespace cotreg::ot

@@ -13,7 +13,9 @@
 #include <omp.h>
 #endif
 
+#include <limits>
 #include <random>
+#include <string>
 
 namespace cotreg::ot {
 namespace {
@@ -386,6 +388,82 @@ TEST(CoupledOt, CostsBeyondTheRangeOfCOverEpsGiveTheNonFiniteStatus) {
   EXPECT_EQ(r.status, CoupledStatus::NonFinite);
   EXPECT_STREQ(to_string(r.status), "non-finite plan");
   EXPECT_NE(r.message.find("NaN or Inf"), std::string::npos) << r.message;
+}
+
+// Costs in [0, 1] at eps 1e-17: the potentials reach ~1e17 (and grow), log_u + log_v + log_K
+// cancels catastrophically, and the plan is meaningless. The solver says so (status
+// PrecisionLoss, a message naming eps, the bound and the type) instead of returning it as Ok.
+// In float the bound is 2^20: eps 1e-7 is past it, the paper's 1e-3 is not.
+TEST(CoupledOt, TinyEpsReportsPrecisionLoss) {
+  const long N = 5, M = 4;
+  const Mat<double> X = gaussian(N, 3, 21), Y = gaussian(M, 3, 22);
+  const Mat<double> Cpq = cost_euclidean<double>(X, Y) / cost_euclidean<double>(X, Y).maxCoeff();
+  const Mat<double> Cp = sqdist_over_max(X), Cq = sqdist_over_max(Y);
+  const Vec<double> mu = Vec<double>::Constant(N, 0.5), nu = Vec<double>::Constant(M, 0.5);
+  CoupledOtOptions o;
+  o.n_outer = 3;
+  o.n_inner = 20;
+  o.eps = 1e-17;
+  const auto r = coupled_ot<double>(Cpq, Cp, Cq, mu, nu, o);
+  EXPECT_EQ(r.status, CoupledStatus::PrecisionLoss);
+  EXPECT_STREQ(to_string(r.status), "precision lost");
+  for (const char* part : {"eps = 1e-17", "double", "raise eps or scale the costs down"})
+    EXPECT_NE(r.message.find(part), std::string::npos) << part << " in " << r.message;
+  o.eps = 1e-3;
+  EXPECT_EQ(coupled_ot<double>(Cpq, Cp, Cq, mu, nu, o).status, CoupledStatus::Ok);
+  const Mat<float> Cpqf = Cpq.cast<float>(), Cpf = Cp.cast<float>(), Cqf = Cq.cast<float>();
+  const Vec<float> muf = mu.cast<float>(), nuf = nu.cast<float>();
+  EXPECT_EQ(coupled_ot<float>(Cpqf, Cpf, Cqf, muf, nuf, o).status, CoupledStatus::Ok);
+  o.eps = 1e-7;
+  const auto rf = coupled_ot<float>(Cpqf, Cpf, Cqf, muf, nuf, o);
+  EXPECT_EQ(rf.status, CoupledStatus::PrecisionLoss);
+  EXPECT_NE(rf.message.find("float"), std::string::npos) << rf.message;
+}
+
+// eps = 1e-40 is a subnormal float (and 1e-310 a subnormal double): -C / eps would give a NaN
+// plan. Refused up front, naming eps and the type; the same eps in double runs.
+TEST(CoupledOt, EpsThatIsNotANormalNumberOfTheTypeIsRefused) {
+  const long N = 4, M = 3;
+  const Mat<double> Cpq = Mat<double>::Constant(N, M, 0.5), Cp = Mat<double>::Zero(N, N),
+                    Cq = Mat<double>::Zero(M, M);
+  const Vec<double> mu = Vec<double>::Constant(N, 0.5), nu = Vec<double>::Constant(M, 0.5);
+  CoupledOtOptions o;
+  o.n_outer = 2;
+  o.eps = 1e-40;
+  const std::string msg = test::error_message([&] {
+    coupled_ot<float>(Cpq.cast<float>(), Cp.cast<float>(), Cq.cast<float>(), mu.cast<float>(),
+                      nu.cast<float>(), o);
+  });
+  EXPECT_NE(msg.find("coupled_ot: eps = 1e-40 is not a normal positive float"), std::string::npos)
+      << msg;
+  o.eps = 1e-310;
+  const std::string msg_d =
+      test::error_message([&] { coupled_ot<double>(Cpq, Cp, Cq, mu, nu, o); });
+  EXPECT_NE(msg_d.find("is not a normal positive double"), std::string::npos) << msg_d;
+}
+
+// n_outer = INT_MAX made N_O + 1 overflow (std::length_error from reserve), k_start = INT_MAX
+// made k_start + it wrap to a negative xi2_k with status Ok: each count is bounded.
+TEST(CoupledOt, OuterCountsThatWouldOverflowAreRefused) {
+  const CoupledOtOptions base;
+  const int big = std::numeric_limits<int>::max();
+  CoupledOtOptions o = base;
+  o.n_outer = big;
+  EXPECT_NE(test::error_message([&] { o.validate(); }).find("n_outer must be in [1, 1000000]"),
+            std::string::npos);
+  o = base;
+  o.outer_count = big;
+  EXPECT_NE(test::error_message([&] { o.validate(); }).find("outer_count must be in [1, 1000000]"),
+            std::string::npos);
+  o = base;
+  o.k_start = big;
+  o.outer_count = 3;
+  EXPECT_NE(test::error_message([&] { o.validate(); }).find("k_start must be in [0, 1000000]"),
+            std::string::npos);
+  o = base;  // the largest accepted values do not overflow either
+  o.n_outer = o.k_start = CoupledOtOptions::kMaxOuterSteps;
+  EXPECT_NO_THROW(o.validate());
+  EXPECT_EQ(o.resolved_outer_count(), CoupledOtOptions::kMaxOuterSteps + 1);
 }
 
 }  // namespace

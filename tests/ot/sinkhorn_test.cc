@@ -493,5 +493,46 @@ TEST(Sinkhorn, FusedPathMatchesTheNaiveIteratesWhenAColumnSumNearsUnderflow) {
   }
 }
 
+// Costs in [0, 1] at eps 1e-17: the potentials reach 1e17 and log G = log_u + log_v + log_K
+// cancels (the plan had row_l1 2.1 while "converged" with residuals 0). sinkhorn_log has no
+// status: it throws, naming eps, the bound and the type.
+TEST(Sinkhorn, TinyEpsThrowsPrecisionLoss) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> U(0, 1);
+  Mat<double> C(5, 4);
+  for (long t = 0; t < C.size(); ++t) C.data()[t] = U(rng);
+  const Vec<double> a = Vec<double>::Constant(5, 0.5), b = Vec<double>::Constant(4, 2.5 / 4);
+  SinkhornOptions o;
+  o.eps = 1e-17;
+  std::string msg;
+  try {
+    sinkhorn_log<double>(C, a, b, o);
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  for (const char* part : {"sinkhorn_log: precision lost at eps = 1e-17", "double",
+                           "raise eps or scale the costs down"})
+    EXPECT_NE(msg.find(part), std::string::npos) << part << " in " << msg;
+  o.eps = 1e-2;
+  EXPECT_NO_THROW(sinkhorn_log<double>(C, a, b, o));
+}
+
+// eps = 1e-40 becomes a subnormal float: the kernel -C / eps overflows and the plan was NaN with
+// converged = true. Refused up front, naming eps and the type.
+TEST(Sinkhorn, EpsThatIsNotANormalFloatIsRefused) {
+  const Mat<float> C = Mat<float>::Constant(3, 2, 0.5f);
+  const Vec<float> a = Vec<float>::Constant(3, 0.5f), b = Vec<float>::Constant(2, 0.75f);
+  SinkhornOptions o;
+  o.eps = 1e-40;
+  std::string msg;
+  try {
+    sinkhorn_log<float>(C, a, b, o);
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find("sinkhorn_log: eps = 1e-40 is not a normal positive float"), std::string::npos)
+      << msg;
+}
+
 }  // namespace
 }  // namespace cotreg::ot
