@@ -1,12 +1,13 @@
 #include "ot/coupled_grad.h"
 
+#include <Eigen/LU>
+#include <cmath>
+#include <limits>
+
 #include "common/check.h"
 #include "ot/gw.h"
 #include "ot/lse.h"
-
-#include <Eigen/LU>
-
-#include <cmath>
+#include "ot/sinkhorn.h"
 
 namespace cotreg::ot {
 
@@ -109,7 +110,29 @@ CoupledOtGrads<T> coupled_ot_backward(const Mat<T>& Cpq, const Mat<T>& Cp, const
                "coupled_ot_backward: dplan is " << dplan.rows() << "x" << dplan.cols() << ", expected " << N << "x" << M);
   COTREG_CHECK(dlog_plan.size() == 0 || (dlog_plan.rows() == N && dlog_plan.cols() == M),
                "coupled_ot_backward: dlog_plan shape mismatch");
+  COTREG_CHECK(Cp.rows() == N && Cp.cols() == N && Cq.rows() == M && Cq.cols() == M,
+               "coupled_ot_backward: Cp is " << Cp.rows() << "x" << Cp.cols() << " and Cq "
+                                             << Cq.rows() << "x" << Cq.cols() << ", expected " << N
+                                             << "x" << N << " and " << M << "x" << M);
+  // The backward differentiates at the forward's marginals (fwd.mu, fwd.nu): mu, nu must be the
+  // ones the forward was given (after the same normalisation), not merely of some size.
+  auto check_marginal = [&](const char* name, const Vec<T>& in, const Vec<T>& used, long n) {
+    COTREG_CHECK(
+        in.size() == n && used.size() == n,
+        "coupled_ot_backward: " << name << " has " << in.size() << " entries, expected " << n);
+    const Vec<T> as_used = opt.marginals == Marginals::Normalised ? Vec<T>(in / in.sum()) : in;
+    const T tol =
+        T(8) * std::numeric_limits<T>::epsilon() * (n ? used.cwiseAbs().maxCoeff() : T(0));
+    for (long i = 0; i < n; ++i)
+      COTREG_CHECK(std::abs(as_used[i] - used[i]) <= tol,
+                   "coupled_ot_backward: " << name << " is not the forward's marginal (entry " << i
+                                           << ": " << as_used[i] << ", the forward used " << used[i]
+                                           << ")");
+  };
+  check_marginal("mu", mu_in, fwd.mu, N);
+  check_marginal("nu", nu_in, fwd.nu, M);
   const int s = trace.checkpoint_every;
+  COTREG_CHECK(s >= 1, "coupled_ot_backward: trace.checkpoint_every must be >= 1, got " << s);
   COTREG_CHECK(int(trace.log_u_in.size()) == count && int(trace.inner_steps.size()) == count &&
                    int(trace.log_plan_in.size()) == (count + s - 1) / s,
                "coupled_ot_backward: the trace does not come from this forward call");
@@ -117,7 +140,8 @@ CoupledOtGrads<T> coupled_ot_backward(const Mat<T>& Cpq, const Mat<T>& Cp, const
   const Vec<T>& mu = fwd.mu;
   const Vec<T>& nu = fwd.nu;
   const Vec<T> log_mu = mu.array().log().matrix(), log_nu = nu.array().log().matrix();
-  const T rho = T(opt.tau / (opt.tau + opt.eps)), te = T(opt.eps), x1 = T(opt.xi1);
+  const T rho = T(opt.tau / (opt.tau + opt.eps)),
+          te = checked_eps<T>("coupled_ot_backward", opt.eps), x1 = T(opt.xi1);
   GwWorkspace<T> ws;
   ws.prepare(Cp, Cq);
 

@@ -2,12 +2,13 @@
 // unrolled gradient converging to the implicit one as the inner iterations grow.
 #include "ot/coupled_grad.h"
 
-#include "common/check.h"
-
 #include <gtest/gtest.h>
 
 #include <functional>
 #include <random>
+#include <string>
+
+#include "common/check.h"
 
 namespace cotreg::ot {
 namespace {
@@ -209,6 +210,52 @@ TEST(CoupledGrad, BadCallsThrow) {
   EXPECT_THROW(coupled_ot_backward<double>(p.Cpq, p.Cp, p.Cq, p.mu, p.nu, o2, r, tr, p.W, Mat<double>(),
                                            GradMode::Unrolled),
                Error);
+}
+
+// checkpoint_every = 0 was divided by before it was validated (SIGFPE): now a clear error.
+TEST(CoupledGrad, ZeroCheckpointEveryIsAnErrorNotACrash) {
+  const Problem p = make_problem(4, 3, 9);
+  const CoupledOtOptions o = small_options();
+  CoupledOtTrace<double> tr;
+  const auto r = coupled_ot<double>(p.Cpq, p.Cp, p.Cq, p.mu, p.nu, o, &tr);
+  tr.checkpoint_every = 0;
+  std::string msg;
+  try {
+    coupled_ot_backward<double>(p.Cpq, p.Cp, p.Cq, p.mu, p.nu, o, r, tr, p.W, Mat<double>(),
+                                GradMode::Unrolled);
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find("checkpoint_every must be >= 1"), std::string::npos) << msg;
+}
+
+// The backward differentiates at the forward's marginals: a mu of the wrong size, or of other
+// values, is refused naming it (it used to be ignored: fwd.mu was read instead). With
+// normalised marginals a multiple of the forward's mu is the same marginal and is accepted.
+TEST(CoupledGrad, MarginalsOtherThanTheForwardsAreRefused) {
+  const Problem p = make_problem(5, 4, 10);
+  CoupledOtOptions o = small_options();
+  auto message = [&](const CoupledOtOptions& oo, const Vec<double>& mu, const Vec<double>& nu) {
+    CoupledOtTrace<double> tr;
+    const auto r = coupled_ot<double>(p.Cpq, p.Cp, p.Cq, p.mu, p.nu, oo, &tr);
+    try {
+      coupled_ot_backward<double>(p.Cpq, p.Cp, p.Cq, mu, nu, oo, r, tr, p.W, Mat<double>(),
+                                  GradMode::Unrolled);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const std::string short_mu = message(o, p.mu.head(3), p.nu);
+  EXPECT_NE(short_mu.find("mu has 3 entries, expected 5"), std::string::npos) << short_mu;
+  Vec<double> other_nu = p.nu;
+  other_nu[2] += 0.1;
+  const std::string other = message(o, p.mu, other_nu);
+  EXPECT_NE(other.find("nu is not the forward's marginal (entry 2"), std::string::npos) << other;
+  EXPECT_EQ(message(o, p.mu, p.nu), "");
+  o.marginals = Marginals::Normalised;
+  EXPECT_EQ(message(o, Vec<double>(p.mu * 2.0), p.nu), "");
+  EXPECT_NE(message(o, p.mu, other_nu).find("nu is not the forward's marginal"), std::string::npos);
 }
 
 }  // namespace
