@@ -66,6 +66,12 @@ ag::TensorT<T> coupled_ot_op(ag::Tape& tape, const ag::TensorT<T>& Cpq, const ag
   st->mu = to_vec(mu, "mu", N);
   st->nu = to_vec(nu, "nu", M);
   const bool record = tape.needs_grad({Cpq, Cp, Cq, mu, nu});
+  // Refused before the forward solve (coupled_ot_backward would refuse it only in the backward).
+  COTREG_CHECK(!record || opt.solver.eps_scaling_stages == 0,
+               "coupled_ot_op: eps-scaling (eps_scaling_stages = "
+                   << opt.solver.eps_scaling_stages
+                   << ") is not differentiated; set it to 0 when an input requires grad (or run "
+                      "under NoGradGuard)");
   st->trace.checkpoint_every = opt.checkpoint_every;
   st->fwd = coupled_ot<T>(st->Cpq, st->Cp, st->Cq, st->mu, st->nu, opt.solver, record ? &st->trace : nullptr);
   COTREG_CHECK(st->fwd.status == CoupledStatus::Ok,

@@ -106,5 +106,29 @@ TEST(CoupledOtOp, AFailedForwardSolveIsAnErrorNotAPlan) {
   EXPECT_NE(msg.find("non-finite"), std::string::npos) << msg;
 }
 
+// eps-scaling is not differentiated: with an input that requires grad the op refuses it before
+// the forward solve (the error used to come from the backward, after a full forward). Without
+// a gradient to record it runs.
+TEST(CoupledOtOp, EpsScalingWithAnInputRequiringGradIsRefusedUpFront) {
+  auto in = inputs(4, 3);
+  CoupledOtOpOptions o = op_options(GradMode::Unrolled);
+  o.solver.eps_scaling_stages = 2;
+  {
+    Tape tape;
+    in[0].set_requires_grad(true);
+    CoupledOtResult<double> diag;
+    const std::string msg = test::error_message(
+        [&] { coupled_ot_op(tape, in[0], in[1], in[2], in[3], in[4], o, &diag); });
+    EXPECT_NE(msg.find("coupled_ot_op: eps-scaling (eps_scaling_stages = 2) is not differentiated"),
+              std::string::npos)
+        << msg;
+    EXPECT_TRUE(diag.history.empty());  // no forward ran
+    EXPECT_EQ(tape.size(), 0u);
+  }
+  Tape tape;
+  ag::NoGradGuard ng(tape);
+  EXPECT_EQ(coupled_ot_op(tape, in[0], in[1], in[2], in[3], in[4], o).shape, (ag::Shape{4, 3}));
+}
+
 }  // namespace
 }  // namespace cotreg::ot
