@@ -9,9 +9,14 @@
 namespace cotreg::ot {
 
 namespace {
+// NaN is refused; so is a negative entry of a Linear plan (G >= 0): it is most likely log G
+// passed as Linear, whose entries would all look massless (no match, no error).
 template <typename T>
-void check_plan(const char* who, const Mat<T>& P) {
+void check_plan(const char* who, const Mat<T>& P, PlanScale scale) {
   COTREG_CHECK(!P.array().isNaN().any(), who << ": the plan has NaN entries");
+  COTREG_CHECK(scale != PlanScale::Linear || P.size() == 0 || P.minCoeff() >= T(0),
+               who << ": PlanScale::Linear but the plan has negative entries (min " << P.minCoeff()
+                   << "): it looks like log G; pass PlanScale::Log");
 }
 
 // Whether an entry carries mass: G_ij > 0, log G_ij > -inf. No mass is the bottom of either
@@ -24,7 +29,7 @@ bool has_mass(T x, PlanScale scale) {
 
 template <typename T>
 std::vector<Match<T>> extract_row_argmax(const Mat<T>& P, PlanScale scale) {
-  check_plan("extract_row_argmax", P);
+  check_plan("extract_row_argmax", P, scale);
   std::vector<Match<T>> out;
   if (P.cols() == 0) return out;
   out.reserve(P.rows());
@@ -39,7 +44,7 @@ std::vector<Match<T>> extract_row_argmax(const Mat<T>& P, PlanScale scale) {
 
 template <typename T>
 std::vector<Match<T>> extract_col_argmax(const Mat<T>& P, PlanScale scale) {
-  check_plan("extract_col_argmax", P);
+  check_plan("extract_col_argmax", P, scale);
   std::vector<Match<T>> out;
   if (P.rows() == 0) return out;
   out.reserve(P.cols());
@@ -54,6 +59,7 @@ std::vector<Match<T>> extract_col_argmax(const Mat<T>& P, PlanScale scale) {
 
 template <typename T>
 std::vector<Match<T>> extract_mutual(const Mat<T>& P, PlanScale scale) {
+  check_plan("extract_mutual", P, scale);
   const auto rows = extract_row_argmax(P, scale);
   std::vector<int> col_best(P.cols(), -1);  // (M) each column's argmax row, -1: an empty column
   for (const auto& m : extract_col_argmax(P, scale)) col_best[m.j] = m.i;
@@ -65,7 +71,7 @@ std::vector<Match<T>> extract_mutual(const Mat<T>& P, PlanScale scale) {
 
 template <typename T>
 std::vector<Match<T>> extract_top_k(const Mat<T>& P, long k, PlanScale scale) {
-  check_plan("extract_top_k", P);
+  check_plan("extract_top_k", P, scale);
   COTREG_CHECK(k >= 0, "extract_top_k: k must be >= 0, got " << k);
   std::vector<long> idx;
   idx.reserve(P.size());

@@ -25,7 +25,8 @@ struct Match {
   T score = 0;       // G_ij (or log G_ij)
 };
 
-// What the (N, M) matrix holds: G (>= 0; 0: no mass) or log G (-inf: no mass).
+// What the (N, M) matrix holds: G (>= 0; 0: no mass) or log G (-inf: no mass). Every extract_*
+// refuses NaN, and a negative entry under Linear (log G passed as G), with a cotreg::Error.
 enum class PlanScale { Linear, Log };
 
 // One match per non-empty row (column), in row (column) order: index the result by m.i / m.j,

@@ -2,9 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <string>
 #include <utility>
 #include <vector>
+
+#include "common/check.h"
 
 namespace cotreg::ot {
 namespace {
@@ -90,6 +93,32 @@ TEST(Extract, EmptyRowsAndColumnsGiveNoMatchAndTopKSkipsZeroMassOnBothScales) {
         << what;
     for (const auto& m : extract_row_argmax(P, scale)) EXPECT_EQ(m.score, P(m.i, m.j)) << what;
   }
+}
+
+// log G passed as PlanScale::Linear: every entry is <= 0, so none "has mass" and every extract_*
+// silently returned nothing. A negative entry under Linear is refused, saying it looks like log G.
+TEST(Extract, LinearScaleRefusesNegativeEntriesOfALogPlan) {
+  Mat<double> G(2, 3);
+  G << 0.5, 0.1, 0.0, 0.2, 0.0, 0.3;
+  const Mat<double> L = G.array().log().matrix();
+  auto message = [](auto&& f) {
+    try {
+      f();
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  for (const auto& msg : {message([&] { extract_row_argmax(L, PlanScale::Linear); }),
+                          message([&] { extract_col_argmax(L, PlanScale::Linear); }),
+                          message([&] { extract_mutual(L, PlanScale::Linear); }),
+                          message([&] { extract_top_k(L, 2, PlanScale::Linear); })})
+    EXPECT_NE(msg.find("looks like log G"), std::string::npos) << msg;
+  EXPECT_EQ(extract_mutual(L, PlanScale::Log).size(), extract_mutual(G, PlanScale::Linear).size());
+  Mat<double> nan = G;
+  nan(1, 1) = NAN;
+  EXPECT_NE(message([&] { extract_mutual(nan, PlanScale::Linear); }).find("NaN"),
+            std::string::npos);
 }
 
 }  // namespace
