@@ -1,6 +1,13 @@
 #include "autograd/tape.h"
 
+#include <atomic>
+
 namespace cotreg::ag {
+
+uint64_t Tape::next_id() {
+  static std::atomic<uint64_t> counter{0};
+  return ++counter;
+}
 
 void Tape::clear() {
   // Destroy closures newest first so captured intermediates are freed in reverse creation order.
@@ -30,7 +37,7 @@ void backward(Tape& tape, TensorT<T>& loss, const TensorT<T>& dloss, bool retain
   COTREG_CHECK(loss.requires_grad(),
                "backward: the tensor does not require grad (no graph: was it computed from inputs that "
                "require grad, outside a NoGradGuard?)");
-  COTREG_CHECK(loss.slot->producer >= 0 && loss.slot->tape == &tape,
+  COTREG_CHECK(loss.slot->producer >= 0 && loss.slot->tape_id == tape.id(),
                "backward: the tensor was not produced on this tape (leaf or another tape)");
   COTREG_CHECK(loss.slot->producer < static_cast<int64_t>(tape.size()) &&
                    tape.entries()[loss.slot->producer].output_slot.get() == loss.slot.get(),

@@ -36,7 +36,7 @@ class Tape {
     void (*reset_grad)(void*);             // drop the output's gradient before a new pass
   };
 
-  Tape() = default;
+  Tape() : id_(next_id()) {}
   Tape(const Tape&) = delete;
   Tape& operator=(const Tape&) = delete;
   ~Tape() { clear(); }
@@ -60,17 +60,22 @@ class Tape {
 
   // Append an op. Marks `out` as requiring grad and produced by this entry. Returns whether it
   // recorded. `out` must be a fresh tensor (not a leaf that already requires grad).
+  // An input that requires grad and was produced on another tape is refused (cotreg::Error
+  // naming the op): this tape's backward could never reach it, so its gradient would be 0.
   template <typename T>
   bool record(const char* op, std::initializer_list<TensorT<T>> inputs, TensorT<T>& out,
               std::function<void()> backward) {
-    return needs_grad(inputs) && push(op, out, std::move(backward));
+    return needs_grad(inputs) && check_same_tape(op, inputs) && push(op, out, std::move(backward));
   }
   template <typename T>
   bool record(const char* op, const std::vector<TensorT<T>>& inputs, TensorT<T>& out,
               std::function<void()> backward) {
-    return needs_grad(inputs) && push(op, out, std::move(backward));
+    return needs_grad(inputs) && check_same_tape(op, inputs) && push(op, out, std::move(backward));
   }
 
+  // Unique per Tape object in this process (never 0, never reused: a destroyed tape's address
+  // may be, so tensors name their tape by this id).
+  uint64_t id() const { return id_; }
   size_t size() const { return entries_.size(); }
   bool enabled() const { return enabled_; }
   void clear();  // drops every closure (and the intermediates they hold)
@@ -83,6 +88,18 @@ class Tape {
 
  private:
   friend class NoGradGuard;
+  static uint64_t next_id();
+  template <typename Inputs>
+  bool check_same_tape(const char* op, const Inputs& inputs) const {
+    for (const auto& x : inputs)
+      COTREG_CHECK(
+          !x.slot->requires_grad || x.slot->producer < 0 || x.slot->tape_id == id_,
+          "tape.record("
+              << op
+              << "): an input was produced on another tape (mixing tapes: "
+                 "this tape's backward would not reach it); record the whole graph on one tape");
+    return true;
+  }
   template <typename T>
   bool push(const char* op, TensorT<T>& out, std::function<void()> backward) {
     COTREG_CHECK(out.slot->producer < 0 && !out.slot->requires_grad,
@@ -90,13 +107,14 @@ class Tape {
                                    "output of another op");
     out.slot->requires_grad = true;
     out.slot->producer = static_cast<int64_t>(entries_.size());
-    out.slot->tape = this;
+    out.slot->tape_id = id_;
     entries_.push_back(Entry{op, std::move(backward), out.slot,
                              [](const void* s) { return static_cast<const GradSlot<T>*>(s)->grad != nullptr; },
                              [](void* s) { static_cast<GradSlot<T>*>(s)->grad.reset(); }});
     return true;
   }
   std::vector<Entry> entries_;
+  uint64_t id_;
   bool enabled_ = true;
 };
 

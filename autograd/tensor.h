@@ -41,7 +41,7 @@ template <typename T>
 struct GradSlot {
   bool requires_grad = false;
   int64_t producer = -1;             // tape entry that produced this tensor, -1 for a leaf
-  const void* tape = nullptr;        // the tape that holds the producer entry
+  uint64_t tape_id = 0;  // Tape::id() of the tape that holds the producer entry (0: none)
   std::shared_ptr<T[]> grad;         // contiguous, numel entries, allocated on first use
   std::string name;                  // optional, for error messages and checkpoints
 };

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <optional>
+#include <string>
+
 #include "autograd/ops/elementwise.h"
 #include "autograd/ops/matmul.h"
 #include "autograd/ops/reduce.h"
@@ -162,6 +165,40 @@ TEST(Tape, NonLeafGradientsAreFreedUnlessRetained) {
   backward(tape, l, /*retain=*/true);
   ASSERT_TRUE(mid.has_grad());
   for (int i = 0; i < 4; ++i) EXPECT_NEAR(mid.grad().data()[i], 2 * mid.data()[i], 1e-12);  // d(sum m^2)/dm
+}
+
+// y on tape A, sum on tape B, backward on B: B's walk never reaches mul, so x got a zero
+// gradient silently. Recording an input produced on another tape is refused, naming the op.
+TEST(Tape, AnInputProducedOnAnotherTapeIsRefusedNamingTheOp) {
+  Tape a, b;
+  TensorD x = TensorD::from_vector({2}, {3.0, -2.0}).set_requires_grad();
+  TensorD y = mul(a, x, x);
+  const std::string msg = test::error_message([&] { sum_all(b, y); });
+  EXPECT_NE(msg.find("tape.record(sum_all): an input was produced on another tape"),
+            std::string::npos)
+      << msg;
+  EXPECT_EQ(b.size(), 0u);
+  TensorD l = sum_all(a, add(a, y, x));  // leaves (x) may be used on any tape; y on its own
+  backward(a, l);
+  EXPECT_DOUBLE_EQ(x.grad().data()[0], 7.0);
+  NoGradGuard ng(b);
+  EXPECT_NO_THROW(sum_all(b, y));  // nothing is recorded
+}
+
+// Tapes are told apart by an id, not by their address: a tape made where a destroyed one lived
+// does not accept (or run backward on) the old one's tensors.
+TEST(Tape, ATapeAtADestroyedTapesAddressIsAnotherTape) {
+  TensorD x = TensorD::randn({3}, 1).set_requires_grad();
+  std::optional<Tape> t;
+  t.emplace();
+  const uint64_t first = t->id();
+  TensorD y = exp(*t, x);
+  t.emplace();  // same storage, a new tape
+  EXPECT_NE(t->id(), first);
+  EXPECT_NE(test::error_message([&] { sum_all(*t, y); }).find("produced on another tape"),
+            std::string::npos);
+  EXPECT_NE(test::error_message([&] { backward(*t, y); }).find("not produced on this tape"),
+            std::string::npos);
 }
 
 }  // namespace
