@@ -148,16 +148,21 @@ void instance_norm_chunk_backward(const T* x, const T* g, T* dx, int64_t N, int6
 }
 }  // namespace
 
+namespace {
+// group_norm; `who` (group_norm or instance_norm: the op the caller called) names the errors.
 template <typename T>
-TensorT<T> group_norm(Tape& tape, const TensorT<T>& x, int64_t groups, const TensorT<T>& w, const TensorT<T>& b, T eps) {
-  check_contiguous(x, "group_norm");
-  check_finite(x, "group_norm");
-  COTREG_CHECK(x.ndim() == 2 || x.ndim() == 3, "group_norm: expects (N, C) or (B, N, C), got " << shape_str(x.shape));
-  COTREG_CHECK(eps > T(0), "group_norm: eps must be > 0");
+TensorT<T> group_norm_impl(Tape& tape, const TensorT<T>& x, int64_t groups, const TensorT<T>& w,
+                           const TensorT<T>& b, T eps, const char* who) {
+  check_contiguous(x, who);
+  check_finite(x, who);
+  COTREG_CHECK(x.ndim() == 2 || x.ndim() == 3,
+               who << ": expects (N, C) or (B, N, C), got " << shape_str(x.shape));
+  COTREG_CHECK(eps > T(0), who << ": eps must be > 0");
   const int64_t B = x.ndim() == 3 ? x.shape[0] : 1, N = x.shape[x.ndim() - 2], C = x.shape.back();
-  COTREG_CHECK(groups > 0 && C % groups == 0, "group_norm: " << C << " channels not divisible into " << groups << " groups");
-  COTREG_CHECK(N > 0, "group_norm: no points");
-  check_affine(w, b, C, "group_norm");
+  COTREG_CHECK(groups > 0 && C % groups == 0,
+               who << ": " << C << " channels not divisible into " << groups << " groups");
+  COTREG_CHECK(N > 0, who << ": no points");
+  check_affine(w, b, C, who);
   const bool affine = w.defined();
   const int64_t cg = C / groups, cnt = N * cg;
   TensorT<T> out = TensorT<T>::empty(x.shape);
@@ -259,10 +264,18 @@ TensorT<T> group_norm(Tape& tape, const TensorT<T>& x, int64_t groups, const Ten
   return out;
 }
 
+}  // namespace
+
+template <typename T>
+TensorT<T> group_norm(Tape& tape, const TensorT<T>& x, int64_t groups, const TensorT<T>& w,
+                      const TensorT<T>& b, T eps) {
+  return group_norm_impl(tape, x, groups, w, b, eps, "group_norm");
+}
+
 template <typename T>
 TensorT<T> instance_norm(Tape& tape, const TensorT<T>& x, const TensorT<T>& w, const TensorT<T>& b, T eps) {
   COTREG_CHECK(x.ndim() == 2 || x.ndim() == 3, "instance_norm: expects (N, C) or (B, N, C), got " << shape_str(x.shape));
-  return group_norm(tape, x, x.shape.back(), w, b, eps);
+  return group_norm_impl(tape, x, x.shape.back(), w, b, eps, "instance_norm");
 }
 
 #define COTREG_INSTANTIATE(T)                                                                                     \

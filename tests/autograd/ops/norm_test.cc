@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 
 #include "tests/autograd/test_util.h"
 #include "tests/omp_threads.h"
@@ -176,6 +177,19 @@ TEST(Norm, GroupNormRowSweepsMatchTheGroupByGroupLoopsAndIgnoreThreads) {
       for (int q = 0; q < 4; ++q) EXPECT_EQ(runs[0][q], runs[1][q]) << tag << ", output " << q << ": 1 vs 2 threads";
     }
   }
+}
+
+// instance_norm runs on group_norm's code; its errors name the op the caller called.
+TEST(Norm, InstanceNormErrorsNameInstanceNorm) {
+  Tape t;
+  std::string msg;
+  try {
+    instance_norm(t, TensorD::zeros({0, 4}), TensorD{}, TensorD{});
+  } catch (const Error& e) {
+    msg = e.what();
+  }
+  EXPECT_NE(msg.find("instance_norm: no points"), std::string::npos) << msg;
+  EXPECT_EQ(msg.find("group_norm"), std::string::npos) << msg;
 }
 
 }  // namespace
