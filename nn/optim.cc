@@ -5,14 +5,14 @@
 namespace cotreg::nn {
 
 void AdamOptions::validate() const {
-  COTREG_CHECK(lr > 0, "AdamOptions: lr must be > 0, got " << lr);
+  COTREG_CHECK(std::isfinite(lr) && lr > 0, "AdamOptions: lr must be finite and > 0, got " << lr);
   COTREG_CHECK(beta1 >= 0 && beta1 < 1 && beta2 >= 0 && beta2 < 1, "AdamOptions: betas must be in [0, 1)");
   COTREG_CHECK(eps > 0, "AdamOptions: eps must be > 0");
   COTREG_CHECK(weight_decay >= 0, "AdamOptions: weight_decay must be >= 0");
 }
 
 void SgdOptions::validate() const {
-  COTREG_CHECK(lr > 0, "SgdOptions: lr must be > 0, got " << lr);
+  COTREG_CHECK(std::isfinite(lr) && lr > 0, "SgdOptions: lr must be finite and > 0, got " << lr);
   COTREG_CHECK(momentum >= 0 && momentum < 1, "SgdOptions: momentum must be in [0, 1)");
   COTREG_CHECK(weight_decay >= 0, "SgdOptions: weight_decay must be >= 0");
   COTREG_CHECK(!nesterov || momentum > 0, "SgdOptions: nesterov needs momentum > 0");
@@ -47,6 +47,10 @@ Optimizer sgd_create(const NamedParams& params, const SgdOptions& options) {
 }
 
 void optimizer_step(Optimizer& o, double lr) {
+  // A NaN or inf lr would turn every parameter with a gradient into NaN / inf (0 is a no-op on
+  // the weights, kept: an exponential decay may underflow to it).
+  COTREG_CHECK(std::isfinite(lr),
+               "optimizer_step: lr must be finite (or < 0 for the options' lr), got " << lr);
   const bool adam = o.kind == OptimizerKind::kAdam;
   if (lr < 0) lr = adam ? o.adam.lr : o.sgd.lr;
   const int64_t t = o.step + 1;

@@ -43,7 +43,8 @@ struct Optimizer {
 Optimizer adam_create(const NamedParams& params, const AdamOptions& options);
 Optimizer sgd_create(const NamedParams& params, const SgdOptions& options);
 
-// One update with learning rate `lr` (pass the decayed value; < 0 means the options' lr).
+// One update with learning rate `lr` (pass the decayed value; < 0 means the options' lr; NaN or
+// inf throws cotreg::Error).
 // Parameters without a gradient are skipped. Runs outside any tape.
 void optimizer_step(Optimizer& opt, double lr = -1.0);
 void optimizer_zero_grad(Optimizer& opt);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 #include <tuple>
 
 #include "autograd/ops.h"
@@ -184,6 +185,34 @@ TEST(Optim, AdamTrainsASmallRegression) {
   EXPECT_LT(loss, 1e-4);
   EXPECT_NEAR(l.weight.data()[0], 2.0, 1e-2);
   EXPECT_NEAR(l.bias.data()[0], 0.5, 1e-2);
+}
+
+// A NaN or inf lr turned every parameter with a gradient into NaN: refused, parameters and
+// step count untouched. 0 stays allowed (a no-op on the weights).
+TEST(Optim, NonFiniteLrIsRefusedAndLeavesTheParameters) {
+  for (const OptimizerKind kind : {OptimizerKind::kAdam, OptimizerKind::kSgd}) {
+    NamedParams p = one_param({1.0f, -2.0f}, {0.5f, 0.25f});
+    Optimizer opt =
+        kind == OptimizerKind::kAdam ? adam_create(p, AdamOptions{}) : sgd_create(p, SgdOptions{});
+    for (const double lr : {double(NAN), double(INFINITY), -double(INFINITY)}) {
+      std::string msg;
+      try {
+        optimizer_step(opt, lr);
+      } catch (const Error& e) {
+        msg = e.what();
+      }
+      EXPECT_NE(msg.find("optimizer_step: lr must be finite"), std::string::npos)
+          << lr << ": " << msg;
+    }
+    EXPECT_EQ(p.tensors[0].data()[0], 1.0f);
+    EXPECT_EQ(p.tensors[0].data()[1], -2.0f);
+    EXPECT_EQ(opt.step, 0);
+    optimizer_step(opt, 0.0);
+    EXPECT_EQ(p.tensors[0].data()[0], 1.0f);
+  }
+  AdamOptions bad;
+  bad.lr = INFINITY;
+  EXPECT_THROW(bad.validate(), Error);
 }
 
 }  // namespace
