@@ -108,10 +108,14 @@ TEST(Backbone, DecoderConcatenatesTheUpsampledFeaturesBeforeTheSkip) {
       for (int64_t c = in - skip; c < in; ++c) w.data()[r * in + c] = 0;
     cut.decoder[i].weight = w;
   }
-  ag::Tape t2, t3, t4;
-  const std::vector<float> a = backbone_decode(t2, s.model, s.pyr, enc.coarse, zero_skips).to_vector();
-  const std::vector<float> b = backbone_decode(t3, cut, s.pyr, enc.coarse, enc.stage_feats).to_vector();
-  const std::vector<float> full = backbone_decode(t4, s.model, s.pyr, enc.coarse, enc.stage_feats).to_vector();
+  // On the encoder's tape: enc's tensors require grad, and a tape refuses inputs recorded on
+  // another.
+  const std::vector<float> a =
+      backbone_decode(t1, s.model, s.pyr, enc.coarse, zero_skips).to_vector();
+  const std::vector<float> b =
+      backbone_decode(t1, cut, s.pyr, enc.coarse, enc.stage_feats).to_vector();
+  const std::vector<float> full =
+      backbone_decode(t1, s.model, s.pyr, enc.coarse, enc.stage_feats).to_vector();
   ASSERT_EQ(a.size(), b.size());
   float diff = 0, skip_effect = 0;
   for (size_t i = 0; i < a.size(); ++i) {
