@@ -151,6 +151,14 @@ struct KdTree::Impl {
   BufferAdaptor adaptor;
   std::unique_ptr<Tree<3>> tree3;
   std::unique_ptr<Tree<-1>> treex;
+  // One search with result set rs, on whichever tree was built.
+  template <typename ResultSet>
+  void find(ResultSet& rs, const float* q, const nanoflann::SearchParams& sp) const {
+    if (tree3)
+      tree3->findNeighbors(rs, q, sp);
+    else
+      treex->findNeighbors(rs, q, sp);
+  }
 };
 
 KdTree::KdTree(PointsCRef supports, int leaf_size) : KdTree(supports.data(), supports.rows(), 3, leaf_size) {
@@ -185,8 +193,7 @@ void KdTree::radius_query(const float* q, float radius2, int max_neighbors,
   KeyRadiusResultSet rs{radius2, &keys};
   rs.init();
   const nanoflann::SearchParams sp(32, 0.0f, false);
-  if (impl_->tree3) impl_->tree3->findNeighbors(rs, q, sp);
-  else impl_->treex->findNeighbors(rs, q, sp);
+  impl_->find(rs, q, sp);
   sort_and_cap(&keys, max_neighbors, out, order);
 }
 
@@ -203,8 +210,7 @@ int KdTree::knn_query(const float* q, int k, int32_t* indices, float* dist2) con
   d.resize(ask);
   nanoflann::KNNResultSet<float, uint32_t> rs(ask);
   rs.init(idx.data(), d.data());
-  if (impl_->tree3) impl_->tree3->findNeighbors(rs, q, nanoflann::SearchParams());
-  else impl_->treex->findNeighbors(rs, q, nanoflann::SearchParams());
+  impl_->find(rs, q, nanoflann::SearchParams());
   const int found = static_cast<int>(rs.size());
   pairs.resize(found);
   for (int i = 0; i < found; ++i) pairs[i] = {idx[i], d[i]};
@@ -228,10 +234,7 @@ bool KdTree::nearest_within(const float* q, float radius2, uint32_t* index, floa
   NearestResultSet rs{radius2};
   rs.init();
   const nanoflann::SearchParams sp(32, 0.0f, false);
-  if (impl_->tree3)
-    impl_->tree3->findNeighbors(rs, q, sp);
-  else
-    impl_->treex->findNeighbors(rs, q, sp);
+  impl_->find(rs, q, sp);
   if (rs.size() == 0) return false;
   const uint32_t bits = static_cast<uint32_t>(rs.best >> 32);
   std::memcpy(dist2, &bits, sizeof *dist2);
@@ -244,10 +247,7 @@ bool KdTree::any_within(const float* q, float radius2) const {
   AnyResultSet rs{radius2};
   rs.init();
   const nanoflann::SearchParams sp(32, 0.0f, false);
-  if (impl_->tree3)
-    impl_->tree3->findNeighbors(rs, q, sp);
-  else
-    impl_->treex->findNeighbors(rs, q, sp);
+  impl_->find(rs, q, sp);
   return rs.found;
 }
 
