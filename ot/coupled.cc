@@ -261,13 +261,8 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
   }
 
   CoupledOtResult<T> res;
-  if (opt.marginals == Marginals::Normalised) {
-    res.mu = N ? Vec<T>(mu_in / mu_in.sum()) : mu_in;
-    res.nu = M ? Vec<T>(nu_in / nu_in.sum()) : nu_in;
-  } else {
-    res.mu = mu_in;
-    res.nu = nu_in;
-  }
+  res.mu = coupled_marginal_used(mu_in, opt.marginals);
+  res.nu = coupled_marginal_used(nu_in, opt.marginals);
   if (N == 0 || M == 0) {
     res.plan.resize(N, M);
     res.log_plan.resize(N, M);

@@ -76,6 +76,13 @@ struct CoupledOtOptions {
   void validate() const;  // throws cotreg::Error naming the bad field
 };
 
+// The marginal the solver uses (CoupledOtResult::mu, nu): `in`, or in / sum(in) under
+// Marginals::Normalised (an empty vector as given). coupled_ot and its backward share it.
+template <typename T>
+Vec<T> coupled_marginal_used(const Vec<T>& in, Marginals m) {
+  return m == Marginals::Normalised && in.size() > 0 ? Vec<T>(in / in.sum()) : in;
+}
+
 // Per outer step (the reference's history record, same names).
 struct CoupledOuterDiag {
   int k = 0;

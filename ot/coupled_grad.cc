@@ -120,7 +120,7 @@ CoupledOtGrads<T> coupled_ot_backward(const Mat<T>& Cpq, const Mat<T>& Cp, const
     COTREG_CHECK(
         in.size() == n && used.size() == n,
         "coupled_ot_backward: " << name << " has " << in.size() << " entries, expected " << n);
-    const Vec<T> as_used = opt.marginals == Marginals::Normalised ? Vec<T>(in / in.sum()) : in;
+    const Vec<T> as_used = coupled_marginal_used(in, opt.marginals);
     const T tol =
         T(8) * std::numeric_limits<T>::epsilon() * (n ? used.cwiseAbs().maxCoeff() : T(0));
     for (long i = 0; i < n; ++i)
