@@ -56,6 +56,28 @@ void CoupledOtOptions::validate() const {
                "CoupledOtOptions: max_workspace_bytes must be >= 0 (0: the available memory), got " << max_workspace_bytes);
 }
 
+const char* coupled_options_differ(const CoupledOtOptions& a, const CoupledOtOptions& b) {
+  if (a.eps != b.eps) return "eps";
+  if (a.tau != b.tau) return "tau";
+  if (a.xi1 != b.xi1) return "xi1";
+  if (a.xi2 != b.xi2) return "xi2";
+  if (a.n_outer != b.n_outer) return "n_outer";
+  if (a.n_inner != b.n_inner) return "n_inner";
+  if (a.resolved_outer_count() != b.resolved_outer_count()) return "outer_count";
+  if (a.k_start != b.k_start) return "k_start";
+  if (a.schedule != b.schedule) return "schedule";
+  if (a.h_factor != b.h_factor) return "h_factor";
+  if (a.warm_start != b.warm_start) return "warm_start";
+  if (a.prox != b.prox) return "prox";
+  if (a.inner_update != b.inner_update) return "inner_update";
+  if (a.marginals != b.marginals) return "marginals";
+  if (a.inner_tol != b.inner_tol) return "inner_tol";
+  if (a.eps_scaling_stages != b.eps_scaling_stages) return "eps_scaling_stages";
+  if (a.eps_scaling_stages > 0 && a.eps_scaling_factor != b.eps_scaling_factor)
+    return "eps_scaling_factor";
+  return nullptr;
+}
+
 const char* to_string(CoupledStatus s) {
   switch (s) {
     case CoupledStatus::Ok: return "ok";
@@ -258,6 +280,7 @@ CoupledOtResult<T> coupled_ot(const Mat<T>& Cpq, const Mat<T>& Cp, const Mat<T>&
     trace->log_u_in.clear();
     trace->log_v_in.clear();
     trace->inner_steps.clear();
+    trace->options = opt;
   }
 
   CoupledOtResult<T> res;

@@ -76,6 +76,10 @@ struct CoupledOtOptions {
   void validate() const;  // throws cotreg::Error naming the bad field
 };
 
+// The first option whose values in a and b make coupled_ot run other iterations (every field but
+// final_h and max_workspace_bytes, which never change the plan), or nullptr when there is none.
+const char* coupled_options_differ(const CoupledOtOptions& a, const CoupledOtOptions& b);
+
 // The marginal the solver uses (CoupledOtResult::mu, nu): `in`, or in / sum(in) under
 // Marginals::Normalised (an empty vector as given). coupled_ot and its backward share it.
 template <typename T>
@@ -133,6 +137,7 @@ struct CoupledOtResult {
 template <typename T>
 struct CoupledOtTrace {
   int checkpoint_every = 1;           // set before the call: log G^k stored every this many steps
+  CoupledOtOptions options;           // the forward's (the backward refuses others)
   std::vector<Mat<T>> log_plan_in;    // log G^k at outer steps it % checkpoint_every == 0
   std::vector<Vec<T>> log_u_in, log_v_in;  // per outer step
   std::vector<int> inner_steps;       // per outer step

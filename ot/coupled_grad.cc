@@ -101,6 +101,9 @@ CoupledOtGrads<T> coupled_ot_backward(const Mat<T>& Cpq, const Mat<T>& Cp, const
                                       const CoupledOtResult<T>& fwd, const CoupledOtTrace<T>& trace,
                                       const Mat<T>& dplan, const Mat<T>& dlog_plan, GradMode mode) {
   opt.validate();
+  const char* differs = coupled_options_differ(opt, trace.options);
+  COTREG_CHECK(!differs, "coupled_ot_backward: options."
+                             << differs << " differs from the forward's (trace.options)");
   COTREG_CHECK(opt.eps_scaling_stages == 0, "coupled_ot_backward: eps-scaling is not differentiated (set 0)");
   const long N = Cpq.rows(), M = Cpq.cols();
   const int count = opt.resolved_outer_count();

@@ -258,5 +258,47 @@ TEST(CoupledGrad, MarginalsOtherThanTheForwardsAreRefused) {
   EXPECT_NE(message(o, p.mu, other_nu).find("nu is not the forward's marginal"), std::string::npos);
 }
 
+TEST(CoupledGrad, OptionsOtherThanTheForwardsAreRefused) {
+  const Problem p = make_problem(5, 4, 11);
+  const CoupledOtOptions o = small_options();
+  CoupledOtTrace<double> tr;
+  const auto r = coupled_ot<double>(p.Cpq, p.Cp, p.Cq, p.mu, p.nu, o, &tr);
+  auto message = [&](const CoupledOtOptions& oo) {
+    try {
+      coupled_ot_backward<double>(p.Cpq, p.Cp, p.Cq, p.mu, p.nu, oo, r, tr, p.W, Mat<double>(),
+                                  GradMode::Implicit);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(message(o), "");
+  CoupledOtOptions same = o;  // options that never change the plan
+  same.final_h = !o.final_h;
+  same.max_workspace_bytes = 1e12;
+  EXPECT_EQ(message(same), "");
+  struct Change {
+    const char* field;
+    void (*apply)(CoupledOtOptions&);
+  };
+  const Change changes[] = {
+      {"tau", [](CoupledOtOptions& c) { c.tau *= 2; }},
+      {"eps", [](CoupledOtOptions& c) { c.eps *= 2; }},
+      {"n_inner", [](CoupledOtOptions& c) { c.n_inner += 1; }},
+      {"outer_count", [](CoupledOtOptions& c) { c.outer_count = c.resolved_outer_count() - 1; }},
+      {"warm_start", [](CoupledOtOptions& c) { c.warm_start = !c.warm_start; }},
+      {"marginals", [](CoupledOtOptions& c) { c.marginals = Marginals::Normalised; }},
+      {"h_factor", [](CoupledOtOptions& c) { c.h_factor = 2; }},
+  };
+  for (const Change& c : changes) {
+    CoupledOtOptions other = o;
+    c.apply(other);
+    const std::string m = message(other);
+    EXPECT_NE(m.find(std::string("options.") + c.field + " differs from the forward's"),
+              std::string::npos)
+        << c.field << ": " << m;
+  }
+}
+
 }  // namespace
 }  // namespace cotreg::ot
