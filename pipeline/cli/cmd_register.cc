@@ -45,6 +45,10 @@ Subcommand cli_add_register(CLI::App& root) {
             }
             args->reg.finalize();
             args->reg.refuse_fpfh_only();
+            // A wrong --voxel makes matching slow (minutes on a raw KITTI scan): say so at once.
+            args->reg.opts.on_warning = [](const std::string& w) {
+              std::cerr << "cotreg register: warning: " << w << " (registering on)\n";
+            };
             const RegisterCli& reg = args->reg;
             if (reg.model)
               std::cout << "model " << reg.model_path << ": matcher " << reg.matcher << ", rotation search "

@@ -129,8 +129,10 @@ RegisterResult register_pair(const PointCloud& source, const PointCloud& target,
   res.src = with_context("the source cloud", [&] { return register_prepare(source, opts); });
   res.tgt = with_context("the target cloud", [&] { return register_prepare(target, opts); });
   for (const auto& [c, side] : {std::pair{&res.src, "source"}, std::pair{&res.tgt, "target"}})
-    if (std::string w = register_degenerate_warning(*c, opts, side); !w.empty())
+    if (std::string w = register_degenerate_warning(*c, opts, side); !w.empty()) {
+      if (opts.on_warning) opts.on_warning(w);
       res.warnings.push_back(std::move(w));
+    }
   double t0 = now_s();
   res.matches = features_match(res.src.features, res.tgt.features, opts.match);
   res.t_match = now_s() - t0;

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -41,6 +42,10 @@ struct RegisterOptions {
   bool refine_icp = false;
   double icp_distance_factor = 0.4;     // ICP distance = factor x voxel
   IcpOptions icp;                       // its distances are overwritten from the factor
+  // Called with each of RegisterResult::warnings as soon as it is known (after both clouds'
+  // descriptors, before matching, which a wrong voxel makes slow), e.g. to print it while the
+  // rest runs. Unset: the warnings are only in the result.
+  std::function<void(const std::string& warning)> on_warning;
   void validate() const;
 };
 

@@ -38,6 +38,15 @@ grep -q "vs ground truth: RRE" "$WORK/register.txt" || fail "register: no ground
 grep -q "^ICP: " "$WORK/register.txt" || fail "register: no ICP line in the report"
 [ "$(wc -l < "$WORK/T.txt")" = 4 ] || fail "register --out: not a 4 x 4: $(cat "$WORK/T.txt")"
 n=$(last_json "$WORK/register.txt" matches n)
+# A voxel far below the fragments' 2.5 cm spacing: the degenerate-normals warning is told on stderr
+# as soon as it is known (before matching, which such a voxel makes slow) and is in the report.
+rc=0
+"$BIN" register "$FRAG/cloud_bin_6.ds025.ply" "$FRAG/cloud_bin_0.ds025.ply" --voxel 0.002 --threads 2 \
+    > "$WORK/register_tiny.txt" 2> "$WORK/register_tiny.err" || rc=$?
+[ "$rc" = 3 ] || fail "register --voxel 0.002: exit $rc, expected 3 (no pose): $(cat "$WORK/register_tiny.err")"
+[ "$(grep -c '^cotreg register: warning: the .* cloud: .* (100 %) have fewer than 3 neighbours' "$WORK/register_tiny.err")" = 2 ] \
+    || fail "register --voxel 0.002: no early warning per cloud on stderr: $(cat "$WORK/register_tiny.err")"
+grep -q "^warning: the source cloud" "$WORK/register_tiny.txt" || fail "register --voxel 0.002: no warning in the report"
 
 # ransac on the saved correspondences (the peer format): as many rows, a pose near the truth.
 "$BIN" ransac "$WORK/corr.npy" --gt "$WORK/gt.txt" --json > "$WORK/ransac.txt" || fail "ransac exited $?"

@@ -103,8 +103,11 @@ TEST(RegisterPair, AVoxelThatDoesNotFitTheCloudIsAWarningNamingIt) {
   const PointCloud tgt = ply_read(dir + "cloud_bin_0.ds025.ply");
   RegisterOptions o;
   o.ransac.max_iterations = 1000;
+  std::vector<std::string> early;
+  o.on_warning = [&](const std::string& w) { early.push_back(w); };
   const RegisterResult r = register_pair(mm, tgt, o);
   ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_EQ(early, r.warnings);  // the same text, told before matching
   const std::string& w = r.warnings[0];
   EXPECT_NE(w.find("the source cloud: " + std::to_string(r.src.down.size()) + " of " +
                    std::to_string(r.src.down.size()) + " points (100 %)"),
