@@ -97,5 +97,60 @@ TEST(Gemm, SameResultForOneAndTwoThreads) {
   gemm_set_backend(GemmBackend::kEigen);
 }
 
+// Naive reference on strided storage: element (r, c) of a row-major matrix with leading dimension
+// ld.
+void gemm_naive_ld(bool ta, bool tb, int M, int N, int K, double alpha, const double* A, int lda,
+                   const double* B, int ldb, double beta, double* C, int ldc) {
+  for (int i = 0; i < M; ++i)
+    for (int j = 0; j < N; ++j) {
+      double s = 0;
+      for (int k = 0; k < K; ++k)
+        s += (ta ? A[k * lda + i] : A[i * lda + k]) * (tb ? B[j * ldb + k] : B[k * ldb + j]);
+      C[i * ldc + j] = alpha * s + beta * C[i * ldc + j];
+    }
+}
+
+// A, B and C as blocks of wider buffers (leading dimensions above the row length), for a serial
+// shape and for blocked shapes split by rows and by columns: the padding stays untouched.
+TEST(Gemm, LeadingDimensionsWiderThanTheRowsAreHonoured) {
+  for (GemmBackend be : backends()) {
+    gemm_set_backend(be);
+    for (auto [M, N, K] :
+         {std::make_tuple(9, 7, 5), std::make_tuple(700, 90, 40), std::make_tuple(60, 650, 50)})
+      for (int ta = 0; ta < 2; ++ta)
+        for (int tb = 0; tb < 2; ++tb) {
+          const int lda = (ta ? M : K) + 3, ldb = (tb ? K : N) + 5, ldc = N + 2;
+          TensorD A = TensorD::randn({(ta ? K : M) * lda}, 1),
+                  B = TensorD::randn({(tb ? N : K) * ldb}, 2);
+          TensorD C0 = TensorD::randn({M * ldc}, 3);
+          TensorD C1 = C0.clone(), C2 = C0.clone();
+          gemm_naive_ld(ta, tb, M, N, K, 0.7, A.data(), lda, B.data(), ldb, 0.3, C1.data(), ldc);
+          gemm<double>(ta, tb, M, N, K, 0.7, A.data(), lda, B.data(), ldb, 0.3, C2.data(), ldc);
+          double err = 0;
+          for (int i = 0; i < M * ldc; ++i)
+            err = std::max(err, std::abs(C2.data()[i] - C1.data()[i]));
+          EXPECT_LT(err, 1e-11) << gemm_backend() << " M=" << M << " N=" << N << " ta=" << ta
+                                << " tb=" << tb;
+        }
+  }
+  gemm_set_backend(GemmBackend::kEigen);
+}
+
+// beta = 0 means C is output only (as in BLAS): NaN or garbage in it must not leak into the result
+// (an uninitialised TensorT::empty buffer is passed so).
+TEST(Gemm, BetaZeroOverwritesNaNInC) {
+  for (GemmBackend be : backends()) {
+    gemm_set_backend(be);
+    const int M = 6, N = 5, K = 4;
+    TensorD A = TensorD::randn({M * K}, 1), B = TensorD::randn({K * N}, 2);
+    std::vector<double> C(M * N, std::nan("")), ref(M * N, 0.0);
+    gemm_naive(false, false, M, N, K, 1.0, A.data(), B.data(), 0.0, ref.data());
+    gemm<double>(false, false, M, N, K, 1.0, A.data(), K, B.data(), N, 0.0, C.data(), N);
+    for (int i = 0; i < M * N; ++i)
+      EXPECT_NEAR(C[i], ref[i], 1e-12) << gemm_backend() << " i=" << i;
+  }
+  gemm_set_backend(GemmBackend::kEigen);
+}
+
 }  // namespace
 }  // namespace cotreg::ag

@@ -128,5 +128,41 @@ TEST(Tensor, MemoryStatsTrackLiveAndPeakBytes) {
   EXPECT_EQ(memory_stats().peak_bytes - base, 8000);
 }
 
+TEST(Tensor, DimRejectsAnAxisOutsideTheShape) {
+  const Tensor t = Tensor::zeros({2, 3, 4});
+  EXPECT_EQ(t.dim(2), 4);
+  EXPECT_EQ(t.dim(-3), 2);
+  EXPECT_THROW(t.dim(3), Error);
+  EXPECT_THROW(t.dim(-4), Error);
+}
+
+TEST(Tensor, RejectsANegativeDimension) {
+  EXPECT_THROW(Tensor::zeros({2, -3}), Error);
+  EXPECT_THROW(TensorD::empty({-1}), Error);
+  EXPECT_EQ(Tensor::zeros({0, 3}).numel(), 0);
+}
+
+TEST(Tensor, CloneCopiesEveryValue) {
+  const TensorD a = TensorD::randn({7, 5}, 3);
+  const TensorD c = a.clone();
+  EXPECT_NE(c.data(), a.data());
+  EXPECT_EQ(c.shape, a.shape);
+  EXPECT_EQ(c.to_vector(), a.to_vector());
+}
+
+// detach shares the values but not the autograd slot: no requires_grad, no gradient buffer, and
+// a gradient written through the copy does not reach the original.
+TEST(Tensor, DetachSharesValuesButNotTheGradient) {
+  Tensor a = Tensor::from_vector({3}, {1, 2, 3});
+  a.set_requires_grad();
+  a.grad_data()[0] = 5.f;
+  Tensor d = a.detach();
+  EXPECT_EQ(d.data(), a.data());
+  EXPECT_FALSE(d.requires_grad());
+  EXPECT_FALSE(d.has_grad());
+  d.grad_data()[0] = 9.f;
+  EXPECT_EQ(a.grad().data()[0], 5.f);
+}
+
 }  // namespace
 }  // namespace cotreg::ag

@@ -271,5 +271,34 @@ TEST(Backbone, RejectsPyramidWithWrongStageCount) {
   EXPECT_THROW(backbone_forward(tape, s.model, p, s.ones), Error);
 }
 
+// decoder_in (the width of the coarse features after attention, e.g. bottleneck + 1) sets the
+// first decoder layer's input: decoder_in + the skip width, not bottleneck + the skip width.
+TEST(Backbone, DecoderInSetsTheFirstDecoderLayersInputWidth) {
+  BackboneConfig c = fast(BackboneConfig::cofinet_3dmatch());
+  c.decoder_in = c.bottleneck + 1;
+  const Backbone m = backbone_make(c);
+  const int64_t skip = c.first_feats << (c.pyramid.num_stages - 2);
+  EXPECT_EQ(m.decoder[0].weight.shape, (ag::Shape{128, c.bottleneck + 1 + skip}));
+  EXPECT_EQ(m.decoder[1].weight.shape, (ag::Shape{64, 384}));  // the later layers as without it
+}
+
+// CoFiNet's decoder: every unary but the last is Linear + norm + LeakyReLU.
+TEST(Backbone, InnerDecoderLayersHaveNormAndActivation) {
+  const Backbone m = backbone_make(fast(BackboneConfig::cofinet_3dmatch()));
+  ASSERT_EQ(m.decoder.size(), 3u);
+  for (size_t i = 0; i + 1 < m.decoder.size(); ++i) {
+    EXPECT_TRUE(m.decoder[i].has_norm) << i;
+    EXPECT_TRUE(m.decoder[i].activation) << i;
+  }
+}
+
+TEST(Backbone, RejectsASingleStagePyramid) {
+  BackboneConfig c = fast(BackboneConfig{});
+  c.pyramid.num_stages = 1;
+  c.pyramid.neighbor_limits.resize(1);
+  EXPECT_NO_THROW(c.pyramid.validate());
+  EXPECT_THROW(backbone_make(c), Error);
+}
+
 }  // namespace
 }  // namespace cotreg

@@ -187,24 +187,36 @@ TEST(KpconvOp, ShadowColumnsContributeNothing) {
   EXPECT_EQ(p.forward(), out);
 }
 
-TEST(KpconvOp, NormalisationCountsNeighboursWithPositiveFeatureSum) {
-  // One query at the origin, three supports at the origin (full influence of the centre kernel
-  // point), feature sums +1, +2, -4, plus one shadow slot: the count is 2.
-  std::vector<float> q = {0, 0, 0}, s = {0, 0, 0, 0, 0, 0, 0, 0, 0};
-  std::vector<float> kp(15 * 3, 10.f);  // only kernel point 0 (origin) reaches the supports
-  kp[0] = kp[1] = kp[2] = 0.f;
-  std::vector<int32_t> nb = {0, 1, 2, 3};
-  std::vector<float> f = {1, 2, -4}, w(15, 0.f);
-  w[0] = 1.f;  // W_0 = 1 (Cin = Cout = 1)
+// One query at the origin and supports at the origin with the given features (Cin = Cout = 1,
+// W_0 = 1): only kernel point 0 (the origin) reaches them, with full influence; the last
+// neighbour slot is a shadow.
+struct CentreOnlyProblem {
+  std::vector<float> q = {0, 0, 0}, s, kp, f, w;
+  std::vector<int32_t> nb;
   KpconvGeometry<float> g;
-  g.queries = q.data(), g.supports = s.data(), g.neighbors = nb.data(), g.kernel_points = kp.data();
-  g.N = 1, g.M = 3, g.H = 4, g.K = 15, g.sigma = 1.f;
-  float out, scale;
-  g.normalize = false;
-  kpconv_forward(&out, &scale, g, f.data(), w.data(), 1, 1);
-  EXPECT_FLOAT_EQ(out, -1.f);
-  g.normalize = true;
-  kpconv_forward(&out, &scale, g, f.data(), w.data(), 1, 1);
+  explicit CentreOnlyProblem(std::vector<float> feats)
+      : s(3 * feats.size(), 0.f), kp(15 * 3, 10.f), f(std::move(feats)), w(15, 0.f) {
+    kp[0] = kp[1] = kp[2] = 0.f;
+    w[0] = 1.f;
+    for (int32_t j = 0; j <= int32_t(f.size()); ++j) nb.push_back(j);
+    g.queries = q.data(), g.supports = s.data(), g.neighbors = nb.data(),
+    g.kernel_points = kp.data();
+    g.N = 1, g.M = int64_t(f.size()), g.H = g.M + 1, g.K = 15, g.sigma = 1.f;
+  }
+  // (output, scale)
+  std::pair<float, float> forward(bool normalize) {
+    g.normalize = normalize;
+    float out, scale;
+    kpconv_forward(&out, &scale, g, f.data(), w.data(), 1, 1);
+    return {out, scale};
+  }
+};
+
+TEST(KpconvOp, NormalisationCountsNeighboursWithPositiveFeatureSum) {
+  // Feature sums +1, +2, -4 (and the shadow slot): the count is 2.
+  CentreOnlyProblem p({1, 2, -4});
+  EXPECT_FLOAT_EQ(p.forward(false).first, -1.f);
+  const auto [out, scale] = p.forward(true);
   EXPECT_FLOAT_EQ(out, -0.5f);
   EXPECT_FLOAT_EQ(scale, 0.5f);
 }
@@ -253,6 +265,8 @@ TEST(KpconvOp, RejectsOutOfRangeNeighbourAndBadSigma) {
   p.nb[7] = 0;
   p.g.sigma = 0.f;
   EXPECT_THROW(p.g.validate(), Error);
+  p.g.sigma = INFINITY;
+  EXPECT_THROW(p.g.validate(), Error);
 }
 
 // PyTorch implementation of the same formula (tests/fixtures/gen_kpconv_op.py): forward and
@@ -290,6 +304,25 @@ TEST(KpconvOp, MatchesTorchFixture) {
       EXPECT_LT(max_rel_diff(dw, fx.at(p + "dweights")), 1e-5) << p;
     }
   }
+}
+
+// N = 1600 queries: the weight gradient is summed in 3 chunks of the 7 row blocks (7 / 3 does
+// not divide), each into its own partial, added after: against the naive loops.
+TEST(KpconvOp, WeightGradientSummedInSeveralChunksMatchesNaive) {
+  Problem<double> p(1600, 3, 2, false, true, 71);
+  ASSERT_GE(p.g.N / 512, 3);
+  const auto dout = test::random_values<double>(p.g.N * p.Cout, 8);
+  const auto a = fast_grads(p, dout), b = naive_grads(p, dout);
+  EXPECT_LT(max_rel_diff(a.dweights, b.dweights), 1e-12);
+}
+
+// A query whose neighbours all have a feature sum <= 0 counts none of them: the scale is 1 (the
+// count is floored at one), not 1 / 0.
+TEST(KpconvOp, NormalisationOfAQueryWithoutPositiveNeighboursIsOne) {
+  CentreOnlyProblem p({-1, 0});
+  const auto [out, scale] = p.forward(true);
+  EXPECT_FLOAT_EQ(scale, 1.f);
+  EXPECT_FLOAT_EQ(out, -1.f);
 }
 
 }  // namespace

@@ -142,5 +142,48 @@ TEST(ScreenedLse, FewCandidateColumnsMatchTheDenseLseForAnyThreadCount) {
   }
 }
 
+// The lists must hold every row that can reach the column maximum before the next rebuild: a row
+// 131 below the maximum (inside drop + 2 slack = 210) that rises by 79 while the maximum's row
+// falls by 79 (a drift of 79 < kScreenSlack: no rebuild) ends up 27 above it. Columns and rows
+// mode.
+TEST(ScreenedLse, ARowThatOvertakesTheMaximumWithinTheSlackIsInTheLists) {
+  const long R = 16, C = 4;
+  Mat<double> A = Mat<double>::Constant(R, C, -1000.0);
+  A.row(0).setZero();
+  A.row(1).setConstant(-131.0);
+  Vec<double> a0 = Vec<double>::Zero(R), a1 = Vec<double>::Zero(R);
+  a1[0] = -79.0;
+  a1[1] = 79.0;
+  const Mat<double> At = A.transpose();
+  for (const bool rows : {false, true}) {
+    ScreenedLse<double> s;
+    if (rows)
+      screened_lse_reset_rows(s, At);
+    else
+      screened_lse_reset(s, A);
+    Vec<double> out, exact;
+    screened_lse(s, a0, out);
+    ASSERT_FALSE(s.dense);
+    screened_lse(s, a1, out);
+    EXPECT_EQ(s.rebuilds, 1) << "rows " << rows;
+    lse_cols(A, a1, exact);  // -52 + log(1 + e^-27)
+    ASSERT_EQ(out.size(), C);
+    for (long c = 0; c < C; ++c)
+      EXPECT_NEAR(out[c], exact[c], 1e-12 * std::abs(exact[c])) << "rows " << rows;
+    EXPECT_NEAR(exact[0], -52.0 + std::log1p(std::exp(-27.0)), 1e-12);
+  }
+}
+
+TEST(ScreenedLse, RejectsAVectorOfTheWrongLength) {
+  const Mat<double> A = log_kernel(0.001, 3);
+  ScreenedLse<double> s;
+  screened_lse_reset(s, A);
+  Vec<double> out;
+  EXPECT_THROW(screened_lse(s, Vec<double>(Vec<double>::Zero(A.rows() + 1)), out), Error);
+  screened_lse_reset_rows(s, A);
+  EXPECT_THROW(screened_lse(s, Vec<double>(Vec<double>::Zero(A.rows())), out),
+               Error);  // rows mode reduces over the columns
+}
+
 }  // namespace
 }  // namespace cotreg::ot

@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include "autograd/ops/reduce.h"
+#include "autograd/tape.h"
 #include "tests/autograd/test_util.h"
 #include "tests/error_message.h"
 
@@ -97,6 +99,47 @@ TEST(Elementwise, LeakyReluAndSoftplusValues) {
   TensorD sb = softplus(t, TensorD::from_vector({2}, {0.5, 15.0}), 2.0, 20.0);
   EXPECT_NEAR(sb.data()[0], std::log1p(std::exp(1.0)) / 2, 1e-15);
   EXPECT_EQ(sb.data()[1], 15.0);
+}
+
+// x reaches the output through two unary ops and directly: the gradients add up.
+TEST(Elementwise, UnaryBackwardAddsToAnInputUsedTwice) {
+  expect_gradcheck(
+      [](Tape& t, const In& in) { return add(t, add(t, exp(t, in[0]), tanh(t, in[0])), in[0]); },
+      {TensorD::randn({3, 4}, 21)});
+}
+
+// Above the threshold softplus is x itself, so its gradient is 1 (not beta); below it sigmoid(beta
+// x).
+TEST(Elementwise, SoftplusGradientIsOneInTheLinearRegime) {
+  Tape t;
+  TensorD x = TensorD::from_vector({3}, {15.0, 12.0, -0.3});
+  x.set_requires_grad();
+  TensorD loss = sum_all(t, softplus(t, x, 2.0, 20.0));
+  backward(t, loss);
+  const TensorD g = x.grad();
+  EXPECT_NEAR(g.data()[0], 1.0, 1e-12);  // beta x = 30 > 20
+  EXPECT_NEAR(g.data()[1], 1.0, 1e-12);  // beta x = 24 > 20
+  EXPECT_NEAR(g.data()[2], 1.0 / (1.0 + std::exp(0.6)), 1e-12);
+}
+
+// pow(x, 0) = 1 is constant: zero gradient everywhere, also at x = 0 (not 0 * 0^-1 = NaN).
+TEST(Elementwise, PowZeroHasAZeroGradientAtZero) {
+  Tape t;
+  TensorD x = TensorD::from_vector({2}, {0.0, 2.0});
+  x.set_requires_grad();
+  TensorD loss = sum_all(t, pow(t, x, 0.0));
+  backward(t, loss);
+  EXPECT_EQ(x.grad().to_vector(), std::vector<double>({0.0, 0.0}));
+}
+
+TEST(Elementwise, NaNInEitherInputOfABinaryOpRejectedWhenDebugCheckOn) {
+  Tape t;
+  TensorD ok = TensorD::zeros({2}), bad = TensorD::zeros({2});
+  bad.data()[1] = NAN;
+  set_check_finite(true);
+  EXPECT_THROW(add(t, bad, ok), Error);
+  EXPECT_THROW(mul(t, ok, bad), Error);
+  set_check_finite(false);
 }
 
 }  // namespace

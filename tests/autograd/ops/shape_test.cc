@@ -58,5 +58,42 @@ TEST(Shape, BackwardMatchesFiniteDiff) {
   expect_gradcheck([](Tape& t, const In& in) { return slice(t, in[0], 0, 1, 3); }, {TensorD::randn({4, 3}, 7)});
 }
 
+// A permute's gradient adds to one the input already has (here from a second permute of it).
+TEST(Shape, PermuteBackwardAddsToAnExistingGradient) {
+  expect_gradcheck(
+      [](Tape& t, const In& in) {
+        return add(t, permute(t, in[0], {2, 0, 1}), scale(t, permute(t, in[0], {2, 0, 1}), 3.0));
+      },
+      {TensorD::randn({2, 3, 4}, 9)});
+}
+
+// Views of views: a slice of a slice and a reshape of a slice read from the inner view's offset,
+// forward and backward.
+TEST(Shape, ViewsOfAViewKeepItsOffset) {
+  Tape t;
+  TensorD x = TensorD::from_vector({4, 2}, {0, 1, 2, 3, 4, 5, 6, 7});
+  const TensorD rows = slice(t, x, 0, 1, 4);  // rows 1..3, a view at offset 2
+  EXPECT_EQ(slice(t, rows, 0, 1, 2).to_vector(), std::vector<double>({4, 5}));
+  EXPECT_EQ(reshape(t, rows, {-1}).to_vector(), std::vector<double>({2, 3, 4, 5, 6, 7}));
+  expect_gradcheck(
+      [](Tape& t, const In& in) { return slice(t, slice(t, in[0], 0, 1, 4), 0, 1, 3); },
+      {TensorD::randn({5, 3}, 10)});
+  expect_gradcheck(
+      [](Tape& t, const In& in) {
+        return reshape(t, slice(t, in[0], 0, 2, 4), {3, 2});
+      },
+      {TensorD::randn({4, 3}, 11)});
+}
+
+TEST(Shape, RejectsAReversedSliceAndMinusOneBesideAZeroDimension) {
+  Tape t;
+  TensorD a = TensorD::from_vector({2, 2}, {1, 2, 3, 4});
+  EXPECT_THROW(slice(t, a, 0, 2, 1), Error);  // the view path (outer 1)
+  EXPECT_THROW(slice(t, a, 1, 2, 1), Error);  // the copy path
+  EXPECT_EQ(slice(t, a, 0, 1, 1).numel(), 0);
+  EXPECT_THROW(reshape(t, TensorD::zeros({0, 3}), {0, -1}), Error);  // -1 is any size: ambiguous
+  EXPECT_EQ(reshape(t, TensorD::zeros({0, 3}), {-1, 3}).shape, Shape({0, 3}));
+}
+
 }  // namespace
 }  // namespace cotreg::ag

@@ -12,7 +12,8 @@
 namespace cotreg {
 namespace {
 
-TEST(VoxelSubsample, BarycentreAndAssignmentOnHandCase) {
+// Five points in three voxels of 0.1 (A, B, A, C, B): voxel 2's first point is input row 3.
+PointCloud hand_case() {
   PointCloud c;
   c.points.resize(5, 3);
   c.points << 0.01, 0.01, 0.01,   // voxel A
@@ -20,6 +21,11 @@ TEST(VoxelSubsample, BarycentreAndAssignmentOnHandCase) {
               0.03, 0.05, 0.07,   // voxel A
               -0.01, 0, 0,        // voxel C (floor(-0.1) = -1)
               0.52, 0.58, 0.5;    // voxel B
+  return c;
+}
+
+TEST(VoxelSubsample, BarycentreAndAssignmentOnHandCase) {
+  const PointCloud c = hand_case();
   const VoxelResult r = voxel_subsample(c, {0.1, VoxelMode::kBarycentre});
   ASSERT_EQ(r.cloud.size(), 3);
   EXPECT_EQ(r.point_to_voxel, (std::vector<int32_t>{0, 1, 0, 2, 1}));
@@ -104,6 +110,44 @@ TEST(VoxelSubsample, ExtentBeyondTheGridNamesTheAxisAndItsSpan) {
   EXPECT_NE(msg.find("1e+30]"), std::string::npos) << msg;
   c.points(3, 2) = 3e16f;  // 3e18 voxels of 1 cm: still within the grid
   EXPECT_EQ(voxel_subsample(c, {0.01, VoxelMode::kBarycentre}).cloud.size(), 5);
+}
+
+// The voxel's normal is its first point's: voxel 2's first point is input row 3, not row 2.
+TEST(VoxelSubsample, KeepFirstTakesTheFirstPointsNormal) {
+  PointCloud c = hand_case();
+  c.normals = c.points.rowwise().normalized();  // a different normal per point
+  const VoxelResult f = voxel_subsample(c, {0.1, VoxelMode::kFirstPoint});
+  ASSERT_EQ(f.first_index, (std::vector<int32_t>{0, 1, 3}));
+  ASSERT_TRUE(f.cloud.has_normals());
+  for (int v = 0; v < 3; ++v)
+    EXPECT_EQ(f.cloud.normals.row(v), c.normals.row(f.first_index[v])) << v;
+}
+
+// The fallback for cancelled normals is the voxel's first input point, also when that is not the
+// voxel's output row (voxel 1 starts at input row 2).
+TEST(VoxelSubsample, OpposedNormalsInALaterVoxelFallBackToItsOwnFirstPoint) {
+  PointCloud c;
+  c.points.resize(4, 3);
+  c.points << 0, 0, 0,  // voxel 0
+      0.01, 0, 0,       //
+      2.0, 0, 0,        // voxel 1
+      2.01, 0, 0;       //
+  c.normals.resize(4, 3);
+  c.normals << 1, 0, 0,  //
+      1, 0, 0,           //
+      0, 0, 1,           //
+      0, 0, -1;
+  const VoxelResult r = voxel_subsample(c, {1.0, VoxelMode::kBarycentre});
+  ASSERT_EQ(r.first_index, (std::vector<int32_t>{0, 2}));
+  EXPECT_EQ(r.cloud.normals.row(0), Eigen::RowVector3f(1, 0, 0));
+  EXPECT_EQ(r.cloud.normals.row(1), Eigen::RowVector3f(0, 0, 1));
+}
+
+TEST(VoxelSubsample, RejectsAnInfiniteOrNaNVoxelSize) {
+  PointCloud c;
+  c.points = test::random_points(4, 1);
+  EXPECT_THROW(voxel_subsample(c, {INFINITY, VoxelMode::kBarycentre}), Error);
+  EXPECT_THROW(voxel_subsample(c, {NAN, VoxelMode::kBarycentre}), Error);
 }
 
 }  // namespace

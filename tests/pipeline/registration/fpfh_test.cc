@@ -90,5 +90,102 @@ TEST(Fpfh, RejectsMismatchedNormals) {
   EXPECT_THROW(fpfh_compute(p, p, {-1.0, 10}), Error);
 }
 
+// Open3D's ComputePairFeatures and ComputeFPFHFeature written out directly (std::atan2, the acos
+// comparison, every pair within the radius by brute force): the reference for the hand cloud below.
+Eigen::Vector4d naive_pair_features(const Eigen::Vector3d& p1, const Eigen::Vector3d& n1,
+                                    const Eigen::Vector3d& p2, const Eigen::Vector3d& n2) {
+  Eigen::Vector3d d = p2 - p1;
+  const double len = d.norm();
+  if (len == 0.0) return Eigen::Vector4d::Zero();
+  Eigen::Vector3d a = n1, b = n2;
+  const double angle1 = a.dot(d) / len, angle2 = b.dot(d) / len;
+  double theta = angle1;
+  if (std::acos(std::fabs(angle1)) > std::acos(std::fabs(angle2))) {
+    a = n2, b = n1, d = -d, theta = -angle2;
+  }
+  Eigen::Vector3d v = d.cross(a);
+  if (v.norm() == 0.0) return Eigen::Vector4d::Zero();
+  v.normalize();
+  const Eigen::Vector3d w = a.cross(v);
+  return {std::atan2(w.dot(b), a.dot(b)), v.dot(b), theta, len};
+}
+
+Eigen::MatrixXd naive_fpfh(const PointsF& pts, const PointsF& nrm, double radius) {
+  const Eigen::Index n = pts.rows();
+  const auto bin = [](double x) { return std::clamp(static_cast<int>(std::floor(11 * x)), 0, 10); };
+  std::vector<std::vector<Eigen::Index>> nb(n);
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j = 0; j < n; ++j)
+      if (j != i && (pts.row(j) - pts.row(i)).cast<double>().squaredNorm() <= radius * radius)
+        nb[i].push_back(j);
+  Eigen::MatrixXd spfh = Eigen::MatrixXd::Zero(n, 33), out = Eigen::MatrixXd::Zero(n, 33);
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (Eigen::Index j : nb[i]) {
+      const Eigen::Vector4d f =
+          naive_pair_features(pts.row(i).cast<double>(), nrm.row(i).cast<double>(),
+                              pts.row(j).cast<double>(), nrm.row(j).cast<double>());
+      const double incr = 100.0 / static_cast<double>(nb[i].size());
+      spfh(i, bin((f(0) + M_PI) / (2 * M_PI))) += incr;
+      spfh(i, 11 + bin((f(1) + 1) * 0.5)) += incr;
+      spfh(i, 22 + bin((f(2) + 1) * 0.5)) += incr;
+    }
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (nb[i].empty()) continue;
+    Eigen::Matrix<double, 1, 33> acc = Eigen::Matrix<double, 1, 33>::Zero();
+    for (Eigen::Index j : nb[i]) {
+      const double d2 = (pts.row(j) - pts.row(i)).cast<double>().squaredNorm();
+      if (d2 > 0) acc += spfh.row(j) / d2;
+    }
+    for (int blk = 0; blk < 3; ++blk) {
+      const double s = acc.segment(11 * blk, 11).sum();
+      out.row(i).segment(11 * blk, 11) = (s == 0 ? 0.0 : 100.0 / s) * acc.segment(11 * blk, 11) +
+                                         spfh.row(i).segment(11 * blk, 11);
+    }
+  }
+  return out;
+}
+
+// Exact-coordinate edge cases, against the brute-force Open3D formulas: a neighbour's normal equal
+// to v (phi = 1, the histogram's last bin), a normal along the line to a neighbour (v = 0: a zero
+// feature), a duplicate point among other neighbours (weight 1 / 0 left out), an isolated pair of
+// duplicates (only zero features and nothing to weight: FPFH = SPFH) and an isolated point.
+TEST(Fpfh, EdgeCasesMatchOpen3DFormulasAndDuplicatesStayFinite) {
+  PointsF p(9, 3), n(9, 3);
+  const auto put = [&](int i, const Eigen::RowVector3f& pi, const Eigen::RowVector3f& ni) {
+    p.row(i) = pi;
+    n.row(i) = ni;
+  };
+  put(0, {0, 0, 0}, {0, 0, 1});
+  put(1, {0.25f, 0, 0}, {0, -1, 0});  // = v of the pair (0, 1)
+  put(2, {0, 0, 0.25f}, {1, 0, 0});   // point 0's normal lies along the line 0 -> 2
+  put(3, {0, 0.25f, 0}, {0, 0, 1});   // a duplicate pair among point 0's neighbours
+  put(4, {0, 0.25f, 0}, {0, 1, 0});
+  put(5, {5, 5, 5}, {0, 0, 1});  // an isolated duplicate pair
+  put(6, {5, 5, 5}, {0, 0, 1});
+  put(7, {-5, 0, 0}, {0, 0, 1});                                        // an isolated point
+  put(8, {0.25f, 0.25f, 0}, Eigen::RowVector3f(1, 2, 3).normalized());  // a generic normal
+  const FpfhResult f = fpfh_compute(p, n, {0.3, 20});
+  ASSERT_TRUE(f.features.allFinite());
+  EXPECT_EQ(f.num_empty, 1);  // the point at (-5, 0, 0)
+  const Eigen::MatrixXd ref = naive_fpfh(p, n, 0.3);
+  for (Eigen::Index i = 0; i < p.rows(); ++i)
+    for (int c = 0; c < 33; ++c)
+      EXPECT_NEAR(f.features(i, c), ref(i, c), 1e-4) << "point " << i << " bin " << c;
+  // By hand: the pair (0, 1) has phi = v.n2 = 1, in phi's last bin (21), for both points; the
+  // isolated duplicates have one zero feature each (alpha 0, phi 0, theta 0: bins 5, 16, 27).
+  EXPECT_GT(f.features(1, 21), 0.f);
+  for (int c = 0; c < 33; ++c)
+    EXPECT_NEAR(f.features(5, c), c == 5 || c == 16 || c == 27 ? 100.f : 0.f, 1e-4) << c;
+}
+
+TEST(Fpfh, RejectsAMaxNnBelowTwoAndNonFiniteNormals) {
+  const PointsF p = PointsF::Random(10, 3);
+  PointsF n = PointsF::Random(10, 3);
+  EXPECT_NO_THROW(fpfh_compute(p, n, {0.5, 2}));
+  EXPECT_THROW(fpfh_compute(p, n, {0.5, 1}), Error);
+  n(4, 1) = NAN;
+  EXPECT_THROW(fpfh_compute(p, n, {0.5, 10}), Error);
+}
+
 }  // namespace
 }  // namespace cotreg
