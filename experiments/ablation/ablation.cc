@@ -53,11 +53,6 @@ std::string model_tag(const std::string& p) {
   return f.parent_path().filename().string() + "/" + f.filename().string();
 }
 
-std::string short_name(const std::string& p) {
-  const auto k = p.find_last_of('/');
-  return k == std::string::npos ? p : p.substr(k + 1);
-}
-
 int run(Experiment& rec, const AblationArgs& a) {
   COTREG_CHECK(a.samples >= 0, "--samples must be >= 0");
   COTREG_CHECK(!a.model.empty(), "--model: no model file (and none in models/)");
@@ -81,33 +76,29 @@ int run(Experiment& rec, const AblationArgs& a) {
       continue;
     }
     CotregModel model = cotreg_model_load(s.model_path);
-    COTREG_CHECK(model.config.positional_encoding == s.pe,
-                 s.model_path << ": positional_encoding is " << model.config.positional_encoding << ", the row needs " << s.pe);
-    model.config.overlap_marginals = s.os;
-    model.config.structural_matching = s.sm;
-    std::vector<json> m, lo;
+    ablation_apply_switches(s, &model);
     // The model's bytes, not its size, in every key: a retrain with the same config writes a
     // file of the same size, whose items a resume would have credited to the new weights.
     const std::string model_id =
         model_tag(s.model_path) + "|" + nn::fnv1a64_hex(io_read_file(s.model_path));
     for (size_t i = 0; i < n; ++i) {
       const PairEntry& e = ds.pairs[i];
-      const std::string key = model_id + "|" + ablation_switches(s.pe, s.os, s.sm) +
-                              "|samples=" + std::to_string(a.samples) + "|" + short_name(e.source) +
-                              "->" + short_name(e.target);
-      std::fprintf(stderr, "[%s %s] pair %zu/%zu %s\n", s.model_set.c_str(), ablation_switches(s.pe, s.os, s.sm).c_str(), i + 1, n,
-                   (short_name(e.source) + " -> " + short_name(e.target)).c_str());
+      const std::string key =
+          ablation_item_key(model_id, s.pe, s.os, s.sm, a.samples, e.source, e.target);
+      std::fprintf(stderr, "[%s %s] pair %zu/%zu %s\n", s.model_set.c_str(),
+                   ablation_switches(s.pe, s.os, s.sm).c_str(), i + 1, n,
+                   ablation_pair_name(e.source, e.target).c_str());
       json r = experiment_item_or(
           rec, key, [&] { return ablation_evaluate_pair(model, e, ds, a.samples, a.seed); });
       r["scene"] = e.scene;
       r["target_id"] = e.target_id;
       r["source_id"] = e.source_id;
       r["benchmark"] = e.benchmark;
-      (e.benchmark == "3DLoMatch" ? lo : m).push_back(r);
       row["pairs"].push_back(r);
     }
-    row["3DMatch"] = ablation_summarise(m);
-    row["3DLoMatch"] = ablation_summarise(lo);
+    const json by_benchmark = ablation_summarise_benchmarks(row["pairs"]);
+    row["3DMatch"] = by_benchmark["3DMatch"];
+    row["3DLoMatch"] = by_benchmark["3DLoMatch"];
     result["rows"].push_back(row);
   }
   result["run"] = {{"command", experiment_command_line(rec)}, {"commit", experiment_git_commit()}};

@@ -1,8 +1,17 @@
 #include "experiments/ablation/ablation_pair.h"
 
+#include "common/check.h"
 #include "pipeline/model/register_learned.h"
 
 namespace cotreg {
+
+void ablation_apply_switches(const AblationRowSpec& row, CotregModel* model) {
+  COTREG_CHECK(model->config.positional_encoding == row.pe,
+               row.model_path << ": positional_encoding is " << model->config.positional_encoding
+                              << ", the row needs " << row.pe);
+  model->config.overlap_marginals = row.os;
+  model->config.structural_matching = row.sm;
+}
 
 nlohmann::json ablation_evaluate_pair(const CotregModel& model, const PairEntry& e,
                                       const Dataset& ds, int samples, uint64_t seed) {

@@ -38,6 +38,20 @@ std::vector<AblationRowSpec> ablation_row_specs(const std::string& model, const 
   return specs;
 }
 
+std::string ablation_pair_name(const std::string& source, const std::string& target) {
+  const auto file = [](const std::string& p) {
+    const auto k = p.find_last_of('/');
+    return k == std::string::npos ? p : p.substr(k + 1);
+  };
+  return file(source) + "->" + file(target);
+}
+
+std::string ablation_item_key(const std::string& model_id, bool pe, bool os, bool sm, int samples,
+                              const std::string& source, const std::string& target) {
+  return model_id + "|" + ablation_switches(pe, os, sm) + "|samples=" + std::to_string(samples) +
+         "|" + ablation_pair_name(source, target);
+}
+
 json ablation_summarise(const std::vector<json>& records) {
   std::vector<ThreeDMatchPairOutcome> o;
   double ir = 0;
@@ -53,6 +67,13 @@ json ablation_summarise(const std::vector<json>& records) {
   const RecallSummary rr = metrics_3dmatch_recall(o), fmr = metrics_feature_matching_recall(o);
   return {{"pairs", o.size()}, {"rr", rr.mean_over_scenes}, {"rr_counted", rr.counted}, {"rr_succeeded", rr.succeeded},
           {"fmr", fmr.mean_over_scenes}, {"ir", ir / double(o.size())}};
+}
+
+json ablation_summarise_benchmarks(const json& records) {
+  std::vector<json> m, lo;
+  for (const json& r : records)
+    (r.value("benchmark", std::string()) == "3DLoMatch" ? lo : m).push_back(r);
+  return {{"3DMatch", ablation_summarise(m)}, {"3DLoMatch", ablation_summarise(lo)}};
 }
 
 namespace {

@@ -37,11 +37,22 @@ struct AblationRowSpec {
 std::vector<AblationRowSpec> ablation_row_specs(const std::string& model, const std::string& model_pe_on,
                                                 const std::string& model_pe_off);
 
+// "SOURCE->TARGET" of a pair by the clouds' file names (stable across absolute / relative paths).
+std::string ablation_pair_name(const std::string& source, const std::string& target);
+// The items.jsonl key of one (row, pair): the model's identity (model_id: its tag and a hash of
+// its bytes), the row's switches, #samples and the pair's file names, so that a resume never
+// credits an item to another row, sample count or model.
+std::string ablation_item_key(const std::string& model_id, bool pe, bool os, bool sm, int samples,
+                              const std::string& source, const std::string& target);
+
 // RR / FMR / mean IR (fractions) of one benchmark's per-pair records, each holding scene,
 // target_id, source_id, has_info, error2 and inlier_ratio (the items ablation.cc writes):
 // {"pairs": n, "rr", "rr_counted", "rr_succeeded", "fmr", "ir"}; {"pairs": 0} for no records.
 // RR and FMR are the official per-scene means (metrics_3dmatch_recall / _feature_matching_recall).
 nlohmann::json ablation_summarise(const std::vector<nlohmann::json>& records);
+// A row's two summaries: {"3DMatch": ablation_summarise of the records whose "benchmark" is not
+// "3DLoMatch", "3DLoMatch": of those whose benchmark is}.
+nlohmann::json ablation_summarise_benchmarks(const nlohmann::json& records);
 
 // results.md's table: one line per row of result["rows"] (each with model_set, pe, os, sm and
 // either needs_retraining or the "3DMatch" / "3DLoMatch" summaries), ours / paper in percent with

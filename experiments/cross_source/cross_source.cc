@@ -9,13 +9,12 @@
 //      verified by overlap before use. Each frame gets a seeded random rotation (up to 180 deg,
 //      GT updated), as the 3DCSR loader's random-transform variant does, so the near-identity
 //      capture poses give nothing away.
-#include <algorithm>
 #include <iostream>
-#include <map>
 
 #include "common/check.h"
 #include "experiments/common/experiment.h"
 #include "experiments/cross_source/csr.h"
+#include "experiments/cross_source/csr_table.h"
 #include "pipeline/io/plot.h"
 
 int main(int argc, char** argv) {
@@ -100,26 +99,8 @@ int main(int argc, char** argv) {
         {"CoFiNet (paper)", "RANSAC", "5.76", "0.26", "57.3", "3DCSR"}, {"GeoTrans (paper)", "RANSAC", "5.60", "0.24", "60.2", "3DCSR"},
         {"**COTReg (paper)**", "RANSAC", "**5.49**", "**0.21**", "**63.4**", "3DCSR"}};
     const nlohmann::json summary = experiment_recall_json(recall);
-    PlotSpec ps;
-    ps.title = "Cross-source proxy: registration recall by pair set";
-    ps.ylabel = "RR (%)";
-    ps.y_min = 0, ps.y_max = 135;  // room above 100 % for the value labels and the legend
-    ps.bar_values = true;
-    std::map<std::string, int> mi;
-    for (const RecallRow& r : recall) {
-      rows.push_back({r.method, "RANSAC-50k", fmt(r.mean_rre_deg, 2), fmt(r.mean_rte_m, 3), fmt(r.rr_percent, 1),
-                      r.group + " (" + std::to_string(r.pairs) + " pairs)"});
-      if (std::find(ps.categories.begin(), ps.categories.end(), r.group) == ps.categories.end()) ps.categories.push_back(r.group);
-      if (!mi.count(r.method)) mi[r.method] = static_cast<int>(mi.size()), ps.series.push_back({r.method, {}, {}});
-    }
-    for (auto& s : ps.series) s.y.assign(ps.categories.size(), 0.0);
-    for (const RecallRow& r : recall)
-      ps.series[mi[r.method]].y[std::find(ps.categories.begin(), ps.categories.end(), r.group) - ps.categories.begin()] = r.rr_percent;
-    for (std::string& c : ps.categories)  // short labels: they must fit a slot at the normal font size
-      c = c == "all pairs" ? "all" : c.find("inside") != std::string::npos ? "frame in fragment"
-                               : c.rfind("proxy: ", 0) == 0 ? c.substr(7) : c;
-    ps.width = 1000;
-    plot_write_png(ps, experiment_path(e, "rr.png"));
+    for (std::vector<std::string>& r : csr_table_rows(recall)) rows.push_back(std::move(r));
+    plot_write_png(csr_rr_plot(recall), experiment_path(e, "rr.png"));
 
     std::string md = "# cross_source: the 3DCSR protocol (paper Table 4) on a cross-density proxy\n\n"
                      "Success iff RRE < " + fmt(th.rre_deg, 0) + " deg and RTE < " + fmt(th.rte, 2) + " m; RR = successes / pairs; RRE / RTE are "

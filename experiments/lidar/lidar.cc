@@ -16,16 +16,9 @@
 #include "experiments/common/experiment.h"
 #include "experiments/lidar/kitti_odometry.h"
 #include "experiments/lidar/lidar_pairs.h"
+#include "experiments/lidar/lidar_table.h"
 #include "pipeline/io/plot.h"
 #include "pipeline/metrics/metrics.h"
-
-namespace cotreg {
-namespace {
-
-constexpr double kRreMaxDeg = 5.0, kRteMaxM = 2.0;  // Table 3 protocol
-
-}  // namespace
-}  // namespace cotreg
 
 int main(int argc, char** argv) {
   using namespace cotreg;
@@ -47,8 +40,14 @@ int main(int argc, char** argv) {
     experiment_add_rotation_search_option(app, &rotation_search);
   };
   def.config = [&] {
-    nlohmann::json j = {{"voxel", voxel}, {"kitti_root", kitti_root}, {"pairs", pairs_file}, {"bench_pairs", bench_small},
-                        {"learned", !no_learned}, {"yaw_copies", !no_yaw}, {"rre_max_deg", kRreMaxDeg}, {"rte_max_m", kRteMaxM}};
+    nlohmann::json j = {{"voxel", voxel},
+                        {"kitti_root", kitti_root},
+                        {"pairs", pairs_file},
+                        {"bench_pairs", bench_small},
+                        {"learned", !no_learned},
+                        {"yaw_copies", !no_yaw},
+                        {"rre_max_deg", kLidarRreMaxDeg},
+                        {"rte_max_m", kLidarRteMaxM}};
     if (rotation_search != "none") j["rotation_search"] = rotation_search;  // absent: one pass
     return j;
   };
@@ -104,16 +103,11 @@ int main(int argc, char** argv) {
       todo.push_back(std::move(x));
     }
     const std::vector<nlohmann::json> items = experiment_register_pairs(
-        e, todo, methods,
-        [](double rre, double rte) { return rre < kRreMaxDeg && rte < kRteMaxM; });
+        e, todo, methods, [](double rre, double rte) { return lidar_success(rre, rte); });
 
     // ---- summary from this run's items (resumed ones included), plus what no registration gives
     std::vector<nlohmann::json> with_identity = items;
-    for (const LidarPair& p : pairs) {
-      const double rre = metrics_rre_deg(p.T, Eigen::Matrix4d::Identity()), rte = p.T.block<3, 1>(0, 3).norm();
-      with_identity.push_back({{"set", p.set}, {"method", "identity (no registration)"}, {"rre_deg", rre}, {"rte_m", rte},
-                               {"success", rre < kRreMaxDeg && rte < kRteMaxM}, {"t_total_s", 0.0}});
-    }
+    for (const LidarPair& p : pairs) with_identity.push_back(lidar_identity_item(p));
     const std::vector<RecallRow> recall = experiment_recall(with_identity, "set", false);
     std::vector<std::vector<std::string>> rows = {
         {"FCGF (paper)", "RANSAC", "9.5", "0.30", "96.6", "555", "KITTI 08-10"},
@@ -123,9 +117,7 @@ int main(int argc, char** argv) {
         {"CoFiNet (paper)", "RANSAC", "8.5", "0.41", "99.8", "555", "KITTI 08-10"},
         {"GeoTrans (paper)", "RANSAC", "7.4", "0.27", "99.8", "555", "KITTI 08-10"},
         {"**COTReg (paper)**", "RANSAC", "**4.9**", "**0.22**", "**99.8**", "555", "KITTI 08-10"}};
-    for (const RecallRow& r : recall)
-      rows.push_back({r.method, r.method.rfind("identity", 0) == 0 ? "-" : "RANSAC-50k", fmt(100 * r.mean_rte_m, 1), fmt(r.mean_rre_deg, 2),
-                      fmt(r.rr_percent, 1), std::to_string(r.pairs), r.group});
+    for (std::vector<std::string>& r : lidar_table_rows(recall)) rows.push_back(std::move(r));
     std::string md = "# lidar: the KITTI protocol (paper Table 3)\n\n"
                      "Success iff RRE < 5 deg and RTE < 2 m; RR = successes / pairs; RTE and RRE are means over the "
                      "successful pairs (Predator / CoFiNet protocol). Voxel " + fmt(voxel, 2) + " m. The learned model is the "
@@ -178,10 +170,12 @@ int main(int argc, char** argv) {
       s.x.push_back(std::max(1e-3, j["rte_m"].get<double>()));
       s.y.push_back(std::max(1e-3, j["rre_deg"].get<double>()));
     }
-    double xmax = kRteMaxM * 2, ymax = kRreMaxDeg * 2;
+    double xmax = kLidarRteMaxM * 2, ymax = kLidarRreMaxDeg * 2;
     for (const auto& s : ps.series)
       for (std::size_t k = 0; k < s.x.size(); ++k) xmax = std::max(xmax, s.x[k] * 1.5), ymax = std::max(ymax, s.y[k] * 1.5);
-    PlotSeries th{"success region (RTE < 2 m, RRE < 5 deg)", {1e-3, kRteMaxM, kRteMaxM}, {kRreMaxDeg, kRreMaxDeg, 1e-3}};
+    PlotSeries th{"success region (RTE < 2 m, RRE < 5 deg)",
+                  {1e-3, kLidarRteMaxM, kLidarRteMaxM},
+                  {kLidarRreMaxDeg, kLidarRreMaxDeg, 1e-3}};
     th.style.dashed = true;
     th.style.marker = PlotMarker::kNone;
     th.style.color = 7;

@@ -3,6 +3,7 @@
 add_library(cotreg_ot_study
   ot_problem.cc
   ot_grad.cc
+  convergence.cc
   items.cc
   study_report.cc)
 # The link order here once mattered (Ceres' Eigen copies vs ours, an aligned-load fault in

@@ -29,6 +29,7 @@
 
 #include "common/check.h"
 #include "common/rng.h"
+#include "experiments/ot_study/convergence.h"
 #include "experiments/ot_study/items.h"
 #include "experiments/ot_study/ot_grad.h"
 #include "experiments/ot_study/ot_problem.h"
@@ -116,18 +117,14 @@ ot::CoupledOtOptions iterations(ot::CoupledOtOptions opt, int n_outer, int n_inn
   return opt;
 }
 
-json options_json(const ot::CoupledOtOptions& o) {
-  return {{"eps", o.eps}, {"tau", o.tau}, {"xi1", o.xi1}, {"xi2", o.xi2}, {"n_outer", o.n_outer},
-          {"n_inner", o.n_inner}, {"outer_count", o.resolved_outer_count()}, {"inner_tol", o.inner_tol}};
-}
-
 // Traced forwards of one pair, keyed by their options: parts (a) and (b) share them (the
 // converged runs cost ~1e5 inner half-steps per outer step at eps = 1e-3).
 struct ForwardCache {
   const OtProblem* problem = nullptr;
   std::map<std::string, TracedForward> runs;
   const TracedForward& get(const ot::CoupledOtOptions& opt) {
-    const std::string key = options_json(opt).dump() + (opt.schedule == ot::Schedule::Const ? "const" : "");
+    const std::string key =
+        ot_study_options_json(opt).dump() + (opt.schedule == ot::Schedule::Const ? "const" : "");
     auto it = runs.find(key);
     if (it == runs.end()) it = runs.emplace(key, ot_study_forward(*problem, opt)).first;
     return it->second;
@@ -136,68 +133,13 @@ struct ForwardCache {
 
 // ---------------------------------------------------------------- (a) convergence
 
-std::set<std::pair<int, int>> match_set(const json& list) {
-  std::set<std::pair<int, int>> s;
-  for (const json& m : list) s.insert({m[0].get<int>(), m[1].get<int>()});
-  return s;
-}
-
-json convergence_run(const StudyPair& sp, const TracedForward& f, const std::set<std::pair<int, int>>* ref,
-                     bool with_history) {
-  const ot::CoupledOtOptions& opt = f.options;
-  const ot::CoupledOtResult<double>& r = f.result;
-  const auto matches = ot::extract_mutual(r.log_plan, ot::PlanScale::Log);
-  const MatchQuality q = ot_study_match_quality(matches, sp.truth);
-  const ot::CoupledOuterDiag& last = r.history.back();
-  double res_max = 0;
-  int inner_total = 0, capped = 0;
-  for (const auto& h : r.history) {
-    res_max = std::max({res_max, h.res_u, h.res_v});
-    inner_total += h.inner_steps;
-    capped += h.inner_steps >= opt.n_inner;
-  }
-  json list = json::array();
-  for (const auto& m : matches) list.push_back({m.i, m.j});
-  const OtProblem& p = sp.coarse;
-  json j = {{"options", options_json(opt)},
-            {"inner_residual_last", std::max(last.res_u, last.res_v)},
-            {"inner_residual_max", res_max},
-            {"marginal_dev", (last.row_l1 + last.col_l1) / (p.mu.sum() + p.nu.sum())},
-            {"objective", last.E_xi2_end},
-            {"objective_entropic", last.E_entropic},
-            {"prox_kl_last", last.prox_kl},
-            {"mass", last.mass},
-            {"inner_steps_total", inner_total},
-            {"outer_steps_at_cap", capped},
-            {"matches", q.matches},
-            {"match_list", list},
-            {"ir_overlap", q.ir_overlap},
-            {"pir", q.pir},
-            {"ir_dist", q.ir_dist},
-            {"seconds", f.seconds}};
-  const auto mine = match_set(list);
-  const std::set<std::pair<int, int>>& other = ref ? *ref : mine;
-  int inter = 0;
-  for (const auto& m : mine) inter += other.count(m);
-  const size_t uni = mine.size() + other.size() - inter;
-  j["agreement"] = uni ? double(inter) / double(uni) : 1.0;
-  if (with_history) {
-    json h = json::array();
-    for (const auto& d : r.history)
-      h.push_back({{"k", d.k}, {"xi2", d.xi2}, {"res", std::max(d.res_u, d.res_v)}, {"objective", d.E_xi2_end},
-                   {"E", d.E}, {"prox_kl", d.prox_kl}, {"row_l1", d.row_l1}, {"col_l1", d.col_l1},
-                   {"inner_steps", d.inner_steps}});
-    j["history"] = h;
-  }
-  return j;
-}
-
 void part_a(Experiment& rec, const StudyPair& sp, ForwardCache& cache, const StudyArgs& a, const Sweeps& sw, json& runs) {
   const ot::CoupledOtOptions& base = sp.coarse.options;
   auto add = [&](const std::string& label, const ot::CoupledOtOptions& opt, const std::set<std::pair<int, int>>* ref,
                  bool hist) -> json {
     const std::string key = "a/" + sp.name + "/" + label;
-    const json stored = experiment_item_or(rec, key, [&] { return convergence_run(sp, cache.get(opt), ref, hist); });
+    const json stored = experiment_item_or(
+        rec, key, [&] { return ot_study_convergence_run(sp.truth, cache.get(opt), ref, hist); });
     json j = stored;
     j.erase("match_list");
     j["pair"] = sp.name;
@@ -212,7 +154,7 @@ void part_a(Experiment& rec, const StudyPair& sp, ForwardCache& cache, const Stu
   const int ref_outer = sw.n_outer.back();
   const json ref = add("reference: outer=" + std::to_string(ref_outer) + ",inner=converged",
                         iterations(base, ref_outer, a.inner_cap, a.tol), nullptr, false);
-  const auto ref_set = match_set(ref["match_list"]);
+  const auto ref_set = ot_study_match_set(ref["match_list"]);
   add("paper", base, &ref_set, true);
   for (int ni : sw.n_inner) add("inner=" + std::to_string(ni), iterations(base, base.n_outer, ni, 0.0), &ref_set, false);
   add("inner=converged", iterations(base, base.n_outer, a.inner_cap, a.tol), &ref_set, true);
@@ -256,7 +198,7 @@ json gradient_point(const StudyPair& sp, ForwardCache& cache, const ot::CoupledO
   const GradRun R = ot_study_backward(sp.coarse, fr, dplan, GradMode::Implicit);
   int ref_capped = 0;
   for (const auto& h : fr.result.history) ref_capped += h.inner_steps >= a.inner_cap;
-  return {{"options", options_json(opt)},
+  return {{"options", ot_study_options_json(opt)},
           {"inner_residual", U.inner_residual},
           {"ref_inner_residual", R.inner_residual},
           {"ref_outer_steps_at_cap", ref_capped},
@@ -266,9 +208,13 @@ json gradient_point(const StudyPair& sp, ForwardCache& cache, const ot::CoupledO
           {"implicit_vs_ref", comparison_json(ot_study_compare(R.grad, I.grad))},
           {"envelope_vs_ref", comparison_json(ot_study_compare(R.grad, E.grad))},
           {"envelope_vs_unrolled", comparison_json(ot_study_compare(U.grad, E.grad))},
-          {"norms", {{"unrolled_cost", U.grad.cost.norm()}, {"implicit_cost", I.grad.cost.norm()},
-                     {"unrolled_marginals", U.grad.marginals.norm()}, {"implicit_marginals", I.grad.marginals.norm()}}},
-          {"backward_s", {{"unrolled", U.backward_s}, {"implicit", I.backward_s}, {"envelope", E.backward_s}}},
+          {"norms",
+           {{"unrolled_cost", U.grad.cost.norm()},
+            {"implicit_cost", I.grad.cost.norm()},
+            {"unrolled_marginals", U.grad.marginals.norm()},
+            {"implicit_marginals", I.grad.marginals.norm()}}},
+          {"backward_s",
+           {{"unrolled", U.backward_s}, {"implicit", I.backward_s}, {"envelope", E.backward_s}}},
           {"forward_s", f.seconds}};
 }
 
@@ -292,7 +238,10 @@ json finite_difference_check(const StudyPair& sp, ForwardCache& cache, const ot:
   const ot::Vec<double> Dc_flat = Eigen::Map<const ot::Vec<double>>(Dc.data(), Dc.size());
   ot::Vec<double> Dmn(Dm.size() + Dn.size());
   Dmn << Dm, Dn;
-  json j = {{"options", options_json(opt)}, {"fd_cost", fd_cost}, {"fd_marginals", fd_marg}, {"h", h}};
+  json j = {{"options", ot_study_options_json(opt)},
+            {"fd_cost", fd_cost},
+            {"fd_marginals", fd_marg},
+            {"h", h}};
   const TracedForward& f = cache.get(opt);
   for (GradMode m : {GradMode::Unrolled, GradMode::Implicit, GradMode::Envelope}) {
     const GradRun g = ot_study_backward(p, f, dplan, m);
@@ -373,9 +322,14 @@ json part_c(Experiment& rec, const CotregModel& model, const CotregForward& fwd,
       const std::string key = "c/" + pair + "/n=" + std::to_string(n) + "/" + m.label;
       json j = experiment_item_or(rec, key, [&] {
         const GradRun g = m.backward ? ot_study_gradient(p, opt, dplan, m.mode, m.s, true) : ot_study_forward_only(p, opt, true);
-        return json{{"N", p.rows()}, {"M", p.cols()}, {"forward_s", g.forward_s}, {"backward_s", g.backward_s},
-                    {"total_s", g.forward_s + g.backward_s}, {"peak_mb", g.peak_mb}, {"trace_mb", g.trace_mb},
-                    {"options", options_json(opt)}};
+        return json{{"N", p.rows()},
+                    {"M", p.cols()},
+                    {"forward_s", g.forward_s},
+                    {"backward_s", g.backward_s},
+                    {"total_s", g.forward_s + g.backward_s},
+                    {"peak_mb", g.peak_mb},
+                    {"trace_mb", g.trace_mb},
+                    {"options", ot_study_options_json(opt)}};
       });
       j["pair"] = pair;
       j["n"] = n;
@@ -423,10 +377,16 @@ int run(Experiment& rec, const StudyArgs& a) {
     if (a.solver == "paper") sp.coarse.options = paper_solver(model.config);
     sp.truth =
         ot_study_coarse_truth(model, f, transform_to_local(e.T, src_file.origin, tgt_file.origin));
-    problems.push_back({{"pair", sp.name}, {"benchmark", sp.benchmark}, {"N", sp.coarse.rows()}, {"M", sp.coarse.cols()},
-                        {"points", {f.n_src, f.n_tgt}}, {"mu_mean", sp.coarse.mu.mean()}, {"nu_mean", sp.coarse.nu.mean()},
-                        {"gt_positive_pairs", (sp.truth.overlap.array() >= sp.truth.pos_overlap).count()},
-                        {"options", options_json(sp.coarse.options)}});
+    problems.push_back(
+        {{"pair", sp.name},
+         {"benchmark", sp.benchmark},
+         {"N", sp.coarse.rows()},
+         {"M", sp.coarse.cols()},
+         {"points", {f.n_src, f.n_tgt}},
+         {"mu_mean", sp.coarse.mu.mean()},
+         {"nu_mean", sp.coarse.nu.mean()},
+         {"gt_positive_pairs", (sp.truth.overlap.array() >= sp.truth.pos_overlap).count()},
+         {"options", ot_study_options_json(sp.coarse.options)}});
     if (i == 0) {
       first_fwd = std::move(f);
       first_name = sp.name;

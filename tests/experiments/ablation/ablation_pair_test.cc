@@ -4,6 +4,7 @@
 
 #include <string>
 
+#include "common/check.h"
 #include "tests/pipeline/model/tiny_config.h"
 
 namespace cotreg {
@@ -26,6 +27,32 @@ TEST(AblationPair, TheSeedReachesRansac) {
   EXPECT_EQ(a["rre_deg"], b["rre_deg"]);   // deterministic for one seed
   EXPECT_NE(a["rre_deg"], other["rre_deg"]);
   EXPECT_EQ(a["inlier_ratio"], other["inlier_ratio"]);  // the matches do not depend on it
+}
+
+// Each row runs with its own OS and SM switches; a model whose PE is not the row's is refused,
+// naming its file.
+TEST(AblationPair, RowSwitchesReachTheModelAndAMismatchedPeIsRefused) {
+  const CotregModel made = cotreg_model_make(test::tiny_cotreg_config());
+  for (const bool os : {false, true})
+    for (const bool sm : {false, true}) {
+      CotregModel m = made;
+      AblationRowSpec row;
+      row.model_path = "m.bin";
+      row.pe = made.config.positional_encoding;
+      row.os = os;
+      row.sm = sm;
+      ablation_apply_switches(row, &m);
+      EXPECT_EQ(m.config.overlap_marginals, os);
+      EXPECT_EQ(m.config.structural_matching, sm);
+      row.pe = !row.pe;
+      try {
+        ablation_apply_switches(row, &m);
+        ADD_FAILURE() << "a model with the other PE was accepted";
+      } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find("m.bin: positional_encoding"), std::string::npos)
+            << e.what();
+      }
+    }
 }
 
 }  // namespace

@@ -109,6 +109,45 @@ TEST(AblationTable, SummaryIsTheOfficialPerSceneRecallWithTheMeanIrOverPairs) {
   EXPECT_EQ(ablation_summarise(no_pose)["rr_succeeded"].get<int>(), 1);
 }
 
+// Each row's records are summarised per benchmark: a 3DMatch pair never enters the 3DLoMatch
+// figures, nor the other way round.
+TEST(AblationTable, BenchmarkSummariesSplitTheRowsPairsByTheirBenchmark) {
+  json recs = json::array();
+  for (const auto& [bench, ir] : std::vector<std::pair<std::string, double>>{
+           {"3DMatch", 0.2}, {"3DLoMatch", 0.03}, {"3DMatch", 0.4}}) {
+    json r = record("a", 0, 2 + int(recs.size()), true, 0.01, ir);
+    r["benchmark"] = bench;
+    recs.push_back(r);
+  }
+  const json s = ablation_summarise_benchmarks(recs);
+  EXPECT_EQ(s["3DMatch"]["pairs"].get<int>(), 2);
+  EXPECT_NEAR(s["3DMatch"]["ir"].get<double>(), 0.3, 1e-12);
+  EXPECT_EQ(s["3DLoMatch"]["pairs"].get<int>(), 1);
+  EXPECT_NEAR(s["3DLoMatch"]["ir"].get<double>(), 0.03, 1e-12);
+  EXPECT_NEAR(s["3DLoMatch"]["fmr"].get<double>(), 0.0, 1e-12);  // IR 3 % < 5 %
+}
+
+// A resume finds an item by its key: two items that differ in the model, a switch, #samples or
+// the pair must have different keys (else one row's registrations are credited to another), and
+// the key must not depend on how the pair's folder is spelled.
+TEST(AblationTable, ItemKeysDifferInEverythingThatChangesTheItem) {
+  const std::string s = "/d/3dmatch/fragments/k/cloud_bin_6.ds025.ply",
+                    t = "/d/3dmatch/fragments/k/cloud_bin_0.ds025.ply";
+  const std::vector<std::string> keys = {
+      ablation_item_key("m/a.bin|1f", true, true, true, 1000, s, t),
+      ablation_item_key("m/b.bin|1f", true, true, true, 1000, s, t),
+      ablation_item_key("m/a.bin|2e", true, true, true, 1000, s, t),
+      ablation_item_key("m/a.bin|1f", false, true, true, 1000, s, t),
+      ablation_item_key("m/a.bin|1f", true, false, true, 1000, s, t),
+      ablation_item_key("m/a.bin|1f", true, true, false, 1000, s, t),
+      ablation_item_key("m/a.bin|1f", true, true, true, 250, s, t),
+      ablation_item_key("m/a.bin|1f", true, true, true, 1000, t, s),
+      ablation_item_key("m/a.bin|1f", true, true, true, 1000, s, s)};
+  EXPECT_EQ(std::set<std::string>(keys.begin(), keys.end()).size(), keys.size());
+  EXPECT_EQ(keys[0], ablation_item_key("m/a.bin|1f", true, true, true, 1000,
+                                       "../x/cloud_bin_6.ds025.ply", "cloud_bin_0.ds025.ply"));
+}
+
 json summary(double rr, double fmr, double ir, int pairs) { return {{"pairs", pairs}, {"rr", rr}, {"fmr", fmr}, {"ir", ir}}; }
 
 json example_result() {

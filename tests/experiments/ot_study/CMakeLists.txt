@@ -1,1 +1,1 @@
-cotreg_add_tests(ot_study_tests SOURCES ot_study_test.cc study_report_test.cc LIBS cotreg_ot_study cotreg_ot)
+cotreg_add_tests(ot_study_tests SOURCES ot_study_test.cc study_report_test.cc convergence_test.cc LIBS cotreg_ot_study cotreg_ot)

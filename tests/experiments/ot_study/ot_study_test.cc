@@ -2,19 +2,21 @@
 // cotreg_match solves, the match-quality and comparison measures, the gradient runs, resuming.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <set>
 
 #include "common/rng.h"
+#include "experiments/ot_study/items.h"
 #include "experiments/ot_study/ot_grad.h"
 #include "experiments/ot_study/ot_problem.h"
-#include "experiments/ot_study/items.h"
 #include "ot/costs.h"
 #include "pipeline/io/cloud_io.h"
-#include "pipeline/model/register_learned.h"
 #include "pipeline/io/pairs.h"
 #include "pipeline/model/model_io.h"
+#include "pipeline/model/patches.h"
+#include "pipeline/model/register_learned.h"
 
 namespace cotreg {
 namespace {
@@ -87,6 +89,51 @@ TEST(OtStudyProblem, TruthOverlapIsInUnitRangeAndHasPositives) {
   EXPECT_NEAR(t.dist_radius, f.model.config.backbone.pyramid.voxel(f.model.config.backbone.pyramid.num_stages - 1), 1e-12);
 }
 
+// The point problem's marginals are the overlap scores of its own side's points: every mu is the
+// sigmoid of a source point's logit, every nu a target point's (point_logits: source rows, then
+// target rows), and its solver options are the fine level's.
+TEST(OtStudyProblem, PointProblemTakesEachSidesScoresAndTheFineOptions) {
+  const Forwarded& f = forwarded();
+  CotregModel m = f.model;
+  m.config.fine_ot.tau = 0.123;  // apart from the coarse level's
+  const OtProblem p = ot_study_point_problem(m, f.fwd, 50, 3);
+  std::set<double> src, tgt;
+  for (int64_t r = 0; r < f.fwd.n_src + f.fwd.n_tgt; ++r)
+    (r < f.fwd.n_src ? src : tgt)
+        .insert(1.0 / (1.0 + std::exp(-double(f.fwd.point_logits.data()[r]))));
+  int mu_src = 0, nu_tgt = 0;
+  for (long i = 0; i < p.mu.size(); ++i) mu_src += src.count(p.mu[i]);
+  for (long j = 0; j < p.nu.size(); ++j) nu_tgt += tgt.count(p.nu[j]);
+  EXPECT_EQ(mu_src, p.mu.size());
+  EXPECT_EQ(nu_tgt, p.nu.size());
+  EXPECT_EQ(p.options.tau, 0.123);
+  EXPECT_NE(ot_study_coarse_problem(m, f.fwd).options.tau, 0.123);
+}
+
+// The truth's overlap is the mean of both directions' patch overlap ratios (o_ij = (r^j_i + r^i_j)
+// / 2, as cotreg_loss), its node distances |T p_i - q_j| with the source moved by the ground truth.
+TEST(OtStudyProblem, TruthIsTheTwoSidedOverlapAndTheDistanceUnderTheGroundTruth) {
+  const Forwarded& f = forwarded();
+  const CoarseTruth t = ot_study_coarse_truth(f.model, f.fwd, f.T);
+  const PatchOverlap po = patch_overlap(
+      f.fwd.src_points, patches_partition(f.fwd.src_points, f.fwd.src_nodes), f.fwd.tgt_points,
+      patches_partition(f.fwd.tgt_points, f.fwd.tgt_nodes), f.T, f.model.config.pos_radius);
+  const MatD both = 0.5 * (po.ratio_pq + po.ratio_qp.transpose()).cast<double>();
+  EXPECT_GT((po.ratio_pq.transpose() - po.ratio_qp).cwiseAbs().maxCoeff(),
+            0.01);  // the two sides differ here
+  EXPECT_LT((t.overlap - both).cwiseAbs().maxCoeff(), 1e-6);
+  double worst = 0;
+  for (int64_t i = 0; i < f.fwd.ns_src; ++i)
+    for (int64_t j = 0; j < f.fwd.ns_tgt; ++j) {
+      const Eigen::Vector3d p = f.fwd.src_nodes.row(i).cast<double>().transpose(),
+                            q = f.fwd.tgt_nodes.row(j).cast<double>().transpose();
+      worst =
+          std::max(worst, std::abs(t.node_dist(i, j) -
+                                   (f.T.block<3, 3>(0, 0) * p + f.T.block<3, 1>(0, 3) - q).norm()));
+    }
+  EXPECT_LT(worst, 1e-4);
+}
+
 TEST(OtStudyMatchQuality, CountsEachDefinition) {
   CoarseTruth t;
   t.overlap = MatD::Zero(2, 2);
@@ -102,6 +149,8 @@ TEST(OtStudyMatchQuality, CountsEachDefinition) {
   EXPECT_DOUBLE_EQ(q.ir_overlap, 0.25);
   EXPECT_DOUBLE_EQ(q.pir, 0.5);
   EXPECT_DOUBLE_EQ(q.ir_dist, 0.25);
+  t.overlap(0, 1) = 0.1;  // exactly the threshold: a positive (o_ij >= 0.1, as the coarse loss)
+  EXPECT_DOUBLE_EQ(ot_study_match_quality(m, t).ir_overlap, 0.5);
   EXPECT_EQ(ot_study_match_quality({}, t).matches, 0);
 }
 

@@ -75,5 +75,85 @@ TEST(StudyReport, TablesAreMeansOverThePairsOfEachLabel) {
   EXPECT_TRUE(std::filesystem::exists(dir.file("b_cos_vs_inner.png")));
 }
 
+// Every column shows its own field: each field of one record gets a distinct value, and each
+// cell is checked against it (the per-pair table lists the paper runs and the converged ones).
+TEST(StudyReport, EveryColumnShowsItsOwnField) {
+  json r = {{"model", "m.bin"},
+            {"data", "/d"},
+            {"seed", 0},
+            {"full", false},
+            {"converged", {{"inner_tol", 1e-9}, {"inner_cap", 1000}}},
+            {"pos_overlap", 0.1},
+            {"dist_radius", 0.4},
+            {"problems", json::array({{{"pair", "p0"},
+                                       {"benchmark", "3DMatch"},
+                                       {"N", 10},
+                                       {"M", 12},
+                                       {"mu_mean", 0.5},
+                                       {"nu_mean", 0.6},
+                                       {"gt_positive_pairs", 7}}})}};
+  const json a = {{"pair", "p0"},           {"inner_residual_last", 1.5e-3},
+                  {"marginal_dev", 0.25},   {"objective", 3.5},
+                  {"prox_kl_last", 2.5e-4}, {"inner_steps_total", 400},
+                  {"matches", 6},           {"ir_overlap", 0.111},
+                  {"pir", 0.222},           {"ir_dist", 0.333},
+                  {"agreement", 0.444},     {"seconds", 0.555}};
+  json paper = a, conv = a;
+  paper["label"] = "paper";
+  conv["label"] = "inner=converged";
+  conv["agreement"] = 0.777;
+  r["a"] = json::array({paper, conv});
+  auto cmp = [](double cos, double ratio) { return json{{"cos", cos}, {"ratio", ratio}}; };
+  json g = {
+      {"label", "inner=10"},
+      {"loss", "random"},
+      {"pair", "p0"},
+      {"inner_residual", 1e-3},
+      {"unrolled_vs_implicit",
+       {{"cost", cmp(0.11, 1.1)}, {"marginals", cmp(0.12, 1.2)}, {"structure", cmp(0.13, 1.3)}}},
+      {"unrolled_vs_ref", {{"cost", cmp(0.21, 2.1)}, {"marginals", cmp(0.22, 2.2)}}},
+      {"implicit_vs_ref", {{"cost", cmp(0.31, 3.1)}, {"marginals", cmp(0.32, 3.2)}}},
+      {"envelope_vs_ref", {{"cost", cmp(0.41, 4.1)}, {"marginals", cmp(0.42, 4.2)}}}};
+  r["b"] = {{"iters", json::array({g})}, {"eps_tau", json::array()}, {"fd", json::array()}};
+  r["c"] = json::array({{{"n", 64},
+                         {"N", 64},
+                         {"M", 60},
+                         {"mode", "implicit"},
+                         {"forward_s", 0.1},
+                         {"backward_s", 0.2},
+                         {"total_s", 0.3},
+                         {"peak_mb", 4.5},
+                         {"trace_mb", 1.5}}});
+  const test::TempDir dir("study_report_columns");
+  const std::string md = study_report_write(r, dir.path);
+
+  EXPECT_EQ(row_cells(md, "| pair | benchmark |", "p0"),
+            (std::vector<std::string>{"p0", "3DMatch", "10", "12", "0.500", "0.600", "7"}));
+  // | run | residual | marg. dev | objective | prox KL | inner steps | matches | IR | PIR | IR dist
+  // | agreement | time (s) |
+  EXPECT_EQ(row_cells(md, "## (a)", "paper"),
+            (std::vector<std::string>{"paper", "1.50e-03", "0.2500", "3.5000", "2.50e-04", "400",
+                                      "6.0", "0.111", "0.222", "0.333", "0.444", "0.555"}));
+  // Per pair: | pair | run | residual | objective | matches | IR | PIR | IR dist | agreement |
+  const std::string per_pair = "Per pair, the paper's iteration counts";
+  EXPECT_EQ(row_cells(md, per_pair, "p0"),
+            (std::vector<std::string>{"p0", "paper", "1.50e-03", "3.5000", "6", "0.111", "0.222",
+                                      "0.333", "0.444"}));
+  const size_t conv_row = md.find("| p0 | inner=converged |", md.find(per_pair));
+  ASSERT_NE(conv_row, std::string::npos) << md;
+  EXPECT_NE(md.find("| 0.777 |", conv_row), std::string::npos);
+  // | run | residual | cos(U,I) Cpq | abs(I)/abs(U) Cpq | cos(U,I) mu | abs(I)/abs(U) mu | cos(U,I)
+  // Cp,Cq | cos(U,R) Cpq | cos(I,R) Cpq | cos(E,R) Cpq | cos(U,R) mu | cos(I,R) mu | cos(E,R) mu |
+  // min cos(U,I) Cpq |
+  EXPECT_EQ(row_cells(md, "### Loss `random`: as the iteration count grows", "inner=10"),
+            (std::vector<std::string>{"inner=10", "1.00e-03", "0.1100", "1.1000", "0.1200",
+                                      "1.2000", "0.1300", "0.2100", "0.3100", "0.4100", "0.2200",
+                                      "0.3200", "0.4200", "0.1100"}));
+  // | n | N x M | mode | forward (s) | backward (s) | total (s) | peak (MB) | trace (MB) |
+  EXPECT_EQ(row_cells(md, "## (c)", "64"),
+            (std::vector<std::string>{"64", "64 x 60", "implicit", "0.100", "0.200", "0.300", "4.5",
+                                      "1.5"}));
+}
+
 }  // namespace
 }  // namespace cotreg

@@ -258,5 +258,75 @@ TEST(EvalReport, TablesCarryThePaperNumbersBesideOurs) {
   EXPECT_FALSE(eval_paper_table1("ir", "3DMatch", 123, &v));
 }
 
+// Occurrences of `needle` in `text`.
+int count_of(const std::string& text, const std::string& needle) {
+  int n = 0;
+  for (size_t at = text.find(needle); at != std::string::npos; at = text.find(needle, at + 1)) ++n;
+  return n;
+}
+
+// Table 2's times are means over every pair of every group (2 3DMatch pairs taking 1 and 2 s, one
+// 3DLoMatch pair 3 s: 2 s, not the mean of the groups' 1.5 and 3), the total is model + pose, the
+// SVD row is at 250 samples (the paper's), and the JSON's total is model + pose too.
+TEST(EvalReport, TableTwoPoolsTheTimesOverPairsAndTotalsModelAndPose) {
+  // SVD succeeds at 250 samples only: its row's RR tells which #samples it shows.
+  const CellSpec at5000 = {0.3, {true, true}, {true, false}, {0.01, 0.5}};
+  const CellSpec at250 = {0.3, {true, true}, {true, true}, {0.01, 0.01}};
+  std::vector<EvalPairRecord> recs;
+  for (int i = 0; i < 3; ++i)
+    recs.push_back(
+        record(i, i < 2 ? "3DMatch" : "3DLoMatch", "a", 0, 6 + i, true, {at5000, at250}));
+  const EvalTableOptions o = two_samples();
+  const auto groups = eval_table_summarise(recs, o);
+  const std::string md = eval_table_markdown(groups, {}, o);
+  // Table 2 itself, not its every-#samples companion below it.
+  const std::string table2 = md.substr(0, md.find("### Table 2 at every #samples"));
+  EXPECT_NE(
+      table2.find(
+          "| COTReg (ours, COT) | RANSAC-50k | 5000 | 100.0 | 100.0 | 2.000 | 0.500 | 2.500 |"),
+      std::string::npos)
+      << md;
+  EXPECT_NE(
+      table2.find(
+          "| COTReg (ours, COT) | weighted SVD | 250 | 100.0 | 100.0 | 2.000 | 0.001 | 2.001 |"),
+      std::string::npos)
+      << md;
+  EXPECT_EQ(table2.find("| COTReg (ours, COT) | weighted SVD | 5000 |"), std::string::npos) << md;
+  const nlohmann::json j = eval_table_json(groups, {}, o);
+  EXPECT_NEAR(j["groups"][0]["methods"][0]["by_samples"][0]["estimators"]["ransac"]["total_s"]
+                  .get<double>(),
+              1.5 + 0.5, 1e-12);
+}
+
+// Table 1's RRE / RTE cells are degrees / centimetres (pair 0: 2 deg, 1 cm), the RANSAC inlier
+// distance is printed in centimetres, and the paper's RR row stands beside RANSAC-50k only (the
+// paper has no weighted-SVD figure per #samples).
+TEST(EvalReport, TableOneUnitsAndThePapersRowOnlyBesideRansac) {
+  const CellSpec good = {0.3, {true, true}, {true, true}, {0.01, 0.01}};
+  const std::vector<EvalPairRecord> recs = {record(0, "3DMatch", "a", 0, 6, true, {good, good})};
+  const EvalTableOptions o = two_samples();
+  const std::string md = eval_table_markdown(eval_table_summarise(recs, o), {}, o);
+  EXPECT_NE(md.find("| COTReg (ours, COT) | 2.00 / 1.0 | 2.00 / 1.0 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("RANSAC-50k: 5 cm inlier distance"), std::string::npos) << md;
+  EXPECT_EQ(count_of(md, "| COTReg (paper) | 93.1 | 92.4 |"), 1)
+      << md;  // RR at 5000 / 250, 3DMatch
+}
+
+// The matcher rows say which level uses which matcher.
+TEST(EvalReport, MixedMatcherRowsNameTheCoarseAndTheFineMatcher) {
+  const CellSpec good = {0.3, {true, true}, {true, true}, {0.01, 0.01}};
+  EvalPairRecord r = record(0, "3DMatch", "a", 0, 6, true, {good, good}, "cotreg-cot-mnn");
+  r.methods.push_back(r.methods[0]);
+  r.methods[1].method = "cotreg-mnn-cot";
+  const EvalTableOptions o = two_samples();
+  const std::string md = eval_table_markdown(eval_table_summarise({r}, o), {}, o);
+  EXPECT_NE(md.find("| COTReg (ours, coarse COT, fine mutual NN) | 30.0 |"), std::string::npos)
+      << md;
+  EXPECT_NE(md.find("| COTReg (ours, coarse mutual NN, fine COT) | 30.0 |"), std::string::npos)
+      << md;
+  EXPECT_EQ(count_of(md, "(ours, coarse COT, fine mutual NN)"),
+            count_of(md, "(ours, coarse mutual NN, fine COT)"));
+}
+
 }  // namespace
 }  // namespace cotreg

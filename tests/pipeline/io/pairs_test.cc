@@ -106,6 +106,25 @@ TEST(Pairs, WriterRefusesPathsWithWhitespace) {
   EXPECT_FALSE(std::filesystem::exists(dir.file("l.txt")));
 }
 
+// A 3DMatch line is "scene target_id source_id ...": each fragment is named by its own id.
+TEST(Pairs, ThreeDMatchLinesNameEachFragmentByItsOwnId) {
+  const auto p = pairs_parse_3dmatch(
+      "kitchen 3 7 3DLoMatch 0.2 0.2 NA 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n", "p.txt");
+  ASSERT_EQ(p.size(), 1u);
+  EXPECT_EQ(p[0].target, "cloud_bin_3");
+  EXPECT_EQ(p[0].source, "cloud_bin_7");
+  EXPECT_EQ(p[0].target_id, 3);
+  EXPECT_EQ(p[0].source_id, 7);
+}
+
+// '#' starts a comment line, with or without a space after it, in every format.
+TEST(Pairs, AHashStartsACommentWithOrWithoutASpace) {
+  const std::string id = " 1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1\n";
+  EXPECT_EQ(pair_list_parse("#source target\n# note\na b" + id, "l.txt", "").size(), 1u);
+  EXPECT_EQ(pairs_parse_generic("#source target T\na b" + id, "p.txt").size(), 1u);
+  EXPECT_EQ(pairs_parse_3dmatch("#scene i j\ns 0 6 3DMatch 0 0 NA" + id, "p.txt").size(), 1u);
+}
+
 TEST(Pairs, MalformedLinesRaiseErrors) {
   EXPECT_THROW(pair_list_parse("a b 1 2 3\n", "l.txt", ""), Error);
   EXPECT_THROW(pairs_parse_generic("a b 1 2\n", "p.txt"), Error);

@@ -106,24 +106,145 @@ TEST(Plot, MarkerCentreHasSeriesColourWhereThePointMustLand) {
   EXPECT_GT(f.y_hi, 40.0);
 }
 
-TEST(Plot, LogXPlacesDecadesEvenly) {
+// The colour of output pixel (x, y) of a rendered image.
+uint32_t color_at(const PlotImage& img, double x, double y) {
+  const uint8_t* q = &img.rgb[(size_t(y) * img.width + size_t(x)) * 3];
+  return (uint32_t(q[0]) << 16) | (uint32_t(q[1]) << 8) | q[2];
+}
+
+// One series "a" without a legend, log axes as given.
+PlotSpec one_series(const std::vector<double>& x, const std::vector<double>& y, bool log_x,
+                    bool log_y) {
   PlotSpec s;
-  s.log_x = true;
-  s.series.push_back({"a", {10, 100, 1000}, {1, 2, 3}});
+  s.log_x = log_x;
+  s.log_y = log_y;
+  s.series.push_back({"a", x, y});
   s.legend = PlotLegend::kNone;
+  return s;
+}
+
+TEST(Plot, LogXPlacesDecadesEvenly) {
+  const PlotSpec s = one_series({10, 100, 1000}, {1, 2, 3}, true, false);
   const PlotFrame f = plot_frame(s);
   double x10, x100, x1000, y;
   plot_to_pixel(f, 10, 1, &x10, &y);
   plot_to_pixel(f, 100, 1, &x100, &y);
   plot_to_pixel(f, 1000, 1, &x1000, &y);
   EXPECT_NEAR(x100 - x10, x1000 - x100, 1e-9);
-  const PlotImage img = plot_render(s);
-  auto color_at = [&](double px, double py) {
-    const uint8_t* q = &img.rgb[(size_t(py) * img.width + size_t(px)) * 3];
-    return (uint32_t(q[0]) << 16) | (uint32_t(q[1]) << 8) | q[2];
-  };
   plot_to_pixel(f, 100, 2, &x100, &y);
-  EXPECT_EQ(color_at(x100, y), plot_palette_color(0));
+  EXPECT_EQ(color_at(plot_render(s), x100, y), plot_palette_color(0));
+}
+
+// A log y axis: the frame reports values (not their log10) that bracket the data within its 5 %
+// padding, decades are evenly spaced, and each marker lands where plot_to_pixel puts it.
+TEST(Plot, LogYFrameSpansTheDataAndPlacesDecadesEvenly) {
+  const PlotSpec s = one_series({1, 2, 3}, {10, 100, 1000}, false, true);
+  const PlotFrame f = plot_frame(s);
+  EXPECT_TRUE(f.log_y);
+  EXPECT_GT(f.y_lo, 5.0);  // 10^(1 - 0.05 * 2) = 7.9
+  EXPECT_LT(f.y_lo, 10.0);
+  EXPECT_GT(f.y_hi, 1000.0);
+  EXPECT_LT(f.y_hi, 2000.0);
+  double x, y10, y100, y1000;
+  plot_to_pixel(f, 1, 10, &x, &y10);
+  plot_to_pixel(f, 1, 100, &x, &y100);
+  plot_to_pixel(f, 1, 1000, &x, &y1000);
+  EXPECT_NEAR(y10 - y100, y100 - y1000, 1e-9);
+  const PlotImage img = plot_render(s);
+  for (size_t j = 0; j < 3; ++j) {
+    double px, py;
+    plot_to_pixel(f, s.series[0].x[j], s.series[0].y[j], &px, &py);
+    EXPECT_EQ(color_at(img, px, py), plot_palette_color(0)) << "point " << j;
+  }
+}
+
+// Limits on a log axis are values, as the data are (experiment_lidar sets 1e-3 on both).
+TEST(Plot, AxisLimitsOnALogAxisAreValues) {
+  PlotSpec s = one_series({0.01, 0.1, 1}, {1, 2, 3}, true, false);
+  s.x_min = 1e-3, s.x_max = 10;
+  const PlotFrame f = plot_frame(s);
+  EXPECT_NEAR(f.x_lo, 1e-3, 1e-12);
+  EXPECT_NEAR(f.x_hi, 10, 1e-9);
+  const PlotImage img = plot_render(s);
+  double px, py;
+  plot_to_pixel(f, 0.1, 2, &px, &py);
+  EXPECT_NEAR(px, f.left + 2.0 / 4.0 * (f.right - f.left),
+              1e-9);  // log10 0.1 = -1: halfway from -3 to 1
+  EXPECT_EQ(color_at(img, px, py), plot_palette_color(0));
+}
+
+// An explicit tick on a log axis draws its grid line at the tick's value.
+TEST(Plot, ExplicitTicksOnALogAxisStandAtTheirValues) {
+  PlotSpec s = one_series({0.01, 10}, {0, 10}, true, false);
+  s.x_ticks = {1};
+  s.series[0].style.line = false;
+  const PlotFrame f = plot_frame(s);
+  const PlotImage img = plot_render(s);
+  double px, py;
+  plot_to_pixel(f, 1, 5, &px, &py);
+  int grey = 0;
+  for (int y = f.top + 2; y < f.bottom - 2; ++y)
+    grey += color_at(img, std::lround(px), y) != 0xffffffu ||
+            color_at(img, std::lround(px) - 1, y) != 0xffffffu;
+  EXPECT_GT(grey, 0.9 * (f.bottom - f.top - 4));
+}
+
+// A series' own colour (PlotStyle::color) wins over its palette slot.
+TEST(Plot, ASeriesOwnColourOverridesItsPaletteSlot) {
+  PlotSpec s = two_series();
+  s.series[0].style.color = 3;
+  const PlotFrame f = plot_frame(s);
+  const PlotImage img = plot_render(s);
+  double px, py;
+  plot_to_pixel(f, s.series[0].x[1], s.series[0].y[1], &px, &py);
+  EXPECT_EQ(color_at(img, px, py), plot_palette_color(3));
+}
+
+// With three corners of the data occupied, the automatic legend takes the free one: it hides no
+// point.
+TEST(Plot, AnAutomaticLegendGoesToTheCornerWithoutData) {
+  PlotSpec s;
+  s.series.push_back({"a", {0, 1, 1}, {0, 0, 1}});  // bottom left, bottom right, top right
+  s.series[0].style.line = false;
+  s.legend = PlotLegend::kAuto;
+  const PlotFrame f = plot_frame(s);
+  const PlotImage img = plot_render(s);
+  for (size_t j = 0; j < 3; ++j) {
+    double px, py;
+    plot_to_pixel(f, s.series[0].x[j], s.series[0].y[j], &px, &py);
+    EXPECT_EQ(color_at(img, px, py), plot_palette_color(0)) << "point " << j << " is hidden";
+  }
+}
+
+// Each bar's value label is its own value: the dark pixels above bar i are the glyph's of its
+// value (a font pixel is 2 x 2 output pixels).
+TEST(Plot, BarValueLabelsShowTheirOwnBarsValue) {
+  PlotSpec s;
+  s.categories = {"a"};
+  s.series.push_back({"one", {}, {1}});
+  s.series.push_back({"eight", {}, {8}});
+  s.bar_values = true;
+  s.legend = PlotLegend::kNone;
+  const PlotFrame f = plot_frame(s);
+  const PlotImage img = plot_render(s);
+  auto glyph_pixels = [](char c) {
+    int n = 0;
+    for (int r = 0; r < kFontGlyphH; ++r)
+      for (int col = 0; col < kFontGlyphW; ++col) n += font_pixel(c, col, r);
+    return n;
+  };
+  ASSERT_NE(glyph_pixels('1'), glyph_pixels('8'));
+  for (int i = 0; i < 2; ++i) {
+    double px, py;
+    plot_to_pixel(f, -0.4 + (i + 0.5) * 0.4, s.series[i].y[0], &px, &py);  // the bar's top centre
+    int dark = 0;
+    for (int y = int(py) - 24; y < int(py); ++y)
+      for (int x = int(px) - 20; x < int(px) + 20; ++x) {
+        const uint8_t* q = &img.rgb[(size_t(y) * img.width + size_t(x)) * 3];
+        dark += q[0] < 100 && q[1] < 100 && q[2] < 100;
+      }
+    EXPECT_EQ(dark, 4 * glyph_pixels(i == 0 ? '1' : '8')) << "bar " << i;
+  }
 }
 
 TEST(Plot, TitleTickAndAxisLabelTextIsDrawn) {
@@ -224,6 +345,10 @@ TEST(Plot, BadInputIsRejectedWithAClearMessage) {
   s = two_series();
   s.log_x = true;
   s.series[0].x[0] = 0;
+  expect_error(s, "log axis");
+  s = two_series();
+  s.log_y = true;
+  s.series[1].y[0] = 0;
   expect_error(s, "log axis");
   s = two_series();
   s.y_min = 5, s.y_max = 1;
